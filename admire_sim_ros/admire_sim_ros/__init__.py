@@ -1,0 +1,1 @@
+"""ADMIRE aircraft models, actuators and sensors (see the README)."""

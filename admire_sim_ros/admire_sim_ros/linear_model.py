@@ -1,0 +1,169 @@
+"""The linear ADMIRE model at Mach 0.45 / 3000 m: loading, validation and identity.
+
+The model is x_dot = A x + B u, y = C x with (REP 103, SI units)
+
+    x = [alpha, beta, p, q, r]            rad, rad, rad/s, rad/s, rad/s (perturbations from trim)
+    u = [RC, LC, ROE, RIE, LIE, LOE]      rad (canards, outer/inner elevons; perturbations)
+    y = [alpha, beta]                     rad
+
+No ROS in this module: it is the one place the linear aircraft is defined, used by the LMI design,
+the batch simulator and the plant node alike.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+#: Names the rest of the project relies on, in this order.
+STATE_NAMES = ('alpha', 'beta', 'p', 'q', 'r')
+INPUT_NAMES = ('RC', 'LC', 'ROE', 'RIE', 'LIE', 'LOE')
+OUTPUT_NAMES = ('alpha', 'beta')
+STATE_UNITS = ('rad', 'rad', 'rad/s', 'rad/s', 'rad/s')
+INPUT_UNITS = ('rad',) * 6
+OUTPUT_UNITS = ('rad', 'rad')
+
+_NAME_UNIT = re.compile(r'^\s*(?:d_)?([A-Za-z_]+)\s*\[([^\]]+)\]\s*$')
+
+
+class ModelError(ValueError):
+    """A model file or matrix that cannot be used, with the reason."""
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """A continuous-time linear aircraft model x_dot = A x + B u, y = C x.
+
+    Parameters
+    ----------
+    A : (n, n) array
+    B : (n, m) array
+    C : (h, n) array
+    state_names, input_names, output_names : tuples of str
+    trim : dict
+        The trim point the model was linearised at (informational, SI / degrees as labelled).
+    source : str
+        Where the figures come from.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    state_names: tuple = STATE_NAMES
+    input_names: tuple = INPUT_NAMES
+    output_names: tuple = OUTPUT_NAMES
+    trim: dict = field(default_factory=dict)
+    source: str = ''
+
+    def __post_init__(self):
+        A = _finite_matrix('A', self.A)
+        B = _finite_matrix('B', self.B)
+        C = _finite_matrix('C', self.C)
+        n = A.shape[0]
+        if A.shape != (n, n):
+            raise ModelError(f'A must be square, got shape {A.shape}')
+        if B.shape[0] != n:
+            raise ModelError(f'B must have {n} rows (one per state), got shape {B.shape}')
+        if C.shape[1] != n:
+            raise ModelError(f'C must have {n} columns (one per state), got shape {C.shape}')
+        for label, names, size in (('state_names', self.state_names, n),
+                                   ('input_names', self.input_names, B.shape[1]),
+                                   ('output_names', self.output_names, C.shape[0])):
+            if len(names) != size or len(set(names)) != size:
+                raise ModelError(f'{label} must list {size} distinct names, got {list(names)}')
+        for name, arr in (('A', A), ('B', B), ('C', C)):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        object.__setattr__(self, 'state_names', tuple(self.state_names))
+        object.__setattr__(self, 'input_names', tuple(self.input_names))
+        object.__setattr__(self, 'output_names', tuple(self.output_names))
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        return self.B.shape[1]
+
+    @property
+    def n_outputs(self) -> int:
+        return self.C.shape[0]
+
+    def checksum(self) -> str:
+        """SHA-256 of the matrices and names: what a gains file records as 'designed for'."""
+        h = hashlib.sha256()
+        for arr in (self.A, self.B, self.C):
+            h.update(np.asarray(arr, dtype='<f8').tobytes(order='C'))
+            h.update(repr(arr.shape).encode())
+        h.update('|'.join(self.state_names + self.input_names + self.output_names).encode())
+        return 'sha256:' + h.hexdigest()
+
+
+def _finite_matrix(name, value):
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ModelError(f'{name} must be a numeric matrix: {exc}') from None
+    if arr.ndim != 2:
+        raise ModelError(f'{name} must be a 2-D matrix, got {arr.ndim} dimension(s)')
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        raise ModelError(f'{name} has a non-finite entry at row {bad[0]}, column {bad[1]}')
+    return arr
+
+
+def _parse_names(path, label, entries, expected_names, expected_units):
+    """Check '<name> [<unit>]' entries against the names and units the project expects."""
+    if not isinstance(entries, list) or len(entries) != len(expected_names):
+        raise ModelError(f'{path}: "{label}" must list {len(expected_names)} entries '
+                         f'{list(expected_names)}, got {entries!r}')
+    for entry, name, unit in zip(entries, expected_names, expected_units):
+        match = _NAME_UNIT.match(str(entry))
+        if not match or match.group(1).lower() != name.lower() or match.group(2) != unit:
+            raise ModelError(f'{path}: "{label}" entry {entry!r} should be "{name} [{unit}]" '
+                             f'(order {list(expected_names)}, SI units)')
+    return tuple(expected_names)
+
+
+def load_linear_model(path) -> LinearModel:
+    """Load the 5-state ADMIRE model from a JSON file such as config/admire/admire_linear.json.
+
+    The file must hold A (5x5), B (5x6), C (2x5) and "state", "input", "output" lists of
+    "name [unit]" in the order and units of this module's STATE/INPUT/OUTPUT names.
+
+    Raises
+    ------
+    ModelError
+        naming the file and what is wrong with it.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ModelError(f'{path}: model file not found') from None
+    except json.JSONDecodeError as exc:
+        raise ModelError(f'{path}: not valid JSON ({exc})') from None
+    if not isinstance(data, dict):
+        raise ModelError(f'{path}: expected a JSON object with A, B, C, state, input, output')
+    missing = [k for k in ('A', 'B', 'C', 'state', 'input', 'output') if k not in data]
+    if missing:
+        raise ModelError(f'{path}: missing field(s) {missing}')
+    states = _parse_names(path, 'state', data['state'], STATE_NAMES, STATE_UNITS)
+    inputs = _parse_names(path, 'input', data['input'], INPUT_NAMES, INPUT_UNITS)
+    outputs = _parse_names(path, 'output', data['output'], OUTPUT_NAMES, OUTPUT_UNITS)
+    try:
+        model = LinearModel(A=data['A'], B=data['B'], C=data['C'], state_names=states,
+                            input_names=inputs, output_names=outputs,
+                            trim=dict(data.get('trim', {})),
+                            source=str(data.get('provenance', '')))
+    except ModelError as exc:
+        raise ModelError(f'{path}: {exc}') from None
+    if model.A.shape != (5, 5) or model.B.shape != (5, 6) or model.C.shape != (2, 5):
+        raise ModelError(f'{path}: expected A 5x5, B 5x6, C 2x5; got A {model.A.shape}, '
+                         f'B {model.B.shape}, C {model.C.shape}')
+    return model

@@ -1,0 +1,14 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>admire_sim_ros</name>
+  <version>0.1.0</version>
+  <description>ADMIRE aircraft models (linear 5-state at Mach 0.45 / 3000 m; nonlinear 6-DOF to come), actuators and sensors, and their ROS 2 nodes.</description>
+  <maintainer email="pftc@example.org">PFTC project</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>python3-numpy</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

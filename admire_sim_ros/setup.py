@@ -1,0 +1,22 @@
+from setuptools import find_packages, setup
+
+package_name = 'admire_sim_ros'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='PFTC project',
+    maintainer_email='pftc@example.org',
+    description='ADMIRE aircraft models (linear 5-state at Mach 0.45 / 3000 m; nonlinear 6-DOF to come), actuators and sensors, and their ROS 2 nodes.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [],
+    },
+)

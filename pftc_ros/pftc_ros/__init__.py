@@ -1,0 +1,1 @@
+"""Passive fault-tolerant flight control: design, certificates, gains files (see the README)."""
