@@ -157,13 +157,17 @@ def load_linear_model(path) -> LinearModel:
     inputs = _parse_names(path, 'input', data['input'], INPUT_NAMES, INPUT_UNITS)
     outputs = _parse_names(path, 'output', data['output'], OUTPUT_NAMES, OUTPUT_UNITS)
     try:
+        shapes = {k: _finite_matrix(k, data[k]).shape for k in ('A', 'B', 'C')}
+    except ModelError as exc:
+        raise ModelError(f'{path}: {exc}') from None
+    if shapes != {'A': (5, 5), 'B': (5, 6), 'C': (2, 5)}:
+        raise ModelError(f'{path}: expected A 5x5, B 5x6, C 2x5; got A {shapes["A"]}, '
+                         f'B {shapes["B"]}, C {shapes["C"]}')
+    try:
         model = LinearModel(A=data['A'], B=data['B'], C=data['C'], state_names=states,
                             input_names=inputs, output_names=outputs,
                             trim=dict(data.get('trim', {})),
                             source=str(data.get('provenance', '')))
     except ModelError as exc:
         raise ModelError(f'{path}: {exc}') from None
-    if model.A.shape != (5, 5) or model.B.shape != (5, 6) or model.C.shape != (2, 5):
-        raise ModelError(f'{path}: expected A 5x5, B 5x6, C 2x5; got A {model.A.shape}, '
-                         f'B {model.B.shape}, C {model.C.shape}')
     return model

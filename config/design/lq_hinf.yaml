@@ -2,7 +2,7 @@
 # README): reliable LQ/H-infinity tracking with one common Lyapunov matrix. LQ guaranteed cost
 # in the normal mode, H-infinity bound from y_r to z_a (the same z_a as the other designs) in
 # the fault modes; minimise g + rho trace(Z), g = gamma_inf^2, Z >= Q^-1.
-extends: paper_common.yaml
+extends: base/paper_common.yaml
 name: lq_hinf_pftc
 description: reliable LQ/H-infinity passive FTC (common Lyapunov matrix), normal + elevons out
 method: lq_hinf

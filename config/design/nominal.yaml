@@ -1,6 +1,6 @@
 # The paper's nominal controller (its Ref. 20): classical peak-to-peak state feedback, one
 # common Lyapunov matrix, designed for the normal case only.
-extends: paper_common.yaml
+extends: base/paper_common.yaml
 name: nominal_p2p
 description: classical peak-to-peak controller for the normal case only (paper's nominal)
 method: p2p

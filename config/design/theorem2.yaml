@@ -1,5 +1,5 @@
 # The proposed PFTC robust to the paper's norm-bounded uncertainty: Theorem 2 (corrected form).
-extends: paper_common.yaml
+extends: base/paper_common.yaml
 name: pftc_theorem2
 description: Theorem 2 PFTC (Petersen's lemma, linear in epsilon), normal + elevons out
 method: theorem2

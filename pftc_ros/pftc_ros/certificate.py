@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.integrate
 import scipy.linalg
 
 from .augmented import AugmentedPlant
@@ -102,7 +103,10 @@ class ClosedLoopResponse:
                 if converged or not np.any(g):
                     break
                 v = g / np.linalg.norm(g)
-            best = max(best, f)
+            # the value at the final v with Simpson's rule (the trapezoid rule overestimates
+            # this convex, decaying integrand by ~1e-4 relative on this grid)
+            best = max(best, float(scipy.integrate.simpson(np.linalg.norm(Ht @ v, axis=1),
+                                                           dx=dt)))
         return best, sigma_bound
 
     def step_peak(self, n_directions=16):
@@ -191,8 +195,9 @@ def certify(plant: AugmentedPlant, fault_set: FaultSet, K, gamma, *, method='the
                 continue
             response = ClosedLoopResponse(A, G, C)
             g, sb = response.peak_to_peak_gain()
-            gain, sigma = max(gain, g), max(sigma, sb)
-            low = max(low, response.step_peak())
+            step = response.step_peak()
+            # both the ascent value and the step peak are attained by some reference signal
+            gain, sigma, low = max(gain, g, step), max(sigma, sb), max(low, step)
             if method == 'lq_hinf':
                 hinf = max(hinf, hinf_norm(A, G, C))
         entry = {'name': case.name, 'effectiveness': list(case.effectiveness),
@@ -237,8 +242,8 @@ def certify(plant: AugmentedPlant, fault_set: FaultSet, K, gamma, *, method='the
         'hull': {'samples': int(len(hull)), 'max_real_eigenvalue': hull_worst},
         'uncertainty_samples': len(Fs) - 1,
         'gain_uncertainty_samples': min(len(Fs) - 1, gain_samples),
-        'integration': 'trapezoid, 30 points per fastest time constant, horizon to 1e-9 decay; '
-                       'gains accurate to about 1e-4 relative',
+        'integration': 'Simpson (gain) and trapezoid (bounds), 30 points per fastest time '
+                       'constant, horizon to 1e-9 decay',
         'lmis': lmi_entries,
         'margin': margin,
         'seed': seed,

@@ -6,7 +6,7 @@
 A design config (YAML; paths are relative to the file; `extends` merges a base file whose keys
 this file overrides):
 
-    extends: paper_common.yaml
+    extends: base/paper_common.yaml
     name: pftc_theorem1
     method: theorem1            # theorem1 | theorem2 | p2p | lq_hinf
     model: ../admire/admire_linear.json

@@ -43,6 +43,12 @@ from .faults import FaultSet
 
 METHODS = ('theorem1', 'theorem2', 'p2p', 'lq_hinf')
 
+#: Clarabel settings. One thread: on these problem sizes faer's threading costs more than it
+#: gives. Tolerances 1e-7 (default 1e-8): the classical 22-vertex problem otherwise ends
+#: 'AlmostSolved' at some lambdas; they stay ten times below the default strictness margin
+#: (1e-6), and every LMI is re-evaluated on the solution anyway.
+SOLVER_OPTIONS = {'max_threads': 1, 'tol_feas': 1e-7, 'tol_gap_abs': 1e-7, 'tol_gap_rel': 1e-7}
+
 
 class DesignError(RuntimeError):
     """A synthesis that did not produce a trustworthy controller, with the solver's word."""
@@ -231,16 +237,24 @@ class _Problem:
         if self.uses_lam:
             self.lam.value = float(lam)
         t0 = time.perf_counter()
+        raw_status = None
         try:
+            # The steps of Problem.solve, kept apart so that Clarabel's own status is known
+            # even when cvxpy refuses the result.
+            data, chain, inverse = self.problem.get_problem_data(
+                cp.CLARABEL, solver_opts=dict(SOLVER_OPTIONS))
             with warnings.catch_warnings():
                 # An inaccurate solve is reported through the status, not as a warning.
                 warnings.simplefilter('ignore', UserWarning)
-                # One thread: on this problem size faer's threading costs more than it gives.
-                self.problem.solve(solver=cp.CLARABEL, max_threads=1)
+                raw = chain.solve_via_data(self.problem, data, False, False,
+                                           dict(SOLVER_OPTIONS))
+                raw_status = str(getattr(raw, 'status', 'unknown'))
+                self.problem.unpack_results(raw, chain, inverse)
             status = self.problem.status
-        except cp.error.SolverError as exc:
-            status = f'solver error: {exc}'
-        info = {'solver': 'CLARABEL', 'status': status,
+        except cp.error.SolverError:
+            status = 'solver_error'
+        info = {'solver': 'CLARABEL', 'options': dict(SOLVER_OPTIONS), 'status': status,
+                'clarabel_status': raw_status,
                 'solve_time_s': time.perf_counter() - t0}
         stats = getattr(self.problem, 'solver_stats', None)
         if stats is not None and stats.num_iters is not None:
@@ -327,7 +341,7 @@ def design(method: str, plant: AugmentedPlant, fault_set: FaultSet, *, lam=None,
     search = []
     if not prob.uses_lam:
         value, info = prob.solve()
-        search.append((None, value, info['status']))
+        search.append((None, value, info['clarabel_status']))
         best = (value, None, prob.snapshot() if value is not None else None, info)
     else:
         best = [None, None, None, None]
@@ -341,7 +355,7 @@ def design(method: str, plant: AugmentedPlant, fault_set: FaultSet, *, lam=None,
 
         def evaluate(lam_value):
             value, info = prob.solve(lam_value)
-            search.append((float(lam_value), value, info['status']))
+            search.append((float(lam_value), value, info['clarabel_status']))
             if value is not None and better(value, float(lam_value)):
                 best[:] = [value, float(lam_value), prob.snapshot(), info]
             elif best[3] is None:
@@ -357,11 +371,25 @@ def design(method: str, plant: AugmentedPlant, fault_set: FaultSet, *, lam=None,
             if not (0 < lo < hi and math.isfinite(hi)):
                 raise ValueError(f'lambda range must be 0 < low < high (1/s), got {lam_range!r}')
             grid = np.geomspace(lo, hi, int(lam_grid))
-            values = [evaluate(g) for g in grid]
+            # The lambdas for which the LMIs are feasible form an interval (a larger lambda asks
+            # for a faster decay), so the ascending scan stops at the first failure after a
+            # success: the rest of the grid would only fail, slowly.
+            values = []
+            for g in grid:
+                values.append(evaluate(g))
+                if values[-1] is None and any(v is not None for v in values[:-1]):
+                    break
             feasible = [i for i, v in enumerate(values) if v is not None]
             if feasible:
                 b = min(feasible, key=lambda i: values[i])
-                a, c = grid[max(b - 1, 0)], grid[min(b + 1, len(grid) - 1)]
+                a, c = grid[max(b - 1, 0)], grid[min(b + 1, len(values) - 1)]
+                # Best at the low end (the usual case: gamma grows with the decay rate): one
+                # probe just inside settles it if gamma is quasi-convex in lambda, as it is
+                # assumed to be for the refinement anyway.
+                if b == 0 and len(values) > 1:
+                    probe = evaluate(grid[0] * math.exp(lam_rtol))
+                    if probe is not None and probe > values[0] * (1 + lam_tie):
+                        c = a
                 if c > a:
                     penalty = 10 * max(values[i] for i in feasible) + 1.0
                     minimize_scalar(lambda t: evaluate(math.exp(t)) or penalty,
@@ -370,7 +398,8 @@ def design(method: str, plant: AugmentedPlant, fault_set: FaultSet, *, lam=None,
     value, best_lam, values, info = best
     if value is None:
         tried = ', '.join(f'{l:.4g} ({st})' for l, _, st in search if l is not None)
-        raise DesignError(f'{method}: no feasible solution (solver status {info["status"]!r}'
+        raise DesignError(f'{method}: no feasible solution (status {info["status"]!r}, Clarabel: '
+                          f'{info["clarabel_status"]}'
                           f'{"; lambda tried: " + tried if prob.uses_lam else ""})')
     # The solution we keep is the best one seen; re-evaluate its constraints.
     if prob.uses_lam:

@@ -1,6 +1,6 @@
 # Settings shared by the paper's designs (the files that `extends` this one).
-model: ../admire/admire_linear.json
-fault_set: ../fault_sets/paper.yaml
+model: ../../admire/admire_linear.json
+fault_set: ../../fault_sets/paper.yaml
 
 # Performance output z_a = [W_e int e; W_y y; W_u L u] (the paper leaves C_z, D_z unstated).
 # gamma then bounds the peak of (alpha, beta) and of the delivered deflections for a unit-peak

@@ -1,0 +1,13 @@
+# Sourced by the project's scripts: the environment the ROS 2 wheels and rerun expect.
+# (bash; no side effects beyond exports.)
+_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+export PFTC_VENV="${PFTC_VENV:-$_root/.venv}"
+# ament_index lookups (get_package_share_directory) search the venv prefix, where the wheels
+# and the project's packages install their share/ files.
+export AMENT_PREFIX_PATH="$PFTC_VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+# Discovery stays on this machine unless the caller says otherwise.
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+export ROS_LOG_DIR="${ROS_LOG_DIR:-$_root/log/ros}"
+export RERUN_TELEMETRY_ENABLED="${RERUN_TELEMETRY_ENABLED:-false}"
+export PATH="$PFTC_VENV/bin:$PATH"
+unset _root

@@ -1,0 +1,125 @@
+"""Gains files: the committed ones verify and are what the configs regenerate; a corrupted,
+mismatched or uncertified file is refused; a failed design writes no file."""
+import json
+
+import numpy as np
+import pytest
+
+from admire_sim_ros.linear_model import LinearModel
+from pftc_ros.design import load_config, main, run_design
+from pftc_ros.gains import GainsFileError, load_gains, payload_hash, write_gains
+
+COMMITTED = ('pftc_theorem1', 'pftc_theorem2', 'nominal_p2p', 'p2p_all_vertices', 'lq_hinf_pftc')
+
+
+@pytest.mark.parametrize('name', COMMITTED)
+def test_committed_gains_files_load_and_verify(config_dir, admire, name):
+    g = load_gains(config_dir / 'gains' / f'{name}.json', admire)
+    assert g.K.shape == (6, 7) and g.name == name
+    assert g.payload['K_columns'] == ['int_e_alpha', 'int_e_beta', 'alpha', 'beta', 'p', 'q', 'r']
+    assert g.payload['certificate']['passed'] is True
+    assert g.K_e.shape == (6, 2) and g.K_x.shape == (6, 5)
+
+
+def test_theorem1_gains_are_what_its_config_regenerates(config_dir, admire, tmp_path):
+    committed = load_gains(config_dir / 'gains' / 'pftc_theorem1.json', admire)
+    payload, path = run_design(load_config(config_dir / 'design' / 'theorem1.yaml'),
+                               tmp_path / 't1.json')
+    fresh = load_gains(path, admire)
+    assert fresh.gamma == pytest.approx(committed.gamma, rel=1e-4)
+    np.testing.assert_allclose(fresh.K, committed.K, atol=1e-3 * np.abs(committed.K).max())
+    assert payload['solver']['clarabel_status'] == 'Solved'
+    assert payload['model']['checksum'] == admire.checksum()
+    assert payload['versions']['cvxpy'] and payload['design_time_s'] > 0
+
+
+@pytest.fixture
+def gains_payload(config_dir):
+    return json.loads((config_dir / 'gains' / 'pftc_theorem1.json').read_text())
+
+
+def test_edited_file_is_refused(tmp_path, admire, gains_payload):
+    gains_payload['K'][0][0] *= 1.01
+    p = tmp_path / 'edited.json'
+    p.write_text(json.dumps(gains_payload))
+    with pytest.raises(GainsFileError, match='payload checksum mismatch'):
+        load_gains(p, admire)
+
+
+def test_truncated_file_is_refused(tmp_path, admire, config_dir):
+    p = tmp_path / 'cut.json'
+    p.write_text((config_dir / 'gains' / 'pftc_theorem1.json').read_text()[:500])
+    with pytest.raises(GainsFileError, match='not valid JSON'):
+        load_gains(p, admire)
+
+
+def test_other_model_is_refused(tmp_path, admire, config_dir):
+    A = admire.A.copy()
+    A[3, 0] *= 1.1
+    other = LinearModel(A=A, B=admire.B, C=admire.C)
+    with pytest.raises(GainsFileError, match='designed for model sha256:.*redesign'):
+        load_gains(config_dir / 'gains' / 'pftc_theorem1.json', other)
+
+
+def test_failed_certificate_is_refused_even_with_a_valid_checksum(tmp_path, admire, gains_payload):
+    gains_payload['certificate']['passed'] = False
+    gains_payload['certificate']['failures'] = ['vertex x: unstable']
+    p = write_gains(tmp_path / 'uncertified.json', gains_payload)
+    with pytest.raises(GainsFileError, match='certificate did not pass: vertex x: unstable'):
+        load_gains(p, admire)
+
+
+def test_gain_that_does_not_stabilise_its_vertices_is_refused(tmp_path, admire, gains_payload):
+    """Even a consistently re-signed file is re-checked against the model in use."""
+    gains_payload['K'] = np.zeros((6, 7)).tolist()   # open loop: unstable pitch
+    p = write_gains(tmp_path / 'zero.json', gains_payload)
+    assert json.loads(p.read_text())['payload_sha256'] == payload_hash(json.loads(p.read_text()))
+    with pytest.raises(GainsFileError, match='does not stabilise vertex "normal"'):
+        load_gains(p, admire)
+
+
+def _config(tmp_path, config_dir, **overrides):
+    base = (config_dir / 'design' / 'base' / 'paper_common.yaml').resolve()
+    lines = [f'extends: {base}', 'name: test_design', 'method: theorem1', 'uncertainty: null',
+             f'output: {tmp_path / "out.json"}']
+    lines += [f'{k}: {v}' for k, v in overrides.items()]
+    p = tmp_path / 'design.yaml'
+    p.write_text('\n'.join(lines) + '\n')
+    return p
+
+
+def test_cli_writes_a_gains_file_and_prints_the_certificate(tmp_path, config_dir, admire, capsys):
+    cfg = _config(tmp_path, config_dir, **{'lambda': '{value: 1.4}'})
+    assert main([str(cfg)]) == 0
+    out = capsys.readouterr().out
+    assert 'certificate: PASSED' in out and 'elevons_out' in out
+    assert load_gains(tmp_path / 'out.json', admire).method == 'theorem1'
+
+
+def test_cli_infeasible_design_writes_no_file(tmp_path, config_dir, capsys):
+    cfg = _config(tmp_path, config_dir, **{'lambda': '{value: 50.0}'})
+    assert main([str(cfg)]) == 1
+    err = capsys.readouterr().err
+    assert 'design failed, no gains file written' in err and 'Clarabel: ' in err
+    assert not (tmp_path / 'out.json').exists()
+    assert not list(tmp_path.glob('out.json.*'))   # no temporary file left behind
+
+
+@pytest.mark.parametrize('overrides, message', [
+    ({'method': 'theorem3'}, "method 'theorem3' unknown; accepted: theorem1, theorem2, p2p, lq_hinf"),
+    ({'lambda': '{value: -1}'}, 'lambda.value must be a finite number > 0'),
+    ({'lambda': '{search: [2.0, 1.0]}'}, r'lambda.search\[1\] must be a finite number > 2.0'),
+    ({'margin': '2.0'}, r'margin must be a finite number in \(0, 1\)'),
+    ({'performance_weights': '{integral_error: [0, 0], outputs: [1, 1], deflections: [1, 1]}'},
+     'performance weight "deflections" needs 6 values'),
+    ({'method': 'theorem2'}, 'theorem2 needs an "uncertainty" section'),
+    ({'lambdaa': '{value: 1}'}, r"unknown field\(s\) \['lambdaa'\]"),
+])
+def test_cli_refuses_a_bad_config_naming_the_field(tmp_path, config_dir, capsys, overrides, message):
+    cfg = _config(tmp_path, config_dir, **overrides)
+    assert main([str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert 'config refused' in err and str(cfg) in err
+    import re
+    assert re.search(message, err), err
+    assert not (tmp_path / 'out.json').exists()

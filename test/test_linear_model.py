@@ -1,0 +1,73 @@
+import json
+
+import numpy as np
+import pytest
+
+from admire_sim_ros.linear_model import LinearModel, ModelError, load_linear_model
+
+
+def test_admire_model_loads_with_names_units_and_provenance(admire):
+    assert admire.A.shape == (5, 5) and admire.B.shape == (5, 6) and admire.C.shape == (2, 5)
+    assert admire.state_names == ('alpha', 'beta', 'p', 'q', 'r')
+    assert admire.input_names == ('RC', 'LC', 'ROE', 'RIE', 'LIE', 'LOE')
+    assert 'ADMIRE 4.1' in admire.source
+    # The figures the README quotes: pitch divergence at +1.76 rad/s, B(r_dot, RC) = -0.7497.
+    assert np.max(np.linalg.eigvals(admire.A).real) == pytest.approx(1.7616, abs=1e-4)
+    assert admire.B[4, 0] == pytest.approx(-0.7497, abs=1e-4)
+    assert abs(admire.trim['alpha_deg'] - 3.74) < 0.01
+
+
+def test_matrices_are_read_only(admire):
+    with pytest.raises(ValueError):
+        admire.A[0, 0] = 1.0
+
+
+def _write(tmp_path, data):
+    p = tmp_path / 'model.json'
+    p.write_text(json.dumps(data))
+    return p
+
+
+@pytest.fixture
+def model_data(config_dir):
+    return json.loads((config_dir / 'admire' / 'admire_linear.json').read_text())
+
+
+def test_nan_entry_is_refused_with_its_position(tmp_path, model_data):
+    model_data['A'][2][3] = float('nan')
+    with pytest.raises(ModelError, match=r'A has a non-finite entry at row 2, column 3'):
+        load_linear_model(_write(tmp_path, model_data))
+
+
+def test_wrong_shape_is_refused(tmp_path, model_data):
+    model_data['B'] = [row[:5] for row in model_data['B']]
+    with pytest.raises(ModelError, match='expected A 5x5, B 5x6'):
+        load_linear_model(_write(tmp_path, model_data))
+
+
+def test_wrong_state_order_or_unit_is_refused(tmp_path, model_data):
+    model_data['state'][2], model_data['state'][3] = model_data['state'][3], model_data['state'][2]
+    with pytest.raises(ModelError, match='should be "p \\[rad/s\\]"'):
+        load_linear_model(_write(tmp_path, model_data))
+    model_data['state'][2], model_data['state'][3] = model_data['state'][3], model_data['state'][2]
+    model_data['input'][0] = 'd_RC [deg]'
+    with pytest.raises(ModelError, match='RC \\[rad\\]'):
+        load_linear_model(_write(tmp_path, model_data))
+
+
+def test_missing_field_and_bad_json(tmp_path, model_data):
+    del model_data['C']
+    with pytest.raises(ModelError, match=r"missing field\(s\) \['C'\]"):
+        load_linear_model(_write(tmp_path, model_data))
+    bad = tmp_path / 'bad.json'
+    bad.write_text('{"A": [1, 2')
+    with pytest.raises(ModelError, match='not valid JSON'):
+        load_linear_model(bad)
+
+
+def test_checksum_identifies_the_matrices(admire):
+    same = LinearModel(A=admire.A.copy(), B=admire.B.copy(), C=admire.C.copy())
+    assert same.checksum() == admire.checksum()
+    A = admire.A.copy()
+    A[0, 0] += 1e-12
+    assert LinearModel(A=A, B=admire.B, C=admire.C).checksum() != admire.checksum()
