@@ -150,5 +150,6 @@ def test_infeasible_request_raises_with_the_solver_status(admire):
     # 'solver_error' / NumericalError
     assert 'theorem1: no feasible solution (status ' in str(err.value)
     assert 'Clarabel: ' in str(err.value) and 'Clarabel: None' not in str(err.value)
+    assert 'primal residual ' in str(err.value)
     with pytest.raises(DesignError, match='lambda tried: 30'):
         design('p2p', plant, fs, lam_range=(30.0, 60.0), lam_grid=2)

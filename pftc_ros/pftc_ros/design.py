@@ -1,6 +1,6 @@
 """pftc-design: the offline design step. Reads design configs, synthesises, certifies, writes gains.
 
-    pftc-design config/design/theorem1.yaml [more.yaml ...] [-o OUT.json] [--quiet]
+    pftc-design config/design/theorem1.yaml [more.yaml ...] [-o OUT.json | --output-dir DIR] [-q]
     python -m pftc_ros.design ...
 
 A design config (YAML; paths are relative to the file; `extends` merges a base file whose keys
@@ -283,15 +283,23 @@ def main(argv=None) -> int:
     parser.add_argument('-o', '--output', type=Path,
                         help='gains file to write (only with a single config; default: the '
                              "config's output field)")
+    parser.add_argument('--output-dir', type=Path,
+                        help="write each gains file into this folder (under the config's output "
+                             'file name) instead of where the config says')
     parser.add_argument('-q', '--quiet', action='store_true', help='print one line per design')
     args = parser.parse_args(argv)
     if args.output and len(args.configs) > 1:
         parser.error('--output needs exactly one config')
+    if args.output and args.output_dir:
+        parser.error('give --output or --output-dir, not both')
     status = 0
     for cfg_path in args.configs:
         try:
             cfg = load_config(cfg_path)
-            payload, path = run_design(cfg, args.output)
+            output = args.output
+            if args.output_dir and 'output' in cfg:
+                output = args.output_dir / Path(cfg['output']).name
+            payload, path = run_design(cfg, output)
         except ConfigError as exc:
             print(f'pftc-design: config refused: {exc}', file=sys.stderr)
             status = max(status, 2)

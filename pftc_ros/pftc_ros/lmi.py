@@ -237,7 +237,7 @@ class _Problem:
         if self.uses_lam:
             self.lam.value = float(lam)
         t0 = time.perf_counter()
-        raw_status = None
+        raw_status, residuals = None, (math.nan, math.nan)
         try:
             # The steps of Problem.solve, kept apart so that Clarabel's own status is known
             # even when cvxpy refuses the result.
@@ -249,12 +249,17 @@ class _Problem:
                 raw = chain.solve_via_data(self.problem, data, False, False,
                                            dict(SOLVER_OPTIONS))
                 raw_status = str(getattr(raw, 'status', 'unknown'))
+                residuals = (float(getattr(raw, 'r_prim', math.nan)),
+                             float(getattr(raw, 'r_dual', math.nan)))
                 self.problem.unpack_results(raw, chain, inverse)
             status = self.problem.status
         except cp.error.SolverError:
             status = 'solver_error'
         info = {'solver': 'CLARABEL', 'options': dict(SOLVER_OPTIONS), 'status': status,
                 'clarabel_status': raw_status,
+                # Clarabel's primal and dual residuals at its last iterate: the constraint
+                # violation it ended with, also when it found no solution.
+                'primal_residual': residuals[0], 'dual_residual': residuals[1],
                 'solve_time_s': time.perf_counter() - t0}
         stats = getattr(self.problem, 'solver_stats', None)
         if stats is not None and stats.num_iters is not None:
@@ -399,7 +404,9 @@ def design(method: str, plant: AugmentedPlant, fault_set: FaultSet, *, lam=None,
     if value is None:
         tried = ', '.join(f'{l:.4g} ({st})' for l, _, st in search if l is not None)
         raise DesignError(f'{method}: no feasible solution (status {info["status"]!r}, Clarabel: '
-                          f'{info["clarabel_status"]}'
+                          f'{info["clarabel_status"]}, primal residual '
+                          f'{info["primal_residual"]:.3g}, dual residual '
+                          f'{info["dual_residual"]:.3g}'
                           f'{"; lambda tried: " + tried if prob.uses_lam else ""})')
     # The solution we keep is the best one seen; re-evaluate its constraints.
     if prob.uses_lam:
