@@ -1,9 +1,16 @@
 """Shared fixtures: paths into the repository and the ADMIRE model."""
+import os
+import sys
 from pathlib import Path
 
 import pytest
 
 from admire_sim_ros.linear_model import load_linear_model
+
+# What scripts/env.sh exports, for a plain `pytest` run from the venv.
+os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+os.environ.setdefault('RERUN_TELEMETRY_ENABLED', 'false')
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'

@@ -12,6 +12,7 @@ the batch simulator and the plant node alike.
 from __future__ import annotations
 
 import hashlib
+import math
 import json
 import re
 from dataclasses import dataclass, field
@@ -171,3 +172,96 @@ def load_linear_model(path) -> LinearModel:
     except ModelError as exc:
         raise ModelError(f'{path}: {exc}') from None
     return model
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """Norm-bounded uncertainty [dA, dB] = D F [E1, E2] with ||F|| <= 1."""
+
+    D: np.ndarray   # (n, q)
+    E1: np.ndarray  # (p, n)
+    E2: np.ndarray  # (p, m)
+
+    def check(self, model: LinearModel):
+        n, m = model.n_states, model.n_inputs
+        D, E1, E2 = (np.asarray(x, dtype=float) for x in (self.D, self.E1, self.E2))
+        if D.ndim != 2 or D.shape[0] != n:
+            raise ValueError(f'uncertainty D must have {n} rows, got shape {D.shape}')
+        if E1.ndim != 2 or E1.shape[1] != n:
+            raise ValueError(f'uncertainty E1 must have {n} columns, got shape {E1.shape}')
+        if E2.ndim != 2 or E2.shape != (E1.shape[0], m):
+            raise ValueError(f'uncertainty E2 must be {E1.shape[0]}x{m}, got shape {E2.shape}')
+        for name, arr in (('D', D), ('E1', E1), ('E2', E2)):
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f'uncertainty {name} has non-finite entries')
+
+    @property
+    def shape_F(self) -> tuple:
+        """Shape of F: (rows of E, columns of D)."""
+        return (np.shape(self.E1)[0], np.shape(self.D)[1])
+
+
+#: Where the simulation stops trusting the aircraft model (absolute alpha is trim + x[0]).
+#: The aerodynamic data cover alpha -4 ... 20 deg; the rest are sanity limits.
+ALPHA_RANGE = (math.radians(-4.0), math.radians(20.0))   # rad, absolute
+BETA_LIMIT = math.radians(20.0)                            # rad
+RATE_LIMIT = 5.0                                           # rad/s, |p|, |q|, |r|
+
+
+class LinearAircraft:
+    """The linear ADMIRE as a plant: x' = (A + D F E1) x + (B + D F E2) u, batched.
+
+    x (N, 5) perturbations [alpha, beta, p, q, r]; u (N, 6) effective deflections (rad);
+    F (N, p, q) the uncertainty realisation, or None.
+    """
+
+    state_names = STATE_NAMES
+
+    def __init__(self, model: LinearModel, uncertainty: 'Uncertainty | None' = None):
+        self.model = model
+        self.uncertainty = uncertainty
+        self.n_states = model.n_states
+        self.alpha_trim = math.radians(float(model.trim.get('alpha_deg', 0.0)))
+        if uncertainty is not None:
+            uncertainty.check(model)
+            self._D = np.asarray(uncertainty.D, dtype=float)
+            self._E1 = np.asarray(uncertainty.E1, dtype=float)
+            self._E2 = np.asarray(uncertainty.E2, dtype=float)
+
+    def initial_state(self, n: int) -> np.ndarray:
+        """Trim: zero perturbation."""
+        return np.zeros((n, self.n_states))
+
+    def derivative(self, x, u, F=None):
+        dx = x @ self.model.A.T + u @ self.model.B.T
+        if F is not None:
+            if self.uncertainty is None:
+                raise ValueError('an uncertainty realisation F was given but the plant has none')
+            w = x @ self._E1.T + u @ self._E2.T                 # (N, p)
+            dx = dx + np.einsum('ij,nj->ni', self._D, np.einsum('njk,nk->nj', F, w))
+        return dx
+
+    def measure(self, x):
+        """[alpha, beta, p, q, r] perturbations, what the controller uses."""
+        return x
+
+    def outside_domain(self, x):
+        """(N,) bool: where the state has left the model's domain (or is not finite)."""
+        alpha = self.alpha_trim + x[:, 0]
+        with np.errstate(invalid='ignore'):
+            ok = ((alpha >= ALPHA_RANGE[0]) & (alpha <= ALPHA_RANGE[1])
+                  & (np.abs(x[:, 1]) <= BETA_LIMIT)
+                  & np.all(np.abs(x[:, 2:5]) <= RATE_LIMIT, axis=1))
+        return ~ok
+
+    def domain_reason(self, x_row) -> str:
+        """Why one state is outside the domain, with the offending value."""
+        if not np.all(np.isfinite(x_row)):
+            return 'non-finite state'
+        alpha = self.alpha_trim + x_row[0]
+        if not ALPHA_RANGE[0] <= alpha <= ALPHA_RANGE[1]:
+            return f'alpha {math.degrees(alpha):.1f} deg outside -4 ... 20 deg'
+        if abs(x_row[1]) > BETA_LIMIT:
+            return f'beta {math.degrees(x_row[1]):.1f} deg beyond +-20 deg'
+        i = int(np.argmax(np.abs(x_row[2:5])))
+        return f'{self.state_names[2 + i]} {x_row[2 + i]:.2f} rad/s beyond +-{RATE_LIMIT} rad/s'

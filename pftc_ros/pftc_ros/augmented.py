@@ -20,7 +20,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from admire_sim_ros.linear_model import LinearModel
+from admire_sim_ros.linear_model import LinearModel, Uncertainty
+
+__all__ = ['AugmentedPlant', 'PerformanceWeights', 'Uncertainty', 'augment',
+           'augmented_state_names']
 
 def augmented_state_names(model: LinearModel) -> tuple:
     """Column names of K and entries of x_a, in order."""
@@ -51,33 +54,6 @@ class PerformanceWeights:
                 raise ValueError(f'performance weight "{name}" must be a list of finite values '
                                  f'>= 0, got {getattr(self, name)!r}')
             object.__setattr__(self, name, tuple(float(v) for v in values))
-
-
-@dataclass(frozen=True)
-class Uncertainty:
-    """Norm-bounded uncertainty [dA, dB] = D F [E1, E2] with ||F|| <= 1."""
-
-    D: np.ndarray   # (n, q)
-    E1: np.ndarray  # (p, n)
-    E2: np.ndarray  # (p, m)
-
-    def check(self, model: LinearModel):
-        n, m = model.n_states, model.n_inputs
-        D, E1, E2 = (np.asarray(x, dtype=float) for x in (self.D, self.E1, self.E2))
-        if D.ndim != 2 or D.shape[0] != n:
-            raise ValueError(f'uncertainty D must have {n} rows, got shape {D.shape}')
-        if E1.ndim != 2 or E1.shape[1] != n:
-            raise ValueError(f'uncertainty E1 must have {n} columns, got shape {E1.shape}')
-        if E2.ndim != 2 or E2.shape != (E1.shape[0], m):
-            raise ValueError(f'uncertainty E2 must be {E1.shape[0]}x{m}, got shape {E2.shape}')
-        for name, arr in (('D', D), ('E1', E1), ('E2', E2)):
-            if not np.all(np.isfinite(arr)):
-                raise ValueError(f'uncertainty {name} has non-finite entries')
-
-    @property
-    def shape_F(self) -> tuple:
-        """Shape of F: (rows of E, columns of D)."""
-        return (np.shape(self.E1)[0], np.shape(self.D)[1])
 
 
 class AugmentedPlant:

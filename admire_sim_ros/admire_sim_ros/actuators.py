@@ -1,0 +1,199 @@
+"""Control-surface actuators and their faults: the one representation the simulator, the
+actuators node and the fault-injection service share.
+
+Each actuator i is a first-order lag with a position limit and an optional rate limit:
+
+    delta_i' = clip((sat(c_i) - delta_i) / tau, -rate_limit, rate_limit),   sat = clip(., +-limit)
+
+(c the commanded deflection, delta the surface position, rad). The aircraft feels the
+*effective* deflection l_i delta_i, l_i the effectiveness. Faults (the vocabulary of PX4's
+failure injection and JSBSim's fail_zero / fail_stuck / fail_hardover):
+
+    outage                 l_i = 0: the surface moves but has no effect
+    loss_of_effectiveness  l_i = value, value in [0, 1)
+    stuck                  delta_i frozen where it was when the fault began
+    hardover               the surface is driven to `value` (rad, within the limit) whatever the
+                           command (through its lag)
+
+A fault starts at `start` (s) and lasts `duration` (s) or for good (None). Faults take effect at
+the first control period that starts at or after their start time.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .linear_model import INPUT_NAMES
+
+FAULT_TYPES = ('outage', 'loss_of_effectiveness', 'stuck', 'hardover')
+
+#: Names accepted for sets of actuators (lower case), besides the actuator names themselves.
+ACTUATOR_GROUPS = {
+    'canards': ('RC', 'LC'),
+    'elevons': ('ROE', 'RIE', 'LIE', 'LOE'),
+    'inner_elevons': ('RIE', 'LIE'),
+    'outer_elevons': ('ROE', 'LOE'),
+    'right_elevons': ('ROE', 'RIE'),
+    'left_elevons': ('LIE', 'LOE'),
+    'all': INPUT_NAMES,
+}
+
+
+class FaultSpecError(ValueError):
+    """A fault description that cannot be applied, naming the field and what is accepted."""
+
+
+@dataclass(frozen=True)
+class ActuatorParams:
+    """Actuator model shared by all six surfaces (SI units)."""
+
+    time_constant: float = 0.05           # s
+    limit: float = math.radians(25.0)     # rad, symmetric position limit
+    rate_limit: float | None = None       # rad/s, None for none
+
+    def __post_init__(self):
+        if not (isinstance(self.time_constant, (int, float)) and 0 < self.time_constant < 10):
+            raise ValueError(f'actuator time_constant must be in (0, 10) s, got '
+                             f'{self.time_constant!r}')
+        if not (isinstance(self.limit, (int, float)) and 0 < self.limit <= math.pi / 2):
+            raise ValueError(f'actuator limit must be in (0, pi/2] rad, got {self.limit!r}')
+        if self.rate_limit is not None and not (isinstance(self.rate_limit, (int, float))
+                                                and self.rate_limit > 0):
+            raise ValueError(f'actuator rate_limit must be > 0 rad/s or None, got '
+                             f'{self.rate_limit!r}')
+
+
+def resolve_actuators(names) -> tuple:
+    """Actuator names or group names (case-insensitive) to indices into INPUT_NAMES."""
+    if isinstance(names, str):
+        names = [names]
+    if not isinstance(names, (list, tuple)) or not names:
+        raise FaultSpecError(f'actuators must be a name or a list of names, got {names!r}')
+    lookup = {n.lower(): (n,) for n in INPUT_NAMES}
+    lookup.update(ACTUATOR_GROUPS)
+    out = []
+    for name in names:
+        key = str(name).strip().lower()
+        if key not in lookup:
+            raise FaultSpecError(f'unknown actuator {name!r}; accepted: '
+                                 f'{", ".join(n.lower() for n in INPUT_NAMES)} or a group '
+                                 f'({", ".join(ACTUATOR_GROUPS)})')
+        for n in lookup[key]:
+            i = INPUT_NAMES.index(n)
+            if i not in out:
+                out.append(i)
+    return tuple(sorted(out))
+
+
+@dataclass(frozen=True)
+class ActuatorFault:
+    """One fault on one actuator (index into INPUT_NAMES)."""
+
+    actuator: int
+    type: str
+    start: float
+    duration: float | None = None
+    value: float | None = None
+
+    @property
+    def end(self) -> float:
+        return math.inf if self.duration is None else self.start + self.duration
+
+    @property
+    def actuator_name(self) -> str:
+        return INPUT_NAMES[self.actuator]
+
+    def overlaps(self, other: 'ActuatorFault') -> bool:
+        return self.actuator == other.actuator and self.start < other.end and other.start < self.end
+
+
+def make_faults(actuators, type, start, duration=None, value=None, *,
+                limit=math.radians(25.0), now=0.0) -> tuple:
+    """Validated ActuatorFaults for one request over one or more actuators.
+
+    Raises FaultSpecError naming the field: unknown actuator or type, a value missing, NaN or
+    out of range for the type, a negative duration, a start before `now`.
+    """
+    idx = resolve_actuators(actuators)
+    if type not in FAULT_TYPES:
+        raise FaultSpecError(f'unknown fault type {type!r}; accepted: {", ".join(FAULT_TYPES)}')
+    if isinstance(start, bool) or not isinstance(start, (int, float)) or not math.isfinite(start):
+        raise FaultSpecError(f'start must be a finite time in s, got {start!r}')
+    if start < now:
+        raise FaultSpecError(f'start {start} s is in the past (now {now} s)')
+    if duration is not None and (isinstance(duration, bool) or
+                                 not isinstance(duration, (int, float)) or
+                                 not math.isfinite(duration) or duration <= 0):
+        raise FaultSpecError(f'duration must be a finite time > 0 s (or absent for a permanent '
+                             f'fault), got {duration!r}')
+    if type in ('loss_of_effectiveness', 'hardover'):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise FaultSpecError(f'a {type} fault needs a finite value, got {value!r}')
+        if type == 'loss_of_effectiveness' and not 0 <= value < 1:
+            raise FaultSpecError(f'loss_of_effectiveness value is the remaining effectiveness, in '
+                                 f'[0, 1), got {value}')
+        if type == 'hardover' and abs(value) > limit:
+            raise FaultSpecError(f'hardover value must be a deflection within +-{limit:.4f} rad '
+                                 f'(+-{math.degrees(limit):.1f} deg), got {value} rad')
+    elif value is not None:
+        raise FaultSpecError(f'a {type} fault takes no value, got {value!r}')
+    return tuple(ActuatorFault(i, type, float(start), None if duration is None else float(duration),
+                               None if value is None else float(value)) for i in idx)
+
+
+def check_conflicts(faults) -> None:
+    """Refuse two faults on the same actuator at overlapping times."""
+    faults = list(faults)
+    for a in range(len(faults)):
+        for b in range(a + 1, len(faults)):
+            if faults[a].overlaps(faults[b]):
+                fa, fb = faults[a], faults[b]
+                raise FaultSpecError(f'conflicting faults on {fa.actuator_name}: {fa.type} from '
+                                     f'{fa.start} s and {fb.type} from {fb.start} s overlap')
+
+
+class FaultState:
+    """The active-fault arrays of a batch of N aircraft (each (N, 6)), updated at events.
+
+    effectiveness  l (1 healthy, 0 outage)
+    stuck          bool; stuck_position (rad) where it stuck
+    hardover       bool; hardover_position (rad)
+    """
+
+    def __init__(self, n: int, m: int = len(INPUT_NAMES)):
+        self.effectiveness = np.ones((n, m))
+        self.stuck = np.zeros((n, m), dtype=bool)
+        self.stuck_position = np.zeros((n, m))
+        self.hardover = np.zeros((n, m), dtype=bool)
+        self.hardover_position = np.zeros((n, m))
+
+    def apply(self, k: int, fault: ActuatorFault, active: bool, position: float):
+        """Turn `fault` on or off for aircraft k; `position` is the surface's current position."""
+        i = fault.actuator
+        if fault.type == 'outage':
+            self.effectiveness[k, i] = 0.0 if active else 1.0
+        elif fault.type == 'loss_of_effectiveness':
+            self.effectiveness[k, i] = fault.value if active else 1.0
+        elif fault.type == 'stuck':
+            self.stuck[k, i] = active
+            if active:
+                self.stuck_position[k, i] = position
+        else:
+            self.hardover[k, i] = active
+            self.hardover_position[k, i] = fault.value if active else 0.0
+
+    def surface_command(self, command):
+        """The command each actuator follows: the controller's, or the hardover position."""
+        return np.where(self.hardover, self.hardover_position, command)
+
+
+def actuator_rate(delta, command, params: ActuatorParams, stuck=None):
+    """delta' of the lag for positions `delta` and commands `command` (rad), batched (N, 6)."""
+    rate = (np.clip(command, -params.limit, params.limit) - delta) / params.time_constant
+    if params.rate_limit is not None:
+        rate = np.clip(rate, -params.rate_limit, params.rate_limit)
+    if stuck is not None:
+        rate = np.where(stuck, 0.0, rate)
+    return rate

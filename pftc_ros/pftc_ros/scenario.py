@@ -1,0 +1,316 @@
+"""Scenario files: references, scheduled faults, actuator/sensor settings and uncertainty.
+
+YAML, every field checked on load; an error names the file, the field and what is accepted.
+Units: SI and radians, except fields whose name ends in `_deg` (degrees, for people writing the
+file by hand) which are converted on load.
+
+    name: scenario1
+    description: ...
+    duration: 20.0                 # s
+    control_rate: 100.0            # Hz
+    integration_substeps: 2        # RK4 steps per control period
+    references:                    # steps of the outputs away from trim
+      - {output: alpha, start: 1.0, value_deg: 5.0}
+      - {output: beta, start: 1.0, value_deg: 1.0}
+    faults:                        # see admire_sim_ros.actuators
+      - {actuators: elevons, type: outage, start: 10.0}
+    actuators: {time_constant: 0.05, limit_deg: 25.0, rate_limit_deg_s: null}
+    sensors: {noise_std: [5 values], bias: [5 values], delay_steps: 0, seed: 0}
+    controller: {anti_windup: back_calculation, tracking_time: 0.5}
+    uncertainty:                   # optional: [dA, dB] = D F [E1, E2]
+      D: ..., E1: ..., E2: ...
+      realisations: [identity, minus_identity, {random: {seed: 1, hold: 0.5}}]
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from admire_sim_ros.actuators import (ActuatorParams, FaultSpecError, check_conflicts,
+                                      make_faults)
+from admire_sim_ros.linear_model import OUTPUT_NAMES, Uncertainty
+from admire_sim_ros.sensors import SensorParams
+
+from .control_law import ANTI_WINDUP
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be run, naming the file and the field."""
+
+
+@dataclass(frozen=True)
+class Step:
+    """y_ref[output] += value (rad) from `start` (s) on."""
+
+    output: int
+    start: float
+    value: float
+
+
+@dataclass(frozen=True)
+class FRealisation:
+    """One uncertainty realisation: constant F, or random F of spectral norm 1 redrawn every
+    `hold` seconds (piecewise constant) from `seed`."""
+
+    name: str
+    constant: np.ndarray | None = None
+    seed: int | None = None
+    hold: float | None = None
+
+    def sequence(self, shape, n_steps: int, period: float) -> np.ndarray:
+        """F for every control period: (n_steps, p, q)."""
+        if self.constant is not None:
+            return np.broadcast_to(self.constant, (n_steps,) + shape)
+        per = max(1, int(round(self.hold / period)))
+        n_draws = -(-n_steps // per)
+        rng = np.random.default_rng(self.seed)
+        draws = rng.standard_normal((n_draws,) + shape)
+        draws /= np.linalg.norm(draws, ord=2, axis=(1, 2))[:, None, None]
+        return np.repeat(draws, per, axis=0)[:n_steps]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    duration: float
+    control_rate: float
+    references: tuple
+    faults: tuple = ()
+    actuators: ActuatorParams = field(default_factory=ActuatorParams)
+    sensors: SensorParams = field(default_factory=SensorParams)
+    anti_windup: str = 'back_calculation'
+    tracking_time: float = 0.5
+    uncertainty: Uncertainty | None = None
+    realisations: tuple = ()
+    integration_substeps: int = 2
+    description: str = ''
+    path: str = ''
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.control_rate
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration * self.control_rate))
+
+    @property
+    def step_time(self) -> float:
+        """When the first reference step happens (s)."""
+        return min((s.start for s in self.references), default=0.0)
+
+    @property
+    def failure_time(self) -> float | None:
+        """When the first fault begins (s), None for a fault-free scenario."""
+        return min((f.start for f in self.faults), default=None)
+
+    def reference(self, t) -> np.ndarray:
+        """y_ref at times t: (len(t), h), rad."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.zeros((t.size, len(OUTPUT_NAMES)))
+        for s in self.references:
+            out[:, s.output] += np.where(t >= s.start - 1e-9, s.value, 0.0)
+        return out
+
+    def with_changes(self, **changes) -> 'Scenario':
+        values = {f: getattr(self, f) for f in self.__dataclass_fields__}
+        values.update(changes)
+        return Scenario(**values)
+
+
+# --- loading --------------------------------------------------------------------------------
+
+class _Reader:
+    def __init__(self, path):
+        self.path = path
+
+    def fail(self, where, message):
+        raise ScenarioError(f'{self.path}: {where}: {message}')
+
+    def mapping(self, data, where, allowed, required=()):
+        if not isinstance(data, dict):
+            self.fail(where, f'expected a mapping with {", ".join(sorted(allowed))}')
+        unknown = set(data) - set(allowed)
+        if unknown:
+            self.fail(where, f'unknown field(s) {sorted(unknown)}; accepted: '
+                             f'{", ".join(sorted(allowed))}')
+        missing = [k for k in required if k not in data]
+        if missing:
+            self.fail(where, f'missing field(s) {missing}')
+        return data
+
+    def number(self, value, where, low=None, high=None, low_open=False, integer=False):
+        ok = not isinstance(value, bool) and isinstance(value, (int, float)) and \
+            math.isfinite(value) and (not integer or float(value).is_integer())
+        if ok and low is not None:
+            ok = value > low if low_open else value >= low
+        if ok and high is not None:
+            ok = value <= high
+        if not ok:
+            lo = '' if low is None else ('(' if low_open else '[') + str(low)
+            rng = f' in {lo}, {high}]' if high is not None else (
+                f' {">" if low_open else ">="} {low}' if low is not None else '')
+            self.fail(where, f'must be a finite {"integer" if integer else "number"}{rng}, '
+                             f'got {value!r}')
+        return int(value) if integer else float(value)
+
+    def angle(self, data, key, where, **kw):
+        """A field given as `key` (rad) or `key_deg` (deg): returns rad, or None if absent."""
+        if key in data and f'{key}_deg' in data:
+            self.fail(where, f'give {key} (rad) or {key}_deg (deg), not both')
+        if f'{key}_deg' in data:
+            if data[f'{key}_deg'] is None:
+                return None
+            return math.radians(self.number(data[f'{key}_deg'], f'{where}.{key}_deg', **kw))
+        if key in data:
+            if data[key] is None:
+                return None
+            return self.number(data[key], f'{where}.{key}', **kw)
+        return None
+
+    def matrix(self, value, where):
+        try:
+            arr = np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            self.fail(where, 'must be a numeric matrix')
+        if arr.ndim != 2 or not np.all(np.isfinite(arr)):
+            self.fail(where, f'must be a finite 2-D matrix, got shape {arr.shape}')
+        return arr
+
+
+TOP = {'name', 'description', 'duration', 'control_rate', 'integration_substeps', 'references',
+       'faults', 'actuators', 'sensors', 'controller', 'uncertainty'}
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario file (see the module docstring)."""
+    path = Path(path)
+    r = _Reader(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f'{path}: scenario file not found') from None
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f'{path}: not valid YAML ({exc})') from None
+    r.mapping(data, 'scenario', TOP, required=('name', 'duration', 'references'))
+    duration = r.number(data['duration'], 'duration', low=0, high=3600, low_open=True)
+    rate = r.number(data.get('control_rate', 100.0), 'control_rate', low=1, high=10000)
+    if not float(duration * rate).is_integer() and abs(duration * rate - round(duration * rate)) > 1e-6:
+        r.fail('duration', f'must be a whole number of control periods (1/{rate} s)')
+    substeps = r.number(data.get('integration_substeps', 2), 'integration_substeps', low=1,
+                        high=1000, integer=True)
+
+    act = r.mapping(data.get('actuators', {}) or {}, 'actuators',
+                    {'time_constant', 'limit', 'limit_deg', 'rate_limit', 'rate_limit_deg_s'})
+    limit = r.angle(act, 'limit', 'actuators', low=0, high=90, low_open=True)
+    if 'rate_limit' in act and 'rate_limit_deg_s' in act:
+        r.fail('actuators', 'give rate_limit (rad/s) or rate_limit_deg_s (deg/s), not both')
+    rate_limit = act.get('rate_limit')
+    if act.get('rate_limit_deg_s') is not None:
+        rate_limit = math.radians(r.number(act['rate_limit_deg_s'], 'actuators.rate_limit_deg_s',
+                                           low=0, low_open=True))
+    elif rate_limit is not None:
+        rate_limit = r.number(rate_limit, 'actuators.rate_limit', low=0, low_open=True)
+    actuators = ActuatorParams(
+        time_constant=r.number(act.get('time_constant', 0.05), 'actuators.time_constant', low=0,
+                               high=10, low_open=True),
+        limit=limit if limit is not None else math.radians(25.0),
+        rate_limit=rate_limit)
+
+    refs = data['references']
+    if not isinstance(refs, list):
+        r.fail('references', 'must be a list of {output, start, value | value_deg}')
+    steps = []
+    for i, ref in enumerate(refs):
+        where = f'references[{i}]'
+        r.mapping(ref, where, {'output', 'start', 'value', 'value_deg'}, required=('output', 'start'))
+        if ref['output'] not in OUTPUT_NAMES:
+            r.fail(f'{where}.output', f'unknown output {ref["output"]!r}; accepted: '
+                                      f'{", ".join(OUTPUT_NAMES)}')
+        start = r.number(ref['start'], f'{where}.start', low=0, high=duration)
+        value = r.angle(ref, 'value', where)
+        if value is None:
+            r.fail(where, 'needs value (rad) or value_deg (deg)')
+        if abs(value) > math.radians(20):
+            r.fail(where, f'a step of {math.degrees(value):.1f} deg is beyond +-20 deg, outside '
+                          f'the aircraft data')
+        steps.append(Step(OUTPUT_NAMES.index(ref['output']), start, value))
+
+    faults = []
+    for i, spec in enumerate(data.get('faults', []) or []):
+        where = f'faults[{i}]'
+        r.mapping(spec, where, {'actuators', 'type', 'start', 'duration', 'value', 'value_deg'},
+                  required=('actuators', 'type', 'start'))
+        value = spec.get('value')
+        if 'value_deg' in spec:
+            value = r.angle(spec, 'value', where)
+        try:
+            new = make_faults(spec['actuators'], spec['type'], spec['start'],
+                              spec.get('duration'), value, limit=actuators.limit)
+        except FaultSpecError as exc:
+            r.fail(where, str(exc))
+        if new[0].start > duration:
+            r.fail(f'{where}.start', f'{new[0].start} s is after the end of the run ({duration} s)')
+        faults.extend(new)
+    try:
+        check_conflicts(faults)
+    except FaultSpecError as exc:
+        r.fail('faults', str(exc))
+
+    sen = r.mapping(data.get('sensors', {}) or {}, 'sensors',
+                    {'noise_std', 'bias', 'delay_steps', 'seed'})
+    try:
+        sensors = SensorParams(**{k: (tuple(v) if isinstance(v, list) else v)
+                                  for k, v in sen.items()})
+    except (TypeError, ValueError) as exc:
+        r.fail('sensors', str(exc))
+
+    ctl = r.mapping(data.get('controller', {}) or {}, 'controller',
+                    {'anti_windup', 'tracking_time'})
+    anti_windup = ctl.get('anti_windup', 'back_calculation')
+    if anti_windup not in ANTI_WINDUP:
+        r.fail('controller.anti_windup', f'{anti_windup!r} unknown; accepted: '
+                                         f'{", ".join(ANTI_WINDUP)}')
+    tracking = r.number(ctl.get('tracking_time', 0.5), 'controller.tracking_time', low=0,
+                        low_open=True)
+
+    uncertainty, realisations = None, ()
+    if data.get('uncertainty') is not None:
+        u = r.mapping(data['uncertainty'], 'uncertainty', {'D', 'E1', 'E2', 'realisations'},
+                      required=('D', 'E1', 'E2', 'realisations'))
+        uncertainty = Uncertainty(r.matrix(u['D'], 'uncertainty.D'),
+                                  r.matrix(u['E1'], 'uncertainty.E1'),
+                                  r.matrix(u['E2'], 'uncertainty.E2'))
+        shape = uncertainty.shape_F
+        if not isinstance(u['realisations'], list) or not u['realisations']:
+            r.fail('uncertainty.realisations', 'must be a non-empty list of identity, '
+                                               'minus_identity or {random: {seed, hold}}')
+        reals = []
+        for i, spec in enumerate(u['realisations']):
+            where = f'uncertainty.realisations[{i}]'
+            if spec == 'identity':
+                reals.append(FRealisation('F=I', constant=np.eye(*shape)))
+            elif spec == 'minus_identity':
+                reals.append(FRealisation('F=-I', constant=-np.eye(*shape)))
+            elif isinstance(spec, dict) and set(spec) == {'random'}:
+                rnd = r.mapping(spec['random'], where + '.random', {'seed', 'hold'},
+                                required=('seed', 'hold'))
+                seed = r.number(rnd['seed'], where + '.random.seed', low=0, integer=True)
+                hold = r.number(rnd['hold'], where + '.random.hold', low=0, low_open=True,
+                                high=duration)
+                reals.append(FRealisation(f'random F (seed {seed}, hold {hold} s)', seed=seed,
+                                          hold=hold))
+            else:
+                r.fail(where, f'{spec!r} not understood; accepted: identity, minus_identity, '
+                              f'{{random: {{seed: s, hold: seconds}}}}')
+        realisations = tuple(reals)
+
+    return Scenario(name=str(data['name']), description=str(data.get('description', '')),
+                    duration=duration, control_rate=rate, references=tuple(steps),
+                    faults=tuple(faults), actuators=actuators, sensors=sensors,
+                    anti_windup=anti_windup, tracking_time=tracking, uncertainty=uncertainty,
+                    realisations=realisations, integration_substeps=substeps, path=str(path))
