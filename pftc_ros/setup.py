@@ -17,6 +17,9 @@ setup(
     description='Passive fault-tolerant flight control: fault sets, LMI synthesis (Theorem 1/2 of Yu and Zhang 2015, peak-to-peak and LQ/H-infinity baselines), certificates, gains files, and the controller node.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': ['pftc-design = pftc_ros.design:main'],
+        'console_scripts': [
+            'pftc-design = pftc_ros.design:main',
+            'pftc-report = pftc_ros.report:main',
+        ],
     },
 )

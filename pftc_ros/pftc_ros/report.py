@@ -1,0 +1,322 @@
+"""pftc-report: the paper's scenarios on its controllers, Tables 2 and 3 and Figs. 4-7 again.
+
+    pftc-report [--output-dir reports] [--config-dir config]
+
+Runs Scenario 1 with the Theorem 1 PFTC, the LQ/H-infinity PFTC and the nominal controller,
+and Scenario 2 with those and the Theorem 2 PFTC (every uncertainty realisation of the scenario
+file; the table shows the worst per metric), on the linear ADMIRE. Writes report.md (tables
+with the paper's figures beside ours, the rows won/tied/lost against the paper's proposed
+PFTC) and PNG figures, and prints where. Degrees and seconds in the tables and plots only.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from admire_sim_ros.linear_model import LinearAircraft, load_linear_model
+
+from .gains import GainsFileError, load_gains
+from .metrics import run_metrics, worst
+from .scenario import ScenarioError, load_scenario
+from .simulate import Run, simulate
+
+#: Controllers of the report: key -> (label, gains file name).
+CONTROLLERS = {
+    'pftc_t1': ('Theorem 1 PFTC', 'pftc_theorem1.json'),
+    'pftc_t2': ('Theorem 2 PFTC', 'pftc_theorem2.json'),
+    'lq_hinf': ('LQ/Hinf PFTC', 'lq_hinf_pftc.json'),
+    'nominal': ('nominal', 'nominal_p2p.json'),
+}
+SCENARIOS = {'scenario1': ('pftc_t1', 'lq_hinf', 'nominal'),
+             'scenario2': ('pftc_t1', 'pftc_t2', 'lq_hinf', 'nominal')}
+
+# The paper's Tables 2 and 3 (Yu & Zhang 2015): proposed PFTC, LQ/Hinf PFTC, nominal.
+# Each row: (normal, failure); ranges in deg, peaks in deg, times in s, overshoots in %.
+# None where the paper says "oscillatory" or "saturated".
+PAPER = {
+    'scenario1': {
+        'proposed': {'alpha_range': ((0, 5), (5, 5.5)), 'beta_range': ((0, 1.12), (0.96, 1)),
+                     'peak_RC': (-2.75, -4.39), 'peak_LC': (-4.64, -8.56),
+                     'alpha_times': (2.86, 1.17), 'alpha_overshoot': (0, 8),
+                     'beta_times': (3.12, 0.75), 'beta_overshoot': (11.7, 4)},
+        'lq_hinf': {'alpha_range': ((0, 5), (4.4, 5)), 'beta_range': ((0, 1.06), (0.86, 1)),
+                    'peak_RC': (-8.38, -4.42), 'peak_LC': (-12.75, -8.58),
+                    'alpha_times': (2.85, 2.35), 'alpha_overshoot': (0, 11.8),
+                    'beta_times': (3.38, 2.7), 'beta_overshoot': (5.6, 14.4)},
+        'nominal': {'alpha_range': ((0, 5), None), 'beta_range': ((0, 1), None),
+                    'peak_RC': (-2.21, None), 'peak_LC': (-5.36, None),
+                    'alpha_times': (2.64, None), 'alpha_overshoot': (0, None),
+                    'beta_times': (1.99, None), 'beta_overshoot': (0, None)},
+    },
+    'scenario2': {
+        'proposed': {'alpha_range': ((0, 5), (5, 5.5)), 'beta_range': ((0, 1.18), (0.96, 1)),
+                     'peak_RC': (-3.6, -4.04), 'peak_LC': (-4.8, -7.9),
+                     'alpha_times': (3.55, 1.4), 'alpha_overshoot': (0, 8.2),
+                     'beta_times': (3.15, 1.0), 'beta_overshoot': (18, 6)},
+        'lq_hinf': {'alpha_range': ((0, 5), (4.2, 5)), 'beta_range': ((0, 1.16), (0.82, 1)),
+                    'peak_RC': (-10.4, -4.05), 'peak_LC': (-14.5, -7.9),
+                    'alpha_times': (3.66, 2.95), 'alpha_overshoot': (0, 16),
+                    'beta_times': (4.75, 2.8), 'beta_overshoot': (16, 18)},
+        'nominal': {'alpha_range': ((0, 5), None), 'beta_range': ((0, 1.03), None),
+                    'peak_RC': (-2.6, None), 'peak_LC': (-5.7, None),
+                    'alpha_times': (3.35, None), 'alpha_overshoot': (0, None),
+                    'beta_times': (3.05, None), 'beta_overshoot': (2.5, None)},
+    },
+}
+PAPER_COLUMN = {'pftc_t1': 'proposed', 'pftc_t2': 'proposed', 'lq_hinf': 'lq_hinf',
+                'nominal': 'nominal'}
+ROWS = (('alpha_range', 'alpha range normal / failure (deg)'),
+        ('beta_range', 'beta range normal / failure (deg)'),
+        ('peak_RC', 'peak RC normal / failure (deg)'),
+        ('peak_LC', 'peak LC normal / failure (deg)'),
+        ('alpha_times', 'alpha settling / returning (s)'),
+        ('alpha_overshoot', 'alpha overshoot normal / failure (%)'),
+        ('beta_times', 'beta settling / returning (s)'),
+        ('beta_overshoot', 'beta overshoot normal / failure (%)'))
+
+
+def table_values(m) -> dict:
+    """Our metrics in the paper's row layout: row -> (normal, failure), paper units."""
+    deg = math.degrees
+
+    def rng(r):
+        return None if r is None or any(math.isnan(v) for v in r) else (deg(r[0]), deg(r[1]))
+
+    def peak(v):
+        return None if v is None or math.isnan(v) else deg(v)
+
+    a, b = m.outputs['alpha'], m.outputs['beta']
+    failed = m.status != 'ok'
+    return {
+        'alpha_range': (rng(a.range_normal), None if failed else rng(a.range_failure)),
+        'beta_range': (rng(b.range_normal), None if failed else rng(b.range_failure)),
+        'peak_RC': (peak(m.peak_normal['RC']), None if failed else peak(m.peak_failure['RC'])),
+        'peak_LC': (peak(m.peak_normal['LC']), None if failed else peak(m.peak_failure['LC'])),
+        'alpha_times': (a.settling_time, a.returning_time),
+        'alpha_overshoot': (a.overshoot_normal, None if failed else a.overshoot_failure),
+        'beta_times': (b.settling_time, b.returning_time),
+        'beta_overshoot': (b.overshoot_normal, None if failed else b.overshoot_failure),
+    }
+
+
+def _badness(row, value, reference):
+    """A number where smaller is better, for comparing one cell with the paper's."""
+    if value is None:
+        return math.inf
+    if row.endswith('_range'):
+        lo, hi = value
+        # excursion beyond [0, r] before the failure, deviation from r after it: the same
+        # formula, since r is the top of the normal range and the centre after the failure
+        return max(abs(hi - reference), abs(lo - reference)) if reference is not None else hi
+    return abs(value)
+
+
+def compare(ours: dict, paper: dict, r_deg: dict):
+    """Per cell: 'won', 'tied' or 'lost' against the paper (ties within 2 % or 0.01)."""
+    out = {}
+    for row, _ in ROWS:
+        cells = []
+        for k in (0, 1):
+            p = paper[row][k]
+            if p is None:
+                cells.append(None)
+                continue
+            ref = None
+            if row.endswith('_range'):
+                ref = r_deg[row.split('_')[0]] if k == 1 else None
+            if row.endswith('_range') and k == 0:
+                # normal range: the excursion above the reference (overshoot) counts
+                r = r_deg[row.split('_')[0]]
+                ours_b = None if ours[row][k] is None else max(ours[row][k][1] - r, -ours[row][k][0], 0)
+                paper_b = max(p[1] - r, -p[0], 0)
+            else:
+                ours_b = _badness(row, ours[row][k], ref)
+                paper_b = _badness(row, p, ref)
+            if ours_b is None:
+                ours_b = math.inf
+            if abs(ours_b - paper_b) <= max(0.01, 0.02 * abs(paper_b)):
+                cells.append('tied')
+            else:
+                cells.append('won' if ours_b < paper_b else 'lost')
+        out[row] = tuple(cells)
+    return out
+
+
+def _fmt(row, v, status=None):
+    if v is None:
+        return status or 'n/a'
+    if row.endswith('_range'):
+        return f'[{v[0]:.2f}, {v[1]:.2f}]'
+    if row.endswith('overshoot'):
+        return f'{v:.1f} %'
+    return f'{v:.2f}'
+
+
+@dataclass
+class ControllerRun:
+    key: str
+    scenario: str
+    results: list          # simulate.Result, one per realisation
+    metrics: object        # worst over realisations
+
+
+def run_scenarios(config_dir: Path) -> dict:
+    """Simulate every (scenario, controller) of the report: {(scenario, key): ControllerRun}."""
+    model = load_linear_model(config_dir / 'admire' / 'admire_linear.json')
+    gains = {k: load_gains(config_dir / 'gains' / f, model) for k, (_, f) in CONTROLLERS.items()}
+    out = {}
+    for name, keys in SCENARIOS.items():
+        scenario = load_scenario(config_dir / 'scenarios' / f'{name}.yaml')
+        plant = LinearAircraft(model, scenario.uncertainty)
+        reals = scenario.realisations or (None,)
+        runs = [Run(f'{name}/{k}/{r.name if r else "nominal model"}', scenario, gains[k].K, r,
+                    labels={'controller': k, 'realisation': r.name if r else None})
+                for k in keys for r in reals]
+        results = simulate(plant, runs)
+        for k in keys:
+            mine = [res for res in results if res.run.labels['controller'] == k]
+            out[(name, k)] = ControllerRun(k, name, mine, worst([run_metrics(r) for r in mine]))
+    return out
+
+
+def _plot(runs, scenario_name, path_outputs, path_surfaces):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    styles = {'pftc_t1': ('tab:blue', '-'), 'pftc_t2': ('tab:green', '-'),
+              'lq_hinf': ('tab:orange', '--'), 'nominal': ('tab:red', '-.')}
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    surf, saxes = plt.subplots(3, 2, figsize=(10, 8), sharex=True)
+    first = None
+    for cr in runs:
+        # the realisation with the largest alpha deviation after the failure
+        res = max(cr.results, key=lambda r: np.nanmax(np.abs(r.x[:, 0] - r.y_ref[:, 0])))
+        first = first or res
+        color, ls = styles[cr.key]
+        label = CONTROLLERS[cr.key][0]
+        if res.run.realisation is not None:
+            label += f' ({res.run.realisation.name})'
+        for j, ax in enumerate(axes):
+            ax.plot(res.t, np.degrees(res.x[:, j]), color=color, ls=ls, label=label)
+        for i, ax in enumerate(saxes.T.flat):
+            ax.plot(res.t, np.degrees(res.delta[:, i]), color=color, ls=ls, label=label)
+    s = first.run.scenario
+    for j, (ax, name) in enumerate(zip(axes, ('alpha', 'beta'))):
+        ax.plot(first.t, np.degrees(first.y_ref[:, j]), 'k:', label='reference')
+        ax.set_ylabel(f'{name} (deg)')
+    for ax in list(axes) + list(saxes.flat):
+        if s.failure_time is not None:
+            ax.axvline(s.failure_time, color='grey', lw=0.8)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7, loc='lower right')
+    axes[0].set_title(f'{scenario_name}: outputs (elevons fail at {s.failure_time} s)')
+    axes[-1].set_xlabel('time (s)')
+    lim = math.degrees(s.actuators.limit)
+    from admire_sim_ros.linear_model import INPUT_NAMES
+    for i, ax in enumerate(saxes.T.flat):
+        ax.axhline(lim, color='k', lw=0.6, ls=':')
+        ax.axhline(-lim, color='k', lw=0.6, ls=':')
+        ax.set_ylabel(f'{INPUT_NAMES[i]} (deg)')
+        ax.set_ylim(-lim * 1.15, lim * 1.15)
+    for ax in saxes[-1]:
+        ax.set_xlabel('time (s)')
+    saxes[0, 0].legend(fontsize=6, loc='lower left')
+    surf.suptitle(f'{scenario_name}: surface positions (limits dotted)')
+    fig.tight_layout()
+    surf.tight_layout()
+    fig.savefig(path_outputs, dpi=110)
+    surf.savefig(path_surfaces, dpi=110)
+    plt.close(fig)
+    plt.close(surf)
+
+
+def write_report(out_dir: Path, runs: dict, elapsed: float) -> Path:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    lines = ['# Scenario report: the paper\'s Tables 2 and 3, regenerated', '',
+             'Linear ADMIRE (Mach 0.45, 3000 m), actuators 1/(0.05 s + 1) limited to +-25 deg, '
+             '100 Hz control, RK4 integration. Metrics as defined in `pftc_ros/metrics.py`; '
+             'each cell is ours | the paper\'s. Scenario 2: the worst value per metric over '
+             'the uncertainty realisations listed.', '']
+    for scen, keys in SCENARIOS.items():
+        table = 'Table 2' if scen == 'scenario1' else 'Table 3'
+        s = runs[(scen, keys[0])].results[0].run.scenario
+        r_deg = {'alpha': math.degrees(s.reference([s.duration])[0, 0]),
+                 'beta': math.degrees(s.reference([s.duration])[0, 1])}
+        lines += [f'## {scen} ({table}): {s.description}', '']
+        if s.realisations:
+            lines += ['Realisations: ' + ', '.join(r.name for r in s.realisations) + '.', '']
+        header = '| metric | ' + ' | '.join(CONTROLLERS[k][0] for k in keys) + ' |'
+        lines += [header, '|---' * (len(keys) + 1) + '|']
+        values = {k: table_values(runs[(scen, k)].metrics) for k in keys}
+        for row, label in ROWS:
+            cells = []
+            for k in keys:
+                m = runs[(scen, k)].metrics
+                paper = PAPER[scen][PAPER_COLUMN[k]][row]
+                ours = ' / '.join(_fmt(row, v, m.status if i == 1 else None)
+                                  for i, v in enumerate(values[k][row]))
+                theirs = ' / '.join(_fmt(row, v, 'osc./sat.') for v in paper)
+                cells.append(f'{ours} \\| {theirs}')
+            lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+        lines.append('')
+        for k in keys:
+            m = runs[(scen, k)].metrics
+            extra = [f'status after the failure: {m.status}']
+            if m.diverged:
+                extra.append(f'diverged at {m.diverged[0]:.2f} s ({m.diverged[1]})')
+            extra.append('saturated: ' + ('yes' if m.saturated_normal or m.saturated_failure
+                                          else 'no'))
+            peaks = ', '.join(f'{a} {math.degrees(v):.2f}' for a, v in m.peak_failure.items()
+                              if v is not None)
+            lines.append(f'- {CONTROLLERS[k][0]}: ' + '; '.join(extra)
+                         + (f'; peak deflections after the failure (deg): {peaks}' if peaks else ''))
+        lines.append('')
+        for k in ('pftc_t1', 'pftc_t2'):
+            if k not in keys or (scen == 'scenario1' and k == 'pftc_t2'):
+                continue
+            verdict = compare(values[k], PAPER[scen]['proposed'], r_deg)
+            counts = {w: sum(c.count(w) for c in verdict.values()) for w in ('won', 'tied', 'lost')}
+            lost = [f'{label.split(" (")[0]} ({"normal" if i == 0 else "failure"})'
+                    for row, label in ROWS for i, c in enumerate(verdict[row]) if c == 'lost']
+            lines.append(f'{CONTROLLERS[k][0]} against the paper\'s proposed PFTC: '
+                         f'{counts["won"]} won, {counts["tied"]} tied, {counts["lost"]} lost'
+                         + (f' (lost: {", ".join(lost)})' if lost else '') + '.')
+            lines.append('')
+        fo, fs = f'{scen}_outputs.png', f'{scen}_surfaces.png'
+        _plot([runs[(scen, k)] for k in keys], scen, out_dir / fo, out_dir / fs)
+        lines += [f'![{scen} outputs]({fo})', '', f'![{scen} surfaces]({fs})', '']
+    lines.append(f'Simulated and written in {elapsed:.1f} s.')
+    path = out_dir / 'report.md'
+    path.write_text('\n'.join(lines) + '\n')
+    return path
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog='pftc-report', description=__doc__.splitlines()[0])
+    parser.add_argument('--output-dir', type=Path, default=Path('reports'),
+                        help='where report.md and the figures go (default: reports/)')
+    parser.add_argument('--config-dir', type=Path, default=Path('config'),
+                        help='the configuration folder (model, gains, scenarios)')
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    try:
+        runs = run_scenarios(args.config_dir)
+    except (GainsFileError, ScenarioError, OSError) as exc:
+        print(f'pftc-report: {exc}', file=sys.stderr)
+        return 2
+    path = write_report(args.output_dir, runs, time.perf_counter() - t0)
+    print(f'pftc-report: wrote {path} and {len(SCENARIOS) * 2} figures in {args.output_dir} '
+          f'({time.perf_counter() - t0:.1f} s)')
+    print(path.read_text().split('## ')[1].split('![')[0])
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
