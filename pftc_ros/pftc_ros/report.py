@@ -163,7 +163,8 @@ class ControllerRun:
     key: str
     scenario: str
     results: list          # simulate.Result, one per realisation
-    metrics: object        # worst over realisations
+    metrics: object        # worst over the constant realisations (or the nominal model)
+    varying: list          # (Result, RunMetrics) of the time-varying realisations
 
 
 def run_scenarios(config_dir: Path) -> dict:
@@ -181,8 +182,26 @@ def run_scenarios(config_dir: Path) -> dict:
         results = simulate(plant, runs)
         for k in keys:
             mine = [res for res in results if res.run.labels['controller'] == k]
-            out[(name, k)] = ControllerRun(k, name, mine, worst([run_metrics(r) for r in mine]))
+            const = [r for r in mine if r.run.realisation is None or
+                     not r.run.realisation.time_varying]
+            varying = [(r, run_metrics(r)) for r in mine if r not in const]
+            out[(name, k)] = ControllerRun(k, name, mine, worst([run_metrics(r) for r in const]),
+                                           varying)
     return out
+
+
+def varying_summary(res, t_settle: float) -> dict:
+    """Under a time-varying F: largest |y - r| (deg) from t_settle on, before and after the
+    failure; largest |canard| (deg); whether the run stayed in the model's domain."""
+    t, s = res.t, res.run.scenario
+    tf = s.failure_time if s.failure_time is not None else math.inf
+    err = np.degrees(np.abs(res.x[:, :2] - res.y_ref))
+    pre = (t >= t_settle) & (t < tf)
+    post = t >= tf
+    return {'stable': res.diverged is None,
+            'dev_normal': np.nanmax(err[pre], axis=0),
+            'dev_failure': np.nanmax(err[post], axis=0) if post.any() else None,
+            'canards': np.degrees(np.nanmax(np.abs(res.delta[:, :2]), axis=0))}
 
 
 def _plot(runs, scenario_name, path_outputs, path_surfaces):
@@ -251,7 +270,9 @@ def write_report(out_dir: Path, runs: dict, elapsed: float) -> Path:
                  'beta': math.degrees(s.reference([s.duration])[0, 1])}
         lines += [f'## {scen} ({table}): {s.description}', '']
         if s.realisations:
-            lines += ['Realisations: ' + ', '.join(r.name for r in s.realisations) + '.', '']
+            const = [r.name for r in s.realisations if not r.time_varying]
+            lines += ['Table rows: worst over the constant realisations ' + ', '.join(const)
+                      + '. Time-varying realisations are summarised below the table.', '']
         header = '| metric | ' + ' | '.join(CONTROLLERS[k][0] for k in keys) + ' |'
         lines += [header, '|---' * (len(keys) + 1) + '|']
         values = {k: table_values(runs[(scen, k)].metrics) for k in keys}
@@ -278,6 +299,22 @@ def write_report(out_dir: Path, runs: dict, elapsed: float) -> Path:
             lines.append(f'- {CONTROLLERS[k][0]}: ' + '; '.join(extra)
                          + (f'; peak deflections after the failure (deg): {peaks}' if peaks else ''))
         lines.append('')
+        if any(runs[(scen, k)].varying for k in keys):
+            t_settle = s.step_time + 5.0
+            lines += [f'Time-varying F (the 5 % band metrics do not apply: F keeps moving the '
+                      f'outputs). Largest |alpha - ref|, |beta - ref| from {t_settle:.0f} s to the '
+                      f'failure and after it, and largest |RC|, |LC|, all deg:', '',
+                      '| controller | realisation | in domain | before the failure | after it '
+                      '| canards |', '|---|---|---|---|---|---|']
+            for k in keys:
+                for res, _ in runs[(scen, k)].varying:
+                    v = varying_summary(res, t_settle)
+                    pair = lambda a: 'n/a' if a is None else f'{a[0]:.2f}, {a[1]:.2f}'  # noqa: E731
+                    lines.append(f'| {CONTROLLERS[k][0]} | {res.run.realisation.name} | '
+                                 f'{"yes" if v["stable"] else "no: " + res.diverged[1]} | '
+                                 f'{pair(v["dev_normal"])} | {pair(v["dev_failure"])} | '
+                                 f'{pair(v["canards"])} |')
+            lines.append('')
         for k in ('pftc_t1', 'pftc_t2'):
             if k not in keys or (scen == 'scenario1' and k == 'pftc_t2'):
                 continue
@@ -292,7 +329,7 @@ def write_report(out_dir: Path, runs: dict, elapsed: float) -> Path:
         fo, fs = f'{scen}_outputs.png', f'{scen}_surfaces.png'
         _plot([runs[(scen, k)] for k in keys], scen, out_dir / fo, out_dir / fs)
         lines += [f'![{scen} outputs]({fo})', '', f'![{scen} surfaces]({fs})', '']
-    lines.append(f'Simulated and written in {elapsed:.1f} s.')
+    lines.append(f'Simulated in {elapsed:.1f} s (wall time, before plotting).')
     path = out_dir / 'report.md'
     path.write_text('\n'.join(lines) + '\n')
     return path

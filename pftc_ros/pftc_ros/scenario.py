@@ -19,7 +19,8 @@ file by hand) which are converted on load.
     controller: {anti_windup: back_calculation, tracking_time: 0.5}
     uncertainty:                   # optional: [dA, dB] = D F [E1, E2]
       D: ..., E1: ..., E2: ...
-      realisations: [identity, minus_identity, {random: {seed: 1, hold: 0.5}}]
+      realisations: [identity, minus_identity, {random_constant: {seed: 3}},
+                     {random: {seed: 1, hold: 0.5}}]    # constant F, or redrawn every hold s
 """
 from __future__ import annotations
 
@@ -53,13 +54,18 @@ class Step:
 
 @dataclass(frozen=True)
 class FRealisation:
-    """One uncertainty realisation: constant F, or random F of spectral norm 1 redrawn every
-    `hold` seconds (piecewise constant) from `seed`."""
+    """One uncertainty realisation: a constant F (identity, minus identity, or random of
+    spectral norm 1), or a time-varying F: random of spectral norm 1, redrawn every `hold`
+    seconds (piecewise constant) from `seed`."""
 
     name: str
     constant: np.ndarray | None = None
     seed: int | None = None
     hold: float | None = None
+
+    @property
+    def time_varying(self) -> bool:
+        return self.constant is None
 
     def sequence(self, shape, n_steps: int, period: float) -> np.ndarray:
         """F for every control period: (n_steps, p, q)."""
@@ -296,6 +302,13 @@ def load_scenario(path) -> Scenario:
                 reals.append(FRealisation('F=I', constant=np.eye(*shape)))
             elif spec == 'minus_identity':
                 reals.append(FRealisation('F=-I', constant=-np.eye(*shape)))
+            elif isinstance(spec, dict) and set(spec) == {'random_constant'}:
+                rnd = r.mapping(spec['random_constant'], where + '.random_constant', {'seed'},
+                                required=('seed',))
+                seed = r.number(rnd['seed'], where + '.random_constant.seed', low=0, integer=True)
+                F = np.random.default_rng(seed).standard_normal(shape)
+                reals.append(FRealisation(f'constant random F (seed {seed})',
+                                          constant=F / np.linalg.norm(F, 2)))
             elif isinstance(spec, dict) and set(spec) == {'random'}:
                 rnd = r.mapping(spec['random'], where + '.random', {'seed', 'hold'},
                                 required=('seed', 'hold'))
@@ -306,6 +319,7 @@ def load_scenario(path) -> Scenario:
                                           hold=hold))
             else:
                 r.fail(where, f'{spec!r} not understood; accepted: identity, minus_identity, '
+                              f'{{random_constant: {{seed: s}}}}, '
                               f'{{random: {{seed: s, hold: seconds}}}}')
         realisations = tuple(reals)
 

@@ -1,0 +1,75 @@
+"""Table 2/3 metrics on synthetic signals with known answers."""
+import math
+
+import numpy as np
+import pytest
+
+from pftc_ros.metrics import output_metrics
+
+T = np.linspace(0, 20, 20001)          # 1 ms samples
+TS, TF, R = 1.0, 10.0, 0.1
+
+
+def first_order(tau):
+    return np.where(T >= TS, R * (1 - np.exp(-(T - TS) / tau)), 0.0)
+
+
+def test_first_order_settling_is_tau_ln20_and_no_overshoot():
+    m = output_metrics(T, first_order(0.5), R, TS, TF)
+    assert m.settling_time == pytest.approx(0.5 * math.log(20), abs=1e-4)
+    assert m.overshoot_normal == 0.0
+    assert m.range_normal == pytest.approx((0.0, R), abs=1e-6)
+    assert m.returning_time == 0.0 and m.status == 'ok'
+
+
+def test_second_order_overshoot_matches_the_formula():
+    zeta, wn = 0.3, 4.0
+    wd = wn * math.sqrt(1 - zeta**2)
+    s = np.clip(T - TS, 0, None)
+    y = R * (1 - np.exp(-zeta * wn * s) * (np.cos(wd * s) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * s)))
+    m = output_metrics(T, y, R, TS, TF)
+    assert m.overshoot_normal == pytest.approx(100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2)), rel=1e-4)
+    # settling: the last time the envelope-modulated error leaves the 5 % band (checked by brute force)
+    outside = np.abs(y - R) > 0.05 * R
+    last_out = T[np.flatnonzero(outside & (T < TF))[-1]]
+    assert m.settling_time == pytest.approx(last_out - TS, abs=2e-3)
+
+
+def test_returning_time_and_failure_overshoot_of_a_decaying_deviation():
+    A, tau2 = 0.3 * R, 0.4                # 30 % deviation decaying with 0.4 s
+    y = first_order(0.2) + np.where(T >= TF, A * np.exp(-(T - TF) / tau2), 0.0)
+    m = output_metrics(T, y, R, TS, TF)
+    assert m.returning_time == pytest.approx(tau2 * math.log(A / (0.05 * R)), abs=1e-3)
+    assert m.overshoot_failure == pytest.approx(30.0, rel=1e-3)
+    assert m.range_failure[1] == pytest.approx(R + A, rel=1e-6)
+
+
+def test_negative_reference_and_deviation_below():
+    y = -first_order(0.3)
+    m = output_metrics(T, y, -R, TS, TF)
+    assert m.settling_time == pytest.approx(0.3 * math.log(20), abs=1e-4)
+    assert m.overshoot_normal == 0.0
+
+
+def test_sustained_oscillation_after_the_failure_is_reported():
+    y = first_order(0.2) + np.where(T >= TF, 0.5 * R * np.sin(3 * (T - TF)), 0.0)
+    m = output_metrics(T, y, R, TS, TF)
+    assert m.status == 'oscillatory' and m.returning_time is None
+
+
+def test_slow_drift_is_not_returned_but_not_oscillatory():
+    y = first_order(0.2) + np.where(T >= TF, 0.02 * R * (T - TF), 0.0)
+    m = output_metrics(T, y, R, TS, TF)
+    assert m.status == 'not returned'
+
+
+def test_stopped_run_is_diverged():
+    y = first_order(0.2)
+    y[T > 12.0] = np.nan
+    m = output_metrics(T, y, R, TS, TF)
+    assert m.status == 'diverged' and m.returning_time is None
+
+
+def test_zero_reference_is_refused():
+    with pytest.raises(ValueError, match='nonzero reference'):
+        output_metrics(T, first_order(0.2), 0.0, TS, TF)

@@ -1,0 +1,83 @@
+"""Scenario files: the paper's load as the paper describes them; bad ones are refused with a
+message naming the file, the field and what is accepted."""
+import math
+
+import pytest
+import yaml
+
+from pftc_ros.scenario import ScenarioError, load_scenario
+
+
+def test_paper_scenarios(config_dir):
+    s1 = load_scenario(config_dir / 'scenarios' / 'scenario1.yaml')
+    assert s1.duration == 20.0 and s1.n_steps == 2000 and s1.period == 0.01
+    assert s1.step_time == 1.0 and s1.failure_time == 10.0
+    assert sorted(f.actuator_name for f in s1.faults) == ['LIE', 'LOE', 'RIE', 'ROE']
+    assert all(f.type == 'outage' and f.duration is None for f in s1.faults)
+    ref = s1.reference([0.5, 1.0, 19.0])
+    assert ref[0].tolist() == [0, 0]
+    assert ref[2] == pytest.approx([math.radians(5), math.radians(1)])
+    assert s1.actuators.limit == pytest.approx(math.radians(25)) and s1.uncertainty is None
+    s2 = load_scenario(config_dir / 'scenarios' / 'scenario2.yaml')
+    assert [r.name for r in s2.realisations][:2] == ['F=I', 'F=-I'] and len(s2.realisations) == 4
+    F = s2.realisations[2].sequence((2, 2), 2000, 0.01)
+    assert F.shape == (2000, 2, 2)
+    import numpy as np
+    assert np.allclose(np.linalg.norm(F, ord=2, axis=(1, 2)), 1.0)
+    assert not np.allclose(F[0], F[-1])                         # time-varying
+
+
+BASE = {'name': 't', 'duration': 5.0, 'references': [{'output': 'alpha', 'start': 1.0,
+                                                       'value_deg': 2.0}]}
+
+
+def _load(tmp_path, **changes):
+    data = dict(BASE)
+    data.update(changes)
+    p = tmp_path / 'scenario.yaml'
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+@pytest.mark.parametrize('changes, field, message', [
+    ({'faults': [{'actuators': 'rudder', 'type': 'outage', 'start': 1.0}]},
+     r'faults\[0\]', "unknown actuator 'rudder'; accepted: rc, lc, roe, rie, lie, loe"),
+    ({'faults': [{'actuators': 'rc', 'type': 'melt', 'start': 1.0}]},
+     r'faults\[0\]', "unknown fault type 'melt'; accepted: outage, loss_of_effectiveness"),
+    ({'faults': [{'actuators': 'rc', 'type': 'loss_of_effectiveness', 'start': 1.0, 'value': 1.5}]},
+     r'faults\[0\]', r'remaining effectiveness, in \[0, 1\)'),
+    ({'faults': [{'actuators': 'rc', 'type': 'hardover', 'start': 1.0, 'value_deg': 40}]},
+     r'faults\[0\]', 'hardover value must be a deflection within'),
+    ({'faults': [{'actuators': 'rc', 'type': 'outage', 'start': 9.0}]},
+     r'faults\[0\].start', r'after the end of the run \(5.0 s\)'),
+    ({'faults': [{'actuators': 'rc', 'type': 'outage', 'start': 1.0},
+                 {'actuators': 'canards', 'type': 'stuck', 'start': 2.0}]},
+     'faults', 'conflicting faults on RC'),
+    ({'faults': [{'actuators': 'rc', 'type': 'outage'}]},
+     r'faults\[0\]', r"missing field\(s\) \['start'\]"),
+    ({'references': [{'output': 'gamma', 'start': 1.0, 'value': 0.1}]},
+     r'references\[0\].output', "unknown output 'gamma'; accepted: alpha, beta"),
+    ({'references': [{'output': 'alpha', 'start': 7.0, 'value': 0.1}]},
+     r'references\[0\].start', r'in \[0, 5.0\]'),
+    ({'references': [{'output': 'alpha', 'start': 1.0, 'value': float('nan')}]},
+     r'references\[0\].value', 'must be a finite number'),
+    ({'duration': -1}, 'duration', 'must be a finite number'),
+    ({'actuators': {'limit_deg': 25, 'limit': 0.4}}, 'actuators', 'not both'),
+    ({'sensors': {'delay_steps': 2.5}}, 'sensors', 'delay_steps must be an integer'),
+    ({'uncertainty': {'D': [[1]], 'E1': [[1]], 'E2': [[1]], 'realisations': ['sometimes']}},
+     r'uncertainty.realisations\[0\]', "'sometimes' not understood"),
+    ({'colour': 'red'}, 'scenario', r"unknown field\(s\) \['colour'\]"),
+])
+def test_bad_scenarios_are_refused_naming_file_and_field(tmp_path, changes, field, message):
+    path = _load(tmp_path, **changes)
+    with pytest.raises(ScenarioError, match=f'{path}: {field}: .*{message}'):
+        load_scenario(path)
+
+
+def test_missing_and_malformed_files(tmp_path):
+    with pytest.raises(ScenarioError, match='not found'):
+        load_scenario(tmp_path / 'nope.yaml')
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('name: [unclosed')
+    with pytest.raises(ScenarioError, match='not valid YAML'):
+        load_scenario(bad)
