@@ -19,8 +19,9 @@ def test_paper_scenarios(config_dir):
     assert ref[2] == pytest.approx([math.radians(5), math.radians(1)])
     assert s1.actuators.limit == pytest.approx(math.radians(25)) and s1.uncertainty is None
     s2 = load_scenario(config_dir / 'scenarios' / 'scenario2.yaml')
-    assert [r.name for r in s2.realisations][:2] == ['F=I', 'F=-I'] and len(s2.realisations) == 4
-    F = s2.realisations[2].sequence((2, 2), 2000, 0.01)
+    assert [r.name for r in s2.realisations][:2] == ['F=I', 'F=-I'] and len(s2.realisations) == 6
+    assert [r.time_varying for r in s2.realisations] == [False] * 4 + [True] * 2
+    F = s2.realisations[4].sequence((2, 2), 2000, 0.01)
     assert F.shape == (2000, 2, 2)
     import numpy as np
     assert np.allclose(np.linalg.norm(F, ord=2, axis=(1, 2)), 1.0)
