@@ -20,6 +20,7 @@ setup(
         'console_scripts': [
             'pftc-design = pftc_ros.design:main',
             'pftc-report = pftc_ros.report:main',
+            'pftc-sweep = pftc_ros.sweep:main',
         ],
     },
 )

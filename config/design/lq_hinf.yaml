@@ -12,6 +12,6 @@ lq_hinf:
   state_weights: [10, 10, 1, 1, 0.1, 0.1, 0.1]
   input_weights: [1, 1, 1, 1, 1, 1]
   rho: 1.0
-  # Same guaranteed decay as the PFTC's lambda lower bound (1.4 / 2 = 0.7 1/s).
-  min_decay_rate: 0.7
+  # Same guaranteed decay as the PFTC's lambda lower bound (1.8 / 2 = 0.9 1/s).
+  min_decay_rate: 0.9
 output: ../gains/lq_hinf_pftc.json
