@@ -129,7 +129,7 @@ def run_metrics(result) -> RunMetrics:
     r_final = result.y_ref[-1]
     outputs = {}
     for j, name in enumerate(OUTPUT_NAMES):
-        outputs[name] = output_metrics(t, result.x[:, j], float(r_final[j]), t_step, t_fail)
+        outputs[name] = output_metrics(t, result.y[:, j], float(r_final[j]), t_step, t_fail)
     normal = t < (t_fail if t_fail is not None else math.inf)
     limit = s.actuators.limit
     at_limit = result.saturated | (np.abs(result.delta) >= limit * (1 - 1e-9))

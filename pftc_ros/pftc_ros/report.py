@@ -195,7 +195,7 @@ def varying_summary(res, t_settle: float) -> dict:
     failure; largest |canard| (deg); whether the run stayed in the model's domain."""
     t, s = res.t, res.run.scenario
     tf = s.failure_time if s.failure_time is not None else math.inf
-    err = np.degrees(np.abs(res.x[:, :2] - res.y_ref))
+    err = np.degrees(np.abs(res.y[:, :2] - res.y_ref))
     pre = (t >= t_settle) & (t < tf)
     post = t >= tf
     return {'stable': res.diverged is None,
@@ -216,14 +216,14 @@ def _plot(runs, scenario_name, path_outputs, path_surfaces):
     first = None
     for cr in runs:
         # the realisation with the largest alpha deviation after the failure
-        res = max(cr.results, key=lambda r: np.nanmax(np.abs(r.x[:, 0] - r.y_ref[:, 0])))
+        res = max(cr.results, key=lambda r: np.nanmax(np.abs(r.y[:, 0] - r.y_ref[:, 0])))
         first = first or res
         color, ls = styles[cr.key]
         label = CONTROLLERS[cr.key][0]
         if res.run.realisation is not None:
             label += f' ({res.run.realisation.name})'
         for j, ax in enumerate(axes):
-            ax.plot(res.t, np.degrees(res.x[:, j]), color=color, ls=ls, label=label)
+            ax.plot(res.t, np.degrees(res.y[:, j]), color=color, ls=ls, label=label)
         for i, ax in enumerate(saxes.T.flat):
             ax.plot(res.t, np.degrees(res.delta[:, i]), color=color, ls=ls, label=label)
     s = first.run.scenario

@@ -43,7 +43,9 @@ class Run:
 class Result:
     """Recorded signals of one run, at every control sample t_k = k T, k = 0..n_steps.
 
-    x (n+1, 5) true state, y_ref (n+1, 2), u_cmd (n+1, 6) commands, delta (n+1, 6) surface
+    x (n+1, n_states) true plant state; y (n+1, 5) its [alpha, beta, p, q, r] as the controller
+    sees them without sensor errors (perturbations from trim; equal to x for the linear plant);
+    y_ref (n+1, 2), u_cmd (n+1, 6) commands, delta (n+1, 6) surface
     positions, u_eff (n+1, 6) effective deflections l * delta, effectiveness (n+1, 6),
     saturated (n+1, 6) command beyond the limit; all rad, rad/s. The command at t_k is the one
     held over [t_k, t_k+1) (the last one is repeated).
@@ -52,6 +54,7 @@ class Result:
     run: Run
     t: np.ndarray
     x: np.ndarray
+    y: np.ndarray
     y_ref: np.ndarray
     u_cmd: np.ndarray
     delta: np.ndarray
@@ -121,7 +124,7 @@ def _simulate_batch(plant, runs, check_every):
     x = plant.initial_state(N)
     delta = np.zeros((N, m))
     rec = {name: np.full((N, n_steps + 1, width), np.nan) for name, width in
-           (('x', n), ('u_cmd', m), ('delta', m), ('u_eff', m), ('effectiveness', m))}
+           (('x', n), ('y', 5), ('u_cmd', m), ('delta', m), ('u_eff', m), ('effectiveness', m))}
     saturated = np.zeros((N, n_steps + 1, m), dtype=bool)
     alive = np.ones(N, dtype=bool)
     diverged = [None] * N
@@ -140,6 +143,7 @@ def _simulate_batch(plant, runs, check_every):
             y = np.vstack([s.measure(y_true[j:j + 1]) for j, s in enumerate(sensors)])
         u, sat = law.step(y_ref[:, k], y)
         rec['x'][:, k] = x
+        rec['y'][:, k] = y_true
         rec['u_cmd'][:, k] = u
         rec['delta'][:, k] = delta
         rec['u_eff'][:, k] = faults.effectiveness * delta
@@ -170,7 +174,8 @@ def _simulate_batch(plant, runs, check_every):
                 # records stay NaN from here on.
                 x[bad] = rec['x'][bad, k]
                 delta[bad] = rec['delta'][bad, k]
-    return [Result(run=runs[j], t=t, x=rec['x'][j], y_ref=y_ref[j], u_cmd=rec['u_cmd'][j],
+    return [Result(run=runs[j], t=t, x=rec['x'][j], y=rec['y'][j], y_ref=y_ref[j],
+                   u_cmd=rec['u_cmd'][j],
                    delta=rec['delta'][j], u_eff=rec['u_eff'][j],
                    effectiveness=rec['effectiveness'][j], saturated=saturated[j],
                    diverged=diverged[j]) for j in range(N)]
