@@ -17,6 +17,8 @@ setup(
     description='ADMIRE aircraft models (linear 5-state at Mach 0.45 / 3000 m; nonlinear 6-DOF to come), actuators and sensors, and their ROS 2 nodes.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'admire-linearise = admire_sim_ros.linearise:main',
+        ],
     },
 )

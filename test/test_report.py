@@ -9,17 +9,20 @@ from pftc_ros.metrics import run_metrics
 def test_report_writes_tables_and_figures(tmp_path, config_dir, capsys):
     assert main(['--output-dir', str(tmp_path), '--config-dir', str(config_dir)]) == 0
     out = capsys.readouterr().out
-    assert f'wrote {tmp_path / "report.md"}' in out
+    assert f'wrote {tmp_path / "report.md"} and 8 figures' in out
     text = (tmp_path / 'report.md').read_text()
     assert '## scenario1 (Table 2)' in text and '## scenario2 (Table 3)' in text
     for _, label in ROWS:
-        assert text.count(label) == 2
+        assert text.count(label) == 4          # linear and 6-DOF, both scenarios
     assert 'nominal: status after the failure: diverged' in text
     assert 'Theorem 1 PFTC: status after the failure: ok; saturated: no' in text
     assert 'Theorem 2 PFTC: status after the failure: ok; saturated: no' in text
     assert "Theorem 1 PFTC against the paper's proposed PFTC:" in text
+    assert '## The nonlinear 6-DOF ADMIRE' in text and 'What differs and why' in text
+    assert text.count('on the 6-DOF\n') == 2
     for name in ('scenario1_outputs.png', 'scenario1_surfaces.png', 'scenario2_outputs.png',
-                 'scenario2_surfaces.png'):
+                 'scenario2_surfaces.png', 'scenario1_sixdof_outputs.png',
+                 'scenario2_sixdof_surfaces.png'):
         data = (tmp_path / name).read_bytes()
         assert data[:8] == b'\x89PNG\r\n\x1a\n' and len(data) > 10000
 

@@ -19,8 +19,9 @@ Thrust T = T_trim + dT/dMach_xb (Mach_xb - Mach_xb,trim) + dT/dtss (tss - tss_tr
 x, 0.15 m above the CG. Rigid-body equations as in aero_schedule.md section 3.4 (flat earth,
 constant mass, ISA troposphere for rho and a at the current altitude). The model covers alpha
 -4 ... 20 deg and one speed and altitude (no Mach dependence); outside alpha -4 ... 20 deg,
-|beta| > 20 deg, V <= 0 or a non-finite state `derivative` raises OutOfDomain (check=True) or the
-simulator stops the run (it calls outside_domain).
+|beta| > 20 deg, rates beyond 5 rad/s, altitude outside 0 ... 11000 m, V <= 0 or a non-finite
+state `derivative` raises OutOfDomain (check=True), and the simulator stops the run (it calls
+outside_domain): nothing is extrapolated silently.
 """
 from __future__ import annotations
 
@@ -39,6 +40,7 @@ INPUT_NAMES = ('RC', 'LC', 'ROE', 'RIE', 'LIE', 'LOE', 'rudder', 'throttle')
 COEFFS = ('CX', 'CY', 'CZ', 'Cl', 'Cm', 'Cn')
 _SURFACE_KEYS = ('drc', 'dlc', 'droe', 'drie', 'dlie', 'dloe', 'dr')
 TANGENT_ZONE = math.radians(0.25)
+ALTITUDE_RANGE = (0.0, 11000.0)      # m: the ISA troposphere the atmosphere model covers
 
 
 class OutOfDomain(ValueError):
@@ -53,27 +55,29 @@ def isa(h):
 
 
 class _Static:
-    """C(alpha): tangent lines within +-TANGENT_ZONE of each node, cubic Hermite between."""
+    """C(alpha) for several coefficients at once: tangent lines within +-TANGENT_ZONE of each
+    node, cubic Hermite segments between (from the node values and slopes)."""
 
     def __init__(self, nodes, values, slopes):
-        self.a = np.asarray(nodes, dtype=float)
-        self.c = np.asarray(values, dtype=float)
-        self.s = np.asarray(slopes, dtype=float)
+        self.a = np.asarray(nodes, dtype=float)          # (nodes,)
+        self.c = np.asarray(values, dtype=float).T       # (nodes, coefficients)
+        self.s = np.asarray(slopes, dtype=float).T
 
     def __call__(self, alpha):
+        """(N, coefficients) at (N,) alphas (rad)."""
         a, c, s = self.a, self.c, self.s
         i = np.clip(np.searchsorted(a, alpha) - 1, 0, len(a) - 2)      # segment [a_i, a_i+1]
-        near_lo = np.abs(alpha - a[i]) <= TANGENT_ZONE
-        near_hi = np.abs(alpha - a[i + 1]) <= TANGENT_ZONE
-        x0, x1 = a[i] + TANGENT_ZONE, a[i + 1] - TANGENT_ZONE
-        y0, y1 = c[i] + s[i] * TANGENT_ZONE, c[i + 1] - s[i + 1] * TANGENT_ZONE
-        h = x1 - x0
-        t = (alpha - x0) / h
-        h00, h10 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t
-        h01, h11 = -2 * t**3 + 3 * t**2, t**3 - t**2
-        cubic = h00 * y0 + h10 * h * s[i] + h01 * y1 + h11 * h * s[i + 1]
-        out = np.where(near_lo, c[i] + s[i] * (alpha - a[i]), cubic)
-        return np.where(near_hi & ~near_lo, c[i + 1] + s[i + 1] * (alpha - a[i + 1]), out)
+        d_lo, d_hi = (alpha - a[i])[:, None], (alpha - a[i + 1])[:, None]
+        near_lo, near_hi = np.abs(d_lo) <= TANGENT_ZONE, np.abs(d_hi) <= TANGENT_ZONE
+        ci, ci1, si, si1 = c[i], c[i + 1], s[i], s[i + 1]
+        h = (a[i + 1] - a[i] - 2 * TANGENT_ZONE)[:, None]
+        t = (d_lo - TANGENT_ZONE) / h
+        y0, y1 = ci + si * TANGENT_ZONE, ci1 - si1 * TANGENT_ZONE
+        t2, t3 = t * t, t * t * t
+        cubic = ((2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * h * si
+                 + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * h * si1)
+        out = np.where(near_lo, ci + si * d_lo, cubic)
+        return np.where(near_hi & ~near_lo, ci1 + si1 * d_hi, out)
 
 
 @dataclass(frozen=True)
@@ -113,14 +117,15 @@ class SixDofAdmire:
         eff = sched['effective']
         nodes = np.asarray(sched['alpha_rad'], dtype=float)
         self.nodes = nodes
-        self.static = {C: _Static(nodes, eff['static_coefficients'][C], eff['dC_dalpha_per_rad'][C])
-                       for C in COEFFS}
+        self.static = _Static(nodes, [eff['static_coefficients'][C] for C in COEFFS],
+                              [eff['dC_dalpha_per_rad'][C] for C in COEFFS])
 
         def table(key):
             return np.array([eff[key][C] for C in COEFFS])               # (6 coeffs, nodes)
 
-        self.tables = {'beta': table('dC_dbeta_per_rad'), 'absbeta': table('dC_dabsbeta_per_rad'),
-                       'p': table('dC_dphat'), 'q': table('dC_dqhat'), 'r': table('dC_drhat')}
+        # the five state-derivative tables stacked: beta, |beta|, p_hat, q_hat, r_hat
+        self.state_tables = np.stack([table(k) for k in ('dC_dbeta_per_rad', 'dC_dabsbeta_per_rad',
+                                                         'dC_dphat', 'dC_dqhat', 'dC_drhat')])
         self.surface_tables = np.stack([table(f'dC_d{k}_secant_plus0p1rad_per_rad')
                                         for k in _SURFACE_KEYS])          # (7, 6, nodes)
 
@@ -136,11 +141,10 @@ class SixDofAdmire:
 
     def coefficients(self, V, alpha, beta, p, q, r, delta):
         """(N, 6) coefficients [CX, CY, CZ, Cl, Cm, Cn] for (N,) states and (N, 7) surfaces."""
-        p_hat, q_hat, r_hat = p * self.b / (2 * V), q * self.c / (2 * V), r * self.b / (2 * V)
-        C = np.stack([self.static[k](alpha) for k in COEFFS], axis=1)
-        t = {k: self._interp(v, alpha) for k, v in self.tables.items()}    # (N, 6)
-        C = (C + t['beta'] * beta[:, None] + t['absbeta'] * np.abs(beta)[:, None]
-             + t['p'] * p_hat[:, None] + t['q'] * q_hat[:, None] + t['r'] * r_hat[:, None])
+        vars_ = np.stack([beta, np.abs(beta), p * self.b / (2 * V), q * self.c / (2 * V),
+                          r * self.b / (2 * V)], axis=1)                  # (N, 5)
+        C = self.static(alpha)
+        C = C + np.einsum('nj,njk->nk', vars_, self._interp(self.state_tables, alpha))
         surf = self._interp(self.surface_tables, alpha)                    # (N, 7, 6)
         return C + np.einsum('nj,njk->nk', delta - self.delta_trim, surf)
 
@@ -150,7 +154,8 @@ class SixDofAdmire:
             ok = (np.all(np.isfinite(x), axis=1) & (x[:, 0] > 0)
                   & (x[:, 1] >= ALPHA_RANGE[0]) & (x[:, 1] <= ALPHA_RANGE[1])
                   & (np.abs(x[:, 2]) <= BETA_LIMIT)
-                  & np.all(np.abs(x[:, 3:6]) <= RATE_LIMIT, axis=1))
+                  & np.all(np.abs(x[:, 3:6]) <= RATE_LIMIT, axis=1)
+                  & (-x[:, 11] >= ALTITUDE_RANGE[0]) & (-x[:, 11] <= ALTITUDE_RANGE[1]))
         return ~ok
 
     def domain_reason(self, x_row) -> str:
@@ -162,6 +167,8 @@ class SixDofAdmire:
             return f'alpha {math.degrees(x_row[1]):.1f} deg outside -4 ... 20 deg'
         if abs(x_row[2]) > BETA_LIMIT:
             return f'beta {math.degrees(x_row[2]):.1f} deg beyond +-20 deg'
+        if not ALTITUDE_RANGE[0] <= -x_row[11] <= ALTITUDE_RANGE[1]:
+            return f'altitude {-x_row[11]:.0f} m outside the ISA troposphere 0 ... 11000 m'
         i = int(np.argmax(np.abs(x_row[3:6])))
         return f'{STATE_NAMES[3 + i]} {x_row[3 + i]:.2f} rad/s beyond +-{RATE_LIMIT} rad/s'
 
@@ -176,6 +183,11 @@ class SixDofAdmire:
                 raise OutOfDomain(f'6-DOF state {j} outside the model domain: '
                                   f'{self.domain_reason(x[j])} (data cover alpha -4 ... 20 deg)')
         V, alpha, beta, p, q, r, psi, theta, phi = (x[:, i] for i in range(9))
+        # a run leaving the domain is stopped by the caller; intermediate RK stages may overflow
+        with np.errstate(invalid='ignore', over='ignore'):
+            return self._derivative(x, u, V, alpha, beta, p, q, r, psi, theta, phi, single)
+
+    def _derivative(self, x, u, V, alpha, beta, p, q, r, psi, theta, phi, single):
         rho, a = isa(-x[:, 11])
         qbar = 0.5 * rho * V**2
         C = self.coefficients(V, alpha, beta, p, q, r, u[:, :7])

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from admire_sim_ros.linear_model import LinearAircraft, load_linear_model
+from admire_sim_ros.sixdof import SixDofAdmire, SixDofAircraft
 
 from .gains import GainsFileError, load_gains
 from .metrics import run_metrics, worst
@@ -167,15 +168,26 @@ class ControllerRun:
     varying: list          # (Result, RunMetrics) of the time-varying realisations
 
 
-def run_scenarios(config_dir: Path) -> dict:
-    """Simulate every (scenario, controller) of the report: {(scenario, key): ControllerRun}."""
+def run_scenarios(config_dir: Path, plant_kind: str = 'linear') -> dict:
+    """Simulate every (scenario, controller) of the report: {(scenario, key): ControllerRun}.
+
+    plant_kind 'linear' (every realisation of the scenario) or 'sixdof' (the nonlinear 6-DOF,
+    trimmed as admire_linear.json was; the constant realisations only)."""
     model = load_linear_model(config_dir / 'admire' / 'admire_linear.json')
     gains = {k: load_gains(config_dir / 'gains' / f, model) for k, (_, f) in CONTROLLERS.items()}
+    sixdof = None
+    if plant_kind == 'sixdof':
+        sixdof = SixDofAdmire(config_dir / 'admire' / 'aero_schedule.json')
+        trim = sixdof.trim()
     out = {}
     for name, keys in SCENARIOS.items():
         scenario = load_scenario(config_dir / 'scenarios' / f'{name}.yaml')
-        plant = LinearAircraft(model, scenario.uncertainty)
         reals = scenario.realisations or (None,)
+        if sixdof is None:
+            plant = LinearAircraft(model, scenario.uncertainty)
+        else:
+            plant = SixDofAircraft(sixdof, trim, scenario.uncertainty)
+            reals = tuple(r for r in reals if r is None or not r.time_varying) or (None,)
         runs = [Run(f'{name}/{k}/{r.name if r else "nominal model"}', scenario, gains[k].K, r,
                     labels={'controller': k, 'realisation': r.name if r else None})
                 for k in keys for r in reals]
@@ -256,7 +268,64 @@ def _plot(runs, scenario_name, path_outputs, path_surfaces):
     plt.close(surf)
 
 
-def write_report(out_dir: Path, runs: dict, elapsed: float) -> Path:
+def _nonlinear_section(runs, nonlinear, out_dir):
+    """Scenarios 1 and 2 on the 6-DOF, metrics beside the linear ones, and what differs."""
+    lines = ['## The nonlinear 6-DOF ADMIRE (Section 5.6, Figs. 8 and 9)', '',
+             'The same controllers and scenarios on the 6-DOF of `admire_sim_ros/sixdof.py`, '
+             'trimmed as admire_linear.json was (alpha 3.737 deg, throttle held); the controller '
+             'acts on [alpha - alpha_trim, beta, p, q, r] and adds the trim deflections. Scenario 2 '
+             'adds D F (E1 y + E2 u) to the alpha, beta, p, q, r derivatives, constant F only. Each '
+             'cell is 6-DOF | linear.', '']
+    for scen, keys in SCENARIOS.items():
+        s = nonlinear[(scen, keys[0])].results[0].run.scenario
+        lines += [f'### {scen} on the 6-DOF', '',
+                  '| metric | ' + ' | '.join(CONTROLLERS[k][0] for k in keys) + ' |',
+                  '|---' * (len(keys) + 1) + '|']
+        nl = {k: table_values(nonlinear[(scen, k)].metrics) for k in keys}
+        li = {k: table_values(runs[(scen, k)].metrics) for k in keys}
+        for row, label in ROWS:
+            cells = []
+            for k in keys:
+                a = ' / '.join(_fmt(row, v, nonlinear[(scen, k)].metrics.status if i == 1 else None)
+                               for i, v in enumerate(nl[k][row]))
+                b = ' / '.join(_fmt(row, v, runs[(scen, k)].metrics.status if i == 1 else None)
+                               for i, v in enumerate(li[k][row]))
+                cells.append(f'{a} \\| {b}')
+            lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+        lines.append('')
+        for k in keys:
+            cr = nonlinear[(scen, k)]
+            m = cr.metrics
+            res = cr.results[0]
+            ok = np.isfinite(res.x[:, 0])
+            V, phi, theta, h = res.x[ok, 0], np.degrees(res.x[ok, 8]), np.degrees(res.x[ok, 7]), -res.x[ok, 11]
+            status = m.status + (f' at {m.diverged[0]:.2f} s ({m.diverged[1]})' if m.diverged else '')
+            lines.append(f'- {CONTROLLERS[k][0]}: after the failure {status}; over the run '
+                         f'({res.run.realisation.name if res.run.realisation else "nominal model"}) '
+                         f'V {V.min():.0f} ... {V.max():.0f} m/s, altitude {h.min():.0f} ... '
+                         f'{h.max():.0f} m, |phi| up to {np.max(np.abs(phi)):.0f} deg, theta '
+                         f'{theta.min():.0f} ... {theta.max():.0f} deg')
+        lines.append('')
+        fo, fs = f'{scen}_sixdof_outputs.png', f'{scen}_sixdof_surfaces.png'
+        _plot([nonlinear[(scen, k)] for k in keys], f'{scen} (6-DOF)', out_dir / fo, out_dir / fs)
+        lines += [f'![{scen} 6-DOF outputs]({fo})', '', f'![{scen} 6-DOF surfaces]({fs})', '']
+    worst_phi = max(np.nanmax(np.abs(np.degrees(nonlinear[(sc, k)].results[0].x[:, 8])))
+                    for sc, ks in SCENARIOS.items() for k in ks if k.startswith('pftc'))
+    lines += ['What differs and why: the controllers were designed on the 5-state model, which '
+              'freezes airspeed and attitude, and the 6-DOF has nothing else that holds them. '
+              'With the throttle fixed the speed drifts (the 5 deg alpha step adds lift and drag: '
+              'the aircraft climbs and slows, most with the LQ/H-infinity design). With a steady '
+              'sideslip commanded and no bank-angle loop, phi wanders: in these 20 s runs the '
+              f'PFTCs reach |phi| = {worst_phi:.0f} deg, i.e. the aircraft rolls over, and gravity '
+              'then enters the sideslip and angle-of-attack equations (g cos(theta) sin(phi) / V '
+              'and g cos(theta) cos(phi) / V), so beta settles more slowly and alpha deviates '
+              'after the failure. Alpha tracking before the failure and the tolerance of the '
+              'elevon outage carry over; a flight-worthy loop needs outer bank-angle and speed '
+              'loops, which the paper\'s controller does not have.', '']
+    return lines
+
+
+def write_report(out_dir: Path, runs: dict, elapsed: float, nonlinear: dict | None = None) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = ['# Scenario report: the paper\'s Tables 2 and 3, regenerated', '',
              'Linear ADMIRE (Mach 0.45, 3000 m), actuators 1/(0.05 s + 1) limited to +-25 deg, '
@@ -329,6 +398,8 @@ def write_report(out_dir: Path, runs: dict, elapsed: float) -> Path:
         fo, fs = f'{scen}_outputs.png', f'{scen}_surfaces.png'
         _plot([runs[(scen, k)] for k in keys], scen, out_dir / fo, out_dir / fs)
         lines += [f'![{scen} outputs]({fo})', '', f'![{scen} surfaces]({fs})', '']
+    if nonlinear is not None:
+        lines += _nonlinear_section(runs, nonlinear, out_dir)
     lines.append(f'Simulated in {elapsed:.1f} s (wall time, before plotting).')
     path = out_dir / 'report.md'
     path.write_text('\n'.join(lines) + '\n')
@@ -341,15 +412,19 @@ def main(argv=None) -> int:
                         help='where report.md and the figures go (default: reports/)')
     parser.add_argument('--config-dir', type=Path, default=Path('config'),
                         help='the configuration folder (model, gains, scenarios)')
+    parser.add_argument('--linear-only', action='store_true',
+                        help='skip the nonlinear 6-DOF runs')
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     try:
         runs = run_scenarios(args.config_dir)
+        nonlinear = None if args.linear_only else run_scenarios(args.config_dir, 'sixdof')
     except (GainsFileError, ScenarioError, OSError) as exc:
         print(f'pftc-report: {exc}', file=sys.stderr)
         return 2
-    path = write_report(args.output_dir, runs, time.perf_counter() - t0)
-    print(f'pftc-report: wrote {path} and {len(SCENARIOS) * 2} figures in {args.output_dir} '
+    path = write_report(args.output_dir, runs, time.perf_counter() - t0, nonlinear)
+    n_fig = len(SCENARIOS) * 2 * (1 if nonlinear is None else 2)
+    print(f'pftc-report: wrote {path} and {n_fig} figures in {args.output_dir} '
           f'({time.perf_counter() - t0:.1f} s)')
     print(path.read_text().split('## ')[1].split('![')[0])
     return 0

@@ -1,0 +1,62 @@
+"""admire-linearise: trim the 6-DOF ADMIRE and print A and B of the [alpha, beta, p, q, r] model.
+
+    admire-linearise [--schedule config/admire/aero_schedule.json]
+                     [--compare config/admire/admire_linear.json]
+
+Trim: straight and level at the schedule's speed and altitude, throttle held at the FCS table
+value, canards and elevons on the FCS pitch selector line, alpha and the selector variable
+minimising ADMIRE's trim cost (see SixDofAdmire.trim). Linearisation: one-sided differences,
+state steps 1e-3, surface steps 0.1 rad, then the 5-state block. With --compare, the largest
+differences from that file's A and B are printed too.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .linear_model import INPUT_NAMES, STATE_NAMES
+from .sixdof import SixDofAdmire, reduced
+
+
+def _matrix(name, M, rows, cols):
+    lines = [f'{name} ({"x".join(map(str, M.shape))}), rows {", ".join(rows)}; '
+             f'columns {", ".join(cols)}:']
+    lines += ['  ' + ' '.join(f'{v:12.6g}' for v in row) for row in M]
+    return '\n'.join(lines)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog='admire-linearise', description=__doc__.splitlines()[0])
+    parser.add_argument('--schedule', type=Path, default=Path('config/admire/aero_schedule.json'))
+    parser.add_argument('--compare', type=Path, help='a model JSON with A and B to compare with')
+    args = parser.parse_args(argv)
+    try:
+        model = SixDofAdmire(args.schedule)
+    except (OSError, KeyError, ValueError) as exc:
+        print(f'admire-linearise: cannot read {args.schedule}: {exc}', file=sys.stderr)
+        return 2
+    trim = model.trim()
+    A, B = reduced(*model.linearise(trim))
+    print(f'trim: V {trim.x[0]:.4f} m/s, altitude {-trim.x[11]:.0f} m, alpha {math.degrees(trim.x[1]):.6f} '
+          f'deg, canards {math.degrees(trim.u[0]):.6f} deg, elevons {math.degrees(trim.u[2]):.6f} deg, '
+          f'throttle {trim.u[7]:.4f}; V_dot {trim.xdot[0]:.5f} m/s^2, alpha_dot {trim.xdot[1]:.3g} '
+          f'rad/s, q_dot {trim.xdot[4]:.3g} rad/s^2 (cost {trim.cost:.4g})')
+    print(_matrix('A', A, STATE_NAMES, STATE_NAMES))
+    print(_matrix('B', B, STATE_NAMES, INPUT_NAMES))
+    if args.compare:
+        ref = json.loads(args.compare.read_text())
+        dA = np.abs(A - np.array(ref['A']))
+        dB = np.abs(B - np.array(ref['B']))
+        print(f'largest difference from {args.compare}: A {dA.max():.3g} at '
+              f'{tuple(int(i) for i in np.unravel_index(dA.argmax(), dA.shape))}, B {dB.max():.3g} at '
+              f"{tuple(int(i) for i in np.unravel_index(dB.argmax(), dB.shape))}")
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
