@@ -11,3 +11,12 @@ export ROS_LOG_DIR="${ROS_LOG_DIR:-$_root/log/ros}"
 export RERUN_TELEMETRY_ENABLED="${RERUN_TELEMETRY_ENABLED:-false}"
 export PATH="$PFTC_VENV/bin:$PATH"
 unset _root
+
+# with_design_configs ARGS...: prints nothing; sets PFTC_ARGS to ARGS, plus every
+# config/design/*.yaml when ARGS name no .yaml file (so options alone keep the default set).
+with_design_configs() {
+  PFTC_ARGS=("$@")
+  local a
+  for a in "$@"; do case "$a" in *.yaml|*.yml) return 0 ;; esac; done
+  PFTC_ARGS+=(config/design/*.yaml)
+}

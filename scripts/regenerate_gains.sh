@@ -6,7 +6,5 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$root/scripts/bootstrap.sh"
 source "$root/scripts/env.sh"
 cd "$root"
-has_config=0
-for a in "$@"; do case "$a" in *.yaml|*.yml) has_config=1 ;; esac; done
-if [ "$has_config" -eq 0 ]; then set -- "$@" config/design/*.yaml; fi
-exec "$PFTC_VENV/bin/pftc-design" "$@"
+with_design_configs "$@"
+exec "$PFTC_VENV/bin/pftc-design" "${PFTC_ARGS[@]}"

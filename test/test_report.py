@@ -1,9 +1,7 @@
 """The scenario report: it runs, writes the tables and figures, and says what the paper says
 about the nominal controller."""
-import pytest
 
-from pftc_ros.report import PAPER, ROWS, compare, main, table_values
-from pftc_ros.metrics import run_metrics
+from pftc_ros.report import PAPER, ROWS, compare, main
 
 
 def test_report_writes_tables_and_figures(tmp_path, config_dir, capsys):

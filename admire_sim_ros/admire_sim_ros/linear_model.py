@@ -13,12 +13,13 @@ from __future__ import annotations
 
 import hashlib
 import math
-import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from .files import read_document
 
 #: Names the rest of the project relies on, in this order.
 STATE_NAMES = ('alpha', 'beta', 'p', 'q', 'r')
@@ -143,12 +144,7 @@ def load_linear_model(path) -> LinearModel:
         naming the file and what is wrong with it.
     """
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ModelError(f'{path}: model file not found') from None
-    except json.JSONDecodeError as exc:
-        raise ModelError(f'{path}: not valid JSON ({exc})') from None
+    data = read_document(path, ModelError, 'model file')
     if not isinstance(data, dict):
         raise ModelError(f'{path}: expected a JSON object with A, B, C, state, input, output')
     missing = [k for k in ('A', 'B', 'C', 'state', 'input', 'output') if k not in data]

@@ -33,8 +33,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-import yaml
-
+from admire_sim_ros.files import read_document
 from admire_sim_ros.linear_model import ModelError, load_linear_model
 
 from .augmented import AugmentedPlant, PerformanceWeights, Uncertainty, augmented_state_names
@@ -53,12 +52,7 @@ class ConfigError(ValueError):
 
 
 def _read_yaml(path: Path) -> dict:
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f'{path}: design config not found') from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: not valid YAML ({exc})') from None
+    data = read_document(path, ConfigError, 'design config')
     if not isinstance(data, dict):
         raise ConfigError(f'{path}: expected a mapping of design settings')
     return data

@@ -23,8 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
-
+from admire_sim_ros.files import read_document
 from admire_sim_ros.linear_model import INPUT_NAMES, LinearModel
 
 from .augmented import augment
@@ -198,12 +197,7 @@ def load_fault_set(path, model: LinearModel) -> FaultSet:
     """Read a fault-set YAML file (see the module docstring); explicit cases are checked for
     admissibility too, and an inadmissible one is refused with the reason."""
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise FaultSetError(f'{path}: fault-set file not found') from None
-    except yaml.YAMLError as exc:
-        raise FaultSetError(f'{path}: not valid YAML ({exc})') from None
+    data = read_document(path, FaultSetError, 'fault-set file')
     if not isinstance(data, dict):
         raise FaultSetError(f'{path}: expected a mapping with "name" and "cases" or '
                             f'"enumerate_outages"')

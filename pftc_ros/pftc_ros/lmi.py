@@ -146,7 +146,7 @@ def p2p_lmis(plant: AugmentedPlant, Ls, Q, N, lam, mu, gamma, bmat):
 def lq_hinf_lmis(plant: AugmentedPlant, Ls, Q, N, g, Z, Wx, Wu, alpha, bmat):
     """Reliable LQ/H-infinity LMIs: LQ guaranteed cost on the normal vertex (the first), H-inf
     bound sqrt(g) on the others, decay rate alpha on all of them."""
-    h, na, nz, m = plant.h, plant.na, plant.nz, plant.m
+    h, na, nz = plant.h, plant.na, plant.nz
     G = plant.G_ao
     nx, nu = Wx.shape[0], Wu.shape[0]
     # Q > 0 is implied by [[Z, I], [I, Q]] > 0.

@@ -277,7 +277,6 @@ def _nonlinear_section(runs, nonlinear, out_dir):
              'adds D F (E1 y + E2 u) to the alpha, beta, p, q, r derivatives, constant F only. Each '
              'cell is 6-DOF | linear.', '']
     for scen, keys in SCENARIOS.items():
-        s = nonlinear[(scen, keys[0])].results[0].run.scenario
         lines += [f'### {scen} on the 6-DOF', '',
                   '| metric | ' + ' | '.join(CONTROLLERS[k][0] for k in keys) + ' |',
                   '|---' * (len(keys) + 1) + '|']

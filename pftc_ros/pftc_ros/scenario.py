@@ -29,10 +29,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
-
 from admire_sim_ros.actuators import (ActuatorParams, FaultSpecError, check_conflicts,
                                       make_faults)
+from admire_sim_ros.files import read_document
 from admire_sim_ros.linear_model import OUTPUT_NAMES, Uncertainty
 from admire_sim_ros.sensors import SensorParams
 
@@ -196,12 +195,7 @@ def load_scenario(path) -> Scenario:
     """Read and validate a scenario file (see the module docstring)."""
     path = Path(path)
     r = _Reader(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ScenarioError(f'{path}: scenario file not found') from None
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f'{path}: not valid YAML ({exc})') from None
+    data = read_document(path, ScenarioError, 'scenario file')
     r.mapping(data, 'scenario', TOP, required=('name', 'duration', 'references'))
     duration = r.number(data['duration'], 'duration', low=0, high=3600, low_open=True)
     rate = r.number(data.get('control_rate', 100.0), 'control_rate', low=1, high=10000)
