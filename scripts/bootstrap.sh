@@ -20,6 +20,17 @@ if [ "$(cat "$venv/.deps_hash" 2>/dev/null)" != "$deps_hash" ]; then
   echo "$deps_hash" > "$venv/.deps_hash"
 fi
 
+# pftc_interfaces (messages and services, rosidl + CMake) is built into the venv prefix with
+# scikit-build-core; about 20 s, only when its files change.
+if_hash=$(cd "$root" && find pftc_interfaces -type f -not -path '*/build/*' -print0 | sort -z \
+  | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
+if [ "$(cat "$venv/.interfaces_hash" 2>/dev/null)" != "$if_hash" ]; then
+  echo "bootstrap: building pftc_interfaces (rosidl)" >&2
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps \
+    --no-build-isolation --force-reinstall "$root/pftc_interfaces"
+  echo "$if_hash" > "$venv/.interfaces_hash"
+fi
+
 # The project's packages are installed (not editable) so that the ament index marker and the
 # share/ files land in the venv prefix as colcon would lay them out; reinstalled when any of
 # their files changes.

@@ -1,0 +1,10 @@
+# What the actuators deliver to the aircraft over one control period, for the plant's RK4
+# integrator: the effective deflections (effectiveness x position, rad, perturbations from trim)
+# at every stage of every substep, flattened as [substep][stage 0..3][actuator 0..5], and the
+# positions at the end of the period. Actuators in the order RC, LC, ROE, RIE, LIE, LOE.
+std_msgs/Header header             # stamp: the start of the period
+float64 period                     # s
+uint32 substeps
+float64[] stage_effective          # rad, substeps x 4 x 6
+float64[6] position_end            # rad, surface positions at the end of the period
+float64[6] effectiveness
