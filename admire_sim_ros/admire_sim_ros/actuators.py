@@ -197,3 +197,46 @@ def actuator_rate(delta, command, params: ActuatorParams, stuck=None):
     if stuck is not None:
         rate = np.where(stuck, 0.0, rate)
     return rate
+
+
+def actuator_stages(delta, command, params: ActuatorParams, stuck, h: float, substeps: int):
+    """Integrate the actuators over one control period by classical RK4 in `substeps` steps of
+    h, with the command held.
+
+    Returns (stages, delta_end): stages (N, substeps, 4, m) are the positions at the four RK4
+    stages of every substep, [delta, delta + h/2 k1, delta + h/2 k2, delta + h k3]; the plant
+    integrates with exactly these (plant_rk4), so integrating the actuators first and then the
+    aircraft is the same as one RK4 over both (the actuators do not depend on the aircraft).
+    """
+    n, m = delta.shape
+    stages = np.empty((n, substeps, 4, m))
+    for j in range(substeps):
+        k1 = actuator_rate(delta, command, params, stuck)
+        s1 = delta + 0.5 * h * k1
+        k2 = actuator_rate(s1, command, params, stuck)
+        s2 = delta + 0.5 * h * k2
+        k3 = actuator_rate(s2, command, params, stuck)
+        s3 = delta + h * k3
+        k4 = actuator_rate(s3, command, params, stuck)
+        stages[:, j] = np.stack([delta, s1, s2, s3], axis=1)
+        delta = delta + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return stages, delta
+
+
+class FaultSchedule:
+    """Faults of a batch switched at control-period boundaries: a fault starting at t acts from
+    the first period k with k T >= t, and ends likewise."""
+
+    def __init__(self, faults_per_run, period: float):
+        self.events = {}
+        for j, faults in enumerate(faults_per_run):
+            for f in faults:
+                self.events.setdefault(int(math.ceil(f.start / period - 1e-9)), []).append((j, f, True))
+                if math.isfinite(f.end):
+                    self.events.setdefault(int(math.ceil(f.end / period - 1e-9)), []).append(
+                        (j, f, False))
+
+    def apply(self, k: int, state: FaultState, delta):
+        """Switch the faults whose events fall on period k (delta: (N, m) current positions)."""
+        for j, f, on in self.events.get(k, ()):
+            state.apply(j, f, on, delta[j, f.actuator])

@@ -261,3 +261,18 @@ class LinearAircraft:
             return f'beta {math.degrees(x_row[1]):.1f} deg beyond +-20 deg'
         i = int(np.argmax(np.abs(x_row[2:5])))
         return f'{self.state_names[2 + i]} {x_row[2 + i]:.2f} rad/s beyond +-{RATE_LIMIT} rad/s'
+
+
+def plant_rk4(plant, x, u_stages, F, h: float):
+    """Integrate a plant (LinearAircraft, SixDofAircraft) over one control period by classical
+    RK4, with the inputs at the stages given: u_stages (N, substeps, 4, 6) effective deflections
+    at [t, t + h/2, t + h/2, t + h] of each substep (from actuators.actuator_stages); F the
+    uncertainty realisation held over the period, or None."""
+    for j in range(u_stages.shape[1]):
+        u0, u1, u2, u3 = (u_stages[:, j, i] for i in range(4))
+        k1 = plant.derivative(x, u0, F)
+        k2 = plant.derivative(x + 0.5 * h * k1, u1, F)
+        k3 = plant.derivative(x + 0.5 * h * k2, u2, F)
+        k4 = plant.derivative(x + h * k3, u3, F)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x

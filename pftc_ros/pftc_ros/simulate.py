@@ -6,8 +6,10 @@ Per control period T (zero-order hold on the command):
     y_k     = sensors(x_k)                     measured [alpha, beta, p, q, r]
     u_k     = control_law(y_ref(t_k), y_k)     commanded deflections (rad)
     c_k     = hardover position or u_k         what each actuator follows
-    [x, delta] integrated over [t_k, t_k + T] by classical RK4 in `integration_substeps` steps,
-            x' = plant(x, l * delta, F_k),  delta' = lag(delta, c_k) (0 when stuck)
+    delta   actuators integrated over [t_k, t_k + T] by classical RK4 in `integration_substeps`
+            steps, delta' = lag(delta, c_k) (0 when stuck), keeping the stage positions
+    x       the aircraft over the same period by RK4 with l * delta at those stages,
+            x' = plant(x, l * delta, F_k): together, one RK4 over [x, delta]
 
 Faults switch at control-period boundaries (the first one at or after their start time); F is
 held over each period. Runs that share a scenario's timing (duration, rate, substeps) are
@@ -21,7 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from admire_sim_ros.actuators import FaultState, actuator_rate
+from admire_sim_ros.actuators import FaultSchedule, FaultState, actuator_stages
+from admire_sim_ros.linear_model import plant_rk4
 from admire_sim_ros.sensors import Sensors
 
 from .control_law import ControlLaw
@@ -103,13 +106,7 @@ def _simulate_batch(plant, runs, check_every):
         for j, r in enumerate(runs):
             if r.realisation is not None:
                 F[j] = r.realisation.sequence(shape, n_steps, T)
-    events = {}
-    for j, r in enumerate(runs):
-        for f in r.scenario.faults:
-            k_on = int(math.ceil(f.start / T - 1e-9))
-            events.setdefault(k_on, []).append((j, f, True))
-            if math.isfinite(f.end):
-                events.setdefault(int(math.ceil(f.end / T - 1e-9)), []).append((j, f, False))
+    schedule = FaultSchedule([r.scenario.faults for r in runs], T)
 
     law = ControlLaw(np.stack([r.K for r in runs]), T, act.limit, N,
                      anti_windup=s0.anti_windup, tracking_time=s0.tracking_time)
@@ -129,13 +126,8 @@ def _simulate_batch(plant, runs, check_every):
     alive = np.ones(N, dtype=bool)
     diverged = [None] * N
 
-    def derivative(x, delta, c, Fk):
-        return (plant.derivative(x, faults.effectiveness * delta, Fk),
-                actuator_rate(delta, c, act, faults.stuck))
-
     for k in range(n_steps + 1):
-        for j, f, on in events.get(k, ()):
-            faults.apply(j, f, on, delta[j, f.actuator])
+        schedule.apply(k, faults, delta)
         y_true = plant.measure(x)
         if ideal:
             y = y_true
@@ -155,15 +147,12 @@ def _simulate_batch(plant, runs, check_every):
             saturated[~alive, k] = False
         if k == n_steps:
             break
-        c = faults.surface_command(u)
-        Fk = None if F is None else F[:, k]
-        for _ in range(n_sub):                        # classical RK4, command and F held
-            k1x, k1d = derivative(x, delta, c, Fk)
-            k2x, k2d = derivative(x + 0.5 * h_sub * k1x, delta + 0.5 * h_sub * k1d, c, Fk)
-            k3x, k3d = derivative(x + 0.5 * h_sub * k2x, delta + 0.5 * h_sub * k2d, c, Fk)
-            k4x, k4d = derivative(x + h_sub * k3x, delta + h_sub * k3d, c, Fk)
-            x = x + h_sub / 6 * (k1x + 2 * k2x + 2 * k3x + k4x)
-            delta = delta + h_sub / 6 * (k1d + 2 * k2d + 2 * k3d + k4d)
+        # the actuators over the period, then the aircraft with their stage positions: the same
+        # two steps the actuators and plant nodes take
+        stages, delta = actuator_stages(delta, faults.surface_command(u), act, faults.stuck,
+                                        h_sub, n_sub)
+        x = plant_rk4(plant, x, faults.effectiveness[:, None, None, :] * stages,
+                      None if F is None else F[:, k], h_sub)
         if (k + 1) % check_every == 0 or k + 1 == n_steps:
             bad = plant.outside_domain(x) & alive
             if np.any(bad):
