@@ -25,7 +25,7 @@ sys.path[:0] = [str(ROOT / 'admire_sim_ros'), str(ROOT / 'pftc_ros')]
 from admire_sim_ros.actuators import make_faults  # noqa: E402
 from admire_sim_ros.linear_model import LinearAircraft, load_linear_model  # noqa: E402
 from pftc_ros.gains import load_gains  # noqa: E402
-from pftc_ros.scenario import FRealisation, Step, load_scenario  # noqa: E402
+from admire_sim_ros.scenario import FRealisation, Step, load_scenario  # noqa: E402
 from pftc_ros.simulate import Run, simulate  # noqa: E402
 
 

@@ -5,7 +5,7 @@ import math
 import pytest
 import yaml
 
-from pftc_ros.scenario import ScenarioError, load_scenario
+from admire_sim_ros.scenario import ScenarioError, load_scenario
 
 
 def test_paper_scenarios(config_dir):

@@ -11,7 +11,7 @@ from admire_sim_ros.linear_model import LinearAircraft
 from admire_sim_ros.sensors import SensorParams, Sensors
 from pftc_ros.gains import load_gains
 from pftc_ros.metrics import run_metrics
-from pftc_ros.scenario import load_scenario
+from admire_sim_ros.scenario import load_scenario
 from pftc_ros.simulate import Run, simulate
 
 

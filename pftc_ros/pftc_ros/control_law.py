@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-ANTI_WINDUP = ('back_calculation', 'none')
+from admire_sim_ros.scenario import ANTI_WINDUP
 
 
 class ControlLaw:

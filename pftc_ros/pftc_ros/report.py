@@ -24,7 +24,7 @@ from admire_sim_ros.sixdof import SixDofAdmire, SixDofAircraft
 
 from .gains import GainsFileError, load_gains
 from .metrics import run_metrics, worst
-from .scenario import ScenarioError, load_scenario
+from admire_sim_ros.scenario import ScenarioError, load_scenario
 from .simulate import Run, simulate
 
 #: Controllers of the report: key -> (label, gains file name).

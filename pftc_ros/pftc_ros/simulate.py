@@ -18,7 +18,6 @@ stops there: its record is NaN from then on and `diverged` says when and why.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -28,7 +27,7 @@ from admire_sim_ros.linear_model import plant_rk4
 from admire_sim_ros.sensors import Sensors
 
 from .control_law import ControlLaw
-from .scenario import FRealisation, Scenario
+from admire_sim_ros.scenario import FRealisation, Scenario
 
 
 @dataclass

@@ -34,7 +34,7 @@ from .design import ConfigError, build, load_config
 from .lmi import DesignError, design
 from .metrics import run_metrics, worst
 from .report import PAPER, compare, table_values
-from .scenario import load_scenario
+from admire_sim_ros.scenario import load_scenario
 from .simulate import Run, simulate
 
 TRACKING_CELLS = (('alpha_times', 0), ('alpha_times', 1), ('beta_times', 0), ('beta_times', 1),

@@ -29,13 +29,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from admire_sim_ros.actuators import (ActuatorParams, FaultSpecError, check_conflicts,
-                                      make_faults)
-from admire_sim_ros.files import read_document
-from admire_sim_ros.linear_model import OUTPUT_NAMES, Uncertainty
-from admire_sim_ros.sensors import SensorParams
+from .actuators import ActuatorParams, FaultSpecError, check_conflicts, make_faults
+from .files import read_document
+from .linear_model import OUTPUT_NAMES, Uncertainty
+from .sensors import SensorParams
 
-from .control_law import ANTI_WINDUP
+#: Anti-windup schemes of the control law (pftc_ros.control_law) a scenario may choose.
+ANTI_WINDUP = ('back_calculation', 'none')
 
 
 class ScenarioError(ValueError):

@@ -1,0 +1,96 @@
+"""admire-actuators: the six control-surface actuators and their faults as a ROS 2 node.
+
+Commands in (sensor_msgs/JointState on `surface_commands`, rad), for each control period: the
+faults active at that period are switched (scheduled from the scenario file, and, when the
+fault-injection service exists, from `fault_state`), the lag 1/(tau s + 1) with the +-limit
+(and rate limit) is integrated over the period, and the effective deflections at the RK4 stages
+go to the plant (`surface_stages`); the surface positions go out on `surface_positions` and the
+active faults on `fault_state`. The physics is admire_sim_ros.actuators, as in the batch
+simulator.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from .actuators import FaultSchedule, FaultState, actuator_stages
+from .scenario import ScenarioError, load_scenario
+from .ros_util import (ParameterError, declare, from_time, joint_state, period_index, run,
+                       surfaces_from_joint_state)
+
+
+class ActuatorsNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('actuators', **kwargs)
+        from pftc_interfaces.msg import FaultState as FaultStateMsg, SurfaceStages
+        from sensor_msgs.msg import JointState
+        self.scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
+                                     'scenario YAML: actuator model and scheduled faults')
+        self.rate = declare(self, 'control_rate', 100.0, 'control rate, Hz', low=1.0, high=10000.0)
+        self.substeps = declare(self, 'substeps', 2, 'RK4 steps per control period', low=1, high=1000)
+        self.use_schedule = declare(self, 'scheduled_faults', True,
+                                    'apply the faults the scenario file schedules')
+        if not Path(self.scenario_file).is_file():
+            raise ParameterError(f'parameter scenario_file: file {self.scenario_file!r} not found')
+        try:
+            scenario = load_scenario(self.scenario_file)
+        except ScenarioError as exc:
+            raise ParameterError(f'parameter scenario_file: {exc}') from None
+        self.params = scenario.actuators
+        self.period = 1.0 / self.rate
+        self.schedule = FaultSchedule([scenario.faults if self.use_schedule else ()], self.period)
+        self.faults = FaultState(1)
+        self.delta = np.zeros((1, 6))
+        self.last_k = -1
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.pub_stages = self.create_publisher(SurfaceStages, 'surface_stages', qos)
+        self.pub_positions = self.create_publisher(JointState, 'surface_positions', qos)
+        self.pub_faults = self.create_publisher(FaultStateMsg, 'fault_state', qos)
+        self.create_subscription(JointState, 'surface_commands', self.on_command, qos)
+        self.FaultStateMsg, self.SurfaceStages = FaultStateMsg, SurfaceStages
+
+    def on_command(self, msg):
+        try:
+            command = surfaces_from_joint_state(msg)
+        except ValueError as exc:
+            self.get_logger().error(f'surface command refused: {exc}')
+            return
+        k = period_index(msg.header.stamp, self.period)
+        if k <= self.last_k:
+            return                                  # this period is done already
+        for j in range(self.last_k + 1, k + 1):
+            self.schedule.apply(j, self.faults, self.delta)
+        self.last_k = k
+        t = from_time(msg.header.stamp)
+        position = self.delta[0].copy()
+        stages, self.delta = actuator_stages(self.delta, self.faults.surface_command(command[None]),
+                                             self.params, self.faults.stuck,
+                                             self.period / self.substeps, self.substeps)
+        out = self.SurfaceStages()
+        out.header.stamp = msg.header.stamp
+        out.period = self.period
+        out.substeps = self.substeps
+        eff = self.faults.effectiveness[0]
+        out.stage_effective = (eff * stages[0]).ravel().tolist()
+        out.position_end = self.delta[0].tolist()
+        out.effectiveness = eff.tolist()
+        self.pub_stages.publish(out)
+        self.pub_positions.publish(joint_state(position, t))
+        fs = self.FaultStateMsg()
+        fs.header.stamp = msg.header.stamp
+        fs.effectiveness = eff.tolist()
+        fs.stuck = [bool(v) for v in self.faults.stuck[0]]
+        fs.hardover = [bool(v) for v in self.faults.hardover[0]]
+        fs.hardover_position = self.faults.hardover_position[0].tolist()
+        self.pub_faults.publish(fs)
+
+
+def main(args=None):
+    return run(ActuatorsNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,137 @@
+"""admire-plant: the aircraft (linear 5-state or nonlinear 6-DOF) as a ROS 2 node.
+
+Integrates the aircraft over each control period with the surface stages the actuators node
+delivers (pftc_interfaces/SurfaceStages on `surface_stages`), publishes the true state on
+`aero_state` and, in lockstep mode, owns simulated time: it publishes /clock and advances one
+period only when that period's stages have arrived, so a run is reproducible and as fast as the
+graph allows. While it waits it re-publishes the current state every `kick_period` s of wall
+time (a late subscriber or a lost message cannot stall the loop). In realtime mode it steps on a
+wall-clock timer with the latest stages. Parameters: see `declare` calls below and
+config/ros/graph.yaml.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from .linear_model import LinearAircraft, load_linear_model, plant_rk4
+from .ros_util import ParameterError, aero_state_msg, declare, period_index, run, to_time
+
+
+class PlantNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('plant', **kwargs)
+        from pftc_interfaces.msg import AeroState, SurfaceStages
+        from rosgraph_msgs.msg import Clock
+        self.kind = declare(self, 'plant', 'linear', 'aircraft model: linear (5-state) or sixdof',
+                            choices=('linear', 'sixdof'))
+        self.model_file = declare(self, 'model_file', 'config/admire/admire_linear.json',
+                                  'linear model JSON (also gives the trim for the 6-DOF check)')
+        self.schedule_file = declare(self, 'aero_schedule_file', 'config/admire/aero_schedule.json',
+                                     '6-DOF aerodynamic schedule JSON')
+        self.rate = declare(self, 'control_rate', 100.0, 'control rate, Hz', low=1.0, high=10000.0)
+        self.substeps = declare(self, 'substeps', 2, 'RK4 steps per control period', low=1, high=1000)
+        self.duration = declare(self, 'duration', 20.0, 'stop after this simulated time, s '
+                                '(0: run until shut down)', low=0.0, high=1e6)
+        self.mode = declare(self, 'mode', 'lockstep', 'lockstep (owns /clock) or realtime',
+                            choices=('lockstep', 'realtime'))
+        self.kick = declare(self, 'kick_period', 0.2, 'wall s between re-publications while '
+                            'waiting in lockstep', low=0.001, high=60.0)
+        for name, value in (('model_file', self.model_file), ('aero_schedule_file', self.schedule_file)):
+            if (name == 'model_file' or self.kind == 'sixdof') and not Path(value).is_file():
+                raise ParameterError(f'parameter {name!r}: file {value!r} not found')
+        if self.kind == 'linear':
+            self.plant = LinearAircraft(load_linear_model(self.model_file))
+        else:
+            from .sixdof import SixDofAdmire, SixDofAircraft
+            self.plant = SixDofAircraft(SixDofAdmire(self.schedule_file))
+        self.period = 1.0 / self.rate
+        self.n_steps = int(round(self.duration * self.rate)) if self.duration > 0 else None
+        self.x = self.plant.initial_state(1)
+        self.k = 0
+        self.done = False
+        self.diverged = None
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.pub_state = self.create_publisher(AeroState, 'aero_state', qos)
+        self.pub_clock = self.create_publisher(Clock, '/clock', qos) if self.mode == 'lockstep' else None
+        self.create_subscription(SurfaceStages, 'surface_stages', self.on_stages, qos)
+        self.latest = None
+        self.last_publish = 0.0
+        if self.mode == 'lockstep':
+            self.create_timer(self.kick, self.on_kick)
+            self.publish()
+        else:
+            self.create_timer(self.period, self.on_wall_step)
+        self.get_logger().info(f'{self.kind} plant, {self.mode}, {self.rate:g} Hz, '
+                               f'{self.substeps} RK4 substeps')
+
+    def publish(self):
+        t = self.k * self.period
+        if self.pub_clock is not None:
+            from rosgraph_msgs.msg import Clock
+            self.pub_clock.publish(Clock(clock=to_time(t)))
+        y = self.plant.measure(self.x)[0]
+        full = self.x[0] if self.kind == 'sixdof' else None
+        self.pub_state.publish(aero_state_msg(y, self.plant.alpha_trim, t, full))
+        self.last_publish = time.monotonic()
+
+    def on_kick(self):
+        if not self.done and time.monotonic() - self.last_publish >= self.kick:
+            self.publish()
+
+    def _check(self, msg):
+        if abs(msg.period - self.period) > 1e-12 or msg.substeps != self.substeps:
+            self.get_logger().error(f'surface stages for period {msg.period} s / {msg.substeps} '
+                                    f'substeps, expected {self.period} s / {self.substeps}: '
+                                    f'ignored (set control_rate and substeps alike on all nodes)')
+            return None
+        stages = np.asarray(msg.stage_effective, dtype=float)
+        if stages.size != self.substeps * 4 * 6 or not np.all(np.isfinite(stages)):
+            self.get_logger().error(f'surface stages with {stages.size} values (expected '
+                                    f'{self.substeps * 24}, finite): ignored')
+            return None
+        return stages.reshape(1, self.substeps, 4, 6)
+
+    def step(self, stages):
+        self.x = plant_rk4(self.plant, self.x, stages, None, self.period / self.substeps)
+        self.k += 1
+        if self.plant.outside_domain(self.x)[0]:
+            self.diverged = (self.k * self.period, self.plant.domain_reason(self.x[0]))
+            self.get_logger().error(f'aircraft left the model domain at {self.diverged[0]:.2f} s: '
+                                    f'{self.diverged[1]}; stopping')
+            self.done = True
+            return
+        self.publish()
+        if self.n_steps is not None and self.k >= self.n_steps:
+            self.done = True
+
+    def on_stages(self, msg):
+        if self.done:
+            return
+        stages = self._check(msg)
+        if stages is None:
+            return
+        if self.mode == 'realtime':
+            self.latest = stages
+            return
+        if period_index(msg.header.stamp, self.period) != self.k:
+            return              # a repeat of an earlier period, or ahead of us: not ours
+        self.step(stages)
+
+    def on_wall_step(self):
+        if self.done:
+            return
+        stages = self.latest if self.latest is not None else np.zeros((1, self.substeps, 4, 6))
+        self.step(stages)
+
+
+def main(args=None):
+    return run(PlantNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,146 @@
+"""Small pieces every node of the graph uses: parameters with descriptors and start-up
+validation, time conversions, message <-> array conversions, and a main() wrapper.
+
+Topics (all SI units and radians, REP 103):
+    aero_state         pftc_interfaces/AeroState        plant -> sensors, recorder, viz (true state)
+    measured_state     pftc_interfaces/AeroState        sensors -> controller
+    surface_commands   sensor_msgs/JointState           controller -> actuators (position = command)
+    surface_stages     pftc_interfaces/SurfaceStages    actuators -> plant (one control period)
+    surface_positions  sensor_msgs/JointState           actuators -> recorder, viz (position)
+    fault_state        pftc_interfaces/FaultState       actuators -> recorder, viz
+    reference          geometry_msgs/Vector3Stamped     controller -> recorder, viz (x alpha, y beta, rad from trim)
+    /clock             rosgraph_msgs/Clock              plant, in lockstep mode
+"""
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+
+from .linear_model import INPUT_NAMES, STATE_NAMES
+
+SURFACE_JOINTS = tuple(n.lower() for n in INPUT_NAMES)    # rc, lc, roe, rie, lie, loe
+
+
+class ParameterError(ValueError):
+    """A node parameter outside what is accepted, naming it."""
+
+
+def declare(node, name, default, description, *, low=None, high=None, choices=None,
+            read_only=True):
+    """Declare a parameter with a descriptor (description, range) and return its value, checked:
+    a value outside [low, high] or not among `choices` raises ParameterError naming it."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+    desc = ParameterDescriptor(description=description, read_only=read_only)
+    if low is not None and isinstance(default, float):
+        desc.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high))]
+    elif low is not None and isinstance(default, int) and not isinstance(default, bool):
+        desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+    if choices:
+        desc.additional_constraints = 'one of: ' + ', '.join(choices)
+    try:
+        value = node.declare_parameter(name, default, desc).value
+    except Exception as exc:          # rclpy raises its own types for out-of-range / wrong type
+        raise ParameterError(f'parameter {name!r}: {exc} (expected {description})') from None
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ParameterError(f'parameter {name!r} must be finite, got {value}')
+    if low is not None and not (low <= value <= high):
+        raise ParameterError(f'parameter {name!r} = {value} outside [{low}, {high}]')
+    if choices and value not in choices:
+        raise ParameterError(f'parameter {name!r} = {value!r}; accepted: {", ".join(choices)}')
+    return value
+
+
+def to_time(seconds: float):
+    from builtin_interfaces.msg import Time
+    ns = int(round(seconds * 1e9))
+    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+
+
+def from_time(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def period_index(stamp, period: float) -> int:
+    return int(round(from_time(stamp) / period))
+
+
+def aero_state_msg(y, alpha_trim, t, x_full=None):
+    """AeroState from [alpha - alpha_trim, beta, p, q, r] (and the 6-DOF state if given)."""
+    from pftc_interfaces.msg import AeroState
+    msg = AeroState()
+    msg.header.stamp = to_time(t)
+    msg.alpha = float(y[0] + alpha_trim)
+    msg.beta, msg.p, msg.q, msg.r = (float(v) for v in y[1:5])
+    msg.alpha_trim = float(alpha_trim)
+    if x_full is not None:
+        msg.full_state = True
+        msg.airspeed = float(x_full[0])
+        msg.yaw, msg.pitch, msg.roll = float(x_full[6]), float(x_full[7]), float(x_full[8])
+        msg.north, msg.east, msg.down = float(x_full[9]), float(x_full[10]), float(x_full[11])
+    return msg
+
+
+def aero_state_array(msg) -> np.ndarray:
+    """[alpha - alpha_trim, beta, p, q, r] of an AeroState."""
+    return np.array([msg.alpha - msg.alpha_trim, msg.beta, msg.p, msg.q, msg.r])
+
+
+def joint_state(values, t, names=SURFACE_JOINTS):
+    from sensor_msgs.msg import JointState
+    msg = JointState()
+    msg.header.stamp = to_time(t)
+    msg.name = list(names)
+    msg.position = [float(v) for v in values]
+    return msg
+
+
+def surfaces_from_joint_state(msg) -> np.ndarray:
+    """Positions in SURFACE_JOINTS order from a JointState naming them (any order)."""
+    if len(msg.name) != len(msg.position):
+        raise ValueError(f'JointState has {len(msg.name)} names and {len(msg.position)} positions')
+    lookup = dict(zip(msg.name, msg.position))
+    missing = [n for n in SURFACE_JOINTS if n not in lookup]
+    if missing:
+        raise ValueError(f'JointState lacks surfaces {missing}; expected {list(SURFACE_JOINTS)}')
+    values = np.array([lookup[n] for n in SURFACE_JOINTS], dtype=float)
+    if not np.all(np.isfinite(values)):
+        raise ValueError('JointState has non-finite positions')
+    return values
+
+
+def run(node_factory, args=None):
+    """init, build the node (a ParameterError is printed and exits 2), spin, shut down cleanly
+    on Ctrl-C / SIGTERM / the node's own request (node.done)."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    rclpy.init(args=args)
+    node = None
+    status = 0
+    try:
+        try:
+            node = node_factory()
+        except ParameterError as exc:
+            print(f'{exc}', file=sys.stderr)
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not getattr(node, 'done', False):
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return status
+
+
+__all__ = ['STATE_NAMES', 'SURFACE_JOINTS', 'ParameterError', 'declare', 'to_time', 'from_time',
+           'period_index', 'aero_state_msg', 'aero_state_array', 'joint_state',
+           'surfaces_from_joint_state', 'run']

@@ -1,0 +1,118 @@
+"""pftc-controller: the passive fault-tolerant controller u = K_e int e + K_x x as a ROS 2 node.
+
+Loads a gains file (refusing a model-checksum mismatch or a failed certificate), follows the
+reference schedule of the scenario file, and for each `measured_state` (one per control period
+in lockstep) publishes the commanded deflections on `surface_commands` (JointState, rad, same
+stamp) and its reference on `reference`. The control law is pftc_ros.control_law, as in the batch
+simulator. Watchdog: if no measurement arrives for `watchdog_timeout` s of wall time, it holds
+the last command, reports ERROR on /diagnostics, and resumes when data returns.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from admire_sim_ros.linear_model import ModelError, load_linear_model
+from admire_sim_ros.ros_util import (ParameterError, aero_state_array, declare, from_time,
+                                     joint_state, period_index, run, to_time)
+from admire_sim_ros.scenario import ScenarioError, load_scenario
+
+from .control_law import ControlLaw
+from .gains import GainsFileError, load_gains
+
+
+class ControllerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__('controller', **kwargs)
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import Vector3Stamped
+        from pftc_interfaces.msg import AeroState
+        from sensor_msgs.msg import JointState
+        gains_file = declare(self, 'gains_file', 'config/gains/pftc_theorem1.json',
+                             'gains file written by pftc-design')
+        model_file = declare(self, 'model_file', 'config/admire/admire_linear.json',
+                             'the linear model the gains must have been designed for')
+        scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
+                                'scenario YAML: reference schedule, limits, anti-windup')
+        self.rate = declare(self, 'control_rate', 100.0, 'control rate, Hz', low=1.0, high=10000.0)
+        self.timeout = declare(self, 'watchdog_timeout', 0.5, 'wall s without a measurement '
+                               'before the watchdog holds the command', low=0.001, high=3600.0)
+        for name, value in (('gains_file', gains_file), ('model_file', model_file),
+                            ('scenario_file', scenario_file)):
+            if not Path(value).is_file():
+                raise ParameterError(f'parameter {name!r}: file {value!r} not found')
+        try:
+            self.gains = load_gains(gains_file, load_linear_model(model_file))
+            self.scenario = load_scenario(scenario_file)
+        except (GainsFileError, ModelError, ScenarioError) as exc:
+            raise ParameterError(str(exc)) from None
+        self.period = 1.0 / self.rate
+        s = self.scenario
+        self.law = ControlLaw(self.gains.K, self.period, s.actuators.limit, 1,
+                              anti_windup=s.anti_windup, tracking_time=s.tracking_time)
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.pub_cmd = self.create_publisher(JointState, 'surface_commands', qos)
+        self.pub_ref = self.create_publisher(Vector3Stamped, 'reference', qos)
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(AeroState, 'measured_state', self.on_measurement, qos)
+        self.create_timer(min(self.timeout / 2, 0.1), self.on_watchdog)
+        self.Vector3Stamped = Vector3Stamped
+        self.last_k = -1
+        self.last_cmd = None
+        self.last_wall = time.monotonic()
+        self.stale = False
+        self.get_logger().info(f'{self.gains.name} ({self.gains.method}, gamma '
+                               f'{self.gains.gamma:.4f}) from {gains_file}')
+
+    def on_measurement(self, msg):
+        self.last_wall = time.monotonic()
+        if self.stale:
+            self.stale = False
+            self.diagnose(0, 'measurements back; control resumed')
+        k = period_index(msg.header.stamp, self.period)
+        if k <= self.last_k:
+            if self.last_cmd is not None:          # a re-publication: answer it again
+                self.pub_cmd.publish(self.last_cmd)
+            return
+        y = aero_state_array(msg)
+        if not np.all(np.isfinite(y)):
+            self.get_logger().error('non-finite measurement ignored')
+            return
+        t = from_time(msg.header.stamp)
+        r = self.scenario.reference([t])
+        u, _ = self.law.step(r, y[None])
+        self.last_k = k
+        self.last_cmd = joint_state(u[0], t)
+        self.pub_cmd.publish(self.last_cmd)
+        ref = self.Vector3Stamped()
+        ref.header.stamp = to_time(t)
+        ref.vector.x, ref.vector.y = float(r[0, 0]), float(r[0, 1])
+        self.pub_ref.publish(ref)
+
+    def on_watchdog(self):
+        if not self.stale and time.monotonic() - self.last_wall > self.timeout:
+            self.stale = True
+            self.diagnose(2, f'no measurement for {self.timeout} s: holding the last command')
+        if self.stale and self.last_cmd is not None:
+            self.pub_cmd.publish(self.last_cmd)
+
+    def diagnose(self, level, message):
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [DiagnosticStatus(level=bytes([level]), name='pftc_controller: watchdog',
+                                       message=message, hardware_id='pftc')]
+        self.pub_diag.publish(arr)
+        (self.get_logger().warn if level else self.get_logger().info)(message)
+
+
+def main(args=None):
+    return run(ControllerNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
