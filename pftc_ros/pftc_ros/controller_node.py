@@ -107,7 +107,10 @@ class ControllerNode(Node):
         arr.status = [DiagnosticStatus(level=bytes([level]), name='pftc_controller: watchdog',
                                        message=message, hardware_id='pftc')]
         self.pub_diag.publish(arr)
-        (self.get_logger().warn if level else self.get_logger().info)(message)
+        if level:
+            self.get_logger().warning(message)
+        else:
+            self.get_logger().info(message)
 
 
 def main(args=None):

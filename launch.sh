@@ -1,0 +1,104 @@
+#!/usr/bin/env bash
+# Run the paper's scenario through the ROS 2 node graph, as separate processes:
+# recorder, controller, sensors, actuators and plant (the clock owner, lockstep sim time).
+# Stops every process at the end or on Ctrl-C, prints the metrics table and where the record
+# is, and reports a node that died (with the end of its log) instead of hanging.
+#
+#   ./launch.sh [--scenario FILE] [--gains FILE] [--plant linear|sixdof] [--duration S]
+#               [--ns /name] [--domain ID] [--record FILE] [--params FILE]
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+scenario=config/scenarios/scenario1.yaml
+gains=config/gains/pftc_theorem1.json
+plant=linear
+duration=20.0
+ns=/
+domain="${ROS_DOMAIN_ID:-}"
+record=reports/run.npz
+params=config/ros/graph.yaml
+usage() { sed -n '2,8p' "$0" | sed 's/^# \{0,1\}//'; }
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --scenario) scenario="$2"; shift 2 ;;
+    --gains) gains="$2"; shift 2 ;;
+    --plant) plant="$2"; shift 2 ;;
+    --duration) duration="$2"; shift 2 ;;
+    --ns) ns="$2"; shift 2 ;;
+    --domain) domain="$2"; shift 2 ;;
+    --record) record="$2"; shift 2 ;;
+    --params) params="$2"; shift 2 ;;
+    -h|--help) usage; exit 0 ;;
+    *) echo "launch.sh: unknown argument $1" >&2; usage >&2; exit 2 ;;
+  esac
+done
+case "$plant" in linear|sixdof) ;; *) echo "launch.sh: --plant must be linear or sixdof" >&2; exit 2 ;; esac
+for f in "$scenario" "$gains" "$params"; do
+  [ -f "$root/$f" ] || [ -f "$f" ] || { echo "launch.sh: file not found: $f" >&2; exit 2; }
+done
+
+"$root/scripts/bootstrap.sh"
+source "$root/scripts/env.sh"
+cd "$root"
+export ROS_DOMAIN_ID="${domain:-$(( (RANDOM % 100) + 100 ))}"
+logdir="$root/log/launch/$(date +%Y%m%d-%H%M%S)-$$"
+mkdir -p "$logdir"
+export ROS_LOG_DIR="$logdir/ros"
+
+common=(--ros-args --params-file "$params" -r "__ns:=$ns"
+        -p "scenario_file:=$scenario" -p "control_rate:=100.0")
+declare -A pids
+start() {   # name executable [extra ros args...]
+  local name="$1" exe="$2"; shift 2
+  "$PFTC_VENV/bin/$exe" "${common[@]}" "$@" > "$logdir/$name.log" 2>&1 &
+  pids[$name]=$!
+}
+stop_all() {
+  local name
+  for name in "${!pids[@]}"; do kill -INT "${pids[$name]}" 2>/dev/null || true; done
+  for _ in $(seq 50); do
+    local alive=0
+    for name in "${!pids[@]}"; do kill -0 "${pids[$name]}" 2>/dev/null && alive=1; done
+    [ "$alive" -eq 0 ] && break
+    sleep 0.1
+  done
+  for name in "${!pids[@]}"; do kill -KILL "${pids[$name]}" 2>/dev/null || true; done
+  wait 2>/dev/null || true
+}
+interrupted=0
+trap 'interrupted=1' INT TERM
+
+echo "launch.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, namespace $ns, $plant plant, $scenario, $gains; logs in $logdir"
+start recorder pftc-recorder -p "record_file:=$record"
+start controller pftc-controller -p "gains_file:=$gains"
+start sensors admire-sensors
+start actuators admire-actuators
+start plant admire-plant -p "plant:=$plant" -p "duration:=$duration"
+
+status=0
+t0=$(date +%s)
+while :; do
+  if [ "$interrupted" -eq 1 ]; then echo "launch.sh: interrupted; stopping the graph" >&2; status=130; break; fi
+  if ! kill -0 "${pids[plant]}" 2>/dev/null; then
+    wait "${pids[plant]}" && rc=0 || rc=$?
+    if [ "$rc" -ne 0 ]; then
+      echo "launch.sh: the plant node exited with status $rc; its log:" >&2
+      tail -n 20 "$logdir/plant.log" >&2; status=1
+    fi
+    break
+  fi
+  for name in recorder controller sensors actuators; do
+    if ! kill -0 "${pids[$name]}" 2>/dev/null; then
+      echo "launch.sh: node '$name' died; the end of its log ($logdir/$name.log):" >&2
+      tail -n 20 "$logdir/$name.log" >&2
+      status=1
+      break 2
+    fi
+  done
+  sleep 0.05
+done
+stop_all
+trap - INT TERM
+grep -h "left the model domain" "$logdir/plant.log" >&2 || true
+if [ -s "$logdir/recorder.log" ]; then grep -v '^\[' "$logdir/recorder.log" || true; fi
+echo "launch.sh: run took $(( $(date +%s) - t0 )) s wall; record: $record; logs: $logdir"
+exit "$status"
