@@ -5,7 +5,8 @@
 # is, and reports a node that died (with the end of its log) instead of hanging.
 #
 #   ./launch.sh [--scenario FILE] [--gains FILE] [--plant linear|sixdof] [--duration S]
-#               [--ns /name] [--domain ID] [--record FILE] [--params FILE]
+#               [--ns /name] [--domain ID] [--record FILE] [--params FILE] [--timeout S]
+# --timeout (wall s, default 300): give up on a graph that stops advancing.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 scenario=config/scenarios/scenario1.yaml
@@ -16,7 +17,8 @@ ns=/
 domain="${ROS_DOMAIN_ID:-}"
 record=reports/run.npz
 params=config/ros/graph.yaml
-usage() { sed -n '2,8p' "$0" | sed 's/^# \{0,1\}//'; }
+timeout=300
+usage() { sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --scenario) scenario="$2"; shift 2 ;;
@@ -27,6 +29,7 @@ while [ $# -gt 0 ]; do
     --domain) domain="$2"; shift 2 ;;
     --record) record="$2"; shift 2 ;;
     --params) params="$2"; shift 2 ;;
+    --timeout) timeout="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "launch.sh: unknown argument $1" >&2; usage >&2; exit 2 ;;
   esac
@@ -84,6 +87,14 @@ while :; do
       echo "launch.sh: the plant node exited with status $rc; its log:" >&2
       tail -n 20 "$logdir/plant.log" >&2; status=1
     fi
+    break
+  fi
+  if [ $(( $(date +%s) - t0 )) -gt "$timeout" ]; then
+    echo "launch.sh: no end after $timeout s wall; the last lines of each log:" >&2
+    for name in plant actuators sensors controller recorder; do
+      echo "--- $name" >&2; tail -n 3 "$logdir/$name.log" >&2
+    done
+    status=1
     break
   fi
   for name in recorder controller sensors actuators; do
