@@ -35,6 +35,8 @@ while [ $# -gt 0 ]; do
   esac
 done
 case "$plant" in linear|sixdof) ;; *) echo "launch.sh: --plant must be linear or sixdof" >&2; exit 2 ;; esac
+[[ "$duration" =~ ^[0-9]+([.][0-9]*)?$ ]] || { echo "launch.sh: --duration must be a number of seconds" >&2; exit 2; }
+[[ "$duration" == *.* ]] || duration="$duration.0"
 for f in "$scenario" "$gains" "$params"; do
   [ -f "$root/$f" ] || [ -f "$f" ] || { echo "launch.sh: file not found: $f" >&2; exit 2; }
 done
@@ -47,8 +49,25 @@ logdir="$root/log/launch/$(date +%Y%m%d-%H%M%S)-$$"
 mkdir -p "$logdir"
 export ROS_LOG_DIR="$logdir/ros"
 
-common=(--ros-args --params-file "$params" -r "__ns:=$ns"
-        -p "scenario_file:=$scenario" -p "control_rate:=100.0")
+# What the command line sets goes into a second params file, with node-specific sections: in a
+# params file those take precedence over plain -p overrides, and a later file over an earlier.
+overrides="$logdir/overrides.yaml"
+cat > "$overrides" <<YAML
+/**:
+  ros__parameters:
+    scenario_file: "$scenario"
+plant:
+  ros__parameters:
+    plant: "$plant"
+    duration: $duration
+controller:
+  ros__parameters:
+    gains_file: "$gains"
+recorder:
+  ros__parameters:
+    record_file: "$record"
+YAML
+common=(--ros-args --params-file "$params" --params-file "$overrides" -r "__ns:=$ns")
 declare -A pids
 start() {   # name executable [extra ros args...]
   local name="$1" exe="$2"; shift 2
@@ -71,11 +90,11 @@ interrupted=0
 trap 'interrupted=1' INT TERM
 
 echo "launch.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, namespace $ns, $plant plant, $scenario, $gains; logs in $logdir"
-start recorder pftc-recorder -p "record_file:=$record"
-start controller pftc-controller -p "gains_file:=$gains"
+start recorder pftc-recorder
+start controller pftc-controller
 start sensors admire-sensors
 start actuators admire-actuators
-start plant admire-plant -p "plant:=$plant" -p "duration:=$duration"
+start plant admire-plant
 
 status=0
 t0=$(date +%s)

@@ -33,6 +33,8 @@ def declare(node, name, default, description, *, low=None, high=None, choices=No
     a value outside [low, high] or not among `choices` raises ParameterError naming it."""
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
     desc = ParameterDescriptor(description=description, read_only=read_only)
+    # a float parameter also takes an integer (`-p duration:=12`); it is converted below
+    desc.dynamic_typing = isinstance(default, float)
     if low is not None and isinstance(default, float):
         desc.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high))]
     elif low is not None and isinstance(default, int) and not isinstance(default, bool):
@@ -43,6 +45,11 @@ def declare(node, name, default, description, *, low=None, high=None, choices=No
         value = node.declare_parameter(name, default, desc).value
     except Exception as exc:          # rclpy raises its own types for out-of-range / wrong type
         raise ParameterError(f'parameter {name!r}: {exc} (expected {description})') from None
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f'parameter {name!r} must be a number ({description}), got '
+                                 f'{value!r}')
+        value = float(value)
     if isinstance(value, float) and not math.isfinite(value):
         raise ParameterError(f'parameter {name!r} must be finite, got {value}')
     if low is not None and not (low <= value <= high):

@@ -1,0 +1,77 @@
+"""The graph as separate processes (launch.sh), the nodes' start-up validation, and a colcon
+build placing the executables where `ros2 run` looks."""
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+VENV_BIN = Path(sys.executable).parent
+
+
+def _env(tmp_path):
+    env = dict(os.environ)
+    env['ROS_LOG_DIR'] = str(tmp_path / 'ros-log')
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    return env
+
+
+def test_launch_runs_the_graph_as_processes_and_prints_the_metrics(root, tmp_path):
+    record = tmp_path / 'run.npz'
+    out = subprocess.run(['bash', str(root / 'launch.sh'), '--duration', '12', '--record',
+                          str(record), '--ns', '/uav1', '--timeout', '120'],
+                         cwd=root, capture_output=True, text=True, timeout=300, env=_env(tmp_path))
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert 'pftc-recorder: 1201 samples (12.00 s) written to' in out.stdout
+    assert '| alpha settling / returning (s) | 1.88 / 0.00 |' in out.stdout
+    assert 'status after the failure: ok; saturated: no' in out.stdout
+    rec = np.load(record)
+    assert rec['y'].shape == (1201, 5) and np.all(np.isfinite(rec['y']))
+    # every process was stopped
+    assert subprocess.run(['pgrep', '-f', f'record_file:={record}'], capture_output=True).returncode == 1
+
+
+def test_launch_reports_a_node_that_dies(root, tmp_path):
+    out = subprocess.run(['bash', str(root / 'launch.sh'), '--gains', 'config/design/theorem1.yaml',
+                          '--duration', '2', '--timeout', '60'],
+                         cwd=root, capture_output=True, text=True, timeout=200, env=_env(tmp_path))
+    assert out.returncode == 1
+    assert "node 'controller' died" in out.stderr
+    assert 'not a gains file' in out.stderr or 'not valid JSON' in out.stderr
+
+
+@pytest.mark.parametrize('exe, args, message', [
+    ('admire-plant', ['-p', 'control_rate:=-5.0'], "control_rate"),
+    ('admire-plant', ['-p', 'plant:=jet'], "parameter 'plant' = 'jet'; accepted: linear, sixdof"),
+    ('admire-plant', ['-p', 'model_file:=/nonexistent.json'], "parameter 'model_file': file"),
+    ('admire-sensors', ['-p', 'noise_std:=[0.1, 0.1]'], 'sensor noise_std needs 5 finite values'),
+    ('admire-actuators', ['-p', 'scenario_file:=config/design/theorem1.yaml'], 'parameter scenario_file'),
+    ('pftc-controller', ['-p', 'gains_file:=config/scenarios/scenario1.yaml'], 'not valid JSON'),
+])
+def test_nodes_refuse_bad_parameters_naming_them(root, tmp_path, exe, args, message):
+    out = subprocess.run([str(VENV_BIN / exe), '--ros-args', *args], cwd=root, capture_output=True,
+                         text=True, timeout=60, env=_env(tmp_path))
+    assert out.returncode == 2, (out.stdout, out.stderr)
+    assert message in out.stderr, out.stderr
+
+
+def test_colcon_build_puts_executables_where_ros2_run_looks(root, tmp_path):
+    colcon = shutil.which('colcon', path=str(VENV_BIN))
+    assert colcon, 'colcon is installed by the bootstrap'
+    pkgs = ['admire_sim_ros', 'pftc_ros', 'fault_injector_ros', 'viz_bridge_ros']
+    out = subprocess.run([colcon, 'build', '--base-paths', *[str(root / p) for p in pkgs],
+                          '--build-base', str(tmp_path / 'build'),
+                          '--install-base', str(tmp_path / 'install')],
+                         cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                         env=_env(tmp_path))
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    for pkg, exe in (('admire_sim_ros', 'admire-plant'), ('admire_sim_ros', 'admire-actuators'),
+                     ('admire_sim_ros', 'admire-sensors'), ('pftc_ros', 'pftc-controller'),
+                     ('pftc_ros', 'pftc-design')):
+        path = tmp_path / 'install' / pkg / 'lib' / pkg / exe
+        assert path.is_file() and os.access(path, os.X_OK), path
+    assert (tmp_path / 'install' / 'pftc_ros' / 'share' / 'ament_index' / 'resource_index'
+            / 'packages' / 'pftc_ros').is_file()
