@@ -56,14 +56,14 @@ cat > "$overrides" <<YAML
 /**:
   ros__parameters:
     scenario_file: "$scenario"
-plant:
+/**/plant:
   ros__parameters:
     plant: "$plant"
     duration: $duration
-controller:
+/**/controller:
   ros__parameters:
     gains_file: "$gains"
-recorder:
+/**/recorder:
   ros__parameters:
     record_file: "$record"
 YAML

@@ -41,6 +41,9 @@ class PlantNode(Node):
                             choices=('lockstep', 'realtime'))
         self.kick = declare(self, 'kick_period', 0.2, 'wall s between re-publications while '
                             'waiting in lockstep', low=0.001, high=60.0)
+        self.linger = declare(self, 'linger', 0.3, 'wall s the node stays up after the run, '
+                              're-publishing the final state for late subscribers', low=0.0,
+                              high=60.0)
         for name, value in (('model_file', self.model_file), ('aero_schedule_file', self.schedule_file)):
             if (name == 'model_file' or self.kind == 'sixdof') and not Path(value).is_file():
                 raise ParameterError(f'parameter {name!r}: file {value!r} not found')
@@ -53,7 +56,8 @@ class PlantNode(Node):
         self.n_steps = int(round(self.duration * self.rate)) if self.duration > 0 else None
         self.x = self.plant.initial_state(1)
         self.k = 0
-        self.done = False
+        self.done = False          # the node may exit
+        self.finished = None       # wall time the run ended
         self.diverged = None
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.pub_state = self.create_publisher(AeroState, 'aero_state', qos)
@@ -61,8 +65,8 @@ class PlantNode(Node):
         self.create_subscription(SurfaceStages, 'surface_stages', self.on_stages, qos)
         self.latest = None
         self.last_publish = 0.0
+        self.create_timer(min(self.kick, 0.05), self.on_kick)
         if self.mode == 'lockstep':
-            self.create_timer(self.kick, self.on_kick)
             self.publish()
         else:
             self.create_timer(self.period, self.on_wall_step)
@@ -80,8 +84,15 @@ class PlantNode(Node):
         self.last_publish = time.monotonic()
 
     def on_kick(self):
-        if not self.done and time.monotonic() - self.last_publish >= self.kick:
+        if self.finished is not None:
             self.publish()
+            self.done = time.monotonic() - self.finished >= self.linger
+        elif time.monotonic() - self.last_publish >= self.kick:
+            self.publish()
+
+    def finish(self):
+        self.finished = time.monotonic()
+        self.done = self.linger == 0
 
     def _check(self, msg):
         if abs(msg.period - self.period) > 1e-12 or msg.substeps != self.substeps:
@@ -103,14 +114,14 @@ class PlantNode(Node):
             self.diverged = (self.k * self.period, self.plant.domain_reason(self.x[0]))
             self.get_logger().error(f'aircraft left the model domain at {self.diverged[0]:.2f} s: '
                                     f'{self.diverged[1]}; stopping')
-            self.done = True
+            self.finish()
             return
         self.publish()
         if self.n_steps is not None and self.k >= self.n_steps:
-            self.done = True
+            self.finish()
 
     def on_stages(self, msg):
-        if self.done:
+        if self.finished is not None:
             return
         stages = self._check(msg)
         if stages is None:
@@ -123,7 +134,7 @@ class PlantNode(Node):
         self.step(stages)
 
     def on_wall_step(self):
-        if self.done:
+        if self.finished is not None:
             return
         stages = self.latest if self.latest is not None else np.zeros((1, self.substeps, 4, 6))
         self.step(stages)

@@ -1,4 +1,5 @@
-# Default parameters of the node graph (ROS 2 params file; /** applies to every node).
+# Default parameters of the node graph (ROS 2 params file; /** applies to every node, /**/name
+# to the node of that name in any namespace).
 # SI units and radians everywhere. launch.sh passes this file to every node.
 /**:
   ros__parameters:
@@ -6,28 +7,28 @@
     substeps: 2                  # RK4 steps per control period (plant and actuators)
     scenario_file: config/scenarios/scenario1.yaml
     model_file: config/admire/admire_linear.json
-plant:
+/**/plant:
   ros__parameters:
     plant: linear                # linear | sixdof
     aero_schedule_file: config/admire/aero_schedule.json
     mode: lockstep               # lockstep (owns /clock) | realtime
     duration: 20.0               # s of simulated time, then the plant stops
     kick_period: 0.2             # wall s between re-publications while waiting
-actuators:
+/**/actuators:
   ros__parameters:
     scheduled_faults: true       # the scenario file's faults
-sensors:
+/**/sensors:
   ros__parameters:
     noise_std: [0.0, 0.0, 0.0, 0.0, 0.0]   # rad, rad, rad/s, rad/s, rad/s
     bias: [0.0, 0.0, 0.0, 0.0, 0.0]
     delay_steps: 0
     dropout: 0.0
     seed: 0
-controller:
+/**/controller:
   ros__parameters:
     gains_file: config/gains/pftc_theorem1.json
     watchdog_timeout: 0.5        # wall s
-recorder:
+/**/recorder:
   ros__parameters:
     record_file: reports/run.npz
     label: ROS graph
