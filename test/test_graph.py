@@ -80,3 +80,90 @@ def test_lockstep_graph_matches_the_batch_simulator(ctx, config_dir, tmp_path, a
     np.testing.assert_allclose(rec['u_cmd'][:-1], batch.u_cmd[:-1], rtol=0, atol=1e-9)
     assert np.all(rec['effectiveness'][1100, 2:] == 0) and np.all(rec['effectiveness'][900] == 1)
     assert wall < 60
+
+
+def _graph(ctx, config_dir, tmp_path, ns, duration):
+    from admire_sim_ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.plant_node import PlantNode
+    from admire_sim_ros.sensors_node import SensorsNode
+    from pftc_ros.controller_node import ControllerNode
+    from pftc_ros.recorder_node import RecorderNode
+    scenario = str(config_dir / 'scenarios' / 'scenario1.yaml')
+    model = str(config_dir / 'admire' / 'admire_linear.json')
+    kw = {'context': ctx, 'namespace': ns}
+    return {
+        'recorder': RecorderNode(**kw, parameter_overrides=_params(
+            record_file=str(tmp_path / f'{ns}.npz'), scenario_file=scenario)),
+        'controller': ControllerNode(**kw, parameter_overrides=_params(
+            gains_file=str(config_dir / 'gains' / 'pftc_theorem1.json'), model_file=model,
+            scenario_file=scenario, watchdog_timeout=0.3)),
+        'sensors': SensorsNode(**kw),
+        'actuators': ActuatorsNode(**kw, parameter_overrides=_params(scenario_file=scenario)),
+        'plant': PlantNode(**kw, parameter_overrides=_params(model_file=model, duration=duration,
+                                                             linger=0.0)),
+    }
+
+
+def test_two_aircraft_side_by_side_in_namespaces(ctx, config_dir, tmp_path):
+    """Two graphs in one domain, /uav1 and /uav2: each runs its own lockstep to the end (any
+    cross-talk would break the lockstep or the agreement between them)."""
+    import time
+    graphs = [_graph(ctx, config_dir, tmp_path, ns, 3.0) for ns in ('uav1', 'uav2')]
+    executor = SingleThreadedExecutor(context=ctx)
+    for g in graphs:
+        for n in g.values():
+            executor.add_node(n)
+    t0 = time.monotonic()
+    while not all(g['plant'].done for g in graphs) and time.monotonic() - t0 < 60:
+        executor.spin_once(timeout_sec=0.05)
+    assert all(g['plant'].k == 300 for g in graphs)
+    np.testing.assert_array_equal(graphs[0]['plant'].x, graphs[1]['plant'].x)
+    assert graphs[0]['plant'].get_fully_qualified_name() == '/uav1/plant'
+    for g in graphs:
+        for n in g.values():
+            executor.remove_node(n)
+            n.destroy_node()
+    executor.shutdown()
+
+
+def test_watchdog_holds_when_the_sensors_stop_and_resumes_when_they_return(ctx, config_dir,
+                                                                           tmp_path):
+    import time
+    from admire_sim_ros.sensors_node import SensorsNode
+    from diagnostic_msgs.msg import DiagnosticArray
+    g = _graph(ctx, config_dir, tmp_path, 'wd', 4.0)
+    executor = SingleThreadedExecutor(context=ctx)
+    for n in g.values():
+        executor.add_node(n)
+    diags = []
+    listener = rclpy.create_node('diag_listener', context=ctx)
+    listener.create_subscription(DiagnosticArray, '/diagnostics',
+                                 lambda m: diags.extend(s.message for s in m.status), 10)
+    executor.add_node(listener)
+    plant, controller = g['plant'], g['controller']
+    t0 = time.monotonic()
+    while plant.k < 100 and time.monotonic() - t0 < 30:
+        executor.spin_once(timeout_sec=0.05)
+    assert plant.k >= 100 and not controller.stale
+    # the sensors node dies: no measurements, the lockstep waits, the watchdog holds the command
+    executor.remove_node(g['sensors'])
+    g['sensors'].destroy_node()
+    k_stop, commands = plant.k, []
+    t1 = time.monotonic()
+    while time.monotonic() - t1 < 1.0:
+        executor.spin_once(timeout_sec=0.02)
+    assert controller.stale
+    assert plant.k <= k_stop + 1
+    assert any('no measurement for 0.3 s: holding the last command' in d for d in diags)
+    # a new sensors node: measurements return, control resumes, the run completes
+    sensors = SensorsNode(context=ctx, namespace='wd')
+    executor.add_node(sensors)
+    t2 = time.monotonic()
+    while not plant.done and time.monotonic() - t2 < 60:
+        executor.spin_once(timeout_sec=0.05)
+    assert plant.done and plant.k == 400 and not controller.stale
+    assert any('measurements back; control resumed' in d for d in diags)
+    for n in [listener, sensors] + [n for k, n in g.items() if k != 'sensors']:
+        executor.remove_node(n)
+        n.destroy_node()
+    executor.shutdown()
