@@ -65,6 +65,8 @@ class PlantNode(Node):
         self.create_subscription(SurfaceStages, 'surface_stages', self.on_stages, qos)
         self.latest = None
         self.last_publish = 0.0
+        self.cycle_s = []                  # wall time from publishing a state to its stages
+        self.started = None
         self.create_timer(min(self.kick, 0.05), self.on_kick)
         if self.mode == 'lockstep':
             self.publish()
@@ -93,6 +95,13 @@ class PlantNode(Node):
     def finish(self):
         self.finished = time.monotonic()
         self.done = self.linger == 0
+        if self.cycle_s and self.started is not None:
+            wall = self.finished - self.started
+            c = np.array(self.cycle_s) * 1e3
+            self.get_logger().info(
+                f'run: {self.k * self.period:.2f} s simulated in {wall:.2f} s wall '
+                f'(real-time factor {self.k * self.period / wall:.1f}); cycle latency median '
+                f'{np.median(c):.3f} ms, p99 {np.percentile(c, 99):.3f} ms over {c.size} periods')
 
     def _check(self, msg):
         if abs(msg.period - self.period) > 1e-12 or msg.substeps != self.substeps:
@@ -131,6 +140,10 @@ class PlantNode(Node):
             return
         if period_index(msg.header.stamp, self.period) != self.k:
             return              # a repeat of an earlier period, or ahead of us: not ours
+        now = time.monotonic()
+        if self.started is None:
+            self.started = self.last_publish
+        self.cycle_s.append(now - self.last_publish)
         self.step(stages)
 
     def on_wall_step(self):
