@@ -124,7 +124,7 @@ while :; do
       break 2
     fi
   done
-  sleep 0.05
+  sleep 0.05 || true      # a Ctrl-C kills the sleep; the trap then stops the graph
 done
 stop_all
 trap - INT TERM

@@ -75,3 +75,24 @@ def test_colcon_build_puts_executables_where_ros2_run_looks(root, tmp_path):
         assert path.is_file() and os.access(path, os.X_OK), path
     assert (tmp_path / 'install' / 'pftc_ros' / 'share' / 'ament_index' / 'resource_index'
             / 'packages' / 'pftc_ros').is_file()
+
+
+def test_ctrl_c_stops_every_node_and_keeps_the_record(root, tmp_path):
+    """SIGINT to the launch's process group, as a terminal's Ctrl-C sends it."""
+    import signal
+    import time
+    record = tmp_path / 'interrupted.npz'
+    p = subprocess.Popen(['bash', str(root / 'launch.sh'), '--duration', '500', '--record',
+                          str(record), '--timeout', '120'], cwd=root, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         env=_env(tmp_path))
+    # wait until the graph runs (the recorder's output appears only at the end, so watch time)
+    time.sleep(6.0)
+    os.killpg(p.pid, signal.SIGINT)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == 130 and 'interrupted; stopping the graph' in err
+    rec = np.load(record)
+    n = rec['y'].shape[0]
+    assert n > 100 and f'pftc-recorder: {n} samples' in out
+    assert subprocess.run(['pgrep', '-f', f'record_file: "{record}"|{record}'],
+                          capture_output=True).returncode == 1

@@ -120,32 +120,43 @@ def surfaces_from_joint_state(msg) -> np.ndarray:
 def run(node_factory, args=None):
     """init, build the node (a ParameterError is printed and exits 2), spin, shut down cleanly
     on Ctrl-C / SIGTERM / the node's own request (node.done)."""
+    import os
+
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     rclpy.init(args=args)
-    node = None
-    status = 0
+    node = executor = None
     try:
         try:
             node = node_factory()
         except ParameterError as exc:
             print(f'{exc}', file=sys.stderr)
             return 2
-        executor = SingleThreadedExecutor()
+        # EventsExecutor (the fastest, spun here in the main thread; in a background thread it
+        # hangs) unless PFTC_EXECUTOR=single asks for the SingleThreadedExecutor.
+        if os.environ.get('PFTC_EXECUTOR', 'events') == 'events':
+            from rclpy.experimental import EventsExecutor
+            executor = EventsExecutor()
+        else:
+            executor = SingleThreadedExecutor()
         executor.add_node(node)
         while rclpy.ok() and not getattr(node, 'done', False):
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        # record first (nothing recorded is lost), then take the node off the executor before
+        # destroying either: destroying a node an executor still holds can spin forever
+        if node is not None and getattr(node, 'close', None) is not None:
+            node.close()
+        if executor is not None and node is not None:
+            executor.remove_node(node)
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
         if node is not None:
-            close = getattr(node, 'close', None)
-            if close is not None:
-                close()
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return status
+        rclpy.try_shutdown()
+    return 0
 
 
 __all__ = ['STATE_NAMES', 'SURFACE_JOINTS', 'ParameterError', 'declare', 'to_time', 'from_time',
