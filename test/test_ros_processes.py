@@ -25,9 +25,10 @@ def test_launch_runs_the_graph_as_processes_and_prints_the_metrics(root, tmp_pat
                           str(record), '--ns', '/uav1', '--timeout', '120'],
                          cwd=root, capture_output=True, text=True, timeout=300, env=_env(tmp_path))
     assert out.returncode == 0, out.stderr[-2000:]
-    assert 'pftc-recorder: 1201 samples (12.00 s) written to' in out.stdout
-    assert '| alpha settling / returning (s) | 1.88 / 0.00 |' in out.stdout
-    assert 'status after the failure: ok; saturated: no' in out.stdout
+    said = out.stdout[-3000:] + out.stderr[-1000:]
+    assert 'pftc-recorder: 1201 samples (12.00 s) written to' in out.stdout, said
+    assert '| alpha settling / returning (s) | 1.88 / 0.00 |' in out.stdout, said
+    assert 'status after the failure: ok; saturated: no' in out.stdout, said
     rec = np.load(record)
     assert rec['y'].shape == (1201, 5) and np.all(np.isfinite(rec['y']))
     # every process was stopped
