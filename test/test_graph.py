@@ -167,3 +167,66 @@ def test_watchdog_holds_when_the_sensors_stop_and_resumes_when_they_return(ctx, 
         executor.remove_node(n)
         n.destroy_node()
     executor.shutdown()
+
+
+def test_realtime_mode_steps_on_the_wall_clock(ctx, config_dir, tmp_path):
+    import time
+    g = _graph(ctx, config_dir, tmp_path, 'rt', 1.0)
+    plant = g['plant']
+    g['plant'].destroy_node()
+    from admire_sim_ros.plant_node import PlantNode
+    plant = PlantNode(context=ctx, namespace='rt', parameter_overrides=_params(
+        model_file=str(config_dir / 'admire' / 'admire_linear.json'), duration=1.0, linger=0.0,
+        mode='realtime'))
+    g['plant'] = plant
+    executor = SingleThreadedExecutor(context=ctx)
+    for n in g.values():
+        executor.add_node(n)
+    t0 = time.monotonic()
+    while not plant.done and time.monotonic() - t0 < 20:
+        executor.spin_once(timeout_sec=0.01)
+    wall = time.monotonic() - t0
+    assert plant.done and plant.k == 100
+    assert 0.9 < wall < 5.0                       # paced by the wall clock, not as fast as possible
+    # the controller got measurements and commanded the surfaces
+    assert g['controller'].last_k > 50
+    for n in g.values():
+        executor.remove_node(n)
+        n.destroy_node()
+    executor.shutdown()
+
+
+def test_reference_from_a_topic(ctx, config_dir, tmp_path):
+    import time
+    from geometry_msgs.msg import Vector3Stamped
+    from pftc_ros.controller_node import ControllerNode
+    g = _graph(ctx, config_dir, tmp_path, 'ref', 4.0)
+    g['controller'].destroy_node()
+    g['controller'] = ControllerNode(context=ctx, namespace='ref', parameter_overrides=_params(
+        gains_file=str(config_dir / 'gains' / 'pftc_theorem1.json'),
+        model_file=str(config_dir / 'admire' / 'admire_linear.json'),
+        scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml'),
+        reference_source='topic'))
+    pub_node = rclpy.create_node('reference_source', namespace='ref', context=ctx)
+    pub = pub_node.create_publisher(Vector3Stamped, 'reference_command', 10)
+    executor = SingleThreadedExecutor(context=ctx)
+    for n in list(g.values()) + [pub_node]:
+        executor.add_node(n)
+    t0 = time.monotonic()
+    while pub.get_subscription_count() == 0 and time.monotonic() - t0 < 10:
+        executor.spin_once(timeout_sec=0.05)
+    cmd = Vector3Stamped()
+    cmd.vector.x, cmd.vector.y = np.radians(2.0), np.radians(-0.5)
+    pub.publish(cmd)
+    bad = Vector3Stamped()
+    bad.vector.x = np.radians(45.0)                 # refused: beyond +-20 deg
+    while not g['plant'].done and time.monotonic() - t0 < 60:
+        executor.spin_once(timeout_sec=0.05)
+        if g['plant'].k == 50:
+            pub.publish(bad)
+    y = g['plant'].plant.measure(g['plant'].x)[0]
+    assert abs(y[0] - np.radians(2.0)) < np.radians(0.1) and abs(y[1] + np.radians(0.5)) < np.radians(0.05)
+    for n in list(g.values()) + [pub_node]:
+        executor.remove_node(n)
+        n.destroy_node()
+    executor.shutdown()

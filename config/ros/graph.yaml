@@ -7,8 +7,10 @@
     substeps: 2                  # RK4 steps per control period (plant and actuators)
     scenario_file: config/scenarios/scenario1.yaml
     model_file: config/admire/admire_linear.json
+    use_sim_time: true           # the plant's /clock (the plant itself keeps its own time)
 /**/plant:
   ros__parameters:
+    use_sim_time: false          # it is the clock
     plant: linear                # linear | sixdof
     aero_schedule_file: config/admire/aero_schedule.json
     mode: lockstep               # lockstep (owns /clock) | realtime
@@ -27,6 +29,7 @@
 /**/controller:
   ros__parameters:
     gains_file: config/gains/pftc_theorem1.json
+    reference_source: scenario   # scenario | topic (reference_command)
     watchdog_timeout: 0.5        # wall s
 /**/recorder:
   ros__parameters:

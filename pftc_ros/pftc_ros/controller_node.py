@@ -1,7 +1,9 @@
 """pftc-controller: the passive fault-tolerant controller u = K_e int e + K_x x as a ROS 2 node.
 
 Loads a gains file (refusing a model-checksum mismatch or a failed certificate), follows the
-reference schedule of the scenario file, and for each `measured_state` (one per control period
+reference schedule of the scenario file (or, with reference_source:=topic, the latest
+`reference_command`, geometry_msgs/Vector3Stamped x alpha, y beta in rad from trim), and for
+each `measured_state` (one per control period
 in lockstep) publishes the commanded deflections on `surface_commands` (JointState, rad, same
 stamp) and its reference on `reference`. The control law is pftc_ros.control_law, as in the batch
 simulator. Watchdog: if no measurement arrives for `watchdog_timeout` s of wall time, it holds
@@ -41,6 +43,10 @@ class ControllerNode(Node):
         self.rate = declare(self, 'control_rate', 100.0, 'control rate, Hz', low=1.0, high=10000.0)
         self.timeout = declare(self, 'watchdog_timeout', 0.5, 'wall s without a measurement '
                                'before the watchdog holds the command', low=0.001, high=3600.0)
+        self.reference_source = declare(self, 'reference_source', 'scenario',
+                                        'scenario: the scenario file\'s schedule; topic: the '
+                                        'latest reference_command (x alpha, y beta, rad from trim)',
+                                        choices=('scenario', 'topic'))
         for name, value in (('gains_file', gains_file), ('model_file', model_file),
                             ('scenario_file', scenario_file)):
             if not Path(value).is_file():
@@ -59,7 +65,13 @@ class ControllerNode(Node):
         self.pub_ref = self.create_publisher(Vector3Stamped, 'reference', qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(AeroState, 'measured_state', self.on_measurement, qos)
-        self.create_timer(min(self.timeout / 2, 0.1), self.on_watchdog)
+        self.commanded = np.zeros(2)
+        if self.reference_source == 'topic':
+            self.create_subscription(Vector3Stamped, 'reference_command', self.on_reference, qos)
+        # the watchdog runs on wall time even with use_sim_time: a stalled graph stops /clock
+        from rclpy.clock import Clock, ClockType
+        self.create_timer(min(self.timeout / 2, 0.1), self.on_watchdog,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.Vector3Stamped = Vector3Stamped
         self.last_k = -1
         self.last_cmd = None
@@ -83,7 +95,8 @@ class ControllerNode(Node):
             self.get_logger().error('non-finite measurement ignored')
             return
         t = from_time(msg.header.stamp)
-        r = self.scenario.reference([t])
+        r = self.scenario.reference([t]) if self.reference_source == 'scenario' \
+            else self.commanded[None].copy()
         u, _ = self.law.step(r, y[None])
         self.last_k = k
         self.last_cmd = joint_state(u[0], t)
@@ -92,6 +105,14 @@ class ControllerNode(Node):
         ref.header.stamp = to_time(t)
         ref.vector.x, ref.vector.y = float(r[0, 0]), float(r[0, 1])
         self.pub_ref.publish(ref)
+
+    def on_reference(self, msg):
+        value = np.array([msg.vector.x, msg.vector.y])
+        if not np.all(np.isfinite(value)) or np.any(np.abs(value) > np.radians(20)):
+            self.get_logger().error(f'reference_command {value} rad refused: finite, within '
+                                    f'+-20 deg (0.349 rad) of trim accepted')
+            return
+        self.commanded = value
 
     def on_watchdog(self):
         if not self.stale and time.monotonic() - self.last_wall > self.timeout:
