@@ -20,6 +20,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/AeroState.msg"
   "msg/SurfaceStages.msg"
   "msg/FaultState.msg"
+  "msg/FaultList.msg"
   "srv/InjectFault.srv"
   "srv/ClearFaults.srv"
   DEPENDENCIES std_msgs

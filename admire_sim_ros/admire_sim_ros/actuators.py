@@ -225,18 +225,43 @@ def actuator_stages(delta, command, params: ActuatorParams, stuck, h: float, sub
 
 class FaultSchedule:
     """Faults of a batch switched at control-period boundaries: a fault starting at t acts from
-    the first period k with k T >= t, and ends likewise."""
+    the first period k with k T >= t, and ends likewise.
+
+    Level-triggered: apply(k) switches every fault whose activity at period k differs from what
+    was applied, so a fault that arrives late (from the fault injector) takes effect at the
+    first period processed after it arrived, and the order of calls does not matter.
+    """
 
     def __init__(self, faults_per_run, period: float):
-        self.events = {}
-        for j, faults in enumerate(faults_per_run):
-            for f in faults:
-                self.events.setdefault(int(math.ceil(f.start / period - 1e-9)), []).append((j, f, True))
-                if math.isfinite(f.end):
-                    self.events.setdefault(int(math.ceil(f.end / period - 1e-9)), []).append(
-                        (j, f, False))
+        self.period = period
+        self.faults = [list(f) for f in faults_per_run]
+        self.applied = [set() for _ in self.faults]      # indices of faults switched on
+        self._events()
 
-    def apply(self, k: int, state: FaultState, delta):
-        """Switch the faults whose events fall on period k (delta: (N, m) current positions)."""
-        for j, f, on in self.events.get(k, ()):
-            state.apply(j, f, on, delta[j, f.actuator])
+    def _events(self):
+        """The periods where some fault switches (the only ones apply() must look at)."""
+        self.event_ks = {self._k(t) for faults in self.faults for f in faults
+                         for t in (f.start, f.end) if math.isfinite(t)}
+
+    def _k(self, t):
+        return math.inf if math.isinf(t) else int(math.ceil(t / self.period - 1e-9))
+
+    def set_faults(self, run: int, faults, state: FaultState, delta, k: int):
+        """Replace run's fault list (e.g. the injector's), switching off what was on first."""
+        for i in sorted(self.applied[run]):
+            state.apply(run, self.faults[run][i], False, delta[run, self.faults[run][i].actuator])
+        self.faults[run] = list(faults)
+        self.applied[run] = set()
+        self._events()
+        self.apply(k, state, delta, runs=(run,), force=True)
+
+    def apply(self, k: int, state: FaultState, delta, runs=None, force=False):
+        """Switch the faults whose activity at period k changed (delta: (N, m) positions)."""
+        if not force and k not in self.event_ks:
+            return
+        for j in (range(len(self.faults)) if runs is None else runs):
+            for i, f in enumerate(self.faults[j]):
+                active = self._k(f.start) <= k < self._k(f.end)
+                if active != (i in self.applied[j]):
+                    state.apply(j, f, active, delta[j, f.actuator])
+                    (self.applied[j].add if active else self.applied[j].discard)(i)
