@@ -17,6 +17,9 @@ setup(
     description='Actuator fault specifications and the fault-injection service node.',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'fault-injector = fault_injector_ros.injector_node:main',
+            'fault-inject = fault_injector_ros.cli:main',
+        ],
     },
 )

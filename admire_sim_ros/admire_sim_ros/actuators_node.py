@@ -50,7 +50,35 @@ class ActuatorsNode(Node):
         self.pub_positions = self.create_publisher(JointState, 'surface_positions', qos)
         self.pub_faults = self.create_publisher(FaultStateMsg, 'fault_state', qos)
         self.create_subscription(JointState, 'surface_commands', self.on_command, qos)
+        from pftc_interfaces.msg import FaultList
+        from rclpy.qos import DurabilityPolicy
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(FaultList, 'fault_commands', self.on_fault_list, latched)
+        self.scheduled = list(scenario.faults) if self.use_schedule else []
         self.FaultStateMsg, self.SurfaceStages = FaultStateMsg, SurfaceStages
+
+    def on_fault_list(self, msg):
+        """The fault injector's faults (with the scenario's, if scheduled_faults): they act from
+        the next control period on, each at the first period at or after its start."""
+        from .actuators import FAULT_TYPES, ActuatorFault
+        n = len(msg.ids)
+        if not all(len(a) == n for a in (msg.actuators, msg.types, msg.start, msg.end, msg.values)):
+            self.get_logger().error('fault_commands with arrays of different lengths: ignored')
+            return
+        injected = []
+        for a, t, s0, s1, v in zip(msg.actuators, msg.types, msg.start, msg.end, msg.values):
+            if t not in FAULT_TYPES or not 0 <= a < 6:
+                self.get_logger().error(f'fault_commands entry ({a}, {t!r}) not understood: ignored')
+                return
+            injected.append(ActuatorFault(int(a), t, float(s0),
+                                          None if s1 == float('inf') else float(s1) - float(s0),
+                                          float(v) if t in ('loss_of_effectiveness', 'hardover')
+                                          else None))
+        self.schedule.set_faults(0, self.scheduled + injected, self.faults, self.delta,
+                                 self.last_k + 1)
+        self.get_logger().info(f'{len(injected)} injected fault(s) in force from period '
+                               f'{self.last_k + 1}')
 
     def on_command(self, msg):
         try:
