@@ -1,11 +1,14 @@
 #!/usr/bin/env bash
-# Run the paper's scenario through the ROS 2 node graph, as separate processes:
-# recorder, controller, sensors, actuators and plant (the clock owner, lockstep sim time).
+# Run the paper's scenario through the ROS 2 node graph, as separate processes: viz bridge
+# (rerun recording), recorder, fault injector, controller, sensors, actuators and plant (the
+# clock owner, lockstep sim time).
 # Stops every process at the end or on Ctrl-C, prints the metrics table and where the record
 # is, and reports a node that died (with the end of its log) instead of hanging.
 #
 #   ./launch.sh [--scenario FILE] [--gains FILE] [--plant linear|sixdof] [--duration S]
 #               [--ns /name] [--domain ID] [--record FILE] [--params FILE] [--timeout S]
+#               [--rrd FILE] [--spawn]
+# --rrd: the rerun recording (default reports/run.rrd); --spawn: also open a rerun viewer.
 # --timeout (wall s, default 300): give up on a graph that stops advancing.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -18,7 +21,9 @@ domain="${ROS_DOMAIN_ID:-}"
 record=reports/run.npz
 params=config/ros/graph.yaml
 timeout=300
-usage() { sed -n '2,9p' "$0" | sed 's/^# \{0,1\}//'; }
+rrd=reports/run.rrd
+spawn=false
+usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --scenario) scenario="$2"; shift 2 ;;
@@ -30,6 +35,8 @@ while [ $# -gt 0 ]; do
     --record) record="$2"; shift 2 ;;
     --params) params="$2"; shift 2 ;;
     --timeout) timeout="$2"; shift 2 ;;
+    --rrd) rrd="$2"; shift 2 ;;
+    --spawn) spawn=true; shift ;;
     -h|--help) usage; exit 0 ;;
     *) echo "launch.sh: unknown argument $1" >&2; usage >&2; exit 2 ;;
   esac
@@ -60,12 +67,17 @@ cat > "$overrides" <<YAML
   ros__parameters:
     plant: "$plant"
     duration: $duration
+    wait_for_subscribers: 3      # sensors, recorder, viz bridge
 /**/controller:
   ros__parameters:
     gains_file: "$gains"
 /**/recorder:
   ros__parameters:
     record_file: "$record"
+/**/viz_bridge:
+  ros__parameters:
+    record_file: "$rrd"
+    spawn: $spawn
 YAML
 common=(--ros-args --params-file "$params" --params-file "$overrides" -r "__ns:=$ns")
 declare -A pids
@@ -90,7 +102,9 @@ interrupted=0
 trap 'interrupted=1' INT TERM
 
 echo "launch.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, namespace $ns, $plant plant, $scenario, $gains; logs in $logdir"
+start viz_bridge viz-bridge
 start recorder pftc-recorder
+start fault_injector fault-injector
 start controller pftc-controller
 start sensors admire-sensors
 start actuators admire-actuators
@@ -110,13 +124,13 @@ while :; do
   fi
   if [ $(( $(date +%s) - t0 )) -gt "$timeout" ]; then
     echo "launch.sh: no end after $timeout s wall; the last lines of each log:" >&2
-    for name in plant actuators sensors controller recorder; do
+    for name in plant actuators sensors controller fault_injector recorder viz_bridge; do
       echo "--- $name" >&2; tail -n 3 "$logdir/$name.log" >&2
     done
     status=1
     break
   fi
-  for name in recorder controller sensors actuators; do
+  for name in viz_bridge recorder fault_injector controller sensors actuators; do
     if ! kill -0 "${pids[$name]}" 2>/dev/null; then
       echo "launch.sh: node '$name' died; the end of its log ($logdir/$name.log):" >&2
       tail -n 20 "$logdir/$name.log" >&2
@@ -130,5 +144,6 @@ stop_all
 trap - INT TERM
 grep -h "left the model domain" "$logdir/plant.log" >&2 || true
 if [ -s "$logdir/recorder.log" ]; then grep -v '^\[' "$logdir/recorder.log" || true; fi
-echo "launch.sh: run took $(( $(date +%s) - t0 )) s wall; record: $record; logs: $logdir"
+echo "launch.sh: run took $(( $(date +%s) - t0 )) s wall; record: $record; rerun recording: $rrd (open it with: .venv/bin/rerun $rrd); logs: $logdir"
+echo "launch.sh: inject a fault while it runs with: .venv/bin/fault-inject elevons outage --now${ns:+ --ns $ns}"
 exit "$status"

@@ -19,18 +19,33 @@ def _env(tmp_path):
     return env
 
 
-def test_launch_runs_the_graph_as_processes_and_prints_the_metrics(root, tmp_path):
-    record = tmp_path / 'run.npz'
-    out = subprocess.run(['bash', str(root / 'launch.sh'), '--duration', '12', '--record',
-                          str(record), '--ns', '/uav1', '--timeout', '120'],
+SERIES = (['outputs/alpha', 'outputs/alpha_ref', 'outputs/beta', 'outputs/beta_ref',
+           'surfaces/limits/upper', 'surfaces/limits/lower']
+          + [f'surfaces/{s}/{k}' for s in ('RC', 'LC', 'ROE', 'RIE', 'LIE', 'LOE')
+             for k in ('command', 'position')]
+          + [f'effectiveness/{s}' for s in ('RC', 'LC', 'ROE', 'RIE', 'LIE', 'LOE')])
+
+
+def test_launch_runs_the_full_scenario_as_processes_with_both_recordings(root, tmp_path):
+    from viz_bridge_ros.flight_log import read_scalars
+    record, rrd = tmp_path / 'run.npz', tmp_path / 'run.rrd'
+    out = subprocess.run(['bash', str(root / 'launch.sh'), '--duration', '20', '--record',
+                          str(record), '--rrd', str(rrd), '--ns', '/uav1', '--timeout', '200'],
                          cwd=root, capture_output=True, text=True, timeout=300, env=_env(tmp_path))
     assert out.returncode == 0, out.stderr[-2000:]
     said = out.stdout[-3000:] + out.stderr[-1000:]
-    assert 'pftc-recorder: 1201 samples (12.00 s) written to' in out.stdout, said
+    assert 'pftc-recorder: 2001 samples (20.00 s) written to' in out.stdout, said
     assert '| alpha settling / returning (s) | 1.88 / 0.00 |' in out.stdout, said
     assert 'status after the failure: ok; saturated: no' in out.stdout, said
     rec = np.load(record)
-    assert rec['y'].shape == (1201, 5) and np.all(np.isfinite(rec['y']))
+    assert rec['y'].shape == (2001, 5) and np.all(np.isfinite(rec['y']))
+    # the rerun recording, read back with rerun's own reader: every series, the whole run
+    series = read_scalars(rrd)
+    for name in SERIES:
+        t, v = series[name]
+        assert len(t) == 2001 and t[0] == 0.0 and abs(t[-1] - 20.0) < 1e-9, name
+    np.testing.assert_allclose(series['outputs/alpha'][1], np.degrees(rec['y'][:, 0]), atol=1e-9)
+    assert list(series['events/markers'][0]) == [10.0]         # the elevon outage
     # every process was stopped
     assert subprocess.run(['pgrep', '-f', f'record_file:={record}'], capture_output=True).returncode == 1
 
@@ -82,9 +97,9 @@ def test_ctrl_c_stops_every_node_and_keeps_the_record(root, tmp_path):
     """SIGINT to the launch's process group, as a terminal's Ctrl-C sends it."""
     import signal
     import time
-    record = tmp_path / 'interrupted.npz'
+    record, rrd = tmp_path / 'interrupted.npz', tmp_path / 'interrupted.rrd'
     p = subprocess.Popen(['bash', str(root / 'launch.sh'), '--duration', '500', '--record',
-                          str(record), '--timeout', '120'], cwd=root, stdout=subprocess.PIPE,
+                          str(record), '--rrd', str(rrd), '--timeout', '120'], cwd=root, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True,
                          env=_env(tmp_path))
     # wait until the graph runs (the recorder's output appears only at the end, so watch time)
@@ -95,5 +110,13 @@ def test_ctrl_c_stops_every_node_and_keeps_the_record(root, tmp_path):
     rec = np.load(record)
     n = rec['y'].shape[0]
     assert n > 100 and f'pftc-recorder: {n} samples' in out
+    from viz_bridge_ros.flight_log import read_scalars
+    # every series, from the start without a gap to about where the graph stopped (all nodes
+    # get the SIGINT at once, so the recorder may see a few periods more than the bridge)
+    series = read_scalars(rrd)
+    for name in SERIES:
+        t = series[name][0]
+        assert t[0] == 0.0 and np.allclose(np.diff(t), 0.01), name
+        assert len(t) >= n - 100, (name, len(t), n)
     assert subprocess.run(['pgrep', '-f', f'record_file: "{record}"|{record}'],
                           capture_output=True).returncode == 1

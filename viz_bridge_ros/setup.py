@@ -17,6 +17,8 @@ setup(
     description='Streams attitude and control surfaces of the simulated aircraft to rerun (Unit 2 of the paper).',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [],
+        'console_scripts': [
+            'viz-bridge = viz_bridge_ros.bridge_node:main',
+        ],
     },
 )

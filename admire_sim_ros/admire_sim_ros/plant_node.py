@@ -44,6 +44,9 @@ class PlantNode(Node):
         self.linger = declare(self, 'linger', 0.3, 'wall s the node stays up after the run, '
                               're-publishing the final state for late subscribers', low=0.0,
                               high=60.0)
+        self.wait_for = declare(self, 'wait_for_subscribers', 1, 'start only when this many '
+                                'nodes subscribe to aero_state (sensors, recorder, bridge: '
+                                'nothing recorded is missed)', low=0, high=100)
         for name, value in (('model_file', self.model_file), ('aero_schedule_file', self.schedule_file)):
             if (name == 'model_file' or self.kind == 'sixdof') and not Path(value).is_file():
                 raise ParameterError(f'parameter {name!r}: file {value!r} not found')
@@ -68,9 +71,8 @@ class PlantNode(Node):
         self.cycle_s = []                  # wall time from publishing a state to its stages
         self.started = None
         self.create_timer(min(self.kick, 0.05), self.on_kick)
-        if self.mode == 'lockstep':
-            self.publish()
-        else:
+        self.waiting = True            # for the subscribers, before period 0
+        if self.mode == 'realtime':
             self.create_timer(self.period, self.on_wall_step)
         self.get_logger().info(f'{self.kind} plant, {self.mode}, {self.rate:g} Hz, '
                                f'{self.substeps} RK4 substeps')
@@ -86,6 +88,15 @@ class PlantNode(Node):
         self.last_publish = time.monotonic()
 
     def on_kick(self):
+        if self.waiting:
+            if self.pub_state.get_subscription_count() < self.wait_for:
+                return
+            self.waiting = False
+            self.get_logger().info(f'{self.pub_state.get_subscription_count()} subscriber(s) '
+                                   f'to aero_state: starting')
+            if self.mode == 'lockstep':
+                self.publish()
+            return
         if self.finished is not None:
             self.publish()
             self.done = time.monotonic() - self.finished >= self.linger
@@ -130,7 +141,7 @@ class PlantNode(Node):
             self.finish()
 
     def on_stages(self, msg):
-        if self.finished is not None:
+        if self.finished is not None or self.waiting:
             return
         stages = self._check(msg)
         if stages is None:
@@ -147,7 +158,7 @@ class PlantNode(Node):
         self.step(stages)
 
     def on_wall_step(self):
-        if self.finished is not None:
+        if self.finished is not None or self.waiting:
             return
         stages = self.latest if self.latest is not None else np.zeros((1, self.substeps, 4, 6))
         self.step(stages)

@@ -35,3 +35,12 @@
   ros__parameters:
     record_file: reports/run.npz
     label: ROS graph
+/**/fault_injector:
+  ros__parameters:
+    injection_enabled: true      # false: every request is refused
+    scenario_file: ""            # the actuators apply the scenario's own faults already
+/**/viz_bridge:
+  ros__parameters:
+    record_file: reports/run.rrd
+    spawn: false                 # open a rerun viewer too
+    serve: false                 # serve gRPC for a viewer to connect to

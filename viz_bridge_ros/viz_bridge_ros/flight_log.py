@@ -1,0 +1,219 @@
+"""Streaming a flight to rerun (ROS-free): the paper's Unit 2, in a viewer instead of FlightGear.
+
+Timeline `sim_time` (s). Entities (degrees in the views, labelled; radians on the topics):
+
+    outputs/alpha, outputs/alpha_ref, outputs/beta, outputs/beta_ref      deg, from trim
+    surfaces/<RC..LOE>/command, surfaces/<...>/position, surfaces/limits   deg, with +-limit
+    effectiveness/<RC..LOE>                                                 0 ... 1
+    events/faults                                                           text log + markers
+    aircraft                                                                3-D: body, canards and
+                                                                            elevons as boxes that
+                                                                            deflect, red when failed
+
+Scalars are buffered and sent in columns (send_columns, 100 samples at a time); the 3-D view
+is drawn at 20 Hz. A blueprint lays the views out so that all of it is visible when the viewer
+opens. The
+recording goes to an .rrd file (default), to a spawned viewer, or to a gRPC server for a viewer
+to connect to; close() flushes it, so it is complete on a normal end, Ctrl-C or SIGTERM.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+SURFACES = ('RC', 'LC', 'ROE', 'RIE', 'LIE', 'LOE')
+# Geometry (m, body axes x forward, y right, z down, drawn with z up): positions of the surface
+# hinges and box sizes; illustrative, not to scale.
+_BODY = dict(half_sizes=[[7.5, 0.8, 0.7]], centers=[[0.0, 0.0, 0.0]])
+_WING = dict(half_sizes=[[2.0, 4.0, 0.08]], centers=[[-3.0, 0.0, 0.0]])
+_HINGES = {'RC': (3.5, 1.8), 'LC': (3.5, -1.8), 'ROE': (-5.2, 4.2), 'RIE': (-5.2, 1.9),
+           'LIE': (-5.2, -1.9), 'LOE': (-5.2, -4.2)}
+_HEALTHY, _FAILED, _CANARD = (90, 160, 230), (230, 40, 40), (120, 200, 120)
+RATE_3D = 20.0          # Hz: the 3-D view needs no more, and boxes are the costly part
+
+
+def quaternion_from_euler(roll, pitch, yaw):
+    """xyzw quaternion of the yaw-pitch-roll rotation (body to NED), as rerun wants it."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return [sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy]
+
+
+class FlightLog:
+    def __init__(self, path=None, *, spawn=False, serve=False, application_id='pftc',
+                 limit=math.radians(25.0)):
+        import rerun as rr
+        self.rr = rr
+        self.rec = rr.RecordingStream(application_id)
+        self.path = Path(path) if path else None
+        if self.path is not None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.rec.save(str(self.path))
+        if spawn:
+            self.rec.spawn(connect=True)
+        if serve:
+            self.rec.serve_grpc()
+        self.limit_deg = math.degrees(limit)
+        self.last_faults = None
+        self.buffers = {}                # entity path -> ([times], [values]): sent in columns
+        self.batch = 100                 # samples per send_columns call
+        self.last_3d = -math.inf         # the 3-D view is drawn at 3D_RATE
+        self.last_pose = None
+        self._send_blueprint()
+        self._static()
+        self.closed = False
+
+    def _send_blueprint(self):
+        import rerun.blueprint as rrb
+        surfaces = [rrb.TimeSeriesView(origin=f'surfaces/{s}', name=f'{s} (deg)',
+                                       contents=[f'surfaces/{s}/**', 'surfaces/limits/**'])
+                    for s in SURFACES]
+        bp = rrb.Blueprint(
+            rrb.Horizontal(
+                rrb.Vertical(
+                    rrb.TimeSeriesView(origin='outputs', name='alpha, beta and references (deg)'),
+                    rrb.Spatial3DView(origin='aircraft', name='attitude'),
+                    rrb.TextLogView(origin='events', name='faults'),
+                    row_shares=[2, 2, 1]),
+                rrb.Vertical(
+                    rrb.Grid(*surfaces, grid_columns=2),
+                    rrb.TimeSeriesView(origin='effectiveness', name='effectiveness (0 ... 1)'),
+                    row_shares=[3, 1]),
+                column_shares=[1, 1]),
+            collapse_panels=True)
+        self.rec.send_blueprint(bp)
+
+    def _static(self):
+        rr = self.rr
+        for name, color in (('outputs/alpha', [31, 119, 180]), ('outputs/beta', [255, 127, 14])):
+            self.rec.log(name, rr.SeriesLines(colors=[color], names=[name.split('/')[1] + ' (deg)'],
+                                              widths=[2.0]), static=True)
+            self.rec.log(name + '_ref', rr.SeriesLines(colors=[[90, 90, 90]],
+                                                       names=[name.split('/')[1] + ' reference'],
+                                                       widths=[1.0]), static=True)
+        for s in SURFACES:
+            self.rec.log(f'surfaces/{s}/command', rr.SeriesLines(names=[f'{s} command'],
+                                                                 colors=[[150, 150, 150]]),
+                         static=True)
+            self.rec.log(f'surfaces/{s}/position', rr.SeriesLines(names=[f'{s} position'],
+                                                                  colors=[[31, 119, 180]],
+                                                                  widths=[2.0]), static=True)
+            self.rec.log(f'effectiveness/{s}', rr.SeriesLines(names=[s]), static=True)
+        self.rec.log('surfaces/limits/upper', rr.SeriesLines(colors=[[200, 0, 0]],
+                                                             names=['+limit']), static=True)
+        self.rec.log('surfaces/limits/lower', rr.SeriesLines(colors=[[200, 0, 0]],
+                                                             names=['-limit']), static=True)
+        self.rec.log('events/markers', rr.SeriesPoints(colors=[[230, 40, 40]], names=['fault'],
+                                                       marker_sizes=[6.0]), static=True)
+        self.rec.log('aircraft/body', rr.Boxes3D(**_BODY, colors=[[200, 200, 210]],
+                                                 fill_mode='solid'), static=True)
+        self.rec.log('aircraft/wing', rr.Boxes3D(**_WING, colors=[[170, 170, 185]],
+                                                 fill_mode='solid'), static=True)
+
+    def _time(self, t):
+        self.rr.set_time('sim_time', duration=float(t), recording=self.rec)
+
+    def _scalar(self, path, t, value):
+        times, values = self.buffers.setdefault(path, ([], []))
+        times.append(float(t))
+        values.append(float(value))
+        if len(times) >= self.batch:
+            self._send(path)
+
+    def _send(self, path):
+        times, values = self.buffers.get(path, ([], []))
+        if times:
+            self.rec.send_columns(path, indexes=[self.rr.TimeColumn('sim_time', duration=times)],
+                                  columns=self.rr.Scalars.columns(scalars=values))
+            self.buffers[path] = ([], [])
+
+    def flush_buffers(self):
+        for path in list(self.buffers):
+            self._send(path)
+
+    def outputs(self, t, y, attitude=None, alpha_abs=None):
+        """y = [alpha, beta, p, q, r] from trim (rad); attitude (roll, pitch, yaw) rad, or None
+        (the 5-state model: the body is drawn pitched by the absolute alpha, wings level)."""
+        rr = self.rr
+        self._scalar('outputs/alpha', t, math.degrees(y[0]))
+        self._scalar('outputs/beta', t, math.degrees(y[1]))
+        self._scalar('surfaces/limits/upper', t, self.limit_deg)
+        self._scalar('surfaces/limits/lower', t, -self.limit_deg)
+        if t - self.last_3d >= 1.0 / RATE_3D - 1e-9:
+            self._time(t)
+            roll, pitch, yaw = attitude if attitude is not None else (0.0, alpha_abs or y[0], 0.0)
+            # NED body attitude shown in a z-up frame: flip y and z
+            q = quaternion_from_euler(roll, pitch, yaw)
+            self.rec.log('aircraft', rr.Transform3D(quaternion=[q[0], -q[1], -q[2], q[3]]))
+
+    def reference(self, t, ref):
+        self._scalar('outputs/alpha_ref', t, math.degrees(ref[0]))
+        self._scalar('outputs/beta_ref', t, math.degrees(ref[1]))
+
+    def commands(self, t, u):
+        for s, v in zip(SURFACES, u):
+            self._scalar(f'surfaces/{s}/command', t, math.degrees(v))
+
+    def positions(self, t, delta, failed=None):
+        rr = self.rr
+        failed = np.zeros(6, dtype=bool) if failed is None else np.asarray(failed, dtype=bool)
+        for s, v in zip(SURFACES, delta):
+            self._scalar(f'surfaces/{s}/position', t, math.degrees(v))
+        if t - self.last_3d < 1.0 / RATE_3D - 1e-9:
+            return
+        self.last_3d = t
+        self._time(t)
+        for i, (s, v) in enumerate(zip(SURFACES, delta)):
+            x, y = _HINGES[s]
+            color = _FAILED if failed[i] else (_CANARD if s.endswith('C') else _HEALTHY)
+            # trailing edge down is positive: a rotation about body y (drawn -y, z up)
+            self.rec.log(f'aircraft/surfaces/{s}', rr.Boxes3D(
+                half_sizes=[[0.6, 0.9, 0.05]], centers=[[x - 0.6 * math.cos(v), -y,
+                                                         0.6 * math.sin(v)]],
+                rotation_axis_angles=[rr.RotationAxisAngle(axis=[0, 1, 0], angle=float(v))],
+                colors=[color], fill_mode='solid'))
+
+    def faults(self, t, effectiveness, stuck, hardover, y_alpha_deg=None):
+        """Effectiveness series; a text line and a marker when the fault state changes."""
+        rr = self.rr
+        for s, v in zip(SURFACES, effectiveness):
+            self._scalar(f'effectiveness/{s}', t, float(v))
+        state = (tuple(np.round(effectiveness, 6)), tuple(stuck), tuple(hardover))
+        if state != self.last_faults:
+            if self.last_faults is not None:
+                self._time(t)
+                words = [f'{s} ' + ('outage' if e == 0 else f'effectiveness {e:g}' if e < 1 else
+                                    'stuck' if st else 'hardover' if ho else 'healthy')
+                         for s, e, st, ho in zip(SURFACES, effectiveness, stuck, hardover)]
+                self.rec.log('events/faults', rr.TextLog(f't = {t:.2f} s: ' + ', '.join(words),
+                                                         level='WARN'))
+                self.rec.log('events/markers', rr.Scalars(0.0 if y_alpha_deg is None
+                                                          else y_alpha_deg))
+            self.last_faults = state
+
+    def close(self):
+        if not self.closed:
+            self.closed = True
+            self.flush_buffers()
+            self.rec.flush(timeout_sec=10.0)
+            self.rec.disconnect()
+
+
+def read_scalars(path) -> dict:
+    """Every scalar series of a recording: {entity path: (sim times s, values)} (rerun's own
+    reader, rerun.chunk; needs the rerun-sdk[catalog] extra the bootstrap installs)."""
+    import rerun.chunk as rc
+    store = rc.RrdReader(str(path)).store().stream().collect()
+    df = store.reader(index='sim_time').to_pandas()
+    t = df['sim_time'].dt.total_seconds().to_numpy()
+    out = {}
+    for col in df.columns:
+        if col.endswith(':Scalars:scalars'):
+            mask = df[col].notna().to_numpy()
+            values = np.array([float(v[0]) for v in df[col][mask]])
+            out[col.split(':')[0].lstrip('/')] = (t[mask], values)
+    return out
