@@ -71,6 +71,10 @@ cat > "$overrides" <<YAML
 /**/controller:
   ros__parameters:
     gains_file: "$gains"
+    wait_for_subscribers: 3      # actuators, recorder, viz bridge
+/**/actuators:
+  ros__parameters:
+    wait_for_subscribers: 2      # recorder, viz bridge
 /**/recorder:
   ros__parameters:
     record_file: "$record"

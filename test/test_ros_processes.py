@@ -102,10 +102,19 @@ def test_ctrl_c_stops_every_node_and_keeps_the_record(root, tmp_path):
                           str(record), '--rrd', str(rrd), '--timeout', '120'], cwd=root, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True,
                          env=_env(tmp_path))
-    # wait until the graph runs (the recorder's output appears only at the end, so watch time)
-    time.sleep(6.0)
+    # wait until the graph runs: launch.sh names its log folder first, the plant says 'starting'
+    first = p.stdout.readline()
+    logdir = Path(first.split('logs in ')[1].strip())
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 60:
+        plant_log = logdir / 'plant.log'
+        if plant_log.exists() and 'starting' in plant_log.read_text():
+            break
+        time.sleep(0.1)
+    time.sleep(3.0)
     os.killpg(p.pid, signal.SIGINT)
     out, err = p.communicate(timeout=60)
+    out = first + out
     assert p.returncode == 130 and 'interrupted; stopping the graph' in err
     rec = np.load(record)
     n = rec['y'].shape[0]

@@ -33,6 +33,9 @@ class ActuatorsNode(Node):
         self.substeps = declare(self, 'substeps', 2, 'RK4 steps per control period', low=1, high=1000)
         self.use_schedule = declare(self, 'scheduled_faults', True,
                                     'apply the faults the scenario file schedules')
+        self.wait_for = declare(self, 'wait_for_subscribers', 0, 'answer the first command only '
+                                'when this many nodes subscribe to surface_positions',
+                                low=0, high=100)
         if not Path(self.scenario_file).is_file():
             raise ParameterError(f'parameter scenario_file: file {self.scenario_file!r} not found')
         try:
@@ -87,6 +90,9 @@ class ActuatorsNode(Node):
             self.get_logger().error(f'surface command refused: {exc}')
             return
         k = period_index(msg.header.stamp, self.period)
+        if self.last_k < 0 and (self.pub_positions.get_subscription_count() < self.wait_for
+                                or self.pub_stages.get_subscription_count() < 1):
+            return           # not everyone listens yet; the command will come again
         if k <= self.last_k:
             return                                  # this period is done already
         for j in range(self.last_k + 1, k + 1):

@@ -43,6 +43,9 @@ class ControllerNode(Node):
         self.rate = declare(self, 'control_rate', 100.0, 'control rate, Hz', low=1.0, high=10000.0)
         self.timeout = declare(self, 'watchdog_timeout', 0.5, 'wall s without a measurement '
                                'before the watchdog holds the command', low=0.001, high=3600.0)
+        self.wait_for = declare(self, 'wait_for_subscribers', 1, 'answer the first measurement '
+                                'only when this many nodes subscribe to surface_commands',
+                                low=0, high=100)
         self.reference_source = declare(self, 'reference_source', 'scenario',
                                         'scenario: the scenario file\'s schedule; topic: the '
                                         'latest reference_command (x alpha, y beta, rad from trim)',
@@ -86,6 +89,8 @@ class ControllerNode(Node):
             self.stale = False
             self.diagnose(0, 'measurements back; control resumed')
         k = period_index(msg.header.stamp, self.period)
+        if self.last_k < 0 and self.pub_cmd.get_subscription_count() < self.wait_for:
+            return           # not everyone listens yet; the plant will publish this state again
         if k <= self.last_k:
             if self.last_cmd is not None:          # a re-publication: answer it again
                 self.pub_cmd.publish(self.last_cmd)
