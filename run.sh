@@ -9,7 +9,7 @@
 #     ADMIRE): reports/report.md with Tables 2 and 3 beside the paper's, and the figures;
 #  3. the paper's Scenario 1 through the ROS 2 node graph (launch.sh: plant, actuators,
 #     sensors, PFTC controller, recorder as separate processes, lockstep sim time), ending with
-#     the recording (reports/run.npz) and its metrics table.
+#     the recordings (reports/run.rrd for rerun, reports/run.npz) and its metrics table.
 # Usage: ./run.sh [-q] [design config ...]   (default: every config/design/*.yaml)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
