@@ -29,3 +29,14 @@ def config_dir():
 @pytest.fixture(scope='session')
 def admire():
     return load_linear_model(CONFIG / 'admire' / 'admire_linear.json')
+
+
+@pytest.fixture
+def ctx():
+    """A fresh rclpy context per test, in this run's ROS_DOMAIN_ID."""
+    import rclpy
+    from rclpy.context import Context
+    context = Context()
+    rclpy.init(context=context, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '150')) % 230)
+    yield context
+    rclpy.shutdown(context=context)

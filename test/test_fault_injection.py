@@ -1,14 +1,11 @@
 """The fault-injection service: requests validated as a whole, faults acting at their time,
 clearing, scheduled faults, and a storm of random and malformed requests."""
 import math
-import os
 import time
 
 import numpy as np
-import pytest
 import rclpy
 from hypothesis import HealthCheck, given, settings, strategies as st
-from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
@@ -48,12 +45,6 @@ def test_registry_accepts_a_valid_request_and_refuses_bad_ones_naming_the_field(
         False, 'injection is disabled (parameter injection_enabled is false)')
 
 
-@pytest.fixture
-def ctx():
-    context = Context()
-    rclpy.init(context=context, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '150')) % 230)
-    yield context
-    rclpy.shutdown(context=context)
 
 
 def _p(**kw):

@@ -1,18 +1,14 @@
 """The node graph in one process: plant, actuators, sensors, controller and recorder on one
 executor, in lockstep simulated time, against the batch simulator."""
-import os
 
 import numpy as np
-import pytest
 import rclpy
-from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
 from admire_sim_ros.linear_model import LinearAircraft
 from admire_sim_ros.scenario import load_scenario
 from pftc_ros.gains import load_gains
-from pftc_ros.metrics import run_metrics
 from pftc_ros.simulate import Run, simulate
 
 
@@ -20,12 +16,6 @@ def _params(**values):
     return [Parameter(k, value=v) for k, v in values.items()]
 
 
-@pytest.fixture
-def ctx():
-    context = Context()
-    rclpy.init(context=context, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '150')) % 230)
-    yield context
-    rclpy.shutdown(context=context)
 
 
 def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', plant='linear',
@@ -148,7 +138,7 @@ def test_watchdog_holds_when_the_sensors_stop_and_resumes_when_they_return(ctx, 
     # the sensors node dies: no measurements, the lockstep waits, the watchdog holds the command
     executor.remove_node(g['sensors'])
     g['sensors'].destroy_node()
-    k_stop, commands = plant.k, []
+    k_stop = plant.k
     t1 = time.monotonic()
     while time.monotonic() - t1 < 1.0:
         executor.spin_once(timeout_sec=0.02)

@@ -117,6 +117,22 @@ def surfaces_from_joint_state(msg) -> np.ndarray:
     return values
 
 
+def subscribe_flight(node, depth: int = 100):
+    """Subscribe a listening node (recorder, viz bridge) to everything a flight publishes, with
+    its handlers on_state, on_reference, on_command, on_position and on_faults."""
+    from geometry_msgs.msg import Vector3Stamped
+    from pftc_interfaces.msg import AeroState, FaultState
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+    for msg_type, topic, handler in ((AeroState, 'aero_state', node.on_state),
+                                     (Vector3Stamped, 'reference', node.on_reference),
+                                     (JointState, 'surface_commands', node.on_command),
+                                     (JointState, 'surface_positions', node.on_position),
+                                     (FaultState, 'fault_state', node.on_faults)):
+        node.create_subscription(msg_type, topic, handler, qos)
+
+
 def run(node_factory, args=None):
     """init, build the node (a ParameterError is printed and exits 2), spin, shut down cleanly
     on Ctrl-C / SIGTERM / the node's own request (node.done)."""
@@ -161,4 +177,4 @@ def run(node_factory, args=None):
 
 __all__ = ['STATE_NAMES', 'SURFACE_JOINTS', 'ParameterError', 'declare', 'to_time', 'from_time',
            'period_index', 'aero_state_msg', 'aero_state_array', 'joint_state',
-           'surfaces_from_joint_state', 'run']
+           'surfaces_from_joint_state', 'subscribe_flight', 'run']

@@ -11,19 +11,16 @@ from pathlib import Path
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from admire_sim_ros.ros_util import (ParameterError, aero_state_array, declare,
-                                     period_index, run, surfaces_from_joint_state)
+                                     period_index, run, subscribe_flight,
+                                     surfaces_from_joint_state)
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
 
 class RecorderNode(Node):
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
-        from geometry_msgs.msg import Vector3Stamped
-        from pftc_interfaces.msg import AeroState, FaultState
-        from sensor_msgs.msg import JointState
         self.record_file = declare(self, 'record_file', 'reports/run.npz', 'where the record goes')
         scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
                                 'scenario YAML for the metrics ("" for none)')
@@ -38,12 +35,7 @@ class RecorderNode(Node):
         self.period = 1.0 / self.rate
         self.data = {name: {} for name in ('y', 'attitude', 'y_ref', 'u_cmd', 'delta',
                                            'effectiveness')}
-        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self.create_subscription(AeroState, 'aero_state', self.on_state, qos)
-        self.create_subscription(Vector3Stamped, 'reference', self.on_reference, qos)
-        self.create_subscription(JointState, 'surface_commands', self.on_command, qos)
-        self.create_subscription(JointState, 'surface_positions', self.on_position, qos)
-        self.create_subscription(FaultState, 'fault_state', self.on_faults, qos)
+        subscribe_flight(self)
         self.closed = False
 
     def _k(self, msg):

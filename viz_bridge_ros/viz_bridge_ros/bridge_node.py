@@ -12,10 +12,9 @@ import math
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from admire_sim_ros.ros_util import (aero_state_array, declare, from_time, run,
-                                     surfaces_from_joint_state)
+                                     subscribe_flight, surfaces_from_joint_state)
 
 from .flight_log import FlightLog
 
@@ -23,9 +22,6 @@ from .flight_log import FlightLog
 class BridgeNode(Node):
     def __init__(self, **kwargs):
         super().__init__('viz_bridge', **kwargs)
-        from geometry_msgs.msg import Vector3Stamped
-        from pftc_interfaces.msg import AeroState, FaultState
-        from sensor_msgs.msg import JointState
         record = declare(self, 'record_file', 'reports/run.rrd', '.rrd recording ("" for none)')
         spawn = declare(self, 'spawn', False, 'also open a rerun viewer')
         serve = declare(self, 'serve', False, 'also serve gRPC for a viewer to connect to')
@@ -34,12 +30,7 @@ class BridgeNode(Node):
         self.log = FlightLog(record or None, spawn=spawn, serve=serve, limit=limit)
         self.failed = np.zeros(6, dtype=bool)
         self.last_alpha_deg = 0.0
-        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-        self.create_subscription(AeroState, 'aero_state', self.on_state, qos)
-        self.create_subscription(Vector3Stamped, 'reference', self.on_reference, qos)
-        self.create_subscription(JointState, 'surface_commands', self.on_command, qos)
-        self.create_subscription(JointState, 'surface_positions', self.on_position, qos)
-        self.create_subscription(FaultState, 'fault_state', self.on_faults, qos)
+        subscribe_flight(self)
         self.last_state_stamp = None
         self.get_logger().info(f'recording to {record or "(no file)"}')
 
