@@ -93,8 +93,10 @@ def test_colcon_build_puts_executables_where_ros2_run_looks(root, tmp_path):
             / 'packages' / 'pftc_ros').is_file()
 
 
-def test_ctrl_c_stops_every_node_and_keeps_the_record(root, tmp_path):
-    """SIGINT to the launch's process group, as a terminal's Ctrl-C sends it."""
+@pytest.mark.parametrize('how', ['ctrl-c', 'sigterm'])
+def test_interrupt_stops_every_node_and_keeps_the_record(root, tmp_path, how):
+    """Ctrl-C: SIGINT to the launch's process group, as a terminal sends it; or SIGTERM to
+    launch.sh alone, as a supervisor would."""
     import signal
     import time
     record, rrd = tmp_path / 'interrupted.npz', tmp_path / 'interrupted.rrd'
@@ -112,7 +114,10 @@ def test_ctrl_c_stops_every_node_and_keeps_the_record(root, tmp_path):
             break
         time.sleep(0.1)
     time.sleep(3.0)
-    os.killpg(p.pid, signal.SIGINT)
+    if how == 'ctrl-c':
+        os.killpg(p.pid, signal.SIGINT)
+    else:
+        p.send_signal(signal.SIGTERM)
     out, err = p.communicate(timeout=60)
     out = first + out
     assert p.returncode == 130 and 'interrupted; stopping the graph' in err
