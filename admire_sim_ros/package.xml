@@ -3,7 +3,7 @@
 <package format="3">
   <name>admire_sim_ros</name>
   <version>0.1.0</version>
-  <description>ADMIRE aircraft models (linear 5-state at Mach 0.45 / 3000 m; nonlinear 6-DOF to come), actuators and sensors, and their ROS 2 nodes.</description>
+  <description>ADMIRE aircraft models (linear 5-state and nonlinear 6-DOF at Mach 0.45 / 3000 m), actuators, sensors, scenarios, and the plant, actuators and sensors nodes.</description>
   <maintainer email="pftc@example.org">PFTC project</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>python3-numpy</exec_depend>

@@ -82,7 +82,7 @@ class RecorderNode(Node):
 
     def metrics_table(self, rec) -> str:
         from .metrics import run_metrics
-        from .report import ROWS, _fmt, table_values
+        from .report import ROWS, format_cell, table_values
         from .simulate import Result, Run
         s = self.scenario
         n = len(rec['t'])
@@ -101,7 +101,7 @@ class RecorderNode(Node):
         v = table_values(m)
         lines = [f'| metric ({self.label}, {s.name}) | normal / failure |', '|---|---|']
         for row, label in ROWS:
-            lines.append(f'| {label} | ' + ' / '.join(_fmt(row, x, m.status if i else None)
+            lines.append(f'| {label} | ' + ' / '.join(format_cell(row, x, m.status if i else None)
                                                     for i, x in enumerate(v[row])) + ' |')
         lines.append(f'status after the failure: {m.status}; saturated: '
                      f'{"yes" if m.saturated_normal or m.saturated_failure else "no"}')

@@ -149,7 +149,7 @@ def compare(ours: dict, paper: dict, r_deg: dict):
     return out
 
 
-def _fmt(row, v, status=None):
+def format_cell(row, v, status=None):
     if v is None:
         return status or 'n/a'
     if row.endswith('_range'):
@@ -285,9 +285,9 @@ def _nonlinear_section(runs, nonlinear, out_dir):
         for row, label in ROWS:
             cells = []
             for k in keys:
-                a = ' / '.join(_fmt(row, v, nonlinear[(scen, k)].metrics.status if i == 1 else None)
+                a = ' / '.join(format_cell(row, v, nonlinear[(scen, k)].metrics.status if i == 1 else None)
                                for i, v in enumerate(nl[k][row]))
-                b = ' / '.join(_fmt(row, v, runs[(scen, k)].metrics.status if i == 1 else None)
+                b = ' / '.join(format_cell(row, v, runs[(scen, k)].metrics.status if i == 1 else None)
                                for i, v in enumerate(li[k][row]))
                 cells.append(f'{a} \\| {b}')
             lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
@@ -349,9 +349,9 @@ def write_report(out_dir: Path, runs: dict, elapsed: float, nonlinear: dict | No
             for k in keys:
                 m = runs[(scen, k)].metrics
                 paper = PAPER[scen][PAPER_COLUMN[k]][row]
-                ours = ' / '.join(_fmt(row, v, m.status if i == 1 else None)
+                ours = ' / '.join(format_cell(row, v, m.status if i == 1 else None)
                                   for i, v in enumerate(values[k][row]))
-                theirs = ' / '.join(_fmt(row, v, 'osc./sat.') for v in paper)
+                theirs = ' / '.join(format_cell(row, v, 'osc./sat.') for v in paper)
                 cells.append(f'{ours} \\| {theirs}')
             lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
         lines.append('')
