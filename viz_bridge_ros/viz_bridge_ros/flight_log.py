@@ -75,7 +75,9 @@ class FlightLog:
         bp = rrb.Blueprint(
             rrb.Horizontal(
                 rrb.Vertical(
-                    rrb.TimeSeriesView(origin='outputs', name='alpha, beta and references (deg)'),
+                    rrb.TimeSeriesView(origin='/', name='alpha, beta and references (deg); '
+                                       'fault events as red points',
+                                       contents=['outputs/**', 'events/markers']),
                     rrb.Spatial3DView(origin='aircraft', name='attitude'),
                     rrb.TextLogView(origin='events', name='faults'),
                     row_shares=[2, 2, 1]),
