@@ -113,7 +113,9 @@ def test_interrupt_stops_every_node_and_keeps_the_record(root, tmp_path, how):
         if plant_log.exists() and 'starting' in plant_log.read_text():
             break
         time.sleep(0.1)
-    time.sleep(3.0)
+    # the start-up handshake (every listener matched, each for 0.3 s) can take a discovery
+    # round of about 2 s more; then let it fly a while
+    time.sleep(6.0)
     if how == 'ctrl-c':
         os.killpg(p.pid, signal.SIGINT)
     else:

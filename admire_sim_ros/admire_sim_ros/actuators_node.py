@@ -18,8 +18,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from .actuators import FaultSchedule, FaultState, actuator_stages
 from .scenario import ScenarioError, load_scenario
-from .ros_util import (ParameterError, declare, from_time, joint_state, period_index, run,
-                       surfaces_from_joint_state)
+from .ros_util import (ParameterError, PeersReady, declare, flight_qos, from_time, joint_state,
+                       period_index, run, surfaces_from_joint_state)
 
 
 class ActuatorsNode(Node):
@@ -48,11 +48,13 @@ class ActuatorsNode(Node):
         self.faults = FaultState(1)
         self.delta = np.zeros((1, 6))
         self.last_k = -1
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = flight_qos()
         self.pub_stages = self.create_publisher(SurfaceStages, 'surface_stages', qos)
         self.pub_positions = self.create_publisher(JointState, 'surface_positions', qos)
         self.pub_faults = self.create_publisher(FaultStateMsg, 'fault_state', qos)
         self.create_subscription(JointState, 'surface_commands', self.on_command, qos)
+        self.peers_positions = PeersReady(self.pub_positions, self.wait_for)
+        self.peers_stages = PeersReady(self.pub_stages, 1)
         from pftc_interfaces.msg import FaultList
         from rclpy.qos import DurabilityPolicy
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -90,8 +92,7 @@ class ActuatorsNode(Node):
             self.get_logger().error(f'surface command refused: {exc}')
             return
         k = period_index(msg.header.stamp, self.period)
-        if self.last_k < 0 and (self.pub_positions.get_subscription_count() < self.wait_for
-                                or self.pub_stages.get_subscription_count() < 1):
+        if self.last_k < 0 and not (self.peers_positions() and self.peers_stages()):
             return           # not everyone listens yet; the command will come again
         if k <= self.last_k:
             return                                  # this period is done already

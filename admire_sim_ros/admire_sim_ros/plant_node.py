@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from .linear_model import LinearAircraft, load_linear_model, plant_rk4
-from .ros_util import ParameterError, aero_state_msg, declare, period_index, run, to_time
+from .ros_util import (ParameterError, PeersReady, aero_state_msg, declare, flight_qos,
+                       period_index, run, to_time)
 
 
 class PlantNode(Node):
@@ -62,7 +62,7 @@ class PlantNode(Node):
         self.done = False          # the node may exit
         self.finished = None       # wall time the run ended
         self.diverged = None
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = flight_qos()
         self.pub_state = self.create_publisher(AeroState, 'aero_state', qos)
         self.pub_clock = self.create_publisher(Clock, '/clock', qos) if self.mode == 'lockstep' else None
         self.create_subscription(SurfaceStages, 'surface_stages', self.on_stages, qos)
@@ -72,6 +72,7 @@ class PlantNode(Node):
         self.started = None
         self.create_timer(min(self.kick, 0.05), self.on_kick)
         self.waiting = True            # for the subscribers, before period 0
+        self.peers = PeersReady(self.pub_state, self.wait_for)
         if self.mode == 'realtime':
             self.create_timer(self.period, self.on_wall_step)
         self.get_logger().info(f'{self.kind} plant, {self.mode}, {self.rate:g} Hz, '
@@ -89,7 +90,7 @@ class PlantNode(Node):
 
     def on_kick(self):
         if self.waiting:
-            if self.pub_state.get_subscription_count() < self.wait_for:
+            if not self.peers():
                 return
             self.waiting = False
             self.get_logger().info(f'{self.pub_state.get_subscription_count()} subscriber(s) '

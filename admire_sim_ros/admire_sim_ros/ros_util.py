@@ -117,14 +117,40 @@ def surfaces_from_joint_state(msg) -> np.ndarray:
     return values
 
 
-def subscribe_flight(node, depth: int = 100):
+def flight_qos():
+    """QoS of every flight topic: reliable, keeping the last 1,000 samples (10 s at 100 Hz) on
+    both sides, so that a listener that falls behind for a while (the recorder, the viz bridge on
+    a busy machine) catches up instead of losing samples."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class PeersReady:
+    """True once `publisher` has had at least `count` subscriptions for `settle` s of wall time:
+    the publisher may see a subscription a moment before that subscriber can receive, and a
+    sample published in between would be lost to it."""
+
+    def __init__(self, publisher, count: int, settle: float = 0.3):
+        import time
+        self.publisher, self.count, self.settle, self._time = publisher, count, settle, time
+        self.since = None
+
+    def __call__(self) -> bool:
+        if self.publisher.get_subscription_count() < self.count:
+            self.since = None
+            return False
+        if self.since is None:
+            self.since = self._time.monotonic()
+        return self._time.monotonic() - self.since >= self.settle
+
+
+def subscribe_flight(node):
     """Subscribe a listening node (recorder, viz bridge) to everything a flight publishes, with
     its handlers on_state, on_reference, on_command, on_position and on_faults."""
     from geometry_msgs.msg import Vector3Stamped
     from pftc_interfaces.msg import AeroState, FaultState
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-    qos = QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE)
+    qos = flight_qos()
     for msg_type, topic, handler in ((AeroState, 'aero_state', node.on_state),
                                      (Vector3Stamped, 'reference', node.on_reference),
                                      (JointState, 'surface_commands', node.on_command),
@@ -177,4 +203,4 @@ def run(node_factory, args=None):
 
 __all__ = ['STATE_NAMES', 'SURFACE_JOINTS', 'ParameterError', 'declare', 'to_time', 'from_time',
            'period_index', 'aero_state_msg', 'aero_state_array', 'joint_state',
-           'surfaces_from_joint_state', 'subscribe_flight', 'run']
+           'surfaces_from_joint_state', 'flight_qos', 'PeersReady', 'subscribe_flight', 'run']

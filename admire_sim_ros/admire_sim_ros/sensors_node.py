@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from .ros_util import ParameterError, aero_state_array, declare, run
+from .ros_util import ParameterError, aero_state_array, declare, flight_qos, run
 from .sensors import SensorParams, Sensors
 
 
@@ -31,7 +30,7 @@ class SensorsNode(Node):
         except ValueError as exc:
             raise ParameterError(str(exc)) from None
         self.rng = np.random.default_rng(seed + 1)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = flight_qos()
         self.pub = self.create_publisher(AeroState, 'measured_state', qos)
         self.create_subscription(AeroState, 'aero_state', self.on_state, qos)
         self.last_stamp = None

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from admire_sim_ros.linear_model import ModelError, load_linear_model
-from admire_sim_ros.ros_util import (ParameterError, aero_state_array, declare, from_time,
-                                     joint_state, period_index, run, to_time)
+from admire_sim_ros.ros_util import (ParameterError, PeersReady, aero_state_array, declare,
+                                     flight_qos, from_time, joint_state, period_index, run,
+                                     to_time)
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
 from .control_law import ControlLaw
@@ -63,11 +63,12 @@ class ControllerNode(Node):
         s = self.scenario
         self.law = ControlLaw(self.gains.K, self.period, s.actuators.limit, 1,
                               anti_windup=s.anti_windup, tracking_time=s.tracking_time)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = flight_qos()
         self.pub_cmd = self.create_publisher(JointState, 'surface_commands', qos)
         self.pub_ref = self.create_publisher(Vector3Stamped, 'reference', qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(AeroState, 'measured_state', self.on_measurement, qos)
+        self.peers = PeersReady(self.pub_cmd, self.wait_for)
         self.commanded = np.zeros(2)
         if self.reference_source == 'topic':
             self.create_subscription(Vector3Stamped, 'reference_command', self.on_reference, qos)
@@ -89,7 +90,7 @@ class ControllerNode(Node):
             self.stale = False
             self.diagnose(0, 'measurements back; control resumed')
         k = period_index(msg.header.stamp, self.period)
-        if self.last_k < 0 and self.pub_cmd.get_subscription_count() < self.wait_for:
+        if self.last_k < 0 and not self.peers():
             return           # not everyone listens yet; the plant will publish this state again
         if k <= self.last_k:
             if self.last_cmd is not None:          # a re-publication: answer it again
