@@ -149,5 +149,6 @@ trap - INT TERM
 grep -h "left the model domain" "$logdir/plant.log" >&2 || true
 if [ -s "$logdir/recorder.log" ]; then grep -v '^\[' "$logdir/recorder.log" || true; fi
 echo "launch.sh: run took $(( $(date +%s) - t0 )) s wall; record: $record; rerun recording: $rrd (open it with: .venv/bin/rerun $rrd); logs: $logdir"
-echo "launch.sh: inject a fault while it runs with: .venv/bin/fault-inject elevons outage --now${ns:+ --ns $ns}"
+ns_hint=""; [ "$ns" != "/" ] && ns_hint=" --ns $ns"
+echo "launch.sh: inject a fault while it runs with: .venv/bin/fault-inject elevons outage --now$ns_hint"
 exit "$status"

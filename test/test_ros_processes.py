@@ -127,12 +127,12 @@ def test_interrupt_stops_every_node_and_keeps_the_record(root, tmp_path, how):
     n = rec['y'].shape[0]
     assert n > 100 and f'pftc-recorder: {n} samples' in out
     from viz_bridge_ros.flight_log import read_scalars
-    # every series, from the start without a gap to about where the graph stopped (all nodes
-    # get the SIGINT at once, so the recorder may see a few periods more than the bridge)
+    # every series, from the start without a gap to where the graph stopped: both listeners
+    # drain what was already sent before closing, so they hold the same samples
     series = read_scalars(rrd)
     for name in SERIES:
         t = series[name][0]
         assert t[0] == 0.0 and np.allclose(np.diff(t), 0.01), name
-        assert len(t) >= n - 100, (name, len(t), n)
+        assert abs(len(t) - n) <= 2, (name, len(t), n)
     assert subprocess.run(['pgrep', '-f', f'record_file: "{record}"|{record}'],
                           capture_output=True).returncode == 1

@@ -151,22 +151,43 @@ def subscribe_flight(node):
     from pftc_interfaces.msg import AeroState, FaultState
     from sensor_msgs.msg import JointState
     qos = flight_qos()
+    node.flight_messages = 0          # counted, so that run(drain=True) knows when all is in
+
+    def counted(handler):
+        def receive(msg):
+            node.flight_messages += 1
+            handler(msg)
+        return receive
     for msg_type, topic, handler in ((AeroState, 'aero_state', node.on_state),
                                      (Vector3Stamped, 'reference', node.on_reference),
                                      (JointState, 'surface_commands', node.on_command),
                                      (JointState, 'surface_positions', node.on_position),
                                      (FaultState, 'fault_state', node.on_faults)):
-        node.create_subscription(msg_type, topic, handler, qos)
+        node.create_subscription(msg_type, topic, counted(handler), qos)
 
 
-def run(node_factory, args=None):
+def run(node_factory, args=None, drain=False):
     """init, build the node (a ParameterError is printed and exits 2), spin, shut down cleanly
-    on Ctrl-C / SIGTERM / the node's own request (node.done)."""
+    on Ctrl-C / SIGTERM / the node's own request (node.done).
+
+    drain=True (the recording nodes): on Ctrl-C / SIGTERM keep taking the messages already on
+    their way until none has come for 0.5 s (at most 10 s), then close: every node gets the
+    signal at once, and a listener that is behind would otherwise drop what the others sent.
+    """
     import os
+    import signal
+    import time
 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    rclpy.init(args=args)
+    stop = []
+    if drain:
+        from rclpy.signals import SignalHandlerOptions
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.append(time.monotonic()))
+    else:
+        rclpy.init(args=args)
     node = executor = None
     try:
         try:
@@ -182,8 +203,14 @@ def run(node_factory, args=None):
         else:
             executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok() and not getattr(node, 'done', False):
+        while rclpy.ok() and not getattr(node, 'done', False) and not stop:
             executor.spin_once(timeout_sec=0.1)
+        if stop:
+            count, quiet_since = getattr(node, 'flight_messages', 0), time.monotonic()
+            while time.monotonic() - quiet_since < 0.5 and time.monotonic() - stop[0] < 10.0:
+                executor.spin_once(timeout_sec=0.05)
+                if getattr(node, 'flight_messages', 0) != count:
+                    count, quiet_since = node.flight_messages, time.monotonic()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

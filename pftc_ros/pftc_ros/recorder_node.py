@@ -128,7 +128,7 @@ class RecorderNode(Node):
 
 
 def main(args=None):
-    return run(RecorderNode, args)
+    return run(RecorderNode, args, drain=True)
 
 
 if __name__ == '__main__':

@@ -106,45 +106,41 @@ def table_values(m) -> dict:
     }
 
 
-def _badness(row, value, reference):
-    """A number where smaller is better, for comparing one cell with the paper's."""
+def _badness(row, window, value, r):
+    """A number where smaller is better for one cell (paper units); r the reference of the
+    row's output. Ranges: before the failure the excursion outside [0, r], after it the largest
+    deviation from r; peaks, times and overshoots: their magnitude. A missing value (diverged,
+    not settled) is infinitely bad."""
     if value is None:
         return math.inf
     if row.endswith('_range'):
         lo, hi = value
-        # excursion beyond [0, r] before the failure, deviation from r after it: the same
-        # formula, since r is the top of the normal range and the centre after the failure
-        return max(abs(hi - reference), abs(lo - reference)) if reference is not None else hi
+        return max(hi - r, -lo, 0.0) if window == 0 else max(abs(hi - r), abs(lo - r))
     return abs(value)
 
 
+def reference_deg(scenario) -> dict:
+    """The scenario's final reference per output, deg (the r of the 5 % band)."""
+    r = np.degrees(scenario.reference([scenario.duration])[0])
+    return {'alpha': float(r[0]), 'beta': float(r[1])}
+
+
 def compare(ours: dict, paper: dict, r_deg: dict):
-    """Per cell: 'won', 'tied' or 'lost' against the paper (ties within 2 % or 0.01)."""
+    """Per cell: 'won', 'tied' or 'lost' against the paper (ties within 2 % or 0.01); None
+    where the paper has no number."""
     out = {}
     for row, _ in ROWS:
+        r = r_deg.get(row.split('_')[0])
         cells = []
         for k in (0, 1):
-            p = paper[row][k]
-            if p is None:
+            if paper[row][k] is None:
                 cells.append(None)
                 continue
-            ref = None
-            if row.endswith('_range'):
-                ref = r_deg[row.split('_')[0]] if k == 1 else None
-            if row.endswith('_range') and k == 0:
-                # normal range: the excursion above the reference (overshoot) counts
-                r = r_deg[row.split('_')[0]]
-                ours_b = None if ours[row][k] is None else max(ours[row][k][1] - r, -ours[row][k][0], 0)
-                paper_b = max(p[1] - r, -p[0], 0)
-            else:
-                ours_b = _badness(row, ours[row][k], ref)
-                paper_b = _badness(row, p, ref)
-            if ours_b is None:
-                ours_b = math.inf
-            if abs(ours_b - paper_b) <= max(0.01, 0.02 * abs(paper_b)):
+            mine, theirs = _badness(row, k, ours[row][k], r), _badness(row, k, paper[row][k], r)
+            if abs(mine - theirs) <= max(0.01, 0.02 * abs(theirs)):
                 cells.append('tied')
             else:
-                cells.append('won' if ours_b < paper_b else 'lost')
+                cells.append('won' if mine < theirs else 'lost')
         out[row] = tuple(cells)
     return out
 
@@ -334,8 +330,7 @@ def write_report(out_dir: Path, runs: dict, elapsed: float, nonlinear: dict | No
     for scen, keys in SCENARIOS.items():
         table = 'Table 2' if scen == 'scenario1' else 'Table 3'
         s = runs[(scen, keys[0])].results[0].run.scenario
-        r_deg = {'alpha': math.degrees(s.reference([s.duration])[0, 0]),
-                 'beta': math.degrees(s.reference([s.duration])[0, 1])}
+        r_deg = reference_deg(s)
         lines += [f'## {scen} ({table}): {s.description}', '']
         if s.realisations:
             const = [r.name for r in s.realisations if not r.time_varying]

@@ -33,7 +33,7 @@ from .augmented import AugmentedPlant, PerformanceWeights
 from .design import ConfigError, build, load_config
 from .lmi import DesignError, design
 from .metrics import run_metrics, worst
-from .report import PAPER, compare, table_values
+from .report import PAPER, compare, reference_deg, table_values
 from admire_sim_ros.scenario import load_scenario
 from .simulate import Run, simulate
 
@@ -87,8 +87,7 @@ def sweep(cfg, scenario, grid):
     runs = [Run(f'{i}/{j}', scenario, K, r) for i, K in enumerate(Ks) for j, r in enumerate(reals)]
     results = simulate(LinearAircraft(model, scenario.uncertainty), runs)
     paper = PAPER[scenario.name]['proposed']
-    r_deg = {'alpha': math.degrees(scenario.reference([scenario.duration])[0, 0]),
-             'beta': math.degrees(scenario.reference([scenario.duration])[0, 1])}
+    r_deg = reference_deg(scenario)
     for i, p in enumerate(points):
         mine = results[i * len(reals):(i + 1) * len(reals)]
         values = table_values(worst([run_metrics(res) for res in mine]))

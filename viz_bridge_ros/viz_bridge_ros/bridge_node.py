@@ -72,7 +72,7 @@ class BridgeNode(Node):
 
 
 def main(args=None):
-    return run(BridgeNode, args)
+    return run(BridgeNode, args, drain=True)
 
 
 if __name__ == '__main__':
