@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # Run the paper's scenario through the ROS 2 node graph, as separate processes: viz bridge
 # (rerun recording), recorder, fault injector, controller, sensors, actuators and plant (the
-# clock owner, lockstep sim time).
+# clock owner, lockstep sim time). --compose runs plant, actuators, sensors and controller in
+# one process instead (pftc-container: the paper's Unit 1; same nodes and topics, faster).
 # Stops every process at the end or on Ctrl-C, prints the metrics table and where the record
 # is, and reports a node that died (with the end of its log) instead of hanging.
 #
 #   ./launch.sh [--scenario FILE] [--gains FILE] [--plant linear|sixdof] [--duration S]
 #               [--ns /name] [--domain ID] [--record FILE] [--params FILE] [--timeout S]
-#               [--rrd FILE] [--spawn]
+#               [--rrd FILE] [--spawn] [--compose]
 # --rrd: the rerun recording (default reports/run.rrd); --spawn: also open a rerun viewer.
 # --timeout (wall s, default 300): give up on a graph that stops advancing.
 set -euo pipefail
@@ -23,7 +24,8 @@ params=config/ros/graph.yaml
 timeout=300
 rrd=reports/run.rrd
 spawn=false
-usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; }
+compose=false
+usage() { sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --scenario) scenario="$2"; shift 2 ;;
@@ -37,6 +39,7 @@ while [ $# -gt 0 ]; do
     --timeout) timeout="$2"; shift 2 ;;
     --rrd) rrd="$2"; shift 2 ;;
     --spawn) spawn=true; shift ;;
+    --compose) compose=true; shift ;;
     -h|--help) usage; exit 0 ;;
     *) echo "launch.sh: unknown argument $1" >&2; usage >&2; exit 2 ;;
   esac
@@ -85,9 +88,9 @@ cat > "$overrides" <<YAML
 YAML
 common=(--ros-args --params-file "$params" --params-file "$overrides" -r "__ns:=$ns")
 declare -A pids
-start() {   # name executable [extra ros args...]
+start() {   # name executable [arguments before --ros-args...]
   local name="$1" exe="$2"; shift 2
-  "$PFTC_VENV/bin/$exe" "${common[@]}" "$@" > "$logdir/$name.log" 2>&1 &
+  "$PFTC_VENV/bin/$exe" "$@" "${common[@]}" > "$logdir/$name.log" 2>&1 &
   pids[$name]=$!
 }
 stop_all() {
@@ -109,32 +112,38 @@ echo "launch.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, namespace $ns, $plant plant, $sce
 start viz_bridge viz-bridge
 start recorder pftc-recorder
 start fault_injector fault-injector
-start controller pftc-controller
-start sensors admire-sensors
-start actuators admire-actuators
-start plant admire-plant
+if [ "$compose" = true ]; then
+  main=unit1; others=(viz_bridge recorder fault_injector)
+  start unit1 pftc-container plant actuators sensors controller
+else
+  main=plant; others=(viz_bridge recorder fault_injector controller sensors actuators)
+  start controller pftc-controller
+  start sensors admire-sensors
+  start actuators admire-actuators
+  start plant admire-plant
+fi
 
 status=0
 t0=$(date +%s)
 while :; do
   if [ "$interrupted" -eq 1 ]; then echo "launch.sh: interrupted; stopping the graph" >&2; status=130; break; fi
-  if ! kill -0 "${pids[plant]}" 2>/dev/null; then
-    wait "${pids[plant]}" && rc=0 || rc=$?
+  if ! kill -0 "${pids[$main]}" 2>/dev/null; then
+    wait "${pids[$main]}" && rc=0 || rc=$?
     if [ "$rc" -ne 0 ]; then
-      echo "launch.sh: the plant node exited with status $rc; its log:" >&2
-      tail -n 20 "$logdir/plant.log" >&2; status=1
+      echo "launch.sh: the $main process exited with status $rc; its log:" >&2
+      tail -n 20 "$logdir/$main.log" >&2; status=1
     fi
     break
   fi
   if [ $(( $(date +%s) - t0 )) -gt "$timeout" ]; then
     echo "launch.sh: no end after $timeout s wall; the last lines of each log:" >&2
-    for name in plant actuators sensors controller fault_injector recorder viz_bridge; do
+    for name in "$main" "${others[@]}"; do
       echo "--- $name" >&2; tail -n 3 "$logdir/$name.log" >&2
     done
     status=1
     break
   fi
-  for name in viz_bridge recorder fault_injector controller sensors actuators; do
+  for name in "${others[@]}"; do
     if ! kill -0 "${pids[$name]}" 2>/dev/null; then
       echo "launch.sh: node '$name' died; the end of its log ($logdir/$name.log):" >&2
       tail -n 20 "$logdir/$name.log" >&2
@@ -146,7 +155,7 @@ while :; do
 done
 stop_all
 trap - INT TERM
-grep -h "left the model domain" "$logdir/plant.log" >&2 || true
+grep -h "left the model domain" "$logdir/$main.log" >&2 || true
 if [ -s "$logdir/recorder.log" ]; then grep -v '^\[' "$logdir/recorder.log" || true; fi
 echo "launch.sh: run took $(( $(date +%s) - t0 )) s wall; record: $record; rerun recording: $rrd (open it with: .venv/bin/rerun $rrd); logs: $logdir"
 ns_hint=""; [ "$ns" != "/" ] && ns_hint=" --ns $ns"

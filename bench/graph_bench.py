@@ -1,45 +1,107 @@
 #!/usr/bin/env python3
-"""Real-time factor and per-cycle latency of the lockstep node graph (separate processes).
+"""Real-time factor and per-cycle latency of the lockstep node graph on Scenario 1.
 
-Runs launch.sh on Scenario 1 (linear plant, 100 Hz control, Theorem 1 PFTC) --repeats times
-and prints, from the plant node's own measurement: simulated s per wall s from the first
-control period to the last (start-up and discovery excluded), and the cycle latency (wall time
-from the plant publishing a state to the actuators' stages for that period coming back through
-sensors, controller and actuators), median and p99. Target (issue): >= 20x real time.
+Linear plant, 100 Hz control, Theorem 1 PFTC, --duration s simulated, --repeats runs of each
+layout:
+  processes  launch.sh: seven processes (plant, actuators, sensors, controller, fault injector,
+             recorder, viz bridge)
+  composed   launch.sh --compose: plant, actuators, sensors and controller in one process
+             (pftc-container, the paper's Unit 1), the other three apart
+  loop       pftc-container with the four lockstep nodes alone: nothing records, nothing
+             watches (the cost of the loop itself)
+From the plant node's own measurement: simulated s per wall s from the first control period to
+the last (start-up and discovery excluded), and the cycle latency (wall time from the plant
+publishing a state to the actuators' stages for that period coming back through sensors,
+controller and actuators), median and p99. Target (issue #5): >= 20x real time.
 
-    .venv/bin/python bench/graph_bench.py [--repeats 3] [--duration 20]
+    .venv/bin/python bench/graph_bench.py [--repeats 3] [--duration 20] [--layout all]
 """
 import argparse
+import os
+import random
 import re
+import statistics
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 PATTERN = re.compile(r'run: ([\d.]+) s simulated in ([\d.]+) s wall \(real-time factor ([\d.]+)\); '
                      r'cycle latency median ([\d.]+) ms, p99 ([\d.]+) ms')
+LAYOUTS = ('processes', 'composed', 'loop')
+LOOP_ONLY = """/**/plant:
+  ros__parameters:
+    wait_for_subscribers: 1
+    duration: {duration}
+/**/controller:
+  ros__parameters:
+    wait_for_subscribers: 1
+/**/actuators:
+  ros__parameters:
+    wait_for_subscribers: 0
+"""
+
+
+def run_launch(layout, duration):
+    args = ['bash', str(ROOT / 'launch.sh'), '--duration', str(duration),
+            '--record', '/tmp/pftc-graph-bench.npz', '--rrd', '/tmp/pftc-graph-bench.rrd']
+    out = subprocess.run(args + (['--compose'] if layout == 'composed' else []), cwd=ROOT,
+                         capture_output=True, text=True, timeout=900)
+    logdir = re.search(r'logs: (\S+)', out.stdout)
+    if out.returncode != 0 or not logdir:
+        raise RuntimeError(f'launch.sh failed ({out.returncode}): {out.stderr[-500:]}')
+    return (Path(logdir.group(1)) / ('unit1.log' if layout == 'composed' else 'plant.log')).read_text()
+
+
+def run_loop(duration):
+    venv = ROOT / '.venv'
+    env = dict(os.environ, AMENT_PREFIX_PATH=str(venv), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=str(random.randrange(100, 200)), ROS_LOG_DIR='/tmp/pftc-graph-bench-log')
+    with tempfile.NamedTemporaryFile('w', suffix='.yaml') as f:
+        f.write(LOOP_ONLY.format(duration=float(duration)))
+        f.flush()
+        out = subprocess.run([str(venv / 'bin' / 'pftc-container'), 'plant', 'actuators', 'sensors',
+                              'controller', '--ros-args', '--params-file', 'config/ros/graph.yaml',
+                              '--params-file', f.name], cwd=ROOT, capture_output=True, text=True,
+                             timeout=900, env=env)
+    if out.returncode != 0:
+        raise RuntimeError(f'pftc-container failed ({out.returncode}): {out.stderr[-500:]}')
+    return out.stdout + out.stderr
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--repeats', type=int, default=3)
     parser.add_argument('--duration', type=float, default=20.0)
+    parser.add_argument('--layout', choices=LAYOUTS + ('all',), default='all')
     args = parser.parse_args()
-    for i in range(args.repeats):
-        out = subprocess.run(['bash', str(ROOT / 'launch.sh'), '--duration', str(args.duration),
-                              '--record', '/tmp/pftc-graph-bench.npz'],
-                             cwd=ROOT, capture_output=True, text=True, timeout=900)
-        logdir = re.search(r'logs: (\S+)', out.stdout)
-        if out.returncode != 0 or not logdir:
-            print(f'run {i + 1}: launch.sh failed ({out.returncode}): {out.stderr[-500:]}')
-            sys.exit(1)
-        m = PATTERN.search((Path(logdir.group(1)) / 'plant.log').read_text())
-        if not m:
-            print(f'run {i + 1}: no timing line in the plant log')
-            sys.exit(1)
-        sim, wall, rtf, med, p99 = (float(g) for g in m.groups())
-        print(f'run {i + 1}: {sim:.0f} s simulated in {wall:.2f} s wall = {rtf:.1f}x real time; '
-              f'cycle latency median {med:.3f} ms, p99 {p99:.3f} ms')
+    subprocess.run(['bash', str(ROOT / 'scripts' / 'bootstrap.sh')], check=True,
+                   stdout=subprocess.DEVNULL)
+    layouts = LAYOUTS if args.layout == 'all' else (args.layout,)
+    results = {}
+    for layout in layouts:
+        for i in range(args.repeats):
+            try:
+                log = run_loop(args.duration) if layout == 'loop' else run_launch(layout, args.duration)
+            except RuntimeError as exc:
+                print(f'{layout} run {i + 1}: {exc}')
+                sys.exit(1)
+            m = PATTERN.search(log)
+            if not m:
+                print(f'{layout} run {i + 1}: no timing line in the plant log')
+                sys.exit(1)
+            sim, wall, rtf, med, p99 = (float(g) for g in m.groups())
+            results.setdefault(layout, []).append((rtf, med, p99))
+            print(f'{layout} run {i + 1}: {sim:.0f} s simulated in {wall:.2f} s wall = '
+                  f'{rtf:.1f}x real time; cycle latency median {med:.3f} ms, p99 {p99:.3f} ms',
+                  flush=True)
+    print('\n| layout | real-time factor, median (min-max) | cycle median (ms) | cycle p99 (ms) |')
+    print('|---|---|---|---|')
+    for layout, rows in results.items():
+        rtf, med, p99 = zip(*rows)
+        print(f'| {layout} | {statistics.median(rtf):.1f}x ({min(rtf):.1f}-{max(rtf):.1f}) | '
+              f'{statistics.median(med):.3f} | {statistics.median(p99):.3f} |')
 
 
 if __name__ == '__main__':

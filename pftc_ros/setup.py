@@ -23,6 +23,7 @@ setup(
             'pftc-sweep = pftc_ros.sweep:main',
             'pftc-controller = pftc_ros.controller_node:main',
             'pftc-recorder = pftc_ros.recorder_node:main',
+            'pftc-container = pftc_ros.container:main',
         ],
     },
 )

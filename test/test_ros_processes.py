@@ -26,11 +26,15 @@ SERIES = (['outputs/alpha', 'outputs/alpha_ref', 'outputs/beta', 'outputs/beta_r
           + [f'effectiveness/{s}' for s in ('RC', 'LC', 'ROE', 'RIE', 'LIE', 'LOE')])
 
 
-def test_launch_runs_the_full_scenario_as_processes_with_both_recordings(root, tmp_path):
+@pytest.mark.parametrize('layout', [[], ['--compose']], ids=['processes', 'composed'])
+def test_launch_runs_the_full_scenario_as_processes_with_both_recordings(root, tmp_path, layout):
+    """Seven processes, or Unit 1 (plant, actuators, sensors, controller) in one: the same
+    records, sample for sample."""
     from viz_bridge_ros.flight_log import read_scalars
     record, rrd = tmp_path / 'run.npz', tmp_path / 'run.rrd'
     out = subprocess.run(['bash', str(root / 'launch.sh'), '--duration', '20', '--record',
-                          str(record), '--rrd', str(rrd), '--ns', '/uav1', '--timeout', '200'],
+                          str(record), '--rrd', str(rrd), '--ns', '/uav1', '--timeout', '200',
+                          *layout],
                          cwd=root, capture_output=True, text=True, timeout=300, env=_env(tmp_path))
     assert out.returncode == 0, out.stderr[-2000:]
     said = out.stdout[-3000:] + out.stderr[-1000:]
@@ -74,6 +78,20 @@ def test_nodes_refuse_bad_parameters_naming_them(root, tmp_path, exe, args, mess
     assert message in out.stderr, out.stderr
 
 
+def test_container_refuses_unknown_or_repeated_nodes_and_bad_parameters(root, tmp_path):
+    exe = str(VENV_BIN / 'pftc-container')
+    for args, message in ((['plant', 'autopilot'], 'unknown node(s) autopilot'),
+                          (['plant', 'plant'], 'node(s) named twice: plant'),
+                          ([], 'no node named'),
+                          (['plant', 'sensors', '--ros-args', '-p', 'plant:=jet'],
+                           "parameter 'plant' = 'jet'; accepted: linear, sixdof")):
+        out = subprocess.run([exe, *args], cwd=root, capture_output=True, text=True, timeout=60,
+                             env=_env(tmp_path))
+        assert out.returncode == 2 and message in out.stderr, (args, out.stderr)
+        if 'unknown' in message:
+            assert 'NODE: one of plant, actuators, sensors, controller' in out.stderr
+
+
 def test_colcon_build_puts_executables_where_ros2_run_looks(root, tmp_path):
     colcon = shutil.which('colcon', path=str(VENV_BIN))
     assert colcon, 'colcon is installed by the bootstrap'
@@ -86,22 +104,25 @@ def test_colcon_build_puts_executables_where_ros2_run_looks(root, tmp_path):
     assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
     for pkg, exe in (('admire_sim_ros', 'admire-plant'), ('admire_sim_ros', 'admire-actuators'),
                      ('admire_sim_ros', 'admire-sensors'), ('pftc_ros', 'pftc-controller'),
-                     ('pftc_ros', 'pftc-design')):
+                     ('pftc_ros', 'pftc-design'), ('pftc_ros', 'pftc-container')):
         path = tmp_path / 'install' / pkg / 'lib' / pkg / exe
         assert path.is_file() and os.access(path, os.X_OK), path
     assert (tmp_path / 'install' / 'pftc_ros' / 'share' / 'ament_index' / 'resource_index'
             / 'packages' / 'pftc_ros').is_file()
 
 
-@pytest.mark.parametrize('how', ['ctrl-c', 'sigterm'])
-def test_interrupt_stops_every_node_and_keeps_the_record(root, tmp_path, how):
+@pytest.mark.parametrize('how, layout', [('ctrl-c', []), ('sigterm', []),
+                                         ('ctrl-c', ['--compose'])],
+                         ids=['ctrl-c', 'sigterm', 'ctrl-c-composed'])
+def test_interrupt_stops_every_node_and_keeps_the_record(root, tmp_path, how, layout):
     """Ctrl-C: SIGINT to the launch's process group, as a terminal sends it; or SIGTERM to
     launch.sh alone, as a supervisor would."""
     import signal
     import time
     record, rrd = tmp_path / 'interrupted.npz', tmp_path / 'interrupted.rrd'
     p = subprocess.Popen(['bash', str(root / 'launch.sh'), '--duration', '500', '--record',
-                          str(record), '--rrd', str(rrd), '--timeout', '120'], cwd=root, stdout=subprocess.PIPE,
+                          str(record), '--rrd', str(rrd), '--timeout', '120', *layout],
+                         cwd=root, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True, start_new_session=True,
                          env=_env(tmp_path))
     # wait until the graph runs: launch.sh names its log folder first, the plant says 'starting'
@@ -109,7 +130,7 @@ def test_interrupt_stops_every_node_and_keeps_the_record(root, tmp_path, how):
     logdir = Path(first.split('logs in ')[1].strip())
     t0 = time.monotonic()
     while time.monotonic() - t0 < 60:
-        plant_log = logdir / 'plant.log'
+        plant_log = logdir / ('unit1.log' if layout else 'plant.log')
         if plant_log.exists() and 'starting' in plant_log.read_text():
             break
         time.sleep(0.1)

@@ -190,12 +190,20 @@ class FaultState:
 
 
 def actuator_rate(delta, command, params: ActuatorParams, stuck=None):
-    """delta' of the lag for positions `delta` and commands `command` (rad), batched (N, 6)."""
-    rate = (np.clip(command, -params.limit, params.limit) - delta) / params.time_constant
-    if params.rate_limit is not None:
-        rate = np.clip(rate, -params.rate_limit, params.rate_limit)
-    if stuck is not None:
-        rate = np.where(stuck, 0.0, rate)
+    """delta' of the lag for positions `delta` and commands `command` (rad), batched (N, 6):
+    (sat(command) - delta) / tau, rate-limited if the actuators have a rate limit, 0 where stuck."""
+    return _lag_rate(delta, np.clip(command, -params.limit, params.limit),
+                     1.0 / params.time_constant, params.rate_limit,
+                     None if stuck is None else ~np.asarray(stuck, dtype=bool))
+
+
+def _lag_rate(delta, target, inv_tau, rate_limit, free):
+    """actuator_rate with the saturated command (`target`) and the free (not stuck) mask ready."""
+    rate = (target - delta) * inv_tau
+    if rate_limit is not None:
+        rate = np.minimum(np.maximum(rate, -rate_limit), rate_limit)
+    if free is not None:
+        rate = rate * free
     return rate
 
 
@@ -207,18 +215,24 @@ def actuator_stages(delta, command, params: ActuatorParams, stuck, h: float, sub
     stages of every substep, [delta, delta + h/2 k1, delta + h/2 k2, delta + h k3]; the plant
     integrates with exactly these (plant_rk4), so integrating the actuators first and then the
     aircraft is the same as one RK4 over both (the actuators do not depend on the aircraft).
+    The command is held over the period, so it is saturated once; the derivative is
+    actuator_rate's.
     """
     n, m = delta.shape
     stages = np.empty((n, substeps, 4, m))
+    target = np.clip(command, -params.limit, params.limit)
+    inv_tau, rate_limit = 1.0 / params.time_constant, params.rate_limit
+    free = None if stuck is None or not np.any(stuck) else ~np.asarray(stuck, dtype=bool)
     for j in range(substeps):
-        k1 = actuator_rate(delta, command, params, stuck)
+        k1 = _lag_rate(delta, target, inv_tau, rate_limit, free)
         s1 = delta + 0.5 * h * k1
-        k2 = actuator_rate(s1, command, params, stuck)
+        k2 = _lag_rate(s1, target, inv_tau, rate_limit, free)
         s2 = delta + 0.5 * h * k2
-        k3 = actuator_rate(s2, command, params, stuck)
+        k3 = _lag_rate(s2, target, inv_tau, rate_limit, free)
         s3 = delta + h * k3
-        k4 = actuator_rate(s3, command, params, stuck)
-        stages[:, j] = np.stack([delta, s1, s2, s3], axis=1)
+        k4 = _lag_rate(s3, target, inv_tau, rate_limit, free)
+        out = stages[:, j]
+        out[:, 0], out[:, 1], out[:, 2], out[:, 3] = delta, s1, s2, s3
         delta = delta + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     return stages, delta
 

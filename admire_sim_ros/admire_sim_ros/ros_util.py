@@ -170,6 +170,10 @@ def run(node_factory, args=None, drain=False):
     """init, build the node (a ParameterError is printed and exits 2), spin, shut down cleanly
     on Ctrl-C / SIGTERM / the node's own request (node.done).
 
+    node_factory may also be a list of factories: the nodes are built in that order into one
+    process and spun on one executor (manual composition; they still talk over topics), and the
+    process ends when any of them is done.
+
     drain=True (the recording nodes): on Ctrl-C / SIGTERM keep taking the messages already on
     their way until none has come for 0.5 s (at most 10 s), then close: every node gets the
     signal at once, and a listener that is behind would otherwise drop what the others sent.
@@ -180,6 +184,7 @@ def run(node_factory, args=None, drain=False):
 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    factories = list(node_factory) if isinstance(node_factory, (list, tuple)) else [node_factory]
     stop = []
     if drain:
         from rclpy.signals import SignalHandlerOptions
@@ -188,10 +193,17 @@ def run(node_factory, args=None, drain=False):
             signal.signal(sig, lambda *_: stop.append(time.monotonic()))
     else:
         rclpy.init(args=args)
-    node = executor = None
+    nodes, executor = [], None
+
+    def done():
+        return any(getattr(n, 'done', False) for n in nodes)
+
+    def received():
+        return sum(getattr(n, 'flight_messages', 0) for n in nodes)
     try:
         try:
-            node = node_factory()
+            for factory in factories:
+                nodes.append(factory())
         except ParameterError as exc:
             print(f'{exc}', file=sys.stderr)
             return 2
@@ -202,27 +214,29 @@ def run(node_factory, args=None, drain=False):
             executor = EventsExecutor()
         else:
             executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not getattr(node, 'done', False) and not stop:
+        for node in nodes:
+            executor.add_node(node)
+        while rclpy.ok() and not done() and not stop:
             executor.spin_once(timeout_sec=0.1)
         if stop:
-            count, quiet_since = getattr(node, 'flight_messages', 0), time.monotonic()
+            count, quiet_since = received(), time.monotonic()
             while time.monotonic() - quiet_since < 0.5 and time.monotonic() - stop[0] < 10.0:
                 executor.spin_once(timeout_sec=0.05)
-                if getattr(node, 'flight_messages', 0) != count:
-                    count, quiet_since = node.flight_messages, time.monotonic()
+                if received() != count:
+                    count, quiet_since = received(), time.monotonic()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        # record first (nothing recorded is lost), then take the node off the executor before
+        # record first (nothing recorded is lost), then take the nodes off the executor before
         # destroying either: destroying a node an executor still holds can spin forever
-        if node is not None and getattr(node, 'close', None) is not None:
-            node.close()
-        if executor is not None and node is not None:
-            executor.remove_node(node)
+        for node in nodes:
+            if getattr(node, 'close', None) is not None:
+                node.close()
         if executor is not None:
+            for node in nodes:
+                executor.remove_node(node)
             executor.shutdown(timeout_sec=1.0)
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
