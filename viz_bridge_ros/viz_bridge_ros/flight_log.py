@@ -10,15 +10,20 @@ Timeline `sim_time` (s). Entities (degrees in the views, labelled; radians on th
                                                                             elevons as boxes that
                                                                             deflect, red when failed
 
-Scalars are buffered and sent in columns (send_columns, 100 samples at a time); the 3-D view
-is drawn at 20 Hz. A blueprint lays the views out so that all of it is visible when the viewer
-opens. The
-recording goes to an .rrd file (default), to a spawned viewer, or to a gRPC server for a viewer
-to connect to; close() flushes it, so it is complete on a normal end, Ctrl-C or SIGTERM.
+Everything that changes every sample is buffered and sent in columns (send_columns: one call
+per entity for about 1,000 samples, or what came in 0.25 s of wall time, so a live viewer lags
+at most that much): the scalars, and the 3-D view at 20 Hz of simulated time as transforms of
+boxes drawn once (a surface's colour is logged when its fault state changes). Logging
+archetypes one sample at a time cost about 0.7 ms per control period; in columns it is a few
+per cent of that. A blueprint lays the views out so that all of it is visible when the viewer
+opens. The recording goes to an .rrd file (default), to a spawned viewer, or to a gRPC server
+for a viewer to connect to; close() flushes it, so it is complete on a normal end, Ctrl-C or
+SIGTERM.
 """
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +36,9 @@ _WING = dict(half_sizes=[[2.0, 4.0, 0.08]], centers=[[-3.0, 0.0, 0.0]])
 _HINGES = {'RC': (3.5, 1.8), 'LC': (3.5, -1.8), 'ROE': (-5.2, 4.2), 'RIE': (-5.2, 1.9),
            'LIE': (-5.2, -1.9), 'LOE': (-5.2, -4.2)}
 _HEALTHY, _FAILED, _CANARD = (90, 160, 230), (230, 40, 40), (120, 200, 120)
-RATE_3D = 20.0          # Hz: the 3-D view needs no more, and boxes are the costly part
+RATE_3D = 20.0          # Hz of simulated time: the 3-D view needs no more
+BATCH = 1000            # samples per send_columns call at most
+BATCH_WALL = 0.25       # s of wall time a sample may wait in a buffer at most
 
 
 def quaternion_from_euler(roll, pitch, yaw):
@@ -59,10 +66,12 @@ class FlightLog:
             self.rec.serve_grpc()
         self.limit_deg = math.degrees(limit)
         self.last_faults = None
-        self.buffers = {}                # entity path -> ([times], [values]): sent in columns
-        self.batch = 100                 # samples per send_columns call
-        self.last_3d = -math.inf         # the 3-D view is drawn at 3D_RATE
-        self.last_pose = None
+        # entity path -> (archetype, component name, [times], [values]): sent in columns
+        self.buffers = {}
+        self.buffered = 0                # samples waiting in self.buffers
+        self.first_buffered = None       # wall time the oldest of them came
+        self.last_3d = -math.inf         # the 3-D view is drawn at RATE_3D
+        self.colors = {}                 # surface -> colour last logged
         self._send_blueprint()
         self._static()
         self.closed = False
@@ -115,42 +124,68 @@ class FlightLog:
                                                  fill_mode='solid'), static=True)
         self.rec.log('aircraft/wing', rr.Boxes3D(**_WING, colors=[[170, 170, 185]],
                                                  fill_mode='solid'), static=True)
+        for s in SURFACES:     # each surface a box in its own frame, moved by a transform
+            self.rec.log(f'aircraft/surfaces/{s}', rr.Boxes3D(half_sizes=[[0.6, 0.9, 0.05]],
+                                                              fill_mode='solid'), static=True)
 
     def _time(self, t):
         self.rr.set_time('sim_time', duration=float(t), recording=self.rec)
 
+    def _buffer(self, path, kind, t, value):
+        """Queue one sample of `kind` (scalar, translation, quaternion) for `path`."""
+        entry = self.buffers.get(path)
+        if entry is None:
+            entry = self.buffers[path] = (kind, [], [])
+        entry[1].append(float(t))
+        entry[2].append(value)
+        self.buffered += 1
+        if self.first_buffered is None:
+            self.first_buffered = time.monotonic()
+
     def _scalar(self, path, t, value):
-        times, values = self.buffers.setdefault(path, ([], []))
-        times.append(float(t))
-        values.append(float(value))
-        if len(times) >= self.batch:
-            self._send(path)
+        self._buffer(path, 'scalar', t, float(value))
+
+    def _maybe_send(self):
+        """Send the buffers when one of them is full or the oldest sample waited long enough."""
+        if self.first_buffered is None:
+            return
+        if (self.buffered >= BATCH * len(self.buffers)
+                or time.monotonic() - self.first_buffered >= BATCH_WALL):
+            self.flush_buffers()
 
     def _send(self, path):
-        times, values = self.buffers.get(path, ([], []))
-        if times:
-            self.rec.send_columns(path, indexes=[self.rr.TimeColumn('sim_time', duration=times)],
-                                  columns=self.rr.Scalars.columns(scalars=values))
-            self.buffers[path] = ([], [])
+        kind, times, values = self.buffers[path]
+        if not times:
+            return
+        rr = self.rr
+        ns = np.round(np.asarray(times) * 1e9).astype(np.int64)      # whole ns, as set_time
+        index = [rr.TimeColumn('sim_time', duration=ns.astype('timedelta64[ns]'))]
+        if kind == 'scalar':
+            columns = rr.Scalars.columns(scalars=values)
+        else:                                # (translation, quaternion) pairs
+            columns = rr.Transform3D.columns(translation=[v[0] for v in values],
+                                             quaternion=[v[1] for v in values])
+        self.rec.send_columns(path, indexes=index, columns=columns)
+        self.buffers[path] = (kind, [], [])
 
     def flush_buffers(self):
         for path in list(self.buffers):
             self._send(path)
+        self.buffered, self.first_buffered = 0, None
 
     def outputs(self, t, y, attitude=None, alpha_abs=None):
         """y = [alpha, beta, p, q, r] from trim (rad); attitude (roll, pitch, yaw) rad, or None
         (the 5-state model: the body is drawn pitched by the absolute alpha, wings level)."""
-        rr = self.rr
         self._scalar('outputs/alpha', t, math.degrees(y[0]))
         self._scalar('outputs/beta', t, math.degrees(y[1]))
         self._scalar('surfaces/limits/upper', t, self.limit_deg)
         self._scalar('surfaces/limits/lower', t, -self.limit_deg)
         if t - self.last_3d >= 1.0 / RATE_3D - 1e-9:
-            self._time(t)
             roll, pitch, yaw = attitude if attitude is not None else (0.0, alpha_abs or y[0], 0.0)
             # NED body attitude shown in a z-up frame: flip y and z
             q = quaternion_from_euler(roll, pitch, yaw)
-            self.rec.log('aircraft', rr.Transform3D(quaternion=[q[0], -q[1], -q[2], q[3]]))
+            self._buffer('aircraft', 'transform', t, ([0.0, 0.0, 0.0], [q[0], -q[1], -q[2], q[3]]))
+        self._maybe_send()
 
     def reference(self, t, ref):
         self._scalar('outputs/alpha_ref', t, math.degrees(ref[0]))
@@ -168,16 +203,19 @@ class FlightLog:
         if t - self.last_3d < 1.0 / RATE_3D - 1e-9:
             return
         self.last_3d = t
-        self._time(t)
         for i, (s, v) in enumerate(zip(SURFACES, delta)):
             x, y = _HINGES[s]
             color = _FAILED if failed[i] else (_CANARD if s.endswith('C') else _HEALTHY)
-            # trailing edge down is positive: a rotation about body y (drawn -y, z up)
-            self.rec.log(f'aircraft/surfaces/{s}', rr.Boxes3D(
-                half_sizes=[[0.6, 0.9, 0.05]], centers=[[x - 0.6 * math.cos(v), -y,
-                                                         0.6 * math.sin(v)]],
-                rotation_axis_angles=[rr.RotationAxisAngle(axis=[0, 1, 0], angle=float(v))],
-                colors=[color], fill_mode='solid'))
+            if self.colors.get(s) != color:
+                self._time(t)
+                self.rec.log(f'aircraft/surfaces/{s}', rr.Boxes3D.from_fields(colors=[color]))
+                self.colors[s] = color
+            # trailing edge down is positive: a rotation about body y (drawn -y, z up), the
+            # box's centre half a chord behind the hinge
+            v = float(v)
+            self._buffer(f'aircraft/surfaces/{s}', 'transform', t,
+                         ([x - 0.6 * math.cos(v), -y, 0.6 * math.sin(v)],
+                          [0.0, math.sin(v / 2), 0.0, math.cos(v / 2)]))
 
     def faults(self, t, effectiveness, stuck, hardover, y_alpha_deg=None):
         """Effectiveness series; a text line and a marker when the fault state changes."""
