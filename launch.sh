@@ -109,13 +109,16 @@ interrupted=0
 trap 'interrupted=1' INT TERM
 
 echo "launch.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, namespace $ns, $plant plant, $scenario, $gains; logs in $logdir"
-start viz_bridge viz-bridge
-start recorder pftc-recorder
-start fault_injector fault-injector
 if [ "$compose" = true ]; then
-  main=unit1; others=(viz_bridge recorder fault_injector)
+  main=unit1; others=(unit2 fault_injector); recorder_log=unit2
+  start unit2 pftc-container viz_bridge recorder
+  start fault_injector fault-injector
   start unit1 pftc-container plant actuators sensors controller
 else
+  recorder_log=recorder
+  start viz_bridge viz-bridge
+  start recorder pftc-recorder
+  start fault_injector fault-injector
   main=plant; others=(viz_bridge recorder fault_injector controller sensors actuators)
   start controller pftc-controller
   start sensors admire-sensors
@@ -156,7 +159,7 @@ done
 stop_all
 trap - INT TERM
 grep -h "left the model domain" "$logdir/$main.log" >&2 || true
-if [ -s "$logdir/recorder.log" ]; then grep -v '^\[' "$logdir/recorder.log" || true; fi
+if [ -s "$logdir/$recorder_log.log" ]; then grep -v '^\[\|^viz-bridge:' "$logdir/$recorder_log.log" || true; fi
 echo "launch.sh: run took $(( $(date +%s) - t0 )) s wall; record: $record; rerun recording: $rrd (open it with: .venv/bin/rerun $rrd); logs: $logdir"
 ns_hint=""; [ "$ns" != "/" ] && ns_hint=" --ns $ns"
 echo "launch.sh: inject a fault while it runs with: .venv/bin/fault-inject elevons outage --now$ns_hint"
