@@ -220,3 +220,23 @@ def test_reference_from_a_topic(ctx, config_dir, tmp_path):
         executor.remove_node(n)
         n.destroy_node()
     executor.shutdown()
+
+
+def test_sensor_dropout_withholds_a_sample_and_its_re_publications(ctx):
+    """A dropped sample stays dropped when the plant re-publishes it (the first one included);
+    the next sample goes out, and its re-publication repeats it."""
+    from admire_sim_ros.ros_util import aero_state_msg
+    from admire_sim_ros.sensors_node import SensorsNode
+    node = SensorsNode(context=ctx, parameter_overrides=_params(dropout=1.0))
+    sent = []
+    node.pub.publish = lambda msg: sent.append((msg.header.stamp.nanosec, msg.alpha))
+    state = aero_state_msg(np.array([0.01, 0, 0, 0, 0]), 0.06, 0.0)
+    node.on_state(state)
+    node.on_state(state)                    # the plant's re-publication of period 0
+    assert sent == []
+    node.dropout = 0.0
+    later = aero_state_msg(np.array([0.02, 0, 0, 0, 0]), 0.06, 0.01)
+    node.on_state(later)
+    node.on_state(later)
+    assert sent == [(10_000_000, 0.08), (10_000_000, 0.08)]
+    node.destroy_node()

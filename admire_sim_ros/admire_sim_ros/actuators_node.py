@@ -61,7 +61,8 @@ class ActuatorsNode(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(FaultList, 'fault_commands', self.on_fault_list, latched)
         self.scheduled = list(scenario.faults) if self.use_schedule else []
-        self.FaultStateMsg, self.SurfaceStages = FaultStateMsg, SurfaceStages
+        self.stages_msg, self.positions_msg, self.faults_msg = (SurfaceStages(), JointState(),
+                                                                 FaultStateMsg())
 
     def on_fault_list(self, msg):
         """The fault injector's faults (with the scenario's, if scheduled_faults): they act from
@@ -104,7 +105,8 @@ class ActuatorsNode(Node):
         stages, self.delta = actuator_stages(self.delta, self.faults.surface_command(command[None]),
                                              self.params, self.faults.stuck,
                                              self.period / self.substeps, self.substeps)
-        out = self.SurfaceStages()
+        # one message of each kind, refilled each period (publish() serialises at once)
+        out = self.stages_msg
         out.header.stamp = msg.header.stamp
         out.period = self.period
         out.substeps = self.substeps
@@ -113,8 +115,8 @@ class ActuatorsNode(Node):
         out.position_end = self.delta[0].tolist()
         out.effectiveness = eff.tolist()
         self.pub_stages.publish(out)
-        self.pub_positions.publish(joint_state(position, t))
-        fs = self.FaultStateMsg()
+        self.pub_positions.publish(joint_state(position, t, out=self.positions_msg))
+        fs = self.faults_msg
         fs.header.stamp = msg.header.stamp
         fs.effectiveness = eff.tolist()
         fs.stuck = [bool(v) for v in self.faults.stuck[0]]

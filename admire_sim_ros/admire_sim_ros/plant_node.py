@@ -19,7 +19,7 @@ from rclpy.node import Node
 
 from .linear_model import LinearAircraft, load_linear_model, plant_rk4
 from .ros_util import (ParameterError, PeersReady, aero_state_msg, declare, flight_qos,
-                       period_index, run, to_time)
+                       period_index, run, set_time)
 
 
 class PlantNode(Node):
@@ -65,6 +65,7 @@ class PlantNode(Node):
         qos = flight_qos()
         self.pub_state = self.create_publisher(AeroState, 'aero_state', qos)
         self.pub_clock = self.create_publisher(Clock, '/clock', qos) if self.mode == 'lockstep' else None
+        self.clock_msg, self.state_msg = Clock(), AeroState()    # reused: publish() serialises
         self.create_subscription(SurfaceStages, 'surface_stages', self.on_stages, qos)
         self.latest = None
         self.last_publish = 0.0
@@ -81,11 +82,11 @@ class PlantNode(Node):
     def publish(self):
         t = self.k * self.period
         if self.pub_clock is not None:
-            from rosgraph_msgs.msg import Clock
-            self.pub_clock.publish(Clock(clock=to_time(t)))
+            set_time(self.clock_msg.clock, t)
+            self.pub_clock.publish(self.clock_msg)
         y = self.plant.measure(self.x)[0]
         full = self.x[0] if self.kind == 'sixdof' else None
-        self.pub_state.publish(aero_state_msg(y, self.plant.alpha_trim, t, full))
+        self.pub_state.publish(aero_state_msg(y, self.plant.alpha_trim, t, full, self.state_msg))
         self.last_publish = time.monotonic()
 
     def on_kick(self):

@@ -61,8 +61,14 @@ def declare(node, name, default, description, *, low=None, high=None, choices=No
 
 def to_time(seconds: float):
     from builtin_interfaces.msg import Time
+    return set_time(Time(), seconds)
+
+
+def set_time(stamp, seconds: float):
+    """Set a builtin_interfaces/Time in place to `seconds` (rounded to the ns); returns it."""
     ns = int(round(seconds * 1e9))
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+    stamp.sec, stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+    return stamp
 
 
 def from_time(stamp) -> float:
@@ -73,11 +79,13 @@ def period_index(stamp, period: float) -> int:
     return int(round(from_time(stamp) / period))
 
 
-def aero_state_msg(y, alpha_trim, t, x_full=None):
-    """AeroState from [alpha - alpha_trim, beta, p, q, r] (and the 6-DOF state if given)."""
+def aero_state_msg(y, alpha_trim, t, x_full=None, out=None):
+    """AeroState from [alpha - alpha_trim, beta, p, q, r] (and the 6-DOF state if given),
+    filled into `out` if given (a publisher may reuse one message: publish() serialises it at
+    once)."""
     from pftc_interfaces.msg import AeroState
-    msg = AeroState()
-    msg.header.stamp = to_time(t)
+    msg = AeroState() if out is None else out
+    set_time(msg.header.stamp, t)
     msg.alpha = float(y[0] + alpha_trim)
     msg.beta, msg.p, msg.q, msg.r = (float(v) for v in y[1:5])
     msg.alpha_trim = float(alpha_trim)
@@ -94,11 +102,13 @@ def aero_state_array(msg) -> np.ndarray:
     return np.array([msg.alpha - msg.alpha_trim, msg.beta, msg.p, msg.q, msg.r])
 
 
-def joint_state(values, t, names=SURFACE_JOINTS):
+def joint_state(values, t, names=SURFACE_JOINTS, out=None):
+    """JointState of positions `values` (rad) named `names`, filled into `out` if given."""
     from sensor_msgs.msg import JointState
-    msg = JointState()
-    msg.header.stamp = to_time(t)
-    msg.name = list(names)
+    msg = JointState() if out is None else out
+    set_time(msg.header.stamp, t)
+    if out is None or list(msg.name) != list(names):
+        msg.name = list(names)
     msg.position = [float(v) for v in values]
     return msg
 
@@ -242,6 +252,7 @@ def run(node_factory, args=None, drain=False):
     return 0
 
 
-__all__ = ['STATE_NAMES', 'SURFACE_JOINTS', 'ParameterError', 'declare', 'to_time', 'from_time',
+__all__ = ['STATE_NAMES', 'SURFACE_JOINTS', 'ParameterError', 'declare', 'to_time', 'set_time',
+           'from_time',
            'period_index', 'aero_state_msg', 'aero_state_array', 'joint_state',
            'surfaces_from_joint_state', 'flight_qos', 'PeersReady', 'subscribe_flight', 'run']

@@ -34,17 +34,21 @@ class SensorsNode(Node):
         self.pub = self.create_publisher(AeroState, 'measured_state', qos)
         self.create_subscription(AeroState, 'aero_state', self.on_state, qos)
         self.last_stamp = None
+        self.out_msg = AeroState()
+        self.last_out = None          # the last measurement sent (None: none yet, or dropped)
 
     def on_state(self, msg):
         stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
         if stamp == self.last_stamp:
-            self.pub.publish(self.last_out)      # a re-publication: the same measurement again
+            if self.last_out is not None:        # a re-publication: the same measurement again
+                self.pub.publish(self.last_out)
             return
         y = self.sensors.measure(aero_state_array(msg)[None])[0]
         self.last_stamp = stamp
         if self.dropout and self.rng.random() < self.dropout:
+            self.last_out = None                 # withheld, and withheld again if re-published
             return
-        out = type(msg)()
+        out = self.out_msg            # one message, refilled (publish() serialises at once)
         out.header = msg.header
         out.alpha_trim = msg.alpha_trim
         out.alpha = float(y[0] + msg.alpha_trim)

@@ -20,7 +20,7 @@ from rclpy.node import Node
 from admire_sim_ros.linear_model import ModelError, load_linear_model
 from admire_sim_ros.ros_util import (ParameterError, PeersReady, aero_state_array, declare,
                                      flight_qos, from_time, joint_state, period_index, run,
-                                     to_time)
+                                     set_time)
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
 from .control_law import ControlLaw
@@ -76,7 +76,7 @@ class ControllerNode(Node):
         from rclpy.clock import Clock, ClockType
         self.create_timer(min(self.timeout / 2, 0.1), self.on_watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.Vector3Stamped = Vector3Stamped
+        self.ref_msg = Vector3Stamped()
         self.last_k = -1
         self.last_cmd = None
         self.last_wall = time.monotonic()
@@ -105,10 +105,12 @@ class ControllerNode(Node):
             else self.commanded[None].copy()
         u, _ = self.law.step(r, y[None])
         self.last_k = k
-        self.last_cmd = joint_state(u[0], t)
+        # one message of each kind, refilled (publish() serialises at once); last_cmd is what a
+        # re-publication or the watchdog sends again
+        self.last_cmd = joint_state(u[0], t, out=self.last_cmd)
         self.pub_cmd.publish(self.last_cmd)
-        ref = self.Vector3Stamped()
-        ref.header.stamp = to_time(t)
+        ref = self.ref_msg
+        set_time(ref.header.stamp, t)
         ref.vector.x, ref.vector.y = float(r[0, 0]), float(r[0, 1])
         self.pub_ref.publish(ref)
 
