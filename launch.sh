@@ -2,7 +2,8 @@
 # Run the paper's scenario through the ROS 2 node graph, as separate processes: viz bridge
 # (rerun recording), recorder, fault injector, controller, sensors, actuators and plant (the
 # clock owner, lockstep sim time). --compose runs plant, actuators, sensors and controller in
-# one process instead (pftc-container: the paper's Unit 1; same nodes and topics, faster).
+# one process instead (pftc-container: the paper's Unit 1) and the viz bridge with the recorder
+# in another (Unit 2): the same nodes and topics, about twice as fast.
 # Stops every process at the end or on Ctrl-C, prints the metrics table and where the record
 # is, and reports a node that died (with the end of its log) instead of hanging.
 #
