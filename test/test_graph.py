@@ -240,3 +240,32 @@ def test_sensor_dropout_withholds_a_sample_and_its_re_publications(ctx):
     node.on_state(later)
     assert sent == [(10_000_000, 0.08), (10_000_000, 0.08)]
     node.destroy_node()
+
+
+def test_recorder_counts_the_periods_a_topic_did_not_deliver(ctx, config_dir, tmp_path):
+    from admire_sim_ros.ros_util import aero_state_msg, joint_state
+    from geometry_msgs.msg import Vector3Stamped
+    from pftc_interfaces.msg import FaultState
+    from pftc_ros.recorder_node import RecorderNode
+    node = RecorderNode(context=ctx, parameter_overrides=_params(
+        record_file=str(tmp_path / 'r.npz'),
+        scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml')))
+    for k in range(5):
+        t = k * 0.01
+        node.on_state(aero_state_msg(np.zeros(5), 0.06, t))
+        if k == 4:
+            continue                 # the last period: its command and position never come
+        ref = Vector3Stamped()
+        ref.header.stamp = aero_state_msg(np.zeros(5), 0.06, t).header.stamp
+        node.on_reference(ref)
+        if k != 2:                   # one command lost
+            node.on_command(joint_state(np.zeros(6), t))
+        node.on_position(joint_state(np.zeros(6), t))
+        fs = FaultState()
+        fs.header.stamp = ref.header.stamp
+        fs.effectiveness = [1.0] * 6
+        node.on_faults(fs)
+    rec = node.arrays()
+    assert len(rec['t']) == 5 and np.isnan(rec['u_cmd'][2]).all()
+    assert node.missing(rec) == {'u_cmd': 1}
+    node.destroy_node()

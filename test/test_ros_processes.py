@@ -39,6 +39,7 @@ def test_launch_runs_the_full_scenario_as_processes_with_both_recordings(root, t
     assert out.returncode == 0, out.stderr[-2000:]
     said = out.stdout[-3000:] + out.stderr[-1000:]
     assert 'pftc-recorder: 2001 samples (20.00 s) written to' in out.stdout, said
+    assert 'periods missing' not in out.stdout, said
     assert '| alpha settling / returning (s) | 1.88 / 0.00 |' in out.stdout, said
     assert 'status after the failure: ok; saturated: no' in out.stdout, said
     rec = np.load(record)

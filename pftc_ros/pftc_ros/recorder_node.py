@@ -4,6 +4,7 @@ Subscribes to `aero_state`, `reference`, `surface_commands`, `surface_positions`
 `fault_state`, keyed by control period. On shutdown (end of run, Ctrl-C, SIGTERM) it writes
 every sample it received to `record_file` (.npz: t, y, y_ref, u_cmd, delta, effectiveness,
 attitude) and, with a scenario file, prints the metrics table (pftc_ros.metrics, as pftc-report).
+Periods a topic did not deliver stay NaN in the record, and a warning counts them.
 """
 from __future__ import annotations
 
@@ -80,6 +81,20 @@ class RecorderNode(Node):
             out[name] = arr
         return out
 
+    def missing(self, rec) -> dict:
+        """Periods each topic did not deliver, over the periods the state covers: {array name:
+        count}, only where some are missing. The actuators' and the controller's messages of the
+        last period follow the plant's last state and never come, so that period is not counted
+        for them."""
+        gaps = {}
+        n = len(rec['t'])
+        for name in ('y', 'y_ref', 'u_cmd', 'delta', 'effectiveness'):
+            upto = n if name == 'y' else n - 1
+            count = int(np.isnan(rec[name][:upto]).all(axis=1).sum())
+            if count:
+                gaps[name] = count
+        return gaps
+
     def metrics_table(self, rec) -> str:
         from .metrics import run_metrics
         from .report import ROWS, format_cell, table_values
@@ -120,6 +135,12 @@ class RecorderNode(Node):
         np.savez(path, **rec)
         print(f'pftc-recorder: {len(rec["t"])} samples ({rec["t"][-1]:.2f} s) written to {path}',
               flush=True)
+        gaps = self.missing(rec)
+        if gaps:
+            topics = {'y': 'aero_state', 'y_ref': 'reference', 'u_cmd': 'surface_commands',
+                      'delta': 'surface_positions', 'effectiveness': 'fault_state'}
+            print('pftc-recorder: WARNING: periods missing (NaN in the record): ' + ', '.join(
+                f'{topics[k]} {v}' for k, v in gaps.items()), flush=True)
         if self.scenario is not None and len(rec['t']) > 1:
             try:
                 print(self.metrics_table(rec), flush=True)
