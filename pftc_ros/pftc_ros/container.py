@@ -9,6 +9,10 @@ controller on one computer) is this container:
 
     pftc-container plant actuators sensors controller --ros-args --params-file config/ros/graph.yaml
 
+and `launch.sh --compose` runs the viz bridge and the recorder as a second one (Unit 2: one
+listening process instead of two halves what the publishers send). A container with the
+recorder or the bridge drains what is on its way before closing on Ctrl-C / SIGTERM.
+
 Every `--ros-args` argument applies to all the nodes it hosts (`/**/plant:` sections of a
 params file still reach only the plant). The process ends when the plant ends its run, on
 Ctrl-C or SIGTERM.
