@@ -10,7 +10,7 @@ controller on one computer) is this container:
     pftc-container plant actuators sensors controller --ros-args --params-file config/ros/graph.yaml
 
 and `launch.sh --compose` runs the viz bridge and the recorder as a second one (Unit 2: one
-listening process instead of two halves what the publishers send). A container with the
+listening process instead of two; the graph ran 7.6x real time that way against 6.2x). A container with the
 recorder or the bridge drains what is on its way before closing on Ctrl-C / SIGTERM.
 
 Every `--ros-args` argument applies to all the nodes it hosts (`/**/plant:` sections of a
