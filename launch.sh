@@ -161,6 +161,8 @@ stop_all
 trap - INT TERM
 grep -h "left the model domain" "$logdir/$main.log" >&2 || true
 if [ -s "$logdir/$recorder_log.log" ]; then grep -v '^\[\|^viz-bridge:' "$logdir/$recorder_log.log" || true; fi
+speed="$(grep -ho 'run: .* periods' "$logdir/$main.log" || true)"
+if [ -n "$speed" ]; then echo "launch.sh: plant $speed"; fi
 echo "launch.sh: run took $(( $(date +%s) - t0 )) s wall; record: $record; rerun recording: $rrd (open it with: .venv/bin/rerun $rrd); logs: $logdir"
 ns_hint=""; [ "$ns" != "/" ] && ns_hint=" --ns $ns"
 echo "launch.sh: inject a fault while it runs with: .venv/bin/fault-inject elevons outage --now$ns_hint"

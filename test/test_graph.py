@@ -242,7 +242,7 @@ def test_sensor_dropout_withholds_a_sample_and_its_re_publications(ctx):
     node.destroy_node()
 
 
-def test_recorder_counts_the_periods_a_topic_did_not_deliver(ctx, config_dir, tmp_path):
+def test_recorder_counts_the_periods_a_topic_did_not_deliver(ctx, config_dir, tmp_path, capsys):
     from admire_sim_ros.ros_util import aero_state_msg, joint_state
     from geometry_msgs.msg import Vector3Stamped
     from pftc_interfaces.msg import FaultState
@@ -268,4 +268,10 @@ def test_recorder_counts_the_periods_a_topic_did_not_deliver(ctx, config_dir, tm
     rec = node.arrays()
     assert len(rec['t']) == 5 and np.isnan(rec['u_cmd'][2]).all()
     assert node.missing(rec) == {'u_cmd': 1}
+    node.close()
+    said = capsys.readouterr().out
+    assert 'periods missing (NaN in the record): surface_commands 1' in said
+    # 0.04 s of Scenario 1: nothing to compare before and after the failure at 10 s
+    assert "no metrics: the run ended at 0.04 s, before the scenario's failure at 10.00 s" in said
+    assert np.isnan(np.load(tmp_path / 'r.npz')['u_cmd'][2]).all()
     node.destroy_node()

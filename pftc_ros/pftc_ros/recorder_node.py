@@ -141,7 +141,12 @@ class RecorderNode(Node):
                       'delta': 'surface_positions', 'effectiveness': 'fault_state'}
             print('pftc-recorder: WARNING: periods missing (NaN in the record): ' + ', '.join(
                 f'{topics[k]} {v}' for k, v in gaps.items()), flush=True)
-        if self.scenario is not None and len(rec['t']) > 1:
+        t_fail = None if self.scenario is None else self.scenario.failure_time
+        if self.scenario is not None and t_fail is not None and rec['t'][-1] <= t_fail:
+            print(f'pftc-recorder: no metrics: the run ended at {rec["t"][-1]:.2f} s, before the '
+                  f'scenario\'s failure at {t_fail:.2f} s (the table compares before and after '
+                  f'it)', flush=True)
+        elif self.scenario is not None and len(rec['t']) > 1:
             try:
                 print(self.metrics_table(rec), flush=True)
             except (ValueError, IndexError) as exc:
