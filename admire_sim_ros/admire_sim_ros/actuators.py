@@ -189,16 +189,10 @@ class FaultState:
         return np.where(self.hardover, self.hardover_position, command)
 
 
-def actuator_rate(delta, command, params: ActuatorParams, stuck=None):
-    """delta' of the lag for positions `delta` and commands `command` (rad), batched (N, 6):
-    (sat(command) - delta) / tau, rate-limited if the actuators have a rate limit, 0 where stuck."""
-    return _lag_rate(delta, np.clip(command, -params.limit, params.limit),
-                     1.0 / params.time_constant, params.rate_limit,
-                     None if stuck is None else ~np.asarray(stuck, dtype=bool))
-
-
 def _lag_rate(delta, target, inv_tau, rate_limit, free):
-    """actuator_rate with the saturated command (`target`) and the free (not stuck) mask ready."""
+    """delta' of the lag 1/(tau s + 1) for positions `delta` (rad, batched (N, 6)) following
+    `target`, the command already saturated to +-limit: (target - delta) / tau, within
+    +-rate_limit (rad/s) if there is one, 0 where `free` (the not-stuck mask, or None) is 0."""
     rate = (target - delta) * inv_tau
     if rate_limit is not None:
         rate = np.minimum(np.maximum(rate, -rate_limit), rate_limit)
@@ -215,8 +209,7 @@ def actuator_stages(delta, command, params: ActuatorParams, stuck, h: float, sub
     stages of every substep, [delta, delta + h/2 k1, delta + h/2 k2, delta + h k3]; the plant
     integrates with exactly these (plant_rk4), so integrating the actuators first and then the
     aircraft is the same as one RK4 over both (the actuators do not depend on the aircraft).
-    The command is held over the period, so it is saturated once; the derivative is
-    actuator_rate's.
+    The command is held over the period, so it is saturated once (_lag_rate is the derivative).
     """
     n, m = delta.shape
     stages = np.empty((n, substeps, 4, m))
