@@ -14,8 +14,8 @@ Everything that changes every sample is buffered and sent in columns (send_colum
 per entity for about 1,000 samples, or what came in 0.25 s of wall time, so a live viewer lags
 at most that much): the scalars, and the 3-D view at 20 Hz of simulated time as transforms of
 boxes drawn once (a surface's colour is logged when its fault state changes). Logging
-archetypes one sample at a time cost about 0.7 ms per control period; in columns it is a few
-per cent of that. A blueprint lays the views out so that all of it is visible when the viewer
+archetypes one sample at a time cost about 0.7 ms per control period; in columns it is under a
+tenth of that (bench/flight_log_bench.py). A blueprint lays the views out so that all of it is visible when the viewer
 opens. The recording goes to an .rrd file (default), to a spawned viewer, or to a gRPC server
 for a viewer to connect to; close() flushes it, so it is complete on a normal end, Ctrl-C or
 SIGTERM.
@@ -37,7 +37,7 @@ _HINGES = {'RC': (3.5, 1.8), 'LC': (3.5, -1.8), 'ROE': (-5.2, 4.2), 'RIE': (-5.2
            'LIE': (-5.2, -1.9), 'LOE': (-5.2, -4.2)}
 _HEALTHY, _FAILED, _CANARD = (90, 160, 230), (230, 40, 40), (120, 200, 120)
 RATE_3D = 20.0          # Hz of simulated time: the 3-D view needs no more
-BATCH = 1000            # samples per send_columns call at most
+BATCH = 1000            # samples per buffer (on average) that trigger a send
 BATCH_WALL = 0.25       # s of wall time a sample may wait in a buffer at most
 
 
@@ -66,7 +66,7 @@ class FlightLog:
             self.rec.serve_grpc()
         self.limit_deg = math.degrees(limit)
         self.last_faults = None
-        # entity path -> (archetype, component name, [times], [values]): sent in columns
+        # entity path -> (kind: 'scalar' or 'transform', [times], [values]): sent in columns
         self.buffers = {}
         self.buffered = 0                # samples waiting in self.buffers
         self.first_buffered = None       # wall time the oldest of them came
