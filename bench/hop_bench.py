@@ -6,6 +6,7 @@ what it receives to the next; no other work), as the lockstep loop passes a cont
 through plant, sensors, controller and actuators. Prints ms per trip around the ring for
   in-process      the four nodes in one process, one EventsExecutor
   processes       the four nodes in four processes
+  2 processes     a ring of two nodes in two processes: one round trip (ROS_NOTES-style ping-pong)
   in-process + N  the in-process ring with N listener processes that take every message on
                   the four ring topics and do nothing with it (as a recorder or viewer would)
 The 20x target of the lockstep graph leaves 0.5 ms per 10 ms control period for everything.
@@ -20,7 +21,7 @@ import subprocess
 import sys
 import time
 
-N_NODES = 4
+N_NODES = 4              # the ring's size (--nodes; 2 in two processes is a ping-pong)
 
 
 def qos():
@@ -91,15 +92,16 @@ def listener():
         executor.spin_once(timeout_sec=0.1)
 
 
-def measure(layout, listeners, trips):
+def measure(layout, listeners, trips, nodes=4):
     env = dict(os.environ, ROS_DOMAIN_ID=str(random.randrange(100, 200)),
                ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', AMENT_PREFIX_PATH=sys.prefix,
                ROS_LOG_DIR='/tmp/pftc-hop-bench-log')
-    me = [sys.executable, __file__, '--trips', str(trips), '--listeners', str(listeners)]
+    me = [sys.executable, __file__, '--trips', str(trips), '--listeners', str(listeners),
+          '--nodes', str(nodes)]
     helpers = [subprocess.Popen(me + ['--role', 'listener'], env=env) for _ in range(listeners)]
     if layout == 'processes':
         helpers += [subprocess.Popen(me + ['--role', f'node{i}'], env=env)
-                    for i in range(1, N_NODES)]
+                    for i in range(1, nodes)]
         main = me + ['--role', 'node0']
     else:
         main = me + ['--role', 'all']
@@ -121,19 +123,24 @@ def main():
     parser.add_argument('--repeats', type=int, default=3)
     parser.add_argument('--listeners', type=int, default=0, help=argparse.SUPPRESS)
     parser.add_argument('--role', default=None, help=argparse.SUPPRESS)
+    parser.add_argument('--nodes', type=int, default=4, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    global N_NODES
+    N_NODES = args.nodes
     if args.role == 'listener':
         return listener()
     if args.role == 'all':
         return ring(range(N_NODES), args.trips, args.listeners)
     if args.role is not None:
         return ring([int(args.role[4:])], args.trips, args.listeners)
-    print('| ring of 4 nodes | ms per trip, median (min-max) | trips per s |')
+    print('| ring | ms per trip, median (min-max) | trips per s |')
     print('|---|---|---|')
-    for label, layout, listeners in (('in-process', 'inproc', 0), ('processes', 'processes', 0),
-                                     ('in-process + 1 listener', 'inproc', 1),
-                                     ('in-process + 2 listeners', 'inproc', 2)):
-        ms = [measure(layout, listeners, args.trips) for _ in range(args.repeats)]
+    for label, layout, listeners, nodes in (
+            ('4 nodes in one process', 'inproc', 0, 4), ('4 nodes in 4 processes', 'processes', 0, 4),
+            ('2 nodes in 2 processes (round trip)', 'processes', 0, 2),
+            ('4 nodes in one process + 1 listener process', 'inproc', 1, 4),
+            ('4 nodes in one process + 2 listener processes', 'inproc', 2, 4)):
+        ms = [measure(layout, listeners, args.trips, nodes) for _ in range(args.repeats)]
         med = statistics.median(ms)
         print(f'| {label} | {med:.3f} ({min(ms):.3f}-{max(ms):.3f}) | {1e3 / med:.0f} |',
               flush=True)
