@@ -6,7 +6,7 @@ what it receives to the next; no other work), as the lockstep loop passes a cont
 through plant, sensors, controller and actuators. Prints ms per trip around the ring for
   in-process      the four nodes in one process, one EventsExecutor
   processes       the four nodes in four processes
-  2 processes     a ring of two nodes in two processes: one round trip (ROS_NOTES-style ping-pong)
+  2 processes     a ring of two nodes in two processes: one round trip (a ping-pong)
   in-process + N  the in-process ring with N listener processes that take every message on
                   the four ring topics and do nothing with it (as a recorder or viewer would)
 The 20x target of the lockstep graph leaves 0.5 ms per 10 ms control period for everything.
