@@ -1,12 +1,13 @@
 #!/usr/bin/env python3
 """Real-time factor and per-cycle latency of the lockstep node graph on Scenario 1.
 
-Linear plant, 100 Hz control, Theorem 1 PFTC, --duration s simulated, --repeats runs of each
-layout:
+Linear plant, 100 Hz control, Theorem 1 PFTC, --duration s simulated, --repeats rounds of one run
+of each layout, taking turns:
   processes  launch.sh: seven processes (plant, actuators, sensors, controller, fault injector,
              recorder, viz bridge)
   composed   launch.sh --compose: plant, actuators, sensors and controller in one process
-             (pftc-container, the paper's Unit 1), the other three apart
+             (pftc-container, the paper's Unit 1), viz bridge and recorder in another (Unit 2),
+             the fault injector
   loop       pftc-container with the four lockstep nodes alone: nothing records, nothing
              watches (the cost of the loop itself)
 From the plant node's own measurement: simulated s per wall s from the first control period to
@@ -80,8 +81,10 @@ def main():
                    stdout=subprocess.DEVNULL)
     layouts = LAYOUTS if args.layout == 'all' else (args.layout,)
     results = {}
-    for layout in layouts:
-        for i in range(args.repeats):
+    # the layouts take turns, so that a slow minute of this (shared, noisy) machine falls on
+    # all of them alike
+    for i in range(args.repeats):
+        for layout in layouts:
             try:
                 log = run_loop(args.duration) if layout == 'loop' else run_launch(layout, args.duration)
             except RuntimeError as exc:
