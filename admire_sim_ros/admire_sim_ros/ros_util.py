@@ -205,9 +205,6 @@ def run(node_factory, args=None, drain=False):
         rclpy.init(args=args)
     nodes, executor = [], None
 
-    def done():
-        return any(getattr(n, 'done', False) for n in nodes)
-
     def received():
         return sum(getattr(n, 'flight_messages', 0) for n in nodes)
     try:
@@ -226,7 +223,10 @@ def run(node_factory, args=None, drain=False):
             executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
-        while rclpy.ok() and not done() and not stop:
+        # the hot loop (one event per call): only the nodes that can end are asked; a context
+        # shut down by a signal makes spin_once raise ExternalShutdownException
+        enders = [n for n in nodes if hasattr(n, 'done')]
+        while not stop and not any(n.done for n in enders):
             executor.spin_once(timeout_sec=0.1)
         if stop:
             count, quiet_since = received(), time.monotonic()
