@@ -21,7 +21,6 @@ import subprocess
 import sys
 import time
 
-N_NODES = 4              # the ring's size (--nodes; 2 in two processes is a ping-pong)
 
 
 def qos():
@@ -29,8 +28,9 @@ def qos():
     return QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
-def ring(indices, trips, expect_listeners):
-    """Run ring nodes `indices` in this process; node 0 (if here) times the trips."""
+def ring(indices, size, trips, expect_listeners):
+    """Run the nodes `indices` of a ring of `size` in this process; node 0 (if here) times the
+    trips."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
@@ -41,7 +41,7 @@ def ring(indices, trips, expect_listeners):
     pubs = {}
     for i in indices:
         node = Node(f'hop{i}')
-        pubs[i] = node.create_publisher(AeroState, f'hop{(i + 1) % N_NODES}', qos())
+        pubs[i] = node.create_publisher(AeroState, f'hop{(i + 1) % size}', qos())
 
         def forward(msg, i=i):
             if i == 0:
@@ -76,14 +76,14 @@ def ring(indices, trips, expect_listeners):
             executor.spin_once(timeout_sec=0.1)
 
 
-def listener():
+def listener(size):
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.node import Node
     from pftc_interfaces.msg import AeroState
     rclpy.init()
     node = Node('hop_listener')
-    for i in range(N_NODES):
+    for i in range(size):
         node.create_subscription(AeroState, f'hop{i}', lambda msg: None, qos())
     executor = EventsExecutor()
     executor.add_node(node)
@@ -125,14 +125,12 @@ def main():
     parser.add_argument('--role', default=None, help=argparse.SUPPRESS)
     parser.add_argument('--nodes', type=int, default=4, help=argparse.SUPPRESS)
     args = parser.parse_args()
-    global N_NODES
-    N_NODES = args.nodes
     if args.role == 'listener':
-        return listener()
+        return listener(args.nodes)
     if args.role == 'all':
-        return ring(range(N_NODES), args.trips, args.listeners)
+        return ring(range(args.nodes), args.nodes, args.trips, args.listeners)
     if args.role is not None:
-        return ring([int(args.role[4:])], args.trips, args.listeners)
+        return ring([int(args.role[4:])], args.nodes, args.trips, args.listeners)
     print('| ring | ms per trip, median (min-max) | trips per s |')
     print('|---|---|---|')
     for label, layout, listeners, nodes in (
