@@ -10,11 +10,11 @@ per call. The messages the callbacks receive are built outside the timing.
 """
 import argparse
 import os
-import random
-import sys
 import tempfile
 import time
 from pathlib import Path
+
+from ros_env import ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
 ALONE = """/**/plant:
@@ -38,10 +38,7 @@ def main():
     import subprocess        # the nodes are imported from the installed packages: bring them up to date
     subprocess.run(['bash', str(ROOT / 'scripts' / 'bootstrap.sh')], check=True,
                    stdout=subprocess.DEVNULL)
-    os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
-    os.environ.setdefault('ROS_LOG_DIR', '/tmp/pftc-callback-bench-log')
-    os.environ['ROS_DOMAIN_ID'] = str(random.randrange(100, 200))
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ.update(ros_env('/tmp/pftc-callback-bench-log'))
     os.chdir(ROOT)
     import numpy as np
     import rclpy

@@ -18,14 +18,14 @@ controller and actuators), median and p99. Target (issue #5): >= 20x real time.
     .venv/bin/python bench/graph_bench.py [--repeats 3] [--duration 20] [--layout all]
 """
 import argparse
-import os
-import random
 import re
 import statistics
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from ros_env import ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
 PATTERN = re.compile(r'run: ([\d.]+) s simulated in ([\d.]+) s wall \(real-time factor ([\d.]+)\); '
@@ -57,8 +57,7 @@ def run_launch(layout, duration):
 
 def run_loop(duration):
     venv = ROOT / '.venv'
-    env = dict(os.environ, AMENT_PREFIX_PATH=str(venv), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
-               ROS_DOMAIN_ID=str(random.randrange(100, 200)), ROS_LOG_DIR='/tmp/pftc-graph-bench-log')
+    env = ros_env('/tmp/pftc-graph-bench-log')
     with tempfile.NamedTemporaryFile('w', suffix='.yaml') as f:
         f.write(LOOP_ONLY.format(duration=float(duration)))
         f.flush()

@@ -14,12 +14,12 @@ The 20x target of the lockstep graph leaves 0.5 ms per 10 ms control period for 
     .venv/bin/python bench/hop_bench.py [--trips 3000] [--repeats 3]
 """
 import argparse
-import os
-import random
 import statistics
 import subprocess
 import sys
 import time
+
+from ros_env import ros_env
 
 
 
@@ -93,9 +93,7 @@ def listener(size):
 
 
 def measure(layout, listeners, trips, nodes=4):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(random.randrange(100, 200)),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', AMENT_PREFIX_PATH=sys.prefix,
-               ROS_LOG_DIR='/tmp/pftc-hop-bench-log')
+    env = ros_env('/tmp/pftc-hop-bench-log')
     me = [sys.executable, __file__, '--trips', str(trips), '--listeners', str(listeners),
           '--nodes', str(nodes)]
     helpers = [subprocess.Popen(me + ['--role', 'listener'], env=env) for _ in range(listeners)]

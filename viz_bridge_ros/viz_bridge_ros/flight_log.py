@@ -132,7 +132,8 @@ class FlightLog:
         self.rr.set_time('sim_time', duration=float(t), recording=self.rec)
 
     def _buffer(self, path, kind, t, value):
-        """Queue one sample of `kind` (scalar, translation, quaternion) for `path`."""
+        """Queue one sample for `path`: kind 'scalar' (a float) or 'transform' (translation,
+        quaternion)."""
         entry = self.buffers.get(path)
         if entry is None:
             entry = self.buffers[path] = (kind, [], [])
@@ -146,7 +147,8 @@ class FlightLog:
         self._buffer(path, 'scalar', t, float(value))
 
     def _maybe_send(self):
-        """Send the buffers when one of them is full or the oldest sample waited long enough."""
+        """Send the buffers when they hold BATCH samples each on average, or the oldest sample has
+        waited BATCH_WALL s."""
         if self.first_buffered is None:
             return
         if (self.buffered >= BATCH * len(self.buffers)
