@@ -7,8 +7,10 @@ Prints, on this machine:
   (b) Theorem 1 on normal + every single and double outage (22 vertices), same settings;
   (c) gamma(Theorem 1) / gamma(classical peak-to-peak, all vertices, one common Lyapunov
       matrix), same weights and lambda range, on both fault sets (Remark 2 of the paper claims
-      the ratio is below 1).
-Target (issue): (a) well under 1 s, (b) under 10 s.
+      the ratio is below 1);
+  (d) the certificate of (b): 22 vertices, 200 hull samples (target under 10 s).
+Targets (issues): (a) well under 1 s, (b) under 10 s, (d) under 10 s. The 616-pair envelope
+certificate is timed by bench/envelope_bench.py.
 
     .venv/bin/python bench/design_bench.py [--repeats 5]
 """
@@ -21,6 +23,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / 'admire_sim_ros'), str(ROOT / 'pftc_ros')]
 
+from pftc_ros.certificate import certify  # noqa: E402
 from pftc_ros.design import build, load_config  # noqa: E402
 from pftc_ros.faults import enumerate_outages  # noqa: E402
 from pftc_ros.lmi import design  # noqa: E402
@@ -52,6 +55,11 @@ def main():
     print(f'(b) Theorem 1, {len(all_22)} vertices (normal + all single and double outages), '
           f'{len(r_22.search)} solves: median {statistics.median(t_22):.3f} s '
           f'(gamma {r_22.gamma:.4f}, lambda {r_22.lam:.3f})')
+    cert, t_cert = timed(lambda: certify(plant, all_22, r_22.K, r_22.gamma, method='theorem1',
+                                         lmis=r_22.lmis, margin=kwargs['margin']), 2)
+    print(f'(d) certificate of (b), {len(all_22)} vertices: {min(t_cert):.2f} s (best of 2; '
+          f'passed {cert["passed"]}, worst measured gain '
+          f'{max(v["peak_to_peak_gain"] for v in cert["vertices"]):.4f} <= gamma {r_22.gamma:.4f})')
     for label, fault_set, r1 in (('paper set', paper_set, r_paper), ('22 vertices', all_22, r_22)):
         t0 = time.perf_counter()
         rc = design('p2p', plant, fault_set, **kwargs)

@@ -51,3 +51,28 @@ def test_hinf_norm_of_a_resonance(zeta):
     C = np.array([[1.0, 0.0]])
     expected = 1 / (2 * zeta * math.sqrt(1 - zeta**2)) if zeta < 1 / math.sqrt(2) else 1.0
     assert hinf_norm(A, G, C) == pytest.approx(expected, rel=1e-5)
+
+
+def test_graded_grid_resolves_a_stiff_pair_of_modes():
+    """h(t) = 100 e^-100t + 0.5 e^-0.5t >= 0 integrates to exactly 2. The graded grid follows
+    the fast mode with a fine step only while it is alive: a uniform grid at that step over
+    the slow mode's 41 s horizon would need some 125,000 points."""
+    A, G, C = np.diag([-100.0, -0.5]), np.array([[100.0], [0.5]]), np.ones((1, 2))
+    response = ClosedLoopResponse(A, G, C)
+    gain, bound = response.peak_to_peak_gain()
+    assert gain == pytest.approx(2.0, rel=1e-6) and bound == pytest.approx(2.0, rel=1e-6)
+    assert len(response.t) < 10_000
+    steps = np.diff(response.t)
+    assert steps[0] <= 1 / (30 * 100) + 1e-12 and steps[-1] > 10 * steps[0]
+
+
+def test_lightly_damped_oscillation_against_its_closed_form():
+    """h(t) = e^-at sin(bt): int |h| = b / (a^2 + b^2) coth(pi a / 2b). With a = 0.05 the
+    200 s horizon cap cuts a tail of e^-10 (the gain is then a lower bound, as it must be)."""
+    a, b = 0.05, 10.0
+    A = np.array([[-a, b], [-b, -a]])
+    G, C = np.array([[0.0], [1.0]]), np.array([[1.0, 0.0]])
+    exact = b / (a * a + b * b) / math.tanh(math.pi * a / (2 * b))
+    gain, _ = peak_to_peak_gain(A, G, C)
+    assert gain <= exact
+    assert gain == pytest.approx(exact, rel=1e-4)

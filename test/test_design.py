@@ -7,7 +7,7 @@ from pftc_ros.augmented import AugmentedPlant, PerformanceWeights
 from pftc_ros.certificate import certify
 from pftc_ros.design import build, load_config
 from pftc_ros.faults import FaultCase, FaultSet
-from pftc_ros.lmi import DesignError, design, theorem_lmis
+from pftc_ros.lmi import DesignError, design, theorem_lmis, vertices_of
 
 DESIGNS = ('theorem1', 'theorem2', 'nominal', 'p2p_all_vertices', 'lq_hinf')
 
@@ -31,8 +31,7 @@ def _eig(X):
 def test_theorem_lmis_hold_on_the_solution(designed, name):
     r, plant, fault_set, margin = designed[name]
     v = r.variables
-    Ls = {c.name: np.diag(c.l) for c in fault_set.cases}
-    lmis = theorem_lmis(plant, Ls, v['Y'], v['S'], v['N'], r.lam, float(v['mu']),
+    lmis = theorem_lmis(vertices_of(plant, fault_set), v['Y'], v['S'], v['N'], r.lam, float(v['mu']),
                         float(v['gamma']), v.get('epsilon'), np.block)
     assert len(lmis) == 3 * len(fault_set)
     for lmi_name, sense, X, _ in lmis:

@@ -23,91 +23,146 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.integrate
 import scipy.linalg
 
 from .augmented import AugmentedPlant
 from .faults import FaultSet
 
 
-def _response_grid(A, T_max=200.0, rel_tol=1e-9, points_per_time_constant=30):
-    """Time step resolving the fastest mode; horizon where the slowest has decayed by rel_tol."""
+def _simpson_weights(n_intervals: int, dt: float) -> np.ndarray:
+    """Composite Simpson weights for an even number of equal intervals."""
+    w = np.full(n_intervals + 1, 2.0)
+    w[1::2] = 4.0
+    w[0] = w[-1] = 1.0
+    return w * (dt / 3.0)
+
+
+def response_grid(A, T_max=200.0, rel_tol=1e-9, points_per_time_constant=30, dt_max=0.01):
+    """A graded time grid for the responses of x' = A x (A stable), with quadrature weights.
+
+    Each mode lambda_k needs a step of at most 1 / (points_per_time_constant |lambda_k|) while
+    it is alive, i.e. until exp(Re lambda_k t) has fallen to rel_tol (t_k = ln(1/rel_tol) /
+    -Re lambda_k). The grid is a chain of segments between the t_k, each uniform with the step
+    of the fastest mode still alive in it (never above dt_max) and an even number of
+    intervals; the horizon is the last t_k (at most T_max). A uniform grid at the fastest
+    mode's step would need 10-100 times more points for the same accuracy.
+
+    Returns (segments, t, weights): segments a list of (n_intervals, dt) in order, t the grid
+    (concatenated, segment ends shared once) and weights the composite Simpson weights on t.
+    """
     eig = np.linalg.eigvals(A)
-    fastest = max(np.max(np.abs(eig)), 1e-3)
-    slowest = -np.max(eig.real)
-    dt = min(0.01, 1.0 / (points_per_time_constant * fastest))
-    T = min(T_max, math.log(1 / rel_tol) / max(slowest, 1e-6) + 10 * dt)
-    return dt, T
+    decay = np.maximum(-eig.real, 1e-12)
+    alive_until = np.minimum(math.log(1 / rel_tol) / decay, T_max)
+    step = np.minimum(dt_max, 1.0 / (points_per_time_constant * np.maximum(np.abs(eig), 1e-3)))
+    ends = np.unique(alive_until)
+    segments, t, weights, t0 = [], [np.zeros(1)], [np.zeros(1)], 0.0
+    for end in ends:
+        if end - t0 <= 0:
+            continue
+        dt_wanted = float(np.min(step[alive_until >= end]))
+        n = max(2, int(math.ceil((end - t0) / dt_wanted)))
+        n += n % 2
+        dt = (end - t0) / n
+        segments.append((n, dt))
+        w = _simpson_weights(n, dt)
+        weights[-1][-1] += w[0]
+        weights.append(w[1:])
+        t.append(t0 + dt * np.arange(1, n + 1))
+        t0 = float(end)
+    return segments, np.concatenate(t), np.concatenate(weights)
 
 
-def _state_responses(A, G, dt, T, block=200):
-    """exp(A t_k) G for t_k = k dt, k = 0..ceil(T/dt), as an array (steps, n, h)."""
-    steps = int(math.ceil(T / dt)) + 1
-    Phi = scipy.linalg.expm(A * dt)
-    powers = np.empty((block, A.shape[0], A.shape[0]))
-    powers[0] = np.eye(A.shape[0])
-    for k in range(1, block):
-        powers[k] = Phi @ powers[k - 1]
-    Phi_block = Phi @ powers[-1]
-    out = np.empty((steps, A.shape[0], G.shape[1]))
-    X = G.copy()
-    for start in range(0, steps, block):
-        chunk = powers[:min(block, steps - start)] @ X
-        out[start:start + len(chunk)] = chunk
-        X = Phi_block @ X
+def _state_responses(A, G, segments, block=256):
+    """exp(A t_k) G on the grid of `segments` (see response_grid), as an array (steps, n, h)."""
+    n_state = A.shape[0]
+    steps = 1 + sum(n for n, _ in segments)
+    out = np.empty((steps, n_state, G.shape[1]))
+    out[0] = G
+    X, k = G.copy(), 1
+    for n, dt in segments:
+        Phi = scipy.linalg.expm(A * dt)
+        size = min(block, n)
+        powers = np.empty((size, n_state, n_state))
+        powers[0] = Phi
+        for j in range(1, size):
+            powers[j] = Phi @ powers[j - 1]
+        for start in range(0, n, size):
+            count = min(size, n - start)
+            out[k:k + count] = powers[:count] @ X
+            X = out[k + count - 1]
+            k += count
     return out
 
 
 class ClosedLoopResponse:
-    """Impulse and step responses of x' = A x + G w, z = C x on a grid (A stable).
+    """Impulse and step responses of x' = A x + G w, z = C x on a graded grid (A stable).
 
-    Attributes: dt (s), H (steps, nz, h) impulse response, Zs (steps, nz, h) step responses
-    (x(0) = 0: x(t) = A^-1 (exp(A t) - I) G).
+    Attributes: t (s), weights (Simpson quadrature on t), H (steps, nz, h) impulse response,
+    Zs (steps, nz, h) step responses (x(0) = 0: x(t) = A^-1 (exp(A t) - I) G).
     """
 
     def __init__(self, A, G, C, T_max=200.0):
         self.stable = bool(np.max(np.linalg.eigvals(A).real) < 0)
         if not self.stable:
             return
-        self.dt, self.T = _response_grid(A, T_max)
-        X = _state_responses(A, G, self.dt, self.T)
+        segments, self.t, self.weights = response_grid(A, T_max)
+        self.T = float(self.t[-1])
+        X = _state_responses(A, G, segments)
         self.H = C @ X
-        self.Zs = C @ np.linalg.solve(A, X - G)
+        self.Zs = np.linalg.solve(A.T, C.T).T @ (X - G)          # C A^-1 (exp(A t) - I) G
 
     def peak_to_peak_gain(self, starts=8, iterations=100, seed=0):
         """(gain, sigma_bound): gain = max_{||v||=1} int ||h^T v|| dt by monotone ascent (a
         lower bound of the exact induced gain, equal to it at the global maximum);
-        sigma_bound = int sigma_max(h) dt, an upper bound. Trapezoid rule."""
+        sigma_bound = int sigma_max(h) dt, an upper bound. Simpson's rule on the graded grid.
+
+        The ascent runs from all starts at once: v <- g(v) / ||g(v)|| with
+        g(v) = int h (h^T v) / ||h^T v|| dt, a subgradient of the convex, homogeneous
+        f(v) = int ||h^T v|| dt, so f never decreases (the quadrature weights are positive).
+        """
         if not self.stable:
             return math.inf, math.inf
-        dt, Ht = self.dt, np.transpose(self.H, (0, 2, 1))     # (steps, h, nz)
-        sigma_bound = float(np.trapezoid(np.linalg.svd(Ht, compute_uv=False)[:, 0], dx=dt))
-        nz = Ht.shape[2]
-        M = dt * np.einsum('kij,kil->jl', Ht, Ht)          # ~ int h h^T dt, for a start
+        w, Ht = self.weights, np.transpose(self.H, (0, 2, 1))     # (steps, h, nz)
+        steps, h, nz = Ht.shape
+        # sigma_max(h(t)) from the small Gram matrices h^T h (h x h)
+        sigma_bound = float(w @ np.sqrt(np.maximum(
+            np.linalg.eigvalsh(Ht @ np.transpose(Ht, (0, 2, 1)))[:, -1], 0.0)))
+        H2 = Ht.reshape(steps * h, nz)                  # rows h(t_k)^T, one BLAS product per pass
+        M = H2.T @ (np.repeat(w, h)[:, None] * H2)                            # int h h^T dt, for a start
         rng = np.random.default_rng(seed)
-        candidates = [np.linalg.eigh(M)[1][:, -1]] + list(np.eye(nz)) + \
-            list(rng.standard_normal((starts, nz)))
-        best = 0.0
-        for v in candidates:
-            v = v / np.linalg.norm(v)
-            f = 0.0
-            for _ in range(iterations):
-                r = Ht @ v                                       # (steps, h)
-                norms = np.linalg.norm(r, axis=1)
-                f_new = float(np.trapezoid(norms, dx=dt))
-                # ascent direction: int h (h^T v) / ||h^T v|| dt; f(v) = v . direction
-                w = r / np.where(norms > 0, norms, 1.0)[:, None]
-                g = np.trapezoid(np.einsum('kij,ki->kj', Ht, w), dx=dt, axis=0)
-                converged = f_new - f <= 1e-9 * max(f_new, 1.0)
-                f = f_new
-                if converged or not np.any(g):
-                    break
-                v = g / np.linalg.norm(g)
-            # the value at the final v with Simpson's rule (the trapezoid rule overestimates
-            # this convex, decaying integrand by ~1e-4 relative on this grid)
-            best = max(best, float(scipy.integrate.simpson(np.linalg.norm(Ht @ v, axis=1),
-                                                           dx=dt)))
-        return best, sigma_bound
+        V = np.column_stack([np.linalg.eigh(M)[1][:, -1], np.eye(nz),
+                             rng.standard_normal((nz, starts))])
+        V /= np.linalg.norm(V, axis=0)
+        f = np.zeros(V.shape[1])
+        active = np.arange(V.shape[1])
+        for _ in range(iterations):
+            R = (H2 @ V[:, active]).reshape(steps, h, len(active))     # h^T v on the grid
+            norms = np.sqrt(sum(R[:, i] ** 2 for i in range(h)))          # (steps, starts)
+            f_new = w @ norms
+            R *= (w[:, None] / np.where(norms > 0, norms, np.inf))[:, None, :]
+            g = H2.T @ R.reshape(steps * h, len(active))               # (nz, starts)
+            g_norm = np.linalg.norm(g, axis=0)
+            converged = (f_new - f[active] <= 1e-9 * np.maximum(f_new, 1.0)) | (g_norm == 0)
+            f[active] = f_new
+            moving = ~converged
+            V[:, active[moving]] = g[:, moving] / g_norm[moving]
+            active = active[moving]
+            if len(active) > 1:
+                # starts that have reached the same direction (up to sign: f(-v) = f(v)) follow
+                # the same path from here on; keep the best of each
+                Va = V[:, active]
+                same = np.abs(Va.T @ Va) > 1 - 1e-7
+                order = np.argsort(-f[active], kind='stable')
+                keep = np.zeros(len(active), dtype=bool)
+                for i in order:
+                    keep[i] = not np.any(same[i] & keep)
+                active = active[keep]
+            if not len(active):
+                break
+        # the value at the final v of every start (f of a start that moved on its last
+        # iteration is one step behind)
+        final = w @ np.linalg.norm((H2 @ V).reshape(steps, h, V.shape[1]), axis=1)
+        return float(np.max(final)), sigma_bound
 
     def step_peak(self, n_directions=16):
         """max_t ||z(t)|| over unit steps w in n_directions directions of the first two inputs:
@@ -220,10 +275,9 @@ def certify(plant: AugmentedPlant, fault_set: FaultSet, K, gamma, *, method='the
     hull = _random_hull_points(fault_set.vertices(), hull_samples, rng) if len(fault_set) > 1 \
         else fault_set.vertices()
     hull_worst = -math.inf
-    for l in hull:
-        for F in Fs:
-            A, _, _ = plant.closed_loop(K, l, F)
-            hull_worst = max(hull_worst, float(np.max(np.linalg.eigvals(A).real)))
+    for F in Fs:
+        A_hull = np.stack([plant.closed_loop(K, l, F)[0] for l in hull])
+        hull_worst = max(hull_worst, float(np.max(np.linalg.eigvals(A_hull).real)))
     if hull_worst >= 0:
         failures.append(f'convex hull: unstable point found (max real eigenvalue {hull_worst:.4g})')
     lmi_entries = []
@@ -242,8 +296,8 @@ def certify(plant: AugmentedPlant, fault_set: FaultSet, K, gamma, *, method='the
         'hull': {'samples': int(len(hull)), 'max_real_eigenvalue': hull_worst},
         'uncertainty_samples': len(Fs) - 1,
         'gain_uncertainty_samples': min(len(Fs) - 1, gain_samples),
-        'integration': 'Simpson (gain) and trapezoid (bounds), 30 points per fastest time '
-                       'constant, horizon to 1e-9 decay',
+        'integration': 'Simpson on a graded grid: 30 points per time constant of the fastest '
+                       'mode still alive, each mode followed to 1e-9 decay',
         'lmis': lmi_entries,
         'margin': margin,
         'seed': seed,

@@ -95,16 +95,24 @@ def _sym(X):
 
 # --- the conditions, written once -------------------------------------------------------------
 
-def theorem_lmis(plant: AugmentedPlant, Ls, Y, S, N, lam, mu, gamma, eps, bmat):
-    """Theorem 1 (eps None) or corrected Theorem 2 LMIs for every vertex.
+def vertices_of(plant: AugmentedPlant, fault_set: FaultSet) -> list:
+    """The polytope's vertices as (name, plant, L) triples: one plant, every fault case.
+
+    A design over several flight conditions passes triples with the plant of each condition
+    (pftc_ros.envelope); every condition below is written for such a list."""
+    return [(c.name, plant, np.diag(c.l)) for c in fault_set.cases]
+
+
+def theorem_lmis(vertices, Y, S, N, lam, mu, gamma, eps, bmat):
+    """Theorem 1 (eps None) or corrected Theorem 2 LMIs for every vertex (name, plant, L).
 
     Returns a list of (name, sense, X, enforced); an LMI not enforced is implied by the others
     and only re-evaluated on the solution.
     """
-    h, na, nz = plant.h, plant.na, plant.nz
-    G = plant.G_ao
     out = []
-    for name, L, Yi in zip(Ls.keys(), Ls.values(), Y):
+    for (name, plant, L), Yi in zip(vertices, Y):
+        h, na, nz = plant.h, plant.na, plant.nz
+        G = plant.G_ao
         BL = plant.B_ao @ L
         M = plant.A_ao @ S + BL @ N
         Phi = bmat([[lam * Yi - M - M.T, -G, Yi + S - M.T],
@@ -127,12 +135,12 @@ def theorem_lmis(plant: AugmentedPlant, Ls, Y, S, N, lam, mu, gamma, eps, bmat):
     return out
 
 
-def p2p_lmis(plant: AugmentedPlant, Ls, Q, N, lam, mu, gamma, bmat):
-    """Classical peak-to-peak LMIs (common Q) for every vertex."""
-    h, na, nz = plant.h, plant.na, plant.nz
-    G = plant.G_ao
+def p2p_lmis(vertices, Q, N, lam, mu, gamma, bmat):
+    """Classical peak-to-peak LMIs (common Q) for every vertex (name, plant, L)."""
     out = [('Q', '>0', Q, False)]   # implied by H > 0 (first block lam Q)
-    for name, L in Ls.items():
+    for name, plant, L in vertices:
+        h, na, nz = plant.h, plant.na, plant.nz
+        G = plant.G_ao
         AQ = plant.A_ao @ Q + plant.B_ao @ L @ N
         Psi = bmat([[lam * Q + AQ + AQ.T, G], [G.T, -mu * np.eye(h)]])
         Cz = plant.C_z @ Q + plant.D_z @ L @ N
@@ -143,15 +151,16 @@ def p2p_lmis(plant: AugmentedPlant, Ls, Q, N, lam, mu, gamma, bmat):
     return out
 
 
-def lq_hinf_lmis(plant: AugmentedPlant, Ls, Q, N, g, Z, Wx, Wu, alpha, bmat):
+def lq_hinf_lmis(vertices, Q, N, g, Z, Wx, Wu, alpha, bmat):
     """Reliable LQ/H-infinity LMIs: LQ guaranteed cost on the normal vertex (the first), H-inf
     bound sqrt(g) on the others, decay rate alpha on all of them."""
-    h, na, nz = plant.h, plant.na, plant.nz
-    G = plant.G_ao
+    na = vertices[0][1].na
     nx, nu = Wx.shape[0], Wu.shape[0]
     # Q > 0 is implied by [[Z, I], [I, Q]] > 0.
     out = [('Q', '>0', Q, False), ('Z_bound', '>0', bmat([[Z, np.eye(na)], [np.eye(na), Q]]), True)]
-    for k, (name, L) in enumerate(Ls.items()):
+    for k, (name, plant, L) in enumerate(vertices):
+        h, nz = plant.h, plant.nz
+        G = plant.G_ao
         AQ = plant.A_ao @ Q + plant.B_ao @ L @ N
         lyap = AQ + AQ.T + 2 * alpha * Q
         if k == 0:
@@ -159,7 +168,7 @@ def lq_hinf_lmis(plant: AugmentedPlant, Ls, Q, N, g, Z, Wx, Wu, alpha, bmat):
                       [Wx @ Q, -np.eye(nx), np.zeros((nx, nu))],
                       [Wu @ L @ N, np.zeros((nu, nx)), -np.eye(nu)]])
             out.append((f'LQ[{name}]', '<0', X, True))
-        if k > 0 or len(Ls) == 1:
+        if k > 0 or len(vertices) == 1:
             Cz = plant.C_z @ Q + plant.D_z @ L @ N
             X = bmat([[lyap, G, Cz.T],
                       [G.T, -g * np.eye(h), np.zeros((h, nz))],
@@ -174,7 +183,7 @@ class _Problem:
     """A cvxpy problem compiled once, re-solved for each value of lam."""
 
     def __init__(self, method, plant: AugmentedPlant, fault_set: FaultSet, margin: float,
-                 lq_weights=None, min_decay_rate=0.0):
+                 lq_weights=None, min_decay_rate=0.0, vertices=None):
         if method not in METHODS:
             raise ValueError(f'unknown method {method!r}; accepted: {", ".join(METHODS)}')
         if method == 'theorem2' and plant.uncertainty is None:
@@ -182,13 +191,14 @@ class _Problem:
         if not (isinstance(margin, (int, float)) and 0 < margin < 1):
             raise ValueError(f'margin must be a number in (0, 1), got {margin!r}')
         self.method, self.plant, self.fault_set, self.margin = method, plant, fault_set, margin
-        self.Ls = {c.name: np.diag(c.l) for c in fault_set.cases}
+        self.vertices = vertices if vertices is not None else vertices_of(plant, fault_set)
         na, m = plant.na, plant.m
         self.lam = cp.Parameter(nonneg=True, value=1.0)
         self.vars = {'N': cp.Variable((m, na), name='N')}
         N = self.vars['N']
         if method in ('theorem1', 'theorem2'):
-            Y = [cp.Variable((na, na), symmetric=True, name=f'Y{i}') for i in range(len(self.Ls))]
+            Y = [cp.Variable((na, na), symmetric=True, name=f'Y{i}')
+                 for i in range(len(self.vertices))]
             S = cp.Variable((na, na), name='S')
             mu = cp.Variable(name='mu')
             gamma = cp.Variable(name='gamma')
@@ -196,14 +206,14 @@ class _Problem:
             self.vars.update(Y=Y, S=S, mu=mu, gamma=gamma)
             if eps is not None:
                 self.vars['epsilon'] = eps
-            lmis = theorem_lmis(plant, self.Ls, Y, S, N, self.lam, mu, gamma, eps, cp.bmat)
+            lmis = theorem_lmis(self.vertices, Y, S, N, self.lam, mu, gamma, eps, cp.bmat)
             scalars = [mu] + ([eps] if eps is not None else [])
             objective = gamma
         elif method == 'p2p':
             Q = cp.Variable((na, na), symmetric=True, name='Q')
             mu, gamma = cp.Variable(name='mu'), cp.Variable(name='gamma')
             self.vars.update(Q=Q, mu=mu, gamma=gamma)
-            lmis = p2p_lmis(plant, self.Ls, Q, N, self.lam, mu, gamma, cp.bmat)
+            lmis = p2p_lmis(self.vertices, Q, N, self.lam, mu, gamma, cp.bmat)
             scalars = [mu]
             objective = gamma
         else:
@@ -215,7 +225,8 @@ class _Problem:
             self.Wx = np.diag(np.sqrt(w['state']))
             self.Wu = np.diag(np.sqrt(w['input']))
             self.alpha = float(min_decay_rate)
-            lmis = lq_hinf_lmis(plant, self.Ls, Q, N, g, Z, self.Wx, self.Wu, self.alpha, cp.bmat)
+            lmis = lq_hinf_lmis(self.vertices, Q, N, g, Z, self.Wx, self.Wu, self.alpha,
+                                cp.bmat)
             scalars = [g]
             objective = g + float(w['rho']) * cp.trace(Z)
         cons = []
@@ -280,27 +291,27 @@ class _Problem:
         return out
 
     def result(self, values, lam, info, search, t_start) -> DesignResult:
-        p, Ls = self.plant, self.Ls
+        vertices = self.vertices
         N = values['N']
         if self.method in ('theorem1', 'theorem2'):
             S = values['S']
             K = np.linalg.solve(S.T, N.T).T          # K = N S^-1
             eps = float(values['epsilon']) if 'epsilon' in values else None
-            lmis = theorem_lmis(p, Ls, values['Y'], S, N, lam, float(values['mu']),
+            lmis = theorem_lmis(vertices, values['Y'], S, N, lam, float(values['mu']),
                                 float(values['gamma']), eps, np.block)
             gamma, mu = float(values['gamma']), float(values['mu'])
         elif self.method == 'p2p':
             Q = values['Q']
             K = np.linalg.solve(Q, N.T).T            # K = N Q^-1 (Q symmetric)
             eps = None
-            lmis = p2p_lmis(p, Ls, Q, N, lam, float(values['mu']), float(values['gamma']),
+            lmis = p2p_lmis(vertices, Q, N, lam, float(values['mu']), float(values['gamma']),
                             np.block)
             gamma, mu = float(values['gamma']), float(values['mu'])
         else:
             Q = values['Q']
             K = np.linalg.solve(Q, N.T).T
             eps, mu = None, None
-            lmis = lq_hinf_lmis(p, Ls, Q, N, float(values['g']), values['Z'], self.Wx,
+            lmis = lq_hinf_lmis(vertices, Q, N, float(values['g']), values['Z'], self.Wx,
                                 self.Wu, self.alpha, np.block)
             gamma = math.sqrt(float(values['g']))
             lam = None
@@ -312,7 +323,7 @@ class _Problem:
 
 def design(method: str, plant: AugmentedPlant, fault_set: FaultSet, *, lam=None,
            lam_range=(1e-2, 10.0), lam_grid=6, lam_rtol=0.05, lam_tie=1e-3, margin=1e-7,
-           lq_weights=None, min_decay_rate=0.0) -> DesignResult:
+           lq_weights=None, min_decay_rate=0.0, vertices=None) -> DesignResult:
     """Synthesise a controller with `method` on every vertex of `fault_set`.
 
     Parameters
@@ -330,6 +341,8 @@ def design(method: str, plant: AugmentedPlant, fault_set: FaultSet, *, lam=None,
     margin : strictness margin: '<0' is imposed as <= -margin I, '>0' as >= margin I
     lq_weights : for lq_hinf, {'state': 7 weights on x_a, 'input': 6 weights, 'rho': float}
     min_decay_rate : for lq_hinf, closed-loop eigenvalues with real part <= -min_decay_rate (1/s)
+    vertices : optional list of (name, plant, L) replacing vertices_of(plant, fault_set): a
+        polytope over several plants (flight conditions), all with the weights of `plant`
 
     Raises
     ------
@@ -342,7 +355,7 @@ def design(method: str, plant: AugmentedPlant, fault_set: FaultSet, *, lam=None,
         if len(lq_weights.get('state', ())) != plant.na or len(lq_weights.get('input', ())) != plant.m:
             raise ValueError(f'lq_weights needs {plant.na} state weights and {plant.m} input '
                              f'weights, got {lq_weights!r}')
-    prob = _Problem(method, plant, fault_set, margin, lq_weights, min_decay_rate)
+    prob = _Problem(method, plant, fault_set, margin, lq_weights, min_decay_rate, vertices)
     search = []
     if not prob.uses_lam:
         value, info = prob.solve()
