@@ -37,7 +37,7 @@ def _simpson_weights(n_intervals: int, dt: float) -> np.ndarray:
     return w * (dt / 3.0)
 
 
-def response_grid(A, T_max=200.0, rel_tol=1e-9, points_per_time_constant=30, dt_max=0.01):
+def response_grid(A, T_max=200.0, rel_tol=1e-9, points_per_time_constant=30, dt_max=0.1):
     """A graded time grid for the responses of x' = A x (A stable), with quadrature weights.
 
     Each mode lambda_k needs a step of at most 1 / (points_per_time_constant |lambda_k|) while
@@ -111,7 +111,7 @@ class ClosedLoopResponse:
         self.H = C @ X
         self.Zs = np.linalg.solve(A.T, C.T).T @ (X - G)          # C A^-1 (exp(A t) - I) G
 
-    def peak_to_peak_gain(self, starts=8, iterations=100, seed=0):
+    def peak_to_peak_gain(self, starts=8, iterations=100, seed=0, rtol=1e-9):
         """(gain, sigma_bound): gain = max_{||v||=1} int ||h^T v|| dt by monotone ascent (a
         lower bound of the exact induced gain, equal to it at the global maximum);
         sigma_bound = int sigma_max(h) dt, an upper bound. Simpson's rule on the graded grid.
@@ -127,8 +127,10 @@ class ClosedLoopResponse:
         # sigma_max(h(t)) from the small Gram matrices h^T h (h x h)
         sigma_bound = float(w @ np.sqrt(np.maximum(
             np.linalg.eigvalsh(Ht @ np.transpose(Ht, (0, 2, 1)))[:, -1], 0.0)))
-        H2 = Ht.reshape(steps * h, nz)                  # rows h(t_k)^T, one BLAS product per pass
-        M = H2.T @ (np.repeat(w, h)[:, None] * H2)                            # int h h^T dt, for a start
+        # rows of h(t_k)^T grouped by reference channel (h blocks of `steps` rows), so that
+        # each pass is one BLAS product and the channels of h^T v are contiguous blocks
+        Hc = np.transpose(self.H, (2, 0, 1)).reshape(h * steps, nz)
+        M = Hc.T @ (np.tile(w, h)[:, None] * Hc)        # int h h^T dt, for a start
         rng = np.random.default_rng(seed)
         V = np.column_stack([np.linalg.eigh(M)[1][:, -1], np.eye(nz),
                              rng.standard_normal((nz, starts))])
@@ -136,13 +138,17 @@ class ClosedLoopResponse:
         f = np.zeros(V.shape[1])
         active = np.arange(V.shape[1])
         for _ in range(iterations):
-            R = (H2 @ V[:, active]).reshape(steps, h, len(active))     # h^T v on the grid
-            norms = np.sqrt(sum(R[:, i] ** 2 for i in range(h)))          # (steps, starts)
+            R = (Hc @ V[:, active]).reshape(h, steps, len(active))     # h^T v on the grid
+            norms = R[0] * R[0]
+            for i in range(1, h):
+                norms += R[i] * R[i]
+            np.sqrt(norms, out=norms)                                   # (steps, starts)
             f_new = w @ norms
-            R *= (w[:, None] / np.where(norms > 0, norms, np.inf))[:, None, :]
-            g = H2.T @ R.reshape(steps * h, len(active))               # (nz, starts)
+            np.divide(w[:, None], norms, out=norms, where=norms > 0)
+            R *= norms                                                  # w h^T v / |h^T v|
+            g = Hc.T @ R.reshape(h * steps, len(active))               # (nz, starts)
             g_norm = np.linalg.norm(g, axis=0)
-            converged = (f_new - f[active] <= 1e-9 * np.maximum(f_new, 1.0)) | (g_norm == 0)
+            converged = (f_new - f[active] <= rtol * np.maximum(f_new, 1.0)) | (g_norm == 0)
             f[active] = f_new
             moving = ~converged
             V[:, active[moving]] = g[:, moving] / g_norm[moving]
@@ -161,7 +167,7 @@ class ClosedLoopResponse:
                 break
         # the value at the final v of every start (f of a start that moved on its last
         # iteration is one step behind)
-        final = w @ np.linalg.norm((H2 @ V).reshape(steps, h, V.shape[1]), axis=1)
+        final = w @ np.sqrt(((Hc @ V).reshape(h, steps, V.shape[1]) ** 2).sum(axis=0))
         return float(np.max(final)), sigma_bound
 
     def step_peak(self, n_directions=16):
