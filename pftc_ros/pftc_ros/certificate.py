@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 import scipy.linalg
+from threadpoolctl import threadpool_limits
 
 from .augmented import AugmentedPlant
 from .faults import FaultSet
@@ -230,9 +231,17 @@ def _random_F(shape, count, rng):
     return Fs
 
 
-def certify(plant: AugmentedPlant, fault_set: FaultSet, K, gamma, *, method='theorem1',
-            lmis=(), margin=0.0, hull_samples=200, uncertainty_samples=20, gain_samples=6,
-            seed=0) -> dict:
+def certify(plant: AugmentedPlant, fault_set: FaultSet, K, gamma, **kwargs) -> dict:
+    """Check the gain K on every vertex and return the certificate as a JSON-ready dict
+    (see _certify), with one BLAS thread: the products are small, and OpenBLAS's threads cost
+    more than they give on them."""
+    with threadpool_limits(limits=1, user_api='blas'):
+        return _certify(plant, fault_set, K, gamma, **kwargs)
+
+
+def _certify(plant: AugmentedPlant, fault_set: FaultSet, K, gamma, *, method='theorem1',
+             lmis=(), margin=0.0, hull_samples=200, uncertainty_samples=20, gain_samples=6,
+             seed=0) -> dict:
     """Check the gain K on every vertex and return the certificate as a JSON-ready dict.
 
     With uncertainty (theorem2), eigenvalues are checked for F = 0, +-I and

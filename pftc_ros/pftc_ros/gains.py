@@ -79,6 +79,10 @@ class Gains:
     payload: dict
     path: Path
 
+    def gain_at(self, mach=None, altitude_m=None) -> np.ndarray:
+        """The same K at every flight condition."""
+        return self.K
+
     @property
     def K_e(self) -> np.ndarray:
         """Gain on the integrated tracking error (first h columns)."""
@@ -90,20 +94,50 @@ class Gains:
         return self.K[:, 2:]
 
 
-def load_gains(path, model: LinearModel) -> Gains:
-    """Read and verify a gains file against the model in use (see the module docstring)."""
-    path = Path(path)
+def _read_verified(path: Path, formats) -> dict:
+    """The JSON payload of a gains file whose format is one of `formats` and whose payload
+    hash verifies (GainsFileError otherwise)."""
     try:
         payload = json.loads(path.read_text())
     except FileNotFoundError:
         raise GainsFileError(f'{path}: gains file not found') from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise GainsFileError(f'{path}: not valid JSON ({exc})') from None
-    if not isinstance(payload, dict) or payload.get('format') != FORMAT:
-        raise GainsFileError(f'{path}: not a gains file (expected "format": "{FORMAT}")')
+    if not isinstance(payload, dict) or payload.get('format') not in formats:
+        raise GainsFileError(f'{path}: not a gains file (expected "format": one of '
+                             f'{", ".join(repr(f) for f in formats)})')
     if payload.get('payload_sha256') != payload_hash(payload):
         raise GainsFileError(f'{path}: payload checksum mismatch: the file was edited or '
                              f'corrupted after it was written; regenerate it with pftc-design')
+    return payload
+
+
+def _gain_matrix(path, value, model: LinearModel, where='K') -> np.ndarray:
+    try:
+        K = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise GainsFileError(f'{path}: "{where}" missing or not a numeric matrix') from None
+    expected = (model.n_inputs, model.n_outputs + model.n_states)
+    if K.shape != expected or not np.all(np.isfinite(K)):
+        raise GainsFileError(f'{path}: {where} must be a finite {expected[0]}x{expected[1]} '
+                             f'matrix, got shape {K.shape}')
+    return K
+
+
+def _check_stabilises(path, model: LinearModel, K, cases, where=''):
+    """Independent re-check with the model in use: every listed vertex is stable under K."""
+    A_ao, B_ao, _ = augment(model)
+    for name, l in cases:
+        worst = np.max(np.linalg.eigvals(A_ao + B_ao @ np.diag(l) @ K).real)
+        if worst >= 0:
+            raise GainsFileError(f'{path}: K{where} does not stabilise vertex "{name}" of its '
+                                 f'own fault set (max real eigenvalue {worst:.4g})')
+
+
+def load_gains(path, model: LinearModel) -> Gains:
+    """Read and verify a gains file against the model in use (see the module docstring)."""
+    path = Path(path)
+    payload = _read_verified(path, (FORMAT,))
     designed_for = payload.get('model', {}).get('checksum')
     if designed_for != model.checksum():
         raise GainsFileError(f'{path}: designed for model {designed_for}, but the model in use '
@@ -113,24 +147,122 @@ def load_gains(path, model: LinearModel) -> Gains:
     if cert.get('passed') is not True:
         raise GainsFileError(f'{path}: its certificate did not pass: '
                              f'{"; ".join(cert.get("failures", [])) or "no certificate"}')
-    try:
-        K = np.array(payload['K'], dtype=float)
-    except (KeyError, TypeError, ValueError):
-        raise GainsFileError(f'{path}: "K" missing or not a numeric matrix') from None
-    expected = (model.n_inputs, model.n_outputs + model.n_states)
-    if K.shape != expected or not np.all(np.isfinite(K)):
-        raise GainsFileError(f'{path}: K must be a finite {expected[0]}x{expected[1]} matrix, '
-                             f'got shape {K.shape}')
+    K = _gain_matrix(path, payload.get('K'), model)
     cases = tuple((c['name'], tuple(c['effectiveness']))
                   for c in payload.get('fault_set', {}).get('cases', []))
-    # Independent re-check with the model in use: every listed vertex is stable under K.
-    A_ao, B_ao, _ = augment(model)
-    for name, l in cases:
-        worst = np.max(np.linalg.eigvals(A_ao + B_ao @ np.diag(l) @ K).real)
-        if worst >= 0:
-            raise GainsFileError(f'{path}: K does not stabilise vertex "{name}" of its own fault '
-                                 f'set (max real eigenvalue {worst:.4g})')
+    _check_stabilises(path, model, K, cases)
     K.setflags(write=False)
     return Gains(K=K, gamma=float(payload['gamma']), method=str(payload['method']),
                  name=str(payload.get('name', path.stem)), fault_cases=cases, payload=payload,
                  path=path)
+
+
+# --- gain schedules --------------------------------------------------------------------------
+
+SCHEDULE_FORMAT = 'pftc-gain-schedule/1'
+
+
+@dataclass(frozen=True)
+class GainSchedule:
+    """A verified gain schedule: one certified K per grid point, interpolated bilinearly in
+    (Mach, altitude) between the four neighbouring points (the scheduling law). Outside the
+    grid it refuses (ValueError): no extrapolation.
+
+    Fields of the file (format "pftc-gain-schedule/1"): name, description, method,
+    scheduling {variables, law}, flight_grid {checksum, file, mach, altitude_m}, points
+    [{mach, altitude_m, model_checksum, K, gamma, lambda, mu, certificate_passed}], gamma (the
+    largest of the points'), performance_weights, fault_set, verification (between the
+    points), payload_sha256.
+    """
+
+    grid: object                 # admire_sim_ros.flight_envelope.FlightGrid
+    K: dict                      # (mach, altitude_m) -> K
+    gamma: float
+    method: str
+    name: str
+    fault_cases: tuple
+    payload: dict
+    path: Path
+
+    def gain_at(self, mach: float, altitude_m: float) -> np.ndarray:
+        """K at this flight condition: bilinear between the neighbours (ValueError outside)."""
+        pairs = self.grid.corner_weights(mach, altitude_m)
+        return sum(w * self.K[(p.mach, p.altitude_m)] for p, w in pairs)
+
+
+def load_gain_schedule(path, grid) -> GainSchedule:
+    """Read and verify a gain schedule against the flight grid in use: format, payload hash,
+    grid checksum, every point's model checksum and certificate, K shapes, and every point's
+    K stabilising its fault cases on that point's model."""
+    path = Path(path)
+    payload = _read_verified(path, (SCHEDULE_FORMAT,))
+    designed_for = payload.get('flight_grid', {}).get('checksum')
+    if designed_for != grid.checksum():
+        raise GainsFileError(f'{path}: scheduled on flight grid {designed_for}, but the grid in '
+                             f'use is {grid.checksum()}; redesign the schedule for this grid')
+    points = payload.get('points')
+    if not isinstance(points, list) or len(points) != len(grid):
+        raise GainsFileError(f'{path}: expected one entry per grid point ({len(grid)}) in '
+                             f'"points"')
+    cases = tuple((c['name'], tuple(c['effectiveness']))
+                  for c in payload.get('fault_set', {}).get('cases', []))
+    K = {}
+    for entry in points:
+        try:
+            point = grid.point(entry['mach'], entry['altitude_m'])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise GainsFileError(f'{path}: a point entry names no grid point ({exc})') from None
+        where = f' at {point.name}'
+        if entry.get('model_checksum') != point.model.checksum():
+            raise GainsFileError(f'{path}: the gain{where} was designed for model '
+                                 f'{entry.get("model_checksum")}, not the grid\'s '
+                                 f'{point.model.checksum()}')
+        if entry.get('certificate_passed') is not True:
+            raise GainsFileError(f'{path}: the certificate{where} did not pass')
+        Kp = _gain_matrix(path, entry.get('K'), point.model, where=f'K{where}')
+        _check_stabilises(path, point.model, Kp, cases, where=where)
+        Kp.setflags(write=False)
+        K[(point.mach, point.altitude_m)] = Kp
+    if len(K) != len(grid):
+        raise GainsFileError(f'{path}: some grid points appear twice in "points"')
+    return GainSchedule(grid=grid, K=K, gamma=float(payload['gamma']),
+                        method=str(payload['method']), name=str(payload.get('name', path.stem)),
+                        fault_cases=cases, payload=payload, path=path)
+
+
+@dataclass(frozen=True)
+class AnyGains:
+    """A gains file of either kind, as envelope tools use it: gain_at(mach, altitude_m) -> K."""
+
+    name: str
+    method: str
+    gamma: float
+    payload: dict
+    design_model: LinearModel     # the model the fault set is enumerated on
+    scheduled: bool
+    gains: object                 # Gains or GainSchedule
+
+    def gain_at(self, mach, altitude_m):
+        return self.gains.gain_at(mach, altitude_m) if self.scheduled else self.gains.K
+
+
+def load_any_gains(path, grid) -> AnyGains:
+    """A single gain (verified against the grid point whose model it was designed for) or a
+    schedule (verified against the grid)."""
+    path = Path(path)
+    fmt = _read_verified(path, (FORMAT, SCHEDULE_FORMAT))['format']
+    if fmt == SCHEDULE_FORMAT:
+        s = load_gain_schedule(path, grid)
+        design_point = s.payload.get('design_point', {})
+        try:
+            model = grid.point(design_point['mach'], design_point['altitude_m']).model
+        except (KeyError, TypeError, ValueError):
+            model = grid.points[0].model
+        return AnyGains(s.name, s.method, s.gamma, s.payload, model, True, s)
+    designed_for = json.loads(path.read_text()).get('model', {}).get('checksum')
+    match = [p for p in grid if p.model.checksum() == designed_for]
+    if not match:
+        raise GainsFileError(f'{path}: designed for model {designed_for}, which is no point of '
+                             f'the flight grid in use')
+    g = load_gains(path, match[0].model)
+    return AnyGains(g.name, g.method, g.gamma, g.payload, match[0].model, False, g)

@@ -1,0 +1,129 @@
+"""pftc-envelope: every design checked at every flight condition and every fault case.
+
+    pftc-envelope GAINS.json [GAINS.json ...] [--fault-set FILE] [--grid FILE]
+                  [--output-dir reports/envelope] [--jobs N] [-q]
+
+For each gains file (a single gain, or a gain schedule) and each pair (grid point, fault case)
+of the flight grid (config/admire/admire_linear_grid.json, 28 points) and the fault set
+(default: normal + every admissible single and double outage, 22 cases): the closed-loop
+eigenvalues and the measured peak-to-peak gain from the reference to z_a (the certificate's
+own measure; no uncertainty, F = 0). Writes, per design, <name>.csv (every pair) and
+<name>.png (the envelope map: a cell per grid point, coloured by the number of fault cases that
+stay stable and by the worst gain), and envelope.md with every design's table and map.
+
+Exit status: 0 written; 2 an input was refused (the message names the file and why).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from admire_sim_ros.flight_envelope import load_flight_grid
+from admire_sim_ros.linear_model import ModelError
+
+from .augmented import PerformanceWeights
+from .envelope import evaluate_envelope, plot_envelope_map, point_summary
+from .faults import FaultSetError, enumerate_outages, load_fault_set
+from .gains import GainsFileError, load_any_gains
+
+DEFAULT_GRID = Path('config/admire/admire_linear_grid.json')
+CSV_FIELDS = ('point', 'mach', 'altitude_m', 'case', 'max_real_eigenvalue',
+              'peak_to_peak_gain', 'step_peak')
+
+
+def summary_table(summary: dict, grid) -> list:
+    """Markdown: Mach rows x altitude columns, 'stable/total, worst gain'."""
+    lines = ['| Mach \\ altitude (m) | ' + ' | '.join(f'{a:g}' for a in grid.altitudes) + ' |',
+             '|---' * (len(grid.altitudes) + 1) + '|']
+    for m in grid.machs:
+        cells = []
+        for a in grid.altitudes:
+            s = next(v for v in summary.values() if v['mach'] == m and v['altitude_m'] == a)
+            gain = f'{s["worst_gain"]:.3g}' if math.isfinite(s['worst_gain']) else '-'
+            cells.append(f'{s["stable"]}/{s["cases"]}, {gain}')
+        lines.append(f'| {m:g} | ' + ' | '.join(cells) + ' |')
+    return lines
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog='pftc-envelope',
+        description='Evaluate gains files at every flight condition of the grid and every fault '
+                    'case: eigenvalues, measured peak-to-peak gain, envelope maps.')
+    parser.add_argument('gains', nargs='+', type=Path, help='gains file(s) (single or schedule)')
+    parser.add_argument('--fault-set', type=Path,
+                        help='fault-set YAML (default: normal + all admissible single and double '
+                             'outages)')
+    parser.add_argument('--grid', type=Path, default=DEFAULT_GRID,
+                        help=f'flight grid file (default {DEFAULT_GRID})')
+    parser.add_argument('--output-dir', type=Path, default=Path('reports/envelope'))
+    parser.add_argument('--jobs', type=int, default=min(2, os.cpu_count() or 1),
+                        help='processes to spread the grid points over (default 2)')
+    parser.add_argument('-q', '--quiet', action='store_true', help='one line per design')
+    args = parser.parse_args(argv)
+    if args.jobs < 1:
+        parser.error(f'--jobs must be >= 1, got {args.jobs}')
+    try:
+        grid = load_flight_grid(args.grid)
+        loaded = [load_any_gains(path, grid) for path in args.gains]
+        fault_sets = []
+        for g in loaded:
+            if args.fault_set is not None:
+                fault_sets.append(load_fault_set(args.fault_set, g.design_model))
+            else:
+                fault_sets.append(enumerate_outages(g.design_model, 2))
+    except (ModelError, GainsFileError, FaultSetError, OSError) as exc:
+        print(f'pftc-envelope: refused: {exc}', file=sys.stderr)
+        return 2
+    names = [g.name for g in loaded]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        print(f'pftc-envelope: refused: two gains files share the name {dupes}; their outputs '
+              f'would overwrite each other', file=sys.stderr)
+        return 2
+    out = args.output_dir
+    out.mkdir(parents=True, exist_ok=True)
+    md = ['# Across the flight envelope', '',
+          f'Every design at every grid point of `{args.grid.name}` ({len(grid)} points, Mach '
+          f'{grid.machs[0]:g}-{grid.machs[-1]:g} x {grid.altitudes[0]:g}-{grid.altitudes[-1]:g} '
+          f'm) and every fault case: closed-loop stability and the measured peak-to-peak gain '
+          f'from the reference to z_a (the certificate\'s measure, F = 0). A cell reads '
+          f'"stable cases / cases, worst gain over the stable cases".', '']
+    for g, fault_set in zip(loaded, fault_sets):
+        t0 = time.perf_counter()
+        rows = evaluate_envelope(g.gain_at, grid, fault_set,
+                                 PerformanceWeights(**g.payload['performance_weights']),
+                                 jobs=args.jobs)
+        elapsed = time.perf_counter() - t0
+        summary = point_summary(rows, grid)
+        with open(out / f'{g.name}.csv', 'w', newline='') as f:
+            writer = csv.DictWriter(f, fieldnames=CSV_FIELDS)
+            writer.writeheader()
+            writer.writerows(rows)
+        title = f'{g.name} ({g.method}{", scheduled" if g.scheduled else ""}): gamma {g.gamma:.4g}'
+        plot_envelope_map(summary, grid, title, out / f'{g.name}.png')
+        stable = sum(s['stable'] for s in summary.values())
+        finite = [s['worst_gain'] for s in summary.values() if math.isfinite(s['worst_gain'])]
+        line = (f'{g.name}: {stable}/{len(rows)} pairs stable, worst measured gain '
+                f'{max(finite):.4g} (certified gamma {g.gamma:.4g} on its own vertices), '
+                f'{len(rows)} pairs in {elapsed:.1f} s')
+        print(line)
+        table = summary_table(summary, grid)
+        if not args.quiet:
+            print('\n'.join(table))
+        md += [f'## {g.name}', '', f'{g.payload.get("description", "")}', '', line + '.', '',
+               *table, '', f'![{g.name} envelope map]({g.name}.png)', '']
+    (out / 'envelope.md').write_text('\n'.join(md) + '\n')
+    print(f'pftc-envelope: wrote {out / "envelope.md"}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
