@@ -72,7 +72,7 @@ def test_underdamped_toy_loop_against_the_closed_form(tmp_path):
                                                        rel=1e-4)
     summary = point_summary(rows, grid)
     worst = summary['M0.3_h1000']
-    assert worst['worst_case'] == 'half'          # l b = 0.5: the least damped
+    assert worst['worst_case'] == 'normal'   # l b = 1 against 0.5: lighter damping, larger gain
     path = tmp_path / 'map.png'
     plot_envelope_map(summary, grid, 'toy', path)
     assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
