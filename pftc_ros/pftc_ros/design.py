@@ -19,6 +19,19 @@ this file overrides):
     certificate: {hull_samples: 200, uncertainty_samples: 20, seed: 0}
     output: ../gains/pftc_theorem1.json
 
+Across the flight envelope (pftc_ros.envelope; method theorem1), one of:
+
+    envelope: {grid: ../admire/admire_linear_grid.json, design_point: [0.45, 3000],
+               add_per_round: 16, max_rounds: 12, hull_samples: 50}
+        one K designed over every (grid point, fault case) pair by constraint generation,
+        certified at every pair; a gains file like the others, with a flight_grid section
+    schedule: {grid: ../admire/admire_linear_grid.json, design_point: [0.45, 3000],
+               hull_samples: 50}
+        one design per grid point, K interpolated bilinearly in (Mach, altitude), verified
+        between the points; a gain-schedule file (format pftc-gain-schedule/1)
+
+`model` must then be the grid's model at design_point (the single-point file).
+
 Exit status: 0 all designs written; 1 a design failed (no file written for it); 2 a config
 was refused.
 """
@@ -34,17 +47,20 @@ from pathlib import Path
 
 import numpy as np
 from admire_sim_ros.files import read_document
+from admire_sim_ros.flight_envelope import load_flight_grid
 from admire_sim_ros.linear_model import ModelError, load_linear_model
 
 from .augmented import AugmentedPlant, PerformanceWeights, Uncertainty, augmented_state_names
 from .certificate import certify
 from .faults import FaultSetError, load_fault_set
-from .gains import FORMAT, write_gains
+from .envelope import (certify_envelope, design_envelope, design_schedule,
+                       verify_schedule)
+from .gains import FORMAT, SCHEDULE_FORMAT, write_gains
 from .lmi import METHODS, DesignError, design
 
 KNOWN_KEYS = {'extends', 'name', 'description', 'method', 'model', 'fault_set',
               'performance_weights', 'lambda', 'margin', 'uncertainty', 'lq_hinf',
-              'certificate', 'output'}
+              'certificate', 'output', 'envelope', 'schedule'}
 
 
 class ConfigError(ValueError):
@@ -69,6 +85,9 @@ def load_config(path) -> dict:
     for key in ('model', 'fault_set', 'output'):
         if key in data:
             data[key] = str((path.parent / str(data[key])).resolve())
+    for key in ('envelope', 'schedule'):
+        if isinstance(data.get(key), dict) and 'grid' in data[key]:
+            data[key] = dict(data[key], grid=str((path.parent / str(data[key]['grid'])).resolve()))
     if 'extends' in data:
         base = load_config(path.parent / str(data.pop('extends')))
         base.update(data)
@@ -190,11 +209,69 @@ def _clean(obj):
     return obj
 
 
-def run_design(cfg: dict, output=None) -> tuple:
+ENVELOPE_KEYS = {'grid', 'design_point', 'add_per_round', 'max_rounds', 'hull_samples'}
+SCHEDULE_KEYS = {'grid', 'design_point', 'hull_samples'}
+
+
+def _envelope_settings(cfg: dict, model, key: str, accepted: set) -> tuple:
+    """(grid, design point, settings) of an `envelope` or `schedule` section, validated."""
+    f = cfg['_file']
+    sec = cfg[key]
+    if not isinstance(sec, dict) or 'grid' not in sec or set(sec) - accepted:
+        raise ConfigError(f'{f}: {key} must be a mapping with "grid" (and optionally '
+                          f'{", ".join(sorted(accepted - {"grid"}))}), got {sec!r}')
+    if cfg['method'] != 'theorem1':
+        raise ConfigError(f'{f}: {key} designs use method theorem1, got {cfg["method"]!r}')
+    if 'envelope' in cfg and 'schedule' in cfg:
+        raise ConfigError(f'{f}: give "envelope" or "schedule", not both')
+    try:
+        grid = load_flight_grid(sec['grid'])
+        dp = sec.get('design_point', [0.45, 3000])
+        point = grid.point(*dp) if isinstance(dp, list) and len(dp) == 2 else None
+    except (ModelError, TypeError) as exc:
+        raise ConfigError(f'{f}: {key}: {exc}') from None
+    if point is None:
+        raise ConfigError(f'{f}: {key}.design_point must be [Mach, altitude_m], got {dp!r}')
+    if point.model.checksum() != model.checksum():
+        raise ConfigError(f'{f}: "model" must be the grid\'s model at {point.name} (checksum '
+                          f'{point.model.checksum()}), got {model.checksum()}')
+    ints = {}
+    for name, default in (('add_per_round', 16), ('max_rounds', 12), ('hull_samples', 50)):
+        v = sec.get(name, default)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ConfigError(f'{f}: {key}.{name} must be an integer >= 1, got {v!r}')
+        ints[name] = v
+    return grid, point, ints
+
+
+def _grid_section(grid, path) -> dict:
+    return {'checksum': grid.checksum(), 'file': Path(path).name, 'mach': list(grid.machs),
+            'altitude_m': list(grid.altitudes), 'source': grid.source}
+
+
+def _common_payload(cfg, model, fault_set) -> dict:
+    return {
+        'name': cfg['name'],
+        'description': cfg.get('description', ''),
+        'created_utc': datetime.datetime.now(datetime.timezone.utc).isoformat(timespec='seconds'),
+        'performance_weights': cfg['performance_weights'],
+        'uncertainty': cfg.get('uncertainty'),
+        'fault_set': fault_set.to_dict(),
+        'versions': _versions(),
+        'design_config': {k: v for k, v in cfg.items()
+                          if k not in ('model', 'fault_set', 'output', '_file')},
+    }
+
+
+def run_design(cfg: dict, output=None, log=None) -> tuple:
     """Design, certify and (if the certificate passes) write the gains file.
 
     Returns (payload, path). Raises DesignError for a failed solve or certificate.
     """
+    if 'envelope' in cfg:
+        return _run_envelope_design(cfg, output, log)
+    if 'schedule' in cfg:
+        return _run_schedule_design(cfg, output, log)
     t0 = time.perf_counter()
     model, fault_set, plant, kwargs = build(cfg)
     result = design(cfg['method'], plant, fault_set, **kwargs)
@@ -239,8 +316,130 @@ def run_design(cfg: dict, output=None) -> tuple:
     return payload, path
 
 
+
+
+def _run_envelope_design(cfg: dict, output, log) -> tuple:
+    """Theorem 1 over faults x flight conditions (pftc_ros.envelope.design_envelope)."""
+    t0 = time.perf_counter()
+    model, fault_set, plant, kwargs = build(cfg)
+    grid, point, s = _envelope_settings(cfg, model, 'envelope', ENVELOPE_KEYS)
+    env = design_envelope('theorem1', grid, fault_set, plant.weights,
+                          add_per_round=s['add_per_round'], max_rounds=s['max_rounds'],
+                          log=log, **kwargs)
+    r = env.result
+    cert = certify_envelope(grid, fault_set, plant.weights, r.K, r.gamma, lmis=r.lmis,
+                            margin=kwargs['margin'], hull_samples=s['hull_samples'],
+                            seed=int((cfg.get('certificate') or {}).get('seed', 0)))
+    pair_margins = [m for m in env.margins.values()]
+    cert['pairs'] = len(env.margins)
+    cert['pairs_lmi_certified'] = sum(m >= kwargs['margin'] for m in pair_margins)
+    if cert['pairs_lmi_certified'] != cert['pairs']:
+        cert['passed'] = False
+        cert['failures'].append(f'{cert["pairs"] - cert["pairs_lmi_certified"]} pairs without '
+                                f'an LMI certificate')
+    elapsed = time.perf_counter() - t0
+    if not cert['passed']:
+        raise DesignError(f'{cfg["name"]}: certificate failed: ' + '; '.join(cert['failures'][:5]))
+    payload = _clean(dict(
+        _common_payload(cfg, model, fault_set), format=FORMAT, method=r.method, K=r.K,
+        K_rows=list(model.input_names), K_columns=list(augmented_state_names(model)),
+        units='u [rad] = K x_a at every flight condition of the grid; x_a as in single-point '
+              'gains files; perturbations from each condition\'s trim',
+        gamma=r.gamma, **{'lambda': r.lam}, mu=r.mu, epsilon=r.epsilon,
+        model={'checksum': model.checksum(), 'file': Path(cfg['model']).name,
+               'source': model.source, 'design_point': point.name},
+        flight_grid=_grid_section(grid, cfg['envelope']['grid']),
+        envelope_design={
+            'method': 'constraint generation: Theorem 1 on an active set of (point, case) '
+                      'pairs; every other pair certified by the LMIs in its own Y with S, N, '
+                      'lambda, mu, gamma fixed; violators added until none is left',
+            'rounds': env.rounds, 'active_pairs': [q.name for q in env.active],
+            'min_pair_margin': min(pair_margins), 'pair_margins': env.margins},
+        certificate=cert,
+        solver=dict(r.solver, lambda_search=[list(e) for e in r.search]),
+        design_time_s=elapsed))
+    return payload, write_gains(output or cfg['output'], payload)
+
+
+def _run_schedule_design(cfg: dict, output, log) -> tuple:
+    """A Theorem 1 design per grid point, scheduled bilinearly (pftc_ros.envelope)."""
+    t0 = time.perf_counter()
+    model, fault_set, plant, kwargs = build(cfg)
+    grid, point, s = _envelope_settings(cfg, model, 'schedule', SCHEDULE_KEYS)
+    designs = design_schedule('theorem1', grid, fault_set, plant.weights,
+                              hull_samples=s['hull_samples'], log=log, **kwargs)
+    K = {(d['point'].mach, d['point'].altitude_m): d['result'].K for d in designs}
+
+    def gain_at(mach, altitude_m):
+        return sum(w * K[(p.mach, p.altitude_m)] for p, w in grid.corner_weights(mach, altitude_m))
+
+    verification = verify_schedule(gain_at, grid, fault_set, plant.weights, jobs=2)
+    if not verification['all_stable']:
+        raise DesignError(f'{cfg["name"]}: the schedule is unstable between the grid points '
+                          f'(max real eigenvalue {verification["max_real_eigenvalue"]:.4g} at '
+                          f'{verification["max_real_eigenvalue_at"]})')
+    points = []
+    for d in designs:
+        p, r, c = d['point'], d['result'], d['certificate']
+        points.append({'mach': p.mach, 'altitude_m': p.altitude_m, 'name': p.name,
+                       'model_checksum': p.model.checksum(), 'K': r.K, 'gamma': r.gamma,
+                       'lambda': r.lam, 'mu': r.mu, 'certificate_passed': c['passed'],
+                       'max_real_eigenvalue': max(v['max_real_eigenvalue'] for v in c['vertices']),
+                       'worst_measured_gain': max(v['peak_to_peak_gain'] for v in c['vertices'])})
+    payload = _clean(dict(
+        _common_payload(cfg, model, fault_set), format=SCHEDULE_FORMAT, method='theorem1',
+        K_rows=list(model.input_names), K_columns=list(augmented_state_names(model)),
+        units='u [rad] = K(Mach, altitude) x_a; x_a as in single-point gains files',
+        scheduling={'variables': ['mach', 'altitude_m'],
+                    'law': 'bilinear interpolation of K between the four neighbouring grid '
+                           'points; refused outside the grid'},
+        design_point={'mach': point.mach, 'altitude_m': point.altitude_m},
+        gamma=max(q['gamma'] for q in points), points=points,
+        flight_grid=_grid_section(grid, cfg['schedule']['grid']),
+        verification=verification, design_time_s=time.perf_counter() - t0))
+    return payload, write_gains(output or cfg['output'], payload)
+
+
+def _envelope_summary(payload: dict, path) -> str:
+    c, e = payload['certificate'], payload['envelope_design']
+    worst_gain = max(v['peak_to_peak_gain'] for p in c['points'] for v in p['vertices'])
+    worst_eig = max(v['max_real_eigenvalue'] for p in c['points'] for v in p['vertices'])
+    lines = [f'{payload["name"]} (theorem1 over {c["pairs"]} (flight condition, fault case) '
+             f'pairs): gamma = {payload["gamma"]:.4f}, lambda = {payload["lambda"]:.4g} 1/s, '
+             f'designed in {payload["design_time_s"]:.2f} s -> {path}']
+    for k, r in enumerate(e['rounds']):
+        lines.append(f'  round {k + 1}: {r["active"]} active pairs, gamma {r["gamma"]:.4f}, '
+                     f'{r["violators"]} violators (solve {r["solve_s"]:.1f} s, check '
+                     f'{r["check_s"]:.1f} s)')
+    lines.append(f'  every pair: LMI-certified {c["pairs_lmi_certified"]}/{c["pairs"]} (smallest '
+                 f'margin {e["min_pair_margin"]:.2e}); max Re(eig) {worst_eig:.4f}; worst '
+                 f'measured peak-to-peak gain {worst_gain:.4f} <= gamma')
+    lines.append(f'  certificate: {"PASSED" if c["passed"] else "FAILED"}')
+    return '\n'.join(lines)
+
+
+def _schedule_summary(payload: dict, path) -> str:
+    v = payload['verification']
+    lines = [f'{payload["name"]} (theorem1 scheduled over {len(payload["points"])} grid points): '
+             f'largest gamma {payload["gamma"]:.4f}, designed in '
+             f'{payload["design_time_s"]:.2f} s -> {path}',
+             f'  {"point":<14} {"gamma":>8} {"lambda":>7} {"max Re(eig)":>12} {"p2p gain":>9}']
+    for q in payload['points']:
+        lines.append(f'  {q["name"]:<14} {q["gamma"]:>8.4f} {q["lambda"]:>7.3g} '
+                     f'{q["max_real_eigenvalue"]:>12.4f} {q["worst_measured_gain"]:>9.4f}')
+    lines.append(f'  between the points ({v["conditions"]} interpolated conditions, {v["pairs"]} '
+                 f'pairs): all stable {v["all_stable"]}, max Re(eig) '
+                 f'{v["max_real_eigenvalue"]:.4f}, worst measured gain {v["worst_gain"]:.4f} '
+                 f'({v["worst_gain_at"]})')
+    return '\n'.join(lines)
+
+
 def summary(payload: dict, path) -> str:
     """Human-readable report of one design (degrees nowhere: all figures are gains and norms)."""
+    if payload.get('format') == SCHEDULE_FORMAT:
+        return _schedule_summary(payload, path)
+    if 'envelope_design' in payload:
+        return _envelope_summary(payload, path)
     c = payload['certificate']
     lam = payload['lambda']
     lines = [f'{payload["name"]} ({payload["method"]}): gamma = {payload["gamma"]:.4f}'
@@ -293,7 +492,8 @@ def main(argv=None) -> int:
             output = args.output
             if args.output_dir and 'output' in cfg:
                 output = args.output_dir / Path(cfg['output']).name
-            payload, path = run_design(cfg, output)
+            log = None if args.quiet else (lambda line: print('  ' + line, flush=True))
+            payload, path = run_design(cfg, output, log)
         except ConfigError as exc:
             print(f'pftc-design: config refused: {exc}', file=sys.stderr)
             status = max(status, 2)

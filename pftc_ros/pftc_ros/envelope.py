@@ -34,7 +34,7 @@ import cvxpy as cp
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from admire_sim_ros.flight_envelope import FlightGrid, point_name
+from admire_sim_ros.flight_envelope import FlightGrid, GridPoint, point_name
 
 from .augmented import AugmentedPlant, PerformanceWeights
 from .certificate import ClosedLoopResponse, certify
@@ -76,20 +76,21 @@ def _evaluate_point(args):
     return rows
 
 
-def evaluate_envelope(gain_at, grid: FlightGrid, fault_set: FaultSet,
-                      weights: PerformanceWeights, jobs: int = 1) -> list:
+def evaluate_envelope(gain_at, points, fault_set: FaultSet, weights: PerformanceWeights,
+                      jobs: int = 1) -> list:
     """Every pair's row {point, mach, altitude_m, case, max_real_eigenvalue,
-    peak_to_peak_gain, step_peak}, grid order then fault-set order.
+    peak_to_peak_gain, step_peak}, in the order of `points`, then fault-set order.
 
+    points: a FlightGrid, or any GridPoints (e.g. interpolated ones, `between_points`).
     gain_at: a K (array) for one fixed controller, or a callable (mach, altitude_m) -> K for a
-    schedule. jobs > 1 spreads the grid points over that many processes.
+    schedule. jobs > 1 spreads the points over that many processes.
     """
-    plants = grid_plants(grid, weights)
+    points = list(points)
     cases = [(c.name, c.l) for c in fault_set.cases]
     tasks = []
-    for p in grid:
+    for p in points:
         K = gain_at(p.mach, p.altitude_m) if callable(gain_at) else np.asarray(gain_at, float)
-        tasks.append((p, plants[p.name], K, cases))
+        tasks.append((p, AugmentedPlant(p.model, weights), K, cases))
     if jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             chunks = list(pool.map(_evaluate_point, tasks))
@@ -98,11 +99,36 @@ def evaluate_envelope(gain_at, grid: FlightGrid, fault_set: FaultSet,
     return [row for chunk in chunks for row in chunk]
 
 
-def point_summary(rows: list, grid: FlightGrid) -> dict:
+def between_points(grid: FlightGrid, edges: bool = True) -> list:
+    """GridPoints between the grid points, with bilinearly interpolated models (stated in
+    each model's source): every cell's centre and, with edges, the midpoint of every edge
+    between two neighbours."""
+    conditions = []
+    for i in range(len(grid.machs) - 1):
+        for j in range(len(grid.altitudes) - 1):
+            conditions.append(((grid.machs[i] + grid.machs[i + 1]) / 2,
+                               (grid.altitudes[j] + grid.altitudes[j + 1]) / 2))
+    if edges:
+        for i in range(len(grid.machs) - 1):
+            for a in grid.altitudes:
+                conditions.append(((grid.machs[i] + grid.machs[i + 1]) / 2, a))
+        for m in grid.machs:
+            for j in range(len(grid.altitudes) - 1):
+                conditions.append((m, (grid.altitudes[j] + grid.altitudes[j + 1]) / 2))
+    out = []
+    for m, a in conditions:
+        pairs = grid.corner_weights(m, a)
+        V = sum(w * p.airspeed_m_s for p, w in pairs)
+        alpha = sum(w * p.alpha_trim_deg for p, w in pairs)
+        out.append(GridPoint(round(m, 6), round(a, 3), grid.interpolate(m, a), V, alpha))
+    return out
+
+
+def point_summary(rows: list, points) -> dict:
     """point name -> {stable: count, cases: count, worst_gain (over stable cases), worst_case,
     unstable: [case names]}."""
     out = {}
-    for p in grid:
+    for p in points:
         mine = [r for r in rows if r['point'] == p.name]
         stable = [r for r in mine if r['max_real_eigenvalue'] < 0]
         worst = max(stable, key=lambda r: r['peak_to_peak_gain'], default=None)
@@ -327,3 +353,53 @@ def certify_envelope(grid: FlightGrid, fault_set: FaultSet, weights: Performance
             'gamma_kind': 'peak_to_peak', 'points': points, 'lmis': lmi_entries,
             'hull_samples_per_point': hull_samples, 'margin': margin, 'seed': seed,
             'integration': 'Simpson on a graded grid (pftc_ros.certificate)'}
+
+
+# --- the gain-scheduled alternative ----------------------------------------------------------
+
+def design_schedule(method: str, grid: FlightGrid, fault_set: FaultSet,
+                    weights: PerformanceWeights, *, uncertainty=None, hull_samples=50,
+                    log=None, **design_kwargs) -> list:
+    """One design per grid point on the whole fault set, each certified at its own point.
+
+    Returns [{'point': GridPoint, 'result': DesignResult, 'certificate': dict}] in grid order;
+    raises DesignError naming the point whose design or certificate failed.
+    """
+    out = []
+    for p in grid:
+        t0 = time.perf_counter()
+        plant = AugmentedPlant(p.model, weights, uncertainty)
+        try:
+            r = design(method, plant, fault_set, **design_kwargs)
+        except DesignError as exc:
+            raise DesignError(f'{p.name}: {exc}') from None
+        cert = certify(plant, fault_set, r.K, r.gamma, method=method, lmis=r.lmis,
+                       margin=design_kwargs.get('margin', 0.0), hull_samples=hull_samples)
+        if not cert['passed']:
+            raise DesignError(f'{p.name}: certificate failed: ' + '; '.join(cert['failures']))
+        if log:
+            log(f'{p.name}: gamma {r.gamma:.4f}, lambda {r.lam:.3g} '
+                f'({time.perf_counter() - t0:.1f} s)')
+        out.append({'point': p, 'result': r, 'certificate': cert})
+    return out
+
+
+def verify_schedule(gain_at, grid: FlightGrid, fault_set: FaultSet,
+                    weights: PerformanceWeights, jobs: int = 1) -> dict:
+    """The schedule between the grid points (between_points: cell centres and edge
+    midpoints, on interpolated models) at every fault case: stability and measured gain.
+    A check, not a certificate: the interpolated models are not linearisations."""
+    conditions = between_points(grid)
+    rows = evaluate_envelope(gain_at, conditions, fault_set, weights, jobs=jobs)
+    worst_eig = max(rows, key=lambda r: r['max_real_eigenvalue'])
+    stable = [r for r in rows if r['max_real_eigenvalue'] < 0]
+    worst_gain = max(stable, key=lambda r: r['peak_to_peak_gain'], default=None)
+    return {'models': 'bilinear interpolation of the grid linearisations between neighbours '
+                      '(not linearisations); K interpolated by the scheduling law',
+            'conditions': len(conditions), 'pairs': len(rows),
+            'stable_pairs': len(stable), 'all_stable': len(stable) == len(rows),
+            'max_real_eigenvalue': worst_eig['max_real_eigenvalue'],
+            'max_real_eigenvalue_at': f'{worst_eig["point"]}/{worst_eig["case"]}',
+            'worst_gain': worst_gain['peak_to_peak_gain'] if worst_gain else math.inf,
+            'worst_gain_at': f'{worst_gain["point"]}/{worst_gain["case"]}' if worst_gain
+            else None}

@@ -26,12 +26,16 @@ from pathlib import Path
 import numpy as np
 
 from admire_sim_ros.flight_envelope import load_flight_grid
-from admire_sim_ros.linear_model import ModelError
+from admire_sim_ros.linear_model import LinearAircraft, ModelError
+from admire_sim_ros.scenario import ScenarioError, load_scenario
 
 from .augmented import PerformanceWeights
 from .envelope import evaluate_envelope, plot_envelope_map, point_summary
 from .faults import FaultSetError, enumerate_outages, load_fault_set
 from .gains import GainsFileError, load_any_gains
+from .metrics import run_metrics
+from .report import ROWS, format_cell, table_values
+from .simulate import Run, simulate
 
 DEFAULT_GRID = Path('config/admire/admire_linear_grid.json')
 CSV_FIELDS = ('point', 'mach', 'altitude_m', 'case', 'max_real_eigenvalue',
@@ -52,6 +56,42 @@ def summary_table(summary: dict, grid) -> list:
     return lines
 
 
+def design_point_metrics(g, grid, scenario):
+    """Table 2 metrics of the scenario on the linear plant at the design's design point, with
+    the gain it flies there."""
+    point = next(p for p in grid if p.model.checksum() == g.design_model.checksum())
+    K = g.gain_at(point.mach, point.altitude_m)
+    result = simulate(LinearAircraft(point.model), [Run(g.name, scenario, K)])[0]
+    return point, table_values(run_metrics(result)), run_metrics(result)
+
+
+def comparison(compared, grid, scenario) -> list:
+    """Markdown: the designs side by side (certified gamma, envelope figures) and Table 2 at
+    their design points."""
+    lines = ['## The designs side by side', '',
+             '| design | kind | certified gamma | pairs stable | max Re(eig) over the envelope '
+             '(1/s) | worst measured gain over the envelope |', '|---|---|---|---|---|---|']
+    for g, rows, _ in compared:
+        stable = [r for r in rows if r['max_real_eigenvalue'] < 0]
+        worst = max((r['peak_to_peak_gain'] for r in stable), default=math.inf)
+        kind = 'gain schedule (largest of the points\' gammas)' if g.scheduled else \
+            ('one K, designed over the envelope' if 'flight_grid' in g.payload else
+             'one K, designed at one point')
+        lines.append(f'| {g.name} | {kind} | {g.gamma:.4f} | {len(stable)}/{len(rows)} | '
+                     f'{max(r["max_real_eigenvalue"] for r in rows):.4f} | {worst:.4g} |')
+    lines += ['', f'{scenario.name} on the linear ADMIRE at each design\'s design point (Table 2 '
+              f'rows; degrees and seconds):', '',
+              '| metric | ' + ' | '.join(f'{g.name} ({p.name})' for g, _, (p, _, _) in compared)
+              + ' |', '|---' * (len(compared) + 1) + '|']
+    for row, label in ROWS:
+        cells = []
+        for _, _, (_, values, m) in compared:
+            cells.append(' / '.join(format_cell(row, v, m.status if i == 1 else None)
+                                    for i, v in enumerate(values[row])))
+        lines.append(f'| {label} | ' + ' | '.join(cells) + ' |')
+    return lines + ['']
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog='pftc-envelope',
@@ -66,11 +106,15 @@ def main(argv=None) -> int:
     parser.add_argument('--output-dir', type=Path, default=Path('reports/envelope'))
     parser.add_argument('--jobs', type=int, default=min(2, os.cpu_count() or 1),
                         help='processes to spread the grid points over (default 2)')
+    parser.add_argument('--scenario', type=Path, default=Path('config/scenarios/scenario1.yaml'),
+                        help='scenario of the Table 2 comparison at each design point '
+                             '(default: the paper\'s Scenario 1)')
     parser.add_argument('-q', '--quiet', action='store_true', help='one line per design')
     args = parser.parse_args(argv)
     if args.jobs < 1:
         parser.error(f'--jobs must be >= 1, got {args.jobs}')
     try:
+        scenario = load_scenario(args.scenario)
         grid = load_flight_grid(args.grid)
         loaded = [load_any_gains(path, grid) for path in args.gains]
         fault_sets = []
@@ -79,7 +123,7 @@ def main(argv=None) -> int:
                 fault_sets.append(load_fault_set(args.fault_set, g.design_model))
             else:
                 fault_sets.append(enumerate_outages(g.design_model, 2))
-    except (ModelError, GainsFileError, FaultSetError, OSError) as exc:
+    except (ModelError, GainsFileError, FaultSetError, ScenarioError, OSError) as exc:
         print(f'pftc-envelope: refused: {exc}', file=sys.stderr)
         return 2
     names = [g.name for g in loaded]
@@ -96,6 +140,7 @@ def main(argv=None) -> int:
           f'm) and every fault case: closed-loop stability and the measured peak-to-peak gain '
           f'from the reference to z_a (the certificate\'s measure, F = 0). A cell reads '
           f'"stable cases / cases, worst gain over the stable cases".', '']
+    compared = []
     for g, fault_set in zip(loaded, fault_sets):
         t0 = time.perf_counter()
         rows = evaluate_envelope(g.gain_at, grid, fault_set,
@@ -120,6 +165,8 @@ def main(argv=None) -> int:
             print('\n'.join(table))
         md += [f'## {g.name}', '', f'{g.payload.get("description", "")}', '', line + '.', '',
                *table, '', f'![{g.name} envelope map]({g.name}.png)', '']
+        compared.append((g, rows, design_point_metrics(g, grid, scenario)))
+    md += comparison(compared, grid, scenario)
     (out / 'envelope.md').write_text('\n'.join(md) + '\n')
     print(f'pftc-envelope: wrote {out / "envelope.md"}')
     return 0

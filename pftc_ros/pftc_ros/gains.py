@@ -32,6 +32,7 @@ from admire_sim_ros.linear_model import LinearModel
 from .augmented import augment
 
 FORMAT = 'pftc-gains/1'
+SCHEDULE_FORMAT = 'pftc-gain-schedule/1'
 
 
 class GainsFileError(ValueError):
@@ -50,8 +51,8 @@ def payload_hash(payload: dict) -> str:
 def write_gains(path, payload: dict) -> Path:
     """Write a gains file atomically (temporary file, then rename) with its payload hash."""
     path = Path(path)
-    if payload.get('format') != FORMAT:
-        raise ValueError(f'payload format must be {FORMAT!r}')
+    if payload.get('format') not in (FORMAT, SCHEDULE_FORMAT):
+        raise ValueError(f'payload format must be {FORMAT!r} or {SCHEDULE_FORMAT!r}')
     payload = dict(payload)
     payload['payload_sha256'] = payload_hash(payload)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -158,8 +159,6 @@ def load_gains(path, model: LinearModel) -> Gains:
 
 
 # --- gain schedules --------------------------------------------------------------------------
-
-SCHEDULE_FORMAT = 'pftc-gain-schedule/1'
 
 
 @dataclass(frozen=True)
