@@ -21,6 +21,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/SurfaceStages.msg"
   "msg/FaultState.msg"
   "msg/FaultList.msg"
+  "msg/FlightCondition.msg"
   "srv/InjectFault.srv"
   "srv/ClearFaults.srv"
   DEPENDENCIES std_msgs

@@ -19,7 +19,7 @@ def _params(**values):
 
 
 def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', plant='linear',
-              timeout=120.0, extra_nodes=()):
+              timeout=120.0, extra_nodes=(), plant_params=None):
     from admire_sim_ros.actuators_node import ActuatorsNode
     from admire_sim_ros.plant_node import PlantNode
     from admire_sim_ros.sensors_node import SensorsNode
@@ -31,12 +31,15 @@ def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', p
         RecorderNode(context=ctx, parameter_overrides=_params(
             record_file=str(tmp_path / 'run.npz'), scenario_file=scenario)),
         ControllerNode(context=ctx, parameter_overrides=_params(
-            gains_file=str(config_dir / 'gains' / gains), model_file=model, scenario_file=scenario)),
+            gains_file=str(config_dir / 'gains' / gains), model_file=model, scenario_file=scenario,
+            grid_file=str(config_dir / 'admire' / 'admire_linear_grid.json'))),
         SensorsNode(context=ctx),
         ActuatorsNode(context=ctx, parameter_overrides=_params(scenario_file=scenario)),
         PlantNode(context=ctx, parameter_overrides=_params(
             plant=plant, model_file=model, duration=duration,
-            aero_schedule_file=str(config_dir / 'admire' / 'aero_schedule.json'))),
+            aero_schedule_file=str(config_dir / 'admire' / 'aero_schedule.json'),
+            grid_file=str(config_dir / 'admire' / 'admire_linear_grid.json'),
+            **(plant_params or {}))),
     ]
     executor = SingleThreadedExecutor(context=ctx)
     for n in nodes:
@@ -70,6 +73,53 @@ def test_lockstep_graph_matches_the_batch_simulator(ctx, config_dir, tmp_path, a
     np.testing.assert_allclose(rec['u_cmd'][:-1], batch.u_cmd[:-1], rtol=0, atol=1e-9)
     assert np.all(rec['effectiveness'][1100, 2:] == 0) and np.all(rec['effectiveness'][900] == 1)
     assert wall < 60
+
+
+def test_scheduled_gains_fly_the_plant_at_an_off_design_point(ctx, config_dir, tmp_path):
+    """The linear plant at Mach 0.6 / 5000 m reports its condition; the controller flies the
+    gain schedule's K there; the lockstep graph equals the batch run with that model and K."""
+    from admire_sim_ros.flight_envelope import load_flight_grid
+    from pftc_ros.gains import load_gain_schedule
+    plant, rec, _ = run_graph(ctx, config_dir, tmp_path, duration=4.0,
+                              gains='pftc_schedule.json',
+                              plant_params={'flight_condition': 'M0.6_h5000'})
+    assert plant.done and plant.k == 400
+    grid = load_flight_grid(config_dir / 'admire' / 'admire_linear_grid.json')
+    schedule = load_gain_schedule(config_dir / 'gains' / 'pftc_schedule.json', grid)
+    K = schedule.gain_at(0.6, 5000.0)
+    assert not np.allclose(K, schedule.gain_at(0.45, 3000.0))
+    s1 = load_scenario(config_dir / 'scenarios' / 'scenario1.yaml').with_changes(duration=4.0)
+    batch = simulate(LinearAircraft(grid.by_name('M0.6_h5000').model), [Run('b', s1, K)])[0]
+    np.testing.assert_allclose(rec['y'], batch.y, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rec['u_cmd'][:-1], batch.u_cmd[:-1], rtol=0, atol=1e-9)
+
+
+def test_flight_condition_outside_the_grid_is_refused(ctx, config_dir):
+    from admire_sim_ros.plant_node import PlantNode
+    from admire_sim_ros.ros_util import ParameterError
+    from pftc_interfaces.msg import FlightCondition
+    from pftc_ros.controller_node import ControllerNode
+    import pytest
+    grid = str(config_dir / 'admire' / 'admire_linear_grid.json')
+    with pytest.raises(ParameterError, match="no grid point named 'M0.9_h3000'; accepted: M0.3_h1000"):
+        PlantNode(context=ctx, parameter_overrides=_params(flight_condition='M0.9_h3000',
+                                                           grid_file=grid))
+    node = ControllerNode(context=ctx, parameter_overrides=_params(
+        gains_file=str(config_dir / 'gains' / 'pftc_schedule.json'), grid_file=grid,
+        model_file=str(config_dir / 'admire' / 'admire_linear.json'),
+        scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml')))
+    try:
+        msg = FlightCondition(mach=0.9, altitude_m=3000.0)
+        node.on_condition(msg)
+        assert node.condition is None                      # refused: no control yet
+        node.on_condition(FlightCondition(mach=0.55, altitude_m=4000.0))
+        assert node.condition == (0.55, 4000.0)
+        K = node.law.K_e.copy()
+        node.on_condition(FlightCondition(mach=float('nan'), altitude_m=4000.0))
+        assert node.condition == (0.55, 4000.0)            # refused: the gain in use kept
+        np.testing.assert_array_equal(node.law.K_e, K)
+    finally:
+        node.destroy_node()
 
 
 def _graph(ctx, config_dir, tmp_path, ns, duration):

@@ -17,15 +17,16 @@ from pathlib import Path
 import numpy as np
 from rclpy.node import Node
 
-from .linear_model import LinearAircraft, load_linear_model, plant_rk4
+from .flight_envelope import load_flight_grid, point_name
+from .linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
 from .ros_util import (ParameterError, PeersReady, aero_state_msg, declare, flight_qos,
-                       period_index, run, set_time)
+                       latched_qos, period_index, run, set_time)
 
 
 class PlantNode(Node):
     def __init__(self, **kwargs):
         super().__init__('plant', **kwargs)
-        from pftc_interfaces.msg import AeroState, SurfaceStages
+        from pftc_interfaces.msg import AeroState, FlightCondition, SurfaceStages
         from rosgraph_msgs.msg import Clock
         self.kind = declare(self, 'plant', 'linear', 'aircraft model: linear (5-state) or sixdof',
                             choices=('linear', 'sixdof'))
@@ -47,11 +48,29 @@ class PlantNode(Node):
         self.wait_for = declare(self, 'wait_for_subscribers', 1, 'start only when this many '
                                 'nodes subscribe to aero_state (sensors, recorder, bridge: '
                                 'nothing recorded is missed)', low=0, high=100)
+        self.grid_file = declare(self, 'grid_file', 'config/admire/admire_linear_grid.json',
+                                 'flight grid JSON (models at 28 flight conditions)')
+        self.condition = declare(self, 'flight_condition', '', 'grid point to fly the linear '
+                                 'plant at, e.g. M0.6_h5000 (empty: model_file)')
         for name, value in (('model_file', self.model_file), ('aero_schedule_file', self.schedule_file)):
             if (name == 'model_file' or self.kind == 'sixdof') and not Path(value).is_file():
                 raise ParameterError(f'parameter {name!r}: file {value!r} not found')
+        if self.condition and self.kind != 'linear':
+            raise ParameterError(f'parameter \'flight_condition\': {self.condition!r} needs the '
+                                 f'linear plant (the 6-DOF flies its own trim)')
+        if self.condition and not Path(self.grid_file).is_file():
+            raise ParameterError(f'parameter \'grid_file\': file {self.grid_file!r} not found')
+        grid_point = None
         if self.kind == 'linear':
-            self.plant = LinearAircraft(load_linear_model(self.model_file))
+            if self.condition:
+                try:
+                    grid_point = load_flight_grid(self.grid_file).by_name(self.condition)
+                except ModelError as exc:
+                    raise ParameterError(f'parameter \'flight_condition\': {exc}') from None
+                model = grid_point.model
+            else:
+                model = load_linear_model(self.model_file)
+            self.plant = LinearAircraft(model)
         else:
             from .sixdof import SixDofAdmire, SixDofAircraft
             self.plant = SixDofAircraft(SixDofAdmire(self.schedule_file))
@@ -67,6 +86,9 @@ class PlantNode(Node):
         self.pub_clock = self.create_publisher(Clock, '/clock', qos) if self.mode == 'lockstep' else None
         self.clock_msg, self.state_msg = Clock(), AeroState()    # reused: publish() serialises
         self.create_subscription(SurfaceStages, 'surface_stages', self.on_stages, qos)
+        self.pub_condition = self.create_publisher(FlightCondition, 'flight_condition',
+                                                   latched_qos())
+        self.pub_condition.publish(self._condition_msg(grid_point))
         self.latest = None
         self.last_publish = 0.0
         self.cycle_s = []                  # wall time from publishing a state to its stages
@@ -78,6 +100,23 @@ class PlantNode(Node):
             self.create_timer(self.period, self.on_wall_step)
         self.get_logger().info(f'{self.kind} plant, {self.mode}, {self.rate:g} Hz, '
                                f'{self.substeps} RK4 substeps')
+
+    def _condition_msg(self, grid_point):
+        from pftc_interfaces.msg import FlightCondition
+        msg = FlightCondition()
+        if grid_point is not None:
+            msg.mach, msg.altitude_m = grid_point.mach, grid_point.altitude_m
+            msg.airspeed_m_s, msg.grid_point = grid_point.airspeed_m_s, grid_point.name
+        else:
+            # the single-point model (or the 6-DOF's trim): Mach 0.45 / 3000 m as the trim
+            # figures of admire_linear.json say (the model's own Mach output is 0.45004)
+            trim = getattr(self.plant, 'model', None)
+            trim = trim.trim if trim is not None else {}
+            msg.mach = float(trim.get('mach', 0.45))
+            msg.altitude_m = float(trim.get('altitude_m', 3000.0))
+            msg.airspeed_m_s = float(trim.get('Vt_mps', 147.86))
+            msg.grid_point = point_name(msg.mach, msg.altitude_m)
+        return msg
 
     def publish(self):
         t = self.k * self.period

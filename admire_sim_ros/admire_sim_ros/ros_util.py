@@ -135,6 +135,14 @@ def flight_qos():
     return QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
+def latched_qos():
+    """QoS of a value published once and kept for late subscribers (the flight condition):
+    reliable, transient local, depth 1."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
 class PeersReady:
     """True once `publisher` has had at least `count` subscriptions for `settle` s of wall time:
     the publisher may see a subscription a moment before that subscriber can receive, and a

@@ -27,19 +27,31 @@ class ControlLaw:
             K = np.broadcast_to(K, (n,) + K.shape)
         if K.ndim != 3 or K.shape[0] != n:
             raise ValueError(f'K must be (m, n+h) or (N, m, n+h) with N = {n}, got {K.shape}')
-        if not np.all(np.isfinite(K)):
-            raise ValueError('K has non-finite entries')
         if anti_windup not in ANTI_WINDUP:
             raise ValueError(f'anti_windup must be one of {ANTI_WINDUP}, got {anti_windup!r}')
         if not period > 0 or not tracking_time > 0:
             raise ValueError('period and tracking_time must be > 0 s')
         self.h = n_outputs
-        self.K_e = np.ascontiguousarray(K[:, :, :n_outputs])
-        self.K_x = np.ascontiguousarray(K[:, :, n_outputs:])
-        self.K_e_pinv = np.linalg.pinv(self.K_e)                 # (N, h, m)
+        self.set_gain(K)
         self.period, self.limit = float(period), float(limit)
         self.anti_windup, self.tracking_time = anti_windup, float(tracking_time)
         self.xi = np.zeros((n, n_outputs))
+
+    def set_gain(self, K):
+        """Replace K (same shape rules as at construction), keeping the integrator state: a
+        scheduled controller moving to a new flight condition."""
+        K = np.asarray(K, dtype=float)
+        if hasattr(self, 'K_e'):
+            shape = self.K_e.shape[:2] + (self.K_e.shape[2] + self.K_x.shape[2],)
+            if K.ndim == 2:
+                K = np.broadcast_to(K, (shape[0],) + K.shape)
+            if K.shape != shape:
+                raise ValueError(f'K must keep its shape {shape[1:]}, got {K.shape[1:]}')
+        if not np.all(np.isfinite(K)):
+            raise ValueError('K has non-finite entries')
+        self.K_e = np.ascontiguousarray(K[:, :, :self.h])
+        self.K_x = np.ascontiguousarray(K[:, :, self.h:])
+        self.K_e_pinv = np.linalg.pinv(self.K_e)                 # (N, h, m)
 
     def step(self, y_ref, x_meas):
         """One sample: returns (u_cmd (N, m), saturated (N, m) bool) and advances xi."""

@@ -8,6 +8,11 @@ in lockstep) publishes the commanded deflections on `surface_commands` (JointSta
 stamp) and its reference on `reference`. The control law is pftc_ros.control_law, as in the batch
 simulator. Watchdog: if no measurement arrives for `watchdog_timeout` s of wall time, it holds
 the last command, reports ERROR on /diagnostics, and resumes when data returns.
+
+A gain schedule (pftc-gain-schedule/1, verified against `grid_file`) is flown on the flight
+condition the plant reports on `flight_condition`: K is interpolated there (the schedule's
+bilinear law) and the node answers no measurement before it knows the condition; a condition
+outside the grid is refused (logged) and the gain in use kept.
 """
 from __future__ import annotations
 
@@ -24,7 +29,10 @@ from admire_sim_ros.ros_util import (ParameterError, PeersReady, aero_state_arra
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
 from .control_law import ControlLaw
-from .gains import GainsFileError, load_gains
+from admire_sim_ros.flight_envelope import load_flight_grid
+from admire_sim_ros.ros_util import latched_qos
+
+from .gains import SCHEDULE_FORMAT, GainsFileError, load_gain_schedule, load_gains
 
 
 class ControllerNode(Node):
@@ -50,24 +58,41 @@ class ControllerNode(Node):
                                         'scenario: the scenario file\'s schedule; topic: the '
                                         'latest reference_command (x alpha, y beta, rad from trim)',
                                         choices=('scenario', 'topic'))
+        grid_file = declare(self, 'grid_file', 'config/admire/admire_linear_grid.json',
+                            'flight grid a gain schedule must have been designed on')
         for name, value in (('gains_file', gains_file), ('model_file', model_file),
                             ('scenario_file', scenario_file)):
             if not Path(value).is_file():
                 raise ParameterError(f'parameter {name!r}: file {value!r} not found')
+        self.schedule = None
         try:
-            self.gains = load_gains(gains_file, load_linear_model(model_file))
+            if _is_schedule(gains_file):
+                if not Path(grid_file).is_file():
+                    raise ParameterError(f'parameter \'grid_file\': file {grid_file!r} not found')
+                self.schedule = load_gain_schedule(gains_file, load_flight_grid(grid_file))
+                dp = self.schedule.payload['design_point']
+                self.gains = self.schedule
+                K0 = self.schedule.gain_at(dp['mach'], dp['altitude_m'])
+            else:
+                self.gains = load_gains(gains_file, load_linear_model(model_file))
+                K0 = self.gains.K
             self.scenario = load_scenario(scenario_file)
         except (GainsFileError, ModelError, ScenarioError) as exc:
             raise ParameterError(str(exc)) from None
         self.period = 1.0 / self.rate
         s = self.scenario
-        self.law = ControlLaw(self.gains.K, self.period, s.actuators.limit, 1,
+        self.law = ControlLaw(K0, self.period, s.actuators.limit, 1,
                               anti_windup=s.anti_windup, tracking_time=s.tracking_time)
         qos = flight_qos()
         self.pub_cmd = self.create_publisher(JointState, 'surface_commands', qos)
         self.pub_ref = self.create_publisher(Vector3Stamped, 'reference', qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(AeroState, 'measured_state', self.on_measurement, qos)
+        self.condition = None          # (mach, altitude_m) the schedule is flying at
+        if self.schedule is not None:
+            from pftc_interfaces.msg import FlightCondition
+            self.create_subscription(FlightCondition, 'flight_condition', self.on_condition,
+                                     latched_qos())
         self.peers = PeersReady(self.pub_cmd, self.wait_for)
         self.commanded = np.zeros(2)
         if self.reference_source == 'topic':
@@ -90,8 +115,10 @@ class ControllerNode(Node):
             self.stale = False
             self.diagnose(0, 'measurements back; control resumed')
         k = period_index(msg.header.stamp, self.period)
-        if self.last_k < 0 and not self.peers():
-            return           # not everyone listens yet; the plant will publish this state again
+        if self.last_k < 0 and (not self.peers() or
+                                (self.schedule is not None and self.condition is None)):
+            return           # not everyone listens yet, or no flight condition for the
+            #                  schedule: the plant will publish this state again
         if k <= self.last_k:
             if self.last_cmd is not None:          # a re-publication: answer it again
                 self.pub_cmd.publish(self.last_cmd)
@@ -113,6 +140,21 @@ class ControllerNode(Node):
         set_time(ref.header.stamp, t)
         ref.vector.x, ref.vector.y = float(r[0, 0]), float(r[0, 1])
         self.pub_ref.publish(ref)
+
+    def on_condition(self, msg):
+        mach, altitude = float(msg.mach), float(msg.altitude_m)
+        try:
+            K = self.schedule.gain_at(mach, altitude)
+        except (ValueError, TypeError) as exc:
+            self.get_logger().error(f'flight condition Mach {mach} / {altitude} m refused: {exc}; '
+                                    f'keeping the gain in use' if self.condition else
+                                    f'flight condition Mach {mach} / {altitude} m refused: {exc}; '
+                                    f'no control until a condition inside the grid arrives')
+            return
+        self.law.set_gain(K)
+        self.condition = (mach, altitude)
+        self.get_logger().info(f'scheduled gain at Mach {mach:g} / {altitude:g} m '
+                               f'({msg.grid_point or "between grid points"})')
 
     def on_reference(self, msg):
         value = np.array([msg.vector.x, msg.vector.y])
@@ -140,6 +182,14 @@ class ControllerNode(Node):
             self.get_logger().warning(message)
         else:
             self.get_logger().info(message)
+
+
+def _is_schedule(path) -> bool:
+    import json
+    try:
+        return json.loads(Path(path).read_text()).get('format') == SCHEDULE_FORMAT
+    except (OSError, ValueError, AttributeError):
+        return False          # load_gains then says what is wrong with the file
 
 
 def main(args=None):

@@ -61,6 +61,9 @@ def write_gains(path, payload: dict) -> Path:
         with os.fdopen(fd, 'w') as f:
             json.dump(payload, f, indent=1, allow_nan=False)
             f.write('\n')
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)       # mkstemp makes it 0600; a gains file is for all
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -1,0 +1,7 @@
+# The flight condition the plant flies at, for a gain-scheduled controller (published once,
+# transient local, by the plant). SI units.
+std_msgs/Header header
+float64 mach               # dimensionless
+float64 altitude_m         # m above sea level
+float64 airspeed_m_s       # true airspeed at trim, m/s
+string grid_point          # name of the flight grid point (e.g. M0.45_h3000), empty if none
