@@ -1,0 +1,395 @@
+"""Issue 11, the fault path: each refusal found on main, as a test.
+
+Out-of-range but well-formed times, fault lists that would kill the actuators, the scenario's
+faults owned by the injector, atomic clearing, a second injector, bursts and bounded audit
+lines, the conflict check's cost with 1,000 faults held, and the injector's clock in realtime
+mode."""
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+VENV_BIN = Path(sys.executable).parent
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO1 = str(ROOT / 'config' / 'scenarios' / 'scenario1.yaml')
+
+
+def _p(**kw):
+    return [Parameter(k, value=v) for k, v in kw.items()]
+
+
+def _injector(ctx, tmp_path=None, **params):
+    from fault_injector_ros.injector_node import InjectorNode
+    base = {'use_sim_time': True, 'claim_wait': 0.0}
+    if tmp_path is not None:
+        base['audit_file'] = str(tmp_path / 'audit.log')
+    base.update(params)
+    return InjectorNode(context=ctx, parameter_overrides=_p(**base))
+
+
+def _inject(node, **fields):
+    from pftc_interfaces.srv import InjectFault
+    fields.setdefault('duration', math.inf)
+    return node.on_inject(InjectFault.Request(**fields), InjectFault.Response())
+
+
+def _clear(node, **fields):
+    from pftc_interfaces.srv import ClearFaults
+    return node.on_clear(ClearFaults.Request(**fields), ClearFaults.Response())
+
+
+def _published(node):
+    """Capture what the injector publishes on fault_commands."""
+    sent = []
+    real = node.pub.publish
+
+    def publish(msg):
+        sent.append([(i, a, t, s, e, v) for i, a, t, s, e, v in zip(
+            msg.ids, msg.actuators, msg.types, msg.start, msg.end, msg.values)])
+        real(msg)
+    node.pub.publish = publish
+    return sent
+
+
+def _fault_list(entries):
+    """A FaultList of (id, actuator, type, start, end, value) entries."""
+    from pftc_interfaces.msg import FaultList
+    msg = FaultList()
+    for i, a, t, s, e, v in entries:
+        msg.ids.append(i)
+        msg.actuators.append(a)
+        msg.types.append(t)
+        msg.start.append(s)
+        msg.end.append(e)
+        msg.values.append(v)
+    return msg
+
+
+# --- times and durations the schedule cannot represent ------------------------------------
+
+@pytest.mark.parametrize('fields, field', [
+    ({'start_now': False, 'start_time': 1e308}, 'start_time'),
+    ({'start_now': True, 'duration': 1.7e308}, 'duration'),
+    ({'start_now': False, 'start_time': 2e6}, 'start_time'),
+    ({'start_now': True, 'duration': 1e7}, 'duration'),
+])
+def test_far_times_and_huge_durations_are_refused_naming_field_and_range(ctx, fields, field):
+    node = _injector(ctx)
+    sent = _published(node)
+    r = _inject(node, actuators=['rc'], type='outage', **fields)
+    assert not r.success and not r.fault_ids
+    assert r.message.startswith(f'{field}:'), r.message
+    assert '1e+06 s' in r.message, r.message            # the accepted range is stated
+    assert sent == []
+    node.destroy_node()
+
+
+def test_actuators_survive_any_fault_list_and_keep_the_last_good_one(ctx):
+    from admire_sim_ros.actuators_node import ActuatorsNode
+    node = ActuatorsNode(context=ctx, parameter_overrides=_p(scenario_file=SCENARIO1))
+    good = [(1, 0, 'outage', 2.0, math.inf, 0.0)]
+    node.on_fault_list(_fault_list(good))
+    held = list(node.schedule.faults[0])
+    assert [(f.actuator, f.type, f.start) for f in held] == [(0, 'outage', 2.0)]
+    bad_lists = [
+        [(1, 0, 'outage', 1e308, math.inf, 0.0)],                  # OverflowError on main
+        [(1, 0, 'outage', 0.0, 1.7e308, 0.0)],
+        [(1, 0, 'outage', float('nan'), math.inf, 0.0)],
+        [(1, 0, 'outage', 3.0, 1.0, 0.0)],                          # ends before it starts
+        [(1, 9, 'outage', 1.0, math.inf, 0.0)],                     # no actuator 9
+        [(1, 0, 'melt', 1.0, math.inf, 0.0)],
+        [(1, 0, 'loss_of_effectiveness', 1.0, math.inf, -1.0)],     # reversed controls
+        [(1, 0, 'hardover', 1.0, math.inf, 2.0)],                   # beyond the limit
+        [(1, 0, 'outage', 1.0, math.inf, 0.5)],                     # an outage takes no value
+        [(1, 0, 'outage', 1.0, math.inf, 0.0), (1, 1, 'outage', 1.0, math.inf, 0.0)],  # ids twice
+        [(1, 0, 'outage', 1.0, math.inf, 0.0), (2, 0, 'stuck', 2.0, 3.0, 0.0)],    # overlap
+    ]
+    for entries in bad_lists:
+        node.on_fault_list(_fault_list(entries))                    # must not raise
+        assert list(node.schedule.faults[0]) == held, entries
+    lengths = _fault_list(good)
+    lengths.types.append('stuck')                                   # arrays of unequal length
+    node.on_fault_list(lengths)
+    assert list(node.schedule.faults[0]) == held
+    assert node.refused_lists == len(bad_lists) + 1
+    node.destroy_node()
+
+
+# --- one owner: the injector holds the scenario's faults ----------------------------------
+
+def test_actuators_apply_only_the_injectors_list_and_start_only_once_they_have_it(ctx):
+    """Given Scenario 1 (elevon outage at 10 s), the actuators apply nothing of their own: an
+    empty list from the injector means no fault at all."""
+    from admire_sim_ros.actuators_node import ActuatorsNode
+    node = ActuatorsNode(context=ctx, parameter_overrides=_p(scenario_file=SCENARIO1))
+    assert list(node.schedule.faults[0]) == []
+    assert not node.have_fault_list
+    node.on_fault_list(_fault_list([]))
+    assert node.have_fault_list and list(node.schedule.faults[0]) == []
+    node.destroy_node()
+
+
+def test_injector_holds_the_scenarios_faults_and_refuses_a_request_that_would_undo_one(ctx):
+    node = _injector(ctx, scenario_file=SCENARIO1)
+    sent = _published(node)
+    held = node.registry.faults
+    assert sorted((f.actuator_name, f.type, f.start, f.end) for f in held.values()) == [
+        (n, 'outage', 10.0, math.inf) for n in ('LIE', 'LOE', 'RIE', 'ROE')]
+    r = _inject(node, actuators=['elevons'], type='loss_of_effectiveness', value=0.5,
+                start_time=12.0, duration=3.0)
+    assert not r.success and r.message.startswith('actuators:'), r.message
+    assert 'scenario' in r.message and 'ROE' in r.message, r.message
+    assert sent == []
+    # before the outage it composes (no overlap); the scenario's own faults cannot be cleared
+    r = _inject(node, actuators=['elevons'], type='loss_of_effectiveness', value=0.5,
+                start_time=5.0, duration=3.0)
+    assert r.success, r.message
+    assert len(sent) == 1 and len(sent[0]) == 8
+    r = _clear(node, fault_ids=[1])
+    assert not r.success and 'scenario' in r.message and len(sent) == 1
+    node.destroy_node()
+
+
+# --- clearing ----------------------------------------------------------------------------
+
+def test_clear_is_atomic_and_all_must_be_explicit(ctx):
+    node = _injector(ctx)
+    sent = _published(node)
+    assert _inject(node, actuators=['rc'], type='outage', start_time=5.0).success
+    assert _inject(node, actuators=['lc'], type='stuck', start_time=5.0).success
+    n = len(sent)
+    for ids in ([1, 1], [1, 99], [99]):
+        r = _clear(node, fault_ids=ids)
+        assert not r.success and r.message.startswith('fault_ids:'), r.message
+        assert sorted(node.registry.faults) == [1, 2] and len(sent) == n      # untouched
+    r = _clear(node, fault_ids=[])
+    assert not r.success and 'all' in r.message and sorted(node.registry.faults) == [1, 2]
+    r = _clear(node, fault_ids=[1])
+    assert r.success and r.cleared == 1 and len(sent) == n + 1 and [e[0] for e in sent[-1]] == [2]
+    r = _clear(node, fault_ids=[2], all=True)
+    assert not r.success                                 # ids and all: ambiguous
+    r = _clear(node, all=True)
+    assert r.success and r.cleared == 1 and sent[-1] == []
+    node.destroy_node()
+
+
+def _cli(*args, timeout=20):
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(200 + (os.getpid() % 30))
+    return subprocess.run([str(VENV_BIN / 'fault-inject'), *args, '--timeout', '0.5'],
+                          capture_output=True, text=True, timeout=timeout, env=env)
+
+
+@pytest.mark.parametrize('args, code, said', [
+    (['--clear', '-1'], 2, "--clear: '-1' is not a fault id"),
+    (['--clear'], 2, '--clear'),
+    (['--clear', '3', 'x'], 2, "--clear: 'x' is not a fault id"),
+    (['rc', 'outage', '--at', '1e308'], 1, '--at: 1e+308 s is beyond the schedule'),
+    (['rc', 'outage', '--now', '--duration', '1.7e308'], 1, '--duration: 1.7e+308 s'),
+    (['rc', 'outage', '--now', '--duration', '0'], 1, '--duration:'),
+    (['rc', 'loss_of_effectiveness', '--value', '-1', '--now'], 1, '--value:'),
+    (['rudder', 'outage', '--now'], 1, "actuators: unknown actuator 'rudder'"),
+])
+def test_cli_refuses_bad_input_before_sending_with_a_clear_message(args, code, said):
+    out = _cli(*args)
+    assert out.returncode == code, (out.stdout, out.stderr)
+    assert 'Traceback' not in out.stderr
+    assert said in out.stdout + out.stderr, (out.stdout, out.stderr)
+    if code == 1:
+        assert 'not sent' in out.stdout + out.stderr
+
+
+# --- bursts, bounded audit lines, the conflict check's cost --------------------------------
+
+def test_a_burst_of_a_thousand_requests_is_answered_and_audited_one_bounded_line_each(
+        ctx, tmp_path):
+    from pftc_interfaces.srv import InjectFault
+    node = _injector(ctx, tmp_path)
+    client_node = rclpy.create_node('burst', context=ctx)
+    client = client_node.create_client(InjectFault, 'inject_fault')
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(client_node)
+    t0 = time.monotonic()
+    while not client.service_is_ready() and time.monotonic() - t0 < 10:
+        ex.spin_once(timeout_sec=0.01)
+    assert client.service_is_ready()
+    names = ['rc', 'lc', 'roe', 'rie', 'lie', 'loe']
+    futures = []
+    for i in range(1000):
+        if i % 10 == 9:        # a malformed one now and then, one of them huge
+            req = InjectFault.Request(actuators=['x' * (1_000_000 if i == 9 else 40)],
+                                      type='outage', start_time=1.0, duration=1.0)
+        else:                  # on each surface a fault per 0.1 s slot: no overlaps
+            req = InjectFault.Request(actuators=[names[i % 6]], type='outage',
+                                      start_time=1.0 + 0.1 * (i // 6), duration=0.05)
+        futures.append(client.call_async(req))
+    t0 = time.monotonic()
+    while not all(f.done() for f in futures) and time.monotonic() - t0 < 60:
+        ex.spin_once(timeout_sec=0.01)
+    answered = [f.result() for f in futures if f.done()]
+    assert len(answered) == 1000
+    accepted = sum(r.success for r in answered)
+    assert accepted == 900 and all(r.message for r in answered)
+    assert all(r.message.startswith('actuators:') for r in answered if not r.success)
+    lines = (tmp_path / 'audit.log').read_text().splitlines()
+    assert len(lines) == 1000
+    assert max(len(line) for line in lines) <= 2000
+    records = [json.loads(line) for line in lines]
+    assert sum(r['outcome'] == 'accepted' for r in records) == 900
+    assert records[9]['outcome'] == 'refused' and records[9]['op'] == 'inject'
+    for n in (node, client_node):
+        ex.remove_node(n)
+        n.destroy_node()
+    ex.shutdown()
+
+
+def test_conflict_check_prunes_ended_faults_and_takes_under_a_millisecond_with_1000_held():
+    from fault_injector_ros.registry import FaultRegistry
+    reg = FaultRegistry(math.radians(25))
+    names = ['rc', 'lc', 'roe', 'rie', 'lie', 'loe']
+    for i in range(1000):
+        r = reg.inject([names[i % 6]], 'outage', 0.0, False, 10.0 + i // 6, 0.5, now=0.0)
+        assert r[0], r[1]
+    assert len(reg.faults) == 1000
+    times = []
+    for j in range(200):                  # half conflict, half fit between two held ones
+        start = 10.0 + (j % 150) + (0.2 if j % 2 else 0.6)
+        t0 = time.perf_counter()
+        r = reg.inject([names[j % 6]], 'stuck', 0.0, False, start, 0.3, now=0.0)
+        times.append(time.perf_counter() - t0)
+        assert r[0] == bool(j % 2 == 0), (j, r[1])
+        if r[0]:
+            reg.clear(list(r[2]), now=0.0)
+    assert np.median(times) < 1e-3 and max(times) < 5e-3, (np.median(times), max(times))
+    # an hour later every fault has ended: the next request prunes them
+    r = reg.inject(['rc'], 'outage', 0.0, True, 0.0, math.inf, now=3600.0)
+    assert r[0] and len(reg.faults) == 1
+
+
+# --- a second injector in the namespace ----------------------------------------------------
+
+def test_a_second_injector_refuses_to_start_and_the_first_keeps_its_faults(tmp_path):
+    """Two processes: the first injector holds a fault; a second started in the same
+    namespace exits with an error and the latched list still holds the fault."""
+    from rclpy.context import Context
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from pftc_interfaces.msg import FaultList
+    from pftc_interfaces.srv import InjectFault
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(200 + (os.getpid() % 30))
+    env['ROS_LOG_DIR'] = str(tmp_path / 'log')
+    args = ['--ros-args', '-r', '__ns:=/two', '-p', 'claim_wait:=3.0']
+    first = subprocess.Popen([str(VENV_BIN / 'fault-injector'), *args], env=env,
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(env['ROS_DOMAIN_ID']))
+    second = None
+    try:
+        node = rclpy.create_node('watch', namespace='two', context=ctx)
+        lists = []
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        node.create_subscription(FaultList, 'fault_commands', lambda m: lists.append(list(m.ids)),
+                                 latched)
+        client = node.create_client(InjectFault, 'inject_fault')
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        assert client.wait_for_service(timeout_sec=20)
+        fut = client.call_async(InjectFault.Request(actuators=['rc'], type='outage',
+                                                    start_now=True, duration=math.inf))
+        t0 = time.monotonic()
+        while not (fut.done() and lists and lists[-1] == [1]) and time.monotonic() - t0 < 10:
+            ex.spin_once(timeout_sec=0.05)
+        assert fut.result().success and lists[-1] == [1]
+        second = subprocess.Popen([str(VENV_BIN / 'fault-injector'), *args], env=env,
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        t0 = time.monotonic()
+        while second.poll() is None and time.monotonic() - t0 < 15:
+            ex.spin_once(timeout_sec=0.05)
+        said = second.communicate(timeout=5)[0]
+        assert second.returncode == 3, said
+        assert 'another fault injector' in said, said
+        for _ in range(20):
+            ex.spin_once(timeout_sec=0.02)
+        assert lists[-1] == [1]                     # nothing wiped
+        assert first.poll() is None                 # and the first still serves
+        fut = client.call_async(InjectFault.Request(actuators=['lc'], type='outage',
+                                                    start_now=True, duration=math.inf))
+        t0 = time.monotonic()
+        while not fut.done() and time.monotonic() - t0 < 10:
+            ex.spin_once(timeout_sec=0.05)
+        assert fut.result().success and list(fut.result().fault_ids) == [2]
+        ex.remove_node(node)
+        node.destroy_node()
+        ex.shutdown()
+    finally:
+        for p in (first, second):
+            if p is not None and p.poll() is None:
+                p.terminate()
+                p.wait(timeout=10)
+        rclpy.shutdown(context=ctx)
+
+
+# --- realtime mode: the injector's clock is its aircraft's -------------------------------
+
+def test_realtime_mode_injector_clock_follows_the_aircraft_and_now_faults_act(ctx, config_dir,
+                                                                               tmp_path):
+    from admire_sim_ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.plant_node import PlantNode
+    from admire_sim_ros.sensors_node import SensorsNode
+    from pftc_ros.controller_node import ControllerNode
+    from pftc_ros.recorder_node import RecorderNode
+    model = str(config_dir / 'admire' / 'admire_linear.json')
+    kw = {'context': ctx, 'namespace': 'rtf'}
+    # every node on sim time as in config/ros/graph.yaml: in realtime mode no /clock comes
+    sim = {'use_sim_time': True}
+    nodes = {
+        'recorder': RecorderNode(**kw, parameter_overrides=_p(
+            record_file=str(tmp_path / 'r.npz'), scenario_file=SCENARIO1, **sim)),
+        'controller': ControllerNode(**kw, parameter_overrides=_p(
+            gains_file=str(config_dir / 'gains' / 'pftc_theorem1.json'), model_file=model,
+            scenario_file=SCENARIO1, **sim)),
+        'sensors': SensorsNode(**kw, parameter_overrides=_p(**sim)),
+        'actuators': ActuatorsNode(**kw, parameter_overrides=_p(scenario_file=SCENARIO1, **sim)),
+        'injector': _injector(ctx, namespace='rtf'),
+        'plant': PlantNode(**kw, parameter_overrides=_p(model_file=model, duration=2.5,
+                                                        linger=0.0, mode='realtime')),
+    }
+    ex = SingleThreadedExecutor(context=ctx)
+    for n in nodes.values():
+        ex.add_node(n)
+    plant, injector = nodes['plant'], nodes['injector']
+    t0 = time.monotonic()
+    while plant.k < 100 and time.monotonic() - t0 < 20:
+        ex.spin_once(timeout_sec=0.01)
+    assert plant.k >= 100
+    assert abs(injector.now() - plant.k * 0.01) <= 0.05, (injector.now(), plant.k)
+    r = _inject(injector, actuators=['rc'], type='outage', start_now=True, duration=0.5)
+    assert r.success, r.message
+    k_inject = plant.k
+    r = _inject(injector, actuators=['lc'], type='outage', start_time=0.5, duration=5.0)
+    assert not r.success and 'past' in r.message           # 0.5 s is behind the aircraft
+    while not plant.done and time.monotonic() - t0 < 20:
+        ex.spin_once(timeout_sec=0.01)
+    for _ in range(20):
+        ex.spin_once(timeout_sec=0.01)
+    rec = nodes['recorder'].arrays()
+    eff = rec['effectiveness'][:, 0]
+    off = np.flatnonzero(eff == 0.0)
+    assert off.size >= 45, off                    # about 0.5 s of outage...
+    assert k_inject - 5 <= off[0] <= k_inject + 10, (off[0], k_inject)    # ...from the request
+    assert eff[-1] == 1.0
+    for n in nodes.values():
+        ex.remove_node(n)
+        n.destroy_node()
+    ex.shutdown()
