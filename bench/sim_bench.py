@@ -22,7 +22,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / 'admire_sim_ros'), str(ROOT / 'pftc_ros')]
 
-from admire_sim_ros.actuators import make_faults  # noqa: E402
+from admire_sim_ros.actuators import validate_fault  # noqa: E402
 from admire_sim_ros.linear_model import LinearAircraft, load_linear_model  # noqa: E402
 from pftc_ros.gains import load_gains  # noqa: E402
 from admire_sim_ros.scenario import FRealisation, Step, load_scenario  # noqa: E402
@@ -35,10 +35,10 @@ def batch_runs(s2, gains, n, rng):
     for i in range(n):
         actuators = rng.choice(['elevons', 'canards', 'rc', 'lc', 'roe', 'rie', 'lie', 'loe'])
         if rng.random() < 0.5:
-            faults = make_faults(str(actuators), 'outage', float(rng.uniform(5, 15)))
+            faults = validate_fault(str(actuators), 'outage', float(rng.uniform(5, 15)))
         else:
-            faults = make_faults(str(actuators), 'loss_of_effectiveness',
-                                 float(rng.uniform(5, 15)), value=float(rng.uniform(0, 0.9)))
+            faults = validate_fault(str(actuators), 'loss_of_effectiveness',
+                                    float(rng.uniform(5, 15)), value=float(rng.uniform(0, 0.9)))
         refs = (Step(0, 1.0, math.radians(rng.uniform(-3, 6))),
                 Step(1, 1.0, math.radians(rng.uniform(-2, 2))))
         F = rng.standard_normal((2, 2))

@@ -13,7 +13,7 @@ def test_paper_scenarios(config_dir):
     assert s1.duration == 20.0 and s1.n_steps == 2000 and s1.period == 0.01
     assert s1.step_time == 1.0 and s1.failure_time == 10.0
     assert sorted(f.actuator_name for f in s1.faults) == ['LIE', 'LOE', 'RIE', 'ROE']
-    assert all(f.type == 'outage' and f.duration is None for f in s1.faults)
+    assert all(f.type == 'outage' and f.duration == math.inf for f in s1.faults)
     ref = s1.reference([0.5, 1.0, 19.0])
     assert ref[0].tolist() == [0, 0]
     assert ref[2] == pytest.approx([math.radians(5), math.radians(1)])
@@ -42,18 +42,24 @@ def _load(tmp_path, **changes):
 
 @pytest.mark.parametrize('changes, field, message', [
     ({'faults': [{'actuators': 'rudder', 'type': 'outage', 'start': 1.0}]},
-     r'faults\[0\]', "unknown actuator 'rudder'; accepted: rc, lc, roe, rie, lie, loe"),
+     r'faults\[0\].actuators', "unknown actuator 'rudder'; accepted: rc, lc, roe, rie, lie, loe"),
     ({'faults': [{'actuators': 'rc', 'type': 'melt', 'start': 1.0}]},
-     r'faults\[0\]', "unknown fault type 'melt'; accepted: outage, loss_of_effectiveness"),
+     r'faults\[0\].type', "unknown fault type 'melt'; accepted: outage, loss_of_effectiveness"),
     ({'faults': [{'actuators': 'rc', 'type': 'loss_of_effectiveness', 'start': 1.0, 'value': 1.5}]},
-     r'faults\[0\]', r'remaining effectiveness, in \[0, 1\)'),
+     r'faults\[0\].value', r'remaining effectiveness, in \[0, 1\)'),
     ({'faults': [{'actuators': 'rc', 'type': 'hardover', 'start': 1.0, 'value_deg': 40}]},
-     r'faults\[0\]', 'hardover value must be a deflection within'),
+     r'faults\[0\].value', 'hardover value must be a deflection within'),
     ({'faults': [{'actuators': 'rc', 'type': 'outage', 'start': 9.0}]},
      r'faults\[0\].start', r'after the end of the run \(5.0 s\)'),
     ({'faults': [{'actuators': 'rc', 'type': 'outage', 'start': 1.0},
                  {'actuators': 'canards', 'type': 'stuck', 'start': 2.0}]},
      'faults', 'conflicting faults on RC'),
+    ({'faults': [{'actuators': 'rc', 'type': 'outage', 'start': 1e308}]},
+     r'faults\[0\].start', r'beyond the schedule: a start time must be within \[0, 1e\+06 s\]'),
+    ({'faults': [{'actuators': 'rc', 'type': 'outage', 'start': 1.0, 'duration': 1.7e308}]},
+     r'faults\[0\].duration', r'outside \(0, 1e\+06 s\]'),
+    ({'faults': [{'actuators': 'rc', 'type': 'outage', 'start': 1.0, 'duration': 0}]},
+     r'faults\[0\].duration', 'a permanent fault has duration inf'),
     ({'faults': [{'actuators': 'rc', 'type': 'outage'}]},
      r'faults\[0\]', r"missing field\(s\) \['start'\]"),
     ({'references': [{'output': 'gamma', 'start': 1.0, 'value': 0.1}]},

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from admire_sim_ros.actuators import make_faults
+from admire_sim_ros.actuators import validate_fault
 from admire_sim_ros.linear_model import LinearAircraft
 from admire_sim_ros.sensors import SensorParams, Sensors
 from pftc_ros.gains import load_gains
@@ -156,10 +156,10 @@ def _with_faults(s1, *faults):
 def test_fault_types_act_on_the_delivered_deflection(admire, s1, gains):
     lim = s1.actuators.limit
     cases = {
-        'outage': make_faults('rc', 'outage', 5.0),
-        'loe': make_faults('lc', 'loss_of_effectiveness', 5.0, value=0.4),
-        'stuck': make_faults('roe', 'stuck', 5.0, duration=3.0),
-        'hardover': make_faults('loe', 'hardover', 5.0, value=math.radians(10.0), limit=lim),
+        'outage': validate_fault('rc', 'outage', 5.0),
+        'loe': validate_fault('lc', 'loss_of_effectiveness', 5.0, value=0.4),
+        'stuck': validate_fault('roe', 'stuck', 5.0, duration=3.0),
+        'hardover': validate_fault('loe', 'hardover', 5.0, value=math.radians(10.0), limit=lim),
     }
     runs = [Run(k, _with_faults(s1, f), gains['pftc_theorem1']) for k, f in cases.items()]
     res = {r.name: r for r in simulate(LinearAircraft(admire), runs)}

@@ -15,8 +15,9 @@ failure injection and JSBSim's fail_zero / fail_stuck / fail_hardover):
     hardover               the surface is driven to `value` (rad, within the limit) whatever the
                            command (through its lag)
 
-A fault starts at `start` (s) and lasts `duration` (s) or for good (None). Faults take effect at
-the first control period that starts at or after their start time.
+A fault starts at `start` (s) and lasts `duration` (s) or for good (PERMANENT, +inf). Faults take
+effect at the first control period that starts at or after their start time. validate_fault is
+the one check of a fault, whoever asks for it.
 """
 from __future__ import annotations
 
@@ -41,8 +42,41 @@ ACTUATOR_GROUPS = {
 }
 
 
+#: The largest start time and the largest finite duration (s) a fault may have. The schedule
+#: counts control periods in integers from these; 1e6 s (11.6 days) is beyond any run here, and
+#: 1e308 is not a time.
+MAX_FAULT_TIME = 1e6
+#: The duration of a fault that lasts for good: +inf, in the core and on the wire (FaultList end
+#: = +inf, InjectFault duration = +inf); a scenario file omits `duration` (or writes .inf).
+PERMANENT = math.inf
+#: Types that take a value (loss_of_effectiveness: remaining effectiveness; hardover: rad).
+VALUED_TYPES = ('loss_of_effectiveness', 'hardover')
+#: Bounds on what a request may carry (longer input is refused, and echoed truncated).
+MAX_NAMES = 16
+MAX_NAME_LENGTH = 32
+#: The most faults one run holds (the injector's book, a fault list).
+MAX_FAULTS = 2000
+
+
+def shorten(value, length: int = 40) -> str:
+    """repr(value) cut to `length` characters, for echoing untrusted input in a message."""
+    text = repr(value)
+    return text if len(text) <= length else text[:length - 3] + '...'
+
+
 class FaultSpecError(ValueError):
-    """A fault description that cannot be applied, naming the field and what is accepted."""
+    """A fault description that cannot be applied. `field` names it (actuators, type, value,
+    start, duration, or a caller's own prefix), `reason` says what is accepted; str() is
+    'field: reason'."""
+
+    def __init__(self, field: str, reason: str):
+        self.field, self.reason = field, reason
+        super().__init__(f'{field}: {reason}')
+
+    def renamed(self, names: dict | None = None, prefix: str = '') -> 'FaultSpecError':
+        """The same error under a caller's name for the field (e.g. start -> start_time)."""
+        field = (names or {}).get(self.field, self.field)
+        return FaultSpecError(prefix + field, self.reason)
 
 
 @dataclass(frozen=True)
@@ -70,14 +104,20 @@ def resolve_actuators(names) -> tuple:
     if isinstance(names, str):
         names = [names]
     if not isinstance(names, (list, tuple)) or not names:
-        raise FaultSpecError(f'actuators must be a name or a list of names, got {names!r}')
+        raise FaultSpecError('actuators', f'a name or a list of names is expected, got '
+                                          f'{shorten(names)}')
+    if len(names) > MAX_NAMES:
+        raise FaultSpecError('actuators', f'at most {MAX_NAMES} names, got {len(names)}')
     lookup = {n.lower(): (n,) for n in INPUT_NAMES}
     lookup.update(ACTUATOR_GROUPS)
     out = []
     for name in names:
-        key = str(name).strip().lower()
+        if not isinstance(name, str) or len(name) > MAX_NAME_LENGTH:
+            raise FaultSpecError('actuators', f'a name of at most {MAX_NAME_LENGTH} characters '
+                                              f'is expected, got {shorten(name)}')
+        key = name.strip().lower()
         if key not in lookup:
-            raise FaultSpecError(f'unknown actuator {name!r}; accepted: '
+            raise FaultSpecError('actuators', f'unknown actuator {shorten(name)}; accepted: '
                                  f'{", ".join(n.lower() for n in INPUT_NAMES)} or a group '
                                  f'({", ".join(ACTUATOR_GROUPS)})')
         for n in lookup[key]:
@@ -89,17 +129,18 @@ def resolve_actuators(names) -> tuple:
 
 @dataclass(frozen=True)
 class ActuatorFault:
-    """One fault on one actuator (index into INPUT_NAMES)."""
+    """One fault on one actuator (index into INPUT_NAMES); duration PERMANENT (+inf) for good,
+    value None for the types that take none. Build them with validate_fault."""
 
     actuator: int
     type: str
     start: float
-    duration: float | None = None
+    duration: float = PERMANENT
     value: float | None = None
 
     @property
     def end(self) -> float:
-        return math.inf if self.duration is None else self.start + self.duration
+        return self.start + self.duration
 
     @property
     def actuator_name(self) -> str:
@@ -109,49 +150,74 @@ class ActuatorFault:
         return self.actuator == other.actuator and self.start < other.end and other.start < self.end
 
 
-def make_faults(actuators, type, start, duration=None, value=None, *,
-                limit=math.radians(25.0), now=0.0) -> tuple:
-    """Validated ActuatorFaults for one request over one or more actuators.
+def _number(value) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float))
 
-    Raises FaultSpecError naming the field: unknown actuator or type, a value missing, NaN or
-    out of range for the type, a negative duration, a start before `now`.
+
+def validate_fault(actuators, type, start, duration=PERMANENT, value=None, *,
+                   limit=math.radians(25.0), now=None) -> tuple:
+    """The one validator of a fault request: the CLI, the injection service, the scenario loader
+    and the actuators (on every fault list they receive) call it. Returns one ActuatorFault per
+    actuator named; raises FaultSpecError with the failing field (actuators, type, start,
+    duration, value) and what is accepted:
+
+    - actuators: names or groups (resolve_actuators), at most MAX_NAMES of MAX_NAME_LENGTH chars;
+    - type: one of FAULT_TYPES;
+    - start: finite, in [0, MAX_FAULT_TIME] s, and not before `now` (when given);
+    - duration: in (0, MAX_FAULT_TIME] s, or PERMANENT (+inf);
+    - value: loss_of_effectiveness in [0, 1), hardover within +-limit rad (limit None: +-pi/2,
+      the widest a scenario allows, for a caller that does not know the actuators' limit);
+      the other types take none (None, or 0, the wire's "no value").
     """
     idx = resolve_actuators(actuators)
-    if type not in FAULT_TYPES:
-        raise FaultSpecError(f'unknown fault type {type!r}; accepted: {", ".join(FAULT_TYPES)}')
-    if isinstance(start, bool) or not isinstance(start, (int, float)) or not math.isfinite(start):
-        raise FaultSpecError(f'start must be a finite time in s, got {start!r}')
-    if start < now:
-        raise FaultSpecError(f'start {start} s is in the past (now {now} s)')
-    if duration is not None and (isinstance(duration, bool) or
-                                 not isinstance(duration, (int, float)) or
-                                 not math.isfinite(duration) or duration <= 0):
-        raise FaultSpecError(f'duration must be a finite time > 0 s (or absent for a permanent '
-                             f'fault), got {duration!r}')
-    if type in ('loss_of_effectiveness', 'hardover'):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise FaultSpecError(f'a {type} fault needs a finite value, got {value!r}')
+    if not isinstance(type, str) or type not in FAULT_TYPES:
+        raise FaultSpecError('type', f'unknown fault type {shorten(type)}; accepted: '
+                                     f'{", ".join(FAULT_TYPES)}')
+    if not _number(start) or not math.isfinite(start):
+        raise FaultSpecError('start', f'a finite time in s is expected, got {shorten(start)}')
+    if not 0 <= start <= MAX_FAULT_TIME:
+        raise FaultSpecError('start', f'{start:g} s is beyond the schedule: a start time must be '
+                                      f'within [0, {MAX_FAULT_TIME:g} s]')
+    if now is not None and start < now:
+        raise FaultSpecError('start', f'{start:g} s is in the past (now {now:.3f} s)')
+    if not _number(duration) or math.isnan(duration):
+        raise FaultSpecError('duration', f'a time in s is expected, got {shorten(duration)}')
+    if duration != PERMANENT and not 0 < duration <= MAX_FAULT_TIME:
+        raise FaultSpecError('duration', f'{duration:g} s is outside (0, {MAX_FAULT_TIME:g} s]; '
+                                         f'a permanent fault has duration inf')
+    if type in VALUED_TYPES:
+        if not _number(value) or not math.isfinite(value):
+            raise FaultSpecError('value', f'a {type} fault needs a finite value, got '
+                                          f'{shorten(value)}')
         if type == 'loss_of_effectiveness' and not 0 <= value < 1:
-            raise FaultSpecError(f'loss_of_effectiveness value is the remaining effectiveness, in '
-                                 f'[0, 1), got {value}')
-        if type == 'hardover' and abs(value) > limit:
-            raise FaultSpecError(f'hardover value must be a deflection within +-{limit:.4f} rad '
-                                 f'(+-{math.degrees(limit):.1f} deg), got {value} rad')
-    elif value is not None:
-        raise FaultSpecError(f'a {type} fault takes no value, got {value!r}')
-    return tuple(ActuatorFault(i, type, float(start), None if duration is None else float(duration),
-                               None if value is None else float(value)) for i in idx)
+            raise FaultSpecError('value', f'loss_of_effectiveness value is the remaining '
+                                          f'effectiveness, in [0, 1), got {value:g}')
+        bound = math.pi / 2 if limit is None else limit
+        if type == 'hardover' and abs(value) > bound:
+            raise FaultSpecError('value', f'hardover value must be a deflection within '
+                                          f'+-{bound:.4f} rad (+-{math.degrees(bound):.1f} deg), '
+                                          f'got {value:g} rad')
+        value = float(value)
+    elif value is None or (_number(value) and value == 0):
+        value = None
+    else:
+        raise FaultSpecError('value', f'a {type} fault takes no value (give 0), got '
+                                      f'{shorten(value)}')
+    return tuple(ActuatorFault(i, type, float(start), float(duration), value) for i in idx)
 
 
 def check_conflicts(faults) -> None:
-    """Refuse two faults on the same actuator at overlapping times."""
-    faults = list(faults)
-    for a in range(len(faults)):
-        for b in range(a + 1, len(faults)):
-            if faults[a].overlaps(faults[b]):
-                fa, fb = faults[a], faults[b]
-                raise FaultSpecError(f'conflicting faults on {fa.actuator_name}: {fa.type} from '
-                                     f'{fa.start} s and {fb.type} from {fb.start} s overlap')
+    """Refuse two faults on the same actuator at overlapping times (sorted per actuator: each
+    fault is compared with its neighbour only)."""
+    last = {}
+    for f in sorted(faults, key=lambda f: (f.actuator, f.start, f.end)):
+        prev = last.get(f.actuator)
+        if prev is not None and prev.end > f.start:
+            raise FaultSpecError('actuators', f'conflicting faults on {f.actuator_name}: '
+                                 f'{prev.type} from {prev.start:g} s and {f.type} from '
+                                 f'{f.start:g} s overlap')
+        if prev is None or f.end > prev.end:
+            last[f.actuator] = f
 
 
 class FaultState:

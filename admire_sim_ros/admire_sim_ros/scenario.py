@@ -12,8 +12,8 @@ file by hand) which are converted on load.
     references:                    # steps of the outputs away from trim
       - {output: alpha, start: 1.0, value_deg: 5.0}
       - {output: beta, start: 1.0, value_deg: 1.0}
-    faults:                        # see admire_sim_ros.actuators
-      - {actuators: elevons, type: outage, start: 10.0}
+    faults:                        # see admire_sim_ros.actuators.validate_fault
+      - {actuators: elevons, type: outage, start: 10.0}   # no duration (or .inf): permanent
     actuators: {time_constant: 0.05, limit_deg: 25.0, rate_limit_deg_s: null}
     sensors: {noise_std: [5 values], bias: [5 values], delay_steps: 0, seed: 0}
     controller: {anti_windup: back_calculation, tracking_time: 0.5}
@@ -29,7 +29,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from .actuators import ActuatorParams, FaultSpecError, check_conflicts, make_faults
+from .actuators import (PERMANENT, ActuatorParams, FaultSpecError, check_conflicts,
+                        validate_fault)
 from .files import read_document
 from .linear_model import OUTPUT_NAMES, Uncertainty
 from .sensors import SensorParams
@@ -249,17 +250,18 @@ def load_scenario(path) -> Scenario:
         if 'value_deg' in spec:
             value = r.angle(spec, 'value', where)
         try:
-            new = make_faults(spec['actuators'], spec['type'], spec['start'],
-                              spec.get('duration'), value, limit=actuators.limit)
+            new = validate_fault(spec['actuators'], spec['type'], spec['start'],
+                                 spec.get('duration', PERMANENT), value, limit=actuators.limit,
+                                 now=0.0)
         except FaultSpecError as exc:
-            r.fail(where, str(exc))
+            r.fail(f'{where}.{exc.field}', exc.reason)
         if new[0].start > duration:
             r.fail(f'{where}.start', f'{new[0].start} s is after the end of the run ({duration} s)')
         faults.extend(new)
     try:
         check_conflicts(faults)
     except FaultSpecError as exc:
-        r.fail('faults', str(exc))
+        r.fail('faults', exc.reason)
 
     sen = r.mapping(data.get('sensors', {}) or {}, 'sensors',
                     {'noise_std', 'bias', 'delay_steps', 'seed'})
