@@ -1,12 +1,17 @@
 """admire-actuators: the six control-surface actuators and their faults as a ROS 2 node.
 
 Commands in (sensor_msgs/JointState on `surface_commands`, rad), for each control period: the
-faults active at that period are switched (scheduled from the scenario file, and, when the
-fault-injection service exists, from `fault_state`), the lag 1/(tau s + 1) with the +-limit
-(and rate limit) is integrated over the period, and the effective deflections at the RK4 stages
-go to the plant (`surface_stages`); the surface positions go out on `surface_positions` and the
-active faults on `fault_state`. The physics is admire_sim_ros.actuators, as in the batch
-simulator.
+faults active at that period are switched, the lag 1/(tau s + 1) with the +-limit (and rate
+limit) is integrated over the period, and the effective deflections at the RK4 stages go to the
+plant (`surface_stages`); the surface positions go out on `surface_positions` and the active
+faults on `fault_state`. The physics is admire_sim_ros.actuators, as in the batch simulator.
+
+Faults: the node applies only the list the fault injector publishes on `fault_commands` (the
+injector owns every fault of a run, the scenario file's included; the scenario file here gives
+the actuator model only). Every list is decoded and checked with the same validator as a
+request (faults_from_fault_list); a list that fails is refused and logged, and the last good
+list stays in force. With wait_for_fault_list (default) the first command is answered only once
+a list has arrived, so a scheduled fault is never missed.
 """
 from __future__ import annotations
 
@@ -16,10 +21,10 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from .actuators import FaultSchedule, FaultState, actuator_stages
+from .actuators import FaultSchedule, FaultSpecError, FaultState, actuator_stages
 from .scenario import ScenarioError, load_scenario
-from .ros_util import (ParameterError, PeersReady, declare, flight_qos, from_time, joint_state,
-                       period_index, run, surfaces_from_joint_state)
+from .ros_util import (ParameterError, PeersReady, declare, faults_from_fault_list, flight_qos,
+                       from_time, joint_state, period_index, run, surfaces_from_joint_state)
 
 
 class ActuatorsNode(Node):
@@ -28,11 +33,12 @@ class ActuatorsNode(Node):
         from pftc_interfaces.msg import FaultState as FaultStateMsg, SurfaceStages
         from sensor_msgs.msg import JointState
         self.scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
-                                     'scenario YAML: actuator model and scheduled faults')
+                                     'scenario YAML: the actuator model (its faults reach this '
+                                     'node through the fault injector)')
         self.rate = declare(self, 'control_rate', 100.0, 'control rate, Hz', low=1.0, high=10000.0)
         self.substeps = declare(self, 'substeps', 2, 'RK4 steps per control period', low=1, high=1000)
-        self.use_schedule = declare(self, 'scheduled_faults', True,
-                                    'apply the faults the scenario file schedules')
+        self.wait_for_list = declare(self, 'wait_for_fault_list', True, 'answer the first '
+                                     'command only once the fault injector\'s list has arrived')
         self.wait_for = declare(self, 'wait_for_subscribers', 0, 'answer the first command only '
                                 'when this many nodes subscribe to surface_positions',
                                 low=0, high=100)
@@ -44,7 +50,9 @@ class ActuatorsNode(Node):
             raise ParameterError(f'parameter scenario_file: {exc}') from None
         self.params = scenario.actuators
         self.period = 1.0 / self.rate
-        self.schedule = FaultSchedule([scenario.faults if self.use_schedule else ()], self.period)
+        self.schedule = FaultSchedule([()], self.period)
+        self.have_fault_list = False
+        self.refused_lists = 0
         self.faults = FaultState(1)
         self.delta = np.zeros((1, 6))
         self.last_k = -1
@@ -60,30 +68,29 @@ class ActuatorsNode(Node):
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.create_subscription(FaultList, 'fault_commands', self.on_fault_list, latched)
-        self.scheduled = list(scenario.faults) if self.use_schedule else []
         self.stages_msg, self.positions_msg, self.faults_msg = (SurfaceStages(), JointState(),
                                                                  FaultStateMsg())
 
     def on_fault_list(self, msg):
-        """The fault injector's faults (with the scenario's, if scheduled_faults): they act from
-        the next control period on, each at the first period at or after its start."""
-        from .actuators import FAULT_TYPES, ActuatorFault
-        n = len(msg.ids)
-        if not all(len(a) == n for a in (msg.actuators, msg.types, msg.start, msg.end, msg.values)):
-            self.get_logger().error('fault_commands with arrays of different lengths: ignored')
+        """The fault injector's list, in force from the next control period on (each fault at
+        the first period at or after its start). A list that does not pass the validator is
+        refused, logged and counted; the one in force stays."""
+        try:
+            faults = faults_from_fault_list(msg, self.params.limit)
+        except FaultSpecError as exc:
+            self.refused_lists += 1
+            self.get_logger().error(f'fault_commands refused ({exc}); the '
+                                    f'{len(self.schedule.faults[0])} fault(s) in force stay')
             return
-        injected = []
-        for a, t, s0, s1, v in zip(msg.actuators, msg.types, msg.start, msg.end, msg.values):
-            if t not in FAULT_TYPES or not 0 <= a < 6:
-                self.get_logger().error(f'fault_commands entry ({a}, {t!r}) not understood: ignored')
-                return
-            injected.append(ActuatorFault(int(a), t, float(s0),
-                                          None if s1 == float('inf') else float(s1) - float(s0),
-                                          float(v) if t in ('loss_of_effectiveness', 'hardover')
-                                          else None))
-        self.schedule.set_faults(0, self.scheduled + injected, self.faults, self.delta,
+        except Exception as exc:                     # never let a message take the node down
+            self.refused_lists += 1
+            self.get_logger().error(f'fault_commands not understood ({type(exc).__name__}: '
+                                    f'{str(exc)[:200]}); the faults in force stay')
+            return
+        self.schedule.set_faults(0, list(faults.values()), self.faults, self.delta,
                                  self.last_k + 1)
-        self.get_logger().info(f'{len(injected)} injected fault(s) in force from period '
+        self.have_fault_list = True
+        self.get_logger().info(f'{len(faults)} fault(s) from the injector in force from period '
                                f'{self.last_k + 1}')
 
     def on_command(self, msg):
@@ -93,8 +100,9 @@ class ActuatorsNode(Node):
             self.get_logger().error(f'surface command refused: {exc}')
             return
         k = period_index(msg.header.stamp, self.period)
-        if self.last_k < 0 and not (self.peers_positions() and self.peers_stages()):
-            return           # not everyone listens yet; the command will come again
+        if self.last_k < 0 and not (self.peers_positions() and self.peers_stages() and
+                                    (self.have_fault_list or not self.wait_for_list)):
+            return           # not everyone listens yet, or no fault list; the command comes again
         if k <= self.last_k:
             return                                  # this period is done already
         for j in range(self.last_k + 1, k + 1):

@@ -9,6 +9,7 @@ Topics (all SI units and radians, REP 103):
     surface_positions  sensor_msgs/JointState           actuators -> recorder, viz (position)
     fault_state        pftc_interfaces/FaultState       actuators -> recorder, viz
     reference          geometry_msgs/Vector3Stamped     controller -> recorder, viz (x alpha, y beta, rad from trim)
+    fault_commands     pftc_interfaces/FaultList        fault injector -> actuators (fault_list_msg)
     /clock             rosgraph_msgs/Clock              plant, in lockstep mode
 """
 from __future__ import annotations
@@ -127,6 +128,53 @@ def surfaces_from_joint_state(msg) -> np.ndarray:
     return values
 
 
+def fault_list_msg(faults: dict, t: float, out=None):
+    """Encode the injector's faults {id: ActuatorFault} as a pftc_interfaces/FaultList stamped
+    t: parallel arrays; end = start + duration (+inf for a permanent fault); values 0 for the
+    types that take none. faults_from_fault_list is its inverse."""
+    from pftc_interfaces.msg import FaultList
+    msg = FaultList() if out is None else out
+    set_time(msg.header.stamp, t)
+    items = sorted(faults.items())
+    msg.ids = [int(i) for i, _ in items]
+    msg.actuators = [f.actuator for _, f in items]
+    msg.types = [f.type for _, f in items]
+    msg.start = [f.start for _, f in items]
+    msg.end = [f.end for _, f in items]
+    msg.values = [0.0 if f.value is None else f.value for _, f in items]
+    return msg
+
+
+def faults_from_fault_list(msg, limit: float) -> dict:
+    """Decode a FaultList into {id: ActuatorFault}, every entry checked by validate_fault (the
+    same check as a request: a list that would crash or reverse the actuators is refused) and
+    the whole list for unique ids and no overlap. Raises FaultSpecError naming the entry and
+    field (e.g. 'entries[3].start')."""
+    from .actuators import (MAX_FAULTS, PERMANENT, FaultSpecError, check_conflicts,
+                            validate_fault)
+    n = len(msg.ids)
+    if n > MAX_FAULTS:
+        raise FaultSpecError('ids', f'{n} faults; at most {MAX_FAULTS}')
+    lengths = {k: len(getattr(msg, k)) for k in ('actuators', 'types', 'start', 'end', 'values')}
+    if any(v != n for v in lengths.values()):
+        raise FaultSpecError('ids', f'{n} ids but arrays of lengths {lengths}')
+    faults = {}
+    for j, (i, a, t, s0, s1, v) in enumerate(zip(msg.ids, msg.actuators, msg.types, msg.start,
+                                                 msg.end, msg.values)):
+        if i in faults:
+            raise FaultSpecError(f'entries[{j}].id', f'id {i} given twice')
+        if not 0 <= a < len(INPUT_NAMES):
+            raise FaultSpecError(f'entries[{j}].actuator', f'index {a} outside 0 ... '
+                                                           f'{len(INPUT_NAMES) - 1}')
+        duration = PERMANENT if s1 == PERMANENT else s1 - s0
+        try:
+            faults[i], = validate_fault([INPUT_NAMES[a]], t, s0, duration, v, limit=limit)
+        except FaultSpecError as exc:
+            raise exc.renamed(prefix=f'entries[{j}].') from None
+    check_conflicts(faults.values())
+    return faults
+
+
 def flight_qos():
     """QoS of every flight topic: reliable, keeping the last 1,000 samples (10 s at 100 Hz) on
     both sides, so that a listener that falls behind for a while (the recorder, the viz bridge on
@@ -178,7 +226,8 @@ def subscribe_flight(node):
 
 def run(node_factory, args=None, drain=False):
     """init, build the node (a ParameterError is printed and exits 2), spin, shut down cleanly
-    on Ctrl-C / SIGTERM / the node's own request (node.done).
+    on Ctrl-C / SIGTERM / the node's own request (node.done; the exit status is then the
+    node's exit_status, 0 if it has none).
 
     node_factory may also be a list of factories: the nodes are built in that order into one
     process and spun on one executor (manual composition; they still talk over topics), and the
@@ -249,10 +298,12 @@ def run(node_factory, args=None, drain=False):
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    # a node that ended the process for a reason of its own says so by its exit_status
+    return max((getattr(n, 'exit_status', 0) for n in nodes), default=0)
 
 
 __all__ = ['STATE_NAMES', 'SURFACE_JOINTS', 'ParameterError', 'declare', 'to_time', 'set_time',
            'from_time',
            'period_index', 'aero_state_msg', 'aero_state_array', 'joint_state',
-           'surfaces_from_joint_state', 'flight_qos', 'PeersReady', 'subscribe_flight', 'run']
+           'surfaces_from_joint_state', 'fault_list_msg', 'faults_from_fault_list', 'flight_qos',
+           'PeersReady', 'subscribe_flight', 'run']
