@@ -14,44 +14,49 @@ from fault_injector_ros.registry import FaultRegistry
 LIM = math.radians(25)
 
 
+INF = math.inf
+
+
 def test_registry_accepts_a_valid_request_and_refuses_bad_ones_naming_the_field():
     reg = FaultRegistry(LIM)
-    ok, msg, ids = reg.inject(['elevons'], 'outage', 0.0, False, 10.0, 0.0, now=1.0)
-    assert ok and len(ids) == 4 and 'outage on ROE, RIE, LIE, LOE from 10.000 s' in msg
+    r = reg.inject(['elevons'], 'outage', 0.0, False, 10.0, INF, now=1.0)
+    assert r.ok and len(r.ids) == 4 and 'outage on ROE, RIE, LIE, LOE from 10.000 s' in r.message
     cases = [
-        ((['rudder'], 'outage', 0.0, False, 5.0, 0.0), 'actuators: unknown actuator'),
-        ((['rc'], 'melt', 0.0, False, 5.0, 0.0), 'type: unknown fault type'),
-        ((['rc'], 'loss_of_effectiveness', 1.2, False, 5.0, 0.0), 'value: loss_of_effectiveness'),
-        ((['rc'], 'loss_of_effectiveness', float('nan'), False, 5.0, 0.0), 'value: a finite number'),
-        ((['rc'], 'hardover', 0.6, False, 5.0, 0.0), 'value: hardover value must be'),
-        ((['rc'], 'outage', 0.3, False, 5.0, 0.0), 'value: a outage fault takes no value'),
-        ((['rc'], 'outage', 0.0, False, 0.5, 0.0), 'start_time: 0.5 s is in the past'),
-        ((['rc'], 'outage', 0.0, False, 5.0, -1.0), 'duration: must be >= 0'),
-        ((['rc'], 'stuck', 0.0, False, float('inf'), 0.0), 'start_time: a finite number'),
-        ((['rie'], 'stuck', 0.0, False, 12.0, 0.0), 'actuators: conflicting faults on RIE'),
-        (([], 'outage', 0.0, True, 0.0, 0.0), 'actuators'),
+        ((['rudder'], 'outage', 0.0, False, 5.0, INF), 'actuators', 'unknown actuator'),
+        ((['rc'], 'melt', 0.0, False, 5.0, INF), 'type', 'unknown fault type'),
+        ((['rc'], 'loss_of_effectiveness', 1.2, False, 5.0, INF), 'value', 'remaining effectiveness'),
+        ((['rc'], 'loss_of_effectiveness', float('nan'), False, 5.0, INF), 'value', 'a finite value'),
+        ((['rc'], 'hardover', 0.6, False, 5.0, INF), 'value', 'hardover value must be'),
+        ((['rc'], 'outage', 0.3, False, 5.0, INF), 'value', 'a outage fault takes no value'),
+        ((['rc'], 'outage', 0.0, False, 0.5, INF), 'start_time', '0.5 s is in the past'),
+        ((['rc'], 'outage', 0.0, False, 5.0, -1.0), 'duration', 'outside (0, 1e+06 s]'),
+        ((['rc'], 'outage', 0.0, False, 5.0, 0.0), 'duration', 'a permanent fault has duration inf'),
+        ((['rc'], 'stuck', 0.0, False, float('inf'), INF), 'start_time', 'a finite time'),
+        ((['rc'], 'stuck', 0.0, True, 3.0, INF), 'start_time', 'give 0 with start_now'),
+        ((['rie'], 'stuck', 0.0, False, 12.0, INF), 'actuators', 'RIE holds #2, injected outage'),
+        (([], 'outage', 0.0, True, 0.0, INF), 'actuators', 'a name or a list of names'),
+        ((['rc'] * 17, 'outage', 0.0, True, 0.0, INF), 'actuators', 'at most 16 names'),
     ]
-    for args, message in cases:
+    for args, field, message in cases:
         before = dict(reg.faults)
-        ok, msg, ids = reg.inject(*args, now=1.0)
-        assert not ok and message in msg and ids == [], (args, msg)
+        r = reg.inject(*args, now=1.0)
+        assert not r.ok and r.field == field and r.message.startswith(field + ':'), (args, r)
+        assert message in r.message and r.ids == (), (args, r.message)
         assert reg.faults == before                      # nothing half-applied
-    ok, msg, n = reg.clear([99], now=2.0)
-    assert not ok and 'unknown [99]' in msg
-    ok, msg, n = reg.clear([], now=2.0)
-    assert ok and n == 4 and reg.faults == {}
+    r = reg.clear([99], now=2.0)
+    assert not r.ok and 'unknown [99]' in r.message
+    r = reg.clear([], all=True, now=2.0)
+    assert r.ok and len(r.ids) == 4 and reg.faults == {}
     off = FaultRegistry(LIM, enabled=False)
-    assert off.inject(['rc'], 'outage', 0.0, True, 0.0, 0.0, now=0.0)[:2] == (
-        False, 'injection is disabled (parameter injection_enabled is false)')
-
-
+    r = off.inject(['rc'], 'outage', 0.0, True, 0.0, INF, now=0.0)
+    assert not r.ok and r.field == 'injection_enabled' and 'disabled' in r.message
 
 
 def _p(**kw):
     return [Parameter(k, value=v) for k, v in kw.items()]
 
 
-def _graph(ctx, config_dir, tmp_path, ns, duration, scheduled=False, injector_scenario=''):
+def _graph(ctx, config_dir, tmp_path, ns, duration, injector_scenario=''):
     from admire_sim_ros.actuators_node import ActuatorsNode
     from admire_sim_ros.plant_node import PlantNode
     from admire_sim_ros.sensors_node import SensorsNode
@@ -69,10 +74,9 @@ def _graph(ctx, config_dir, tmp_path, ns, duration, scheduled=False, injector_sc
             gains_file=str(config_dir / 'gains' / 'pftc_theorem1.json'), model_file=model,
             scenario_file=scenario)),
         'sensors': SensorsNode(**kw),
-        'actuators': ActuatorsNode(**kw, parameter_overrides=_p(scenario_file=scenario,
-                                                                scheduled_faults=scheduled)),
+        'actuators': ActuatorsNode(**kw, parameter_overrides=_p(scenario_file=scenario)),
         'injector': InjectorNode(**kw, parameter_overrides=[sim] + _p(
-            scenario_file=injector_scenario)),
+            scenario_file=injector_scenario, claim_wait=0.0)),
         'plant': PlantNode(**kw, parameter_overrides=_p(model_file=model, duration=duration,
                                                         linger=0.0)),
     }
@@ -109,10 +113,11 @@ def test_injected_fault_acts_at_its_time_and_clear_restores(ctx, config_dir, tmp
         ex.add_node(n)
     plant = g['plant']
     assert _spin_until(ex, lambda: plant.k >= 50 and inject.service_is_ready())
-    r = _call(ex, inject, InjectFault.Request(actuators=['rc'], type='outage', start_time=2.0))
+    r = _call(ex, inject, InjectFault.Request(actuators=['rc'], type='outage', start_time=2.0,
+                                              duration=math.inf))
     assert r.success and list(r.fault_ids) == [1], r.message
     assert _spin_until(ex, lambda: plant.k >= 300)
-    r = _call(ex, clear, ClearFaults.Request(fault_ids=[]))
+    r = _call(ex, clear, ClearFaults.Request(all=True))
     assert r.success and r.cleared == 1
     assert _spin_until(ex, lambda: plant.done)
     for _ in range(20):
@@ -133,7 +138,7 @@ def test_scheduled_faults_from_the_scenario_file_match_the_batch_run(ctx, config
     from admire_sim_ros.scenario import load_scenario
     from pftc_ros.gains import load_gains
     from pftc_ros.simulate import Run, simulate
-    g = _graph(ctx, config_dir, tmp_path, 'sched', 12.0, scheduled=False,
+    g = _graph(ctx, config_dir, tmp_path, 'sched', 12.0,
                injector_scenario=str(config_dir / 'scenarios' / 'scenario1.yaml'))
     ex = SingleThreadedExecutor(context=ctx)
     for n in g.values():
@@ -164,7 +169,7 @@ requests = st.fixed_dictionaries({
 def test_a_thousand_random_and_malformed_requests_are_all_answered(ctx):
     from fault_injector_ros.injector_node import InjectorNode
     from pftc_interfaces.srv import ClearFaults, InjectFault
-    node = InjectorNode(context=ctx)
+    node = InjectorNode(context=ctx, parameter_overrides=_p(claim_wait=0.0))
     client_node = rclpy.create_node('storm', context=ctx)
     inject = client_node.create_client(InjectFault, 'inject_fault')
     clear = client_node.create_client(ClearFaults, 'clear_faults')
@@ -190,6 +195,7 @@ def test_a_thousand_random_and_malformed_requests_are_all_answered(ctx):
     assert seen['answered'] >= 1000
     assert node.registry.faults == {}
     # and it still serves
-    r = _call(ex, inject, InjectFault.Request(actuators=['lc'], type='stuck', start_now=True))
+    r = _call(ex, inject, InjectFault.Request(actuators=['lc'], type='stuck', start_now=True,
+                                              duration=math.inf))
     assert r.success
     _teardown(ex, [node, client_node])

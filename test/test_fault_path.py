@@ -27,13 +27,13 @@ def _p(**kw):
     return [Parameter(k, value=v) for k, v in kw.items()]
 
 
-def _injector(ctx, tmp_path=None, **params):
+def _injector(ctx, tmp_path=None, namespace=None, **params):
     from fault_injector_ros.injector_node import InjectorNode
     base = {'use_sim_time': True, 'claim_wait': 0.0}
     if tmp_path is not None:
         base['audit_file'] = str(tmp_path / 'audit.log')
     base.update(params)
-    return InjectorNode(context=ctx, parameter_overrides=_p(**base))
+    return InjectorNode(context=ctx, namespace=namespace, parameter_overrides=_p(**base))
 
 
 def _inject(node, **fields):
@@ -288,8 +288,9 @@ def test_a_second_injector_refuses_to_start_and_the_first_keeps_its_faults(tmp_p
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(200 + (os.getpid() % 30))
     env['ROS_LOG_DIR'] = str(tmp_path / 'log')
-    args = ['--ros-args', '-r', '__ns:=/two', '-p', 'claim_wait:=3.0']
-    first = subprocess.Popen([str(VENV_BIN / 'fault-injector'), *args], env=env,
+    args = ['--ros-args', '-r', '__ns:=/two']
+    first = subprocess.Popen([str(VENV_BIN / 'fault-injector'), *args, '-p', 'claim_wait:=0.5'],
+                             env=env,
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     ctx = Context()
     rclpy.init(context=ctx, domain_id=int(env['ROS_DOMAIN_ID']))
@@ -388,7 +389,7 @@ def test_realtime_mode_injector_clock_follows_the_aircraft_and_now_faults_act(ct
     off = np.flatnonzero(eff == 0.0)
     assert off.size >= 45, off                    # about 0.5 s of outage...
     assert k_inject - 5 <= off[0] <= k_inject + 10, (off[0], k_inject)    # ...from the request
-    assert eff[-1] == 1.0
+    assert np.all(np.diff(off) == 1) and eff[off[-1] + 1] == 1.0     # one block, then restored
     for n in nodes.values():
         ex.remove_node(n)
         n.destroy_node()

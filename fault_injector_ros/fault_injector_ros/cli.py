@@ -1,19 +1,45 @@
 """fault-inject: call the fault-injection service from a shell (there is no `ros2 service call`
 with the PyPI wheels).
 
-    fault-inject ACTUATORS TYPE [--value V] [--at T | --now] [--duration D] [--ns /uav1]
-    fault-inject --clear [ID ...] [--ns /uav1]
+    fault-inject ACTUATORS TYPE [--value V | --value-deg D] [--at T | --now] [--duration D] [--ns /uav1]
+    fault-inject --clear ID [ID ...] | --clear all  [--ns /uav1]
 
 ACTUATORS: comma-separated names or groups (rc,lc,roe,rie,lie,loe, canards, elevons, ...);
 TYPE: outage | loss_of_effectiveness (--value = remaining effectiveness in [0, 1)) | stuck |
-hardover (--value in rad, or --value-deg). Times in s of the graph's clock. Exit status 0 when
-the service accepted, 1 when it refused (its reason is printed), 2 when it could not be reached.
+hardover (--value in rad, or --value-deg). Times in s of the aircraft's clock, within [0, 1e6];
+no --duration (or --duration inf): permanent. The request is checked here with the service's
+own validator before it is sent. --clear all clears every injected fault (the scenario's stay).
+Exit status 0 when the service accepted, 1 when the request was refused (here, before sending,
+or by the service; the reason is printed), 2 for a usage error or no service.
 """
 from __future__ import annotations
 
 import argparse
 import math
 import sys
+
+from admire_sim_ros.actuators import PERMANENT, FaultSpecError, validate_fault
+
+#: validator field -> this command's option
+OPTIONS = {'start': '--at', 'duration': '--duration', 'value': '--value'}
+MAX_ID = 2 ** 32 - 1
+
+
+def parse_clear(parser, values):
+    """--clear arguments: ['all'] or fault ids (whole numbers 1 ... 2^32 - 1)."""
+    if values == ['all']:
+        return [], True
+    ids = []
+    for v in values:
+        try:
+            i = int(v)
+        except ValueError:
+            i = None
+        if i is None or not 1 <= i <= MAX_ID:
+            parser.error(f'--clear: {v!r} is not a fault id (a whole number from 1 to {MAX_ID}) '
+                         f"or 'all'")
+        ids.append(i)
+    return ids, False
 
 
 def main(argv=None) -> int:
@@ -24,15 +50,32 @@ def main(argv=None) -> int:
     parser.add_argument('--value-deg', type=float, help='hardover deflection in degrees')
     when = parser.add_mutually_exclusive_group()
     when.add_argument('--at', type=float, help='start time, s')
-    when.add_argument('--now', action='store_true', help='start at the next control period')
-    parser.add_argument('--duration', type=float, default=0.0, help='s; 0 = permanent')
-    parser.add_argument('--clear', nargs='*', type=int, metavar='ID',
-                        help='clear these fault ids (none: all)')
+    when.add_argument('--now', action='store_true', help='start at the next control period (default)')
+    parser.add_argument('--duration', type=float, default=PERMANENT,
+                        help='s; omit (or inf) for a permanent fault')
+    parser.add_argument('--clear', nargs='+', metavar='ID',
+                        help="clear these fault ids, or 'all' injected faults")
     parser.add_argument('--ns', default='', help='namespace of the graph, e.g. /uav1')
     parser.add_argument('--timeout', type=float, default=10.0, help='wait for the service, s')
     args = parser.parse_args(argv)
     if args.clear is None and (not args.actuators or not args.type):
-        parser.error('give ACTUATORS TYPE, or --clear')
+        parser.error('give ACTUATORS TYPE, or --clear ID ... | --clear all')
+    if args.clear is not None and (args.actuators or args.type):
+        parser.error('give ACTUATORS TYPE or --clear, not both')
+    if not (math.isfinite(args.timeout) and 0 < args.timeout <= 3600):
+        parser.error('--timeout: a number of seconds in (0, 3600]')
+    if args.clear is not None:
+        ids, clear_all = parse_clear(parser, args.clear)
+    else:
+        value = math.radians(args.value_deg) if args.value_deg is not None else args.value
+        start = 0.0 if args.at is None else args.at
+        try:       # the service's checks that need no graph (its own clock and limit it has)
+            validate_fault(args.actuators.split(','), args.type, start, args.duration, value,
+                           limit=None)
+        except FaultSpecError as exc:
+            exc = exc.renamed(OPTIONS)
+            print(f'refused (not sent): {exc}', file=sys.stderr)
+            return 1
     import rclpy
     from pftc_interfaces.srv import ClearFaults, InjectFault
     rclpy.init()
@@ -40,13 +83,12 @@ def main(argv=None) -> int:
     try:
         if args.clear is not None:
             client = node.create_client(ClearFaults, 'clear_faults')
-            request = ClearFaults.Request(fault_ids=args.clear)
+            request = ClearFaults.Request(fault_ids=ids, all=clear_all)
         else:
             client = node.create_client(InjectFault, 'inject_fault')
-            value = math.radians(args.value_deg) if args.value_deg is not None else args.value
             request = InjectFault.Request(actuators=args.actuators.split(','), type=args.type,
                                           value=value, start_now=args.at is None,
-                                          start_time=args.at or 0.0, duration=args.duration)
+                                          start_time=start, duration=args.duration)
         if not client.wait_for_service(timeout_sec=args.timeout):
             print(f'fault-inject: no service {client.srv_name} after {args.timeout} s',
                   file=sys.stderr)

@@ -1,108 +1,206 @@
-"""fault-injector: the fault-injection service node.
+"""fault-injector: the fault-injection service node, the one owner of a run's faults.
 
 Services (pftc_interfaces): `inject_fault` (InjectFault) and `clear_faults` (ClearFaults).
-Publishes the faults it holds on `fault_commands` (pftc_interfaces/FaultList, transient local:
-a late actuators node still gets them) and a status on /diagnostics. Faults scheduled by a
-scenario file are loaded at start-up (parameter scenario_file). With injection_enabled false
-every request is refused. Every request, accepted or refused, is logged as an audit line with
-the time and the request. Times are the node's clock: simulated time with use_sim_time.
+Publishes every fault it holds on `fault_commands` (pftc_interfaces/FaultList, transient local:
+a late or restarted actuators node still gets them; the actuators apply nothing else) and a
+status on /diagnostics.
+
+- The scenario's faults: loaded from `scenario_file` at start-up, held like injected ones (a
+  request overlapping one of them is refused), never clearable through the service.
+- Time: the node's clock is its own aircraft's, the stamp of the latest `aero_state` in its
+  namespace (the plant's time in lockstep and in realtime mode alike; 0 before the first
+  state), not /clock, which two aircraft in one domain would share.
+- One injector per namespace: for `claim_wait` wall seconds after start (default 5 s:
+  discovery between processes took up to 2.9 s here) it only watches `fault_commands`; if
+  another publisher is there (an injector already serving, whose latched list would otherwise
+  be replaced by this one's), it logs why and exits with status 3, leaving the other's faults
+  in force. Only then does it serve and publish. A publisher that appears later (one started
+  with a shorter claim_wait, or by hand) is reported: an error in the log and on /diagnostics.
+- Every request, accepted or refused, is one bounded JSON line in the audit log (`audit_file`;
+  '' for the node's log). With injection_enabled false every request is refused.
+- The services keep up to 4,096 requests queued, so a burst is answered, every request.
 """
 from __future__ import annotations
 
-import math
+import time
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from admire_sim_ros.ros_util import ParameterError, declare, run, to_time
+from admire_sim_ros.actuators import ActuatorParams
+from admire_sim_ros.ros_util import (ParameterError, declare, fault_list_msg, from_time, run,
+                                     to_time)
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
-from .registry import FaultRegistry
+from .registry import AuditLog, FaultRegistry, Outcome
+
+REFUSED_TO_START = 3       # exit status when another injector serves the namespace
+SERVICE_DEPTH = 4096
+
+
+def latched_qos():
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class InjectorNode(Node):
     def __init__(self, **kwargs):
         super().__init__('fault_injector', **kwargs)
-        from pftc_interfaces.msg import FaultList
-        from pftc_interfaces.srv import ClearFaults, InjectFault
+        from pftc_interfaces.msg import AeroState, FaultList
         enabled = declare(self, 'injection_enabled', True, 'accept fault injection requests')
-        scenario_file = declare(self, 'scenario_file', '', 'scenario YAML whose faults are '
-                                'scheduled at start-up ("" for none)')
-        limit = declare(self, 'limit', math.radians(25.0), 'surface position limit for hardover '
-                        'values, rad', low=0.001, high=math.pi / 2)
-        self.registry = FaultRegistry(limit, enabled)
+        scenario_file = declare(self, 'scenario_file', '', 'scenario YAML whose faults this '
+                                'node holds from the start ("" for none); its actuator limit '
+                                'bounds hardover values')
+        audit_file = declare(self, 'audit_file', '', 'file the audit lines are appended to '
+                             '("" for the node\'s log)')
+        self.claim_wait = declare(self, 'claim_wait', 5.0, 'wall s to watch for another '
+                                  'injector in the namespace before serving', low=0.0,
+                                  high=60.0)
+        limit = ActuatorParams().limit
+        scenario = None
         if scenario_file:
             try:
-                self.registry.load(load_scenario(scenario_file).faults)
-            except (ScenarioError, ValueError) as exc:
+                scenario = load_scenario(scenario_file)
+            except (ScenarioError, OSError) as exc:
                 raise ParameterError(f'parameter scenario_file: {exc}') from None
-        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.pub = self.create_publisher(FaultList, 'fault_commands', qos)
+            limit = scenario.actuators.limit
+        self.registry = FaultRegistry(limit, enabled)
+        if scenario is not None:
+            self.registry.load(scenario.faults)
+        try:
+            self.audit = AuditLog(audit_file, sink=self.get_logger().info)
+        except OSError as exc:
+            raise ParameterError(f'parameter audit_file: {exc}') from None
+        self.t = 0.0                        # the aircraft's time, s
+        self.done = False
+        self.exit_status = 0
+        self.serving = False
+        self.foreign = 0                    # fault lists seen from another publisher
+        self.pub = self.create_publisher(FaultList, 'fault_commands', latched_qos())
         from diagnostic_msgs.msg import DiagnosticArray
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_service(InjectFault, 'inject_fault', self.on_inject)
-        self.create_service(ClearFaults, 'clear_faults', self.on_clear)
-        self.FaultList = FaultList
+        clock_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.create_subscription(AeroState, 'aero_state', self.on_state, clock_qos)
+        self.watch = self.create_subscription(FaultList, 'fault_commands', self.on_foreign,
+                                              latched_qos())
+        self.started = time.monotonic()
+        self.claim_timer = self.create_timer(0.05, self.on_claim)
+        self.get_logger().info(f'holding {len(self.registry.faults)} fault(s) from '
+                               f'{scenario_file or "no scenario file"}; watching for another '
+                               f'injector for {self.claim_wait:g} s')
+        if self.claim_wait == 0:
+            self.on_claim()
+
+    # --- start-up: one injector per namespace ------------------------------------------------
+    def on_foreign(self, msg):
+        if not self.serving:                # this node has published nothing yet
+            self.foreign += 1
+
+    def rivals(self) -> int:
+        return self.count_publishers(self.pub.topic_name) - 1 + self.foreign
+
+    def on_claim(self):
+        if self.serving or self.done:
+            return
+        if self.rivals() > 0:
+            self.get_logger().error(
+                f'another fault injector publishes {self.pub.topic_name} in this namespace; '
+                f'refusing to start, so that its faults stay in force (stop it first, or give '
+                f'this one another namespace)')
+            self.exit_status = REFUSED_TO_START
+            self.done = True
+            self.claim_timer.cancel()
+            return
+        if time.monotonic() - self.started < self.claim_wait:
+            return
+        self.claim_timer.cancel()
+        self.destroy_subscription(self.watch)
+        from pftc_interfaces.srv import ClearFaults, InjectFault
+        qos = QoSProfile(depth=SERVICE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+        self.create_service(InjectFault, 'inject_fault', self.on_inject, qos_profile=qos)
+        self.create_service(ClearFaults, 'clear_faults', self.on_clear, qos_profile=qos)
+        self.serving = True
+        self.rival_reported = False
+        self.create_timer(1.0, self.on_watch)
         self.publish()
+        self.get_logger().info(f'serving inject_fault and clear_faults; '
+                               f'{len(self.registry.faults)} fault(s) published')
+
+    def on_watch(self):
+        """While serving: report another publisher of fault_commands (once per appearance)."""
+        others = self.count_publishers(self.pub.topic_name) - 1
+        if others > 0 and not self.rival_reported:
+            self.get_logger().error(f'{others} other publisher(s) of {self.pub.topic_name}: the '
+                                    f'actuators may apply a list that is not this injector\'s')
+            self.rival_reported = True
+            self.publish()
+        elif others <= 0:
+            self.rival_reported = False
+
+    # --- time --------------------------------------------------------------------------------
+    def on_state(self, msg):
+        t = from_time(msg.header.stamp)
+        if t > self.t:
+            self.t = t
 
     def now(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+        return self.t
 
+    # --- publishing --------------------------------------------------------------------------
     def publish(self):
-        msg = self.FaultList()
-        msg.header.stamp = to_time(self.now())
-        for i, f in sorted(self.registry.faults.items()):
-            msg.ids.append(i)
-            msg.actuators.append(f.actuator)
-            msg.types.append(f.type)
-            msg.start.append(f.start)
-            msg.end.append(f.end)
-            msg.values.append(f.value if f.value is not None else 0.0)
+        msg = fault_list_msg(self.registry.faults, self.t)
         self.pub.publish(msg)
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         arr = DiagnosticArray()
-        arr.header.stamp = msg.header.stamp
+        arr.header.stamp = to_time(self.t)
         lines = self.registry.describe()
-        arr.status = [DiagnosticStatus(level=bytes([1 if lines else 0]), name='fault_injector',
-                                       message=f'{len(lines)} fault(s) held', hardware_id='pftc',
+        rival = getattr(self, 'rival_reported', False)
+        arr.status = [DiagnosticStatus(level=bytes([2 if rival else 1 if lines else 0]),
+                                       name='fault_injector',
+                                       message=f'{len(self.registry.faults)} fault(s) held' +
+                                       ('; another publisher of fault_commands' if rival else ''),
+                                       hardware_id='pftc',
                                        values=[KeyValue(key=str(k), value=v)
                                                for k, v in enumerate(lines)])]
         self.pub_diag.publish(arr)
 
+    # --- the services -------------------------------------------------------------------------
     def on_inject(self, request, response):
         now = self.now()
+        fields = {'actuators': request.actuators, 'type': request.type, 'value': request.value,
+                  'start_now': request.start_now, 'start_time': request.start_time,
+                  'duration': request.duration}
         try:
-            ok, message, ids = self.registry.inject(
-                list(request.actuators), request.type, request.value, request.start_now,
-                request.start_time, request.duration, now)
+            outcome = self.registry.inject(list(request.actuators), request.type, request.value,
+                                           request.start_now, request.start_time,
+                                           request.duration, now)
         except Exception as exc:            # never let a request take the node down
-            ok, message, ids = False, f'request not understood: {exc}', []
-        audit = (f'audit t={now:.3f} s inject actuators={list(request.actuators)} '
-                 f'type={request.type!r} value={request.value} start_now={request.start_now} '
-                 f'start_time={request.start_time} duration={request.duration}: ')
-        if ok:
-            self.get_logger().info(audit + f'accepted {ids}: {message}')
+            outcome = Outcome(False, f'request: not understood ({type(exc).__name__})', (),
+                              'request')
+        self.audit.record(now, 'inject', fields, outcome)
+        if outcome.ok:
             self.publish()
-        else:
-            self.get_logger().warning(audit + f'refused: {message}')
-        response.success, response.message, response.fault_ids = ok, message, ids
+        response.success, response.message = outcome.ok, outcome.message
+        response.fault_ids = list(outcome.ids)
         return response
 
     def on_clear(self, request, response):
         now = self.now()
+        fields = {'fault_ids': request.fault_ids, 'all': request.all}
         try:
-            ok, message, count = self.registry.clear(list(request.fault_ids), now)
+            outcome = self.registry.clear(list(request.fault_ids), request.all, now)
         except Exception as exc:
-            ok, message, count = False, f'request not understood: {exc}', 0
-        audit = f'audit t={now:.3f} s clear fault_ids={list(request.fault_ids)}: '
-        if ok:
-            self.get_logger().info(audit + message)
+            outcome = Outcome(False, f'request: not understood ({type(exc).__name__})', (),
+                              'request')
+        self.audit.record(now, 'clear', fields, outcome)
+        if outcome.ok:
             self.publish()
-        else:
-            self.get_logger().warning(audit + f'refused: {message}')
-        response.success, response.message, response.cleared = ok, message, count
+        response.success, response.message = outcome.ok, outcome.message
+        response.cleared = len(outcome.ids)
         return response
+
+    def close(self):
+        self.audit.close()
 
 
 def main(args=None):

@@ -1,98 +1,236 @@
-"""The fault injector's book of faults, ROS-free: validates requests, refuses conflicts, and
-keeps the faults (by id) that the actuators node applies.
+"""The fault injector's book of faults and its audit log, ROS-free.
 
-Every request is checked as a whole before anything changes: unknown actuator or type, a value
-missing, NaN or out of range for the type, a start in the past, a negative or non-finite
-duration, injection disabled, or an overlap with a fault already held on the same actuator are
-answered (False, reason naming the field) and change nothing.
+The book holds every fault of a run by id: the scenario file's (loaded at start-up, marked as
+such, not clearable) and the injected ones. A request is checked as a whole before anything
+changes (admire_sim_ros.actuators.validate_fault, the validator the CLI, the scenario loader
+and the actuators use too), then against the faults held on the same actuators; a refusal
+names the field and changes nothing. Faults that ended more than `prune_after` s ago are
+dropped from the book when a request comes (they can no longer conflict with anything: a new
+fault cannot start in the past). The conflict check looks only at the faults of the actuators
+named, kept per actuator.
 """
 from __future__ import annotations
 
+import datetime
+import json
 import math
-from dataclasses import replace
+from typing import NamedTuple
 
-from admire_sim_ros.actuators import (ActuatorFault, FaultSpecError, check_conflicts,
-                                      make_faults)
+from admire_sim_ros.actuators import (MAX_FAULTS, PERMANENT, FaultSpecError, check_conflicts,
+                                      validate_fault)
+from admire_sim_ros.linear_model import INPUT_NAMES
+
+#: validator field -> InjectFault request field
+REQUEST_FIELDS = {'start': 'start_time'}
+DISABLED = 'injection_enabled: injection is disabled (parameter injection_enabled is false)'
+
+
+class Outcome(NamedTuple):
+    """The answer to one request: ok, a message (for a refusal: 'field: reason'), the ids
+    created or cleared, and the failing field (None when accepted)."""
+
+    ok: bool
+    message: str
+    ids: tuple = ()
+    field: str | None = None
+
+
+def _refuse(field: str, reason: str) -> Outcome:
+    return Outcome(False, f'{field}: {reason}', (), field)
+
+
+def _number(v) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float))
 
 
 class FaultRegistry:
-    def __init__(self, limit: float, enabled: bool = True):
+    def __init__(self, limit: float, enabled: bool = True, prune_after: float = 1.0,
+                 max_faults: int = MAX_FAULTS):
         self.limit = limit
         self.enabled = enabled
-        self.faults = {}            # id -> ActuatorFault
+        self.prune_after = prune_after
+        self.max_faults = max_faults
+        self.faults = {}                                   # id -> ActuatorFault
+        self.scheduled = set()                             # ids from the scenario file
+        self._by_actuator = [{} for _ in INPUT_NAMES]      # per actuator: id -> fault
         self.next_id = 1
 
-    def inject(self, actuators, type, value, start_now, start_time, duration, now):
-        """Returns (success, message, ids)."""
-        if not self.enabled:
-            return False, 'injection is disabled (parameter injection_enabled is false)', []
-        if isinstance(actuators, str) or not all(isinstance(a, str) for a in actuators):
-            return False, 'actuators: a list of names is expected', []
-        if not isinstance(start_now, bool):
-            return False, 'start_now: true or false expected', []
-        for name, v in (('value', value), ('start_time', start_time), ('duration', duration)):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                return False, f'{name}: a finite number is expected, got {v!r}', []
-        if duration < 0:
-            return False, f'duration: must be >= 0 s (0 for a permanent fault), got {duration}', []
-        start = now if start_now else float(start_time)
-        if not start_now and start < now:
-            return False, f'start_time: {start} s is in the past (now {now:.3f} s)', []
-        kwargs = {}
-        if type in ('loss_of_effectiveness', 'hardover'):
-            kwargs['value'] = float(value)
-        elif value != 0:
-            return False, f'value: a {type} fault takes no value (give 0), got {value}', []
-        try:
-            new = make_faults(list(actuators), type, start, duration or None, limit=self.limit,
-                              now=now, **kwargs)
-        except FaultSpecError as exc:
-            text = str(exc)
-            field = ('duration' if text.startswith('duration') else
-                     'start_time' if text.startswith('start') else
-                     'type' if 'fault type' in text else
-                     'value' if 'value' in text else 'actuators')
-            return False, f'{field}: {exc}', []
-        try:
-            check_conflicts(list(self.faults.values()) + list(new))
-        except FaultSpecError as exc:
-            return False, f'actuators: {exc}', []
-        ids = []
-        for f in new:
-            self.faults[self.next_id] = f
-            ids.append(self.next_id)
-            self.next_id += 1
-        names = ', '.join(f.actuator_name for f in new)
-        return True, f'{type} on {names} from {start:.3f} s' + (
-            f' for {duration} s' if duration else ' (permanent)'), ids
+    # --- the book --------------------------------------------------------------------------
+    def _add(self, fault, scheduled=False) -> int:
+        i = self.next_id
+        self.next_id += 1
+        self.faults[i] = fault
+        self._by_actuator[fault.actuator][i] = fault
+        if scheduled:
+            self.scheduled.add(i)
+        return i
 
-    def clear(self, ids, now):
-        """Clear the given faults (all when ids is empty): (success, message, count)."""
-        if not self.enabled:
-            return False, 'injection is disabled (parameter injection_enabled is false)', 0
-        ids = list(ids)
-        unknown = [i for i in ids if i not in self.faults]
-        if unknown:
-            return False, f'fault_ids: unknown {unknown}; held: {sorted(self.faults)}', 0
-        targets = ids or list(self.faults)
-        for i in targets:
-            del self.faults[i]
-        return True, f'cleared {len(targets)} fault(s) at {now:.3f} s', len(targets)
+    def _remove(self, i):
+        fault = self.faults.pop(i)
+        del self._by_actuator[fault.actuator][i]
+        self.scheduled.discard(i)
+
+    def prune(self, now: float) -> int:
+        """Drop the faults that ended before now - prune_after; returns how many."""
+        ended = [i for i, f in self.faults.items() if f.end < now - self.prune_after]
+        for i in ended:
+            self._remove(i)
+        return len(ended)
+
+    def origin(self, i) -> str:
+        return "the scenario's" if i in self.scheduled else 'injected'
 
     def load(self, faults):
-        """Scheduled faults (e.g. from a scenario file), checked for conflicts."""
+        """The scenario file's faults (already validated by its loader), checked together."""
         check_conflicts(list(self.faults.values()) + list(faults))
-        for f in faults:
-            self.faults[self.next_id] = replace(f)
-            self.next_id += 1
+        return [self._add(f, scheduled=True) for f in faults]
 
-    def describe(self):
-        return [f'#{i} {f.actuator_name} {f.type}' + (f' {f.value:g}' if f.value is not None else '')
-                + f' from {f.start:.3f} s' + ('' if math.isinf(f.end) else f' to {f.end:.3f} s')
-                for i, f in sorted(self.faults.items())]
+    # --- requests ----------------------------------------------------------------------------
+    def inject(self, actuators, type, value, start_now, start_time, duration, now) -> Outcome:
+        """An InjectFault request at time `now` (s): Outcome(ok, message, ids, field)."""
+        if not self.enabled:
+            return Outcome(False, DISABLED, (), 'injection_enabled')
+        if not isinstance(start_now, bool):
+            return _refuse('start_now', 'true or false expected')
+        if start_now and not (_number(start_time) and start_time == 0):
+            return _refuse('start_time', 'give 0 with start_now (the start is the next '
+                                         'control period)')
+        start = now if start_now else start_time
+        try:
+            new = validate_fault(actuators, type, start, duration, value, limit=self.limit,
+                                 now=now)
+        except FaultSpecError as exc:
+            exc = exc.renamed(REQUEST_FIELDS)
+            return _refuse(exc.field, exc.reason)
+        self.prune(now)
+        if len(self.faults) + len(new) > self.max_faults:
+            return _refuse('actuators', f'the book is full ({len(self.faults)} faults held, at '
+                                        f'most {self.max_faults}); clear some first')
+        for f in new:
+            for i, held in self._by_actuator[f.actuator].items():
+                if f.overlaps(held):
+                    end = 'for good' if held.end == PERMANENT else f'to {held.end:g} s'
+                    return _refuse('actuators', f'{f.actuator_name} holds #{i}, '
+                                                f'{self.origin(i)} {held.type} from '
+                                                f'{held.start:g} s {end}, overlapping this '
+                                                f'{f.type}; refused (clear #{i} first, or '
+                                                f'choose another time)')
+        ids = tuple(self._add(f) for f in new)
+        names = ', '.join(f.actuator_name for f in new)
+        d = new[0].duration
+        return Outcome(True, f'{type} on {names} from {new[0].start:.3f} s' +
+                       (' (permanent)' if d == PERMANENT else f' for {d:g} s'), ids)
+
+    def clear(self, ids, all=False, now=0.0) -> Outcome:
+        """A ClearFaults request: the ids given, or (all) every injected fault. Atomic: any
+        id unknown, given twice or the scenario's refuses the whole request."""
+        if not self.enabled:
+            return Outcome(False, DISABLED, (), 'injection_enabled')
+        ids = list(ids)
+        if len(ids) > self.max_faults:
+            return _refuse('fault_ids', f'{len(ids)} ids; at most {self.max_faults}')
+        if all and ids:
+            return _refuse('fault_ids', 'give ids or all, not both')
+        if not all and not ids:
+            return _refuse('fault_ids', 'no id given; give the ids to clear, or all: true to '
+                                        'clear every injected fault')
+        if all:
+            targets = [i for i in self.faults if i not in self.scheduled]
+        else:
+            seen, twice = set(), []
+            for i in ids:
+                (twice.append if i in seen else seen.add)(i)
+            if twice:
+                return _refuse('fault_ids', f'given twice: {sorted(set(twice))[:10]}; nothing '
+                                            f'cleared')
+            unknown = [i for i in ids if i not in self.faults]
+            if unknown:
+                return _refuse('fault_ids', f'unknown {unknown[:10]} (never given, cleared or '
+                                            f'ended and dropped); held: '
+                                            f'{sorted(self.faults)[:20]}; nothing cleared')
+            theirs = [i for i in ids if i in self.scheduled]
+            if theirs:
+                return _refuse('fault_ids', f'{theirs[:10]} are the scenario file\'s faults, '
+                                            f'which cannot be cleared; nothing cleared')
+            targets = ids
+        for i in targets:
+            self._remove(i)
+        return Outcome(True, f'cleared {len(targets)} fault(s) at {now:.3f} s', tuple(targets))
+
+    def describe(self, limit=20):
+        lines = []
+        for i, f in sorted(self.faults.items())[:limit]:
+            lines.append(f'#{i} {f.actuator_name} {f.type}' +
+                         (f' {f.value:g}' if f.value is not None else '') +
+                         f' from {f.start:.3f} s' +
+                         ('' if f.end == PERMANENT else f' to {f.end:.3f} s') +
+                         (' (scenario)' if i in self.scheduled else ''))
+        if len(self.faults) > limit:
+            lines.append(f'... and {len(self.faults) - limit} more')
+        return lines
 
 
-def to_fault(actuator: int, type: str, start: float, end: float, value: float) -> ActuatorFault:
-    duration = None if math.isinf(end) else end - start
-    return ActuatorFault(int(actuator), type, float(start), duration,
-                         float(value) if type in ('loss_of_effectiveness', 'hardover') else None)
+# --- the audit log --------------------------------------------------------------------------
+
+MAX_STRING = 48          # characters of a string field kept in an audit line
+MAX_ITEMS = 16           # items of a list field kept
+MAX_MESSAGE = 300        # characters of the outcome's message kept
+MAX_LINE = 2000          # no audit line is longer
+
+
+def bounded(value, length=MAX_STRING):
+    """A request field made safe for one bounded audit line: long strings and lists cut (with
+    their true size noted), non-finite floats as strings."""
+    if isinstance(value, str):
+        return value if len(value) <= length else f'{value[:length]}...({len(value)} chars)'
+    if isinstance(value, float):
+        return value if math.isfinite(value) else repr(value)
+    if isinstance(value, (list, tuple)) or hasattr(value, 'tolist'):
+        items = list(value)
+        out = [bounded(v, length) for v in items[:MAX_ITEMS]]
+        if len(items) > MAX_ITEMS:
+            out.append(f'...({len(items)} items)')
+        return out
+    if isinstance(value, (bool, int)) or value is None:
+        return value
+    return bounded(repr(value), length)
+
+
+class AuditLog:
+    """One JSON line per request, accepted or refused, at most MAX_LINE characters: the time
+    of the aircraft (t, s) and of the wall, the operation, the request (fields bounded), the
+    outcome, the failing field, the message and the ids. Written to `path` (appended, flushed
+    per line) or, with no path, to `sink` (e.g. the node's logger)."""
+
+    def __init__(self, path: str = '', sink=None):
+        self.path = path
+        self.file = open(path, 'a', buffering=1, encoding='utf-8') if path else None
+        self.sink = sink
+        self.lines = 0
+
+    def record(self, t: float, op: str, request: dict, outcome: Outcome):
+        entry = {'t': round(t, 6),
+                 'wall': datetime.datetime.now(datetime.timezone.utc).isoformat(
+                     timespec='milliseconds'),
+                 'op': op, 'request': {k: bounded(v) for k, v in request.items()},
+                 'outcome': 'accepted' if outcome.ok else 'refused', 'field': outcome.field,
+                 'message': outcome.message[:MAX_MESSAGE],
+                 'ids': bounded(list(outcome.ids))}
+        line = json.dumps(entry, ensure_ascii=False)
+        if len(line) > MAX_LINE:               # escaped control characters: cut harder
+            entry['request'] = {k: bounded(v, 8) for k, v in request.items()}
+            line = json.dumps(entry, ensure_ascii=False)
+        if len(line) > MAX_LINE:
+            entry['request'] = '(too large to log)'
+            line = json.dumps(entry, ensure_ascii=False)
+        self.lines += 1
+        if self.file is not None:
+            self.file.write(line + '\n')
+        elif self.sink is not None:
+            self.sink(line)
+        return line
+
+    def close(self):
+        if self.file is not None:
+            self.file.close()
+            self.file = None
