@@ -86,6 +86,10 @@ cat > "$overrides" <<YAML
   ros__parameters:
     record_file: "$rrd"
     spawn: $spawn
+/**/fault_injector:
+  ros__parameters:
+    scenario_file: "$scenario"   # the injector owns the scenario's faults
+    audit_file: "$logdir/fault_audit.log"
 YAML
 common=(--ros-args --params-file "$params" --params-file "$overrides" -r "__ns:=$ns")
 declare -A pids
@@ -165,5 +169,5 @@ speed="$(grep -ho 'run: .* periods' "$logdir/$main.log" || true)"
 if [ -n "$speed" ]; then echo "launch.sh: plant $speed"; fi
 echo "launch.sh: run took $(( $(date +%s) - t0 )) s wall; record: $record; rerun recording: $rrd (open it with: .venv/bin/rerun $rrd); logs: $logdir"
 ns_hint=""; [ "$ns" != "/" ] && ns_hint=" --ns $ns"
-echo "launch.sh: inject a fault while it runs with: .venv/bin/fault-inject elevons outage --now$ns_hint"
+echo "launch.sh: inject a fault while it runs with: .venv/bin/fault-inject elevons outage --now$ns_hint; audit log: $logdir/fault_audit.log"
 exit "$status"

@@ -27,6 +27,7 @@ ALONE = """/**/plant:
 /**/actuators:
   ros__parameters:
     wait_for_subscribers: 0
+    wait_for_fault_list: false
 """
 
 

@@ -8,8 +8,8 @@ of each layout, taking turns:
   composed   launch.sh --compose: plant, actuators, sensors and controller in one process
              (pftc-container, the paper's Unit 1), viz bridge and recorder in another (Unit 2),
              the fault injector
-  loop       pftc-container with the four lockstep nodes alone: nothing records, nothing
-             watches (the cost of the loop itself)
+  loop       pftc-container with the four lockstep nodes alone (and the fault injector, which
+             owns the scenario's faults): nothing records, nothing watches (the cost of the loop)
 From the plant node's own measurement: simulated s per wall s from the first control period to
 the last (start-up and discovery excluded), and the cycle latency (wall time from the plant
 publishing a state to the actuators' stages for that period coming back through sensors,
@@ -62,7 +62,7 @@ def run_loop(duration):
         f.write(LOOP_ONLY.format(duration=float(duration)))
         f.flush()
         out = subprocess.run([str(venv / 'bin' / 'pftc-container'), 'plant', 'actuators', 'sensors',
-                              'controller', '--ros-args', '--params-file', 'config/ros/graph.yaml',
+                              'controller', 'fault_injector', '--ros-args', '--params-file', 'config/ros/graph.yaml',
                               '--params-file', f.name], cwd=ROOT, capture_output=True, text=True,
                              timeout=900, env=env)
     if out.returncode != 0:

@@ -23,6 +23,7 @@ def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', p
     from admire_sim_ros.actuators_node import ActuatorsNode
     from admire_sim_ros.plant_node import PlantNode
     from admire_sim_ros.sensors_node import SensorsNode
+    from fault_injector_ros.injector_node import InjectorNode
     from pftc_ros.controller_node import ControllerNode
     from pftc_ros.recorder_node import RecorderNode
     scenario = str(config_dir / 'scenarios' / 'scenario1.yaml')
@@ -34,6 +35,9 @@ def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', p
             gains_file=str(config_dir / 'gains' / gains), model_file=model, scenario_file=scenario)),
         SensorsNode(context=ctx),
         ActuatorsNode(context=ctx, parameter_overrides=_params(scenario_file=scenario)),
+        # the scenario's faults (the elevon outage at 10 s) reach the actuators from the injector
+        InjectorNode(context=ctx, parameter_overrides=_params(scenario_file=scenario,
+                                                              claim_wait=0.0)),
         PlantNode(context=ctx, parameter_overrides=_params(
             plant=plant, model_file=model, duration=duration,
             aero_schedule_file=str(config_dir / 'admire' / 'aero_schedule.json'))),
@@ -88,7 +92,9 @@ def _graph(ctx, config_dir, tmp_path, ns, duration):
             gains_file=str(config_dir / 'gains' / 'pftc_theorem1.json'), model_file=model,
             scenario_file=scenario, watchdog_timeout=0.3)),
         'sensors': SensorsNode(**kw),
-        'actuators': ActuatorsNode(**kw, parameter_overrides=_params(scenario_file=scenario)),
+        # runs shorter than the scenario's failure at 10 s: no fault injector, no faults
+        'actuators': ActuatorsNode(**kw, parameter_overrides=_params(
+            scenario_file=scenario, wait_for_fault_list=False)),
         'plant': PlantNode(**kw, parameter_overrides=_params(model_file=model, duration=duration,
                                                              linger=0.0)),
     }

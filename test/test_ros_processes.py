@@ -51,6 +51,11 @@ def test_launch_runs_the_full_scenario_as_processes_with_both_recordings(root, t
         assert len(t) == 2001 and t[0] == 0.0 and abs(t[-1] - 20.0) < 1e-9, name
     np.testing.assert_allclose(series['outputs/alpha'][1], np.degrees(rec['y'][:, 0]), atol=1e-9)
     assert list(series['events/markers'][0]) == [10.0]         # the elevon outage
+    # which reached the actuators from the injector, the one owner of the scenario's faults
+    import re
+    logdir = Path(re.search(r'logs: (\S+)', out.stdout).group(1))
+    assert 'holding 4 fault(s) from config/scenarios/scenario1.yaml' in \
+        (logdir / 'fault_injector.log').read_text()
     # every process was stopped
     assert subprocess.run(['pgrep', '-f', f'record_file:={record}'], capture_output=True).returncode == 1
 

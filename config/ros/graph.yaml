@@ -18,7 +18,7 @@
     kick_period: 0.2             # wall s between re-publications while waiting
 /**/actuators:
   ros__parameters:
-    scheduled_faults: true       # the scenario file's faults
+    wait_for_fault_list: true    # start only once the injector's fault list has arrived
 /**/sensors:
   ros__parameters:
     noise_std: [0.0, 0.0, 0.0, 0.0, 0.0]   # rad, rad, rad/s, rad/s, rad/s
@@ -37,8 +37,12 @@
     label: ROS graph
 /**/fault_injector:
   ros__parameters:
+    use_sim_time: false          # its clock is its aircraft's: the stamps of aero_state
     injection_enabled: true      # false: every request is refused
-    scenario_file: ""            # the actuators apply the scenario's own faults already
+    claim_wait: 5.0              # wall s watching for another injector before serving
+    audit_file: ""               # "" for the node's log; launch.sh puts it in the run's logs
+    # scenario_file (from /** above): the injector holds the scenario's faults, the actuators
+    # apply only the injector's list
 /**/viz_bridge:
   ros__parameters:
     record_file: reports/run.rrd
