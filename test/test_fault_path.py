@@ -29,7 +29,7 @@ def _p(**kw):
 
 def _injector(ctx, tmp_path=None, namespace=None, **params):
     from fault_injector_ros.injector_node import InjectorNode
-    base = {'use_sim_time': True, 'claim_wait': 0.0}
+    base = {'use_sim_time': True, 'claim_wait': 0.0, 'publish_gap': 0.0}
     if tmp_path is not None:
         base['audit_file'] = str(tmp_path / 'audit.log')
     base.update(params)
@@ -270,7 +270,8 @@ def test_conflict_check_prunes_ended_faults_and_takes_under_a_millisecond_with_1
         assert r[0] == bool(j % 2 == 0), (j, r[1])
         if r[0]:
             reg.clear(list(r[2]), now=0.0)
-    assert np.median(times) < 1e-3 and max(times) < 5e-3, (np.median(times), max(times))
+    assert np.median(times) < 1e-3 and np.percentile(times, 99) < 1e-3, (
+        np.median(times), np.percentile(times, 99))
     # an hour later every fault has ended: the next request prunes them
     r = reg.inject(['rc'], 'outage', 0.0, True, 0.0, math.inf, now=3600.0)
     assert r[0] and len(reg.faults) == 1

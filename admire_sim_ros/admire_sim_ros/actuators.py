@@ -99,6 +99,12 @@ class ActuatorParams:
                              f'{self.rate_limit!r}')
 
 
+#: lower-case name or group -> actuator indices
+_ACTUATOR_LOOKUP = {n.lower(): (i,) for i, n in enumerate(INPUT_NAMES)}
+_ACTUATOR_LOOKUP.update({g: tuple(INPUT_NAMES.index(n) for n in names)
+                         for g, names in ACTUATOR_GROUPS.items()})
+
+
 def resolve_actuators(names) -> tuple:
     """Actuator names or group names (case-insensitive) to indices into INPUT_NAMES."""
     if isinstance(names, str):
@@ -108,22 +114,17 @@ def resolve_actuators(names) -> tuple:
                                           f'{shorten(names)}')
     if len(names) > MAX_NAMES:
         raise FaultSpecError('actuators', f'at most {MAX_NAMES} names, got {len(names)}')
-    lookup = {n.lower(): (n,) for n in INPUT_NAMES}
-    lookup.update(ACTUATOR_GROUPS)
-    out = []
+    out = set()
     for name in names:
         if not isinstance(name, str) or len(name) > MAX_NAME_LENGTH:
             raise FaultSpecError('actuators', f'a name of at most {MAX_NAME_LENGTH} characters '
                                               f'is expected, got {shorten(name)}')
-        key = name.strip().lower()
-        if key not in lookup:
+        idx = _ACTUATOR_LOOKUP.get(name.strip().lower())
+        if idx is None:
             raise FaultSpecError('actuators', f'unknown actuator {shorten(name)}; accepted: '
                                  f'{", ".join(n.lower() for n in INPUT_NAMES)} or a group '
                                  f'({", ".join(ACTUATOR_GROUPS)})')
-        for n in lookup[key]:
-            i = INPUT_NAMES.index(n)
-            if i not in out:
-                out.append(i)
+        out.update(idx)
     return tuple(sorted(out))
 
 

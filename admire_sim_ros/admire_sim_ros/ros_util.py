@@ -132,16 +132,20 @@ def fault_list_msg(faults: dict, t: float, out=None):
     """Encode the injector's faults {id: ActuatorFault} as a pftc_interfaces/FaultList stamped
     t: parallel arrays; end = start + duration (+inf for a permanent fault); values 0 for the
     types that take none. faults_from_fault_list is its inverse."""
+    from array import array
+
     from pftc_interfaces.msg import FaultList
     msg = FaultList() if out is None else out
     set_time(msg.header.stamp, t)
-    items = sorted(faults.items())
-    msg.ids = [int(i) for i, _ in items]
-    msg.actuators = [f.actuator for _, f in items]
-    msg.types = [f.type for _, f in items]
-    msg.start = [f.start for _, f in items]
-    msg.end = [f.end for _, f in items]
-    msg.values = [0.0 if f.value is None else f.value for _, f in items]
+    ids = sorted(faults)
+    held = [faults[i] for i in ids]
+    # typed arrays: the message takes them without checking element by element
+    msg.ids = array('I', ids)
+    msg.actuators = array('B', [f.actuator for f in held])
+    msg.types = [f.type for f in held]
+    msg.start = array('d', [f.start for f in held])
+    msg.end = array('d', [f.end for f in held])
+    msg.values = array('d', [0.0 if f.value is None else f.value for f in held])
     return msg
 
 

@@ -56,6 +56,8 @@ class InjectorNode(Node):
         self.claim_wait = declare(self, 'claim_wait', 5.0, 'wall s to watch for another '
                                   'injector in the namespace before serving', low=0.0,
                                   high=60.0)
+        self.publish_gap = declare(self, 'publish_gap', 0.05, 'wall s: at most one fault list '
+                                   'per gap while requests come in a burst', low=0.0, high=1.0)
         limit = ActuatorParams().limit
         scenario = None
         if scenario_file:
@@ -121,7 +123,9 @@ class InjectorNode(Node):
         self.create_service(ClearFaults, 'clear_faults', self.on_clear, qos_profile=qos)
         self.serving = True
         self.rival_reported = False
+        self.dirty, self.last_publish = False, 0.0
         self.create_timer(1.0, self.on_watch)
+        self.create_timer(max(self.publish_gap / 2, 0.005), self.on_publish_timer)
         self.publish()
         self.get_logger().info(f'serving inject_fault and clear_faults; '
                                f'{len(self.registry.faults)} fault(s) published')
@@ -147,7 +151,22 @@ class InjectorNode(Node):
         return self.t
 
     # --- publishing --------------------------------------------------------------------------
+    def changed(self):
+        """The book changed: publish now, or, within publish_gap of the last publication (a
+        burst), once at the end of the gap: the actuators decode and check a whole list each
+        time (about 14 us per fault), so a burst must not send them one list per request."""
+        if time.monotonic() - self.last_publish >= self.publish_gap:
+            self.publish()
+        else:
+            self.dirty = True
+
+    def on_publish_timer(self):
+        if self.dirty and time.monotonic() - self.last_publish >= self.publish_gap:
+            self.publish()
+
     def publish(self):
+        self.dirty = False
+        self.last_publish = time.monotonic()
         msg = fault_list_msg(self.registry.faults, self.t)
         self.pub.publish(msg)
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -179,7 +198,7 @@ class InjectorNode(Node):
                               'request')
         self.audit.record(now, 'inject', fields, outcome)
         if outcome.ok:
-            self.publish()
+            self.changed()
         response.success, response.message = outcome.ok, outcome.message
         response.fault_ids = list(outcome.ids)
         return response
@@ -194,7 +213,7 @@ class InjectorNode(Node):
                               'request')
         self.audit.record(now, 'clear', fields, outcome)
         if outcome.ok:
-            self.publish()
+            self.changed()
         response.success, response.message = outcome.ok, outcome.message
         response.cleared = len(outcome.ids)
         return response

@@ -7,11 +7,13 @@ and the actuators use too), then against the faults held on the same actuators; 
 names the field and changes nothing. Faults that ended more than `prune_after` s ago are
 dropped from the book when a request comes (they can no longer conflict with anything: a new
 fault cannot start in the past). The conflict check looks only at the faults of the actuators
-named, kept per actuator.
+named, kept per actuator sorted by start: one bisection per actuator.
 """
 from __future__ import annotations
 
+import bisect
 import datetime
+import heapq
 import json
 import math
 from typing import NamedTuple
@@ -52,7 +54,12 @@ class FaultRegistry:
         self.max_faults = max_faults
         self.faults = {}                                   # id -> ActuatorFault
         self.scheduled = set()                             # ids from the scenario file
-        self._by_actuator = [{} for _ in INPUT_NAMES]      # per actuator: id -> fault
+        # per actuator, the faults held sorted by start: they never overlap (every addition is
+        # checked), so they are sorted by end too and one bisection finds the only candidate
+        # for an overlap
+        self._starts = [[] for _ in INPUT_NAMES]
+        self._ids = [[] for _ in INPUT_NAMES]
+        self._ends = []                                    # heap of (end, id), for pruning
         self.next_id = 1
 
     # --- the book --------------------------------------------------------------------------
@@ -60,22 +67,40 @@ class FaultRegistry:
         i = self.next_id
         self.next_id += 1
         self.faults[i] = fault
-        self._by_actuator[fault.actuator][i] = fault
+        a = fault.actuator
+        j = bisect.bisect_right(self._starts[a], fault.start)
+        self._starts[a].insert(j, fault.start)
+        self._ids[a].insert(j, i)
+        heapq.heappush(self._ends, (fault.end, i))
         if scheduled:
             self.scheduled.add(i)
         return i
 
     def _remove(self, i):
         fault = self.faults.pop(i)
-        del self._by_actuator[fault.actuator][i]
+        a = fault.actuator
+        j = self._ids[a].index(i, bisect.bisect_left(self._starts[a], fault.start))
+        del self._starts[a][j], self._ids[a][j]
         self.scheduled.discard(i)
+
+    def overlapping(self, fault):
+        """The id of a held fault overlapping `fault` on its actuator, or None."""
+        a = fault.actuator
+        j = bisect.bisect_left(self._starts[a], fault.end)      # held faults starting before its end
+        if j == 0:
+            return None
+        i = self._ids[a][j - 1]                                 # the last of them ends last
+        return i if self.faults[i].end > fault.start else None
 
     def prune(self, now: float) -> int:
         """Drop the faults that ended before now - prune_after; returns how many."""
-        ended = [i for i, f in self.faults.items() if f.end < now - self.prune_after]
-        for i in ended:
-            self._remove(i)
-        return len(ended)
+        n = 0
+        while self._ends and self._ends[0][0] < now - self.prune_after:
+            _, i = heapq.heappop(self._ends)
+            if i in self.faults:                                 # not cleared already
+                self._remove(i)
+                n += 1
+        return n
 
     def origin(self, i) -> str:
         return "the scenario's" if i in self.scheduled else 'injected'
@@ -107,14 +132,14 @@ class FaultRegistry:
             return _refuse('actuators', f'the book is full ({len(self.faults)} faults held, at '
                                         f'most {self.max_faults}); clear some first')
         for f in new:
-            for i, held in self._by_actuator[f.actuator].items():
-                if f.overlaps(held):
-                    end = 'for good' if held.end == PERMANENT else f'to {held.end:g} s'
-                    return _refuse('actuators', f'{f.actuator_name} holds #{i}, '
-                                                f'{self.origin(i)} {held.type} from '
-                                                f'{held.start:g} s {end}, overlapping this '
-                                                f'{f.type}; refused (clear #{i} first, or '
-                                                f'choose another time)')
+            i = self.overlapping(f)
+            if i is not None:
+                held = self.faults[i]
+                end = 'for good' if held.end == PERMANENT else f'to {held.end:g} s'
+                return _refuse('actuators', f'{f.actuator_name} holds #{i}, {self.origin(i)} '
+                                            f'{held.type} from {held.start:g} s {end}, '
+                                            f'overlapping this {f.type}; refused (clear #{i} '
+                                            f'first, or choose another time)')
         ids = tuple(self._add(f) for f in new)
         names = ', '.join(f.actuator_name for f in new)
         d = new[0].duration
