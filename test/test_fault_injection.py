@@ -29,7 +29,7 @@ def test_registry_accepts_a_valid_request_and_refuses_bad_ones_naming_the_field(
         ((['rc'], 'hardover', 0.6, False, 5.0, INF), 'value', 'hardover value must be'),
         ((['rc'], 'outage', 0.3, False, 5.0, INF), 'value', 'a outage fault takes no value'),
         ((['rc'], 'outage', 0.0, False, 0.5, INF), 'start_time', '0.5 s is in the past'),
-        ((['rc'], 'outage', 0.0, False, 5.0, -1.0), 'duration', 'outside (0, 1e+06 s]'),
+        ((['rc'], 'outage', 0.0, False, 5.0, -1.0), 'duration', 'outside [1e-06, 1e+06] s'),
         ((['rc'], 'outage', 0.0, False, 5.0, 0.0), 'duration', 'a permanent fault has duration inf'),
         ((['rc'], 'stuck', 0.0, False, float('inf'), INF), 'start_time', 'a finite time'),
         ((['rc'], 'stuck', 0.0, True, 3.0, INF), 'start_time', 'give 0 with start_now'),
@@ -128,7 +128,7 @@ def test_injected_fault_acts_at_its_time_and_clear_restores(ctx, config_dir, tmp
     zero = np.flatnonzero(eff == 0.0)
     assert zero[0] == 200 and np.all(np.diff(zero) == 1)        # one block, then restored
     assert zero[-1] >= 299 and eff[-2] == 1.0
-    assert np.all(rec['effectiveness'][:, 1:] == 1.0)
+    assert np.all(rec['effectiveness'][:-1, 1:] == 1.0)     # (the last period may not be in)
     _teardown(ex, list(g.values()) + [client_node])
 
 

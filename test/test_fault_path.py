@@ -88,7 +88,7 @@ def test_far_times_and_huge_durations_are_refused_naming_field_and_range(ctx, fi
     r = _inject(node, actuators=['rc'], type='outage', **fields)
     assert not r.success and not r.fault_ids
     assert r.message.startswith(f'{field}:'), r.message
-    assert '1e+06 s' in r.message, r.message            # the accepted range is stated
+    assert '1e+06] s' in r.message, r.message           # the accepted range is stated
     assert sent == []
     node.destroy_node()
 
@@ -395,3 +395,55 @@ def test_realtime_mode_injector_clock_follows_the_aircraft_and_now_faults_act(ct
         ex.remove_node(n)
         n.destroy_node()
     ex.shutdown()
+
+
+# --- the one codec ---------------------------------------------------------------------------
+
+def test_fault_list_round_trip_is_exact_and_validates_whatever_the_book_holds():
+    """Whatever the injector's book can hold, the actuators' decoder takes back unchanged:
+    random valid faults, touching end to start, at the edges of the accepted range."""
+    from hypothesis import given, settings, strategies as st
+    from admire_sim_ros.actuators import MAX_FAULT_TIME, MIN_FAULT_DURATION, validate_fault
+    from admire_sim_ros.ros_util import fault_list_msg, faults_from_fault_list
+    from fault_injector_ros.registry import FaultRegistry
+    lim = math.radians(25)
+    times = st.one_of(st.floats(0, MAX_FAULT_TIME), st.sampled_from([0.0, MAX_FAULT_TIME, 0.1]))
+    durations = st.one_of(st.floats(MIN_FAULT_DURATION, MAX_FAULT_TIME),
+                          st.sampled_from([MIN_FAULT_DURATION, MAX_FAULT_TIME, math.inf, 0.2]))
+    fault = st.tuples(st.sampled_from(['rc', 'lc', 'roe', 'rie', 'lie', 'loe', 'all']),
+                      st.sampled_from(['outage', 'loss_of_effectiveness', 'stuck', 'hardover']),
+                      times, durations, st.floats(0, 0.99), st.booleans())
+
+    @settings(max_examples=300, deadline=None, database=None)
+    @given(st.lists(fault, max_size=12))
+    def round_trip(specs):
+        reg = FaultRegistry(lim)
+        last_end = {}
+        for name, type, start, duration, value, touch in specs:
+            if touch and name in last_end and last_end[name] <= MAX_FAULT_TIME:
+                start = last_end[name]               # starts exactly where the last one ended
+            v = value if type == 'loss_of_effectiveness' else value * lim if type == 'hardover' \
+                else 0.0
+            r = reg.inject([name], type, v, False, start, duration, now=0.0)
+            if r.ok:
+                last_end[name] = reg.faults[r.ids[-1]].end
+        back = faults_from_fault_list(fault_list_msg(reg.faults, 0.0), lim)
+
+        def key(faults):      # what the schedule acts on (duration is end - start, rounded)
+            return {i: (f.actuator, f.type, f.start, f.end, f.value) for i, f in faults.items()}
+        assert key(back) == key(reg.faults)
+    round_trip()
+
+
+def test_field_sizes_are_bounded(ctx, tmp_path):
+    node = _injector(ctx, tmp_path)
+    r = _clear(node, fault_ids=list(range(1, 5001)))
+    assert not r.success and 'at most 2000' in r.message
+    r = _inject(node, actuators=['rc'] * 100, type='outage', start_now=True)
+    assert not r.success and 'at most 16 names' in r.message
+    r = _inject(node, actuators=['rc'], type='o' * 100_000, start_now=True)
+    assert not r.success and r.message.startswith('type:') and len(r.message) < 300
+    lines = (tmp_path / 'audit.log').read_text().splitlines()
+    assert len(lines) == 3 and max(map(len, lines)) <= 2000
+    assert '(100000 chars)' in lines[2] and '(5000 items)' in lines[0]
+    node.destroy_node()

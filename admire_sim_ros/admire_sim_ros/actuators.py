@@ -46,6 +46,8 @@ ACTUATOR_GROUPS = {
 #: counts control periods in integers from these; 1e6 s (11.6 days) is beyond any run here, and
 #: 1e308 is not a time.
 MAX_FAULT_TIME = 1e6
+#: The shortest duration (s): start + duration must be a later time in floating point.
+MIN_FAULT_DURATION = 1e-6
 #: The duration of a fault that lasts for good: +inf, in the core and on the wire (FaultList end
 #: = +inf, InjectFault duration = +inf); a scenario file omits `duration` (or writes .inf).
 PERMANENT = math.inf
@@ -138,10 +140,13 @@ class ActuatorFault:
     start: float
     duration: float = PERMANENT
     value: float | None = None
+    #: start + duration, computed once (or given: a decoded fault keeps the wire's end exactly,
+    #: so that faults that touch end to start still do after a round trip)
+    end: float | None = None
 
-    @property
-    def end(self) -> float:
-        return self.start + self.duration
+    def __post_init__(self):
+        if self.end is None:
+            object.__setattr__(self, 'end', self.start + self.duration)
 
     @property
     def actuator_name(self) -> str:
@@ -165,7 +170,7 @@ def validate_fault(actuators, type, start, duration=PERMANENT, value=None, *,
     - actuators: names or groups (resolve_actuators), at most MAX_NAMES of MAX_NAME_LENGTH chars;
     - type: one of FAULT_TYPES;
     - start: finite, in [0, MAX_FAULT_TIME] s, and not before `now` (when given);
-    - duration: in (0, MAX_FAULT_TIME] s, or PERMANENT (+inf);
+    - duration: in [MIN_FAULT_DURATION, MAX_FAULT_TIME] s, or PERMANENT (+inf);
     - value: loss_of_effectiveness in [0, 1), hardover within +-limit rad (limit None: +-pi/2,
       the widest a scenario allows, for a caller that does not know the actuators' limit);
       the other types take none (None, or 0, the wire's "no value").
@@ -178,14 +183,15 @@ def validate_fault(actuators, type, start, duration=PERMANENT, value=None, *,
         raise FaultSpecError('start', f'a finite time in s is expected, got {shorten(start)}')
     if not 0 <= start <= MAX_FAULT_TIME:
         raise FaultSpecError('start', f'{start:g} s is beyond the schedule: a start time must be '
-                                      f'within [0, {MAX_FAULT_TIME:g} s]')
+                                      f'within [0, {MAX_FAULT_TIME:g}] s')
     if now is not None and start < now:
         raise FaultSpecError('start', f'{start:g} s is in the past (now {now:.3f} s)')
     if not _number(duration) or math.isnan(duration):
         raise FaultSpecError('duration', f'a time in s is expected, got {shorten(duration)}')
-    if duration != PERMANENT and not 0 < duration <= MAX_FAULT_TIME:
-        raise FaultSpecError('duration', f'{duration:g} s is outside (0, {MAX_FAULT_TIME:g} s]; '
-                                         f'a permanent fault has duration inf')
+    if duration != PERMANENT and not MIN_FAULT_DURATION <= duration <= MAX_FAULT_TIME:
+        raise FaultSpecError('duration', f'{duration:g} s is outside [{MIN_FAULT_DURATION:g}, '
+                                         f'{MAX_FAULT_TIME:g}] s; a permanent fault has '
+                                         f'duration inf')
     if type in VALUED_TYPES:
         if not _number(value) or not math.isfinite(value):
             raise FaultSpecError('value', f'a {type} fault needs a finite value, got '

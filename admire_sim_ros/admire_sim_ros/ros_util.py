@@ -154,8 +154,10 @@ def faults_from_fault_list(msg, limit: float) -> dict:
     same check as a request: a list that would crash or reverse the actuators is refused) and
     the whole list for unique ids and no overlap. Raises FaultSpecError naming the entry and
     field (e.g. 'entries[3].start')."""
-    from .actuators import (MAX_FAULTS, PERMANENT, FaultSpecError, check_conflicts,
-                            validate_fault)
+    from dataclasses import replace
+
+    from .actuators import (MAX_FAULT_TIME, MAX_FAULTS, MIN_FAULT_DURATION, PERMANENT,
+                            FaultSpecError, check_conflicts, validate_fault)
     n = len(msg.ids)
     if n > MAX_FAULTS:
         raise FaultSpecError('ids', f'{n} faults; at most {MAX_FAULTS}')
@@ -171,10 +173,15 @@ def faults_from_fault_list(msg, limit: float) -> dict:
             raise FaultSpecError(f'entries[{j}].actuator', f'index {a} outside 0 ... '
                                                            f'{len(INPUT_NAMES) - 1}')
         duration = PERMANENT if s1 == PERMANENT else s1 - s0
+        if MIN_FAULT_DURATION - 1e-8 <= duration < MIN_FAULT_DURATION:     # rounding of
+            duration = MIN_FAULT_DURATION                                  # end = start + d
+        elif MAX_FAULT_TIME < duration <= MAX_FAULT_TIME + 1e-8:
+            duration = MAX_FAULT_TIME
         try:
-            faults[i], = validate_fault([INPUT_NAMES[a]], t, s0, duration, v, limit=limit)
+            fault, = validate_fault([INPUT_NAMES[a]], t, s0, duration, v, limit=limit)
         except FaultSpecError as exc:
             raise exc.renamed(prefix=f'entries[{j}].') from None
+        faults[i] = replace(fault, end=float(s1))           # the wire's end, exactly
     check_conflicts(faults.values())
     return faults
 

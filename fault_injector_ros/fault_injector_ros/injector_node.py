@@ -143,9 +143,9 @@ class InjectorNode(Node):
 
     # --- time --------------------------------------------------------------------------------
     def on_state(self, msg):
-        t = from_time(msg.header.stamp)
-        if t > self.t:
-            self.t = t
+        # the latest stamp, not the largest: one stray message cannot push the clock ahead
+        # for good (the plant's next state sets it back)
+        self.t = from_time(msg.header.stamp)
 
     def now(self) -> float:
         return self.t
