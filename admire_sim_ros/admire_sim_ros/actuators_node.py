@@ -102,6 +102,9 @@ class ActuatorsNode(Node):
         k = period_index(msg.header.stamp, self.period)
         if self.last_k < 0 and not (self.peers_positions() and self.peers_stages() and
                                     (self.have_fault_list or not self.wait_for_list)):
+            if not self.have_fault_list and self.wait_for_list:
+                self.get_logger().info('waiting for the fault injector\'s list on '
+                                       'fault_commands (wait_for_fault_list)', once=True)
             return           # not everyone listens yet, or no fault list; the command comes again
         if k <= self.last_k:
             return                                  # this period is done already
