@@ -198,6 +198,7 @@ def _cli(*args, timeout=20):
     (['rc', 'outage', '--now', '--duration', '0'], 1, '--duration:'),
     (['rc', 'loss_of_effectiveness', '--value', '-1', '--now'], 1, '--value:'),
     (['rudder', 'outage', '--now'], 1, "actuators: unknown actuator 'rudder'"),
+    (['rc', 'outage', '--now', '--ns', 'bad ns'], 2, '--ns: Invalid namespace'),
 ])
 def test_cli_refuses_bad_input_before_sending_with_a_clear_message(args, code, said):
     out = _cli(*args)

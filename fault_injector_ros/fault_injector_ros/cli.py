@@ -64,6 +64,13 @@ def main(argv=None) -> int:
         parser.error('give ACTUATORS TYPE or --clear, not both')
     if not (math.isfinite(args.timeout) and 0 < args.timeout <= 3600):
         parser.error('--timeout: a number of seconds in (0, 3600]')
+    if args.ns:
+        from rclpy.exceptions import InvalidNamespaceException
+        from rclpy.validate_namespace import validate_namespace
+        try:
+            validate_namespace(args.ns if args.ns.startswith('/') else '/' + args.ns)
+        except InvalidNamespaceException as exc:
+            parser.error(f'--ns: {str(exc).splitlines()[0][:200]}')
     if args.clear is not None:
         ids, clear_all = parse_clear(parser, args.clear)
     else:
@@ -90,8 +97,8 @@ def main(argv=None) -> int:
                                           value=value, start_now=args.at is None,
                                           start_time=start, duration=args.duration)
         if not client.wait_for_service(timeout_sec=args.timeout):
-            print(f'fault-inject: no service {client.srv_name} after {args.timeout} s',
-                  file=sys.stderr)
+            print(f'fault-inject: no service {node.resolve_service_name(client.srv_name)} after '
+                  f'{args.timeout} s', file=sys.stderr)
             return 2
         future = client.call_async(request)
         rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
