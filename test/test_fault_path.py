@@ -346,6 +346,31 @@ def test_a_second_injector_refuses_to_start_and_the_first_keeps_its_faults(tmp_p
         rclpy.shutdown(context=ctx)
 
 
+def test_injectors_in_two_namespaces_both_serve_and_a_second_in_one_refuses(ctx):
+    """One process (immediate discovery): /uav1 and /uav2 each get an injector; a second one
+    in /uav1 ends itself with status 3 and publishes nothing."""
+    nodes = [_injector(ctx, namespace=ns, claim_wait=0.3) for ns in ('uav1', 'uav2')]
+    ex = SingleThreadedExecutor(context=ctx)
+    for n in nodes:
+        ex.add_node(n)
+    t0 = time.monotonic()
+    while not all(n.serving for n in nodes) and time.monotonic() - t0 < 10:
+        ex.spin_once(timeout_sec=0.02)
+    assert all(n.serving for n in nodes)
+    third = _injector(ctx, namespace='uav1', claim_wait=0.3)
+    sent = _published(third)
+    ex.add_node(third)
+    t0 = time.monotonic()
+    while not third.done and time.monotonic() - t0 < 10:
+        ex.spin_once(timeout_sec=0.02)
+    assert third.done and third.exit_status == 3 and not third.serving and sent == []
+    assert all(n.serving and not n.done for n in nodes)
+    for n in nodes + [third]:
+        ex.remove_node(n)
+        n.destroy_node()
+    ex.shutdown()
+
+
 # --- realtime mode: the injector's clock is its aircraft's -------------------------------
 
 def test_realtime_mode_injector_clock_follows_the_aircraft_and_now_faults_act(ctx, config_dir,

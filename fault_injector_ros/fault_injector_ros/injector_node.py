@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import time
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
@@ -86,7 +87,11 @@ class InjectorNode(Node):
         self.watch = self.create_subscription(FaultList, 'fault_commands', self.on_foreign,
                                               latched_qos())
         self.started = time.monotonic()
-        self.claim_timer = self.create_timer(0.05, self.on_claim)
+        # its timers run on wall time whatever use_sim_time says: on sim time they would wait
+        # for a /clock that does not come (realtime mode), or that the plant starts only once
+        # the actuators have this node's list (lockstep)
+        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self.claim_timer = self.create_timer(0.05, self.on_claim, clock=self.wall)
         self.get_logger().info(f'holding {len(self.registry.faults)} fault(s) from '
                                f'{scenario_file or "no scenario file"}; watching for another '
                                f'injector for {self.claim_wait:g} s')
@@ -124,8 +129,9 @@ class InjectorNode(Node):
         self.serving = True
         self.rival_reported = False
         self.dirty, self.last_publish = False, 0.0
-        self.create_timer(1.0, self.on_watch)
-        self.create_timer(max(self.publish_gap / 2, 0.005), self.on_publish_timer)
+        self.create_timer(1.0, self.on_watch, clock=self.wall)
+        self.create_timer(max(self.publish_gap / 2, 0.005), self.on_publish_timer,
+                          clock=self.wall)
         self.publish()
         self.get_logger().info(f'serving inject_fault and clear_faults; '
                                f'{len(self.registry.faults)} fault(s) published')
