@@ -254,6 +254,28 @@ def test_a_burst_of_a_thousand_requests_is_answered_and_audited_one_bounded_line
     ex.shutdown()
 
 
+def test_a_burst_is_published_as_one_list_per_gap_and_the_last_list_holds_everything(ctx):
+    node = _injector(ctx, publish_gap=0.05)
+    sent = _published(node)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    while time.monotonic() - node.last_publish < 0.06:      # the start-up list's gap passes
+        ex.spin_once(timeout_sec=0.01)
+    for i, name in enumerate(['rc', 'lc', 'roe', 'rie']):
+        assert _inject(node, actuators=[name], type='outage', start_time=5.0 + i).success
+    assert len(sent) == 1 and len(sent[0]) == 1            # the first at once, then deferred
+    t0 = time.monotonic()
+    while len(sent) < 2 and time.monotonic() - t0 < 5:
+        ex.spin_once(timeout_sec=0.01)
+    assert len(sent) == 2 and [e[0] for e in sent[1]] == [1, 2, 3, 4]
+    for _ in range(10):
+        ex.spin_once(timeout_sec=0.02)
+    assert len(sent) == 2                                   # nothing more to say
+    ex.remove_node(node)
+    node.destroy_node()
+    ex.shutdown()
+
+
 def test_conflict_check_prunes_ended_faults_and_takes_under_a_millisecond_with_1000_held():
     from fault_injector_ros.registry import FaultRegistry
     reg = FaultRegistry(math.radians(25))
