@@ -144,8 +144,11 @@ class InjectorNode(Node):
                                     f'actuators may apply a list that is not this injector\'s')
             self.rival_reported = True
             self.publish()
-        elif others <= 0:
+        elif others <= 0 and self.rival_reported:
+            self.get_logger().info(f'this injector is again the only publisher of '
+                                   f'{self.pub.topic_name}')
             self.rival_reported = False
+            self.publish()                  # the diagnostics say so too
 
     # --- time --------------------------------------------------------------------------------
     def on_state(self, msg):
