@@ -393,6 +393,35 @@ def test_injectors_in_two_namespaces_both_serve_and_a_second_in_one_refuses(ctx)
     ex.shutdown()
 
 
+def test_a_foreign_list_is_answered_by_the_injector_publishing_its_own_again(ctx):
+    """Someone publishes an empty list on fault_commands while the injector serves: it says
+    so (log, /diagnostics at ERROR) and publishes its own list again, so the actuators'
+    latest list is the injector's."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from pftc_interfaces.msg import FaultList
+    node = _injector(ctx, namespace='uav9', scenario_file=SCENARIO1)
+    sent = _published(node)
+    rogue = rclpy.create_node('rogue', namespace='uav9', context=ctx)
+    pub = rogue.create_publisher(FaultList, 'fault_commands', QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    pub.publish(FaultList())
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    t0 = time.monotonic()
+    while not sent and time.monotonic() - t0 < 5:
+        ex.spin_once(timeout_sec=0.02)
+    assert node.rival_reported and len(sent) == 1 and len(sent[0]) == 4   # the scenario's
+    rogue.destroy_node()
+    t0 = time.monotonic()
+    while node.rival_reported and time.monotonic() - t0 < 5:
+        ex.spin_once(timeout_sec=0.02)
+    assert not node.rival_reported and len(sent) == 2
+    ex.remove_node(node)
+    node.destroy_node()
+    ex.shutdown()
+
+
 # --- realtime mode: the injector's clock is its aircraft's -------------------------------
 
 def test_realtime_mode_injector_clock_follows_the_aircraft_and_now_faults_act(ctx, config_dir,
