@@ -231,6 +231,19 @@ def _random_F(shape, count, rng):
     return Fs
 
 
+def lmi_report(lmis, failures: list) -> list:
+    """Every LMI re-evaluated on the solution, as certificate entries; a violated one is
+    appended to `failures`."""
+    entries = []
+    for lmi in lmis:
+        e = lmi.extreme_eigenvalue()
+        entries.append({'name': lmi.name, 'sense': lmi.sense, 'extreme_eigenvalue': e,
+                        'holds': lmi.holds()})
+        if not lmi.holds():
+            failures.append(f'LMI {lmi.name} ({lmi.sense}) violated: extreme eigenvalue {e:.4g}')
+    return entries
+
+
 def certify(plant: AugmentedPlant, fault_set: FaultSet, K, gamma, **kwargs) -> dict:
     """Check the gain K on every vertex and return the certificate as a JSON-ready dict
     (see _certify), with one BLAS thread: the products are small, and OpenBLAS's threads cost
@@ -295,13 +308,7 @@ def _certify(plant: AugmentedPlant, fault_set: FaultSet, K, gamma, *, method='th
         hull_worst = max(hull_worst, float(np.max(np.linalg.eigvals(A_hull).real)))
     if hull_worst >= 0:
         failures.append(f'convex hull: unstable point found (max real eigenvalue {hull_worst:.4g})')
-    lmi_entries = []
-    for lmi in lmis:
-        e = lmi.extreme_eigenvalue()
-        lmi_entries.append({'name': lmi.name, 'sense': lmi.sense, 'extreme_eigenvalue': e,
-                            'holds': lmi.holds()})
-        if not lmi.holds():
-            failures.append(f'LMI {lmi.name} ({lmi.sense}) violated: extreme eigenvalue {e:.4g}')
+    lmi_entries = lmi_report(lmis, failures)
     return {
         'passed': not failures,
         'failures': failures,

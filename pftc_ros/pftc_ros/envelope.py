@@ -37,7 +37,7 @@ from threadpoolctl import threadpool_limits
 from admire_sim_ros.flight_envelope import FlightGrid, GridPoint, point_name
 
 from .augmented import AugmentedPlant, PerformanceWeights
-from .certificate import ClosedLoopResponse, certify
+from .certificate import ClosedLoopResponse, certify, lmi_report
 from .faults import FaultSet
 from .lmi import SOLVER_OPTIONS, DesignError, DesignResult, design
 
@@ -342,13 +342,7 @@ def certify_envelope(grid: FlightGrid, fault_set: FaultSet, weights: Performance
                                                              'peak_to_peak_gain', 'step_peak')}
                                     for v in cert['vertices']],
                        'hull_max_real_eigenvalue': cert['hull']['max_real_eigenvalue']})
-    lmi_entries = []
-    for lmi in lmis:
-        e = lmi.extreme_eigenvalue()
-        lmi_entries.append({'name': lmi.name, 'sense': lmi.sense, 'extreme_eigenvalue': e,
-                            'holds': lmi.holds()})
-        if not lmi.holds():
-            failures.append(f'LMI {lmi.name} ({lmi.sense}) violated: extreme eigenvalue {e:.4g}')
+    lmi_entries = lmi_report(lmis, failures)
     return {'passed': not failures, 'failures': failures, 'gamma': float(gamma),
             'gamma_kind': 'peak_to_peak', 'points': points, 'lmis': lmi_entries,
             'hull_samples_per_point': hull_samples, 'margin': margin, 'seed': seed,

@@ -156,9 +156,10 @@ def main(argv=None) -> int:
         plot_envelope_map(summary, grid, title, out / f'{g.name}.png')
         stable = sum(s['stable'] for s in summary.values())
         finite = [s['worst_gain'] for s in summary.values() if math.isfinite(s['worst_gain'])]
-        line = (f'{g.name}: {stable}/{len(rows)} pairs stable, worst measured gain '
-                f'{max(finite):.4g} (certified gamma {g.gamma:.4g} on its own vertices), '
-                f'{len(rows)} pairs in {elapsed:.1f} s')
+        kind = 'H-infinity bound' if g.method == 'lq_hinf' else 'peak-to-peak bound'
+        line = (f'{g.name}: {stable}/{len(rows)} pairs stable, worst measured peak-to-peak gain '
+                f'{max(finite, default=math.inf):.4g} (certified {kind} gamma {g.gamma:.4g} on '
+                f'its own vertices), {len(rows)} pairs in {elapsed:.1f} s')
         print(line)
         table = summary_table(summary, grid)
         if not args.quiet:
