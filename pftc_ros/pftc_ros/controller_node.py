@@ -89,6 +89,7 @@ class ControllerNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(AeroState, 'measured_state', self.on_measurement, qos)
         self.condition = None          # (mach, altitude_m) the schedule is flying at
+        self.warned_condition = False
         if self.schedule is not None:
             from pftc_interfaces.msg import FlightCondition
             self.create_subscription(FlightCondition, 'flight_condition', self.on_condition,
@@ -115,10 +116,15 @@ class ControllerNode(Node):
             self.stale = False
             self.diagnose(0, 'measurements back; control resumed')
         k = period_index(msg.header.stamp, self.period)
-        if self.last_k < 0 and (not self.peers() or
-                                (self.schedule is not None and self.condition is None)):
-            return           # not everyone listens yet, or no flight condition for the
-            #                  schedule: the plant will publish this state again
+        if self.schedule is not None and self.condition is None:
+            if not self.warned_condition:
+                self.warned_condition = True
+                self.get_logger().warning('a gain schedule needs the flight condition: no '
+                                          'control until one inside the grid arrives on '
+                                          'flight_condition')
+            return           # the plant will publish this state again
+        if self.last_k < 0 and not self.peers():
+            return           # not everyone listens yet; the plant will publish this state again
         if k <= self.last_k:
             if self.last_cmd is not None:          # a re-publication: answer it again
                 self.pub_cmd.publish(self.last_cmd)
