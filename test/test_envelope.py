@@ -113,6 +113,7 @@ def test_a_corrupted_grid_file_is_refused_naming_the_point(tmp_path, config_dir)
 def test_pftc_envelope_writes_table_and_map(tmp_path, config_dir, capsys):
     out = tmp_path / 'env'
     rc = envelope_main([str(config_dir / 'gains' / 'pftc_theorem1.json'),
+                        str(config_dir / 'gains' / 'pftc_schedule.json'),
                         '--fault-set', str(config_dir / 'fault_sets' / 'paper.yaml'),
                         '--grid', str(config_dir / 'admire' / 'admire_linear_grid.json'),
                         '--output-dir', str(out), '-q'])
@@ -126,8 +127,11 @@ def test_pftc_envelope_writes_table_and_map(tmp_path, config_dir, capsys):
         assert float(r['peak_to_peak_gain']) == pytest.approx(v['peak_to_peak_gain'], rel=1e-4)
         assert float(r['peak_to_peak_gain']) <= gains['gamma']
     assert (out / 'pftc_theorem1.png').read_bytes()[:4] == b'\x89PNG'
+    schedule = list(csv.DictReader(open(out / 'pftc_schedule.csv')))
+    assert len(schedule) == 56 and all(float(r['max_real_eigenvalue']) < 0 for r in schedule)
     text = (out / 'envelope.md').read_text()
-    assert '## pftc_theorem1' in text and '| 0.45 |' in text
+    assert '## pftc_theorem1' in text and '| 0.45 |' in text and '## pftc_schedule' in text
+    assert '| pftc_schedule | gain schedule' in text and 'alpha settling / returning (s)' in text
     assert 'pftc_theorem1: ' in capsys.readouterr().out
 
 

@@ -1,6 +1,6 @@
-"""Designs across the flight envelope, on a 2 x 2 corner grid of ADMIRE (Mach 0.3 / 0.8 x
-1000 / 7000 m) and the paper's fault set, so that each runs in seconds: the iterative
-Theorem 1 design checked independently at every pair, and the gain schedule's file."""
+"""Designs across the flight envelope, on a 2 x 3 grid of ADMIRE (Mach 0.3 / 0.8 x 1000 / 3000 /
+7000 m) and the paper's fault set, so that each runs in seconds: the iterative Theorem 1 design
+checked independently at every pair, and the gain schedule's file."""
 import json
 
 import cvxpy as cp
@@ -13,15 +13,16 @@ from pftc_ros.design import load_config, run_design
 from pftc_ros.envelope import all_pairs, design_envelope, evaluate_pair
 from pftc_ros.gains import GainsFileError, load_any_gains, load_gain_schedule, write_gains
 
-CORNERS = [(0.3, 1000.0), (0.3, 7000.0), (0.8, 1000.0), (0.8, 7000.0)]
+POINTS = [(m, a) for m in (0.3, 0.8) for a in (1000.0, 3000.0, 7000.0)]
 
 
 @pytest.fixture(scope='module')
 def corner_grid_file(tmp_path_factory, config_dir):
     data = json.loads((config_dir / 'admire' / 'admire_linear_grid.json').read_text())
-    data['grid'] = dict(data['grid'], mach=[0.3, 0.8], altitude_m=[1000.0, 7000.0], n_points=4)
-    data['points'] = [p for p in data['points'] if (p['mach'], p['altitude_m']) in CORNERS]
-    path = tmp_path_factory.mktemp('grid') / 'corner_grid.json'
+    data['grid'] = dict(data['grid'], mach=[0.3, 0.8], altitude_m=[1000.0, 3000.0, 7000.0],
+                        n_points=6)
+    data['points'] = [p for p in data['points'] if (p['mach'], p['altitude_m']) in POINTS]
+    path = tmp_path_factory.mktemp('grid') / 'small_grid.json'
     path.write_text(json.dumps(data))
     return path
 
@@ -100,7 +101,15 @@ def test_envelope_gains_file_through_pftc_design(tmp_path, config_dir, corner_gr
     cfg = _config(tmp_path, config_dir, corner_grid_file, 'envelope')
     payload, path = run_design(cfg)
     assert payload['certificate']['passed']
-    assert payload['certificate']['pairs'] == payload['certificate']['pairs_lmi_certified'] == 8
+    assert payload['certificate']['pairs'] == payload['certificate']['pairs_lmi_certified'] == 12
+    e = payload['envelope_design']
+    # the default first active set: every case at the corners, the normal case everywhere;
+    # the elevon outages at 3000 m were checked by their own LMIs (re-evaluated margins)
+    left_out = set(e['pair_margins']) - set(e['active_pairs'])
+    assert {'M0.3_h3000/elevons_out', 'M0.8_h3000/elevons_out'} >= left_out
+    assert e['rounds'][0]['active'] == 10
+    assert all(m > 0 for m in e['pair_margins'].values())
+    assert len(set(e['pair_margins'].values())) > 2       # measured, not a placeholder
     g = load_any_gains(path, load_flight_grid(corner_grid_file))
     assert not g.scheduled and g.gamma == payload['gamma']
     np.testing.assert_array_equal(g.gain_at(0.5, 3000.0), np.array(payload['K']))
@@ -119,13 +128,14 @@ def test_schedule_interpolates_between_certified_points(schedule, corner_grid_fi
     s = load_gain_schedule(path, grid)
     Ks = {(q['mach'], q['altitude_m']): np.array(q['K']) for q in payload['points']}
     np.testing.assert_array_equal(s.gain_at(0.3, 7000.0), Ks[(0.3, 7000.0)])
-    np.testing.assert_allclose(s.gain_at(0.55, 4000.0), sum(Ks.values()) / 4, rtol=1e-12)
-    np.testing.assert_allclose(s.gain_at(0.3, 4000.0),
-                               (Ks[(0.3, 1000.0)] + Ks[(0.3, 7000.0)]) / 2, rtol=1e-12)
+    upper = [Ks[(m, a)] for m in (0.3, 0.8) for a in (3000.0, 7000.0)]
+    np.testing.assert_allclose(s.gain_at(0.55, 5000.0), sum(upper) / 4, rtol=1e-12)
+    np.testing.assert_allclose(s.gain_at(0.3, 2000.0),
+                               (Ks[(0.3, 1000.0)] + Ks[(0.3, 3000.0)]) / 2, rtol=1e-12)
     with pytest.raises(ValueError, match='Mach 0.85 outside the grid'):
         s.gain_at(0.85, 4000.0)
     assert payload['verification']['all_stable']
-    assert payload['verification']['conditions'] == 1 + 2 + 2
+    assert payload['verification']['conditions'] == 2 + 3 + 4   # centres, Mach and altitude edges
     assert all(q['certificate_passed'] for q in payload['points'])
 
 
@@ -135,7 +145,7 @@ def test_schedule_file_refused_when_corrupted_or_for_another_grid(schedule, corn
     grid = load_flight_grid(corner_grid_file)
     data = json.loads(path.read_text())
     edited = dict(data, points=[dict(q) for q in data['points']])
-    edited['points'][1]['K'] = (np.array(edited['points'][1]['K']) * 0).tolist()
+    edited['points'][2]['K'] = (np.array(edited['points'][2]['K']) * 0).tolist()
     (tmp_path / 'edited.json').write_text(json.dumps(edited))
     with pytest.raises(GainsFileError, match='payload checksum mismatch'):
         load_gain_schedule(tmp_path / 'edited.json', grid)
@@ -150,7 +160,7 @@ def test_schedule_file_refused_when_corrupted_or_for_another_grid(schedule, corn
         load_gain_schedule(path, full)
     # a grid whose figures changed at one point
     changed = json.loads(corner_grid_file.read_text())
-    changed['points'][2]['A5_SI'][0][0] += 1e-3
+    changed['points'][4]['A5_SI'][0][0] += 1e-3
     (tmp_path / 'changed_grid.json').write_text(json.dumps(changed))
     with pytest.raises(GainsFileError, match='scheduled on flight grid'):
         load_gain_schedule(path, load_flight_grid(tmp_path / 'changed_grid.json'))

@@ -2,6 +2,7 @@
 executor, in lockstep simulated time, against the batch simulator."""
 
 import numpy as np
+import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
@@ -118,12 +119,44 @@ def test_flight_condition_outside_the_grid_is_refused(ctx, config_dir):
         assert node.condition is None                      # refused: no control yet
         node.on_condition(FlightCondition(mach=0.55, altitude_m=4000.0))
         assert node.condition == (0.55, 4000.0)
+        np.testing.assert_allclose(node.law.K_e[0], node.schedule.gain_at(0.55, 4000.0)[:, :2])
+        np.testing.assert_allclose(node.law.K_x[0], node.schedule.gain_at(0.55, 4000.0)[:, 2:])
         K = node.law.K_e.copy()
         node.on_condition(FlightCondition(mach=float('nan'), altitude_m=4000.0))
         assert node.condition == (0.55, 4000.0)            # refused: the gain in use kept
         np.testing.assert_array_equal(node.law.K_e, K)
     finally:
         node.destroy_node()
+
+
+def test_plant_reports_its_flight_condition(ctx, config_dir):
+    """The 6-DOF its trim (Mach 0.45 / 3000 m); the single-point linear model its grid point;
+    a linear model that is no grid point NaN (a schedule refuses it)."""
+    import math
+    from admire_sim_ros.plant_node import PlantNode
+    grid = str(config_dir / 'admire' / 'admire_linear_grid.json')
+    made = []
+    try:
+        six = PlantNode(context=ctx, parameter_overrides=_params(
+            plant='sixdof', grid_file=grid,
+            model_file=str(config_dir / 'admire' / 'admire_linear.json'),
+            aero_schedule_file=str(config_dir / 'admire' / 'aero_schedule.json')))
+        made.append(six)
+        msg = six._condition_msg(None)
+        assert msg.mach == pytest.approx(0.45, abs=1e-4) and msg.altitude_m == pytest.approx(3000)
+        lin = PlantNode(context=ctx, parameter_overrides=_params(
+            model_file=str(config_dir / 'admire' / 'admire_linear.json'), grid_file=grid))
+        made.append(lin)
+        assert lin._condition_msg(_grid_point_of_plant(lin, grid)).grid_point == 'M0.45_h3000'
+        assert math.isnan(lin._condition_msg(None).mach)
+    finally:
+        for n in made:
+            n.destroy_node()
+
+
+def _grid_point_of_plant(node, grid):
+    from admire_sim_ros.plant_node import _grid_point_of
+    return _grid_point_of(node.plant.model, grid)
 
 
 def _graph(ctx, config_dir, tmp_path, ns, duration):

@@ -31,6 +31,12 @@ GRID_INPUT_PREFIXES = ('drc_', 'dlc_', 'droe_', 'drie_', 'dlie_', 'dloe_')
 C_OUTPUTS = np.array([[1.0, 0, 0, 0, 0], [0, 1.0, 0, 0, 0]])    # y = [alpha, beta]
 
 
+def speed_of_sound(altitude_m: float) -> float:
+    """m/s in the standard troposphere, as the grid's trims use it:
+    a = sqrt(1.4 * 287.05287 * (288.15 - 0.0065 h))."""
+    return math.sqrt(1.4 * 287.05287 * (288.15 - 0.0065 * altitude_m))
+
+
 def point_name(mach: float, altitude_m: float) -> str:
     """The name of a flight condition, e.g. 'M0.45_h3000'."""
     return f'M{mach:g}_h{altitude_m:g}'
@@ -121,14 +127,19 @@ class FlightGrid:
                     pairs.append((self.point(self.machs[i + di], self.altitudes[j + dj]), wa * wb))
         return pairs
 
+    def blend(self, mach: float, altitude_m: float, value_of):
+        """sum of w * value_of(point) over the bilinear corner weights at this condition: the
+        one bilinear law of the project (models, trims and gain schedules alike)."""
+        return sum(w * value_of(p) for p, w in self.corner_weights(mach, altitude_m))
+
     def interpolate(self, mach: float, altitude_m: float) -> LinearModel:
         """A, B bilinear between the four neighbouring grid points (see the module docstring)."""
         pairs = self.corner_weights(mach, altitude_m)
         if len(pairs) == 1:
             return pairs[0][0].model
-        A = sum(w * p.model.A for p, w in pairs)
-        B = sum(w * p.model.B for p, w in pairs)
-        alpha = sum(w * p.alpha_trim_deg for p, w in pairs)
+        A = self.blend(mach, altitude_m, lambda p: p.model.A)
+        B = self.blend(mach, altitude_m, lambda p: p.model.B)
+        alpha = self.blend(mach, altitude_m, lambda p: p.alpha_trim_deg)
         return LinearModel(A=A, B=B, C=C_OUTPUTS, trim={'alpha_deg': alpha},
                            source=f'bilinear interpolation of the grid models at Mach {mach:g} / '
                                   f'{altitude_m:g} m (not a linearisation)')

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from rclpy.node import Node
 
-from .flight_envelope import load_flight_grid, point_name
+from .flight_envelope import load_flight_grid, speed_of_sound
 from .linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
 from .ros_util import (ParameterError, PeersReady, aero_state_msg, declare, flight_qos,
                        latched_qos, period_index, run, set_time)
@@ -70,6 +70,7 @@ class PlantNode(Node):
                 model = grid_point.model
             else:
                 model = load_linear_model(self.model_file)
+                grid_point = _grid_point_of(model, self.grid_file)
             self.plant = LinearAircraft(model)
         else:
             from .sixdof import SixDofAdmire, SixDofAircraft
@@ -102,20 +103,20 @@ class PlantNode(Node):
                                f'{self.substeps} RK4 substeps')
 
     def _condition_msg(self, grid_point):
+        """The flight condition: the grid point flown, or the 6-DOF's trim (speed and
+        altitude, Mach from the standard troposphere); NaN and no name for a linear model
+        that is no grid point (a gain schedule then refuses it)."""
         from pftc_interfaces.msg import FlightCondition
         msg = FlightCondition()
         if grid_point is not None:
             msg.mach, msg.altitude_m = grid_point.mach, grid_point.altitude_m
             msg.airspeed_m_s, msg.grid_point = grid_point.airspeed_m_s, grid_point.name
+        elif self.kind == 'sixdof':
+            V, altitude = float(self.plant.trim.x[0]), -float(self.plant.trim.x[11])
+            msg.mach = round(V / speed_of_sound(altitude), 4)
+            msg.altitude_m, msg.airspeed_m_s = altitude, V
         else:
-            # the single-point model (or the 6-DOF's trim): Mach 0.45 / 3000 m as the trim
-            # figures of admire_linear.json say (the model's own Mach output is 0.45004)
-            trim = getattr(self.plant, 'model', None)
-            trim = trim.trim if trim is not None else {}
-            msg.mach = float(trim.get('mach', 0.45))
-            msg.altitude_m = float(trim.get('altitude_m', 3000.0))
-            msg.airspeed_m_s = float(trim.get('Vt_mps', 147.86))
-            msg.grid_point = point_name(msg.mach, msg.altitude_m)
+            msg.mach = msg.altitude_m = msg.airspeed_m_s = float('nan')
         return msg
 
     def publish(self):
@@ -203,6 +204,17 @@ class PlantNode(Node):
             return
         stages = self.latest if self.latest is not None else np.zeros((1, self.substeps, 4, 6))
         self.step(stages)
+
+
+def _grid_point_of(model, grid_file):
+    """The grid point whose model is this one (same checksum), or None."""
+    if not Path(grid_file).is_file():
+        return None
+    try:
+        grid = load_flight_grid(grid_file)
+    except ModelError:
+        return None
+    return next((p for p in grid if p.model.checksum() == model.checksum()), None)
 
 
 def main(args=None):

@@ -119,9 +119,8 @@ class ControllerNode(Node):
         if self.schedule is not None and self.condition is None:
             if not self.warned_condition:
                 self.warned_condition = True
-                self.get_logger().warning('a gain schedule needs the flight condition: no '
-                                          'control until one inside the grid arrives on '
-                                          'flight_condition')
+                self.diagnose(1, 'a gain schedule needs the flight condition: no control '
+                                 'until one inside the grid arrives on flight_condition')
             return           # the plant will publish this state again
         if self.last_k < 0 and not self.peers():
             return           # not everyone listens yet; the plant will publish this state again
@@ -181,7 +180,7 @@ class ControllerNode(Node):
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [DiagnosticStatus(level=bytes([level]), name='pftc_controller: watchdog',
+        arr.status = [DiagnosticStatus(level=bytes([level]), name='pftc_controller',
                                        message=message, hardware_id='pftc')]
         self.pub_diag.publish(arr)
         if level:

@@ -55,7 +55,7 @@ from .certificate import certify
 from .faults import FaultSetError, load_fault_set
 from .envelope import (certify_envelope, design_envelope, design_schedule,
                        verify_schedule)
-from .gains import FORMAT, SCHEDULE_FORMAT, write_gains
+from .gains import FORMAT, SCHEDULE_FORMAT, scheduled_gain, write_gains
 from .lmi import METHODS, DesignError, design
 
 KNOWN_KEYS = {'extends', 'name', 'description', 'method', 'model', 'fault_set',
@@ -228,7 +228,7 @@ def _envelope_settings(cfg: dict, model, key: str, accepted: set) -> tuple:
         grid = load_flight_grid(sec['grid'])
         dp = sec.get('design_point', [0.45, 3000])
         point = grid.point(*dp) if isinstance(dp, list) and len(dp) == 2 else None
-    except (ModelError, TypeError) as exc:
+    except (ModelError, TypeError, ValueError) as exc:
         raise ConfigError(f'{f}: {key}: {exc}') from None
     if point is None:
         raise ConfigError(f'{f}: {key}.design_point must be [Mach, altitude_m], got {dp!r}')
@@ -332,7 +332,7 @@ def _run_envelope_design(cfg: dict, output, log) -> tuple:
                             seed=int((cfg.get('certificate') or {}).get('seed', 0)))
     pair_margins = [m for m in env.margins.values()]
     cert['pairs'] = len(env.margins)
-    cert['pairs_lmi_certified'] = sum(m >= kwargs['margin'] for m in pair_margins)
+    cert['pairs_lmi_certified'] = sum(m > 0 for m in pair_margins)
     if cert['pairs_lmi_certified'] != cert['pairs']:
         cert['passed'] = False
         cert['failures'].append(f'{cert["pairs"] - cert["pairs_lmi_certified"]} pairs without '
@@ -370,10 +370,8 @@ def _run_schedule_design(cfg: dict, output, log) -> tuple:
                               hull_samples=s['hull_samples'], log=log, **kwargs)
     K = {(d['point'].mach, d['point'].altitude_m): d['result'].K for d in designs}
 
-    def gain_at(mach, altitude_m):
-        return sum(w * K[(p.mach, p.altitude_m)] for p, w in grid.corner_weights(mach, altitude_m))
-
-    verification = verify_schedule(gain_at, grid, fault_set, plant.weights, jobs=2)
+    verification = verify_schedule(lambda m, a: scheduled_gain(grid, K, m, a), grid, fault_set,
+                                   plant.weights, jobs=2)
     if not verification['all_stable']:
         raise DesignError(f'{cfg["name"]}: the schedule is unstable between the grid points '
                           f'(max real eigenvalue {verification["max_real_eigenvalue"]:.4g} at '

@@ -39,7 +39,7 @@ from admire_sim_ros.flight_envelope import FlightGrid, GridPoint, point_name
 from .augmented import AugmentedPlant, PerformanceWeights
 from .certificate import ClosedLoopResponse, certify, lmi_report
 from .faults import FaultSet
-from .lmi import SOLVER_OPTIONS, DesignError, DesignResult, design
+from .lmi import SOLVER_OPTIONS, DesignError, DesignResult, LmiValue, design, theorem_lmis
 
 
 def grid_plants(grid: FlightGrid, weights: PerformanceWeights, uncertainty=None) -> dict:
@@ -117,9 +117,8 @@ def between_points(grid: FlightGrid, edges: bool = True) -> list:
                 conditions.append((m, (grid.altitudes[j] + grid.altitudes[j + 1]) / 2))
     out = []
     for m, a in conditions:
-        pairs = grid.corner_weights(m, a)
-        V = sum(w * p.airspeed_m_s for p, w in pairs)
-        alpha = sum(w * p.alpha_trim_deg for p, w in pairs)
+        V = grid.blend(m, a, lambda p: p.airspeed_m_s)
+        alpha = grid.blend(m, a, lambda p: p.alpha_trim_deg)
         out.append(GridPoint(round(m, 6), round(a, 3), grid.interpolate(m, a), V, alpha))
     return out
 
@@ -244,7 +243,19 @@ class PairCheck:
             return -math.inf
         if self.problem.status != cp.OPTIMAL:
             return -math.inf
-        return float(self.t.value)
+        # the solver's word is not taken: Theorem 1's LMIs (lmi.theorem_lmis, the code the
+        # design itself uses) re-evaluated in numpy on this pair's Y
+        lmis = theorem_lmis([('pair', plant, L)], [np.array(self.Y.value)], S, N, lam, mu, gamma,
+                            None, np.block)
+        return lmi_margin(LmiValue(n, sense, np.asarray(X, float)) for n, sense, X, enforced
+                          in lmis if enforced)
+
+
+def lmi_margin(lmis) -> float:
+    """The smallest distance of the LMIs from failing: min of -(largest eigenvalue) over '<0'
+    blocks and of the smallest eigenvalue over '>0' blocks (> 0: all hold strictly)."""
+    return min(-l.extreme_eigenvalue() if l.sense == '<0' else l.extreme_eigenvalue()
+               for l in lmis)
 
 
 @dataclass
@@ -253,7 +264,7 @@ class EnvelopeDesign:
 
     result: DesignResult          # the last solve (its LMIs: the active pairs)
     active: list                  # Pair, in the order they entered
-    margins: dict                 # pair name -> certified margin t of the pair check
+    margins: dict                 # pair name -> LMI margin re-evaluated in numpy (> 0: holds)
     rounds: list                  # per round: {'active', 'violators', 'solve_s', 'check_s'}
     wall_time_s: float
 
@@ -312,9 +323,10 @@ def design_envelope(method: str, grid: FlightGrid, fault_set: FaultSet,
                 f'{lam:.3g}; {len(violators)} of {len(margins)} other pairs violate '
                 f'(solve {rounds[-1]["solve_s"]:.1f} s, check {rounds[-1]["check_s"]:.1f} s)')
         if not violators:
-            # the active pairs are certified by the solve itself (their LMIs hold with margin)
+            # the active pairs: their LMIs as re-evaluated on the solution (result.lmis)
             for q in active:
-                margins[q.name] = margin
+                margins[q.name] = lmi_margin(l for l in result.lmis
+                                             if l.name in (f'Phi[{q.name}]', f'H[{q.name}]'))
             return EnvelopeDesign(result, active, margins, rounds, time.perf_counter() - t0)
         by_name = {q.name: q for q in pairs}
         active += [by_name[n] for _, n in violators[:add_per_round]]

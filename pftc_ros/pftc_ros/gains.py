@@ -164,6 +164,12 @@ def load_gains(path, model: LinearModel) -> Gains:
 # --- gain schedules --------------------------------------------------------------------------
 
 
+def scheduled_gain(grid, K: dict, mach: float, altitude_m: float) -> np.ndarray:
+    """The scheduling law: K bilinear in (Mach, altitude) between the four neighbouring grid
+    points (K: (mach, altitude_m) -> K); ValueError outside the grid."""
+    return grid.blend(mach, altitude_m, lambda p: K[(p.mach, p.altitude_m)])
+
+
 @dataclass(frozen=True)
 class GainSchedule:
     """A verified gain schedule: one certified K per grid point, interpolated bilinearly in
@@ -188,8 +194,7 @@ class GainSchedule:
 
     def gain_at(self, mach: float, altitude_m: float) -> np.ndarray:
         """K at this flight condition: bilinear between the neighbours (ValueError outside)."""
-        pairs = self.grid.corner_weights(mach, altitude_m)
-        return sum(w * self.K[(p.mach, p.altitude_m)] for p, w in pairs)
+        return scheduled_gain(self.grid, self.K, mach, altitude_m)
 
 
 def load_gain_schedule(path, grid) -> GainSchedule:
@@ -202,6 +207,12 @@ def load_gain_schedule(path, grid) -> GainSchedule:
     if designed_for != grid.checksum():
         raise GainsFileError(f'{path}: scheduled on flight grid {designed_for}, but the grid in '
                              f'use is {grid.checksum()}; redesign the schedule for this grid')
+    dp = payload.get('design_point')
+    try:
+        grid.point(dp['mach'], dp['altitude_m'])
+    except (KeyError, TypeError, ValueError):
+        raise GainsFileError(f'{path}: "design_point" must name a grid point as {{mach, '
+                             f'altitude_m}}, got {dp!r}') from None
     points = payload.get('points')
     if not isinstance(points, list) or len(points) != len(grid):
         raise GainsFileError(f'{path}: expected one entry per grid point ({len(grid)}) in '
@@ -234,37 +245,38 @@ def load_gain_schedule(path, grid) -> GainSchedule:
 
 @dataclass(frozen=True)
 class AnyGains:
-    """A gains file of either kind, as envelope tools use it: gain_at(mach, altitude_m) -> K."""
+    """A gains file of either kind, as envelope tools use it: `gains` (Gains or GainSchedule,
+    both with gain_at(mach, altitude_m) -> K), and the model its fault set is enumerated on."""
 
-    name: str
-    method: str
-    gamma: float
-    payload: dict
-    design_model: LinearModel     # the model the fault set is enumerated on
-    scheduled: bool
-    gains: object                 # Gains or GainSchedule
+    gains: object
+    design_model: LinearModel
+
+    scheduled = property(lambda self: isinstance(self.gains, GainSchedule))
+    name = property(lambda self: self.gains.name)
+    method = property(lambda self: self.gains.method)
+    gamma = property(lambda self: self.gains.gamma)
+    payload = property(lambda self: self.gains.payload)
 
     def gain_at(self, mach, altitude_m):
-        return self.gains.gain_at(mach, altitude_m) if self.scheduled else self.gains.K
+        return self.gains.gain_at(mach, altitude_m)
 
 
 def load_any_gains(path, grid) -> AnyGains:
     """A single gain (verified against the grid point whose model it was designed for) or a
     schedule (verified against the grid)."""
     path = Path(path)
-    fmt = _read_verified(path, (FORMAT, SCHEDULE_FORMAT))['format']
-    if fmt == SCHEDULE_FORMAT:
+    payload = _read_verified(path, (FORMAT, SCHEDULE_FORMAT))
+    if payload['format'] == SCHEDULE_FORMAT:
         s = load_gain_schedule(path, grid)
-        design_point = s.payload.get('design_point', {})
-        try:
-            model = grid.point(design_point['mach'], design_point['altitude_m']).model
-        except (KeyError, TypeError, ValueError):
-            model = grid.points[0].model
-        return AnyGains(s.name, s.method, s.gamma, s.payload, model, True, s)
-    designed_for = json.loads(path.read_text()).get('model', {}).get('checksum')
+        dp = s.payload['design_point']
+        return AnyGains(s, grid.point(dp['mach'], dp['altitude_m']).model)
+    over = payload.get('flight_grid', {}).get('checksum')
+    if over is not None and over != grid.checksum():
+        raise GainsFileError(f'{path}: designed over flight grid {over}, but the grid in use is '
+                             f'{grid.checksum()}')
+    designed_for = payload.get('model', {}).get('checksum')
     match = [p for p in grid if p.model.checksum() == designed_for]
     if not match:
         raise GainsFileError(f'{path}: designed for model {designed_for}, which is no point of '
                              f'the flight grid in use')
-    g = load_gains(path, match[0].model)
-    return AnyGains(g.name, g.method, g.gamma, g.payload, match[0].model, False, g)
+    return AnyGains(load_gains(path, match[0].model), match[0].model)
