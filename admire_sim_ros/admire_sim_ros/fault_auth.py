@@ -1,0 +1,171 @@
+"""Who may inject: the per-run key and the authentication tags of fault requests and fault
+lists, ROS-free.
+
+A run's key is 32 random bytes written as 64 hex digits to a file only its owner may read
+(mode 0600; launch.sh creates one per run under the run's log folder). A tag is
+HMAC-SHA256(key, canonical encoding), as 64 hex digits. The canonical encoding is
+unambiguous: a label naming the kind of message, the fully qualified service or topic name
+(a request for /uav1 is no request for /uav2), the counter (requests) or sequence number
+(lists), then every field in a fixed order, strings and arrays with their length first,
+floats as their IEEE 754 bits.
+
+Freshness: a request's counter is the client's wall clock in ns (time.time_ns()); the
+injector takes only a counter greater than the last one it accepted from that key, and
+greater than its own start time (a request recorded before it started is old), and not more
+than MAX_AHEAD_NS ahead of its own clock (one huge counter would otherwise lock every later
+request out). A list's sequence number must be greater than the last one applied.
+"""
+from __future__ import annotations
+
+import hashlib
+import hmac
+import os
+import secrets
+import stat
+import struct
+import time
+
+KEY_BYTES = 32
+TAG_CHARS = 64
+MAX_AHEAD_NS = 60 * 1_000_000_000          # a counter at most 60 s ahead of the injector's clock
+ENV_KEY_FILE = 'PFTC_FAULT_KEY_FILE'
+
+
+class KeyFileError(ValueError):
+    """A key file that cannot be used, saying why."""
+
+
+def write_key(path) -> bytes:
+    """Create a new key file (mode 0600, refused if it exists); returns the key."""
+    key = secrets.token_bytes(KEY_BYTES)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, 'w') as f:
+        f.write(key.hex() + '\n')
+    return key
+
+
+def load_key(path) -> bytes:
+    """The key in `path`, refused (KeyFileError) when the file is missing, not a regular file,
+    readable or writable by group or others, owned by another user, or not 64 hex digits."""
+    path = os.fspath(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, 'O_NOFOLLOW', 0))
+    except FileNotFoundError:
+        raise KeyFileError(f'key file {path!r} not found') from None
+    except OSError as exc:
+        raise KeyFileError(f'key file {path!r}: {exc.strerror or exc}') from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise KeyFileError(f'key file {path!r} is not a regular file')
+        if st.st_mode & 0o077:
+            raise KeyFileError(f'key file {path!r} has mode {stat.S_IMODE(st.st_mode):04o}; '
+                               f'others could read it: chmod 600 it (or use a new run\'s key)')
+        if st.st_uid != os.getuid():
+            raise KeyFileError(f'key file {path!r} belongs to another user (uid {st.st_uid})')
+        text = os.read(fd, 4 * TAG_CHARS).decode('ascii', 'replace').strip()
+    finally:
+        os.close(fd)
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        key = b''
+    if len(key) != KEY_BYTES:
+        raise KeyFileError(f'key file {path!r} does not hold {2 * KEY_BYTES} hex digits')
+    return key
+
+
+# --- the canonical encoding ------------------------------------------------------------------
+
+def _u(n: int, fmt='<Q') -> bytes:
+    return struct.pack(fmt, n)
+
+
+def _s(text: str) -> bytes:
+    b = text.encode('utf-8', 'surrogatepass')
+    return _u(len(b)) + b
+
+
+def _floats(values) -> bytes:
+    values = [float(v) for v in values]
+    return _u(len(values)) + struct.pack(f'<{len(values)}d', *values)
+
+
+def _ints(values, fmt) -> bytes:
+    values = [int(v) for v in values]
+    return _u(len(values)) + struct.pack(f'<{len(values)}{fmt}', *values)
+
+
+def inject_bytes(name, counter, actuators, type, value, start_now, start_time, duration) -> bytes:
+    return b''.join([_s('pftc/inject_fault/1'), _s(name), _u(counter), _u(len(actuators)),
+                     *(_s(a) for a in actuators), _s(type), _floats([value]),
+                     _u(bool(start_now), '<B'), _floats([start_time, duration])])
+
+
+def clear_bytes(name, counter, fault_ids, all) -> bytes:
+    return b''.join([_s('pftc/clear_faults/1'), _s(name), _u(counter), _ints(fault_ids, 'I'),
+                     _u(bool(all), '<B')])
+
+
+def fault_list_bytes(name, msg) -> bytes:
+    """A FaultList's content: its topic, sequence, stamp and every array (each with its length:
+    arrays of unequal length encode unambiguously too)."""
+    return b''.join([_s('pftc/fault_commands/1'), _s(name), _u(msg.sequence),
+                     struct.pack('<iI', msg.header.stamp.sec, msg.header.stamp.nanosec),
+                     _ints(msg.ids, 'I'), _ints(msg.actuators, 'B'), _u(len(msg.types)),
+                     *(_s(t) for t in msg.types), _floats(msg.start), _floats(msg.end),
+                     _floats(msg.values)])
+
+
+def tag(key: bytes, data: bytes) -> str:
+    return hmac.new(key, data, hashlib.sha256).hexdigest()
+
+
+def check_tag(key: bytes, data: bytes, given) -> str | None:
+    """None when `given` is data's tag under key, else the reason."""
+    if not given:
+        return 'untagged (no authentication tag)'
+    if not isinstance(given, str) or len(given) != TAG_CHARS:
+        return f'tag: {TAG_CHARS} hex digits expected'
+    if not hmac.compare_digest(tag(key, data), given.lower()):
+        return 'wrong tag (not signed with this run\'s key, or altered)'
+    return None
+
+
+# --- the request side ------------------------------------------------------------------------
+
+def request_bytes(name, request) -> bytes:
+    """The canonical bytes of an InjectFault or ClearFaults request (told apart by its fields)."""
+    if hasattr(request, 'fault_ids'):
+        return clear_bytes(name, request.counter, list(request.fault_ids), request.all)
+    return inject_bytes(name, request.counter, list(request.actuators), request.type,
+                        request.value, request.start_now, request.start_time, request.duration)
+
+
+def sign_request(key: bytes, name: str, request, counter: int | None = None):
+    """Set the request's counter (default: time.time_ns()) and tag, in place; returns it."""
+    request.counter = time.time_ns() if counter is None else counter
+    request.tag = tag(key, request_bytes(name, request))
+    return request
+
+
+class ReplayGuard:
+    """The injector's side: a counter must be newer than the last accepted one (initially the
+    guard's creation time) and not far ahead of this clock."""
+
+    def __init__(self, clock=time.time_ns):
+        self.clock = clock
+        self.last = clock()
+
+    def check(self, counter: int) -> str | None:
+        if counter <= self.last:
+            return (f'counter: {counter} is not newer than the last accepted ({self.last}): '
+                    f'a replayed or an old request (sign it again and resend)')
+        ahead = counter - self.clock()
+        if ahead > MAX_AHEAD_NS:
+            return (f'counter: {counter} is {ahead / 1e9:.3g} s ahead of this clock (at most '
+                    f'{MAX_AHEAD_NS / 1e9:g} s; the counter is the wall clock in ns)')
+        return None
+
+    def accept(self, counter: int):
+        self.last = counter
