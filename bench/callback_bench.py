@@ -28,6 +28,7 @@ ALONE = """/**/plant:
   ros__parameters:
     wait_for_subscribers: 0
     wait_for_fault_list: false
+    allow_unauthenticated: true
 """
 
 

@@ -58,6 +58,7 @@ def bench_burst(burst: int, repeats: int):
     venv = Path(sys.executable).parent
     audit = Path(tempfile.mkdtemp()) / 'audit.log'
     proc = subprocess.Popen([str(venv / 'fault-injector'), '--ros-args', '-p', 'claim_wait:=0.0',
+                             '-p', 'allow_unauthenticated:=true',
                              '-p', f'audit_file:={audit}'], env=env, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     import rclpy

@@ -74,9 +74,11 @@ def _graph(ctx, config_dir, tmp_path, ns, duration, injector_scenario=''):
             gains_file=str(config_dir / 'gains' / 'pftc_theorem1.json'), model_file=model,
             scenario_file=scenario)),
         'sensors': SensorsNode(**kw),
-        'actuators': ActuatorsNode(**kw, parameter_overrides=_p(scenario_file=scenario)),
+        # authentication is tested in test_fault_auth.py
+        'actuators': ActuatorsNode(**kw, parameter_overrides=_p(scenario_file=scenario,
+                                                                allow_unauthenticated=True)),
         'injector': InjectorNode(**kw, parameter_overrides=[sim] + _p(
-            scenario_file=injector_scenario, claim_wait=0.0)),
+            scenario_file=injector_scenario, claim_wait=0.0, allow_unauthenticated=True)),
         'plant': PlantNode(**kw, parameter_overrides=_p(model_file=model, duration=duration,
                                                         linger=0.0)),
     }
@@ -169,7 +171,8 @@ requests = st.fixed_dictionaries({
 def test_a_thousand_random_and_malformed_requests_are_all_answered(ctx):
     from fault_injector_ros.injector_node import InjectorNode
     from pftc_interfaces.srv import ClearFaults, InjectFault
-    node = InjectorNode(context=ctx, parameter_overrides=_p(claim_wait=0.0))
+    node = InjectorNode(context=ctx, parameter_overrides=_p(claim_wait=0.0,
+                                                            allow_unauthenticated=True))
     client_node = rclpy.create_node('storm', context=ctx)
     inject = client_node.create_client(InjectFault, 'inject_fault')
     clear = client_node.create_client(ClearFaults, 'clear_faults')

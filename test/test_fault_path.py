@@ -29,7 +29,8 @@ def _p(**kw):
 
 def _injector(ctx, tmp_path=None, namespace=None, **params):
     from fault_injector_ros.injector_node import InjectorNode
-    base = {'use_sim_time': True, 'claim_wait': 0.0, 'publish_gap': 0.0}
+    base = {'use_sim_time': True, 'claim_wait': 0.0, 'publish_gap': 0.0,
+            'allow_unauthenticated': True}      # authentication: test_fault_auth.py
     if tmp_path is not None:
         base['audit_file'] = str(tmp_path / 'audit.log')
     base.update(params)
@@ -95,7 +96,8 @@ def test_far_times_and_huge_durations_are_refused_naming_field_and_range(ctx, fi
 
 def test_actuators_survive_any_fault_list_and_keep_the_last_good_one(ctx):
     from admire_sim_ros.actuators_node import ActuatorsNode
-    node = ActuatorsNode(context=ctx, parameter_overrides=_p(scenario_file=SCENARIO1))
+    node = ActuatorsNode(context=ctx, parameter_overrides=_p(scenario_file=SCENARIO1,
+                                                             allow_unauthenticated=True))
     good = [(1, 0, 'outage', 2.0, math.inf, 0.0)]
     node.on_fault_list(_fault_list(good))
     held = list(node.schedule.faults[0])
@@ -130,7 +132,8 @@ def test_actuators_apply_only_the_injectors_list_and_start_only_once_they_have_i
     """Given Scenario 1 (elevon outage at 10 s), the actuators apply nothing of their own: an
     empty list from the injector means no fault at all."""
     from admire_sim_ros.actuators_node import ActuatorsNode
-    node = ActuatorsNode(context=ctx, parameter_overrides=_p(scenario_file=SCENARIO1))
+    node = ActuatorsNode(context=ctx, parameter_overrides=_p(scenario_file=SCENARIO1,
+                                                             allow_unauthenticated=True))
     assert list(node.schedule.faults[0]) == []
     assert not node.have_fault_list
     node.on_fault_list(_fault_list([]))
@@ -315,7 +318,7 @@ def test_a_second_injector_refuses_to_start_and_the_first_keeps_its_faults(tmp_p
     env = dict(os.environ)
     env['ROS_DOMAIN_ID'] = str(200 + (os.getpid() % 30))
     env['ROS_LOG_DIR'] = str(tmp_path / 'log')
-    args = ['--ros-args', '-r', '__ns:=/two']
+    args = ['--ros-args', '-r', '__ns:=/two', '-p', 'allow_unauthenticated:=true']
     first = subprocess.Popen([str(VENV_BIN / 'fault-injector'), *args, '-p', 'claim_wait:=0.5'],
                              env=env,
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -442,7 +445,8 @@ def test_realtime_mode_injector_clock_follows_the_aircraft_and_now_faults_act(ct
             gains_file=str(config_dir / 'gains' / 'pftc_theorem1.json'), model_file=model,
             scenario_file=SCENARIO1, **sim)),
         'sensors': SensorsNode(**kw, parameter_overrides=_p(**sim)),
-        'actuators': ActuatorsNode(**kw, parameter_overrides=_p(scenario_file=SCENARIO1, **sim)),
+        'actuators': ActuatorsNode(**kw, parameter_overrides=_p(scenario_file=SCENARIO1,
+                                                                allow_unauthenticated=True, **sim)),
         'injector': _injector(ctx, namespace='rtf'),
         'plant': PlantNode(**kw, parameter_overrides=_p(model_file=model, duration=2.5,
                                                         linger=0.0, mode='realtime')),

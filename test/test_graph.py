@@ -29,6 +29,10 @@ def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', p
     from pftc_ros.recorder_node import RecorderNode
     scenario = str(config_dir / 'scenarios' / 'scenario1.yaml')
     model = str(config_dir / 'admire' / 'admire_linear.json')
+    # the run's key, as launch.sh gives it: the scenario's faults go through signed lists
+    from admire_sim_ros.fault_auth import write_key
+    key_file = str(tmp_path / 'fault.key')
+    write_key(key_file)
     nodes = [
         RecorderNode(context=ctx, parameter_overrides=_params(
             record_file=str(tmp_path / 'run.npz'), scenario_file=scenario)),
@@ -36,10 +40,11 @@ def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', p
             gains_file=str(config_dir / 'gains' / gains), model_file=model, scenario_file=scenario,
             grid_file=str(config_dir / 'admire' / 'admire_linear_grid.json'))),
         SensorsNode(context=ctx),
-        ActuatorsNode(context=ctx, parameter_overrides=_params(scenario_file=scenario)),
+        ActuatorsNode(context=ctx, parameter_overrides=_params(scenario_file=scenario,
+                                                               key_file=key_file)),
         # the scenario's faults (the elevon outage at 10 s) reach the actuators from the injector
         InjectorNode(context=ctx, parameter_overrides=_params(scenario_file=scenario,
-                                                              claim_wait=0.0)),
+                                                              claim_wait=0.0, key_file=key_file)),
         PlantNode(context=ctx, parameter_overrides=_params(
             plant=plant, model_file=model, duration=duration,
             aero_schedule_file=str(config_dir / 'admire' / 'aero_schedule.json'),
@@ -177,7 +182,7 @@ def _graph(ctx, config_dir, tmp_path, ns, duration):
         'sensors': SensorsNode(**kw),
         # runs shorter than the scenario's failure at 10 s: no fault injector, no faults
         'actuators': ActuatorsNode(**kw, parameter_overrides=_params(
-            scenario_file=scenario, wait_for_fault_list=False)),
+            scenario_file=scenario, wait_for_fault_list=False, allow_unauthenticated=True)),
         'plant': PlantNode(**kw, parameter_overrides=_params(model_file=model, duration=duration,
                                                              linger=0.0)),
     }

@@ -10,7 +10,10 @@ Faults: the node applies only the list the fault injector publishes on `fault_co
 injector owns every fault of a run, the scenario file's included; the scenario file here gives
 the actuator model only). Every list is decoded and checked with the same validator as a
 request (faults_from_fault_list); a list that fails is refused and logged, and the last good
-list stays in force. With wait_for_fault_list (default) the first command is answered only once
+list stays in force. With `key_file` (the run's key, as the injector's) a list must also carry
+a tag that verifies with the key and a sequence number newer than the last applied: a list
+from anyone else in the ROS domain is refused, logged and reported on /diagnostics (ERROR).
+Without a key file the node refuses to start unless `allow_unauthenticated:=true`. With wait_for_fault_list (default) the first command is answered only once
 a list has arrived, so a scheduled fault is never missed.
 """
 from __future__ import annotations
@@ -22,9 +25,11 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from .actuators import FaultSchedule, FaultSpecError, FaultState, actuator_stages
+from .fault_auth import check_tag, fault_list_bytes
 from .scenario import ScenarioError, load_scenario
-from .ros_util import (ParameterError, PeersReady, declare, faults_from_fault_list, flight_qos,
-                       from_time, joint_state, period_index, run, surfaces_from_joint_state)
+from .ros_util import (ParameterError, PeersReady, declare, declare_key, faults_from_fault_list,
+                       flight_qos, from_time, joint_state, period_index, run,
+                       surfaces_from_joint_state)
 
 
 class ActuatorsNode(Node):
@@ -49,6 +54,8 @@ class ActuatorsNode(Node):
         except ScenarioError as exc:
             raise ParameterError(f'parameter scenario_file: {exc}') from None
         self.params = scenario.actuators
+        self.key = declare_key(self)
+        self.last_sequence = 0
         self.period = 1.0 / self.rate
         self.schedule = FaultSchedule([()], self.period)
         self.have_fault_list = False
@@ -67,31 +74,65 @@ class ActuatorsNode(Node):
         from rclpy.qos import DurabilityPolicy
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.create_subscription(FaultList, 'fault_commands', self.on_fault_list, latched)
+        self.sub_faults = self.create_subscription(FaultList, 'fault_commands',
+                                                   self.on_fault_list, latched)
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.stages_msg, self.positions_msg, self.faults_msg = (SurfaceStages(), JointState(),
                                                                  FaultStateMsg())
 
+    def report(self, level: int, message: str):
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [DiagnosticStatus(level=bytes([level]), name=self.get_fully_qualified_name(),
+                                       message=message[:300], hardware_id='pftc')]
+        self.pub_diag.publish(arr)
+
+    def refuse_list(self, why: str):
+        self.refused_lists += 1
+        text = (f'fault_commands refused ({why[:200]}); the {len(self.schedule.faults[0])} '
+                f'fault(s) in force stay')
+        self.get_logger().error(text)
+        self.report(2, text)
+
+    def authentic(self, msg):
+        """None for a list tagged with the key and newer than the last applied, else why not."""
+        if self.key is None:
+            return None
+        reason = check_tag(self.key, fault_list_bytes(self.sub_faults.topic_name, msg), msg.tag)
+        if reason is not None:
+            return f'tag: {reason}'
+        if msg.sequence <= self.last_sequence:
+            return (f'sequence: {msg.sequence} is not newer than the last applied '
+                    f'({self.last_sequence}): a replayed list')
+        return None
+
     def on_fault_list(self, msg):
         """The fault injector's list, in force from the next control period on (each fault at
-        the first period at or after its start). A list that does not pass the validator is
-        refused, logged and counted; the one in force stays."""
+        the first period at or after its start). A list that is not authentic (with a key) or
+        does not pass the validator is refused, logged, reported on /diagnostics and counted;
+        the one in force stays."""
         try:
+            reason = self.authentic(msg)
+            if reason is not None:
+                self.refuse_list(reason)
+                return
             faults = faults_from_fault_list(msg, self.params.limit)
         except FaultSpecError as exc:
-            self.refused_lists += 1
-            self.get_logger().error(f'fault_commands refused ({exc}); the '
-                                    f'{len(self.schedule.faults[0])} fault(s) in force stay')
+            self.refuse_list(str(exc))
             return
         except Exception as exc:                     # never let a message take the node down
-            self.refused_lists += 1
-            self.get_logger().error(f'fault_commands not understood ({type(exc).__name__}: '
-                                    f'{str(exc)[:200]}); the faults in force stay')
+            self.refuse_list(f'not understood: {type(exc).__name__}: {str(exc)[:200]}')
             return
+        if self.key is not None:
+            self.last_sequence = msg.sequence
         self.schedule.set_faults(0, list(faults.values()), self.faults, self.delta,
                                  self.last_k + 1)
         self.have_fault_list = True
         self.get_logger().info(f'{len(faults)} fault(s) from the injector in force from period '
                                f'{self.last_k + 1}')
+        self.report(0, f'{len(faults)} fault(s) from the injector in force')
 
     def on_command(self, msg):
         try:

@@ -60,6 +60,32 @@ def declare(node, name, default, description, *, low=None, high=None, choices=No
     return value
 
 
+def declare_key(node):
+    """The fault key of a node that takes or makes fault lists (injector, actuators):
+    parameters key_file (the run's 0600 key file; launch.sh makes one) and
+    allow_unauthenticated. Returns the key, or None when key_file is '' and
+    allow_unauthenticated is true; no key file and no such permission raises ParameterError,
+    so that no node runs without authentication by accident."""
+    from .fault_auth import KeyFileError, load_key
+    key_file = declare(node, 'key_file', '', "the run's fault key file (mode 0600; launch.sh "
+                       "writes log/launch/<run>/fault.key); '' for none")
+    allow = declare(node, 'allow_unauthenticated', False, "with no key_file: run without "
+                    "authentication (anyone in the ROS domain may inject faults)")
+    if key_file:
+        try:
+            return load_key(key_file)
+        except KeyFileError as exc:
+            raise ParameterError(f'parameter key_file: {exc}') from None
+    if not allow:
+        raise ParameterError('parameter key_file: no key file given; give the run\'s key '
+                             '(-p key_file:=log/launch/<run>/fault.key), or -p '
+                             'allow_unauthenticated:=true to let anyone in the ROS domain '
+                             'inject faults')
+    node.get_logger().warning('no key file: fault requests and lists are not authenticated '
+                              '(allow_unauthenticated)')
+    return None
+
+
 def to_time(seconds: float):
     from builtin_interfaces.msg import Time
     return set_time(Time(), seconds)
@@ -128,10 +154,11 @@ def surfaces_from_joint_state(msg) -> np.ndarray:
     return values
 
 
-def fault_list_msg(faults: dict, t: float, out=None):
+def fault_list_msg(faults: dict, t: float, out=None, key=None, topic='', sequence=0):
     """Encode the injector's faults {id: ActuatorFault} as a pftc_interfaces/FaultList stamped
     t: parallel arrays; end = start + duration (+inf for a permanent fault); values 0 for the
-    types that take none. faults_from_fault_list is its inverse."""
+    types that take none; with a key, tagged (fault_auth) for `topic` (its fully qualified
+    name) and `sequence`. faults_from_fault_list is its inverse."""
     from array import array
 
     from pftc_interfaces.msg import FaultList
@@ -146,6 +173,11 @@ def fault_list_msg(faults: dict, t: float, out=None):
     msg.start = array('d', [f.start for f in held])
     msg.end = array('d', [f.end for f in held])
     msg.values = array('d', [0.0 if f.value is None else f.value for f in held])
+    msg.sequence = sequence
+    msg.tag = ''
+    if key is not None:
+        from .fault_auth import fault_list_bytes, tag
+        msg.tag = tag(key, fault_list_bytes(topic, msg))
     return msg
 
 
@@ -325,4 +357,4 @@ __all__ = ['STATE_NAMES', 'SURFACE_JOINTS', 'ParameterError', 'declare', 'to_tim
            'from_time',
            'period_index', 'aero_state_msg', 'aero_state_array', 'joint_state',
            'surfaces_from_joint_state', 'fault_list_msg', 'faults_from_fault_list', 'flight_qos',
-           'PeersReady', 'subscribe_flight', 'run']
+           'PeersReady', 'subscribe_flight', 'run', 'declare_key']

@@ -19,6 +19,9 @@
 /**/actuators:
   ros__parameters:
     wait_for_fault_list: true    # start only once the injector's fault list has arrived
+    key_file: ""                 # the run's fault key (launch.sh makes one per run); lists
+                                 # whose tag does not verify with it are refused
+    allow_unauthenticated: false # with no key_file: refuse to start (true: apply any list)
 /**/sensors:
   ros__parameters:
     noise_std: [0.0, 0.0, 0.0, 0.0, 0.0]   # rad, rad, rad/s, rad/s, rad/s
@@ -41,6 +44,8 @@
     injection_enabled: true      # false: every request is refused
     claim_wait: 5.0              # wall s watching for another injector before serving
     audit_file: ""               # "" for the node's log; launch.sh puts it in the run's logs
+    key_file: ""                 # the run's fault key: requests must be signed with it
+    allow_unauthenticated: false # with no key_file: refuse to start (true: accept anyone)
     # scenario_file (from /** above): the injector holds the scenario's faults, the actuators
     # apply only the injector's list
 /**/viz_bridge:

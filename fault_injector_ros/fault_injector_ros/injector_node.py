@@ -16,8 +16,14 @@ status on /diagnostics.
   be replaced by this one's), it logs why and exits with status 3, leaving the other's faults
   in force. Only then does it serve and publish. A publisher that appears later (one started
   with a shorter claim_wait, or by hand) is reported: an error in the log and on /diagnostics.
+- Who may inject (admire_sim_ros.fault_auth): with `key_file` (the run's 0600 key; launch.sh
+  makes one) a request must carry the HMAC tag of its content and a counter newer than the
+  last accepted one; untagged, wrong-tag and replayed requests are refused and audited. The
+  list it publishes carries a sequence number and a tag, so that the actuators apply no other.
+  Without a key file the node refuses to start unless `allow_unauthenticated:=true`.
 - Every request, accepted or refused, is one bounded JSON line in the audit log (`audit_file`;
-  '' for the node's log). With injection_enabled false every request is refused.
+  '' for the node's log). With injection_enabled false every request is refused (tagged or
+  not), and the list published holds the scenario's faults only.
 - The services keep up to 4,096 requests queued, so a burst is answered, every request.
 """
 from __future__ import annotations
@@ -29,8 +35,9 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from admire_sim_ros.actuators import ActuatorParams
-from admire_sim_ros.ros_util import (ParameterError, declare, fault_list_msg, from_time, run,
-                                     to_time)
+from admire_sim_ros.fault_auth import ReplayGuard, check_tag, request_bytes
+from admire_sim_ros.ros_util import (ParameterError, declare, declare_key, fault_list_msg,
+                                     from_time, run, to_time)
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
 from .registry import AuditLog, FaultRegistry, Outcome
@@ -59,6 +66,9 @@ class InjectorNode(Node):
                                   high=60.0)
         self.publish_gap = declare(self, 'publish_gap', 0.05, 'wall s: at most one fault list '
                                    'per gap while requests come in a burst', low=0.0, high=1.0)
+        self.key = declare_key(self)
+        self.guard = ReplayGuard()
+        self.sequence = 0
         limit = ActuatorParams().limit
         scenario = None
         if scenario_file:
@@ -94,7 +104,9 @@ class InjectorNode(Node):
         self.claim_timer = self.create_timer(0.05, self.on_claim, clock=self.wall)
         self.get_logger().info(f'holding {len(self.registry.faults)} fault(s) from '
                                f'{scenario_file or "no scenario file"}; watching for another '
-                               f'injector for {self.claim_wait:g} s')
+                               f'injector for {self.claim_wait:g} s; requests '
+                               f'{"authenticated" if self.key else "NOT authenticated"}; '
+                               f'injection {"enabled" if enabled else "disabled"}')
         if self.claim_wait == 0:
             self.on_claim()
 
@@ -176,7 +188,9 @@ class InjectorNode(Node):
     def publish(self):
         self.dirty = False
         self.last_publish = time.monotonic()
-        msg = fault_list_msg(self.registry.faults, self.t)
+        self.sequence = max(time.time_ns(), self.sequence + 1)
+        msg = fault_list_msg(self.registry.faults, self.t, key=self.key,
+                             topic=self.pub.topic_name, sequence=self.sequence)
         self.pub.publish(msg)
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         arr = DiagnosticArray()
@@ -193,15 +207,32 @@ class InjectorNode(Node):
         self.pub_diag.publish(arr)
 
     # --- the services -------------------------------------------------------------------------
+    def authenticate(self, service, request):
+        """None for a request whose tag verifies with the key and whose counter is fresh (the
+        counter is then used up), else the refusal. Without a key (allow_unauthenticated):
+        None."""
+        if self.key is None:
+            return None
+        reason = check_tag(self.key, request_bytes(self.resolve_service_name(service), request),
+                           request.tag)
+        if reason is not None:
+            return Outcome(False, f'tag: {reason}; refused', (), 'tag')
+        reason = self.guard.check(request.counter)
+        if reason is not None:
+            return Outcome(False, reason, (), 'counter')
+        self.guard.accept(request.counter)
+        return None
+
     def on_inject(self, request, response):
         now = self.now()
         fields = {'actuators': request.actuators, 'type': request.type, 'value': request.value,
                   'start_now': request.start_now, 'start_time': request.start_time,
-                  'duration': request.duration}
+                  'duration': request.duration, 'counter': request.counter,
+                  'tag': request.tag[:16]}
         try:
-            outcome = self.registry.inject(list(request.actuators), request.type, request.value,
-                                           request.start_now, request.start_time,
-                                           request.duration, now)
+            outcome = self.authenticate('inject_fault', request) or self.registry.inject(
+                list(request.actuators), request.type, request.value, request.start_now,
+                request.start_time, request.duration, now)
         except Exception as exc:            # never let a request take the node down
             outcome = Outcome(False, f'request: not understood ({type(exc).__name__})', (),
                               'request')
@@ -214,9 +245,11 @@ class InjectorNode(Node):
 
     def on_clear(self, request, response):
         now = self.now()
-        fields = {'fault_ids': request.fault_ids, 'all': request.all}
+        fields = {'fault_ids': request.fault_ids, 'all': request.all,
+                  'counter': request.counter, 'tag': request.tag[:16]}
         try:
-            outcome = self.registry.clear(list(request.fault_ids), request.all, now)
+            outcome = self.authenticate('clear_faults', request) or self.registry.clear(
+                list(request.fault_ids), request.all, now)
         except Exception as exc:
             outcome = Outcome(False, f'request: not understood ({type(exc).__name__})', (),
                               'request')
