@@ -58,7 +58,14 @@ cd "$root"
 export ROS_DOMAIN_ID="${domain:-$(( (RANDOM % 100) + 100 ))}"
 logdir="$root/log/launch/$(date +%Y%m%d-%H%M%S)-$$"
 mkdir -p "$logdir"
+chmod 700 "$logdir"
 export ROS_LOG_DIR="$logdir/ros"
+# The run's secret: only the injector, the actuators and fault-inject (which read this 0600
+# file) can sign fault requests and lists; log/launch/latest points at the newest run.
+keyfile="$logdir/fault.key"
+"$PFTC_VENV/bin/python" -c 'import sys; from admire_sim_ros.fault_auth import write_key; write_key(sys.argv[1])' "$keyfile"
+ln -sfn "$logdir" "$root/log/launch/latest"
+export PFTC_FAULT_KEY_FILE="$keyfile"
 
 # What the command line sets goes into a second params file, with node-specific sections: in a
 # params file those take precedence over plain -p overrides, and a later file over an earlier.
@@ -79,6 +86,7 @@ cat > "$overrides" <<YAML
 /**/actuators:
   ros__parameters:
     wait_for_subscribers: 2      # recorder, viz bridge
+    key_file: "$keyfile"
 /**/recorder:
   ros__parameters:
     record_file: "$record"
@@ -90,6 +98,7 @@ cat > "$overrides" <<YAML
   ros__parameters:
     scenario_file: "$scenario"   # the injector owns the scenario's faults
     audit_file: "$logdir/fault_audit.log"
+    key_file: "$keyfile"
 YAML
 common=(--ros-args --params-file "$params" --params-file "$overrides" -r "__ns:=$ns")
 declare -A pids
@@ -114,6 +123,7 @@ interrupted=0
 trap 'interrupted=1' INT TERM
 
 echo "launch.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, namespace $ns, $plant plant, $scenario, $gains; logs in $logdir"
+echo "launch.sh: fault key $keyfile (fault-inject finds it from here; elsewhere: export PFTC_FAULT_KEY_FILE=$keyfile, or --key-file)"
 if [ "$compose" = true ]; then
   main=unit1; others=(unit2 fault_injector); recorder_log=unit2
   start unit2 pftc-container viz_bridge recorder
@@ -169,5 +179,5 @@ speed="$(grep -ho 'run: .* periods' "$logdir/$main.log" || true)"
 if [ -n "$speed" ]; then echo "launch.sh: plant $speed"; fi
 echo "launch.sh: run took $(( $(date +%s) - t0 )) s wall; record: $record; rerun recording: $rrd (open it with: .venv/bin/rerun $rrd); logs: $logdir"
 ns_hint=""; [ "$ns" != "/" ] && ns_hint=" --ns $ns"
-echo "launch.sh: inject a fault while it runs with: .venv/bin/fault-inject elevons outage --now$ns_hint; audit log: $logdir/fault_audit.log"
+echo "launch.sh: inject a fault while it runs with: ROS_DOMAIN_ID=$ROS_DOMAIN_ID .venv/bin/fault-inject elevons outage --now$ns_hint (signed with $keyfile); audit log: $logdir/fault_audit.log"
 exit "$status"

@@ -3,12 +3,18 @@ with the PyPI wheels).
 
     fault-inject ACTUATORS TYPE [--value V | --value-deg D] [--at T | --now] [--duration D] [--ns /uav1]
     fault-inject --clear ID [ID ...] | --clear all  [--ns /uav1]
+    (either form also takes --key-file FILE, or --unauthenticated)
 
 ACTUATORS: comma-separated names or groups (rc,lc,roe,rie,lie,loe, canards, elevons, ...);
 TYPE: outage | loss_of_effectiveness (--value = remaining effectiveness in [0, 1)) | stuck |
 hardover (--value in rad, or --value-deg). Times in s of the aircraft's clock, within [0, 1e6];
 no --duration (or --duration inf): permanent. The request is checked here with the service's
 own validator before it is sent. --clear all clears every injected fault (the scenario's stay).
+The request is signed with the run's key (HMAC-SHA256 of its content and a counter, the wall
+clock in ns): the key file is --key-file, else $PFTC_FAULT_KEY_FILE, else
+log/launch/latest/fault.key (the latest launch.sh run, from the repository root); launch.sh
+prints its key file. --unauthenticated sends no tag (for an injector run with
+allow_unauthenticated:=true).
 Exit status 0 when the service accepted, 1 when the request was refused (here, before sending,
 or by the service; the reason is printed), 2 for a usage error or no service.
 """
@@ -16,13 +22,27 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 
 from admire_sim_ros.actuators import PERMANENT, FaultSpecError, validate_fault
+from admire_sim_ros.fault_auth import ENV_KEY_FILE, KeyFileError, load_key, sign_request
 
 #: validator field -> this command's option
 OPTIONS = {'start': '--at', 'duration': '--duration', 'value': '--value'}
 MAX_ID = 2 ** 32 - 1
+LATEST_KEY = 'log/launch/latest/fault.key'
+
+
+def find_key(key_file):
+    """(key, path) from --key-file, $PFTC_FAULT_KEY_FILE or the latest launch.sh run's key;
+    KeyFileError when none is found or it cannot be used."""
+    path = key_file or os.environ.get(ENV_KEY_FILE) or LATEST_KEY
+    if not (key_file or os.environ.get(ENV_KEY_FILE)) and not os.path.exists(path):
+        raise KeyFileError(f'no key file: give --key-file FILE or set {ENV_KEY_FILE} (launch.sh '
+                           f'prints both), or run from the repository root after launch.sh '
+                           f'({LATEST_KEY})')
+    return load_key(path), path
 
 
 def parse_clear(parser, values):
@@ -57,6 +77,11 @@ def main(argv=None) -> int:
                         help="clear these fault ids, or 'all' injected faults")
     parser.add_argument('--ns', default='', help='namespace of the graph, e.g. /uav1')
     parser.add_argument('--timeout', type=float, default=10.0, help='wait for the service, s')
+    auth = parser.add_mutually_exclusive_group()
+    auth.add_argument('--key-file', help=f'the run\'s key (default: ${ENV_KEY_FILE}, else '
+                      f'{LATEST_KEY})')
+    auth.add_argument('--unauthenticated', action='store_true',
+                      help='send no tag (an injector with allow_unauthenticated:=true)')
     args = parser.parse_args(argv)
     if args.clear is None and (not args.actuators or not args.type):
         parser.error('give ACTUATORS TYPE, or --clear ID ... | --clear all')
@@ -83,6 +108,13 @@ def main(argv=None) -> int:
             exc = exc.renamed(OPTIONS)
             print(f'refused (not sent): {exc}', file=sys.stderr)
             return 1
+    key = None
+    if not args.unauthenticated:
+        try:
+            key, _ = find_key(args.key_file)
+        except KeyFileError as exc:
+            print(f'fault-inject: {exc}', file=sys.stderr)
+            return 2
     import rclpy
     from pftc_interfaces.srv import ClearFaults, InjectFault
     rclpy.init()
@@ -100,6 +132,8 @@ def main(argv=None) -> int:
             print(f'fault-inject: no service {node.resolve_service_name(client.srv_name)} after '
                   f'{args.timeout} s', file=sys.stderr)
             return 2
+        if key is not None:
+            sign_request(key, node.resolve_service_name(client.srv_name), request)
         future = client.call_async(request)
         rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
         if not future.done():
