@@ -76,6 +76,9 @@ def test_launch_reports_a_node_that_dies(root, tmp_path):
     ('admire-sensors', ['-p', 'noise_std:=[0.1, 0.1]'], 'sensor noise_std needs 5 finite values'),
     ('admire-actuators', ['-p', 'scenario_file:=config/design/theorem1.yaml'], 'parameter scenario_file'),
     ('pftc-controller', ['-p', 'gains_file:=config/scenarios/scenario1.yaml'], 'not valid JSON'),
+    # no authentication by accident: a key file, or the explicit permission
+    ('admire-actuators', [], 'parameter key_file: no key file given'),
+    ('fault-injector', ['-p', 'key_file:=/nonexistent/fault.key'], "'/nonexistent/fault.key' not found"),
 ])
 def test_nodes_refuse_bad_parameters_naming_them(root, tmp_path, exe, args, message):
     out = subprocess.run([str(VENV_BIN / exe), '--ros-args', *args], cwd=root, capture_output=True,

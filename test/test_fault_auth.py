@@ -1,0 +1,316 @@
+"""Issue 11, who may inject: the run's key, tagged requests and fault lists.
+
+Requests without a tag, with a wrong tag, replayed or with a counter far ahead are refused
+and audited; a tagged one is accepted and reaches the actuators in a tagged list; a forged
+list on fault_commands changes nothing there (logged, /diagnostics ERROR); with
+injection_enabled false even a tagged request is refused; a key file others may read, or none,
+is refused; launch.sh makes the 0600 key and fault-inject finds it."""
+import json
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from admire_sim_ros.fault_auth import (MAX_AHEAD_NS, KeyFileError, fault_list_bytes, load_key,
+                                       sign_request, tag, write_key)
+
+VENV_BIN = Path(sys.executable).parent
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO1 = str(ROOT / 'config' / 'scenarios' / 'scenario1.yaml')
+
+
+def _p(**kw):
+    return [Parameter(k, value=v) for k, v in kw.items()]
+
+
+@pytest.fixture
+def key_file(tmp_path):
+    path = tmp_path / 'fault.key'
+    write_key(path)
+    return path
+
+
+def _injector(ctx, key_file, tmp_path, **params):
+    from fault_injector_ros.injector_node import InjectorNode
+    base = {'claim_wait': 0.0, 'publish_gap': 0.0, 'key_file': str(key_file),
+            'audit_file': str(tmp_path / 'audit.log')}
+    base.update(params)
+    return InjectorNode(context=ctx, parameter_overrides=_p(**base))
+
+
+def _actuators(ctx, key_file):
+    from admire_sim_ros.actuators_node import ActuatorsNode
+    node = ActuatorsNode(context=ctx, parameter_overrides=_p(
+        scenario_file=SCENARIO1, key_file=str(key_file), wait_for_fault_list=False))
+    node.peers_positions = node.peers_stages = lambda: True
+    return node
+
+
+def _request(**fields):
+    from pftc_interfaces.srv import InjectFault
+    base = dict(actuators=['rc'], type='outage', start_time=5.0, duration=math.inf)
+    base.update(fields)
+    return InjectFault.Request(**base)
+
+
+def _send(node, request):
+    from pftc_interfaces.srv import ClearFaults, InjectFault
+    if hasattr(request, 'fault_ids'):
+        return node.on_clear(request, ClearFaults.Response())
+    return node.on_inject(request, InjectFault.Response())
+
+
+def _audit(tmp_path):
+    return [json.loads(line) for line in (tmp_path / 'audit.log').read_text().splitlines()]
+
+
+def test_untagged_wrong_key_replayed_and_far_ahead_requests_are_refused_and_audited(
+        ctx, key_file, tmp_path):
+    from pftc_interfaces.srv import ClearFaults
+    key = load_key(key_file)
+    node = _injector(ctx, key_file, tmp_path)
+    name = node.resolve_service_name('inject_fault')
+    r = _send(node, _request())                                   # untagged
+    assert not r.success and r.message.startswith('tag: untagged'), r.message
+    other = bytes(32)
+    r = _send(node, sign_request(other, name, _request()))        # another key
+    assert not r.success and 'wrong tag' in r.message, r.message
+    signed = sign_request(key, name, _request())
+    altered = _request(type='stuck', counter=signed.counter, tag=signed.tag)   # tag of another
+    r = _send(node, altered)
+    assert not r.success and 'wrong tag' in r.message
+    r = _send(node, sign_request(key, '/uav2/inject_fault', _request()))   # for another aircraft
+    assert not r.success and 'wrong tag' in r.message
+    assert node.registry.faults == {}
+    r = _send(node, signed)                                       # the genuine one
+    assert r.success and list(r.fault_ids) == [1], r.message
+    r = _send(node, signed)                                       # and again: a replay
+    assert not r.success and r.message.startswith('counter:') and 'replayed' in r.message
+    older = sign_request(key, name, _request(start_time=7.0), counter=signed.counter - 1)
+    r = _send(node, older)
+    assert not r.success and 'not newer' in r.message
+    huge = sign_request(key, name, _request(start_time=8.0), counter=2 ** 64 - 1)
+    r = _send(node, huge)                                         # would lock everyone out
+    assert not r.success and 'ahead of this clock' in r.message, r.message
+    r = _send(node, sign_request(key, name, _request(actuators=['lc'])))    # still serves
+    assert r.success, r.message
+    clear = ClearFaults.Request(all=True)
+    r = _send(node, clear)
+    assert not r.success and 'untagged' in r.message and len(node.registry.faults) == 2
+    cname = node.resolve_service_name('clear_faults')
+    r = _send(node, sign_request(key, name, ClearFaults.Request(all=True)))   # inject's name
+    assert not r.success and 'wrong tag' in r.message
+    r = _send(node, sign_request(key, cname, ClearFaults.Request(all=True)))
+    assert r.success and r.cleared == 2
+    lines = _audit(tmp_path)
+    assert len(lines) == 12
+    assert [x['outcome'] for x in lines] == ['refused'] * 4 + ['accepted'] + ['refused'] * 3 + [
+        'accepted'] + ['refused'] * 2 + ['accepted']
+    assert [x['field'] for x in lines[:4]] == ['tag'] * 4 and lines[5]['field'] == 'counter'
+    assert lines[4]['request']['counter'] == signed.counter
+    node.destroy_node()
+
+
+def test_a_huge_tag_is_refused_with_a_bounded_audit_line(ctx, key_file, tmp_path):
+    node = _injector(ctx, key_file, tmp_path)
+    r = _send(node, _request(counter=time.time_ns(), tag='f' * 1_000_000))
+    assert not r.success and r.message.startswith('tag:') and len(r.message) < 200
+    line = (tmp_path / 'audit.log').read_text()
+    assert len(line) < 2000
+    node.destroy_node()
+
+
+def test_injection_disabled_refuses_even_a_tagged_request(ctx, key_file, tmp_path):
+    from pftc_interfaces.srv import ClearFaults
+    key = load_key(key_file)
+    node = _injector(ctx, key_file, tmp_path, injection_enabled=False, scenario_file=SCENARIO1)
+    held = dict(node.registry.faults)
+    r = _send(node, sign_request(key, node.resolve_service_name('inject_fault'), _request()))
+    assert not r.success and r.message.startswith('injection_enabled:'), r.message
+    r = _send(node, sign_request(key, node.resolve_service_name('clear_faults'),
+                                 ClearFaults.Request(all=True)))
+    assert not r.success and r.message.startswith('injection_enabled:'), r.message
+    assert node.registry.faults == held and len(held) == 4        # the scenario's stay
+    node.destroy_node()
+
+
+def _spin(ex, cond, timeout=10):
+    t0 = time.monotonic()
+    while not cond() and time.monotonic() - t0 < timeout:
+        ex.spin_once(timeout_sec=0.01)
+    return cond()
+
+
+def _effectiveness(node, k):
+    """Step the actuators to period k (a zero command) and return their effectiveness."""
+    from admire_sim_ros.ros_util import joint_state
+    node.on_command(joint_state([0.0] * 6, k * node.period))
+    return node.faults.effectiveness[0].tolist()
+
+
+def test_a_tagged_request_acts_and_forged_lists_change_nothing(ctx, key_file, tmp_path):
+    """The injector's tagged list reaches the actuators; lists from another publisher without
+    the key (untagged, a wrong key, a genuine list replayed, one for another aircraft) are
+    refused with an ERROR on /diagnostics, and the effectiveness stays."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from admire_sim_ros.ros_util import fault_list_msg
+    from admire_sim_ros.actuators import validate_fault
+    from pftc_interfaces.msg import FaultList
+    key = load_key(key_file)
+    injector = _injector(ctx, key_file, tmp_path)
+    actuators = _actuators(ctx, key_file)
+    rogue = rclpy.create_node('rogue', context=ctx)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    pub = rogue.create_publisher(FaultList, 'fault_commands', latched)
+    diags = []
+    rogue.create_subscription(DiagnosticArray, '/diagnostics',
+                              lambda m: diags.extend(s for s in m.status if
+                                                     s.name == '/actuators'), 10)
+    lists = []
+    rogue.create_subscription(FaultList, 'fault_commands', lists.append, latched)
+    ex = SingleThreadedExecutor(context=ctx)
+    for n in (injector, actuators, rogue):
+        ex.add_node(n)
+    assert _spin(ex, lambda: actuators.have_fault_list and pub.get_subscription_count() >= 2)
+    r = _send(injector, sign_request(key, injector.resolve_service_name('inject_fault'),
+                                     _request(start_time=0.0, start_now=True)))
+    assert r.success, r.message
+    assert _spin(ex, lambda: len(actuators.schedule.faults[0]) == 1 and lists and
+                 len(lists[-1].ids) == 1)
+    assert _effectiveness(actuators, 1) == [0.0, 1, 1, 1, 1, 1]        # RC out, acting
+    genuine = lists[-1]
+    refused = actuators.refused_lists
+    # forged: every surface reversed (loss of effectiveness 0 would be valid; -1 is caught by
+    # the validator anyway, so the forgeries here are valid lists: only the tag stops them)
+    forged_faults = {i + 1: f for i, f in enumerate(
+        validate_fault(['all'], 'loss_of_effectiveness', 0.0, math.inf, 0.01, limit=1.0))}
+    seq = time.time_ns()
+    forgeries = [
+        fault_list_msg(forged_faults, 0.0, sequence=seq),                             # untagged
+        fault_list_msg(forged_faults, 0.0, key=bytes(32), topic='/fault_commands',
+                       sequence=seq),                                                 # wrong key
+        fault_list_msg(forged_faults, 0.0, key=key, topic='/uav2/fault_commands',
+                       sequence=seq),                                # another aircraft's list
+        fault_list_msg({}, 0.0, key=bytes(32), topic='/fault_commands', sequence=2 ** 64 - 1),
+    ]
+    old = FaultList(header=genuine.header, sequence=genuine.sequence, tag=genuine.tag,
+                    ids=genuine.ids, actuators=genuine.actuators, types=genuine.types,
+                    start=genuine.start, end=genuine.end, values=genuine.values)
+    forgeries.append(old)                                          # the genuine list, replayed
+    altered = FaultList(header=genuine.header, sequence=genuine.sequence + 1, tag=genuine.tag,
+                        ids=[], actuators=[], types=[], start=[], end=[], values=[])
+    forgeries.append(altered)                          # its tag on other content
+    for k, msg in enumerate(forgeries):
+        n = actuators.refused_lists
+        pub.publish(msg)
+        assert _spin(ex, lambda: actuators.refused_lists > n), k
+        assert _effectiveness(actuators, 2 + k) == [0.0, 1, 1, 1, 1, 1], k
+    assert actuators.refused_lists == refused + len(forgeries)
+    assert _spin(ex, lambda: sum(d.level == b'\x02' for d in diags) >= len(forgeries))
+    errors = [d.message for d in diags if d.level == b'\x02']
+    assert 'untagged' in errors[0] and 'wrong tag' in errors[1] and 'wrong tag' in errors[2]
+    assert any('replayed' in e for e in errors), errors
+    assert all('fault(s) in force stay' in e for e in errors)
+    # the injector itself saw a rival and published again: that list, tagged, is applied
+    assert _spin(ex, lambda: actuators.last_sequence > genuine.sequence)
+    assert _effectiveness(actuators, 20) == [0.0, 1, 1, 1, 1, 1]
+    for n in (injector, actuators, rogue):
+        ex.remove_node(n)
+        n.destroy_node()
+    ex.shutdown()
+
+
+def test_key_files_that_others_could_read_or_that_are_missing_are_refused(ctx, tmp_path):
+    from admire_sim_ros.ros_util import ParameterError
+    good = tmp_path / 'good.key'
+    write_key(good)
+    assert (good.stat().st_mode & 0o777) == 0o600 and len(load_key(good)) == 32
+    with pytest.raises(FileExistsError):
+        write_key(good)                                  # never overwritten
+    loose = tmp_path / 'loose.key'
+    loose.write_text(good.read_text())
+    loose.chmod(0o644)
+    short = tmp_path / 'short.key'
+    short.write_text('abcd\n')
+    short.chmod(0o600)
+    link = tmp_path / 'link.key'
+    link.symlink_to(good)
+    for path, said in ((loose, 'mode 0644'), (short, '64 hex digits'),
+                       (tmp_path / 'none.key', 'not found'), (tmp_path, 'not a regular file'),
+                       (link, 'key file')):
+        with pytest.raises(KeyFileError, match=said):
+            load_key(path)
+    with pytest.raises(ParameterError, match='mode 0644'):
+        _injector(ctx, loose, tmp_path)
+    with pytest.raises(ParameterError, match='allow_unauthenticated'):
+        _injector(ctx, '', tmp_path)
+    out = subprocess.run([str(VENV_BIN / 'fault-inject'), 'rc', 'outage', '--now',
+                          '--key-file', str(loose), '--timeout', '0.5'],
+                         capture_output=True, text=True, timeout=30)
+    assert out.returncode == 2 and 'mode 0644' in out.stderr, out.stderr
+    env = {k: v for k, v in os.environ.items() if k != 'PFTC_FAULT_KEY_FILE'}
+    out = subprocess.run([str(VENV_BIN / 'fault-inject'), 'rc', 'outage', '--now',
+                          '--timeout', '0.5'], capture_output=True, text=True, timeout=30,
+                         cwd=tmp_path, env=env)
+    assert out.returncode == 2 and 'no key file' in out.stderr, out.stderr
+
+
+def test_launch_makes_a_0600_key_and_fault_inject_uses_it(root, tmp_path):
+    """The documented way: from the repository root fault-inject signs with the latest run's
+    key; with PFTC_FAULT_KEY_FILE too; another key is refused by the running injector."""
+    env = dict(os.environ)
+    env['ROS_LOG_DIR'] = str(tmp_path / 'ros-log')
+    env.pop('PFTC_FAULT_KEY_FILE', None)
+    p = subprocess.Popen(['bash', str(root / 'launch.sh'), '--duration', '500', '--compose',
+                          '--record', str(tmp_path / 'r.npz'), '--rrd', str(tmp_path / 'r.rrd'),
+                          '--timeout', '120'], cwd=root, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True, env=env)
+    try:
+        first = p.stdout.readline() + p.stdout.readline()
+        logdir = Path(re.search(r'logs in (\S+)', first).group(1))
+        key = logdir / 'fault.key'
+        assert f'fault key {key}' in first, first
+        assert (key.stat().st_mode & 0o777) == 0o600
+        assert (root / 'log' / 'launch' / 'latest').resolve() == logdir.resolve()
+        t0 = time.monotonic()
+        log = logdir / 'fault_injector.log'
+        while time.monotonic() - t0 < 60 and not (log.exists() and 'serving' in log.read_text()):
+            time.sleep(0.1)
+        cli = [str(VENV_BIN / 'fault-inject'), '--timeout', '20']
+        out = subprocess.run(cli + ['rc', 'outage', '--at', '450', '--duration', '1'], cwd=root, env=env,
+                             capture_output=True, text=True, timeout=60)
+        assert out.returncode == 0 and 'accepted' in out.stdout, (out.stdout, out.stderr)
+        other = tmp_path / 'other.key'
+        write_key(other)
+        out = subprocess.run(cli + ['lc', 'outage', '--at', '450', '--duration', '1'], cwd=tmp_path, capture_output=True,
+                             text=True, timeout=60, env={**env, 'PFTC_FAULT_KEY_FILE': str(other)})
+        assert out.returncode == 1 and 'wrong tag' in out.stdout, (out.stdout, out.stderr)
+        out = subprocess.run(cli + ['--clear', 'all'], cwd=tmp_path, capture_output=True,
+                             text=True, timeout=60, env={**env, 'PFTC_FAULT_KEY_FILE': str(key)})
+        assert out.returncode == 0 and 'cleared 1' in out.stdout, (out.stdout, out.stderr)
+        audit = [json.loads(line) for line in (logdir / 'fault_audit.log').read_text()
+                 .splitlines()]
+        assert [a['outcome'] for a in audit] == ['accepted', 'refused', 'accepted']
+        # the accepted fault (late: an RC outage on top of the elevons' flies the aircraft out
+        # of the model's domain) reached the actuators in a tagged list: 4 scenario faults + 1
+        t0 = time.monotonic()
+        unit1 = logdir / 'unit1.log'
+        while time.monotonic() - t0 < 20 and '5 fault(s) from the injector' not in \
+                unit1.read_text():
+            time.sleep(0.1)
+        assert '5 fault(s) from the injector' in unit1.read_text()
+        assert 'fault_commands refused' not in unit1.read_text()
+    finally:
+        os.killpg(p.pid, signal.SIGINT)
+        p.communicate(timeout=60)
