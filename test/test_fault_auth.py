@@ -123,7 +123,7 @@ def test_untagged_wrong_key_replayed_and_far_ahead_requests_are_refused_and_audi
 def test_a_huge_tag_is_refused_with_a_bounded_audit_line(ctx, key_file, tmp_path):
     node = _injector(ctx, key_file, tmp_path)
     r = _send(node, _request(counter=time.time_ns(), tag='f' * 1_000_000))
-    assert not r.success and r.message.startswith('tag:') and len(r.message) < 200
+    assert not r.success and "not a tag" in r.message and len(r.message) < 200, r.message
     line = (tmp_path / 'audit.log').read_text()
     assert len(line) < 2000
     node.destroy_node()
@@ -211,6 +211,7 @@ def test_a_tagged_request_acts_and_forged_lists_change_nothing(ctx, key_file, tm
     altered = FaultList(header=genuine.header, sequence=genuine.sequence + 1, tag=genuine.tag,
                         ids=[], actuators=[], types=[], start=[], end=[], values=[])
     forgeries.append(altered)                          # its tag on other content
+    forgeries.append(FaultList(ids=list(range(1, 3001)), tag='0' * 64))     # too big to read
     for k, msg in enumerate(forgeries):
         n = actuators.refused_lists
         pub.publish(msg)
@@ -314,3 +315,16 @@ def test_launch_makes_a_0600_key_and_fault_inject_uses_it(root, tmp_path):
     finally:
         os.killpg(p.pid, signal.SIGINT)
         p.communicate(timeout=60)
+
+
+def test_malformed_tags_are_refused_before_the_content_is_read():
+    from admire_sim_ros.fault_auth import check_tag
+    key = bytes(range(32))
+
+    def content():
+        raise AssertionError('encoded for a malformed tag')
+    for given in ('', 'é' * 64, 'g' * 64, 'a' * 63, 'a' * 65, None):
+        reason = check_tag(key, content, given)
+        assert reason and ('untagged' in reason or 'not a tag' in reason), (given, reason)
+    assert check_tag(key, b'x', tag(key, b'x').upper()) is None
+    assert 'wrong tag' in check_tag(key, b'y', tag(key, b'x'))

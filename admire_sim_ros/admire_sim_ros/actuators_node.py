@@ -100,7 +100,13 @@ class ActuatorsNode(Node):
         """None for a list tagged with the key and newer than the last applied, else why not."""
         if self.key is None:
             return None
-        reason = check_tag(self.key, fault_list_bytes(self.sub_faults.topic_name, msg), msg.tag)
+        from .actuators import MAX_FAULTS
+        sizes = [len(getattr(msg, k)) for k in ('ids', 'actuators', 'types', 'start', 'end',
+                                                  'values')]
+        if max(sizes) > MAX_FAULTS:          # refused before any work on its content
+            return f'ids: arrays of {max(sizes)} entries; at most {MAX_FAULTS}'
+        reason = check_tag(self.key, lambda: fault_list_bytes(self.sub_faults.topic_name, msg),
+                           msg.tag)
         if reason is not None:
             return f'tag: {reason}'
         if msg.sequence <= self.last_sequence:

@@ -20,6 +20,7 @@ from __future__ import annotations
 import hashlib
 import hmac
 import os
+import re
 import secrets
 import stat
 import struct
@@ -121,12 +122,27 @@ def tag(key: bytes, data: bytes) -> str:
     return hmac.new(key, data, hashlib.sha256).hexdigest()
 
 
-def check_tag(key: bytes, data: bytes, given) -> str | None:
-    """None when `given` is data's tag under key, else the reason."""
+_HEX_TAG = re.compile(f'[0-9a-fA-F]{{{TAG_CHARS}}}')
+
+
+def tag_form(given) -> str | None:
+    """None when `given` has a tag's form (64 hex digits), else the reason: the cheap check,
+    before any content is encoded."""
     if not given:
         return 'untagged (no authentication tag)'
-    if not isinstance(given, str) or len(given) != TAG_CHARS:
-        return f'tag: {TAG_CHARS} hex digits expected'
+    if not isinstance(given, str) or len(given) != TAG_CHARS or not _HEX_TAG.fullmatch(given):
+        return f'not a tag ({TAG_CHARS} hex digits expected)'
+    return None
+
+
+def check_tag(key: bytes, data, given) -> str | None:
+    """None when `given` is the tag of data (bytes, or a function making them, called only
+    for a well-formed tag) under key, else the reason."""
+    reason = tag_form(given)
+    if reason is not None:
+        return reason
+    if callable(data):
+        data = data()
     if not hmac.compare_digest(tag(key, data), given.lower()):
         return 'wrong tag (not signed with this run\'s key, or altered)'
     return None

@@ -213,8 +213,8 @@ class InjectorNode(Node):
         None."""
         if self.key is None:
             return None
-        reason = check_tag(self.key, request_bytes(self.resolve_service_name(service), request),
-                           request.tag)
+        reason = check_tag(self.key, lambda: request_bytes(self.resolve_service_name(service),
+                                                           request), request.tag)
         if reason is not None:
             return Outcome(False, f'tag: {reason}; refused', (), 'tag')
         reason = self.guard.check(request.counter)
