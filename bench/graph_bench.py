@@ -41,6 +41,10 @@ LOOP_ONLY = """/**/plant:
 /**/actuators:
   ros__parameters:
     wait_for_subscribers: 0
+    key_file: "{key_file}"
+/**/fault_injector:
+  ros__parameters:
+    key_file: "{key_file}"
 """
 
 
@@ -58,8 +62,12 @@ def run_launch(layout, duration):
 def run_loop(duration):
     venv = ROOT / '.venv'
     env = ros_env('/tmp/pftc-graph-bench-log')
-    with tempfile.NamedTemporaryFile('w', suffix='.yaml') as f:
-        f.write(LOOP_ONLY.format(duration=float(duration)))
+    from admire_sim_ros.fault_auth import write_key
+    with tempfile.NamedTemporaryFile('w', suffix='.yaml') as f, \
+            tempfile.TemporaryDirectory() as keys:
+        key_file = str(Path(keys) / 'fault.key')        # the run's key, as launch.sh makes it
+        write_key(key_file)
+        f.write(LOOP_ONLY.format(duration=float(duration), key_file=key_file))
         f.flush()
         out = subprocess.run([str(venv / 'bin' / 'pftc-container'), 'plant', 'actuators', 'sensors',
                               'controller', 'fault_injector', '--ros-args', '--params-file', 'config/ros/graph.yaml',
