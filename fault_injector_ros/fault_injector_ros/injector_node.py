@@ -224,41 +224,39 @@ class InjectorNode(Node):
         return None
 
     def on_inject(self, request, response):
-        now = self.now()
         fields = {'actuators': request.actuators, 'type': request.type, 'value': request.value,
                   'start_now': request.start_now, 'start_time': request.start_time,
                   'duration': request.duration, 'counter': request.counter,
                   'tag': request.tag[:16]}
-        try:
-            outcome = self.authenticate('inject_fault', request) or self.registry.inject(
-                list(request.actuators), request.type, request.value, request.start_now,
-                request.start_time, request.duration, now)
-        except Exception as exc:            # never let a request take the node down
-            outcome = Outcome(False, f'request: not understood ({type(exc).__name__})', (),
-                              'request')
-        self.audit.record(now, 'inject', fields, outcome)
-        if outcome.ok:
-            self.changed()
+        outcome = self._serve('inject', 'inject_fault', request, fields, lambda now: (
+            self.registry.inject(list(request.actuators), request.type, request.value,
+                                 request.start_now, request.start_time, request.duration, now)))
         response.success, response.message = outcome.ok, outcome.message
         response.fault_ids = list(outcome.ids)
         return response
 
     def on_clear(self, request, response):
-        now = self.now()
         fields = {'fault_ids': request.fault_ids, 'all': request.all,
                   'counter': request.counter, 'tag': request.tag[:16]}
-        try:
-            outcome = self.authenticate('clear_faults', request) or self.registry.clear(
-                list(request.fault_ids), request.all, now)
-        except Exception as exc:
-            outcome = Outcome(False, f'request: not understood ({type(exc).__name__})', (),
-                              'request')
-        self.audit.record(now, 'clear', fields, outcome)
-        if outcome.ok:
-            self.changed()
+        outcome = self._serve('clear', 'clear_faults', request, fields, lambda now: (
+            self.registry.clear(list(request.fault_ids), request.all, now)))
         response.success, response.message = outcome.ok, outcome.message
         response.cleared = len(outcome.ids)
         return response
+
+    def _serve(self, kind, service, request, fields, act):
+        """Authenticate, act on the book, audit one line, publish on a change: the outcome.
+        Whatever goes wrong, the request is answered and the node keeps serving."""
+        now = self.now()
+        try:
+            outcome = self.authenticate(service, request) or act(now)
+        except Exception as exc:            # never let a request take the node down
+            outcome = Outcome(False, f'request: not understood ({type(exc).__name__})', (),
+                              'request')
+        self.audit.record(now, kind, fields, outcome)
+        if outcome.ok:
+            self.changed()
+        return outcome
 
     def close(self):
         self.audit.close()
