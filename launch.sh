@@ -8,8 +8,9 @@
 # is, and reports a node that died (with the end of its log) instead of hanging.
 #
 #   ./launch.sh [--scenario FILE] [--gains FILE] [--plant linear|sixdof] [--duration S]
-#               [--ns /name] [--domain ID] [--record FILE] [--params FILE] [--timeout S]
-#               [--rrd FILE] [--spawn] [--compose]
+#               [--flight-condition M0.6_h5000] [--ns /name] [--domain ID] [--record FILE]
+#               [--params FILE] [--timeout S] [--rrd FILE] [--spawn] [--compose]
+# --flight-condition: fly the linear plant at that grid point (a gain schedule follows it).
 # --rrd: the rerun recording (default reports/run.rrd); --spawn: also open a rerun viewer.
 # --timeout (wall s, default 300): give up on a graph that stops advancing.
 set -euo pipefail
@@ -17,6 +18,7 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 scenario=config/scenarios/scenario1.yaml
 gains=config/gains/pftc_theorem1.json
 plant=linear
+condition=
 duration=20.0
 ns=/
 domain="${ROS_DOMAIN_ID:-}"
@@ -26,12 +28,13 @@ timeout=300
 rrd=reports/run.rrd
 spawn=false
 compose=false
-usage() { sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --scenario) scenario="$2"; shift 2 ;;
     --gains) gains="$2"; shift 2 ;;
     --plant) plant="$2"; shift 2 ;;
+    --flight-condition) condition="$2"; shift 2 ;;
     --duration) duration="$2"; shift 2 ;;
     --ns) ns="$2"; shift 2 ;;
     --domain) domain="$2"; shift 2 ;;
@@ -46,6 +49,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 case "$plant" in linear|sixdof) ;; *) echo "launch.sh: --plant must be linear or sixdof" >&2; exit 2 ;; esac
+[[ "$condition" =~ ^[A-Za-z0-9_.]*$ ]] || { echo "launch.sh: --flight-condition must name a grid point, e.g. M0.6_h5000" >&2; exit 2; }
 [[ "$duration" =~ ^[0-9]+([.][0-9]*)?$ ]] || { echo "launch.sh: --duration must be a number of seconds" >&2; exit 2; }
 [[ "$duration" == *.* ]] || duration="$duration.0"
 for f in "$scenario" "$gains" "$params"; do
@@ -77,6 +81,7 @@ cat > "$overrides" <<YAML
 /**/plant:
   ros__parameters:
     plant: "$plant"
+    flight_condition: "$condition"
     duration: $duration
     wait_for_subscribers: 3      # sensors, recorder, viz bridge
 /**/controller:

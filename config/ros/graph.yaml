@@ -7,11 +7,14 @@
     substeps: 2                  # RK4 steps per control period (plant and actuators)
     scenario_file: config/scenarios/scenario1.yaml
     model_file: config/admire/admire_linear.json
+    grid_file: config/admire/admire_linear_grid.json   # the 28 flight conditions (plant, controller)
     use_sim_time: true           # the plant's /clock (the plant itself keeps its own time)
 /**/plant:
   ros__parameters:
     use_sim_time: false          # it is the clock
     plant: linear                # linear | sixdof
+    flight_condition: ""         # a grid point to fly the linear plant at, e.g. M0.6_h5000
+                                 # ("": model_file); reported on flight_condition
     aero_schedule_file: config/admire/aero_schedule.json
     mode: lockstep               # lockstep (owns /clock) | realtime
     duration: 20.0               # s of simulated time, then the plant stops
