@@ -1,10 +1,17 @@
 #!/usr/bin/env bash
 # Regenerate the committed gains files config/gains/*.json from config/design/*.yaml.
-# Usage: scripts/regenerate_gains.sh [-q] [design config ...]   (default: all of them)
+# Usage: scripts/regenerate_gains.sh [-q] [--envelope] [design config ...]
+#   (default: the five of config/design/*.yaml; --envelope adds the envelope design and the
+#   gain schedule of config/design/envelope/, about 4 and 5 minutes more)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 "$root/scripts/bootstrap.sh"
 source "$root/scripts/env.sh"
 cd "$root"
-with_design_configs "$@"
+args=() envelope=false
+for a in "$@"; do
+  if [ "$a" = --envelope ]; then envelope=true; else args+=("$a"); fi
+done
+with_design_configs "${args[@]}"
+[ "$envelope" = true ] && PFTC_ARGS+=(config/design/envelope/*.yaml)
 exec "$PFTC_VENV/bin/pftc-design" "${PFTC_ARGS[@]}"
