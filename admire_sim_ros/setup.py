@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer='PFTC project',
     maintainer_email='pftc@example.org',
-    description='ADMIRE aircraft models (linear 5-state and nonlinear 6-DOF at Mach 0.45 / 3000 m), actuators, sensors, scenarios, and the plant, actuators and sensors nodes.',
+    description=('ADMIRE aircraft models (linear 5-state and nonlinear 6-DOF at Mach 0.45 / 3000 '
+                 'm), actuators, sensors, scenarios, and the plant, actuators and sensors nodes.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -70,7 +70,8 @@ def run_loop(duration):
         f.write(LOOP_ONLY.format(duration=float(duration), key_file=key_file))
         f.flush()
         out = subprocess.run([str(venv / 'bin' / 'pftc-container'), 'plant', 'actuators', 'sensors',
-                              'controller', 'fault_injector', '--ros-args', '--params-file', 'config/ros/graph.yaml',
+                              'controller', 'fault_injector', '--ros-args', '--params-file',
+                              'config/ros/graph.yaml',
                               '--params-file', f.name], cwd=ROOT, capture_output=True, text=True,
                              timeout=900, env=env)
     if out.returncode != 0:

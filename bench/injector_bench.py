@@ -7,9 +7,9 @@
           requests conflicting and half fitting (those cleared again), median and p99.
   burst   a fault-injector process (its own domain, audit log to a temporary file) and a client
           in this process that sends --burst requests at once (call_async in a loop, no waiting
-          in between; nine in ten valid, one in ten malformed; its queue 4,096 deep), then spins until every one is
-          answered or 60 s pass: requests answered, requests/s answered, accepted / refused,
-          audit lines written. --repeats bursts, the book cleared in between.
+          in between; nine in ten valid, one in ten malformed; its queue 4,096 deep), then spins
+          until every one is answered or 60 s pass: requests answered, requests/s answered,
+          accepted / refused, audit lines written. --repeats bursts, the book cleared in between.
 
     .venv/bin/python bench/injector_bench.py [--burst 1000] [--repeats 3] [--held 1000]
 """

@@ -14,7 +14,9 @@ setup(
     zip_safe=True,
     maintainer='PFTC project',
     maintainer_email='pftc@example.org',
-    description='Passive fault-tolerant flight control: fault sets, LMI synthesis (Theorem 1/2 of Yu and Zhang 2015, peak-to-peak and LQ/H-infinity baselines), certificates, gains files, and the controller node.',
+    description=('Passive fault-tolerant flight control: fault sets, LMI synthesis (Theorem 1/2 of '
+                 'Yu and Zhang 2015, peak-to-peak and LQ/H-infinity baselines), certificates, '
+                 'gains files, and the controller node.'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

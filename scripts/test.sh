@@ -9,4 +9,6 @@ source "$root/scripts/env.sh"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 100 ))}"
 export ROS_LOG_DIR="$(mktemp -d -t pftc-ros-log.XXXXXX)"
 cd "$root"
+# The linter first (ruff.toml: pyflakes and pycodestyle, 110 columns): a finding fails the run.
+"$PFTC_VENV/bin/ruff" check --quiet . || { echo "scripts/test.sh: ruff found the above" >&2; exit 1; }
 exec "$PFTC_VENV/bin/python" -m pytest "$@"

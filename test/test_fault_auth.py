@@ -20,7 +20,7 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 
-from admire_sim_ros.fault_auth import (MAX_AHEAD_NS, KeyFileError, fault_list_bytes, load_key,
+from admire_sim_ros.fault_auth import (KeyFileError, load_key,
                                        sign_request, tag, write_key)
 
 VENV_BIN = Path(sys.executable).parent
@@ -294,8 +294,9 @@ def test_launch_makes_a_0600_key_and_fault_inject_uses_it(root, tmp_path):
         assert out.returncode == 0 and 'accepted' in out.stdout, (out.stdout, out.stderr)
         other = tmp_path / 'other.key'
         write_key(other)
-        out = subprocess.run(cli + ['lc', 'outage', '--at', '450', '--duration', '1'], cwd=tmp_path, capture_output=True,
-                             text=True, timeout=60, env={**env, 'PFTC_FAULT_KEY_FILE': str(other)})
+        out = subprocess.run(cli + ['lc', 'outage', '--at', '450', '--duration', '1'], cwd=tmp_path,
+                             capture_output=True, text=True, timeout=60,
+                             env={**env, 'PFTC_FAULT_KEY_FILE': str(other)})
         assert out.returncode == 1 and 'wrong tag' in out.stdout, (out.stdout, out.stderr)
         out = subprocess.run(cli + ['--clear', 'all'], cwd=tmp_path, capture_output=True,
                              text=True, timeout=60, env={**env, 'PFTC_FAULT_KEY_FILE': str(key)})

@@ -487,7 +487,7 @@ def test_fault_list_round_trip_is_exact_and_validates_whatever_the_book_holds():
     """Whatever the injector's book can hold, the actuators' decoder takes back unchanged:
     random valid faults, touching end to start, at the edges of the accepted range."""
     from hypothesis import given, settings, strategies as st
-    from admire_sim_ros.actuators import MAX_FAULT_TIME, MIN_FAULT_DURATION, validate_fault
+    from admire_sim_ros.actuators import MAX_FAULT_TIME, MIN_FAULT_DURATION
     from admire_sim_ros.ros_util import fault_list_msg, faults_from_fault_list
     from fault_injector_ros.registry import FaultRegistry
     lim = math.radians(25)

@@ -28,7 +28,8 @@ def test_second_order_overshoot_matches_the_formula():
     s = np.clip(T - TS, 0, None)
     y = R * (1 - np.exp(-zeta * wn * s) * (np.cos(wd * s) + zeta / math.sqrt(1 - zeta**2) * np.sin(wd * s)))
     m = output_metrics(T, y, R, TS, TF)
-    assert m.overshoot_normal == pytest.approx(100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2)), rel=1e-4)
+    expected = 100 * math.exp(-zeta * math.pi / math.sqrt(1 - zeta**2))
+    assert m.overshoot_normal == pytest.approx(expected, rel=1e-4)
     # settling: the last time the envelope-modulated error leaves the 5 % band (checked by brute force)
     outside = np.abs(y - R) > 0.05 * R
     last_out = T[np.flatnonzero(outside & (T < TF))[-1]]

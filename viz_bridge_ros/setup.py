@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer='PFTC project',
     maintainer_email='pftc@example.org',
-    description='Streams attitude and control surfaces of the simulated aircraft to rerun (Unit 2 of the paper).',
+    description=('Streams attitude and control surfaces of the simulated aircraft to rerun (Unit 2 '
+                 'of the paper).'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -13,8 +13,9 @@ request (faults_from_fault_list); a list that fails is refused and logged, and t
 list stays in force. With `key_file` (the run's key, as the injector's) a list must also carry
 a tag that verifies with the key and a sequence number newer than the last applied: a list
 from anyone else in the ROS domain is refused, logged and reported on /diagnostics (ERROR).
-Without a key file the node refuses to start unless `allow_unauthenticated:=true`. With wait_for_fault_list (default) the first command is answered only once
-a list has arrived, so a scheduled fault is never missed.
+Without a key file the node refuses to start unless `allow_unauthenticated:=true`. With
+wait_for_fault_list (default) the first command is answered only once a list has arrived, so
+a scheduled fault is never missed.
 """
 from __future__ import annotations
 

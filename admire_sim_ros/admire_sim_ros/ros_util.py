@@ -8,7 +8,8 @@ Topics (all SI units and radians, REP 103):
     surface_stages     pftc_interfaces/SurfaceStages    actuators -> plant (one control period)
     surface_positions  sensor_msgs/JointState           actuators -> recorder, viz (position)
     fault_state        pftc_interfaces/FaultState       actuators -> recorder, viz
-    reference          geometry_msgs/Vector3Stamped     controller -> recorder, viz (x alpha, y beta, rad from trim)
+    reference          geometry_msgs/Vector3Stamped     controller -> recorder, viz
+                                                        (x alpha, y beta, rad from trim)
     fault_commands     pftc_interfaces/FaultList        fault injector -> actuators (fault_list_msg)
     /clock             rosgraph_msgs/Clock              plant, in lockstep mode
 """

@@ -23,7 +23,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 from admire_sim_ros.flight_envelope import load_flight_grid
 from admire_sim_ros.linear_model import LinearAircraft, ModelError

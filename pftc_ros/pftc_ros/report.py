@@ -293,7 +293,8 @@ def _nonlinear_section(runs, nonlinear, out_dir):
             m = cr.metrics
             res = cr.results[0]
             ok = np.isfinite(res.x[:, 0])
-            V, phi, theta, h = res.x[ok, 0], np.degrees(res.x[ok, 8]), np.degrees(res.x[ok, 7]), -res.x[ok, 11]
+            V, phi, theta = res.x[ok, 0], np.degrees(res.x[ok, 8]), np.degrees(res.x[ok, 7])
+            h = -res.x[ok, 11]
             status = m.status + (f' at {m.diverged[0]:.2f} s ({m.diverged[1]})' if m.diverged else '')
             lines.append(f'- {CONTROLLERS[k][0]}: after the failure {status}; over the run '
                          f'({res.run.realisation.name if res.run.realisation else "nominal model"}) '

@@ -15,10 +15,10 @@ per entity for about 1,000 samples, or what came in 0.25 s of wall time, so a li
 at most that much): the scalars, and the 3-D view at 20 Hz of simulated time as transforms of
 boxes drawn once (a surface's colour is logged when its fault state changes). Logging
 archetypes one sample at a time cost about 0.7 ms per control period; in columns it is under a
-tenth of that (bench/flight_log_bench.py). A blueprint lays the views out so that all of it is visible when the viewer
-opens. The recording goes to an .rrd file (default), to a spawned viewer, or to a gRPC server
-for a viewer to connect to; close() flushes it, so it is complete on a normal end, Ctrl-C or
-SIGTERM.
+tenth of that (bench/flight_log_bench.py). A blueprint lays the views out so that all of it
+is visible when the viewer opens. The recording goes to an .rrd file (default), to a spawned
+viewer, or to a gRPC server for a viewer to connect to; close() flushes it, so it is complete
+on a normal end, Ctrl-C or SIGTERM.
 """
 from __future__ import annotations
 
