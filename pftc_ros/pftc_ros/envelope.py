@@ -39,7 +39,8 @@ from admire_sim_ros.flight_envelope import FlightGrid, GridPoint, point_name
 from .augmented import AugmentedPlant, PerformanceWeights
 from .certificate import ClosedLoopResponse, certify, lmi_report
 from .faults import FaultSet
-from .lmi import SOLVER_OPTIONS, DesignError, DesignResult, LmiValue, design, theorem_lmis
+from .lmi import (SOLVER_OPTIONS, DesignError, DesignResult, LmiValue, design, theorem1_blocks,
+                  theorem_lmis)
 
 
 def grid_plants(grid: FlightGrid, weights: PerformanceWeights, uncertainty=None) -> dict:
@@ -210,7 +211,7 @@ class PairCheck:
     with each pair's data as parameters."""
 
     def __init__(self, plant: AugmentedPlant):
-        na, h, nz = plant.na, plant.h, plant.nz
+        na, nz = plant.na, plant.nz
         self.Y = cp.Variable((na, na), symmetric=True)
         self.t = cp.Variable()
         self.M = cp.Parameter((na, na))          # A_ao S + B_ao L N
@@ -219,14 +220,8 @@ class PairCheck:
         self.lam = cp.Parameter(nonneg=True)
         self.mu = cp.Parameter()
         self.gamma = cp.Parameter()
-        G = plant.G_ao
-        Y, M, S, mu, gamma = self.Y, self.M, self.S, self.mu, self.gamma
-        Phi = cp.bmat([[self.lam * Y - M - M.T, -G, Y + S - M.T],
-                       [-G.T, -mu * np.eye(h), -G.T],
-                       [Y + S.T - M, -G, S + S.T]])
-        H = cp.bmat([[self.lam * Y, np.zeros((na, h)), self.Cz.T],
-                     [np.zeros((h, na)), (gamma - mu) * np.eye(h), np.zeros((h, nz))],
-                     [self.Cz, np.zeros((nz, h)), gamma * np.eye(nz)]])
+        Phi, H = theorem1_blocks(self.M, self.Cz, self.Y, self.S, plant.G_ao, self.lam,
+                                 self.mu, self.gamma, cp.bmat)
         k1, k2 = Phi.shape[0], H.shape[0]
         self.problem = cp.Problem(cp.Maximize(self.t), [
             (Phi + Phi.T) / 2 << -self.t * np.eye(k1), (H + H.T) / 2 >> self.t * np.eye(k2),
@@ -295,9 +290,9 @@ def design_envelope(method: str, grid: FlightGrid, fault_set: FaultSet,
                    for a in (grid.altitudes[0], grid.altitudes[-1])}
         initial = [q for q in pairs if q.point in corners or q.case == fault_set.cases[0].name]
     active = list(initial)
-    checker = PairCheck(next(iter(plants.values())))
+    any_plant = next(iter(plants.values()))       # the weights and G_ao, alike for all
+    checker = PairCheck(any_plant)
     rounds, kwargs = [], dict(design_kwargs)
-    any_plant = next(iter(plants.values()))
     for k in range(max_rounds):
         t_solve = time.perf_counter()
         vertices = [(q.name, plants[q.point], np.diag(q.l)) for q in active]

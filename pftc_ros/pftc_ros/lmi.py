@@ -103,6 +103,19 @@ def vertices_of(plant: AugmentedPlant, fault_set: FaultSet) -> list:
     return [(c.name, plant, np.diag(c.l)) for c in fault_set.cases]
 
 
+def theorem1_blocks(M, Cz, Y, S, G, lam, mu, gamma, bmat):
+    """Theorem 1's Phi_i and H_i for one vertex, given its M_i = A_ao S + B_ao L_i N and
+    Cz_i = C_z S + D_z L_i N (numbers, cvxpy expressions or parameters alike)."""
+    h, na, nz = G.shape[1], G.shape[0], Cz.shape[0]
+    Phi = bmat([[lam * Y - M - M.T, -G, Y + S - M.T],
+                [-G.T, -mu * np.eye(h), -G.T],
+                [Y + S.T - M, -G, S + S.T]])
+    H = bmat([[lam * Y, np.zeros((na, h)), Cz.T],
+              [np.zeros((h, na)), (gamma - mu) * np.eye(h), np.zeros((h, nz))],
+              [Cz, np.zeros((nz, h)), gamma * np.eye(nz)]])
+    return Phi, H
+
+
 def theorem_lmis(vertices, Y, S, N, lam, mu, gamma, eps, bmat):
     """Theorem 1 (eps None) or corrected Theorem 2 LMIs for every vertex (name, plant, L).
 
@@ -110,14 +123,11 @@ def theorem_lmis(vertices, Y, S, N, lam, mu, gamma, eps, bmat):
     and only re-evaluated on the solution.
     """
     out = []
-    for (name, plant, L), Yi in zip(vertices, Y):
-        h, na, nz = plant.h, plant.na, plant.nz
-        G = plant.G_ao
-        BL = plant.B_ao @ L
-        M = plant.A_ao @ S + BL @ N
-        Phi = bmat([[lam * Yi - M - M.T, -G, Yi + S - M.T],
-                    [-G.T, -mu * np.eye(h), -G.T],
-                    [Yi + S.T - M, -G, S + S.T]])
+    for (name, plant, L), Yi in zip(vertices, Y, strict=True):
+        h, na = plant.h, plant.na
+        M = plant.A_ao @ S + plant.B_ao @ L @ N
+        Cz = plant.C_z @ S + plant.D_z @ L @ N
+        Phi, H = theorem1_blocks(M, Cz, Yi, S, plant.G_ao, lam, mu, gamma, bmat)
         if eps is not None:
             q = plant.D_a.shape[1]
             p = plant.E_a1.shape[0]
@@ -125,10 +135,6 @@ def theorem_lmis(vertices, Y, S, N, lam, mu, gamma, eps, bmat):
             Wx = plant.E_a1 @ S + plant.E_2 @ L @ N
             W = bmat([[Wx, np.zeros((p, h)), np.zeros((p, na))]])
             Phi = bmat([[Phi + eps * (U @ U.T), W.T], [W, -eps * np.eye(p)]])
-        Cz = plant.C_z @ S + plant.D_z @ L @ N
-        H = bmat([[lam * Yi, np.zeros((na, h)), Cz.T],
-                  [np.zeros((h, na)), (gamma - mu) * np.eye(h), np.zeros((h, nz))],
-                  [Cz, np.zeros((nz, h)), gamma * np.eye(nz)]])
         # Y_i > 0 is implied by H_i > 0 (its first block is lam Y_i, lam > 0): checked, not imposed.
         out += [(f'Phi[{name}]', '<0', Phi, True), (f'H[{name}]', '>0', H, True),
                 (f'Y[{name}]', '>0', Yi, False)]
