@@ -8,8 +8,11 @@ Prints, on this machine:
   (c) gamma(Theorem 1) / gamma(classical peak-to-peak, all vertices, one common Lyapunov
       matrix), same weights and lambda range, on both fault sets (Remark 2 of the paper claims
       the ratio is below 1);
-  (d) the certificate of (b): 22 vertices, 200 hull samples (target under 10 s).
-Targets (issues): (a) well under 1 s, (b) under 10 s, (d) under 10 s. The 616-pair envelope
+  (d) the certificate of (b): 22 vertices, 200 hull samples (target under 10 s);
+  (e) the proof re-check a gains file gets at every load (pftc_ros.proof): (b)'s LMI solution
+      on 22 vertices, and loading the committed gains files (the envelope gain with its 616
+      pairs, the schedule with 28 x 22), median of --repeats.
+Targets (issues): (a) well under 1 s, (b) under 10 s, (d) under 10 s, (e) milliseconds. The 616-pair envelope
 certificate is timed by bench/envelope_bench.py.
 
     .venv/bin/python bench/design_bench.py [--repeats 5]
@@ -26,7 +29,10 @@ sys.path[:0] = [str(ROOT / 'admire_sim_ros'), str(ROOT / 'pftc_ros')]
 from pftc_ros.certificate import certify  # noqa: E402
 from pftc_ros.design import build, load_config  # noqa: E402
 from pftc_ros.faults import enumerate_outages  # noqa: E402
+from pftc_ros.gains import load_any_gains  # noqa: E402
 from pftc_ros.lmi import design  # noqa: E402
+from pftc_ros.proof import check_solution, solution_section  # noqa: E402
+from admire_sim_ros.flight_envelope import load_flight_grid  # noqa: E402
 
 
 def timed(fn, repeats):
@@ -60,6 +66,19 @@ def main():
     print(f'(d) certificate of (b), {len(all_22)} vertices: {min(t_cert):.2f} s (best of 2; '
           f'passed {cert["passed"]}, worst measured gain '
           f'{max(v["peak_to_peak_gain"] for v in cert["vertices"]):.4f} <= gamma {r_22.gamma:.4f})')
+    section = solution_section(r_22, [(c.name, None, c.l, Y)
+                                      for c, Y in zip(all_22.cases, r_22.variables['Y'])])
+    check, t_check = timed(lambda: check_solution(section, r_22.K, r_22.gamma,
+                                                  {None: plant}.get, []), args.repeats)
+    print(f'(e) proof re-check of (b), {check.vertices_checked} vertices: median '
+          f'{statistics.median(t_check) * 1e3:.1f} ms (smallest margin {check.min_margin:.2e})')
+    grid = load_flight_grid(ROOT / 'config' / 'admire' / 'admire_linear_grid.json')
+    for name in ('pftc_theorem1', 'lq_hinf_pftc', 'pftc_envelope', 'pftc_schedule'):
+        g, t_load = timed(lambda: load_any_gains(ROOT / 'config' / 'gains' / f'{name}.json', grid),
+                          args.repeats)
+        print(f'(e) load {name}.json (format, hash, checksums, proof at '
+              f'{g.gains.proof.vertices_checked} vertices): median '
+              f'{statistics.median(t_load) * 1e3:.1f} ms')
     for label, fault_set, r1 in (('paper set', paper_set, r_paper), ('22 vertices', all_22, r_22)):
         t0 = time.perf_counter()
         rc = design('p2p', plant, fault_set, **kwargs)

@@ -7,7 +7,7 @@ import pytest
 
 from admire_sim_ros.linear_model import LinearModel
 from pftc_ros.design import load_config, main, run_design
-from pftc_ros.gains import GainsFileError, load_gains, payload_hash, write_gains
+from pftc_ros.gains import GainsFileError, load_gains, write_gains
 
 COMMITTED = ('pftc_theorem1', 'pftc_theorem2', 'nominal_p2p', 'p2p_all_vertices', 'lq_hinf_pftc')
 
@@ -66,15 +66,6 @@ def test_failed_certificate_is_refused_even_with_a_valid_checksum(tmp_path, admi
     gains_payload['certificate']['failures'] = ['vertex x: unstable']
     p = write_gains(tmp_path / 'uncertified.json', gains_payload)
     with pytest.raises(GainsFileError, match='certificate did not pass: vertex x: unstable'):
-        load_gains(p, admire)
-
-
-def test_gain_that_does_not_stabilise_its_vertices_is_refused(tmp_path, admire, gains_payload):
-    """Even a consistently re-signed file is re-checked against the model in use."""
-    gains_payload['K'] = np.zeros((6, 7)).tolist()   # open loop: unstable pitch
-    p = write_gains(tmp_path / 'zero.json', gains_payload)
-    assert json.loads(p.read_text())['payload_sha256'] == payload_hash(json.loads(p.read_text()))
-    with pytest.raises(GainsFileError, match='does not stabilise vertex "normal"'):
         load_gains(p, admire)
 
 

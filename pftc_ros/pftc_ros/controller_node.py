@@ -74,7 +74,10 @@ class ControllerNode(Node):
                 self.gains = self.schedule
                 K0 = self.schedule.gain_at(dp['mach'], dp['altitude_m'])
             else:
-                self.gains = load_gains(gains_file, load_linear_model(model_file))
+                # a gain designed over the flight grid has its proof checked at every grid
+                # point when the grid is at hand, else at its design point (logged below)
+                grid = load_flight_grid(grid_file) if Path(grid_file).is_file() else None
+                self.gains = load_gains(gains_file, load_linear_model(model_file), grid=grid)
                 K0 = self.gains.K
             self.scenario = load_scenario(scenario_file)
         except (GainsFileError, ModelError, ScenarioError) as exc:
@@ -107,8 +110,14 @@ class ControllerNode(Node):
         self.last_cmd = None
         self.last_wall = time.monotonic()
         self.stale = False
+        proof = self.gains.proof
         self.get_logger().info(f'{self.gains.name} ({self.gains.method}, gamma '
-                               f'{self.gains.gamma:.4f}) from {gains_file}')
+                               f'{self.gains.gamma:.4f}) from {gains_file}; its LMI proof '
+                               f're-checked at {proof.vertices_checked} vertices (smallest '
+                               f'margin {proof.min_margin:.2e})')
+        if proof.vertices_skipped:
+            self.get_logger().warning(f'{proof.vertices_skipped} vertices of the proof not '
+                                      f'checked: grid_file {grid_file!r} not found')
 
     def on_measurement(self, msg):
         self.last_wall = time.monotonic()

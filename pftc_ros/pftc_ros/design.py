@@ -53,9 +53,10 @@ from admire_sim_ros.linear_model import ModelError, load_linear_model
 from .augmented import AugmentedPlant, PerformanceWeights, Uncertainty, augmented_state_names
 from .certificate import certify
 from .faults import FaultSetError, load_fault_set
-from .envelope import (certify_envelope, design_envelope, design_schedule,
+from .envelope import (all_pairs, certify_envelope, design_envelope, design_schedule,
                        verify_schedule)
 from .gains import FORMAT, SCHEDULE_FORMAT, scheduled_gain, write_gains
+from .proof import solution_section
 from .lmi import METHODS, DesignError, design
 
 KNOWN_KEYS = {'extends', 'name', 'description', 'method', 'model', 'fault_set',
@@ -263,6 +264,12 @@ def _common_payload(cfg, model, fault_set) -> dict:
     }
 
 
+def _single_point_vertices(result, fault_set) -> list:
+    """(name, point, effectiveness, Y_i) of every fault case, for solution_section."""
+    Y = result.variables.get('Y') or [None] * len(fault_set.cases)
+    return [(c.name, None, c.l, Yi) for c, Yi in zip(fault_set.cases, Y, strict=True)]
+
+
 def run_design(cfg: dict, output=None, log=None) -> tuple:
     """Design, certify and (if the certificate passes) write the gains file.
 
@@ -306,6 +313,7 @@ def run_design(cfg: dict, output=None, log=None) -> tuple:
         'model': {'checksum': model.checksum(), 'file': Path(cfg['model']).name,
                   'source': model.source},
         'certificate': cert,
+        'lmi_solution': solution_section(result, _single_point_vertices(result, fault_set)),
         'solver': dict(result.solver, lambda_search=[list(entry) for entry in result.search]),
         'versions': _versions(),
         'design_time_s': elapsed,
@@ -356,6 +364,8 @@ def _run_envelope_design(cfg: dict, output, log) -> tuple:
             'rounds': env.rounds, 'active_pairs': [q.name for q in env.active],
             'min_pair_margin': min(pair_margins), 'pair_margins': env.margins},
         certificate=cert,
+        lmi_solution=solution_section(r, [(q.name, q.point, q.l, env.Y[q.name])
+                                          for q in all_pairs(grid, fault_set)]),
         solver=dict(r.solver, lambda_search=[list(e) for e in r.search]),
         design_time_s=elapsed))
     return payload, write_gains(output or cfg['output'], payload)
@@ -382,6 +392,7 @@ def _run_schedule_design(cfg: dict, output, log) -> tuple:
         points.append({'mach': p.mach, 'altitude_m': p.altitude_m, 'name': p.name,
                        'model_checksum': p.model.checksum(), 'K': r.K, 'gamma': r.gamma,
                        'lambda': r.lam, 'mu': r.mu, 'certificate_passed': c['passed'],
+                       'lmi_solution': solution_section(r, _single_point_vertices(r, fault_set)),
                        'max_real_eigenvalue': max(v['max_real_eigenvalue'] for v in c['vertices']),
                        'worst_measured_gain': max(v['peak_to_peak_gain'] for v in c['vertices'])})
     payload = _clean(dict(

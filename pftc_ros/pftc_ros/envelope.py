@@ -39,8 +39,8 @@ from admire_sim_ros.flight_envelope import FlightGrid, GridPoint, point_name
 from .augmented import AugmentedPlant, PerformanceWeights
 from .certificate import ClosedLoopResponse, certify, lmi_report
 from .faults import FaultSet
-from .lmi import (SOLVER_OPTIONS, DesignError, DesignResult, LmiValue, design, theorem1_blocks,
-                  theorem_lmis)
+from .conditions import LmiValue, lmi_margin, theorem1_blocks, theorem_lmis
+from .lmi import SOLVER_OPTIONS, DesignError, DesignResult, design
 
 
 def grid_plants(grid: FlightGrid, weights: PerformanceWeights, uncertainty=None) -> dict:
@@ -227,7 +227,9 @@ class PairCheck:
             (Phi + Phi.T) / 2 << -self.t * np.eye(k1), (H + H.T) / 2 >> self.t * np.eye(k2),
             self.t <= 1])
 
-    def margin(self, plant: AugmentedPlant, L, S, N, lam, mu, gamma) -> float:
+    def margin(self, plant: AugmentedPlant, L, S, N, lam, mu, gamma) -> tuple:
+        """(margin, Y): the pair's LMI margin re-evaluated in numpy (-inf: no solution) and
+        its own Y (None without a solution)."""
         self.M.value = plant.A_ao @ S + plant.B_ao @ L @ N
         self.Cz.value = plant.C_z @ S + plant.D_z @ L @ N
         self.S.value, self.lam.value = S, lam
@@ -235,22 +237,15 @@ class PairCheck:
         try:
             self.problem.solve(solver=cp.CLARABEL, **SOLVER_OPTIONS)
         except cp.error.SolverError:
-            return -math.inf
+            return -math.inf, None
         if self.problem.status != cp.OPTIMAL:
-            return -math.inf
+            return -math.inf, None
         # the solver's word is not taken: Theorem 1's LMIs (lmi.theorem_lmis, the code the
         # design itself uses) re-evaluated in numpy on this pair's Y
-        lmis = theorem_lmis([('pair', plant, L)], [np.array(self.Y.value)], S, N, lam, mu, gamma,
-                            None, np.block)
+        Y = np.array(self.Y.value)
+        lmis = theorem_lmis([('pair', plant, L)], [Y], S, N, lam, mu, gamma, None, np.block)
         return lmi_margin(LmiValue(n, sense, np.asarray(X, float)) for n, sense, X, enforced
-                          in lmis if enforced)
-
-
-def lmi_margin(lmis) -> float:
-    """The smallest distance of the LMIs from failing: min of -(largest eigenvalue) over '<0'
-    blocks and of the smallest eigenvalue over '>0' blocks (> 0: all hold strictly)."""
-    return min(-l.extreme_eigenvalue() if l.sense == '<0' else l.extreme_eigenvalue()
-               for l in lmis)
+                          in lmis if enforced), Y
 
 
 @dataclass
@@ -260,6 +255,7 @@ class EnvelopeDesign:
     result: DesignResult          # the last solve (its LMIs: the active pairs)
     active: list                  # Pair, in the order they entered
     margins: dict                 # pair name -> LMI margin re-evaluated in numpy (> 0: holds)
+    Y: dict                       # pair name -> its own Y (the proof a gains file carries)
     rounds: list                  # per round: {'active', 'violators', 'solve_s', 'check_s'}
     wall_time_s: float
 
@@ -302,11 +298,11 @@ def design_envelope(method: str, grid: FlightGrid, fault_set: FaultSet,
         S, N = v['S'], v['N']
         mu, gamma, lam = float(v['mu']), float(v['gamma']), float(result.lam)
         names = {q.name for q in active}
-        margins = {}
+        margins, Ys = {}, {}
         for q in pairs:
             if q.name not in names:
-                margins[q.name] = checker.margin(plants[q.point], np.diag(q.l), S, N, lam, mu,
-                                                 gamma)
+                margins[q.name], Ys[q.name] = checker.margin(plants[q.point], np.diag(q.l), S, N,
+                                                             lam, mu, gamma)
         violators = sorted((m, q.name) for q, m in
                            ((q, margins[q.name]) for q in pairs if q.name in margins)
                            if m < margin)
@@ -319,10 +315,11 @@ def design_envelope(method: str, grid: FlightGrid, fault_set: FaultSet,
                 f'(solve {rounds[-1]["solve_s"]:.1f} s, check {rounds[-1]["check_s"]:.1f} s)')
         if not violators:
             # the active pairs: their LMIs as re-evaluated on the solution (result.lmis)
-            for q in active:
+            for q, Yq in zip(active, v['Y'], strict=True):
                 margins[q.name] = lmi_margin(l for l in result.lmis
                                              if l.name in (f'Phi[{q.name}]', f'H[{q.name}]'))
-            return EnvelopeDesign(result, active, margins, rounds, time.perf_counter() - t0)
+                Ys[q.name] = np.asarray(Yq)
+            return EnvelopeDesign(result, active, margins, Ys, rounds, time.perf_counter() - t0)
         by_name = {q.name: q for q in pairs}
         active += [by_name[n] for _, n in violators[:add_per_round]]
         kwargs = {key: val for key, val in design_kwargs.items()

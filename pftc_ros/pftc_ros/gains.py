@@ -9,17 +9,22 @@ A gains file is JSON (format "pftc-gains/1"). The fields a user reads:
     lambda, mu, epsilon, method, performance_weights, uncertainty, fault_set
     model         checksum of the linear model it was designed for (+ where it came from)
     certificate   see pftc_ros.certificate
+    lmi_solution  the design's LMI solution (S, Y_i, N, mu, lambda, gamma, ...): its proof,
+                  see pftc_ros.proof
     solver, versions, design_time_s, design_config
     payload_sha256  SHA-256 of every other field (canonical JSON): detects any edit or corruption
 
 Loading checks the format, the payload hash, the model checksum against the model in use, that
-the certificate passed, and re-checks closed-loop stability at every listed vertex with the
-model in use; any mismatch is refused with a GainsFileError saying which.
+the certificate passed, and re-checks the proof: K = N S^-1, and every LMI of every vertex
+holding for the file's K and gamma on the model in use (pftc_ros.proof; the LMIs imply that K
+stabilises every vertex). Any mismatch is refused with a GainsFileError saying which, so an
+edited K is refused whatever its payload hash says.
 """
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import tempfile
 from dataclasses import dataclass
@@ -29,7 +34,8 @@ import numpy as np
 
 from admire_sim_ros.linear_model import LinearModel
 
-from .augmented import augment
+from .augmented import AugmentedPlant, PerformanceWeights, Uncertainty
+from .proof import ProofCheck, ProofError, check_solution
 
 FORMAT = 'pftc-gains/1'
 SCHEDULE_FORMAT = 'pftc-gain-schedule/1'
@@ -82,6 +88,7 @@ class Gains:
     fault_cases: tuple      # (name, effectiveness) pairs
     payload: dict
     path: Path
+    proof: ProofCheck
 
     def gain_at(self, mach=None, altitude_m=None) -> np.ndarray:
         """The same K at every flight condition."""
@@ -128,18 +135,37 @@ def _gain_matrix(path, value, model: LinearModel, where='K') -> np.ndarray:
     return K
 
 
-def _check_stabilises(path, model: LinearModel, K, cases, where=''):
-    """Independent re-check with the model in use: every listed vertex is stable under K."""
-    A_ao, B_ao, _ = augment(model)
-    for name, l in cases:
-        worst = np.max(np.linalg.eigvals(A_ao + B_ao @ np.diag(l) @ K).real)
-        if worst >= 0:
-            raise GainsFileError(f'{path}: K{where} does not stabilise vertex "{name}" of its '
-                                 f'own fault set (max real eigenvalue {worst:.4g})')
+def _design_plant(path, payload: dict, model: LinearModel) -> AugmentedPlant:
+    """The augmented plant the file's LMIs are about: the model in use with the file's
+    performance weights and uncertainty."""
+    try:
+        w = PerformanceWeights(**payload['performance_weights'])
+        u = payload.get('uncertainty')
+        unc = None if u is None else Uncertainty(np.array(u['D'], dtype=float),
+                                                 np.array(u['E1'], dtype=float),
+                                                 np.array(u['E2'], dtype=float))
+        return AugmentedPlant(model, w, unc)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise GainsFileError(f'{path}: "performance_weights" / "uncertainty" unusable: '
+                             f'{exc}') from None
 
 
-def load_gains(path, model: LinearModel) -> Gains:
-    """Read and verify a gains file against the model in use (see the module docstring)."""
+def _check_proof(path, section, method, K, gamma, plant_at, required, where='') -> ProofCheck:
+    if isinstance(section, dict) and section.get('method') != method:
+        raise GainsFileError(f'{path}: the file says method {method!r}, its LMI solution'
+                             f'{where} is for {section.get("method")!r}')
+    try:
+        return check_solution(section, K, gamma, plant_at, required, where=where)
+    except ProofError as exc:
+        raise GainsFileError(f'{path}: {exc}') from None
+
+
+def load_gains(path, model: LinearModel, grid=None) -> Gains:
+    """Read and verify a gains file against the model in use (see the module docstring).
+
+    A gain designed over a flight grid (a `flight_grid` section) has its proof checked at
+    every grid point when `grid` (the FlightGrid in use) is given, else at its design point.
+    """
     path = Path(path)
     payload = _read_verified(path, (FORMAT,))
     designed_for = payload.get('model', {}).get('checksum')
@@ -154,11 +180,25 @@ def load_gains(path, model: LinearModel) -> Gains:
     K = _gain_matrix(path, payload.get('K'), model)
     cases = tuple((c['name'], tuple(c['effectiveness']))
                   for c in payload.get('fault_set', {}).get('cases', []))
-    _check_stabilises(path, model, K, cases)
+    plant = _design_plant(path, payload, model)
+    if 'flight_grid' not in payload:
+        plants, required = {None: plant}, [(None, l) for _, l in cases]
+    elif grid is None:
+        dp = payload.get('model', {}).get('design_point')
+        plants, required = {dp: plant}, [(dp, l) for _, l in cases]
+    else:
+        if payload['flight_grid'].get('checksum') != grid.checksum():
+            raise GainsFileError(f'{path}: designed over flight grid '
+                                 f'{payload["flight_grid"].get("checksum")}, but the grid in use '
+                                 f'is {grid.checksum()}')
+        plants = {p.name: AugmentedPlant(p.model, plant.weights, plant.uncertainty) for p in grid}
+        required = [(p.name, l) for p in grid for _, l in cases]
+    proof = _check_proof(path, payload.get('lmi_solution'), payload.get('method'), K,
+                         payload.get('gamma'), plants.get, required)
     K.setflags(write=False)
     return Gains(K=K, gamma=float(payload['gamma']), method=str(payload['method']),
                  name=str(payload.get('name', path.stem)), fault_cases=cases, payload=payload,
-                 path=path)
+                 path=path, proof=proof)
 
 
 # --- gain schedules --------------------------------------------------------------------------
@@ -191,6 +231,7 @@ class GainSchedule:
     fault_cases: tuple
     payload: dict
     path: Path
+    proof: ProofCheck            # summed over the points
 
     def gain_at(self, mach: float, altitude_m: float) -> np.ndarray:
         """K at this flight condition: bilinear between the neighbours (ValueError outside)."""
@@ -200,7 +241,7 @@ class GainSchedule:
 def load_gain_schedule(path, grid) -> GainSchedule:
     """Read and verify a gain schedule against the flight grid in use: format, payload hash,
     grid checksum, every point's model checksum and certificate, K shapes, and every point's
-    K stabilising its fault cases on that point's model."""
+    proof (its LMI solution re-checked on that point's model, pftc_ros.proof)."""
     path = Path(path)
     payload = _read_verified(path, (SCHEDULE_FORMAT,))
     designed_for = payload.get('flight_grid', {}).get('checksum')
@@ -219,7 +260,7 @@ def load_gain_schedule(path, grid) -> GainSchedule:
                              f'"points"')
     cases = tuple((c['name'], tuple(c['effectiveness']))
                   for c in payload.get('fault_set', {}).get('cases', []))
-    K = {}
+    K, checks = {}, []
     for entry in points:
         try:
             point = grid.point(entry['mach'], entry['altitude_m'])
@@ -233,14 +274,25 @@ def load_gain_schedule(path, grid) -> GainSchedule:
         if entry.get('certificate_passed') is not True:
             raise GainsFileError(f'{path}: the certificate{where} did not pass')
         Kp = _gain_matrix(path, entry.get('K'), point.model, where=f'K{where}')
-        _check_stabilises(path, point.model, Kp, cases, where=where)
+        plant = _design_plant(path, payload, point.model)
+        checks.append(_check_proof(path, entry.get('lmi_solution'), payload.get('method'), Kp,
+                                   entry.get('gamma'), {None: plant}.get,
+                                   [(None, l) for _, l in cases], where=where))
         Kp.setflags(write=False)
         K[(point.mach, point.altitude_m)] = Kp
     if len(K) != len(grid):
         raise GainsFileError(f'{path}: some grid points appear twice in "points"')
-    return GainSchedule(grid=grid, K=K, gamma=float(payload['gamma']),
-                        method=str(payload['method']), name=str(payload.get('name', path.stem)),
-                        fault_cases=cases, payload=payload, path=path)
+    gamma = float(payload['gamma'])
+    if not math.isclose(gamma, max(float(e['gamma']) for e in points), rel_tol=1e-12):
+        raise GainsFileError(f'{path}: "gamma" {gamma!r} is not the largest of the '
+                             f'points\' proved gammas')
+    proof = ProofCheck(vertices_checked=sum(c.vertices_checked for c in checks),
+                       vertices_skipped=sum(c.vertices_skipped for c in checks),
+                       min_margin=min(c.min_margin for c in checks),
+                       k_residual=max(c.k_residual for c in checks))
+    return GainSchedule(grid=grid, K=K, gamma=gamma, method=str(payload['method']),
+                        name=str(payload.get('name', path.stem)), fault_cases=cases,
+                        payload=payload, path=path, proof=proof)
 
 
 @dataclass(frozen=True)
@@ -279,4 +331,5 @@ def load_any_gains(path, grid) -> AnyGains:
     if not match:
         raise GainsFileError(f'{path}: designed for model {designed_for}, which is no point of '
                              f'the flight grid in use')
-    return AnyGains(load_gains(path, match[0].model), match[0].model)
+    return AnyGains(load_gains(path, match[0].model, grid=grid if over else None),
+                    match[0].model)
