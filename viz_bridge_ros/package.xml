@@ -6,9 +6,10 @@
   <description>Streams attitude and control surfaces of the simulated aircraft to rerun (Unit 2 of the paper).</description>
   <maintainer email="pftc@example.org">PFTC project</maintainer>
   <license>Apache-2.0</license>
-  <exec_depend>rclpy</exec_depend>
   <exec_depend>admire_sim_ros</exec_depend>
-  <exec_depend>pftc_interfaces</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-rerun-sdk-pip</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>
