@@ -149,10 +149,10 @@ def test_schedule_file_refused_when_corrupted_or_for_another_grid(schedule, corn
     (tmp_path / 'edited.json').write_text(json.dumps(edited))
     with pytest.raises(GainsFileError, match='payload checksum mismatch'):
         load_gain_schedule(tmp_path / 'edited.json', grid)
-    # the same edit with its hash recomputed: K = 0 leaves the integrators unstable
+    # the same edit with its hash recomputed: K = 0 is not the K of that point's proof
     del edited['payload_sha256']
     write_gains(tmp_path / 'rehashed.json', edited)
-    with pytest.raises(GainsFileError, match=r'K at M0.3_h7000 does not stabilise vertex'):
+    with pytest.raises(GainsFileError, match=r'K does not match its LMI solution at M0.3_h7000'):
         load_gain_schedule(tmp_path / 'rehashed.json', grid)
     # another grid: the full 28-point one
     full = load_flight_grid(config_dir / 'admire' / 'admire_linear_grid.json')

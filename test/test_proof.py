@@ -36,7 +36,7 @@ def theorem1(config_dir):
 
 def test_edited_K_with_a_recomputed_hash_is_refused(tmp_path, admire, theorem1):
     theorem1['K'][2][3] *= 1.001
-    with pytest.raises(GainsFileError, match=r'K does not match its LMI solution: \|\|K S - N\|\|'):
+    with pytest.raises(GainsFileError, match=r'K does not match its LMI solution: relative \|\|K S - N\|\|'):
         load_gains(_resigned(tmp_path, theorem1), admire)
 
 
@@ -114,3 +114,23 @@ def test_lq_hinf_proof_binds_its_bound(tmp_path, admire, config_dir):
     with pytest.raises(GainsFileError, match=r'do not hold .*Hinf\['):
         load_gains(_resigned(tmp_path, lq), admire)
 
+
+
+def test_envelope_gain_proof_covers_every_pair_with_the_grid(tmp_path, config_dir, admire):
+    from admire_sim_ros.flight_envelope import load_flight_grid
+    from pftc_ros.gains import load_any_gains
+    grid = load_flight_grid(config_dir / 'admire' / 'admire_linear_grid.json')
+    path = config_dir / 'gains' / 'pftc_envelope.json'
+    g = load_any_gains(path, grid).gains
+    assert (g.proof.vertices_checked, g.proof.vertices_skipped) == (616, 0)
+    at_design_point = load_gains(path, admire)           # no grid: its own point's 22 pairs
+    assert (at_design_point.proof.vertices_checked,
+            at_design_point.proof.vertices_skipped) == (22, 594)
+    # one left-out pair's Y scaled: the grid-wide check finds it, naming the pair
+    env = json.loads(path.read_text())
+    active = set(env['envelope_design']['active_pairs'])
+    row = next(v for v in env['lmi_solution']['vertices']
+                  if v['name'] not in active and not v['name'].startswith('M0.45_h3000'))
+    row['Y'] = (-np.array(row['Y'])).tolist()
+    with pytest.raises(GainsFileError, match=rf'\[{row["name"]}\]'):
+        load_any_gains(_resigned(tmp_path, env), grid)

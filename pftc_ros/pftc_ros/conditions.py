@@ -124,8 +124,30 @@ def lq_hinf_lmis(vertices, Q, N, g, Z, Wx, Wu, alpha, bmat):
     return out
 
 
+def block(rows) -> np.ndarray:
+    """numpy's block matrix for the conditions' 2-D blocks: what numpy.block gives, about ten
+    times faster on these sizes (the proof re-check of a gains file assembles thousands)."""
+    return np.concatenate([np.concatenate(row, axis=1) for row in rows], axis=0)
+
+
+def margins(lmis) -> np.ndarray:
+    """Each LMI's distance from failing: -(largest eigenvalue) of a '<0' block, the smallest
+    eigenvalue of a '>0' block (of the symmetric part; > 0: it holds strictly). Blocks of one
+    size are stacked and decomposed in one LAPACK call."""
+    lmis = list(lmis)
+    out = np.empty(len(lmis))
+    by_size = {}
+    for k, l in enumerate(lmis):
+        by_size.setdefault(l.matrix.shape, []).append(k)
+    for idx in by_size.values():
+        X = np.stack([lmis[k].matrix for k in idx])
+        eig = np.linalg.eigvalsh((X + X.transpose(0, 2, 1)) / 2)
+        neg = np.array([lmis[k].sense == '<0' for k in idx])
+        out[idx] = np.where(neg, -eig[:, -1], eig[:, 0])
+    return out
+
+
 def lmi_margin(lmis) -> float:
     """The smallest distance of the LMIs from failing: min of -(largest eigenvalue) over '<0'
     blocks and of the smallest eigenvalue over '>0' blocks (> 0: all hold strictly)."""
-    return min(-l.extreme_eigenvalue() if l.sense == '<0' else l.extreme_eigenvalue()
-               for l in lmis)
+    return float(np.min(margins(lmis)))

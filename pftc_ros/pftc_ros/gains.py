@@ -167,7 +167,11 @@ def load_gains(path, model: LinearModel, grid=None) -> Gains:
     every grid point when `grid` (the FlightGrid in use) is given, else at its design point.
     """
     path = Path(path)
-    payload = _read_verified(path, (FORMAT,))
+    return _verified_gains(path, _read_verified(path, (FORMAT,)), model, grid)
+
+
+def _verified_gains(path: Path, payload: dict, model: LinearModel, grid) -> Gains:
+    """load_gains on a payload already read and hash-checked."""
     designed_for = payload.get('model', {}).get('checksum')
     if designed_for != model.checksum():
         raise GainsFileError(f'{path}: designed for model {designed_for}, but the model in use '
@@ -243,7 +247,11 @@ def load_gain_schedule(path, grid) -> GainSchedule:
     grid checksum, every point's model checksum and certificate, K shapes, and every point's
     proof (its LMI solution re-checked on that point's model, pftc_ros.proof)."""
     path = Path(path)
-    payload = _read_verified(path, (SCHEDULE_FORMAT,))
+    return _verified_schedule(path, _read_verified(path, (SCHEDULE_FORMAT,)), grid)
+
+
+def _verified_schedule(path: Path, payload: dict, grid) -> GainSchedule:
+    """load_gain_schedule on a payload already read and hash-checked."""
     designed_for = payload.get('flight_grid', {}).get('checksum')
     if designed_for != grid.checksum():
         raise GainsFileError(f'{path}: scheduled on flight grid {designed_for}, but the grid in '
@@ -319,7 +327,7 @@ def load_any_gains(path, grid) -> AnyGains:
     path = Path(path)
     payload = _read_verified(path, (FORMAT, SCHEDULE_FORMAT))
     if payload['format'] == SCHEDULE_FORMAT:
-        s = load_gain_schedule(path, grid)
+        s = _verified_schedule(path, payload, grid)
         dp = s.payload['design_point']
         return AnyGains(s, grid.point(dp['mach'], dp['altitude_m']).model)
     over = payload.get('flight_grid', {}).get('checksum')
@@ -331,5 +339,5 @@ def load_any_gains(path, grid) -> AnyGains:
     if not match:
         raise GainsFileError(f'{path}: designed for model {designed_for}, which is no point of '
                              f'the flight grid in use')
-    return AnyGains(load_gains(path, match[0].model, grid=grid if over else None),
+    return AnyGains(_verified_gains(path, payload, match[0].model, grid if over else None),
                     match[0].model)

@@ -11,8 +11,8 @@ the model in use and see them hold:
 A gains file carries that solution in its `lmi_solution` section (`solution_section`), and
 `check_solution` re-checks it when the file is loaded:
 
-  1. K matches the solution: ||K S - N|| <= 1e-9 ||K|| ||S|| (S or Q; the residual a
-     backward-stable K = N S^-1 leaves), so a K edited after the design is refused;
+  1. K matches the solution: ||K S - N|| <= 1e-9 max(||K|| ||S||, ||N||) (S or Q; the
+     residual a backward-stable K = N S^-1 leaves), so a K edited after the design is refused;
   2. the solution covers every vertex the file claims (each fault case, at each flight
      condition that is checked), with the file's own effectiveness values;
   3. every LMI of every covered vertex, evaluated with N = K S from the file's own K (so the
@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .conditions import LmiValue, lmi_margin, lq_hinf_lmis, p2p_lmis, theorem_lmis
+from .conditions import LmiValue, block, lq_hinf_lmis, margins, p2p_lmis, theorem_lmis
 
 #: Relative residual allowed between K S and N (backward error of the solve K = N S^-1).
 K_RESIDUAL_TOL = 1e-9
@@ -47,7 +47,7 @@ class ProofCheck:
     vertices_checked: int
     vertices_skipped: int          # at flight conditions the loader had no model for
     min_margin: float              # smallest LMI margin (> 0: every LMI holds strictly)
-    k_residual: float              # ||K S - N|| / (||K|| ||S||)
+    k_residual: float              # ||K S - N|| / max(||K|| ||S||, ||N||)
 
 
 def solution_section(result, vertices) -> dict:
@@ -121,10 +121,10 @@ def check_solution(section, K, gamma, plant_at, required, where='') -> ProofChec
     m, na = K.shape
     X = _matrix(section, 'S' if method.startswith('theorem') else 'Q', (na, na), where)
     N = _matrix(section, 'N', (m, na), where)
-    residual = float(np.linalg.norm(K @ X - N) / max(np.linalg.norm(K) * np.linalg.norm(X),
-                                                       np.finfo(float).tiny))
+    scale = max(np.linalg.norm(K) * np.linalg.norm(X), np.linalg.norm(N), np.finfo(float).tiny)
+    residual = float(np.linalg.norm(K @ X - N) / scale)
     if not residual <= K_RESIDUAL_TOL:
-        raise ProofError(f'K does not match its LMI solution{where}: ||K S - N|| / (||K|| ||S||) '
+        raise ProofError(f'K does not match its LMI solution{where}: relative ||K S - N|| '
                          f'= {residual:.3g} > {K_RESIDUAL_TOL:g} (K = N S^-1 was edited?)')
     N = K @ X                                   # the proof is about the K that flies
     if method == 'lq_hinf':
@@ -171,10 +171,10 @@ def check_solution(section, K, gamma, plant_at, required, where='') -> ProofChec
         if eps is not None and any(p.uncertainty is None for _, p, _ in verts):
             raise ProofError(f'lmi_solution{where}: theorem2 needs the file\'s "uncertainty"')
         lmis = theorem_lmis(verts, Ys, X, N, _scalar(section, 'lambda', where),
-                            _scalar(section, 'mu', where), proved_gamma, eps, np.block)
+                            _scalar(section, 'mu', where), proved_gamma, eps, block)
     elif method == 'p2p':
         lmis = p2p_lmis(verts, X, N, _scalar(section, 'lambda', where),
-                        _scalar(section, 'mu', where), proved_gamma, np.block)
+                        _scalar(section, 'mu', where), proved_gamma, block)
     else:
         Z = _matrix(section, 'Z', (na, na), where)
         Wx = np.array(section.get('W_x'), dtype=float)
@@ -182,14 +182,14 @@ def check_solution(section, K, gamma, plant_at, required, where='') -> ProofChec
         if Wx.ndim != 2 or Wu.ndim != 2 or Wx.shape[1] != na or Wu.shape[1] != m:
             raise ProofError(f'lmi_solution{where}: W_x (.. x {na}) and W_u (.. x {m}) needed')
         lmis = lq_hinf_lmis(verts, X, N, _scalar(section, 'g', where), Z, Wx, Wu,
-                            _scalar(section, 'alpha', where), np.block)
+                            _scalar(section, 'alpha', where), block)
     values = [LmiValue(name, sense, np.asarray(M, dtype=float)) for name, sense, M, _ in lmis]
-    margin = lmi_margin(values)
-    if not margin > 0:
-        worst = min(values, key=lambda v: -v.extreme_eigenvalue() if v.sense == '<0'
-                    else v.extreme_eigenvalue())
+    each = margins(values)
+    if not np.all(each > 0):
+        worst = values[int(np.argmin(each))]
         raise ProofError(f'the LMIs of its solution{where} do not hold for the file\'s K and '
                          f'gamma: {worst.name} {worst.sense} has extreme eigenvalue '
                          f'{worst.extreme_eigenvalue():.3g}')
+    margin = float(np.min(each))
     return ProofCheck(vertices_checked=len(verts), vertices_skipped=skipped, min_margin=margin,
                       k_residual=residual)
