@@ -11,7 +11,7 @@ def test_admire_model_loads_with_names_units_and_provenance(admire):
     assert admire.state_names == ('alpha', 'beta', 'p', 'q', 'r')
     assert admire.input_names == ('RC', 'LC', 'ROE', 'RIE', 'LIE', 'LOE')
     assert 'ADMIRE 4.1' in admire.source
-    # The figures the README quotes: pitch divergence at +1.76 rad/s, B(r_dot, RC) = -0.7497.
+    # The figures docs/aircraft.md quotes: pitch divergence at +1.76 rad/s, B(r_dot, RC) = -0.7497.
     assert np.max(np.linalg.eigvals(admire.A).real) == pytest.approx(1.7616, abs=1e-4)
     assert admire.B[4, 0] == pytest.approx(-0.7497, abs=1e-4)
     assert abs(admire.trim['alpha_deg'] - 3.74) < 0.01

@@ -1,1 +1,1 @@
-"""ADMIRE aircraft models, actuators and sensors (see the README)."""
+"""ADMIRE aircraft models, actuators and sensors (see the README and docs/)."""

@@ -1,5 +1,5 @@
 # The paper's second baseline (its Ref. 7, Liao, Wang & Yang 2002, as reconstructed in the
-# README): reliable LQ/H-infinity tracking with one common Lyapunov matrix. LQ guaranteed cost
+# docs/design.md): reliable LQ/H-infinity tracking with one common Lyapunov matrix. LQ guaranteed cost
 # in the normal mode, H-infinity bound from y_r to z_a (the same z_a as the other designs) in
 # the fault modes; minimise g + rho trace(Z), g = gamma_inf^2, Z >= Q^-1.
 extends: base/paper_common.yaml

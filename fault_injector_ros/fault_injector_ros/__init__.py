@@ -1,1 +1,1 @@
-"""Actuator fault specifications and the fault-injection service (see the README)."""
+"""Actuator fault specifications and the fault-injection service (see the README and docs/)."""

@@ -1,1 +1,1 @@
-"""Passive fault-tolerant flight control: design, certificates, gains files (see the README)."""
+"""Passive fault-tolerant flight control: design, certificates, gains files (see the README and docs/)."""

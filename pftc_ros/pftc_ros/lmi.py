@@ -5,7 +5,7 @@ variables and a block-matrix assembler, so the same code builds the cvxpy constr
 re-evaluates them in numpy on the returned solution (for the certificate, and at every load of
 a gains file: pftc_ros.proof).
 
-Methods (notation of ../README.md and of the paper, Yu & Zhang, CJA 2015):
+Methods (notation of docs/design.md and of the paper, Yu & Zhang, CJA 2015):
 
 - ``theorem1``: Theorem 1. Per vertex i, with M_i = A_ao S + B_ao L_i N,
       Phi_i = [[lam Y_i - He{M_i}, -G_ao, Y_i + S - M_i^T], [*, -mu I, -G_ao^T], [*, *, S + S^T]] < 0
@@ -19,7 +19,7 @@ Methods (notation of ../README.md and of the paper, Yu & Zhang, CJA 2015):
       [[lam Q, 0, (C_z Q + D_z L_i N)^T], [*, (gamma - mu) I, 0], [*, *, gamma I]] > 0,
       K = N Q^-1. On the normal vertex alone it is the paper's nominal controller.
 - ``lq_hinf``: the reliable LQ/H-infinity tracking controller (the paper's Ref. 7, as
-      reconstructed in the README): common Q > 0; a guaranteed LQ cost x0^T Q^-1 x0 in the
+      reconstructed in docs/design.md): common Q > 0; a guaranteed LQ cost x0^T Q^-1 x0 in the
       normal mode, an H-infinity bound sqrt(g) from y_r to z_a in every fault mode;
       minimise g + rho trace(Z), [[Z, I], [I, Q]] >= 0.
 

@@ -1,1 +1,1 @@
-"""Recording and streaming the simulation to rerun (see the README)."""
+"""Recording and streaming the simulation to rerun (see the README and docs/)."""
