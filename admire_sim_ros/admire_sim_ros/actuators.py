@@ -274,6 +274,17 @@ def _lag_rate(delta, target, inv_tau, rate_limit, free):
     return rate
 
 
+def lag_matrices(params: ActuatorParams, stuck):
+    """The actuators as a linear system delta' = A_act delta + B_act target (target the
+    saturated command), for one stuck mask (m,): the lag of _lag_rate, which is linear when
+    there is no rate limit (ValueError otherwise). Both diagonal (m, m)."""
+    if params.rate_limit is not None:
+        raise ValueError('actuators with a rate limit are not linear: no matrix form')
+    free = 1.0 - np.asarray(stuck, dtype=float)
+    B_act = np.diag(free / params.time_constant)
+    return -B_act, B_act
+
+
 def actuator_stages(delta, command, params: ActuatorParams, stuck, h: float, substeps: int):
     """Integrate the actuators over one control period by classical RK4 in `substeps` steps of
     h, with the command held.
@@ -319,9 +330,15 @@ class FaultSchedule:
         self._events()
 
     def _events(self):
-        """The periods where some fault switches (the only ones apply() must look at)."""
-        self.event_ks = {self._k(t) for faults in self.faults for f in faults
-                         for t in (f.start, f.end) if math.isfinite(t)}
+        """The periods where some fault switches (the only ones apply() must look at), and at
+        each the runs whose faults switch there."""
+        self.event_runs = {}
+        for j, faults in enumerate(self.faults):
+            for f in faults:
+                for t in (f.start, f.end):
+                    if math.isfinite(t):
+                        self.event_runs.setdefault(self._k(t), set()).add(j)
+        self.event_ks = set(self.event_runs)
 
     def _k(self, t):
         return math.inf if math.isinf(t) else int(math.ceil(t / self.period - 1e-9))
@@ -336,12 +353,18 @@ class FaultSchedule:
         self.apply(k, state, delta, runs=(run,), force=True)
 
     def apply(self, k: int, state: FaultState, delta, runs=None, force=False):
-        """Switch the faults whose activity at period k changed (delta: (N, m) positions)."""
+        """Switch the faults whose activity at period k changed (delta: (N, m) positions), of
+        the given runs (default: those with an event at k). Returns the runs where something
+        switched."""
         if not force and k not in self.event_ks:
-            return
-        for j in (range(len(self.faults)) if runs is None else runs):
+            return []
+        switched = []
+        for j in (sorted(self.event_runs.get(k, ())) if runs is None else runs):
             for i, f in enumerate(self.faults[j]):
                 active = self._k(f.start) <= k < self._k(f.end)
                 if active != (i in self.applied[j]):
                     state.apply(j, f, active, delta[j, f.actuator])
                     (self.applied[j].add if active else self.applied[j].discard)(i)
+                    if not switched or switched[-1] != j:
+                        switched.append(j)
+        return switched

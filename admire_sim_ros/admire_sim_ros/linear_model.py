@@ -228,6 +228,17 @@ class LinearAircraft:
         """Trim: zero perturbation."""
         return np.zeros((n, self.n_states))
 
+    def matrices(self, F=None):
+        """(A + D F E1, B + D F E2): the plant as x' = A_F x + B_F u for one realisation F
+        (p, q), or (A, B) for none; the same plant `derivative` evaluates."""
+        A, B = np.array(self.model.A), np.array(self.model.B)
+        if F is None:
+            return A, B
+        if self.uncertainty is None:
+            raise ValueError('an uncertainty realisation F was given but the plant has none')
+        DF = self._D @ np.asarray(F, dtype=float)
+        return A + DF @ self._E1, B + DF @ self._E2
+
     def derivative(self, x, u, F=None):
         dx = x @ self.model.A.T + u @ self.model.B.T
         if F is not None:

@@ -19,19 +19,22 @@ import numpy as np
 from admire_sim_ros.scenario import ANTI_WINDUP
 
 
+def _times(M, v):
+    """M v for a batch: M shared (r, c) or per aircraft (N, r, c); v (N, c)."""
+    return v @ M.T if M.ndim == 2 else np.einsum('nij,nj->ni', M, v)
+
+
 class ControlLaw:
     def __init__(self, K, period: float, limit: float, n: int, *, anti_windup='back_calculation',
                  tracking_time: float = 0.5, n_outputs: int = 2):
         K = np.asarray(K, dtype=float)
-        if K.ndim == 2:
-            K = np.broadcast_to(K, (n,) + K.shape)
-        if K.ndim != 3 or K.shape[0] != n:
+        if K.ndim not in (2, 3) or (K.ndim == 3 and K.shape[0] != n):
             raise ValueError(f'K must be (m, n+h) or (N, m, n+h) with N = {n}, got {K.shape}')
         if anti_windup not in ANTI_WINDUP:
             raise ValueError(f'anti_windup must be one of {ANTI_WINDUP}, got {anti_windup!r}')
         if not period > 0 or not tracking_time > 0:
             raise ValueError('period and tracking_time must be > 0 s')
-        self.h = n_outputs
+        self.h, self.n = n_outputs, n
         self.set_gain(K)
         self.period, self.limit = float(period), float(limit)
         self.anti_windup, self.tracking_time = anti_windup, float(tracking_time)
@@ -39,27 +42,29 @@ class ControlLaw:
 
     def set_gain(self, K):
         """Replace K (same shape rules as at construction), keeping the integrator state: a
-        scheduled controller moving to a new flight condition."""
+        scheduled controller moving to a new flight condition. A K shared by the whole batch
+        (m, n + h) is kept shared (one matrix product per sample for all aircraft)."""
         K = np.asarray(K, dtype=float)
         if hasattr(self, 'K_e'):
-            shape = self.K_e.shape[:2] + (self.K_e.shape[2] + self.K_x.shape[2],)
-            if K.ndim == 2:
-                K = np.broadcast_to(K, (shape[0],) + K.shape)
-            if K.shape != shape:
-                raise ValueError(f'K must keep its shape {shape[1:]}, got {K.shape[1:]}')
+            shape = self.K_e.shape[-2:-1] + (self.K_e.shape[-1] + self.K_x.shape[-1],)
+            if K.shape[-2:] != shape or K.ndim not in (2, 3) or \
+                    (K.ndim == 3 and K.shape[0] != self.n):
+                raise ValueError(f'K must keep its shape {shape}, got {K.shape[-2:]}')
+            if self.K_e.ndim == 3 and K.ndim == 2:          # per aircraft stays per aircraft
+                K = np.broadcast_to(K, (self.n,) + K.shape)
         if not np.all(np.isfinite(K)):
             raise ValueError('K has non-finite entries')
-        self.K_e = np.ascontiguousarray(K[:, :, :self.h])
-        self.K_x = np.ascontiguousarray(K[:, :, self.h:])
-        self.K_e_pinv = np.linalg.pinv(self.K_e)                 # (N, h, m)
+        self.K_e = np.ascontiguousarray(K[..., :self.h])
+        self.K_x = np.ascontiguousarray(K[..., self.h:])
+        self.K_e_pinv = np.linalg.pinv(self.K_e)                 # (h, m) or (N, h, m)
 
     def step(self, y_ref, x_meas):
         """One sample: returns (u_cmd (N, m), saturated (N, m) bool) and advances xi."""
-        u = np.einsum('nij,nj->ni', self.K_e, self.xi) + np.einsum('nij,nj->ni', self.K_x, x_meas)
+        u = _times(self.K_e, self.xi) + _times(self.K_x, x_meas)
         saturated = np.abs(u) > self.limit
         e = y_ref - x_meas[:, :self.h]
         if self.anti_windup == 'back_calculation':
             excess = np.clip(u, -self.limit, self.limit) - u
-            e = e + np.einsum('nij,nj->ni', self.K_e_pinv, excess) / self.tracking_time
+            e = e + _times(self.K_e_pinv, excess) / self.tracking_time
         self.xi = self.xi + self.period * e
         return u, saturated

@@ -81,7 +81,7 @@ class ControllerNode(Node):
             raise ParameterError(str(exc)) from None
         self.period = 1.0 / self.rate
         s = self.scenario
-        self.law = ControlLaw(K0, self.period, s.actuators.limit, 1,
+        self.law = ControlLaw(np.asarray(K0)[None], self.period, s.actuators.limit, 1,
                               anti_windup=s.anti_windup, tracking_time=s.tracking_time)
         qos = flight_qos()
         self.pub_cmd = self.create_publisher(JointState, 'surface_commands', qos)

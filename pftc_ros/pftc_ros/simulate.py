@@ -15,15 +15,33 @@ Faults switch at control-period boundaries (the first one at or after their star
 held over each period. Runs that share a scenario's timing (duration, rate, substeps) are
 batched; each run has its own gain, faults and F. A run whose state leaves the model's domain
 stops there: its record is NaN from then on and `diverged` says when and why.
+
+Two ways to advance [x, delta] over a period, chosen by `method`:
+
+    'rk4'    the RK4 above (any plant, any F, rate-limited actuators);
+    'exact'  the linear plant with a constant F (or none) and actuators without a rate limit:
+             over a period the command is held and, apart from its saturation (applied before,
+             to the held command), plant and actuators are linear,
+                 [x; delta]' = [[A_F, B_F L], [0, -Fr/tau]] [x; delta] + [[0], [Fr/tau]] c
+             (Fr the not-stuck mask), so one period is advanced exactly by the zero-order-hold
+             discretisation [[Phi, Gam], [0, I]] = expm([[M, N], [0, 0]] T), computed once per
+             mode (F, l, stuck mask) and applied as batched matrix products: runs sharing a
+             mode in one product, or one matrix per run when the modes are many;
+    'auto'   'exact' where it applies, else 'rk4'.
+
+Both share the fault schedule, the sensors and the control law; what a run sees at each sample
+goes to an observer (`Recorder` keeps the time histories as Results; a campaign scores on the
+fly, pftc_ros.campaign).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
 
-from admire_sim_ros.actuators import FaultSchedule, FaultState, actuator_stages
-from admire_sim_ros.linear_model import plant_rk4
+from admire_sim_ros.actuators import FaultSchedule, FaultState, actuator_stages, lag_matrices
+from admire_sim_ros.linear_model import LinearAircraft, plant_rk4
 from admire_sim_ros.sensors import Sensors
 
 from .control_law import ControlLaw
@@ -70,11 +88,35 @@ class Result:
         return self.run.name
 
 
+METHODS = ('rk4', 'exact', 'auto')
+
+
 def _group_key(s: Scenario):
     return (s.n_steps, s.control_rate, s.integration_substeps, s.actuators)
 
 
-def simulate(plant, runs, *, check_every: int = 1) -> list:
+def exact_applies(plant, runs) -> str | None:
+    """Why the exact discrete-time path cannot run these runs, or None if it can."""
+    if not isinstance(plant, LinearAircraft):
+        return f'the plant is {type(plant).__name__}, not the linear aircraft'
+    for r in runs:
+        if r.scenario.actuators.rate_limit is not None:
+            return f'run {r.name}: rate-limited actuators are not linear'
+        if r.realisation is not None and r.realisation.time_varying:
+            return f'run {r.name}: a time-varying F'
+    return None
+
+
+def resolve_method(plant, runs, method: str) -> str:
+    if method not in METHODS:
+        raise ValueError(f'method must be one of {", ".join(METHODS)}, got {method!r}')
+    why = exact_applies(plant, runs) if method != 'rk4' else None
+    if method == 'exact' and why is not None:
+        raise ValueError(f'the exact discrete-time path does not apply: {why}')
+    return 'rk4' if method == 'rk4' or why is not None else 'exact'
+
+
+def simulate(plant, runs, *, check_every: int = 1, method: str = 'rk4') -> list:
     """Simulate every run (batched where their timing and actuators agree); results in order."""
     runs = list(runs)
     groups = {}
@@ -82,24 +124,168 @@ def simulate(plant, runs, *, check_every: int = 1) -> list:
         groups.setdefault(_group_key(run.scenario), []).append(i)
     results = [None] * len(runs)
     for idx in groups.values():
-        for i, res in zip(idx, _simulate_batch(plant, [runs[i] for i in idx], check_every)):
+        batch = [runs[i] for i in idx]
+        recorder = Recorder()
+        run_batch(plant, batch, recorder, check_every=check_every, method=method)
+        for i, res in zip(idx, recorder.results):
             results[i] = res
     return results
 
 
-def _simulate_batch(plant, runs, check_every):
+class Recorder:
+    """Observer keeping every signal at every sample: the Results of simulate()."""
+
+    def start(self, runs, t, y_ref, n_states):
+        N, k, m = len(runs), len(t), 6
+        self.runs, self.t, self.y_ref = runs, t, y_ref
+        self.rec = {name: np.full((N, k, width), np.nan) for name, width in
+                    (('x', n_states), ('y', 5), ('u_cmd', m), ('delta', m), ('u_eff', m),
+                     ('effectiveness', m))}
+        self.saturated = np.zeros((N, k, m), dtype=bool)
+        self.diverged = [None] * N
+
+    def sample(self, k, s):
+        rec = self.rec
+        rec['x'][:, k] = s.x
+        rec['y'][:, k] = s.y
+        rec['u_cmd'][:, k] = s.u
+        rec['delta'][:, k] = s.delta
+        rec['u_eff'][:, k] = s.effectiveness * s.delta
+        rec['effectiveness'][:, k] = s.effectiveness
+        self.saturated[:, k] = s.saturated
+        if not np.all(s.alive):
+            for name in rec:
+                rec[name][~s.alive, k] = np.nan
+            self.saturated[~s.alive, k] = False
+
+    def stopped(self, j, t, reason):
+        self.diverged[j] = (t, reason)
+
+    @property
+    def results(self):
+        rec = self.rec
+        return [Result(run=self.runs[j], t=self.t, x=rec['x'][j], y=rec['y'][j],
+                       y_ref=self.y_ref[j], u_cmd=rec['u_cmd'][j], delta=rec['delta'][j],
+                       u_eff=rec['u_eff'][j], effectiveness=rec['effectiveness'][j],
+                       saturated=self.saturated[j], diverged=self.diverged[j])
+                for j in range(len(self.runs))]
+
+
+@dataclass
+class Sample:
+    """What the observer sees at sample k (arrays over the batch; views, valid during the call):
+    x the plant state, y its [alpha, beta, p, q, r] without sensor errors, y_ref, xi the
+    controller's integrator state the command u was computed from, saturated (command beyond
+    the limit), delta surface positions, effectiveness, alive (still in the domain)."""
+
+    t: float
+    x: np.ndarray
+    y: np.ndarray
+    y_ref: np.ndarray
+    xi: np.ndarray
+    u: np.ndarray
+    saturated: np.ndarray
+    delta: np.ndarray
+    effectiveness: np.ndarray
+    alive: np.ndarray
+
+
+class ExactLinearStep:
+    """One control period of the linear aircraft and its actuators, exactly (zero-order hold
+    on the saturated command): [x; delta] <- Phi [x; delta] + Gam c, per mode (see the module
+    docstring). F_index (N,) names each run's constant F in `Fs` (-1: none)."""
+
+    #: at most this many runs per mode on average for per-mode products; below, per-run matrices
+    MIN_GROUP = 32
+
+    def __init__(self, plant: LinearAircraft, act, period: float, Fs, F_index, n: int):
+        self.plant, self.act, self.T = plant, act, period
+        self.Fs, self.F_index = Fs, np.asarray(F_index)
+        self.n, self.m = plant.n_states, 6
+        self.keys, self.Phi, self.Gam = {}, [], []
+        self.mode = np.full(n, -1)
+        self.refresh(np.ones((n, self.m)), np.zeros((n, self.m), dtype=bool), np.arange(n))
+
+    def _mode(self, F_id, l, stuck):
+        key = (int(F_id), l.tobytes(), stuck.tobytes())
+        g = self.keys.get(key)
+        if g is None:
+            A, B = self.plant.matrices(None if F_id < 0 else self.Fs[F_id])
+            A_act, B_act = lag_matrices(self.act, stuck)
+            n, m = self.n, self.m
+            big = np.zeros((n + 2 * m, n + 2 * m))
+            big[:n, :n], big[:n, n:n + m] = A, B * l
+            big[n:n + m, n:n + m], big[n:n + m, n + m:] = A_act, B_act
+            E = scipy.linalg.expm(big * self.T)
+            g = self.keys[key] = len(self.Phi)
+            self.Phi.append(np.ascontiguousarray(E[:n + m, :n + m]))
+            self.Gam.append(np.ascontiguousarray(E[:n + m, n + m:]))
+        return g
+
+    def refresh(self, effectiveness, stuck, runs):
+        """Re-derive the modes of `runs` (their faults switched)."""
+        for j in runs:
+            self.mode[j] = self._mode(self.F_index[j], effectiveness[j], stuck[j])
+        modes, inverse = np.unique(self.mode, return_inverse=True)
+        if len(modes) <= max(1, len(self.mode) // self.MIN_GROUP):
+            self.groups = [(int(g), np.flatnonzero(inverse == i)) for i, g in enumerate(modes)]
+            if len(self.groups) == 1:
+                self.groups = [(self.groups[0][0], slice(None))]
+            self.per_run = None
+        else:
+            self.groups = None
+            self.per_run = (np.stack(self.Phi)[self.mode], np.stack(self.Gam)[self.mode])
+
+    def advance(self, x, delta, command):
+        """[x, delta] one period on, following `command` (N, m) (saturated here)."""
+        c = np.clip(command, -self.act.limit, self.act.limit)
+        z = np.concatenate([x, delta], axis=1)
+        if self.groups is None:
+            Phi, Gam = self.per_run
+            z = np.einsum('nij,nj->ni', Phi, z) + np.einsum('nij,nj->ni', Gam, c)
+        else:
+            out = np.empty_like(z)
+            for g, idx in self.groups:
+                out[idx] = z[idx] @ self.Phi[g].T + c[idx] @ self.Gam[g].T
+            z = out
+        return z[:, :self.n], z[:, self.n:]
+
+
+def _constant_Fs(runs):
+    """The distinct constant F of the runs and each run's index into them (-1: none)."""
+    Fs, index, seen = [], [], {}
+    for r in runs:
+        if r.realisation is None:
+            index.append(-1)
+            continue
+        F = np.asarray(r.realisation.constant, dtype=float)
+        key = (F.shape, F.tobytes())
+        if key not in seen:
+            seen[key] = len(Fs)
+            Fs.append(F)
+        index.append(seen[key])
+    return Fs, index
+
+
+def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4'):
+    """The closed loop of a batch of runs sharing timing and actuators; every sample goes to
+    observer.sample(k, Sample), a run that leaves the domain to observer.stopped(j, t, why),
+    after observer.start(runs, t, y_ref, n_states). Returns the method used."""
     N = len(runs)
     s0 = runs[0].scenario
     T, n_steps, n_sub, act = s0.period, s0.n_steps, s0.integration_substeps, s0.actuators
+    if any(_group_key(r.scenario) != _group_key(s0) for r in runs):
+        raise ValueError('runs batched together must share duration, rate, substeps and '
+                         'actuators')
+    method = resolve_method(plant, runs, method)
     h_sub = T / n_sub
-    n, m = plant.n_states, 6
     t = np.arange(n_steps + 1) * T
 
     # Per-run time series known in advance: references, F, fault events.
     y_ref = np.stack([r.scenario.reference(t) for r in runs])                  # (N, k, 2)
     uncertain = [r.realisation is not None for r in runs]
     F = None
-    if any(uncertain):
+    if any(uncertain) and method == 'rk4':
         shape = next(r.scenario.uncertainty.shape_F for r in runs if r.realisation is not None)
         F = np.zeros((N, n_steps) + shape)
         for j, r in enumerate(runs):
@@ -107,7 +293,9 @@ def _simulate_batch(plant, runs, check_every):
                 F[j] = r.realisation.sequence(shape, n_steps, T)
     schedule = FaultSchedule([r.scenario.faults for r in runs], T)
 
-    law = ControlLaw(np.stack([r.K for r in runs]), T, act.limit, N,
+    Ks = [r.K for r in runs]
+    shared = all(K is Ks[0] or np.array_equal(K, Ks[0]) for K in Ks)
+    law = ControlLaw(Ks[0] if shared else np.stack(Ks), T, act.limit, N,
                      anti_windup=s0.anti_windup, tracking_time=s0.tracking_time)
     laws_differ = any(r.scenario.anti_windup != s0.anti_windup or
                       r.scenario.tracking_time != s0.tracking_time for r in runs)
@@ -115,55 +303,49 @@ def _simulate_batch(plant, runs, check_every):
         raise ValueError('runs batched together must share the anti-windup settings')
     sensors = [Sensors(r.scenario.sensors, 1) for r in runs]
     ideal = all(p.params.ideal for p in sensors)
-    faults = FaultState(N, m)
+    faults = FaultState(N, 6)
 
     x = plant.initial_state(N)
-    delta = np.zeros((N, m))
-    rec = {name: np.full((N, n_steps + 1, width), np.nan) for name, width in
-           (('x', n), ('y', 5), ('u_cmd', m), ('delta', m), ('u_eff', m), ('effectiveness', m))}
-    saturated = np.zeros((N, n_steps + 1, m), dtype=bool)
+    delta = np.zeros((N, 6))
     alive = np.ones(N, dtype=bool)
-    diverged = [None] * N
+    exact = None
+    if method == 'exact':
+        exact = ExactLinearStep(plant, act, T, *_constant_Fs(runs), N)
+    observer.start(runs, t, y_ref, plant.n_states)
 
     for k in range(n_steps + 1):
-        schedule.apply(k, faults, delta)
+        switched = schedule.apply(k, faults, delta)
+        if exact is not None and switched:
+            exact.refresh(faults.effectiveness, faults.stuck, switched)
         y_true = plant.measure(x)
         if ideal:
             y = y_true
         else:
             y = np.vstack([s.measure(y_true[j:j + 1]) for j, s in enumerate(sensors)])
+        xi = law.xi
         u, sat = law.step(y_ref[:, k], y)
-        rec['x'][:, k] = x
-        rec['y'][:, k] = y_true
-        rec['u_cmd'][:, k] = u
-        rec['delta'][:, k] = delta
-        rec['u_eff'][:, k] = faults.effectiveness * delta
-        rec['effectiveness'][:, k] = faults.effectiveness
-        saturated[:, k] = sat
-        if not np.all(alive):
-            for name in rec:
-                rec[name][~alive, k] = np.nan
-            saturated[~alive, k] = False
+        observer.sample(k, Sample(t[k], x, y_true, y_ref[:, k], xi, u, sat, delta,
+                                  faults.effectiveness, alive))
         if k == n_steps:
             break
-        # the actuators over the period, then the aircraft with their stage positions: the same
-        # two steps the actuators and plant nodes take
-        stages, delta = actuator_stages(delta, faults.surface_command(u), act, faults.stuck,
-                                        h_sub, n_sub)
-        x = plant_rk4(plant, x, faults.effectiveness[:, None, None, :] * stages,
-                      None if F is None else F[:, k], h_sub)
+        x_k, delta_k = x, delta
+        if exact is not None:
+            x, delta = exact.advance(x, delta, faults.surface_command(u))
+        else:
+            # the actuators over the period, then the aircraft with their stage positions: the
+            # same two steps the actuators and plant nodes take
+            stages, delta = actuator_stages(delta, faults.surface_command(u), act, faults.stuck,
+                                            h_sub, n_sub)
+            x = plant_rk4(plant, x, faults.effectiveness[:, None, None, :] * stages,
+                          None if F is None else F[:, k], h_sub)
         if (k + 1) % check_every == 0 or k + 1 == n_steps:
             bad = plant.outside_domain(x) & alive
             if np.any(bad):
                 for j in np.flatnonzero(bad):
-                    diverged[j] = (float(t[k + 1]), plant.domain_reason(x[j]))
-                alive &= ~bad
+                    observer.stopped(j, float(t[k + 1]), plant.domain_reason(x[j]))
+                alive = alive & ~bad
                 # Stopped runs keep their last in-domain state (nothing overflows); their
                 # records stay NaN from here on.
-                x[bad] = rec['x'][bad, k]
-                delta[bad] = rec['delta'][bad, k]
-    return [Result(run=runs[j], t=t, x=rec['x'][j], y=rec['y'][j], y_ref=y_ref[j],
-                   u_cmd=rec['u_cmd'][j],
-                   delta=rec['delta'][j], u_eff=rec['u_eff'][j],
-                   effectiveness=rec['effectiveness'][j], saturated=saturated[j],
-                   diverged=diverged[j]) for j in range(N)]
+                x[bad] = x_k[bad]
+                delta[bad] = delta_k[bad]
+    return method
