@@ -254,12 +254,13 @@ class LinearAircraft:
 
     def outside_domain(self, x):
         """(N,) bool: where the state has left the model's domain (or is not finite)."""
-        alpha = self.alpha_trim + x[:, 0]
-        with np.errstate(invalid='ignore'):
-            ok = ((alpha >= ALPHA_RANGE[0]) & (alpha <= ALPHA_RANGE[1])
-                  & (np.abs(x[:, 1]) <= BETA_LIMIT)
-                  & np.all(np.abs(x[:, 2:5]) <= RATE_LIMIT, axis=1))
-        return ~ok
+        if not hasattr(self, '_box'):
+            lo = np.array([ALPHA_RANGE[0] - self.alpha_trim, -BETA_LIMIT] + [-RATE_LIMIT] * 3)
+            hi = np.array([ALPHA_RANGE[1] - self.alpha_trim, BETA_LIMIT] + [RATE_LIMIT] * 3)
+            self._box = ((lo + hi) / 2, (hi - lo) / 2)
+        centre, half = self._box
+        with np.errstate(invalid='ignore'):          # NaN compares False: outside
+            return ~np.all(np.abs(x - centre) <= half, axis=1)
 
     def domain_reason(self, x_row) -> str:
         """Why one state is outside the domain, with the offending value."""

@@ -195,8 +195,13 @@ TOP = {'name', 'description', 'duration', 'control_rate', 'integration_substeps'
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario file (see the module docstring)."""
     path = Path(path)
+    return parse_scenario(read_document(path, ScenarioError, 'scenario file'), path)
+
+
+def parse_scenario(data, path) -> Scenario:
+    """Validate a scenario given as the mapping a scenario file holds; `path` names it in
+    errors (a file, or e.g. 'campaign sample 12')."""
     r = _Reader(path)
-    data = read_document(path, ScenarioError, 'scenario file')
     r.mapping(data, 'scenario', TOP, required=('name', 'duration', 'references'))
     duration = r.number(data['duration'], 'duration', low=0, high=3600, low_open=True)
     rate = r.number(data.get('control_rate', 100.0), 'control_rate', low=1, high=10000)

@@ -24,9 +24,10 @@ Two ways to advance [x, delta] over a period, chosen by `method`:
              to the held command), plant and actuators are linear,
                  [x; delta]' = [[A_F, B_F L], [0, -Fr/tau]] [x; delta] + [[0], [Fr/tau]] c
              (Fr the not-stuck mask), so one period is advanced exactly by the zero-order-hold
-             discretisation [[Phi, Gam], [0, I]] = expm([[M, N], [0, 0]] T), computed once per
-             mode (F, l, stuck mask) and applied as batched matrix products: runs sharing a
-             mode in one product, or one matrix per run when the modes are many;
+             discretisation [[Phi, Gam], [0, I]] = expm([[M, N], [0, 0]] T); the actuators
+             being decoupled lags, its columns are linear in l and the stuck mask, so it is
+             computed once per F and applied as one matrix product per F for the batch
+             (ExactLinearStep);
     'auto'   'exact' where it applies, else 'rk4'.
 
 Both share the fault schedule, the sensors and the control law; what a run sees at each sample
@@ -192,63 +193,94 @@ class Sample:
 
 class ExactLinearStep:
     """One control period of the linear aircraft and its actuators, exactly (zero-order hold
-    on the saturated command): [x; delta] <- Phi [x; delta] + Gam c, per mode (see the module
-    docstring). F_index (N,) names each run's constant F in `Fs` (-1: none)."""
+    on the saturated command c), batched. F_index (N,) names each run's constant F in `Fs`
+    (-1: none).
 
-    #: at most this many runs per mode on average for per-mode products; below, per-run matrices
-    MIN_GROUP = 32
+    The actuators are decoupled first-order lags, so the ZOH discretisation of a mode (see the
+    module docstring) has the structure
+
+        x+     = Phi_xx x + P (l * free * delta) + Q (l * free * c) + R (l * stuck * delta)
+        delta+ = a * delta + b * c      (a, b: the lag's for a free surface; 1, 0 for a stuck one)
+
+    with Phi_xx = expm(A_F T) and the columns P, Q (all surfaces free) and R (all stuck) read
+    off the expm of the full mode at l = 1, per F: one matrix product per F for the whole
+    batch, the fault state entering as per-run weights. (Runs sharing an F are best kept
+    together in the batch: their rows are then a view.)"""
 
     def __init__(self, plant: LinearAircraft, act, period: float, Fs, F_index, n: int):
         self.plant, self.act, self.T = plant, act, period
-        self.Fs, self.F_index = Fs, np.asarray(F_index)
         self.n, self.m = plant.n_states, 6
-        self.keys, self.Phi, self.Gam = {}, [], []
-        self.mode = np.full(n, -1)
-        self.refresh(np.ones((n, self.m)), np.zeros((n, self.m), dtype=bool), np.arange(n))
+        F_index = np.asarray(F_index)
+        self.blocks, self.lag = {}, None
+        for f in sorted(set(F_index.tolist())):
+            self.blocks[f] = self._blocks(None if f < 0 else Fs[f])
+        self.groups = []
+        for f in self.blocks:
+            idx = np.flatnonzero(F_index == f)
+            contiguous = idx[-1] - idx[0] + 1 == idx.size        # a view, not a copy
+            self.groups.append((f, slice(idx[0], idx[-1] + 1) if contiguous else idx))
+        if len(self.groups) == 1:
+            self.groups = [(self.groups[0][0], slice(None))]
+        self.w_free = np.ones((n, self.m))
+        self.w_stuck = np.zeros((n, self.m))
+        self.a = np.tile(self.lag[0], (n, 1))
+        self.b = np.tile(self.lag[1], (n, 1))
 
-    def _mode(self, F_id, l, stuck):
-        key = (int(F_id), l.tobytes(), stuck.tobytes())
-        g = self.keys.get(key)
-        if g is None:
-            A, B = self.plant.matrices(None if F_id < 0 else self.Fs[F_id])
-            A_act, B_act = lag_matrices(self.act, stuck)
-            n, m = self.n, self.m
-            big = np.zeros((n + 2 * m, n + 2 * m))
-            big[:n, :n], big[:n, n:n + m] = A, B * l
-            big[n:n + m, n:n + m], big[n:n + m, n + m:] = A_act, B_act
-            E = scipy.linalg.expm(big * self.T)
-            g = self.keys[key] = len(self.Phi)
-            self.Phi.append(np.ascontiguousarray(E[:n + m, :n + m]))
-            self.Gam.append(np.ascontiguousarray(E[:n + m, n + m:]))
-        return g
+    def _mode(self, A, B, stuck):
+        """[[Phi, Gam], [0, I]] = expm([[M, N], [0, 0]] T) of one mode at l = 1."""
+        A_act, B_act = lag_matrices(self.act, stuck)
+        n, m = self.n, self.m
+        big = np.zeros((n + 2 * m, n + 2 * m))
+        big[:n, :n], big[:n, n:n + m] = A, B
+        big[n:n + m, n:n + m], big[n:n + m, n + m:] = A_act, B_act
+        return scipy.linalg.expm(big * self.T)
+
+    def _blocks(self, F):
+        n, m = self.n, self.m
+        A, B = self.plant.matrices(F)
+        free = self._mode(A, B, np.zeros(m, dtype=bool))
+        stuck = self._mode(A, B, np.ones(m, dtype=bool))
+        self.lag = (np.diag(free[n:n + m, n:n + m]).copy(), np.diag(free[n:n + m, n + m:]).copy(),
+                    np.diag(stuck[n:n + m, n:n + m]).copy(), np.diag(stuck[n:n + m, n + m:]).copy())
+        # transposed, for row vectors: x+ = x Phi_xx^T + (l free delta) P^T + ...
+        return tuple(np.ascontiguousarray(M.T) for M in
+                     (free[:n, :n], free[:n, n:n + m], free[:n, n + m:], stuck[:n, n:n + m]))
 
     def refresh(self, effectiveness, stuck, runs):
-        """Re-derive the modes of `runs` (their faults switched)."""
-        for j in runs:
-            self.mode[j] = self._mode(self.F_index[j], effectiveness[j], stuck[j])
-        modes, inverse = np.unique(self.mode, return_inverse=True)
-        if len(modes) <= max(1, len(self.mode) // self.MIN_GROUP):
-            self.groups = [(int(g), np.flatnonzero(inverse == i)) for i, g in enumerate(modes)]
-            if len(self.groups) == 1:
-                self.groups = [(self.groups[0][0], slice(None))]
-            self.per_run = None
-        else:
-            self.groups = None
-            self.per_run = (np.stack(self.Phi)[self.mode], np.stack(self.Gam)[self.mode])
+        """Re-derive the weights of `runs` (their faults switched)."""
+        runs = np.asarray(runs)
+        l, s = effectiveness[runs], stuck[runs]
+        self.w_free[runs] = np.where(s, 0.0, l)
+        self.w_stuck[runs] = np.where(s, l, 0.0)
+        a_free, b_free, a_stuck, b_stuck = self.lag
+        self.a[runs] = np.where(s, a_stuck, a_free)
+        self.b[runs] = np.where(s, b_stuck, b_free)
+        self.any_stuck = bool(np.any(self.w_stuck))
+
+    any_stuck = False
 
     def advance(self, x, delta, command):
         """[x, delta] one period on, following `command` (N, m) (saturated here)."""
         c = np.clip(command, -self.act.limit, self.act.limit)
-        z = np.concatenate([x, delta], axis=1)
-        if self.groups is None:
-            Phi, Gam = self.per_run
-            z = np.einsum('nij,nj->ni', Phi, z) + np.einsum('nij,nj->ni', Gam, c)
+        d_free, c_free = self.w_free * delta, self.w_free * c
+        d_stuck = self.w_stuck * delta if self.any_stuck else None
+        if len(self.groups) == 1:
+            x_new = self._x_step(self.groups[0][0], x, d_free, c_free, d_stuck)
         else:
-            out = np.empty_like(z)
-            for g, idx in self.groups:
-                out[idx] = z[idx] @ self.Phi[g].T + c[idx] @ self.Gam[g].T
-            z = out
-        return z[:, :self.n], z[:, self.n:]
+            x_new = np.empty_like(x)
+            for f, idx in self.groups:
+                x_new[idx] = self._x_step(f, x[idx], d_free[idx], c_free[idx],
+                                          None if d_stuck is None else d_stuck[idx])
+        return x_new, self.a * delta + self.b * c
+
+    def _x_step(self, f, x, d_free, c_free, d_stuck):
+        Phi, P, Q, R = self.blocks[f]
+        out = x @ Phi
+        out += d_free @ P
+        out += c_free @ Q
+        if d_stuck is not None:
+            out += d_stuck @ R
+        return out
 
 
 def _constant_Fs(runs):

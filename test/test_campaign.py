@@ -1,0 +1,278 @@
+"""Fault campaigns: the exact discrete-time path against RK4, the campaign file's validation,
+what a certificate covers, reproducible draws, and a campaign killed midway and resumed to the
+same rows as one run without interruption."""
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from admire_sim_ros.actuators import validate_fault
+from admire_sim_ros.linear_model import LinearAircraft
+from admire_sim_ros.scenario import load_scenario, parse_scenario
+from pftc_ros import campaign as cp
+from pftc_ros.gains import load_gains
+from pftc_ros.simulate import Run, simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope='module')
+def theorem1(admire, config_dir):
+    return load_gains(config_dir / 'gains' / 'pftc_theorem1.json', admire)
+
+
+def test_exact_path_agrees_with_rk4(admire, config_dir, theorem1):
+    """Constant F, stuck, hardover, an intermittent loss of effectiveness, and a run that
+    leaves the domain: RK4 converges to the exact path as h^4 and both stop at the same time."""
+    s2 = load_scenario(config_dir / 'scenarios' / 'scenario2.yaml')
+    faults = (validate_fault('rie', 'stuck', 3.0) +
+              validate_fault('lc', 'hardover', 6.0, value=0.1) +
+              validate_fault('elevons', 'loss_of_effectiveness', 0.0, duration=2.0, value=0.4))
+    runs = [Run('F=I', s2, theorem1.K, s2.realisations[0]),
+            Run('mixed', s2.with_changes(faults=faults), theorem1.K, s2.realisations[2]),
+            Run('no F', s2, theorem1.K)]
+    plant = LinearAircraft(admire, s2.uncertainty)
+    errors = {}
+    for sub in (2, 8):
+        rr = [Run(r.name, r.scenario.with_changes(integration_substeps=sub), r.K, r.realisation)
+              for r in runs]
+        rk4, exact = simulate(plant, rr, method='rk4'), simulate(plant, rr, method='exact')
+        for a, b in zip(rk4, exact):
+            assert a.diverged == b.diverged
+            ok = np.isfinite(a.x[:, 0])
+            assert np.array_equal(ok, np.isfinite(b.x[:, 0]))
+            errors[sub, a.name] = max(np.max(np.abs(a.x[ok] - b.x[ok])),
+                                      np.max(np.abs(a.delta[ok] - b.delta[ok])))
+            np.testing.assert_array_equal(a.saturated, b.saturated)
+    assert rk4[1].diverged is not None and rk4[0].diverged is None
+    for name in ('F=I', 'mixed', 'no F'):
+        assert errors[2, name] < 1e-6, errors
+        assert errors[8, name] < errors[2, name] / 50, errors      # 4^4 = 256 in theory
+
+
+def test_exact_path_refuses_what_it_cannot_do(admire, config_dir, theorem1):
+    s2 = load_scenario(config_dir / 'scenarios' / 'scenario2.yaml')
+    tv = [r for r in s2.realisations if r.time_varying][0]
+    plant = LinearAircraft(admire, s2.uncertainty)
+    with pytest.raises(ValueError, match='time-varying F'):
+        simulate(plant, [Run('tv', s2, theorem1.K, tv)], method='exact')
+    limited = s2.actuators.__class__(rate_limit=1.0)
+    with pytest.raises(ValueError, match='rate-limited'):
+        simulate(plant, [Run('rl', s2.with_changes(actuators=limited), theorem1.K)],
+                 method='exact')
+    res = simulate(plant, [Run('tv', s2, theorem1.K, tv)], method='auto')   # falls back to RK4
+    assert res[0].diverged is None
+
+
+def _write(tmp_path, text, name='c.yaml'):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def _tiny(config_dir, **changes) -> dict:
+    data = yaml.safe_load((config_dir / 'campaigns' / 'faults.yaml').read_text())
+    base = str(config_dir / 'campaigns')
+    data['model'] = os.path.join(base, data['model'])
+    data['aero_schedule'] = os.path.join(base, data['aero_schedule'])
+    data['controllers'] = [os.path.join(base, c) for c in data['controllers']]
+    data.update(name='tiny', samples=16, chunk_size=2)
+    data['run']['duration'] = 4.0
+    data['faults']['onset'] = {'uniform': [0.5, 2.5]}
+    data['manoeuvre']['start'] = {'uniform': [0.2, 0.5]}
+    data['score']['return_within'] = 1.5
+    data.update(changes)
+    return data
+
+
+@pytest.mark.parametrize('change, field', [
+    ({'samples': 0}, 'samples'),
+    ({'bogus': 1}, 'unknown field'),
+    ({'plant': 'glider'}, 'plant'),
+    ({'controllers': ['nowhere.json']}, 'controllers[0]'),
+    ({'faults': {'type': ['outage', 'melted']}}, 'faults.type[1]'),
+    ({'faults': {'hardover_deg': {'uniform': [-40, 10]}}}, 'faults.hardover_deg'),
+    ({'faults': {'onset': {'uniform': [5, 1]}}}, 'faults.onset.uniform'),
+    ({'faults': {'extra_sets': ['tail']}}, 'faults.extra_sets[0]'),
+    ({'faults': {'effectiveness': [1.5]}}, 'faults.effectiveness[0]'),
+    ({'uncertainty': {'kind': 'constant'}}, 'needs D, E1 and E2'),
+    ({'manoeuvre': {'kind': {'choice': ['step'], 'weights': [0]}}}, 'manoeuvre.kind.weights'),
+    ({'run': {'duration': 4.0, 'actuators': {'limit_deg': 200}}}, 'actuators'),
+    ({'name': '../x'}, 'name'),
+])
+def test_campaign_file_errors_name_the_field(tmp_path, config_dir, change, field):
+    data = _tiny(config_dir)
+    for k, v in change.items():
+        data[k] = v
+    with pytest.raises(cp.CampaignError, match=field.replace('[', r'\[').replace(']', r'\]')):
+        cp.load_campaign(_write(tmp_path, yaml.safe_dump(data)))
+
+
+def _claim(method, vertices, kind='peak_to_peak', robust=False):
+    return cp.Claim(name=method, path='', K=np.zeros((6, 7)), method=method, gamma=1.0,
+                    gamma_kind=kind, lyapunov=cp.LYAPUNOV[method], vertices=np.array(vertices),
+                    robust=robust, C_z=np.eye(7), D_z=np.zeros((7, 6)))
+
+
+def test_coverage_rules():
+    paper = [[1] * 6, [1, 1, 0, 0, 0, 0]]
+    t1, p2p = _claim('theorem1', paper), _claim('p2p', paper)
+    t2 = _claim('theorem2', paper, robust=True)
+    at_start = validate_fault('elevons', 'outage', 0.0)
+    later = validate_fault('elevons', 'loss_of_effectiveness', 5.0, value=0.3)
+    one = validate_fault('rie', 'outage', 0.0)
+    assert cp.coverage(t1, 'linear', at_start, 'none', False)[0]
+    assert cp.coverage(t1, 'linear', (), 'none', False)[0]
+    covered, why = cp.coverage(t1, 'linear', later, 'none', False)
+    assert not covered and 'switches' in why
+    covered, why = cp.coverage(p2p, 'linear', later, 'none', False)
+    assert covered and 'common Lyapunov' in why
+    assert 'hull' in cp.coverage(p2p, 'linear', one, 'none', False)[1]
+    assert not cp.coverage(t1, 'linear', one, 'none', False)[0]
+    assert 'no uncertainty' in cp.coverage(t1, 'linear', at_start, 'constant', False)[1]
+    assert cp.coverage(t2, 'linear', at_start, 'time_varying', False)[0]
+    assert 'stuck' in cp.coverage(p2p, 'linear', validate_fault('roe', 'stuck', 0.0), 'none',
+                                  False)[1]
+    assert '6-DOF' in cp.coverage(t1, 'sixdof', at_start, 'none', False)[1]
+    assert 'saturated' in cp.coverage(t1, 'linear', at_start, 'none', True)[1]
+    assert 'hinf' in cp.coverage(_claim('lq_hinf', paper, 'hinf'), 'linear', (), 'none',
+                                 False)[1]
+    # an intermittent elevon fault leaves the hull never but switches twice
+    brief = validate_fault('elevons', 'outage', 0.0, duration=1.0)
+    assert not cp.coverage(t1, 'linear', brief, 'none', False)[0]
+    assert cp.coverage(p2p, 'linear', brief, 'none', False)[0]
+    assert cp.in_hull(np.array(paper), np.array([1, 1, 0.5, 0.5, 0.5, 0.5]))
+    assert not cp.in_hull(np.array(paper), np.array([1, 1, 0.5, 0.5, 0.5, 0.4]))
+
+
+def test_draws_reproducible_and_replayable(tmp_path, config_dir, admire):
+    c = cp.load_campaign(_write(tmp_path, yaml.safe_dump(_tiny(config_dir))))
+    sets = cp.actuator_sets(admire, 2)
+    a = [cp.draw_sample(c, i, sets) for i in range(16)]
+    assert cp.draw_sample(c, 11, sets) == a[11]                     # alone: the same
+    for d in a:
+        # what the replay file holds is what was flown
+        text = yaml.safe_dump(d.scenario)
+        a_, b_ = parse_scenario(yaml.safe_load(text), 'x'), parse_scenario(d.scenario, 'x')
+        assert (a_.faults, a_.references, a_.realisations[:0]) == (b_.faults, b_.references, ())
+        assert [r.name for r in a_.realisations] == [r.name for r in b_.realisations]
+    assert len({d.fault_class for d in a}) > 2
+
+
+def _env():
+    env = dict(os.environ)
+    env['PYTHONPATH'] = os.pathsep.join([str(ROOT / 'admire_sim_ros'), str(ROOT / 'pftc_ros'),
+                                         env.get('PYTHONPATH', '')])
+    return env
+
+
+def _cli(*args, **kw):
+    return subprocess.run([sys.executable, '-m', 'pftc_ros.campaign', *map(str, args)],
+                          env=_env(), capture_output=True, text=True, timeout=240, **kw)
+
+
+@pytest.fixture(scope='module')
+def tiny(tmp_path_factory, config_dir):
+    """A tiny campaign with time-varying F (RK4 chunks: slow enough to be killed midway)."""
+    tmp = tmp_path_factory.mktemp('campaign')
+    data = _tiny(config_dir)
+    data['uncertainty']['kind'] = {'choice': ['none', 'constant', 'time_varying'],
+                                   'weights': [1, 1, 2]}
+    cfg = _write(tmp, yaml.safe_dump(data))
+    ref = tmp / 'ref'
+    done = _cli(cfg, '--direct', '--no-report', '-q', '--output-dir', ref)
+    assert done.returncode == 0, done.stderr
+    return cfg, tmp, cp.read_results(ref / 'campaign_tiny')
+
+
+def test_campaign_killed_midway_resumes_to_the_same_rows(tiny):
+    cfg, tmp, reference = tiny
+    out = tmp / 'killed'
+    chunks = out / 'campaign_tiny' / 'chunks'
+    proc = subprocess.Popen([sys.executable, '-m', 'pftc_ros.campaign', str(cfg), '--workers',
+                             '2', '--no-report', '-q', '--output-dir', str(out)], env=_env(),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None and \
+                not list(chunks.glob('*.parquet')):
+            time.sleep(0.02)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)          # the client, its cluster and workers
+        proc.wait()
+    partial = list(chunks.glob('*.parquet'))
+    assert 0 < len(partial) < 8, f'{len(partial)} of 8 chunks when killed'
+    resumed = _cli(cfg, '--resume', '--workers', '2', '--no-report', '-q', '--output-dir', out)
+    assert resumed.returncode == 0, resumed.stderr
+    assert f'ran {(8 - len(partial)) * 10} ' in resumed.stdout, resumed.stdout
+    rows = cp.read_results(out / 'campaign_tiny')
+    assert len(rows) == len(reference) == 80
+    pd.testing.assert_frame_equal(rows, reference, check_exact=True)
+    # a resume with nothing missing runs nothing; a changed campaign is refused
+    again = _cli(cfg, '--resume', '--no-report', '-q', '--output-dir', out)
+    assert again.returncode == 0 and ' ran 0 ' in again.stdout
+    changed = cfg.with_name('changed.yaml')
+    changed.write_text(cfg.read_text().replace('seed: 1', 'seed: 2'))
+    changed_out = _cli(changed, '--resume', '--no-report', '-q', '--output-dir', out)
+    assert changed_out.returncode == 2 and 'another campaign' in changed_out.stderr
+
+
+def test_campaign_rows_and_report(tiny, tmp_path):
+    cfg, tmp, rows = tiny
+    assert set(rows.method) == {'exact', 'rk4'}
+    assert set(rows.controller) == {'pftc_theorem1', 'pftc_theorem2', 'nominal_p2p',
+                                    'p2p_all_vertices', 'lq_hinf_pftc'}
+    # covered runs: within gamma or reported as defects; the ratio is what the row says
+    cov = rows[rows.covered]
+    assert len(cov) and (cov.defect == ((cov.peak_ratio > 1) | ~cov.in_domain)).all()
+    np.testing.assert_allclose(rows.peak_ratio, rows.peak_z / (rows.gamma * rows.ref_peak))
+    assert not rows[rows.controller == 'lq_hinf_pftc'].covered.any()
+    lost = rows[~rows.in_domain]
+    assert (~lost.survived).all() and (lost.lost_reason != '').all()
+    # a replay alone gives the campaign's row
+    pick = rows[~rows.saturated & rows.in_domain].sort_values('peak_ratio').iloc[-1]
+    c = cp.load_campaign(cfg)
+    result, row, draw, claim = cp.replay(c, pick.controller, int(pick['sample']))
+    for k in ('peak_z', 'peak_dev_alpha', 'survived', 'in_domain', 'covered'):
+        assert row[k] == pytest.approx(pick[k], rel=1e-9, abs=1e-12), k
+    z_peak = np.max(np.linalg.norm(
+        np.concatenate([_int_e(result), result.y], axis=1) @ claim.C_z.T +
+        (result.effectiveness * result.delta) @ claim.D_z.T, axis=1)[np.isfinite(result.y[:, 0])])
+    assert z_peak == pytest.approx(pick.peak_z, rel=0.02)
+    # the report
+    from pftc_ros.campaign_report import write_report
+    out = tmp / 'ref' / 'campaign_tiny'
+    summary = write_report(c, out, {'runs': 80, 'ran': 0, 'wall_s': 1.0, 'tasks': 8})
+    text = summary.read_text()
+    for part in ('## Survival per controller and fault class', '## Against the certificate',
+                 '## Worst cases', '--replay', './launch.sh --scenario', 'survival_matrix.png'):
+        assert part in text
+    assert (out / 'figures' / 'worst_cases.png').is_file()
+    replays = list((out / 'replay').glob('sample_*.yaml'))
+    assert replays and load_scenario(replays[0]).faults is not None
+
+
+def _int_e(result):
+    """The integrated tracking error as the controller integrates it (rectangle rule)."""
+    T = result.t[1] - result.t[0]
+    e = result.y_ref - result.y[:, :2]
+    return np.vstack([np.zeros((1, 2)), np.cumsum(e[:-1], axis=0) * T])
+
+
+def test_cli_errors(tmp_path, config_dir):
+    bad = _write(tmp_path, yaml.safe_dump(_tiny(config_dir, samples=-1)))
+    r = _cli(bad)
+    assert r.returncode == 2 and 'samples' in r.stderr
+    good = _write(tmp_path, yaml.safe_dump(_tiny(config_dir)), 'good.yaml')
+    r = _cli(good, '--replay', 'nobody:1')
+    assert r.returncode == 2 and 'no controller' in r.stderr
+    r = _cli(good, '--replay', 'pftc_theorem1:99')
+    assert r.returncode == 2 and 'sample must be' in r.stderr
