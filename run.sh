@@ -7,9 +7,13 @@
 #     scripts/regenerate_gains.sh);
 #  2. the paper's Scenarios 1 and 2 on the committed gains (batch simulator, linear and 6-DOF
 #     ADMIRE): reports/report.md with Tables 2 and 3 beside the paper's, and the figures;
-#  3. every committed design across the flight envelope (pftc-envelope: 28 flight conditions x
+#  3. the default fault campaign (pftc-campaign config/campaigns/faults.yaml): the five paper
+#     designs against 2,000 sampled fault/uncertainty/manoeuvre scenarios each on the linear
+#     ADMIRE, scored against their certificates, on a local Dask cluster;
+#     reports/campaign_faults/summary.md;
+#  4. every committed design across the flight envelope (pftc-envelope: 28 flight conditions x
 #     22 fault cases, reports/envelope/envelope.md with the maps; about 4 minutes);
-#  4. the paper's Scenario 1 through the ROS 2 node graph (launch.sh: plant, actuators,
+#  5. the paper's Scenario 1 through the ROS 2 node graph (launch.sh: plant, actuators,
 #     sensors, PFTC controller, recorder as separate processes, lockstep sim time), ending with
 #     the recordings (reports/run.rrd for rerun, reports/run.npz) and its metrics table.
 # Usage: ./run.sh [-q] [design config ...]   (default: every config/design/*.yaml)
@@ -21,5 +25,6 @@ cd "$root"
 with_design_configs "$@"
 "$PFTC_VENV/bin/pftc-design" --output-dir reports/gains "${PFTC_ARGS[@]}"
 "$PFTC_VENV/bin/pftc-report" --output-dir reports
+"$PFTC_VENV/bin/pftc-campaign" config/campaigns/faults.yaml --output-dir reports
 "$PFTC_VENV/bin/pftc-envelope" -q --output-dir reports/envelope config/gains/*.json
 exec "$root/launch.sh" --scenario config/scenarios/scenario1.yaml --gains config/gains/pftc_theorem1.json

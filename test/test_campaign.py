@@ -31,7 +31,7 @@ def theorem1(admire, config_dir):
 def test_exact_path_agrees_with_rk4(admire, config_dir, theorem1):
     """Constant F, stuck, hardover, an intermittent loss of effectiveness, and a run that
     leaves the domain: RK4 converges to the exact path as h^4 and both stop at the same time."""
-    s2 = load_scenario(config_dir / 'scenarios' / 'scenario2.yaml')
+    s2 = load_scenario(config_dir / 'scenarios' / 'scenario2.yaml').with_changes(duration=8.0)
     faults = (validate_fault('rie', 'stuck', 3.0) +
               validate_fault('lc', 'hardover', 6.0, value=0.1) +
               validate_fault('elevons', 'loss_of_effectiveness', 0.0, duration=2.0, value=0.4))
@@ -58,7 +58,7 @@ def test_exact_path_agrees_with_rk4(admire, config_dir, theorem1):
 
 
 def test_exact_path_refuses_what_it_cannot_do(admire, config_dir, theorem1):
-    s2 = load_scenario(config_dir / 'scenarios' / 'scenario2.yaml')
+    s2 = load_scenario(config_dir / 'scenarios' / 'scenario2.yaml').with_changes(duration=3.0)
     tv = [r for r in s2.realisations if r.time_varying][0]
     plant = LinearAircraft(admire, s2.uncertainty)
     with pytest.raises(ValueError, match='time-varying F'):
@@ -83,11 +83,13 @@ def _tiny(config_dir, **changes) -> dict:
     data['model'] = os.path.join(base, data['model'])
     data['aero_schedule'] = os.path.join(base, data['aero_schedule'])
     data['controllers'] = [os.path.join(base, c) for c in data['controllers']]
-    data.update(name='tiny', samples=16, chunk_size=2)
-    data['run']['duration'] = 4.0
-    data['faults']['onset'] = {'uniform': [0.5, 2.5]}
+    data.update(name='tiny', samples=12, chunk_size=3)
+    data['run']['duration'] = 3.0
+    data['faults']['onset'] = {'uniform': [0.5, 2.0]}
+    data['faults']['duration'] = {'uniform': [0.2, 1.0]}
     data['manoeuvre']['start'] = {'uniform': [0.2, 0.5]}
-    data['score']['return_within'] = 1.5
+    data['manoeuvre']['width'] = {'uniform': [0.3, 1.0]}
+    data['score']['return_within'] = 1.0
     data.update(changes)
     return data
 
@@ -102,7 +104,8 @@ def _tiny(config_dir, **changes) -> dict:
     ({'faults': {'onset': {'uniform': [5, 1]}}}, 'faults.onset.uniform'),
     ({'faults': {'extra_sets': ['tail']}}, 'faults.extra_sets[0]'),
     ({'faults': {'effectiveness': [1.5]}}, 'faults.effectiveness[0]'),
-    ({'uncertainty': {'kind': 'constant'}}, 'needs D, E1 and E2'),
+    ({'uncertainty': {'kind': 'constant', 'D': None}}, 'uncertainty'),
+    ({'faults': {'count': [1, 9]}}, 'faults.count[1]'),
     ({'manoeuvre': {'kind': {'choice': ['step'], 'weights': [0]}}}, 'manoeuvre.kind.weights'),
     ({'run': {'duration': 4.0, 'actuators': {'limit_deg': 200}}}, 'actuators'),
     ({'name': '../x'}, 'name'),
@@ -110,7 +113,10 @@ def _tiny(config_dir, **changes) -> dict:
 def test_campaign_file_errors_name_the_field(tmp_path, config_dir, change, field):
     data = _tiny(config_dir)
     for k, v in change.items():
-        data[k] = v
+        if isinstance(v, dict) and isinstance(data.get(k), dict):
+            data[k].update(v)
+        else:
+            data[k] = v
     with pytest.raises(cp.CampaignError, match=field.replace('[', r'\[').replace(']', r'\]')):
         cp.load_campaign(_write(tmp_path, yaml.safe_dump(data)))
 
@@ -155,7 +161,7 @@ def test_coverage_rules():
 def test_draws_reproducible_and_replayable(tmp_path, config_dir, admire):
     c = cp.load_campaign(_write(tmp_path, yaml.safe_dump(_tiny(config_dir))))
     sets = cp.actuator_sets(admire, 2)
-    a = [cp.draw_sample(c, i, sets) for i in range(16)]
+    a = [cp.draw_sample(c, i, sets) for i in range(12)]
     assert cp.draw_sample(c, 11, sets) == a[11]                     # alone: the same
     for d in a:
         # what the replay file holds is what was flown
@@ -187,12 +193,11 @@ def tiny(tmp_path_factory, config_dir):
                                    'weights': [1, 1, 2]}
     cfg = _write(tmp, yaml.safe_dump(data))
     ref = tmp / 'ref'
-    done = _cli(cfg, '--direct', '--no-report', '-q', '--output-dir', ref)
-    assert done.returncode == 0, done.stderr
+    assert cp.main([str(cfg), '--direct', '--no-report', '-q', '--output-dir', str(ref)]) == 0
     return cfg, tmp, cp.read_results(ref / 'campaign_tiny')
 
 
-def test_campaign_killed_midway_resumes_to_the_same_rows(tiny):
+def test_campaign_killed_midway_resumes_to_the_same_rows(tiny, capsys):
     cfg, tmp, reference = tiny
     out = tmp / 'killed'
     chunks = out / 'campaign_tiny' / 'chunks'
@@ -209,20 +214,21 @@ def test_campaign_killed_midway_resumes_to_the_same_rows(tiny):
         os.killpg(proc.pid, signal.SIGKILL)          # the client, its cluster and workers
         proc.wait()
     partial = list(chunks.glob('*.parquet'))
-    assert 0 < len(partial) < 8, f'{len(partial)} of 8 chunks when killed'
+    assert 0 < len(partial) < 4, f'{len(partial)} of 4 chunks when killed'
     resumed = _cli(cfg, '--resume', '--workers', '2', '--no-report', '-q', '--output-dir', out)
     assert resumed.returncode == 0, resumed.stderr
-    assert f'ran {(8 - len(partial)) * 10} ' in resumed.stdout, resumed.stdout
+    assert f'ran {(4 - len(partial)) * 15} ' in resumed.stdout, resumed.stdout
     rows = cp.read_results(out / 'campaign_tiny')
-    assert len(rows) == len(reference) == 80
+    assert len(rows) == len(reference) == 60
     pd.testing.assert_frame_equal(rows, reference, check_exact=True)
     # a resume with nothing missing runs nothing; a changed campaign is refused
-    again = _cli(cfg, '--resume', '--no-report', '-q', '--output-dir', out)
-    assert again.returncode == 0 and ' ran 0 ' in again.stdout
+    assert cp.main([str(cfg), '--resume', '--no-report', '-q', '--output-dir', str(out)]) == 0
+    assert ' ran 0 ' in capsys.readouterr().out
     changed = cfg.with_name('changed.yaml')
     changed.write_text(cfg.read_text().replace('seed: 1', 'seed: 2'))
-    changed_out = _cli(changed, '--resume', '--no-report', '-q', '--output-dir', out)
-    assert changed_out.returncode == 2 and 'another campaign' in changed_out.stderr
+    assert cp.main([str(changed), '--resume', '--no-report', '-q', '--output-dir',
+                    str(out)]) == 2
+    assert 'another campaign' in capsys.readouterr().err
 
 
 def test_campaign_rows_and_report(tiny, tmp_path):
@@ -250,7 +256,7 @@ def test_campaign_rows_and_report(tiny, tmp_path):
     # the report
     from pftc_ros.campaign_report import write_report
     out = tmp / 'ref' / 'campaign_tiny'
-    summary = write_report(c, out, {'runs': 80, 'ran': 0, 'wall_s': 1.0, 'tasks': 8})
+    summary = write_report(c, out, {'runs': 60, 'ran': 0, 'wall_s': 1.0, 'tasks': 4})
     text = summary.read_text()
     for part in ('## Survival per controller and fault class', '## Against the certificate',
                  '## Worst cases', '--replay', './launch.sh --scenario', 'survival_matrix.png'):
@@ -267,12 +273,15 @@ def _int_e(result):
     return np.vstack([np.zeros((1, 2)), np.cumsum(e[:-1], axis=0) * T])
 
 
-def test_cli_errors(tmp_path, config_dir):
+def test_cli_errors(tmp_path, config_dir, capsys):
     bad = _write(tmp_path, yaml.safe_dump(_tiny(config_dir, samples=-1)))
-    r = _cli(bad)
-    assert r.returncode == 2 and 'samples' in r.stderr
+    assert cp.main([str(bad)]) == 2 and 'samples' in capsys.readouterr().err
     good = _write(tmp_path, yaml.safe_dump(_tiny(config_dir)), 'good.yaml')
-    r = _cli(good, '--replay', 'nobody:1')
-    assert r.returncode == 2 and 'no controller' in r.stderr
-    r = _cli(good, '--replay', 'pftc_theorem1:99')
-    assert r.returncode == 2 and 'sample must be' in r.stderr
+    assert cp.main([str(good), '--replay', 'nobody:1']) == 2
+    assert 'no controller' in capsys.readouterr().err
+    assert cp.main([str(good), '--replay', 'pftc_theorem1:99']) == 2
+    assert 'sample must be' in capsys.readouterr().err
+    assert cp.main([str(good), '--replay', 'pftc_theorem1']) == 2
+    assert 'CONTROLLER:SAMPLE' in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cp.main([str(good), '--workers', '0'])

@@ -259,6 +259,8 @@ class FaultState:
 
     def surface_command(self, command):
         """The command each actuator follows: the controller's, or the hardover position."""
+        if not self.hardover.any():
+            return command
         return np.where(self.hardover, self.hardover_position, command)
 
 

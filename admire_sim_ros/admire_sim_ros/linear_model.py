@@ -259,8 +259,12 @@ class LinearAircraft:
             hi = np.array([ALPHA_RANGE[1] - self.alpha_trim, BETA_LIMIT] + [RATE_LIMIT] * 3)
             self._box = ((lo + hi) / 2, (hi - lo) / 2)
         centre, half = self._box
-        with np.errstate(invalid='ignore'):          # NaN compares False: outside
-            return ~np.all(np.abs(x - centre) <= half, axis=1)
+        # column by column (numpy reduces over a short last axis slowly); NaN compares False
+        with np.errstate(invalid='ignore'):
+            ok = np.abs(x[:, 0] - centre[0]) <= half[0]
+            for i in range(1, x.shape[1]):
+                ok &= np.abs(x[:, i] - centre[i]) <= half[i]
+        return ~ok
 
     def domain_reason(self, x_row) -> str:
         """Why one state is outside the domain, with the offending value."""

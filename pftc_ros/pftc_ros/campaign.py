@@ -242,7 +242,7 @@ def load_campaign(path) -> Campaign:
         'hardover_deg': f.spec(fd.get('hardover_deg', {'uniform': [-10, 10]}),
                                'faults.hardover_deg', low=-90, high=90),
         'at_start': f.number(fd.get('at_start', 0.0), 'faults.at_start', 0, 1),
-        'onset': f.spec(fd.get('onset', {'uniform': [2.0, duration / 2]}), 'faults.onset', low=0,
+        'onset': f.spec(fd.get('onset', {'uniform': [0.0, duration / 2]}), 'faults.onset', low=0,
                         high=duration),
         'intermittent': f.number(fd.get('intermittent', 0.0), 'faults.intermittent', 0, 1),
         'duration': f.spec(fd.get('duration', {'uniform': [0.5, 3.0]}), 'faults.duration',
@@ -608,7 +608,9 @@ class Scorer:
             for rows, Cxi, Cy, Dz in self.z_groups:
                 z = s.xi[rows] @ Cxi + s.y[rows, :5] @ Cy + u_eff[rows] @ Dz
                 zn[rows] = np.einsum('ij,ij->i', z, z)
-        sat = s.saturated.any(axis=1)
+        sat = s.saturated[:, 0] | s.saturated[:, 1]
+        for i in range(2, s.saturated.shape[1]):
+            sat |= s.saturated[:, i]
         if all_alive:
             np.maximum(self.peak_defl, np.abs(s.delta), out=self.peak_defl)
             np.maximum(self.peak_z, zn, out=self.peak_z)
@@ -908,12 +910,11 @@ def execute(c: Campaign, out_dir: Path, *, scheduler=None, workers=None, resume=
     return {'runs': total, 'ran': ran, 'wall_s': time.perf_counter() - t0, 'tasks': len(tasks)}
 
 
-def replay(c: Campaign, controller: str, sample: int):
+def replay(c: Campaign, controller: str, sample: int, ctx: Context | None = None):
     """One run of the campaign again, alone, with its full time history:
     (Result, row, draw, claim)."""
     from .simulate import Recorder
-    model = load_linear_model(c.model_path)
-    ctx = make_context(c, model)
+    ctx = ctx or make_context(c, load_linear_model(c.model_path))
     names = [cl.name for cl in ctx.claims]
     if controller not in names:
         raise CampaignError(f'--replay: no controller {controller!r} in {c.path}; accepted: '

@@ -158,11 +158,11 @@ def worst_cases(df) -> list:
 
 def write_report(c, out_dir: Path, stats: dict) -> Path:
     """summary.md, figures and the worst cases' replay files; returns the summary path."""
-    from .campaign import actuator_sets, draw_sample, load_claims, replay
+    from .campaign import draw_sample, make_context, replay
     from admire_sim_ros.linear_model import load_linear_model
     df = read_results(out_dir)
-    model = load_linear_model(c.model_path)
-    claims = {cl.name: cl for cl in load_claims(c, model)}
+    ctx = make_context(c, load_linear_model(c.model_path))
+    claims = {cl.name: cl for cl in ctx.claims}
     lines = [f'# Campaign {c.name}', '', c.description, '',
              f'Campaign file `{c.path}`, seed {c.seed}: {c.samples} samples x '
              f'{len(claims)} controllers = {stats["runs"]} runs in {stats["tasks"]} chunks of '
@@ -242,7 +242,7 @@ def write_report(c, out_dir: Path, stats: dict) -> Path:
     lines += ['', '## Worst cases', '',
               'Each replays with the batch simulator (`--replay`, writes its time history), and '
               'through the ROS 2 node graph with launch.sh (without F: the graph has none).', '']
-    sets = actuator_sets(model, c.faults['max_failed'])
+    sets = ctx.sets
     items = []
     for row, why in worst_cases(df):
         draw = draw_sample(c, int(row['sample']), sets)
@@ -257,7 +257,7 @@ def write_report(c, out_dir: Path, stats: dict) -> Path:
                   f'{row.faults}; {row.uncertainty} {row.F}; {row.manoeuvre}; {status}',
                   f'  - `{batch}`', f'  - `{graph}`']
         try:
-            result, rrow, d, _ = replay(c, row.controller, int(row['sample']))
+            result, rrow, d, _ = replay(c, row.controller, int(row['sample']), ctx)
             items.append((row.controller, d, result, rrow))
         except Exception as exc:             # the report must not hide the rest
             lines.append(f'  - (replay failed: {exc})')

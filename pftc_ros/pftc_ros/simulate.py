@@ -344,6 +344,9 @@ def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4
     if method == 'exact':
         exact = ExactLinearStep(plant, act, T, *_constant_Fs(runs), N)
     observer.start(runs, t, y_ref, plant.n_states)
+    # per sample, contiguous: a column of (N, k, ...) is N scattered reads
+    y_ref_k = np.ascontiguousarray(np.moveaxis(y_ref, 1, 0))
+    F_k = None if F is None else np.ascontiguousarray(np.moveaxis(F, 1, 0))
 
     for k in range(n_steps + 1):
         switched = schedule.apply(k, faults, delta)
@@ -355,8 +358,8 @@ def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4
         else:
             y = np.vstack([s.measure(y_true[j:j + 1]) for j, s in enumerate(sensors)])
         xi = law.xi
-        u, sat = law.step(y_ref[:, k], y)
-        observer.sample(k, Sample(t[k], x, y_true, y_ref[:, k], xi, u, sat, delta,
+        u, sat = law.step(y_ref_k[k], y)
+        observer.sample(k, Sample(t[k], x, y_true, y_ref_k[k], xi, u, sat, delta,
                                   faults.effectiveness, alive))
         if k == n_steps:
             break
@@ -369,7 +372,7 @@ def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4
             stages, delta = actuator_stages(delta, faults.surface_command(u), act, faults.stuck,
                                             h_sub, n_sub)
             x = plant_rk4(plant, x, faults.effectiveness[:, None, None, :] * stages,
-                          None if F is None else F[:, k], h_sub)
+                          None if F_k is None else F_k[k], h_sub)
         if (k + 1) % check_every == 0 or k + 1 == n_steps:
             bad = plant.outside_domain(x) & alive
             if np.any(bad):
