@@ -20,9 +20,9 @@ setup(
     entry_points={
         'console_scripts': [
             'admire-linearise = admire_sim_ros.linearise:main',
-            'admire-plant = admire_sim_ros.plant_node:main',
-            'admire-actuators = admire_sim_ros.actuators_node:main',
-            'admire-sensors = admire_sim_ros.sensors_node:main',
+            'admire-plant = admire_sim_ros.ros.plant_node:main',
+            'admire-actuators = admire_sim_ros.ros.actuators_node:main',
+            'admire-sensors = admire_sim_ros.ros.sensors_node:main',
         ],
     },
 )

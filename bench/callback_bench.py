@@ -44,12 +44,12 @@ def main():
     os.chdir(ROOT)
     import numpy as np
     import rclpy
-    from admire_sim_ros.actuators_node import ActuatorsNode
-    from admire_sim_ros.plant_node import PlantNode
-    from admire_sim_ros.ros_util import aero_state_msg, joint_state, to_time
-    from admire_sim_ros.sensors_node import SensorsNode
+    from admire_sim_ros.ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.ros.plant_node import PlantNode
+    from admire_sim_ros.ros.ros_util import aero_state_msg, joint_state, to_time
+    from admire_sim_ros.ros.sensors_node import SensorsNode
     from pftc_interfaces.msg import SurfaceStages
-    from pftc_ros.controller_node import ControllerNode
+    from pftc_ros.ros.controller_node import ControllerNode
     with tempfile.NamedTemporaryFile('w', suffix='.yaml') as f:
         f.write(ALONE)
         f.flush()

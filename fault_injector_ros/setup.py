@@ -18,8 +18,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'fault-injector = fault_injector_ros.injector_node:main',
-            'fault-inject = fault_injector_ros.cli:main',
+            'fault-injector = fault_injector_ros.ros.injector_node:main',
+            'fault-inject = fault_injector_ros.ros.cli:main',
         ],
     },
 )

@@ -25,9 +25,9 @@ setup(
             'pftc-sweep = pftc_ros.sweep:main',
             'pftc-envelope = pftc_ros.envelope_cli:main',
             'pftc-campaign = pftc_ros.campaign:main',
-            'pftc-controller = pftc_ros.controller_node:main',
-            'pftc-recorder = pftc_ros.recorder_node:main',
-            'pftc-container = pftc_ros.container:main',
+            'pftc-controller = pftc_ros.ros.controller_node:main',
+            'pftc-recorder = pftc_ros.ros.recorder_node:main',
+            'pftc-container = pftc_ros.ros.container:main',
         ],
     },
 )

@@ -40,7 +40,7 @@ def key_file(tmp_path):
 
 
 def _injector(ctx, key_file, tmp_path, **params):
-    from fault_injector_ros.injector_node import InjectorNode
+    from fault_injector_ros.ros.injector_node import InjectorNode
     base = {'claim_wait': 0.0, 'publish_gap': 0.0, 'key_file': str(key_file),
             'audit_file': str(tmp_path / 'audit.log')}
     base.update(params)
@@ -48,7 +48,7 @@ def _injector(ctx, key_file, tmp_path, **params):
 
 
 def _actuators(ctx, key_file):
-    from admire_sim_ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.ros.actuators_node import ActuatorsNode
     node = ActuatorsNode(context=ctx, parameter_overrides=_p(
         scenario_file=SCENARIO1, key_file=str(key_file), wait_for_fault_list=False))
     node.peers_positions = node.peers_stages = lambda: True
@@ -152,7 +152,7 @@ def _spin(ex, cond, timeout=10):
 
 def _effectiveness(node, k):
     """Step the actuators to period k (a zero command) and return their effectiveness."""
-    from admire_sim_ros.ros_util import joint_state
+    from admire_sim_ros.ros.ros_util import joint_state
     node.on_command(joint_state([0.0] * 6, k * node.period))
     return node.faults.effectiveness[0].tolist()
 
@@ -163,7 +163,7 @@ def test_a_tagged_request_acts_and_forged_lists_change_nothing(ctx, key_file, tm
     refused with an ERROR on /diagnostics, and the effectiveness stays."""
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from admire_sim_ros.ros_util import fault_list_msg
+    from admire_sim_ros.ros.ros_util import fault_list_msg
     from admire_sim_ros.actuators import validate_fault
     from pftc_interfaces.msg import FaultList
     key = load_key(key_file)
@@ -233,7 +233,7 @@ def test_a_tagged_request_acts_and_forged_lists_change_nothing(ctx, key_file, tm
 
 
 def test_key_files_that_others_could_read_or_that_are_missing_are_refused(ctx, tmp_path):
-    from admire_sim_ros.ros_util import ParameterError
+    from admire_sim_ros.ros.ros_util import ParameterError
     good = tmp_path / 'good.key'
     write_key(good)
     assert (good.stat().st_mode & 0o777) == 0o600 and len(load_key(good)) == 32

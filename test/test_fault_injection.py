@@ -57,12 +57,12 @@ def _p(**kw):
 
 
 def _graph(ctx, config_dir, tmp_path, ns, duration, injector_scenario=''):
-    from admire_sim_ros.actuators_node import ActuatorsNode
-    from admire_sim_ros.plant_node import PlantNode
-    from admire_sim_ros.sensors_node import SensorsNode
-    from fault_injector_ros.injector_node import InjectorNode
-    from pftc_ros.controller_node import ControllerNode
-    from pftc_ros.recorder_node import RecorderNode
+    from admire_sim_ros.ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.ros.plant_node import PlantNode
+    from admire_sim_ros.ros.sensors_node import SensorsNode
+    from fault_injector_ros.ros.injector_node import InjectorNode
+    from pftc_ros.ros.controller_node import ControllerNode
+    from pftc_ros.ros.recorder_node import RecorderNode
     scenario = str(config_dir / 'scenarios' / 'scenario1.yaml')
     model = str(config_dir / 'admire' / 'admire_linear.json')
     kw = {'context': ctx, 'namespace': ns}
@@ -169,7 +169,7 @@ requests = st.fixed_dictionaries({
 
 
 def test_a_thousand_random_and_malformed_requests_are_all_answered(ctx):
-    from fault_injector_ros.injector_node import InjectorNode
+    from fault_injector_ros.ros.injector_node import InjectorNode
     from pftc_interfaces.srv import ClearFaults, InjectFault
     node = InjectorNode(context=ctx, parameter_overrides=_p(claim_wait=0.0,
                                                             allow_unauthenticated=True))

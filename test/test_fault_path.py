@@ -28,7 +28,7 @@ def _p(**kw):
 
 
 def _injector(ctx, tmp_path=None, namespace=None, **params):
-    from fault_injector_ros.injector_node import InjectorNode
+    from fault_injector_ros.ros.injector_node import InjectorNode
     base = {'use_sim_time': True, 'claim_wait': 0.0, 'publish_gap': 0.0,
             'allow_unauthenticated': True}      # authentication: test_fault_auth.py
     if tmp_path is not None:
@@ -95,7 +95,7 @@ def test_far_times_and_huge_durations_are_refused_naming_field_and_range(ctx, fi
 
 
 def test_actuators_survive_any_fault_list_and_keep_the_last_good_one(ctx):
-    from admire_sim_ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.ros.actuators_node import ActuatorsNode
     node = ActuatorsNode(context=ctx, parameter_overrides=_p(scenario_file=SCENARIO1,
                                                              allow_unauthenticated=True))
     good = [(1, 0, 'outage', 2.0, math.inf, 0.0)]
@@ -131,7 +131,7 @@ def test_actuators_survive_any_fault_list_and_keep_the_last_good_one(ctx):
 def test_actuators_apply_only_the_injectors_list_and_start_only_once_they_have_it(ctx):
     """Given Scenario 1 (elevon outage at 10 s), the actuators apply nothing of their own: an
     empty list from the injector means no fault at all."""
-    from admire_sim_ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.ros.actuators_node import ActuatorsNode
     node = ActuatorsNode(context=ctx, parameter_overrides=_p(scenario_file=SCENARIO1,
                                                              allow_unauthenticated=True))
     assert list(node.schedule.faults[0]) == []
@@ -429,11 +429,11 @@ def test_a_foreign_list_is_answered_by_the_injector_publishing_its_own_again(ctx
 
 def test_realtime_mode_injector_clock_follows_the_aircraft_and_now_faults_act(ctx, config_dir,
                                                                                tmp_path):
-    from admire_sim_ros.actuators_node import ActuatorsNode
-    from admire_sim_ros.plant_node import PlantNode
-    from admire_sim_ros.sensors_node import SensorsNode
-    from pftc_ros.controller_node import ControllerNode
-    from pftc_ros.recorder_node import RecorderNode
+    from admire_sim_ros.ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.ros.plant_node import PlantNode
+    from admire_sim_ros.ros.sensors_node import SensorsNode
+    from pftc_ros.ros.controller_node import ControllerNode
+    from pftc_ros.ros.recorder_node import RecorderNode
     model = str(config_dir / 'admire' / 'admire_linear.json')
     kw = {'context': ctx, 'namespace': 'rtf'}
     # every node on sim time as in config/ros/graph.yaml: in realtime mode no /clock comes
@@ -488,7 +488,7 @@ def test_fault_list_round_trip_is_exact_and_validates_whatever_the_book_holds():
     random valid faults, touching end to start, at the edges of the accepted range."""
     from hypothesis import given, settings, strategies as st
     from admire_sim_ros.actuators import MAX_FAULT_TIME, MIN_FAULT_DURATION
-    from admire_sim_ros.ros_util import fault_list_msg, faults_from_fault_list
+    from admire_sim_ros.ros.ros_util import fault_list_msg, faults_from_fault_list
     from fault_injector_ros.registry import FaultRegistry
     lim = math.radians(25)
     times = st.one_of(st.floats(0, MAX_FAULT_TIME), st.sampled_from([0.0, MAX_FAULT_TIME, 0.1]))

@@ -21,12 +21,12 @@ def _params(**values):
 
 def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', plant='linear',
               timeout=120.0, extra_nodes=(), plant_params=None):
-    from admire_sim_ros.actuators_node import ActuatorsNode
-    from admire_sim_ros.plant_node import PlantNode
-    from admire_sim_ros.sensors_node import SensorsNode
-    from fault_injector_ros.injector_node import InjectorNode
-    from pftc_ros.controller_node import ControllerNode
-    from pftc_ros.recorder_node import RecorderNode
+    from admire_sim_ros.ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.ros.plant_node import PlantNode
+    from admire_sim_ros.ros.sensors_node import SensorsNode
+    from fault_injector_ros.ros.injector_node import InjectorNode
+    from pftc_ros.ros.controller_node import ControllerNode
+    from pftc_ros.ros.recorder_node import RecorderNode
     scenario = str(config_dir / 'scenarios' / 'scenario1.yaml')
     model = str(config_dir / 'admire' / 'admire_linear.json')
     # the run's key, as launch.sh gives it: the scenario's faults go through signed lists
@@ -105,10 +105,10 @@ def test_scheduled_gains_fly_the_plant_at_an_off_design_point(ctx, config_dir, t
 
 
 def test_flight_condition_outside_the_grid_is_refused(ctx, config_dir):
-    from admire_sim_ros.plant_node import PlantNode
-    from admire_sim_ros.ros_util import ParameterError
+    from admire_sim_ros.ros.plant_node import PlantNode
+    from admire_sim_ros.ros.ros_util import ParameterError
     from pftc_interfaces.msg import FlightCondition
-    from pftc_ros.controller_node import ControllerNode
+    from pftc_ros.ros.controller_node import ControllerNode
     import pytest
     grid = str(config_dir / 'admire' / 'admire_linear_grid.json')
     with pytest.raises(ParameterError, match="no grid point named 'M0.9_h3000'; accepted: M0.3_h1000"):
@@ -138,7 +138,7 @@ def test_plant_reports_its_flight_condition(ctx, config_dir):
     """The 6-DOF its trim (Mach 0.45 / 3000 m); the single-point linear model its grid point;
     a linear model that is no grid point NaN (a schedule refuses it)."""
     import math
-    from admire_sim_ros.plant_node import PlantNode
+    from admire_sim_ros.ros.plant_node import PlantNode
     grid = str(config_dir / 'admire' / 'admire_linear_grid.json')
     made = []
     try:
@@ -160,16 +160,16 @@ def test_plant_reports_its_flight_condition(ctx, config_dir):
 
 
 def _grid_point_of_plant(node, grid):
-    from admire_sim_ros.plant_node import _grid_point_of
+    from admire_sim_ros.ros.plant_node import _grid_point_of
     return _grid_point_of(node.plant.model, grid)
 
 
 def _graph(ctx, config_dir, tmp_path, ns, duration):
-    from admire_sim_ros.actuators_node import ActuatorsNode
-    from admire_sim_ros.plant_node import PlantNode
-    from admire_sim_ros.sensors_node import SensorsNode
-    from pftc_ros.controller_node import ControllerNode
-    from pftc_ros.recorder_node import RecorderNode
+    from admire_sim_ros.ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.ros.plant_node import PlantNode
+    from admire_sim_ros.ros.sensors_node import SensorsNode
+    from pftc_ros.ros.controller_node import ControllerNode
+    from pftc_ros.ros.recorder_node import RecorderNode
     scenario = str(config_dir / 'scenarios' / 'scenario1.yaml')
     model = str(config_dir / 'admire' / 'admire_linear.json')
     kw = {'context': ctx, 'namespace': ns}
@@ -213,7 +213,7 @@ def test_two_aircraft_side_by_side_in_namespaces(ctx, config_dir, tmp_path):
 def test_watchdog_holds_when_the_sensors_stop_and_resumes_when_they_return(ctx, config_dir,
                                                                            tmp_path):
     import time
-    from admire_sim_ros.sensors_node import SensorsNode
+    from admire_sim_ros.ros.sensors_node import SensorsNode
     from diagnostic_msgs.msg import DiagnosticArray
     g = _graph(ctx, config_dir, tmp_path, 'wd', 4.0)
     executor = SingleThreadedExecutor(context=ctx)
@@ -258,7 +258,7 @@ def test_realtime_mode_steps_on_the_wall_clock(ctx, config_dir, tmp_path):
     g = _graph(ctx, config_dir, tmp_path, 'rt', 1.0)
     plant = g['plant']
     g['plant'].destroy_node()
-    from admire_sim_ros.plant_node import PlantNode
+    from admire_sim_ros.ros.plant_node import PlantNode
     plant = PlantNode(context=ctx, namespace='rt', parameter_overrides=_params(
         model_file=str(config_dir / 'admire' / 'admire_linear.json'), duration=1.0, linger=0.0,
         mode='realtime'))
@@ -283,7 +283,7 @@ def test_realtime_mode_steps_on_the_wall_clock(ctx, config_dir, tmp_path):
 def test_reference_from_a_topic(ctx, config_dir, tmp_path):
     import time
     from geometry_msgs.msg import Vector3Stamped
-    from pftc_ros.controller_node import ControllerNode
+    from pftc_ros.ros.controller_node import ControllerNode
     g = _graph(ctx, config_dir, tmp_path, 'ref', 4.0)
     g['controller'].destroy_node()
     g['controller'] = ControllerNode(context=ctx, namespace='ref', parameter_overrides=_params(
@@ -319,8 +319,8 @@ def test_reference_from_a_topic(ctx, config_dir, tmp_path):
 def test_sensor_dropout_withholds_a_sample_and_its_re_publications(ctx):
     """A dropped sample stays dropped when the plant re-publishes it (the first one included);
     the next sample goes out, and its re-publication repeats it."""
-    from admire_sim_ros.ros_util import aero_state_msg
-    from admire_sim_ros.sensors_node import SensorsNode
+    from admire_sim_ros.ros.ros_util import aero_state_msg
+    from admire_sim_ros.ros.sensors_node import SensorsNode
     node = SensorsNode(context=ctx, parameter_overrides=_params(dropout=1.0))
     sent = []
     node.pub.publish = lambda msg: sent.append((msg.header.stamp.nanosec, msg.alpha))
@@ -337,10 +337,10 @@ def test_sensor_dropout_withholds_a_sample_and_its_re_publications(ctx):
 
 
 def test_recorder_counts_the_periods_a_topic_did_not_deliver(ctx, config_dir, tmp_path, capsys):
-    from admire_sim_ros.ros_util import aero_state_msg, joint_state
+    from admire_sim_ros.ros.ros_util import aero_state_msg, joint_state
     from geometry_msgs.msg import Vector3Stamped
     from pftc_interfaces.msg import FaultState
-    from pftc_ros.recorder_node import RecorderNode
+    from pftc_ros.ros.recorder_node import RecorderNode
     node = RecorderNode(context=ctx, parameter_overrides=_params(
         record_file=str(tmp_path / 'r.npz'),
         scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml')))

@@ -31,11 +31,14 @@ def _ros_packages() -> set:
     return set(get_packages_with_prefixes()) | set(PACKAGES) | {'pftc_interfaces'}
 
 
-def imported_keys(package: str) -> dict:
-    """rosdep key -> the first module that needs it, from every import in the package's code."""
+def imported_keys(package: str, core_only: bool = False) -> dict:
+    """rosdep key -> the first module that needs it, from every import in the package's code
+    (core_only: the modules outside its ros/ subpackage)."""
     ros = _ros_packages()
     keys = {}
     for path in sorted((ROOT / package / package).rglob('*.py')):
+        if core_only and 'ros' in path.relative_to(ROOT / package / package).parts[:-1]:
+            continue
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
             if isinstance(node, ast.Import):
                 names = [a.name for a in node.names]
@@ -72,6 +75,16 @@ def test_package_xml_lists_what_the_package_imports(package):
         f'{k} (imported by {v})' for k, v in sorted(missing.items()))
     unused = have - set(needed) - NOT_IMPORTED.get(package, set())
     assert not unused, f'{package}/package.xml declares {sorted(unused)}, which nothing imports'
+
+
+@pytest.mark.parametrize('package', PACKAGES)
+def test_the_core_imports_no_ros(package):
+    """Everything outside <package>/ros/ is usable without ROS (a notebook, the batch tools):
+    it imports neither rclpy nor any message package, only numpy & co and other cores."""
+    ros_only = _ros_packages() - set(PACKAGES)
+    leaks = {k: v for k, v in imported_keys(package, core_only=True).items() if k in ros_only}
+    assert not leaks, f'{package} core imports ROS: ' + ', '.join(
+        f'{k} (in {v})' for k, v in sorted(leaks.items()))
 
 
 def test_the_import_scan_sees_imports_inside_functions():

@@ -19,7 +19,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'viz-bridge = viz_bridge_ros.bridge_node:main',
+            'viz-bridge = viz_bridge_ros.ros.bridge_node:main',
         ],
     },
 )

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 from rclpy.node import Node
 
-from .flight_envelope import load_flight_grid, speed_of_sound
-from .linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
+from ..flight_envelope import load_flight_grid, speed_of_sound
+from ..linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
 from .ros_util import (ParameterError, PeersReady, aero_state_msg, declare, flight_qos,
                        latched_qos, period_index, run, set_time)
 
@@ -73,7 +73,7 @@ class PlantNode(Node):
                 grid_point = _grid_point_of(model, self.grid_file)
             self.plant = LinearAircraft(model)
         else:
-            from .sixdof import SixDofAdmire, SixDofAircraft
+            from ..sixdof import SixDofAdmire, SixDofAircraft
             self.plant = SixDofAircraft(SixDofAdmire(self.schedule_file))
         self.period = 1.0 / self.rate
         self.n_steps = int(round(self.duration * self.rate)) if self.duration > 0 else None

@@ -13,10 +13,10 @@ import math
 import numpy as np
 from rclpy.node import Node
 
-from admire_sim_ros.ros_util import (aero_state_array, declare, from_time, run,
+from admire_sim_ros.ros.ros_util import (aero_state_array, declare, from_time, run,
                                      subscribe_flight, surfaces_from_joint_state)
 
-from .flight_log import FlightLog
+from ..flight_log import FlightLog
 
 
 class BridgeNode(Node):

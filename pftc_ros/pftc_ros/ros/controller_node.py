@@ -23,16 +23,16 @@ import numpy as np
 from rclpy.node import Node
 
 from admire_sim_ros.linear_model import ModelError, load_linear_model
-from admire_sim_ros.ros_util import (ParameterError, PeersReady, aero_state_array, declare,
+from admire_sim_ros.ros.ros_util import (ParameterError, PeersReady, aero_state_array, declare,
                                      flight_qos, from_time, joint_state, period_index, run,
                                      set_time)
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
-from .control_law import ControlLaw
+from ..control_law import ControlLaw
 from admire_sim_ros.flight_envelope import load_flight_grid
-from admire_sim_ros.ros_util import latched_qos
+from admire_sim_ros.ros.ros_util import latched_qos
 
-from .gains import SCHEDULE_FORMAT, GainsFileError, load_gain_schedule, load_gains
+from ..gains import SCHEDULE_FORMAT, GainsFileError, load_gain_schedule, load_gains
 
 
 class ControllerNode(Node):

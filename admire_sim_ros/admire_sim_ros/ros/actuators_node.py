@@ -25,9 +25,9 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from .actuators import FaultSchedule, FaultSpecError, FaultState, actuator_stages
-from .fault_auth import check_tag, fault_list_bytes
-from .scenario import ScenarioError, load_scenario
+from ..actuators import FaultSchedule, FaultSpecError, FaultState, actuator_stages
+from ..fault_auth import check_tag, fault_list_bytes
+from ..scenario import ScenarioError, load_scenario
 from .ros_util import (ParameterError, PeersReady, declare, declare_key, faults_from_fault_list,
                        flight_qos, from_time, joint_state, period_index, run,
                        surfaces_from_joint_state)
@@ -101,7 +101,7 @@ class ActuatorsNode(Node):
         """None for a list tagged with the key and newer than the last applied, else why not."""
         if self.key is None:
             return None
-        from .actuators import MAX_FAULTS
+        from ..actuators import MAX_FAULTS
         sizes = [len(getattr(msg, k)) for k in ('ids', 'actuators', 'types', 'start', 'end',
                                                   'values')]
         if max(sizes) > MAX_FAULTS:          # refused before any work on its content

@@ -36,11 +36,11 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from admire_sim_ros.actuators import ActuatorParams
 from admire_sim_ros.fault_auth import ReplayGuard, check_tag, request_bytes
-from admire_sim_ros.ros_util import (ParameterError, declare, declare_key, fault_list_msg,
+from admire_sim_ros.ros.ros_util import (ParameterError, declare, declare_key, fault_list_msg,
                                      from_time, run, to_time)
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
-from .registry import AuditLog, FaultRegistry, Outcome
+from ..registry import AuditLog, FaultRegistry, Outcome
 
 REFUSED_TO_START = 3       # exit status when another injector serves the namespace
 SERVICE_DEPTH = 4096

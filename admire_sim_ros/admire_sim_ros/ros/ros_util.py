@@ -20,7 +20,7 @@ import sys
 
 import numpy as np
 
-from .linear_model import INPUT_NAMES, STATE_NAMES
+from ..linear_model import INPUT_NAMES, STATE_NAMES
 
 SURFACE_JOINTS = tuple(n.lower() for n in INPUT_NAMES)    # rc, lc, roe, rie, lie, loe
 
@@ -67,7 +67,7 @@ def declare_key(node):
     allow_unauthenticated. Returns the key, or None when key_file is '' and
     allow_unauthenticated is true; no key file and no such permission raises ParameterError,
     so that no node runs without authentication by accident."""
-    from .fault_auth import KeyFileError, load_key
+    from ..fault_auth import KeyFileError, load_key
     key_file = declare(node, 'key_file', '', "the run's fault key file (mode 0600; launch.sh "
                        "writes log/launch/<run>/fault.key); '' for none")
     allow = declare(node, 'allow_unauthenticated', False, "with no key_file: run without "
@@ -177,7 +177,7 @@ def fault_list_msg(faults: dict, t: float, out=None, key=None, topic='', sequenc
     msg.sequence = sequence
     msg.tag = ''
     if key is not None:
-        from .fault_auth import fault_list_bytes, tag
+        from ..fault_auth import fault_list_bytes, tag
         msg.tag = tag(key, fault_list_bytes(topic, msg))
     return msg
 
@@ -189,7 +189,7 @@ def faults_from_fault_list(msg, limit: float) -> dict:
     field (e.g. 'entries[3].start')."""
     from dataclasses import replace
 
-    from .actuators import (MAX_FAULT_TIME, MAX_FAULTS, MIN_FAULT_DURATION, PERMANENT,
+    from ..actuators import (MAX_FAULT_TIME, MAX_FAULTS, MIN_FAULT_DURATION, PERMANENT,
                             FaultSpecError, check_conflicts, validate_fault)
     n = len(msg.ids)
     if n > MAX_FAULTS:

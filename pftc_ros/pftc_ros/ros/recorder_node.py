@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from rclpy.node import Node
 
-from admire_sim_ros.ros_util import (ParameterError, aero_state_array, declare,
+from admire_sim_ros.ros.ros_util import (ParameterError, aero_state_array, declare,
                                      period_index, run, subscribe_flight,
                                      surfaces_from_joint_state)
 from admire_sim_ros.scenario import ScenarioError, load_scenario
@@ -96,9 +96,9 @@ class RecorderNode(Node):
         return gaps
 
     def metrics_table(self, rec) -> str:
-        from .metrics import run_metrics
-        from .report import ROWS, format_cell, table_values
-        from .simulate import Result, Run
+        from ..metrics import run_metrics
+        from ..report import ROWS, format_cell, table_values
+        from ..simulate import Result, Run
         s = self.scenario
         n = len(rec['t'])
         # the last period's command and position follow the last state: repeat them

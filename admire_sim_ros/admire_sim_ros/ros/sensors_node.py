@@ -11,7 +11,7 @@ import numpy as np
 from rclpy.node import Node
 
 from .ros_util import ParameterError, aero_state_array, declare, flight_qos, run
-from .sensors import SensorParams, Sensors
+from ..sensors import SensorParams, Sensors
 
 
 class SensorsNode(Node):

@@ -24,13 +24,13 @@ import sys
 
 # node name -> (module, class); imported only when hosted, so a missing package is named
 NODES = {
-    'plant': ('admire_sim_ros.plant_node', 'PlantNode'),
-    'actuators': ('admire_sim_ros.actuators_node', 'ActuatorsNode'),
-    'sensors': ('admire_sim_ros.sensors_node', 'SensorsNode'),
-    'controller': ('pftc_ros.controller_node', 'ControllerNode'),
-    'recorder': ('pftc_ros.recorder_node', 'RecorderNode'),
-    'fault_injector': ('fault_injector_ros.injector_node', 'InjectorNode'),
-    'viz_bridge': ('viz_bridge_ros.bridge_node', 'BridgeNode'),
+    'plant': ('admire_sim_ros.ros.plant_node', 'PlantNode'),
+    'actuators': ('admire_sim_ros.ros.actuators_node', 'ActuatorsNode'),
+    'sensors': ('admire_sim_ros.ros.sensors_node', 'SensorsNode'),
+    'controller': ('pftc_ros.ros.controller_node', 'ControllerNode'),
+    'recorder': ('pftc_ros.ros.recorder_node', 'RecorderNode'),
+    'fault_injector': ('fault_injector_ros.ros.injector_node', 'InjectorNode'),
+    'viz_bridge': ('viz_bridge_ros.ros.bridge_node', 'BridgeNode'),
 }
 LISTENERS = ('recorder', 'viz_bridge')       # they drain what is on its way when stopped
 USAGE = ('usage: pftc-container NODE [NODE ...] [--ros-args ...]\n'
@@ -61,7 +61,7 @@ def node_classes(names):
 def main(args=None):
     from rclpy.utilities import remove_ros_args
 
-    from admire_sim_ros.ros_util import run
+    from admire_sim_ros.ros.ros_util import run
     argv = sys.argv if args is None else args
     names = remove_ros_args(argv)[1:]
     if any(n in ('-h', '--help') for n in names):
