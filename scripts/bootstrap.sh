@@ -32,9 +32,9 @@ if [ "$(cat "$venv/.interfaces_hash" 2>/dev/null)" != "$if_hash" ]; then
 fi
 
 # The project's packages are installed (not editable) so that the ament index marker and the
-# share/ files land in the venv prefix as colcon would lay them out; reinstalled when any of
-# their files changes.
-src_hash=$(cd "$root" && find "${packages[@]}" -type f -not -path '*/__pycache__/*' \
+# share/ files (config/ included: each package installs the parts it uses) land in the venv
+# prefix as colcon would lay them out; reinstalled when any of their files or config/ changes.
+src_hash=$(cd "$root" && find "${packages[@]}" config -type f -not -path '*/__pycache__/*' \
   -not -path '*.egg-info*' -not -path '*/build/*' -print0 | sort -z | xargs -0 sha256sum | sha256sum | cut -d' ' -f1)
 if [ "$(cat "$venv/.src_hash" 2>/dev/null)" != "$src_hash" ]; then
   echo "bootstrap: installing the project's packages: ${packages[*]}" >&2

@@ -118,6 +118,29 @@ def test_colcon_build_puts_executables_where_ros2_run_looks(root, tmp_path):
         assert path.is_file() and os.access(path, os.X_OK), path
     assert (tmp_path / 'install' / 'pftc_ros' / 'share' / 'ament_index' / 'resource_index'
             / 'packages' / 'pftc_ros').is_file()
+    # the config each package uses lands in its share folder, in the repository's layout
+    for pkg, f in (('pftc_ros', 'config/gains/pftc_theorem1.json'),
+                   ('pftc_ros', 'config/design/base/paper_common.yaml'),
+                   ('admire_sim_ros', 'config/admire/admire_linear.json'),
+                   ('admire_sim_ros', 'config/ros/graph.yaml'),
+                   ('fault_injector_ros', 'config/scenarios/scenario1.yaml')):
+        assert (tmp_path / 'install' / pkg / 'share' / pkg / f).is_file(), (pkg, f)
+
+
+def test_a_node_started_from_any_folder_finds_its_config_through_the_ament_index(tmp_path):
+    """The documented `ros2 run pftc_ros pftc-controller` away from the repository: its
+    default gains, model, scenario and grid come from the installed share folders."""
+    import signal
+    p = subprocess.Popen([str(VENV_BIN / 'pftc-controller')], cwd=tmp_path, text=True,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=_env(tmp_path),
+                         start_new_session=True)
+    try:
+        line = p.stdout.readline()             # the controller's first log line: what it loaded
+    finally:
+        os.killpg(p.pid, signal.SIGINT)
+        p.communicate(timeout=30)
+    share = Path(sys.prefix) / 'share' / 'pftc_ros' / 'config' / 'gains' / 'pftc_theorem1.json'
+    assert f'pftc_theorem1 (theorem1, gamma 1.1989) from {share}' in line, line
 
 
 @pytest.mark.parametrize('how, layout', [('ctrl-c', []), ('sigterm', []),

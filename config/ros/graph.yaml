@@ -19,12 +19,17 @@
     mode: lockstep               # lockstep (owns /clock) | realtime
     duration: 20.0               # s of simulated time, then the plant stops
     kick_period: 0.2             # wall s between re-publications while waiting
+    linger: 0.3                  # wall s it stays up after the run for late subscribers
+    wait_for_subscribers: 1      # start when this many subscribe to aero_state (a node run
+                                 # alone: the sensors; launch.sh: 3, the recorder and bridge too)
 /**/actuators:
   ros__parameters:
     wait_for_fault_list: true    # start only once the injector's fault list has arrived
     key_file: ""                 # the run's fault key (launch.sh makes one per run); lists
                                  # whose tag does not verify with it are refused
     allow_unauthenticated: false # with no key_file: refuse to start (true: apply any list)
+    wait_for_subscribers: 0      # answer the first command when this many subscribe to
+                                 # surface_positions (launch.sh: 2, the recorder and bridge)
 /**/sensors:
   ros__parameters:
     noise_std: [0.0, 0.0, 0.0, 0.0, 0.0]   # rad, rad, rad/s, rad/s, rad/s
@@ -37,6 +42,8 @@
     gains_file: config/gains/pftc_theorem1.json
     reference_source: scenario   # scenario | topic (reference_command)
     watchdog_timeout: 0.5        # wall s
+    wait_for_subscribers: 1      # answer period 0 when this many subscribe to surface_commands
+                                 # (a node run alone: the actuators; launch.sh: 3)
 /**/recorder:
   ros__parameters:
     record_file: reports/run.npz
@@ -46,6 +53,7 @@
     use_sim_time: false          # its clock is its aircraft's: the stamps of aero_state
     injection_enabled: true      # false: every request is refused
     claim_wait: 5.0              # wall s watching for another injector before serving
+    publish_gap: 0.05            # wall s: at most one fault list per gap in a burst
     audit_file: ""               # "" for the node's log; launch.sh puts it in the run's logs
     key_file: ""                 # the run's fault key: requests must be signed with it
     allow_unauthenticated: false # with no key_file: refuse to start (true: accept anyone)
@@ -56,3 +64,4 @@
     record_file: reports/run.rrd
     spawn: false                 # open a rerun viewer too
     serve: false                 # serve gRPC for a viewer to connect to
+    limit: 0.4363323129985824    # rad (25 deg): the surface limit drawn

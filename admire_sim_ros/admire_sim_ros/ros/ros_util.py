@@ -32,7 +32,9 @@ class ParameterError(ValueError):
 def declare(node, name, default, description, *, low=None, high=None, choices=None,
             read_only=True):
     """Declare a parameter with a descriptor (description, range) and return its value, checked:
-    a value outside [low, high] or not among `choices` raises ParameterError naming it."""
+    a value outside [low, high] or not among `choices` raises ParameterError naming it. A
+    parameter whose default is a project file (`config/...`) is resolved through the share
+    folders when the path given does not exist from the working folder."""
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
     desc = ParameterDescriptor(description=description, read_only=read_only)
     # a float parameter also takes an integer (`-p duration:=12`); it is converted below
@@ -58,6 +60,10 @@ def declare(node, name, default, description, *, low=None, high=None, choices=No
         raise ParameterError(f'parameter {name!r} = {value} outside [{low}, {high}]')
     if choices and value not in choices:
         raise ParameterError(f'parameter {name!r} = {value!r}; accepted: {", ".join(choices)}')
+    if isinstance(default, str) and default.startswith('config/'):
+        # one of the project's files: found from any folder (admire_sim_ros.ros.share)
+        from .share import resolve
+        value = resolve(value)
     return value
 
 
