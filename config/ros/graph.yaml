@@ -57,8 +57,8 @@
     audit_file: ""               # "" for the node's log; launch.sh puts it in the run's logs
     key_file: ""                 # the run's fault key: requests must be signed with it
     allow_unauthenticated: false # with no key_file: refuse to start (true: accept anyone)
-    # scenario_file (from /** above): the injector holds the scenario's faults, the actuators
-    # apply only the injector's list
+    scenario_file: ""            # the scenario whose faults it holds ("": none); launch.sh
+                                 # gives it the run's: the actuators apply only its list
 /**/viz_bridge:
   ros__parameters:
     record_file: reports/run.rrd

@@ -56,9 +56,9 @@ class InjectorNode(Node):
         super().__init__('fault_injector', **kwargs)
         from pftc_interfaces.msg import AeroState, FaultList
         enabled = declare(self, 'injection_enabled', True, 'accept fault injection requests')
-        scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
-                                'scenario YAML whose faults this node holds from the start '
-                                '("" for none); its actuator limit bounds hardover values')
+        scenario_file = declare(self, 'scenario_file', '', 'scenario YAML whose faults this '
+                                'node holds from the start ("" for none); its actuator limit '
+                                'bounds hardover values')
         audit_file = declare(self, 'audit_file', '', 'file the audit lines are appended to '
                              '("" for the node\'s log)')
         self.claim_wait = declare(self, 'claim_wait', 5.0, 'wall s to watch for another '
