@@ -439,11 +439,9 @@ def coverage(claim: Claim, plant: str, faults, uncertainty: str, saturated: bool
     if uncertainty != 'none' and not claim.robust:
         return False, 'F != 0, but the design assumed no uncertainty'
     if claim.lyapunov == 'parameter-dependent':
-        switch = [f for f in faults if f.start > 0 or math.isfinite(f.end)]
-        if switch:
-            t = min(f.start if f.start > 0 else f.end for f in switch)
-            return False, (f'the fault case switches (first at {t:.2f} s): the parameter-'
-                           f'dependent Lyapunov function covers a case constant from the start')
+        if any(f.start > 0 or math.isfinite(f.end) for f in faults):
+            return False, ('the fault case switches mid-run: the parameter-dependent Lyapunov '
+                           'function covers a case constant from the start')
     hull_cache = {} if hull_cache is None else hull_cache
     for l in effectiveness_cases(faults):
         key = (claim.name, l.tobytes())

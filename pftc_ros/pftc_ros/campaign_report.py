@@ -253,8 +253,9 @@ def write_report(c, out_dir: Path, stats: dict) -> Path:
                                 str(Path(cl.path).relative_to(Path.cwd())))
         status = (f'lost at {row.lost_at:.2f} s ({row.lost_reason})' if not row.in_domain else
                   f'max returning time {row.max_return_time:.2f} s, ratio {row.peak_ratio:.3f}')
+        unc = row.F or row.uncertainty
         lines += [f'- **{row.controller}**, sample {row["sample"]} ({why}): {row.plant}, '
-                  f'{row.faults}; {row.uncertainty} {row.F}; {row.manoeuvre}; {status}',
+                  f'{row.faults}; {unc}; {row.manoeuvre}; {status}',
                   f'  - `{batch}`', f'  - `{graph}`']
         try:
             result, rrow, d, _ = replay(c, row.controller, int(row['sample']), ctx)
