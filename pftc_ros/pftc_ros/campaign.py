@@ -245,7 +245,9 @@ def load_campaign(path) -> Campaign:
         'onset': f.spec(fd.get('onset', {'uniform': [0.0, duration / 2]}), 'faults.onset', low=0,
                         high=duration),
         'intermittent': f.number(fd.get('intermittent', 0.0), 'faults.intermittent', 0, 1),
-        'duration': f.spec(fd.get('duration', {'uniform': [0.5, 3.0]}), 'faults.duration',
+        'duration': f.spec(fd.get('duration', {'uniform': [min(0.5, duration / 4),
+                                                           min(3.0, duration / 2)]}),
+                           'faults.duration',
                            low=1e-3, high=duration),
     }
 
@@ -275,15 +277,17 @@ def load_campaign(path) -> Campaign:
                    {'kind', 'start', 'alpha_deg', 'beta_deg', 'sign', 'width'})
     manoeuvre = {
         'kind': f.spec(md.get('kind', list(MANOEUVRES)), 'manoeuvre.kind', words=MANOEUVRES),
-        'start': f.spec(md.get('start', 1.0), 'manoeuvre.start', low=0, high=duration),
+        'start': f.spec(md.get('start', min(1.0, duration / 4)), 'manoeuvre.start', low=0,
+                        high=duration),
         'alpha_deg': f.spec(md.get('alpha_deg', {'uniform': [-3.0, 6.0]}),
                             'manoeuvre.alpha_deg', low=-10, high=10),
         'beta_deg': f.spec(md.get('beta_deg', {'uniform': [-2.0, 2.0]}), 'manoeuvre.beta_deg',
                            low=-10, high=10),
         'sign': f.spec(md.get('sign', 'positive'), 'manoeuvre.sign',
                        words=('positive', 'negative')),
-        'width': f.spec(md.get('width', {'uniform': [1.0, 3.0]}), 'manoeuvre.width', low=0.01,
-                        high=duration),
+        'width': f.spec(md.get('width', {'uniform': [min(1.0, duration / 4),
+                                                     min(3.0, duration / 2)]}),
+                        'manoeuvre.width', low=0.01, high=duration),
     }
     act = run['actuators'] if isinstance(run['actuators'], dict) else {}
     limit_deg = act.get('limit_deg', math.degrees(act['limit']) if isinstance(
@@ -292,6 +296,10 @@ def load_campaign(path) -> Campaign:
     if isinstance(limit_deg, (int, float)) and max(abs(v) for v in hv) > limit_deg:
         f.fail('faults.hardover_deg', f'hardover positions must be within the actuator limit '
                                       f'+-{limit_deg} deg, got {list(hv)}')
+    if all(manoeuvre[k].values == (0,) or manoeuvre[k].values == (0.0,)
+           for k in ('alpha_deg', 'beta_deg')):
+        f.fail('manoeuvre', 'alpha_deg and beta_deg are both 0: the band and the bound are '
+                            'relative to the reference, a campaign needs a manoeuvre')
     sd = f.mapping(data.get('score', {}) or {}, 'score', {'band', 'return_within'})
     seed = f.number(data.get('seed', 0), 'seed', 0, 2**63 - 1, integer=True)
     campaign = Campaign(
@@ -305,8 +313,8 @@ def load_campaign(path) -> Campaign:
         plant=f.spec(data.get('plant', 'linear'), 'plant', words=PLANTS),
         faults=faults, uncertainty=uncertainty, manoeuvre=manoeuvre,
         band=f.number(sd.get('band', 0.05), 'score.band', 1e-4, 1),
-        return_within=f.number(sd.get('return_within', 5.0), 'score.return_within', 0,
-                               duration),
+        return_within=f.number(sd.get('return_within', min(5.0, duration / 2)),
+                               'score.return_within', 0, duration),
         path=path)
     # the run settings are checked by the scenario loader on a sample scenario
     try:
@@ -979,6 +987,9 @@ def main(argv=None) -> int:
         print('pftc-campaign: interrupted; finished chunks are kept, continue with --resume',
               file=sys.stderr)
         return 130
+    except OSError as exc:        # an unreachable scheduler, an output folder not writable
+        print(f'pftc-campaign: {exc}', file=sys.stderr)
+        return 1
     rate = stats['ran'] / stats['wall_s'] * 60 if stats['ran'] else 0.0
     print(f'pftc-campaign: {stats["runs"]} runs in {stats["tasks"]} chunks; ran {stats["ran"]} '
           f'in {stats["wall_s"]:.1f} s ({rate:,.0f} runs/min)')
