@@ -9,7 +9,8 @@ Prints:
   (b) the same runs as a campaign on the local Dask cluster (--workers processes, Parquet per
       chunk): target within 10 % of (a) per worker;
   (c) the exact path alone: the same campaign without time-varying F (every run on the exact
-      path), direct and on the cluster: target >= 100,000 runs per minute;
+      path): the simulator without scoring (one controller, one batch), the campaign direct and
+      on the cluster: target >= 100,000 runs per minute;
   (d) the 6-DOF: the campaign on the nonlinear plant (RK4), --sixdof-samples samples.
 
     .venv/bin/python bench/campaign_bench.py [--samples 2000] [--workers 2] [--sixdof-samples 40]
@@ -28,11 +29,44 @@ from pftc_ros import campaign as cp  # noqa: E402
 
 
 def direct(c):
-    """The chunks in this process: (runs, seconds)."""
+    """The chunks in this process: (runs, wall seconds, CPU seconds)."""
     ctx = cp.make_context(c, load_linear_model(c.model_path))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     runs = sum(len(cp.run_chunk(t, ctx)) for t in cp.plan(c))
-    return runs, time.perf_counter() - t0
+    return runs, time.perf_counter() - t0, time.process_time() - c0
+
+
+class Null:
+    """An observer that keeps nothing: the simulator alone."""
+
+    def start(self, *args):
+        pass
+
+    def sample(self, k, s):
+        pass
+
+    def stopped(self, *args):
+        pass
+
+
+def simulator_alone(c):
+    """The exact path without scoring: every sample of one controller as one batch."""
+    from threadpoolctl import threadpool_limits
+    from pftc_ros.simulate import Run, run_batch
+    ctx = cp.make_context(c, load_linear_model(c.model_path))
+    claim = ctx.claims[0]
+    draws = [cp.draw_sample(c, i, ctx.sets) for i in range(c.samples)]
+    runs = []
+    for d in draws:
+        scen = cp._parse(c, d)
+        runs.append(Run(str(d.index), scen, claim.K,
+                        scen.realisations[0] if scen.realisations else None))
+    runs.sort(key=lambda r: r.realisation.name if r.realisation else '')
+    t0, c0 = time.perf_counter(), time.process_time()
+    with threadpool_limits(limits=1, user_api='blas'):
+        method = run_batch(ctx.plants['linear'], runs, Null(), method='exact')
+    assert method == 'exact'
+    return len(runs), time.perf_counter() - t0, time.process_time() - c0
 
 
 def on_cluster(c, workers):
@@ -41,7 +75,8 @@ def on_cluster(c, workers):
     return stats['ran'], stats['wall_s']
 
 
-def line(label, runs, seconds, extra=''):
+def line(label, runs, seconds, cpu=None):
+    extra = '' if cpu is None else f' (CPU {cpu:.1f} s: {runs / cpu * 60:,.0f} runs per CPU-minute)'
     print(f'{label}: {runs} runs in {seconds:.1f} s = {runs / seconds * 60:,.0f} runs/min{extra}',
           flush=True)
     return runs / seconds * 60
@@ -49,7 +84,8 @@ def line(label, runs, seconds, extra=''):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--config', type=Path, default=ROOT / 'config' / 'campaigns' / 'faults.yaml')
+    parser.add_argument('--config', type=Path,
+                        default=ROOT / 'config' / 'campaigns' / 'faults.yaml')
     parser.add_argument('--samples', type=int, default=2000)
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--sixdof-samples', type=int, default=40)
@@ -65,6 +101,8 @@ def main():
 
     kind = cp.Spec('choice', ('none', 'constant'), (2, 1))
     exact = cp._replace(c, uncertainty=dict(c.uncertainty, kind=kind))
+    line('(c) exact path only, simulator alone (no scoring), one batch, one process',
+         *simulator_alone(exact))
     line('(c) exact path only, direct, one process', *direct(exact))
     line(f'(c) exact path only, local cluster of {args.workers}',
          *on_cluster(exact, args.workers))
