@@ -117,20 +117,32 @@ def _figures(df, fig_dir: Path) -> list:
     out.append(fig_dir / 'survival_matrix.png')
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 3.8))
-    for c in ctls:
+    ratio_all = df['peak_ratio'].to_numpy(dtype=float)
+    ratio_all = ratio_all[np.isfinite(ratio_all) & (ratio_all > 0)]
+    bins = np.geomspace(max(ratio_all.min(), 1e-3), max(ratio_all.max(), 1.01), 60) \
+        if ratio_all.size else 10
+    for i, c in enumerate(ctls):
         g = df[df.controller == c]
         times = np.concatenate([np.asarray(r, dtype=float) for r in g['return_times']] or [[]])
         times = times[np.isfinite(times)]
         axes[0].hist(times, bins=50, histtype='step', label=c)
-        ratio = g['peak_ratio'].to_numpy(dtype=float)
-        axes[1].hist(ratio[np.isfinite(ratio)], bins=60, histtype='step', label=c)
+        colour = f'C{i}'
+        for covered, style in ((False, '-'), (True, '--')):
+            ratio = g.loc[g.covered == covered, 'peak_ratio'].to_numpy(dtype=float)
+            ratio = ratio[np.isfinite(ratio)]
+            if ratio.size:
+                axes[1].hist(ratio, bins=bins, histtype='step', color=colour, ls=style,
+                             label=f'{c}{" (covered)" if covered else ""}')
     axes[0].set_xlabel('returning time after a fault (s)')
     axes[0].set_ylabel('faults')
     axes[1].axvline(1.0, color='k', lw=0.8)
-    axes[1].set_xlabel('peak ||z_a|| / (gamma peak ||y_r||): <= 1 is within the bound')
+    axes[1].set_xscale('log')
+    axes[1].set_xlabel('peak ||z_a|| / (gamma peak ||y_r||); dashed: covered runs, which must '
+                       'stay <= 1', fontsize=8)
     axes[1].set_ylabel('runs')
+    axes[0].legend(fontsize=7)
+    axes[1].legend(fontsize=6, ncol=2)
     for a in axes:
-        a.legend(fontsize=7)
         a.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(fig_dir / 'distributions.png', dpi=100)
