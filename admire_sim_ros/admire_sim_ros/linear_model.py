@@ -240,12 +240,20 @@ class LinearAircraft:
         return A + DF @ self._E1, B + DF @ self._E2
 
     def derivative(self, x, u, F=None):
-        dx = x @ self.model.A.T + u @ self.model.B.T
+        if not hasattr(self, '_T'):
+            # contiguous transposes: numpy's product with a transposed view is ~4x slower here
+            self._T = tuple(np.ascontiguousarray(M.T) for M in (self.model.A, self.model.B)) + \
+                (() if self.uncertainty is None else
+                 tuple(np.ascontiguousarray(M.T) for M in (self._E1, self._E2, self._D)))
+        dx = x @ self._T[0]
+        dx += u @ self._T[1]
         if F is not None:
             if self.uncertainty is None:
                 raise ValueError('an uncertainty realisation F was given but the plant has none')
-            w = x @ self._E1.T + u @ self._E2.T                 # (N, p)
-            dx = dx + np.einsum('ij,nj->ni', self._D, np.einsum('njk,nk->nj', F, w))
+            E1_T, E2_T, D_T = self._T[2:]
+            w = x @ E1_T
+            w += u @ E2_T                                        # (N, p)
+            dx += np.einsum('njk,nk->nj', F, w) @ D_T
         return dx
 
     def measure(self, x):
