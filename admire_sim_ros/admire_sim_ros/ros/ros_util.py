@@ -20,7 +20,7 @@ import sys
 
 import numpy as np
 
-from .linear_model import INPUT_NAMES, STATE_NAMES
+from ..linear_model import INPUT_NAMES, STATE_NAMES
 
 SURFACE_JOINTS = tuple(n.lower() for n in INPUT_NAMES)    # rc, lc, roe, rie, lie, loe
 
@@ -32,7 +32,9 @@ class ParameterError(ValueError):
 def declare(node, name, default, description, *, low=None, high=None, choices=None,
             read_only=True):
     """Declare a parameter with a descriptor (description, range) and return its value, checked:
-    a value outside [low, high] or not among `choices` raises ParameterError naming it."""
+    a value outside [low, high] or not among `choices` raises ParameterError naming it. A
+    parameter whose default is a project file (`config/...`) is resolved through the share
+    folders when the path given does not exist from the working folder."""
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
     desc = ParameterDescriptor(description=description, read_only=read_only)
     # a float parameter also takes an integer (`-p duration:=12`); it is converted below
@@ -58,6 +60,10 @@ def declare(node, name, default, description, *, low=None, high=None, choices=No
         raise ParameterError(f'parameter {name!r} = {value} outside [{low}, {high}]')
     if choices and value not in choices:
         raise ParameterError(f'parameter {name!r} = {value!r}; accepted: {", ".join(choices)}')
+    if isinstance(default, str) and default.startswith('config/'):
+        # one of the project's files: found from any folder (admire_sim_ros.ros.share)
+        from .share import resolve
+        value = resolve(value)
     return value
 
 
@@ -67,7 +73,7 @@ def declare_key(node):
     allow_unauthenticated. Returns the key, or None when key_file is '' and
     allow_unauthenticated is true; no key file and no such permission raises ParameterError,
     so that no node runs without authentication by accident."""
-    from .fault_auth import KeyFileError, load_key
+    from ..fault_auth import KeyFileError, load_key
     key_file = declare(node, 'key_file', '', "the run's fault key file (mode 0600; launch.sh "
                        "writes log/launch/<run>/fault.key); '' for none")
     allow = declare(node, 'allow_unauthenticated', False, "with no key_file: run without "
@@ -177,7 +183,7 @@ def fault_list_msg(faults: dict, t: float, out=None, key=None, topic='', sequenc
     msg.sequence = sequence
     msg.tag = ''
     if key is not None:
-        from .fault_auth import fault_list_bytes, tag
+        from ..fault_auth import fault_list_bytes, tag
         msg.tag = tag(key, fault_list_bytes(topic, msg))
     return msg
 
@@ -189,7 +195,7 @@ def faults_from_fault_list(msg, limit: float) -> dict:
     field (e.g. 'entries[3].start')."""
     from dataclasses import replace
 
-    from .actuators import (MAX_FAULT_TIME, MAX_FAULTS, MIN_FAULT_DURATION, PERMANENT,
+    from ..actuators import (MAX_FAULT_TIME, MAX_FAULTS, MIN_FAULT_DURATION, PERMANENT,
                             FaultSpecError, check_conflicts, validate_fault)
     n = len(msg.ids)
     if n > MAX_FAULTS:

@@ -23,16 +23,16 @@ import numpy as np
 from rclpy.node import Node
 
 from admire_sim_ros.linear_model import ModelError, load_linear_model
-from admire_sim_ros.ros_util import (ParameterError, PeersReady, aero_state_array, declare,
+from admire_sim_ros.ros.ros_util import (ParameterError, PeersReady, aero_state_array, declare,
                                      flight_qos, from_time, joint_state, period_index, run,
                                      set_time)
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
-from .control_law import ControlLaw
+from ..control_law import ControlLaw
 from admire_sim_ros.flight_envelope import load_flight_grid
-from admire_sim_ros.ros_util import latched_qos
+from admire_sim_ros.ros.ros_util import latched_qos
 
-from .gains import SCHEDULE_FORMAT, GainsFileError, load_gain_schedule, load_gains
+from ..gains import SCHEDULE_FORMAT, GainsFileError, load_gain_schedule, load_gains
 
 
 class ControllerNode(Node):
@@ -74,7 +74,10 @@ class ControllerNode(Node):
                 self.gains = self.schedule
                 K0 = self.schedule.gain_at(dp['mach'], dp['altitude_m'])
             else:
-                self.gains = load_gains(gains_file, load_linear_model(model_file))
+                # a gain designed over the flight grid has its proof checked at every grid
+                # point when the grid is at hand, else at its design point (logged below)
+                grid = load_flight_grid(grid_file) if Path(grid_file).is_file() else None
+                self.gains = load_gains(gains_file, load_linear_model(model_file), grid=grid)
                 K0 = self.gains.K
             self.scenario = load_scenario(scenario_file)
         except (GainsFileError, ModelError, ScenarioError) as exc:
@@ -107,8 +110,14 @@ class ControllerNode(Node):
         self.last_cmd = None
         self.last_wall = time.monotonic()
         self.stale = False
+        proof = self.gains.proof
         self.get_logger().info(f'{self.gains.name} ({self.gains.method}, gamma '
-                               f'{self.gains.gamma:.4f}) from {gains_file}')
+                               f'{self.gains.gamma:.4f}) from {gains_file}; its LMI proof '
+                               f're-checked at {proof.vertices_checked} vertices (smallest '
+                               f'margin {proof.min_margin:.2e})')
+        if proof.vertices_skipped:
+            self.get_logger().warning(f'{proof.vertices_skipped} vertices of the proof not '
+                                      f'checked: grid_file {grid_file!r} not found')
 
     def on_measurement(self, msg):
         self.last_wall = time.monotonic()
