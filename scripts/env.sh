@@ -13,10 +13,10 @@ export PATH="$PFTC_VENV/bin:$PATH"
 unset _root
 
 # with_design_configs ARGS...: prints nothing; sets PFTC_ARGS to ARGS, plus every
-# config/design/*.yaml when ARGS name no .yaml file (so options alone keep the default set).
+# config/design/*.yaml and the 6-DOF PFTCs (config/design/sixdof/) when ARGS name no .yaml file (so options alone keep the default set).
 with_design_configs() {
   PFTC_ARGS=("$@")
   local a
   for a in "$@"; do case "$a" in *.yaml|*.yml) return 0 ;; esac; done
-  PFTC_ARGS+=(config/design/*.yaml)
+  PFTC_ARGS+=(config/design/*.yaml config/design/sixdof/theorem1.yaml config/design/sixdof/theorem2.yaml)
 }

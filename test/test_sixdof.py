@@ -53,9 +53,10 @@ def test_batched_derivative_equals_single_calls(sixdof, trim):
     X[:, 8] = np.radians(rng.uniform(-60, 60, 50))
     U = np.repeat(trim.u[None], 50, axis=0)
     U[:, :7] += np.radians(rng.uniform(-15, 15, (50, 7)))
-    batch = sixdof.derivative(X, U)
+    batch = sixdof.derivative_euler(X, U)
     for j in range(0, 50, 7):
-        np.testing.assert_allclose(sixdof.derivative(X[j], U[j]), batch[j], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(sixdof.derivative_euler(X[j], U[j]), batch[j], rtol=1e-12,
+                                   atol=1e-12)
 
 
 def test_static_coefficients_are_continuous_and_hit_the_nodes(sixdof):
@@ -86,7 +87,7 @@ def test_outside_the_data_it_raises_never_extrapolates(sixdof, trim, change, mes
     for i, v in change.items():
         x[i] = v
     with pytest.raises(OutOfDomain, match=message):
-        sixdof.derivative(x, trim.u)
+        sixdof.derivative_euler(x, trim.u)
 
 
 def test_closed_loop_on_the_6dof_uses_the_same_simulator(sixdof, trim, config_dir, admire):
@@ -96,7 +97,7 @@ def test_closed_loop_on_the_6dof_uses_the_same_simulator(sixdof, trim, config_di
     K = load_gains(config_dir / 'gains' / 'pftc_theorem1.json', admire).K
     nl = simulate(SixDofAircraft(sixdof, trim), [Run('6dof', s1, K)])[0]
     li = simulate(LinearAircraft(admire), [Run('lin', s1, K)])[0]
-    assert nl.diverged is None and nl.x.shape == (1201, 12) and nl.y.shape == (1201, 5)
+    assert nl.diverged is None and nl.x.shape == (1201, 13) and nl.y.shape == (1201, 5)
     k = int(5.0 / s1.period)
     assert np.max(np.abs(nl.y[:k, 0] - li.y[:k, 0])) < math.radians(0.3)
     m = run_metrics(nl)

@@ -170,6 +170,54 @@ def load_linear_model(path) -> LinearModel:
     return model
 
 
+#: Design models linearised from the 6-DOF (admire-linearise --design-model): their own sizes,
+#: names from this table (and the six surfaces as inputs), SI units.
+DESIGN_MODEL_FORMAT = 'pftc-design-model/1'
+DESIGN_STATE_UNITS = {'alpha': 'rad', 'beta': 'rad', 'p': 'rad/s', 'q': 'rad/s', 'r': 'rad/s',
+                      'phi': 'rad', 'theta': 'rad', 'V': 'm/s'}
+
+
+def load_model(path) -> LinearModel:
+    """A model file: the 5-state ADMIRE (load_linear_model) or a design model (format
+    pftc-design-model/1: states named from DESIGN_STATE_UNITS, the six surfaces as inputs,
+    outputs a selection of the states)."""
+    path = Path(path)
+    data = read_document(path, ModelError, 'model file')
+    if not isinstance(data, dict) or data.get('format') != DESIGN_MODEL_FORMAT:
+        return load_linear_model(path)
+    missing = [k for k in ('A', 'B', 'C', 'state', 'input', 'output') if k not in data]
+    if missing:
+        raise ModelError(f'{path}: missing field(s) {missing}')
+
+    def names(label, entries, units):
+        if not isinstance(entries, list) or not entries:
+            raise ModelError(f'{path}: "{label}" must be a list of "name [unit]" entries')
+        out = []
+        for entry in entries:
+            match = _NAME_UNIT.match(str(entry))
+            if not match or match.group(1) not in units or match.group(2) != units[match.group(1)]:
+                raise ModelError(f'{path}: "{label}" entry {entry!r} should be one of '
+                                 f'{[f"{k} [{v}]" for k, v in units.items()]}')
+            out.append(match.group(1))
+        return tuple(out)
+
+    states = names('state', data['state'], DESIGN_STATE_UNITS)
+    inputs = names('input', data['input'], dict(zip(INPUT_NAMES, INPUT_UNITS)))
+    outputs = names('output', data['output'], {k: DESIGN_STATE_UNITS[k] for k in states})
+    if inputs != INPUT_NAMES:
+        raise ModelError(f'{path}: inputs must be {list(INPUT_NAMES)}, got {list(inputs)}')
+    try:
+        model = LinearModel(A=data['A'], B=data['B'], C=data['C'], state_names=states,
+                            input_names=inputs, output_names=outputs,
+                            trim=dict(data.get('trim', {})), source=str(data.get('provenance', '')))
+    except ModelError as exc:
+        raise ModelError(f'{path}: {exc}') from None
+    selection = np.array([[1.0 if s == o else 0.0 for s in states] for o in outputs])
+    if not np.array_equal(model.C, selection):
+        raise ModelError(f'{path}: C must select the outputs {list(outputs)} from the states')
+    return model
+
+
 @dataclass(frozen=True)
 class Uncertainty:
     """Norm-bounded uncertainty [dA, dB] = D F [E1, E2] with ||F|| <= 1."""

@@ -2,12 +2,15 @@
 
     admire-linearise [--schedule config/admire/aero_schedule.json]
                      [--compare config/admire/admire_linear.json]
+                     [--design-model OUT.json]
 
 Trim: straight and level at the schedule's speed and altitude, throttle held at the FCS table
 value, canards and elevons on the FCS pitch selector line, alpha and the selector variable
 minimising ADMIRE's trim cost (see SixDofAdmire.trim). Linearisation: one-sided differences,
 state steps 1e-3, surface steps 0.1 rad, then the 5-state block. With --compare, the largest
-differences from that file's A and B are printed too.
+differences from that file's A and B are printed too. With --design-model, the 6-DOF PFTC's
+design model ([alpha, beta, p, q, r, phi], tracked outputs alpha and phi; format
+pftc-design-model/1) is written to OUT.json.
 """
 from __future__ import annotations
 
@@ -20,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from .linear_model import INPUT_NAMES, STATE_NAMES
-from .sixdof import SixDofAdmire, reduced
+from .linear_model import DESIGN_MODEL_FORMAT, DESIGN_STATE_UNITS
+from .sixdof import SixDofAdmire, design_model, reduced
 
 
 def _matrix(name, M, rows, cols):
@@ -34,6 +38,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='admire-linearise', description=__doc__.splitlines()[0])
     parser.add_argument('--schedule', type=Path, default=Path('config/admire/aero_schedule.json'))
     parser.add_argument('--compare', type=Path, help='a model JSON with A and B to compare with')
+    parser.add_argument('--design-model', type=Path,
+                        help="write the 6-DOF PFTC's design model to this JSON file")
     args = parser.parse_args(argv)
     try:
         model = SixDofAdmire(args.schedule)
@@ -55,7 +61,25 @@ def main(argv=None) -> int:
         print(f'largest difference from {args.compare}: A {dA.max():.3g} at '
               f'{tuple(int(i) for i in np.unravel_index(dA.argmax(), dA.shape))}, B {dB.max():.3g} at '
               f"{tuple(int(i) for i in np.unravel_index(dB.argmax(), dB.shape))}")
+    if args.design_model:
+        write_design_model(args.design_model, design_model(model, trim), args.schedule)
+        print(f'design model written to {args.design_model}')
     return 0
+
+
+def write_design_model(path: Path, m, schedule: Path):
+    doc = {'format': DESIGN_MODEL_FORMAT,
+           'provenance': f'admire-linearise --design-model from {schedule.name}: the 6-DOF '
+                         f'trimmed straight and level (SixDofAdmire.trim), one-sided differences '
+                         f'(state steps 1e-3, surface steps 0.1 rad) in Euler coordinates, the '
+                         f'block over the states below and the six surfaces',
+           'trim': m.trim,
+           'state': [f'{s} [{DESIGN_STATE_UNITS[s]}]' for s in m.state_names],
+           'input': [f'{n} [rad]' for n in m.input_names],
+           'output': [f'{o} [{DESIGN_STATE_UNITS[o]}]' for o in m.output_names],
+           'A': m.A.tolist(), 'B': m.B.tolist(), 'C': m.C.tolist()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(doc, indent=1) + '\n')
 
 
 if __name__ == '__main__':

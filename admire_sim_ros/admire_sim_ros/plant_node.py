@@ -125,7 +125,10 @@ class PlantNode(Node):
             set_time(self.clock_msg.clock, t)
             self.pub_clock.publish(self.clock_msg)
         y = self.plant.measure(self.x)[0]
-        full = self.x[0] if self.kind == 'sixdof' else None
+        full = None
+        if self.kind == 'sixdof':
+            from .sixdof import to_euler_state
+            full = to_euler_state(self.x)[0]
         self.pub_state.publish(aero_state_msg(y, self.plant.alpha_trim, t, full, self.state_msg))
         self.last_publish = time.monotonic()
 

@@ -2,7 +2,12 @@
 
 State (SI, radians; REP 103 body axes x forward, y right, z down; NED position):
 
-    x = [V, alpha, beta, p, q, r, psi, theta, phi, x_N, y_E, z_D]      (z_D = -altitude)
+    x = [V, alpha, beta, p, q, r, q0, q1, q2, q3, x_N, y_E, z_D]      (z_D = -altitude)
+
+[q0, q1, q2, q3] is the attitude as a unit quaternion (scalar first, body to NED), integrated
+as such, so that any attitude is flown (a loop through the vertical too); Euler angles
+(euler_angles) are for output only. Trim and linearisation use the same equations in Euler
+coordinates [V, alpha, beta, p, q, r, psi, theta, phi, x_N, y_E, z_D] (derivative_euler).
 
 Inputs (absolute): u = [RC, LC, ROE, RIE, LIE, LOE, rudder, throttle] (rad; throttle 0..1).
 
@@ -35,7 +40,10 @@ import scipy.optimize
 
 from .linear_model import ALPHA_RANGE, BETA_LIMIT, RATE_LIMIT
 
-STATE_NAMES = ('V', 'alpha', 'beta', 'p', 'q', 'r', 'psi', 'theta', 'phi', 'x_N', 'y_E', 'z_D')
+STATE_NAMES = ('V', 'alpha', 'beta', 'p', 'q', 'r', 'q0', 'q1', 'q2', 'q3', 'x_N', 'y_E', 'z_D')
+EULER_STATE_NAMES = ('V', 'alpha', 'beta', 'p', 'q', 'r', 'psi', 'theta', 'phi', 'x_N', 'y_E', 'z_D')
+Z_D = 12                            # index of z_D in the quaternion state
+QUATERNION_GAIN = 1.0               # 1/s: the pull of the attitude quaternion's norm to 1
 INPUT_NAMES = ('RC', 'LC', 'ROE', 'RIE', 'LIE', 'LOE', 'rudder', 'throttle')
 COEFFS = ('CX', 'CY', 'CZ', 'Cl', 'Cm', 'Cn')
 _SURFACE_KEYS = ('drc', 'dlc', 'droe', 'drie', 'dlie', 'dloe', 'dr')
@@ -84,7 +92,7 @@ class _Static:
 class Trim:
     """A trimmed flight condition: state x (12,) and absolute inputs u (8,)."""
 
-    x: np.ndarray
+    x: np.ndarray          # Euler coordinates (12); to_quaternion_state(x) for the simulation
     u: np.ndarray
     cost: float
     xdot: np.ndarray
@@ -155,7 +163,7 @@ class SixDofAdmire:
                   & (x[:, 1] >= ALPHA_RANGE[0]) & (x[:, 1] <= ALPHA_RANGE[1])
                   & (np.abs(x[:, 2]) <= BETA_LIMIT)
                   & np.all(np.abs(x[:, 3:6]) <= RATE_LIMIT, axis=1)
-                  & (-x[:, 11] >= ALTITUDE_RANGE[0]) & (-x[:, 11] <= ALTITUDE_RANGE[1]))
+                  & (-x[:, Z_D] >= ALTITUDE_RANGE[0]) & (-x[:, Z_D] <= ALTITUDE_RANGE[1]))
         return ~ok
 
     def domain_reason(self, x_row) -> str:
@@ -167,28 +175,68 @@ class SixDofAdmire:
             return f'alpha {math.degrees(x_row[1]):.1f} deg outside -4 ... 20 deg'
         if abs(x_row[2]) > BETA_LIMIT:
             return f'beta {math.degrees(x_row[2]):.1f} deg beyond +-20 deg'
-        if not ALTITUDE_RANGE[0] <= -x_row[11] <= ALTITUDE_RANGE[1]:
-            return f'altitude {-x_row[11]:.0f} m outside the ISA troposphere 0 ... 11000 m'
+        if not ALTITUDE_RANGE[0] <= -x_row[Z_D] <= ALTITUDE_RANGE[1]:
+            return f'altitude {-x_row[Z_D]:.0f} m outside the ISA troposphere 0 ... 11000 m'
         i = int(np.argmax(np.abs(x_row[3:6])))
         return f'{STATE_NAMES[3 + i]} {x_row[3 + i]:.2f} rad/s beyond +-{RATE_LIMIT} rad/s'
 
     def derivative(self, x, u, check=True):
-        """x_dot for states x (N, 12) or (12,) and absolute inputs u (N, 8) or (8,)."""
+        """x_dot for quaternion states x (N, 13) or (13,) and absolute inputs u (N, 8) or (8,).
+
+        The attitude quaternion [q0, q1, q2, q3] (scalar first, body to NED) obeys
+        q' = 1/2 q (x) [0, p, q, r] + k (1 - |q|^2) q; the last term (k = QUATERNION_GAIN)
+        pulls the norm back to 1 against integration drift and vanishes on the unit sphere."""
         single = np.ndim(x) == 1
         x, u = np.atleast_2d(np.asarray(x, dtype=float)), np.atleast_2d(np.asarray(u, dtype=float))
         if check:
-            bad = self.outside_domain(x)
-            if np.any(bad):
-                j = int(np.flatnonzero(bad)[0])
-                raise OutOfDomain(f'6-DOF state {j} outside the model domain: '
-                                  f'{self.domain_reason(x[j])} (data cover alpha -4 ... 20 deg)')
-        V, alpha, beta, p, q, r, psi, theta, phi = (x[:, i] for i in range(9))
-        # a run leaving the domain is stopped by the caller; intermediate RK stages may overflow
+            self._check(x)
         with np.errstate(invalid='ignore', over='ignore'):
-            return self._derivative(x, u, V, alpha, beta, p, q, r, psi, theta, phi, single)
+            e0, e1, e2, e3 = (x[:, i] for i in range(6, 10))
+            R = _dcm(e0, e1, e2, e3)
+            rates, vel = self._rigid_body(x, u, R[:, 2, 0], R[:, 2, 1], R[:, 2, 2], x[:, Z_D])
+            p, q, r = x[:, 3], x[:, 4], x[:, 5]
+            k = QUATERNION_GAIN * (1.0 - (e0**2 + e1**2 + e2**2 + e3**2))
+            qdot = np.stack([0.5 * (-e1 * p - e2 * q - e3 * r) + k * e0,
+                             0.5 * (e0 * p + e2 * r - e3 * q) + k * e1,
+                             0.5 * (e0 * q - e1 * r + e3 * p) + k * e2,
+                             0.5 * (e0 * r + e1 * q - e2 * p) + k * e3], axis=1)
+            ned = np.einsum('nij,nj->ni', R, vel)
+            out = np.concatenate([rates, qdot, ned], axis=1)
+        return out[0] if single else out
 
-    def _derivative(self, x, u, V, alpha, beta, p, q, r, psi, theta, phi, single):
-        rho, a = isa(-x[:, 11])
+    def derivative_euler(self, x, u, check=True):
+        """x_dot in Euler coordinates [V, alpha, beta, p, q, r, psi, theta, phi, x_N, y_E, z_D]
+        (12): the same aircraft, for trim and linearisation about level flight (the Euler
+        rates are singular at theta = +-90 deg; the simulation integrates the quaternion)."""
+        single = np.ndim(x) == 1
+        x, u = np.atleast_2d(np.asarray(x, dtype=float)), np.atleast_2d(np.asarray(u, dtype=float))
+        if check:
+            self._check(to_quaternion_state(x))
+        with np.errstate(invalid='ignore', over='ignore'):
+            psi, theta, phi = x[:, 6], x[:, 7], x[:, 8]
+            st, ct, sp, cp = np.sin(theta), np.cos(theta), np.sin(phi), np.cos(phi)
+            rates, vel = self._rigid_body(x, u, -st, ct * sp, ct * cp, x[:, 11])
+            p, q, r = x[:, 3], x[:, 4], x[:, 5]
+            euler = np.stack([(q * sp + r * cp) / ct, q * cp - r * sp,
+                              p + np.tan(theta) * (q * sp + r * cp)], axis=1)
+            R = _dcm(*euler_to_quaternion(psi, theta, phi).T)
+            ned = np.einsum('nij,nj->ni', R, vel)
+            out = np.concatenate([rates, euler, ned], axis=1)
+        return out[0] if single else out
+
+    def _check(self, x):
+        bad = self.outside_domain(x)
+        if np.any(bad):
+            j = int(np.flatnonzero(bad)[0])
+            raise OutOfDomain(f'6-DOF state {j} outside the model domain: '
+                              f'{self.domain_reason(x[j])} (data cover alpha -4 ... 20 deg)')
+
+    def _rigid_body(self, x, u, gx, gy, gz, z_down):
+        """[V, alpha, beta, p, q, r] derivatives and the body velocity [u, v, w] (N, 3), with
+        (gx, gy, gz) the body-axis components of the unit downward vector (the gravity
+        direction: -sin theta, sin phi cos theta, cos phi cos theta in Euler angles)."""
+        V, alpha, beta, p, q, r = (x[:, i] for i in range(6))
+        rho, a = isa(-z_down)
         qbar = 0.5 * rho * V**2
         C = self.coefficients(V, alpha, beta, p, q, r, u[:, :7])
         Xa, Ya, Za = (qbar * self.S * C[:, i] for i in range(3))
@@ -200,10 +248,9 @@ class SixDofAdmire:
         M = qbar * self.S * self.c * C[:, 4] + self.z_ref * Xa + self.z_eng * T
         N = qbar * self.S * self.b * C[:, 5]
         g, m = self.g, self.m
-        st, ct, sp, cp = np.sin(theta), np.cos(theta), np.sin(phi), np.cos(phi)
-        u_dot = r * vv - q * ww - g * st + (Xa + T) / m
-        v_dot = p * ww - r * uu + g * ct * sp + Ya / m
-        w_dot = q * uu - p * vv + g * ct * cp + Za / m
+        u_dot = r * vv - q * ww + g * gx + (Xa + T) / m
+        v_dot = p * ww - r * uu + g * gy + Ya / m
+        w_dot = q * uu - p * vv + g * gz + Za / m
         V_dot = (uu * u_dot + vv * v_dot + ww * w_dot) / V
         alpha_dot = (uu * w_dot - ww * u_dot) / (uu**2 + ww**2)
         beta_dot = (V * v_dot - vv * V_dot) / (V**2 * cb)
@@ -212,17 +259,8 @@ class SixDofAdmire:
         p_dot = (((Iy - Iz) * Iz - Ixz**2) * q * r + (Ix - Iy + Iz) * Ixz * p * q + Iz * L + Ixz * N) / G
         q_dot = ((Iz - Ix) * p * r - Ixz * (p**2 - r**2) + M) / Iy
         r_dot = ((Ix * (Ix - Iy) + Ixz**2) * p * q - (Ix - Iy + Iz) * Ixz * q * r + Ixz * L + Ix * N) / G
-        psi_dot = (q * sp + r * cp) / ct
-        theta_dot = q * cp - r * sp
-        phi_dot = p + np.tan(theta) * (q * sp + r * cp)
-        cs, ss = np.cos(psi), np.sin(psi)
-        # body -> NED (yaw-pitch-roll)
-        xN = ct * cs * uu + (sp * st * cs - cp * ss) * vv + (cp * st * cs + sp * ss) * ww
-        yE = ct * ss * uu + (sp * st * ss + cp * cs) * vv + (cp * st * ss - sp * cs) * ww
-        zD = -st * uu + sp * ct * vv + cp * ct * ww
-        out = np.stack([V_dot, alpha_dot, beta_dot, p_dot, q_dot, r_dot, psi_dot, theta_dot,
-                        phi_dot, xN, yE, zD], axis=1)
-        return out[0] if single else out
+        return (np.stack([V_dot, alpha_dot, beta_dot, p_dot, q_dot, r_dot], axis=1),
+                np.stack([uu, vv, ww], axis=1))
 
     # --- trim and linearisation --------------------------------------------------------------
 
@@ -235,7 +273,8 @@ class SixDofAdmire:
                          self.tss_trim if throttle is None else throttle])
 
     def level_state(self, alpha, V=None, h=None):
-        """Straight and level: theta = alpha, wings level, no rates, heading north."""
+        """Straight and level in Euler coordinates (12): theta = alpha, wings level, no rates,
+        heading north."""
         x = np.zeros(12)
         x[0] = self.V_trim if V is None else V
         x[1] = x[7] = alpha
@@ -247,7 +286,7 @@ class SixDofAdmire:
         + 1e-6 Ztot^2 + 10 q^2 + 1e-6 Mtot^2, with Ztot the body-z force (aero + gravity, N) and
         Mtot the pitching moment about the CG (N m); q = 0 in level flight."""
         x, u = self.level_state(alpha), self.selector_inputs(k)
-        xd = self.derivative(x, u)
+        xd = self.derivative_euler(x, u)
         rho, _ = isa(self.h_trim)
         qbar = 0.5 * rho * x[0]**2
         C = self.coefficients(np.array([x[0]]), np.array([alpha]), np.zeros(1), np.zeros(1),
@@ -261,28 +300,29 @@ class SixDofAdmire:
         """Straight and level trim at the schedule's V and altitude, as admire_linear.json was:
         throttle held at the FCS table value, canards and elevons on the FCS pitch selector line,
         alpha and the selector variable k minimising `trim_cost` (Nelder-Mead, from alpha 3 deg,
-        k 0); speed not trimmed (V_dot != 0)."""
+        k 0); speed not trimmed (V_dot != 0). Trim.x is in Euler coordinates (12)."""
         res = scipy.optimize.minimize(lambda z: self.trim_cost(z[0], z[1]),
                                       x0=[math.radians(3.0), 0.0], method='Nelder-Mead',
                                       options={'xatol': 1e-12, 'fatol': 1e-20, 'maxiter': 20000,
                                                'maxfev': 40000})
         alpha, k = res.x
         x, u = self.level_state(alpha), self.selector_inputs(k)
-        return Trim(x=x, u=u, cost=float(res.fun), xdot=self.derivative(x, u))
+        return Trim(x=x, u=u, cost=float(res.fun), xdot=self.derivative_euler(x, u))
 
     def linearise(self, trim: Trim, state_step=1e-3, input_step=0.1):
-        """One-sided Jacobians (12 x 12, 12 x 8) at a trim, ADMIRE's linmod recipe."""
-        f0 = self.derivative(trim.x, trim.u)
+        """One-sided Jacobians (12 x 12, 12 x 8) in Euler coordinates at a trim, ADMIRE's
+        linmod recipe."""
+        f0 = self.derivative_euler(trim.x, trim.u)
         A = np.empty((12, 12))
         B = np.empty((12, 8))
         for i in range(12):
             x = trim.x.copy()
             x[i] += state_step
-            A[:, i] = (self.derivative(x, trim.u) - f0) / state_step
+            A[:, i] = (self.derivative_euler(x, trim.u) - f0) / state_step
         for j in range(8):
             u = trim.u.copy()
             u[j] += input_step
-            B[:, j] = (self.derivative(trim.x, u) - f0) / input_step
+            B[:, j] = (self.derivative_euler(trim.x, u) - f0) / input_step
         return A, B
 
 
@@ -294,22 +334,164 @@ def reduced(A, B):
     return A[np.ix_(REDUCED, REDUCED)], B[np.ix_(REDUCED, range(6))]
 
 
+#: The 6-DOF PFTC's design model (see pftc_ros/sixdof_loop.py): states and tracked outputs.
+DESIGN_STATES = ('alpha', 'beta', 'p', 'q', 'r', 'phi')
+DESIGN_OUTPUTS = ('alpha', 'phi')
+
+
+def design_model(model: SixDofAdmire, trim: Trim, states=DESIGN_STATES, outputs=DESIGN_OUTPUTS):
+    """The linearisation's block over `states` (names of EULER_STATE_NAMES) and the six
+    surfaces, with C selecting `outputs`: a LinearModel for the LMI design."""
+    from .linear_model import INPUT_NAMES, LinearModel
+    A, B = model.linearise(trim)
+    bad = [s for s in states if s not in EULER_STATE_NAMES] + [o for o in outputs if o not in states]
+    if bad:
+        raise ValueError(f'design model: unknown state(s) or output(s) not among the states: {bad}')
+    idx = [EULER_STATE_NAMES.index(s) for s in states]
+    C = np.array([[1.0 if s == o else 0.0 for s in states] for o in outputs])
+    return LinearModel(A=A[np.ix_(idx, idx)], B=B[np.ix_(idx, range(6))], C=C,
+                       state_names=tuple(states), input_names=INPUT_NAMES,
+                       output_names=tuple(outputs),
+                       trim={'alpha_deg': math.degrees(trim.x[1]), 'V_mps': float(trim.x[0]),
+                             'altitude_m': float(-trim.x[11])},
+                       source=f'linearised from the 6-DOF ({model.source[:200]})')
+
+
+# --- attitude ---------------------------------------------------------------------------------
+
+def _dcm(e0, e1, e2, e3):
+    """(N, 3, 3) body-to-NED rotation of unit quaternions (scalar first)."""
+    return np.stack([
+        np.stack([e0**2 + e1**2 - e2**2 - e3**2, 2 * (e1 * e2 - e0 * e3), 2 * (e1 * e3 + e0 * e2)], -1),
+        np.stack([2 * (e1 * e2 + e0 * e3), e0**2 - e1**2 + e2**2 - e3**2, 2 * (e2 * e3 - e0 * e1)], -1),
+        np.stack([2 * (e1 * e3 - e0 * e2), 2 * (e2 * e3 + e0 * e1), e0**2 - e1**2 - e2**2 + e3**2], -1),
+    ], axis=-2)
+
+
+def euler_to_quaternion(psi, theta, phi):
+    """(N, 4) unit quaternions (scalar first) of yaw-pitch-roll Euler angles (rad)."""
+    psi, theta, phi = (np.atleast_1d(np.asarray(v, dtype=float)) / 2 for v in (psi, theta, phi))
+    cy, sy, ct, st, cr, sr = np.cos(psi), np.sin(psi), np.cos(theta), np.sin(theta), np.cos(phi), np.sin(phi)
+    return np.stack([cr * ct * cy + sr * st * sy, sr * ct * cy - cr * st * sy,
+                     cr * st * cy + sr * ct * sy, cr * ct * sy - sr * st * cy], axis=1)
+
+
+def to_quaternion_state(x_euler):
+    """(N, 13) quaternion states of (N, 12) Euler-coordinate states."""
+    x_euler = np.atleast_2d(x_euler)
+    quat = euler_to_quaternion(x_euler[:, 6], x_euler[:, 7], x_euler[:, 8])
+    return np.concatenate([x_euler[:, :6], quat, x_euler[:, 9:12]], axis=1)
+
+
+def euler_angles(x):
+    """(N, 3) [psi, theta, phi] (rad; yaw-pitch-roll) of quaternion states (N, >= 10), for
+    output: phi and psi lose their meaning as theta nears +-90 deg."""
+    x = np.atleast_2d(x)
+    e0, e1, e2, e3 = (x[:, i] for i in range(6, 10))
+    n2 = e0**2 + e1**2 + e2**2 + e3**2
+    psi = np.arctan2(2 * (e1 * e2 + e0 * e3), e0**2 + e1**2 - e2**2 - e3**2)
+    theta = np.arcsin(np.clip(2 * (e0 * e2 - e1 * e3) / n2, -1.0, 1.0))
+    phi = np.arctan2(2 * (e2 * e3 + e0 * e1), e0**2 - e1**2 - e2**2 + e3**2)
+    return np.stack([psi, theta, phi], axis=1)
+
+
+def to_euler_state(x):
+    """(N, 12) Euler-coordinate states [V, alpha, beta, p, q, r, psi, theta, phi, x_N, y_E, z_D]
+    of quaternion states (N, >= 13), for output."""
+    x = np.atleast_2d(x)
+    return np.concatenate([x[:, :6], euler_angles(x), x[:, 10:13]], axis=1)
+
+
+def wing_bank(x):
+    """(N,) the bank of the wing line (rad): asin of the right wing's downward component, signed
+    as a right roll moves it (a roll about the body x axis changes it at the rate p cos theta,
+    upright or inverted).
+
+    In level flight it is the Euler roll angle phi; unlike phi it stays meaningful through a
+    loop: wings kept level in a pull through the vertical keep it at 0 (phi jumps by 180 deg
+    over the top), and nose-vertical it goes to 0 (with the nose vertical every roll attitude
+    has level wings), so a bank hold that uses it asks nothing there."""
+    x = np.atleast_2d(x)
+    e0, e1, e2, e3 = (x[:, i] for i in range(6, 10))
+    n2 = e0**2 + e1**2 + e2**2 + e3**2
+    wing_down = 2 * (e2 * e3 + e0 * e1) / n2            # R[2, 1]: cos theta sin phi
+    belly_down = (e0**2 - e1**2 - e2**2 + e3**2) / n2   # R[2, 2]: cos theta cos phi
+    return np.arcsin(np.clip(np.where(belly_down < 0, -wing_down, wing_down), -1.0, 1.0))
+
+
+def altitude(x):
+    return -np.atleast_2d(x)[:, Z_D]
+
+
+def flight_path_angle(x):
+    """(N,) the climb angle gamma = asin(-z_D' / V) (rad) of quaternion states."""
+    x = np.atleast_2d(x)
+    R = _dcm(*(x[:, i] for i in range(6, 10)))
+    V, a, b = x[:, 0], x[:, 1], x[:, 2]
+    vel = np.stack([V * np.cos(a) * np.cos(b), V * np.sin(b), V * np.sin(a) * np.cos(b)], axis=1)
+    down = np.einsum('nj,nj->n', R[:, 2], vel)
+    return np.arcsin(np.clip(-down / V, -1.0, 1.0))
+
+
+# --- the closed-loop plant ----------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Autothrottle:
+    """Speed hold by the throttle: throttle = tss_trim + k_p (V_ref - V) + k_i xi,
+    xi' = V_ref - V (V_ref the trim speed), the throttle limited to [0, max_throttle]; while
+    the throttle is at a limit and the error would drive it further, xi is held (conditional
+    integration, no wind-up). Gains in 1/(m/s) and 1/m."""
+
+    k_p: float = 0.05
+    k_i: float = 0.01
+    max_throttle: float = 0.78     # the thrust01 table's dry range (tss < 0.78)
+
+    def __post_init__(self):
+        for name in ('k_p', 'k_i', 'max_throttle'):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f'autothrottle {name} must be a finite number >= 0, got {v!r}')
+        if not 0 < self.max_throttle <= 1:
+            raise ValueError(f'autothrottle max_throttle must be in (0, 1], got {self.max_throttle!r}')
+
+
+#: What the 6-DOF plant can report to a controller (see SixDofAircraft.measure).
+MEASURABLE = ('alpha', 'beta', 'p', 'q', 'r', 'phi', 'V')
+
+
 class SixDofAircraft:
     """The 6-DOF as the closed-loop simulator's plant, around a trim.
 
     The simulator's input is the six surface deflections as perturbations from the trim ones
     (what the controller commands and the actuators deliver; l * delta under a fault); the plant
-    adds the trim deflections and holds rudder and throttle at trim. measure() gives
-    [alpha - alpha_trim, beta, p, q, r], what the controller was designed on.
+    adds the trim deflections and holds the rudder at trim. The throttle stays at trim, or, with
+    an Autothrottle, holds the trim speed; its integrator is the state's last entry.
+
+    State (n_states = 13, or 14 with the autothrottle): the model's quaternion state, then xi.
+    measure() gives the `measured` signals as perturbations from trim: by default
+    [alpha - alpha_trim, beta, p, q, r], what the paper's controllers were designed on; 'phi' is
+    the wing-line bank (wing_bank), 'V' the airspeed minus the trim speed.
     """
 
     state_names = STATE_NAMES
 
-    def __init__(self, model: SixDofAdmire, trim: Trim | None = None, uncertainty=None):
+    def __init__(self, model: SixDofAdmire, trim: Trim | None = None, uncertainty=None, *,
+                 autothrottle: Autothrottle | None = None,
+                 measured=('alpha', 'beta', 'p', 'q', 'r')):
         self.model = model
         self.trim = trim or model.trim()
-        self.n_states = 12
+        self.autothrottle = autothrottle
+        self.n_states = len(STATE_NAMES) + (autothrottle is not None)
+        if autothrottle is not None:
+            self.state_names = STATE_NAMES + ('xi_V',)
+        measured = tuple(measured)
+        if measured[:2] != ('alpha', 'beta') or set(measured) - set(MEASURABLE) or \
+                len(set(measured)) != len(measured):
+            raise ValueError(f'measured must start with alpha, beta and list distinct names of '
+                             f'{list(MEASURABLE)}, got {list(measured)}')
+        self.measured = measured
         self.alpha_trim = float(self.trim.x[1])
+        self.V_trim = float(self.trim.x[0])
         self.uncertainty = uncertainty
         if uncertainty is not None:
             self._D = np.asarray(uncertainty.D, dtype=float)
@@ -317,28 +499,59 @@ class SixDofAircraft:
             self._E2 = np.asarray(uncertainty.E2, dtype=float)
 
     def initial_state(self, n: int) -> np.ndarray:
-        return np.repeat(self.trim.x[None], n, axis=0)
+        x = to_quaternion_state(self.trim.x)[0]
+        if self.autothrottle is not None:
+            x = np.append(x, 0.0)
+        return np.repeat(x[None], n, axis=0)
+
+    def throttle(self, x):
+        """(throttle (N,), xi' (N,)): the autothrottle's law, or trim throttle and 0."""
+        tss = self.trim.u[7]
+        if self.autothrottle is None:
+            return np.full(x.shape[0], tss), np.zeros(x.shape[0])
+        at = self.autothrottle
+        e = self.V_trim - x[:, 0]
+        raw = tss + at.k_p * e + at.k_i * x[:, -1]
+        th = np.clip(raw, 0.0, at.max_throttle)
+        held = ((raw > at.max_throttle) & (e > 0)) | ((raw < 0.0) & (e < 0))
+        return th, np.where(held, 0.0, e)
 
     def derivative(self, x, u, F=None):
         """x_dot for perturbation deflections u (N, 6). With an uncertainty and F, the paper's
-        D F (E1 y + E2 u) is added to the derivatives of [alpha, beta, p, q, r], y = measure(x)."""
+        D F (E1 y + E2 u) is added to the derivatives of [alpha, beta, p, q, r] (y those five
+        perturbations)."""
         absolute = np.repeat(self.trim.u[None], x.shape[0], axis=0)
         absolute[:, :6] += u
-        dx = self.model.derivative(x, absolute, check=False)
+        th, xi_dot = self.throttle(x)
+        absolute[:, 7] = th
+        n = len(STATE_NAMES)
+        dx = self.model.derivative(x[:, :n], absolute, check=False)
         if F is not None:
             if self.uncertainty is None:
                 raise ValueError('an uncertainty realisation F was given but the plant has none')
-            w = self.measure(x) @ self._E1.T + u @ self._E2.T
+            y5 = x[:, 1:6].copy()
+            y5[:, 0] -= self.alpha_trim
+            w = y5 @ self._E1.T + u @ self._E2.T
             dx[:, 1:6] += np.einsum('ij,nj->ni', self._D, np.einsum('njk,nk->nj', F, w))
+        if self.autothrottle is not None:
+            dx = np.concatenate([dx, xi_dot[:, None]], axis=1)
         return dx
 
     def measure(self, x):
-        y = x[:, 1:6].copy()
-        y[:, 0] -= self.alpha_trim
-        return y
+        cols = []
+        for name in self.measured:
+            if name == 'alpha':
+                cols.append(x[:, 1] - self.alpha_trim)
+            elif name == 'phi':
+                cols.append(wing_bank(x))
+            elif name == 'V':
+                cols.append(x[:, 0] - self.V_trim)
+            else:
+                cols.append(x[:, STATE_NAMES.index(name)])
+        return np.stack(cols, axis=1)
 
     def outside_domain(self, x):
-        return self.model.outside_domain(x)
+        return self.model.outside_domain(x[:, :len(STATE_NAMES)])
 
     def domain_reason(self, x_row) -> str:
-        return self.model.domain_reason(x_row)
+        return self.model.domain_reason(x_row[:len(STATE_NAMES)])

@@ -41,14 +41,16 @@ def augment(model: LinearModel):
 
 @dataclass(frozen=True)
 class PerformanceWeights:
-    """Diagonal weights of z_a = [W_e int e; W_y y; W_u L u] (dimensionless)."""
+    """Diagonal weights of z_a = [W_e int e; W_y y; W_x x; W_u L u] (dimensionless); W_x, on
+    states that are not tracked outputs (the 6-DOF PFTC's sideslip), is empty by default."""
 
     integral_error: tuple
     outputs: tuple
     deflections: tuple
+    states: tuple = ()
 
     def __post_init__(self):
-        for name in ('integral_error', 'outputs', 'deflections'):
+        for name in ('integral_error', 'outputs', 'deflections', 'states'):
             values = np.asarray(getattr(self, name), dtype=float)
             if values.ndim != 1 or not np.all(np.isfinite(values)) or np.any(values < 0):
                 raise ValueError(f'performance weight "{name}" must be a list of finite values '
@@ -62,7 +64,10 @@ class AugmentedPlant:
     def __init__(self, model: LinearModel, weights: PerformanceWeights,
                  uncertainty: Uncertainty | None = None):
         n, m, h = model.n_states, model.n_inputs, model.n_outputs
-        for name, size in (('integral_error', h), ('outputs', h), ('deflections', m)):
+        sizes = [('integral_error', h), ('outputs', h), ('deflections', m)]
+        if weights.states:
+            sizes.append(('states', n))
+        for name, size in sizes:
             if len(getattr(weights, name)) != size:
                 raise ValueError(f'performance weight "{name}" needs {size} values, '
                                  f'got {len(getattr(weights, name))}')
@@ -79,6 +84,10 @@ class AugmentedPlant:
         for i, w in enumerate(weights.outputs):
             if w > 0:
                 Cz_rows.append(w * np.concatenate([np.zeros(h), model.C[i]]))
+                Dz_rows.append(np.zeros(m))
+        for i, w in enumerate(weights.states):
+            if w > 0:
+                Cz_rows.append(w * np.eye(self.na)[h + i])
                 Dz_rows.append(np.zeros(m))
         for j, w in enumerate(weights.deflections):
             if w > 0:

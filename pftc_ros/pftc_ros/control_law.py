@@ -11,17 +11,86 @@ command returns towards it. It changes only the integrator; the commands, the sa
 and the delivered deflections are all recorded, so saturation is never hidden from the metrics.
 `anti_windup='none'` integrates the error alone. Batched over N aircraft; K may differ per
 aircraft (N, m, n + h) or be shared (m, n + h).
+
+The paper's loop tracks the first h measured signals (e = y_r - x[:h]). A LoopStructure
+generalises that for a design model whose tracked outputs and references differ (the 6-DOF
+PFTC): e = R_e y_r - C x and u = K_e xi + K_x (x - R_x y_r), C the design model's output
+matrix, R_e the references of the integrated outputs, R_x a state set-point per reference;
+the set-point follows the references through a first-order lag of time constant
+setpoint_time (s; 0: none), r_f,k+1 = r_f,k + (T / setpoint_time) (y_r,k - r_f,k), so that a
+reference step does not reach the surfaces as a step through K_x. A set-point reaches its
+reference only as well as the design model predicts; a trim of limited authority corrects it:
+each set-point reference j is scaled by (1 + tau_j), tau_j' = trim_rate (y_r,j - x_j) / y_r,j
+(x_j the state it sets), |tau_j| <= trim_limit, so the trim never asks more than trim_limit
+times the set-point (an integrator bounded by its clamp: where the reference cannot be
+reached, as the sideslip with the elevons out, it stops at the clamp).
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from admire_sim_ros.scenario import ANTI_WINDUP
 
 
+class LoopStructure:
+    """How references and measurements enter u = K x_a (see the module docstring):
+    C (h, n) the integrated outputs, R_e (h, r) their references from the r scenario
+    references, R_x (n, r) the state set-point per reference."""
+
+    def __init__(self, output_matrix, reference_matrix, setpoint_matrix, setpoint_time=0.0,
+                 trim_rate=0.0, trim_limit=0.0):
+        for name, v in (('trim_rate', trim_rate), ('trim_limit', trim_limit)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f'LoopStructure: {name} must be a number >= 0, got {v!r}')
+        self.trim_rate, self.trim_limit = float(trim_rate), float(trim_limit)
+        if not (isinstance(setpoint_time, (int, float)) and math.isfinite(setpoint_time)
+                and setpoint_time >= 0):
+            raise ValueError(f'LoopStructure: setpoint_time must be a number >= 0 s, got '
+                             f'{setpoint_time!r}')
+        self.setpoint_time = float(setpoint_time)
+        self.C = np.array(output_matrix, dtype=float)
+        self.R_e = np.array(reference_matrix, dtype=float)
+        self.R_x = np.array(setpoint_matrix, dtype=float)
+        h, n = self.C.shape
+        if self.R_e.ndim != 2 or self.R_e.shape[0] != h or \
+                self.R_x.shape[-2:] != (n, self.R_e.shape[1]) or self.R_x.ndim not in (2, 3):
+            raise ValueError(f'LoopStructure: C {self.C.shape}, R_e {self.R_e.shape} and R_x '
+                             f'{self.R_x.shape} do not fit together (h x n, h x r, n x r)')
+        for name, M in (('C', self.C), ('R_e', self.R_e), ('R_x', self.R_x)):
+            if not np.all(np.isfinite(M)):
+                raise ValueError(f'LoopStructure: {name} has non-finite entries')
+
+    @property
+    def n_outputs(self) -> int:
+        return self.C.shape[0]
+
+    def key(self) -> tuple:
+        """What runs batched together must share (R_x may differ: see stacked)."""
+        return tuple(M.tobytes() for M in (self.C, self.R_e)) + (
+            self.setpoint_time, self.trim_rate, self.trim_limit)
+
+    @classmethod
+    def stacked(cls, structures) -> 'LoopStructure':
+        """One structure for a batch: the first one's, with every run's R_x (N, n, r)."""
+        s0 = structures[0]
+        if any(s.key() != s0.key() for s in structures):
+            raise ValueError('LoopStructure.stacked: the structures differ beyond R_x')
+        return cls(s0.C, s0.R_e, np.stack([s.R_x for s in structures]), s0.setpoint_time,
+                   s0.trim_rate, s0.trim_limit)
+
+    def setpoint(self, r):
+        """(N, n) state set-points of references r (N, r)."""
+        if self.R_x.ndim == 2:
+            return r @ self.R_x.T
+        return np.einsum('nij,nj->ni', self.R_x, r)
+
+
 class ControlLaw:
     def __init__(self, K, period: float, limit: float, n: int, *, anti_windup='back_calculation',
-                 tracking_time: float = 0.5, n_outputs: int = 2):
+                 tracking_time: float = 0.5, n_outputs: int = 2,
+                 structure: LoopStructure | None = None):
         K = np.asarray(K, dtype=float)
         if K.ndim == 2:
             K = np.broadcast_to(K, (n,) + K.shape)
@@ -31,11 +100,13 @@ class ControlLaw:
             raise ValueError(f'anti_windup must be one of {ANTI_WINDUP}, got {anti_windup!r}')
         if not period > 0 or not tracking_time > 0:
             raise ValueError('period and tracking_time must be > 0 s')
-        self.h = n_outputs
+        self.structure = structure
+        self.h = n_outputs if structure is None else structure.n_outputs
         self.set_gain(K)
         self.period, self.limit = float(period), float(limit)
         self.anti_windup, self.tracking_time = anti_windup, float(tracking_time)
-        self.xi = np.zeros((n, n_outputs))
+        self.xi = np.zeros((n, self.h))
+        self.r_f = None            # the filtered set-point references (structure only)
 
     def set_gain(self, K):
         """Replace K (same shape rules as at construction), keeping the integrator state: a
@@ -55,9 +126,37 @@ class ControlLaw:
 
     def step(self, y_ref, x_meas):
         """One sample: returns (u_cmd (N, m), saturated (N, m) bool) and advances xi."""
-        u = np.einsum('nij,nj->ni', self.K_e, self.xi) + np.einsum('nij,nj->ni', self.K_x, x_meas)
+        st = self.structure
+        if st is None:
+            x_fb = x_meas
+        else:
+            if self.r_f is None or st.setpoint_time == 0:
+                self.r_f = np.zeros_like(y_ref) if st.setpoint_time > 0 else y_ref
+            if st.trim_rate > 0:
+                if getattr(self, 'tau', None) is None:
+                    self.tau = np.zeros_like(y_ref)
+                    R = st.R_x if st.R_x.ndim == 3 else st.R_x[None]
+                    self._sel = np.swapaxes(R != 0, 1, 2).astype(float)   # (N or 1, r, n)
+                    self._has = self._sel.any(axis=2)
+                x_fb = x_meas - st.setpoint(self.r_f * (1.0 + self.tau))
+                ref = y_ref
+                with np.errstate(divide='ignore', invalid='ignore'):
+                    rel = np.where((np.abs(ref) > 1e-9) & self._has,
+                                   (ref - np.einsum('nij,nj->ni', np.broadcast_to(
+                                       self._sel, (ref.shape[0],) + self._sel.shape[1:]),
+                                       x_meas)) / ref, 0.0)
+                self.tau = np.clip(self.tau + self.period * st.trim_rate * rel,
+                                   -st.trim_limit, st.trim_limit)
+            else:
+                x_fb = x_meas - st.setpoint(self.r_f)
+            if st.setpoint_time > 0:
+                self.r_f = self.r_f + min(1.0, self.period / st.setpoint_time) * (y_ref - self.r_f)
+        u = np.einsum('nij,nj->ni', self.K_e, self.xi) + np.einsum('nij,nj->ni', self.K_x, x_fb)
         saturated = np.abs(u) > self.limit
-        e = y_ref - x_meas[:, :self.h]
+        if st is None:
+            e = y_ref - x_meas[:, :self.h]
+        else:
+            e = y_ref @ st.R_e.T - x_meas @ st.C.T
         if self.anti_windup == 'back_calculation':
             excess = np.clip(u, -self.limit, self.limit) - u
             e = e + np.einsum('nij,nj->ni', self.K_e_pinv, excess) / self.tracking_time

@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 from admire_sim_ros.files import read_document
 from admire_sim_ros.flight_envelope import load_flight_grid
-from admire_sim_ros.linear_model import ModelError, load_linear_model
+from admire_sim_ros.linear_model import ModelError, load_model
 
 from .augmented import AugmentedPlant, PerformanceWeights, Uncertainty, augmented_state_names
 from .certificate import certify
@@ -60,7 +60,7 @@ from .lmi import METHODS, DesignError, design
 
 KNOWN_KEYS = {'extends', 'name', 'description', 'method', 'model', 'fault_set',
               'performance_weights', 'lambda', 'margin', 'uncertainty', 'lq_hinf',
-              'certificate', 'output', 'envelope', 'schedule'}
+              'certificate', 'output', 'envelope', 'schedule', 'loop'}
 
 
 class ConfigError(ValueError):
@@ -85,6 +85,9 @@ def load_config(path) -> dict:
     for key in ('model', 'fault_set', 'output'):
         if key in data:
             data[key] = str((path.parent / str(data[key])).resolve())
+    if isinstance(data.get('loop'), dict) and 'aero_schedule' in data['loop']:
+        data['loop'] = dict(data['loop'], aero_schedule=str(
+            (path.parent / str(data['loop']['aero_schedule'])).resolve()))
     for key in ('envelope', 'schedule'):
         if isinstance(data.get(key), dict) and 'grid' in data[key]:
             data[key] = dict(data[key], grid=str((path.parent / str(data[key]['grid'])).resolve()))
@@ -125,14 +128,16 @@ def build(cfg: dict):
     if cfg['method'] not in METHODS:
         raise ConfigError(f'{f}: method {cfg["method"]!r} unknown; accepted: {", ".join(METHODS)}')
     try:
-        model = load_linear_model(cfg['model'])
+        model = load_model(cfg['model'])
         fault_set = load_fault_set(cfg['fault_set'], model)
     except (ModelError, FaultSetError) as exc:
         raise ConfigError(f'{f}: {exc}') from None
     w = cfg['performance_weights']
-    if not isinstance(w, dict) or set(w) != {'integral_error', 'outputs', 'deflections'}:
-        raise ConfigError(f'{f}: performance_weights needs integral_error (2), outputs (2) and '
-                          f'deflections (6), got {w!r}')
+    if not isinstance(w, dict) or not ({'integral_error', 'outputs', 'deflections'} <= set(w)
+                                       <= {'integral_error', 'outputs', 'deflections', 'states'}):
+        raise ConfigError(f'{f}: performance_weights needs integral_error ({model.n_outputs}), '
+                          f'outputs ({model.n_outputs}) and deflections ({model.n_inputs}) '
+                          f'(and optionally states ({model.n_states})), got {w!r}')
     unc = None
     if cfg.get('uncertainty') is not None:
         u = cfg['uncertainty']
@@ -281,9 +286,13 @@ def run_design(cfg: dict, output=None, log=None) -> tuple:
                    hull_samples=int(cert_cfg.get('hull_samples', 200)),
                    uncertainty_samples=int(cert_cfg.get('uncertainty_samples', 20)),
                    seed=int(cert_cfg.get('seed', 0)))
+    loop_cert = _loop_certificate(cfg, model, fault_set, result.K, cert_cfg)
     elapsed = time.perf_counter() - t0
     if not cert['passed']:
         raise DesignError(f'{cfg["name"]}: certificate failed: ' + '; '.join(cert['failures']))
+    if loop_cert is not None and not loop_cert['passed']:
+        raise DesignError(f'{cfg["name"]}: the loop as flown is not certified: '
+                          + '; '.join(loop_cert['failures']))
     names = augmented_state_names(model)
     payload = _clean({
         'format': FORMAT,
@@ -294,8 +303,7 @@ def run_design(cfg: dict, output=None, log=None) -> tuple:
         'K': result.K,
         'K_rows': list(model.input_names),
         'K_columns': list(names),
-        'units': 'u [rad] = K x_a; x_a = [int e_alpha, int e_beta (rad s), alpha, beta (rad), '
-                 'p, q, r (rad/s)]; e = y_r - y; perturbations from trim',
+        'units': _units(model),
         'gamma': result.gamma,
         'lambda': result.lam,
         'mu': result.mu,
@@ -306,6 +314,7 @@ def run_design(cfg: dict, output=None, log=None) -> tuple:
         'model': {'checksum': model.checksum(), 'file': Path(cfg['model']).name,
                   'source': model.source},
         'certificate': cert,
+        **({} if loop_cert is None else {'loop_certificate': loop_cert}),
         'solver': dict(result.solver, lambda_search=[list(entry) for entry in result.search]),
         'versions': _versions(),
         'design_time_s': elapsed,
@@ -316,6 +325,35 @@ def run_design(cfg: dict, output=None, log=None) -> tuple:
     return payload, path
 
 
+
+
+def _loop_certificate(cfg, model, fault_set, K, cert_cfg):
+    """For a 6-DOF design model (pftc_ros.sixdof_loop): the certificate of the loop as flown
+    (autothrottle and set-point included), which needs `loop: {aero_schedule: file}`."""
+    from .sixdof_loop import certify_loop, is_sixdof_design
+    if not is_sixdof_design(model):
+        return None
+    loop = cfg.get('loop')
+    if not isinstance(loop, dict) or set(loop) != {'aero_schedule'}:
+        raise ConfigError(f'{cfg["_file"]}: a 6-DOF design model needs loop: {{aero_schedule: '
+                          f'file}} (the 6-DOF the loop is certified on), got {loop!r}')
+    from admire_sim_ros.sixdof import SixDofAdmire
+    try:
+        sixdof = SixDofAdmire(loop['aero_schedule'])
+    except (OSError, KeyError, ValueError) as exc:
+        raise ConfigError(f'{cfg["_file"]}: loop.aero_schedule: {exc}') from None
+    out = certify_loop(sixdof, sixdof.trim(), model, K, fault_set,
+                       hull_samples=int(cert_cfg.get('hull_samples', 200)),
+                       seed=int(cert_cfg.get('seed', 0)))
+    return out
+
+
+def _units(model) -> str:
+    if model.state_names == ('alpha', 'beta', 'p', 'q', 'r'):
+        return ('u [rad] = K x_a; x_a = [int e_alpha, int e_beta (rad s), alpha, beta (rad), '
+                'p, q, r (rad/s)]; e = y_r - y; perturbations from trim')
+    return (f'u [rad] = K x_a; x_a = [int e of {", ".join(model.output_names)} (rad s), '
+            f'{", ".join(model.state_names)} (rad, rad/s)]; e = y_r - y; perturbations from trim')
 
 
 def _run_envelope_design(cfg: dict, output, log) -> tuple:
@@ -462,6 +500,15 @@ def summary(payload: dict, path) -> str:
                  f'{c["uncertainty_samples"]}; LMIs (extreme eigenvalue, margin '
                  f'{c["margin"]:.0e}): ' + ', '.join(f'{k} {v:.2e}' for k, v in worst.items()))
     lines.append(f'  certificate: {"PASSED" if c["passed"] else "FAILED"}')
+    lc = payload.get('loop_certificate')
+    if lc is not None:
+        lines.append('  loop as flown (6-DOF linearised: V, alpha, beta, p, q, r, phi, autothrottle, '
+                     'integrators): ' + ', '.join(f'{v["name"]} max Re(eig) '
+                                                  f'{v["max_real_eigenvalue"]:.4f}'
+                                                  for v in lc['vertices'])
+                     + f'; hull {lc["hull"]["samples"]} samples, max Re(eig) '
+                       f'{lc["hull"]["max_real_eigenvalue"]:.4f}: '
+                       f'{"PASSED" if lc["passed"] else "FAILED"}')
     return '\n'.join(lines)
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from admire_sim_ros.linear_model import LinearAircraft, load_linear_model
-from admire_sim_ros.sixdof import SixDofAdmire, SixDofAircraft
+from admire_sim_ros.sixdof import SixDofAdmire, SixDofAircraft, altitude, euler_angles
 
 from .gains import GainsFileError, load_gains
 from .metrics import run_metrics, worst
@@ -293,8 +293,9 @@ def _nonlinear_section(runs, nonlinear, out_dir):
             m = cr.metrics
             res = cr.results[0]
             ok = np.isfinite(res.x[:, 0])
-            V, phi, theta = res.x[ok, 0], np.degrees(res.x[ok, 8]), np.degrees(res.x[ok, 7])
-            h = -res.x[ok, 11]
+            e = euler_angles(res.x[ok])
+            V, phi, theta = res.x[ok, 0], np.degrees(e[:, 2]), np.degrees(e[:, 1])
+            h = altitude(res.x[ok])
             status = m.status + (f' at {m.diverged[0]:.2f} s ({m.diverged[1]})' if m.diverged else '')
             lines.append(f'- {CONTROLLERS[k][0]}: after the failure {status}; over the run '
                          f'({res.run.realisation.name if res.run.realisation else "nominal model"}) '
@@ -305,7 +306,8 @@ def _nonlinear_section(runs, nonlinear, out_dir):
         fo, fs = f'{scen}_sixdof_outputs.png', f'{scen}_sixdof_surfaces.png'
         _plot([nonlinear[(scen, k)] for k in keys], f'{scen} (6-DOF)', out_dir / fo, out_dir / fs)
         lines += [f'![{scen} 6-DOF outputs]({fo})', '', f'![{scen} 6-DOF surfaces]({fs})', '']
-    worst_phi = max(np.nanmax(np.abs(np.degrees(nonlinear[(sc, k)].results[0].x[:, 8])))
+    worst_phi = max(np.nanmax(np.abs(np.degrees(
+        euler_angles(nonlinear[(sc, k)].results[0].x)[:, 2])))
                     for sc, ks in SCENARIOS.items() for k in ks if k.startswith('pftc'))
     lines += ['What differs and why: the controllers were designed on the 5-state model, which '
               'freezes airspeed and attitude, and the 6-DOF has nothing else that holds them. '

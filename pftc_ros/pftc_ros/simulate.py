@@ -26,7 +26,7 @@ from admire_sim_ros.actuators import FaultSchedule, FaultState, actuator_stages
 from admire_sim_ros.linear_model import plant_rk4
 from admire_sim_ros.sensors import Sensors
 
-from .control_law import ControlLaw
+from .control_law import ControlLaw, LoopStructure
 from admire_sim_ros.scenario import FRealisation, Scenario
 
 
@@ -39,14 +39,16 @@ class Run:
     K: np.ndarray
     realisation: FRealisation | None = None
     labels: dict = field(default_factory=dict)     # free-form: controller, scenario, ...
+    structure: LoopStructure | None = None         # None: the paper's loop (track x[:2])
 
 
 @dataclass
 class Result:
     """Recorded signals of one run, at every control sample t_k = k T, k = 0..n_steps.
 
-    x (n+1, n_states) true plant state; y (n+1, 5) its [alpha, beta, p, q, r] as the controller
-    sees them without sensor errors (perturbations from trim; equal to x for the linear plant);
+    x (n+1, n_states) true plant state; y (n+1, n_measured) what the controller measures
+    without sensor errors, [alpha, beta, p, q, r] (perturbations from trim; equal to x for the
+    linear plant) and, for the 6-DOF PFTC, the bank after them;
     y_ref (n+1, 2), u_cmd (n+1, 6) commands, delta (n+1, 6) surface
     positions, u_eff (n+1, 6) effective deflections l * delta, effectiveness (n+1, 6),
     saturated (n+1, 6) command beyond the limit; all rad, rad/s. The command at t_k is the one
@@ -70,8 +72,10 @@ class Result:
         return self.run.name
 
 
-def _group_key(s: Scenario):
-    return (s.n_steps, s.control_rate, s.integration_substeps, s.actuators)
+def _group_key(run: Run):
+    s = run.scenario
+    return (s.n_steps, s.control_rate, s.integration_substeps, s.actuators,
+            None if run.structure is None else run.structure.key())
 
 
 def simulate(plant, runs, *, check_every: int = 1) -> list:
@@ -79,7 +83,7 @@ def simulate(plant, runs, *, check_every: int = 1) -> list:
     runs = list(runs)
     groups = {}
     for i, run in enumerate(runs):
-        groups.setdefault(_group_key(run.scenario), []).append(i)
+        groups.setdefault(_group_key(run), []).append(i)
     results = [None] * len(runs)
     for idx in groups.values():
         for i, res in zip(idx, _simulate_batch(plant, [runs[i] for i in idx], check_every)):
@@ -108,7 +112,9 @@ def _simulate_batch(plant, runs, check_every):
     schedule = FaultSchedule([r.scenario.faults for r in runs], T)
 
     law = ControlLaw(np.stack([r.K for r in runs]), T, act.limit, N,
-                     anti_windup=s0.anti_windup, tracking_time=s0.tracking_time)
+                     anti_windup=s0.anti_windup, tracking_time=s0.tracking_time,
+                     structure=None if runs[0].structure is None else
+                     LoopStructure.stacked([r.structure for r in runs]))
     laws_differ = any(r.scenario.anti_windup != s0.anti_windup or
                       r.scenario.tracking_time != s0.tracking_time for r in runs)
     if laws_differ:
@@ -119,8 +125,9 @@ def _simulate_batch(plant, runs, check_every):
 
     x = plant.initial_state(N)
     delta = np.zeros((N, m))
+    n_y = plant.measure(x[:1]).shape[1]
     rec = {name: np.full((N, n_steps + 1, width), np.nan) for name, width in
-           (('x', n), ('y', 5), ('u_cmd', m), ('delta', m), ('u_eff', m), ('effectiveness', m))}
+           (('x', n), ('y', n_y), ('u_cmd', m), ('delta', m), ('u_eff', m), ('effectiveness', m))}
     saturated = np.zeros((N, n_steps + 1, m), dtype=bool)
     alive = np.ones(N, dtype=bool)
     diverged = [None] * N
