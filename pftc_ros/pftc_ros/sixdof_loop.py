@@ -13,9 +13,11 @@ on the 6-DOF the roll rolls the aircraft over. The loop here:
                    per unit set-point), so that beta_ref is reached in the normal case; the
                    set-point through a 0.3 s lag and a trim of +-10 % authority (LoopStructure). An
                    integrator on beta is what rolls the aircraft over once the elevons are out:
-                   with only the canards a steady 1 deg sideslip needs about 56 deg of
-                   differential canard (sideslip_requirement), so wings level and beta = 1 deg
-                   cannot both hold; the loop keeps the wings level and lets beta go.
+                   with only the canards no deflection balances the roll and yaw moments of a
+                   steady sideslip (differential canard gives them in one fixed ratio; with
+                   the rudder as well 1 deg needs about 55 deg: sideslip_requirement), so level
+                   wings and beta = 1 deg cannot both hold; the loop keeps the wings level and
+                   lets beta go.
     speed          the Autothrottle (admire_sim_ros.sixdof), a PI on airspeed, part of the
                    plant the PFTC sees
     bank measured  as the wing-line bank (sixdof.wing_bank), not Euler phi, so that a pull
@@ -100,15 +102,19 @@ def sixdof_plant(sixdof: SixDofAdmire, trim=None, uncertainty=None,
                           measured=('alpha', 'beta', 'p', 'q', 'r', 'phi'))
 
 
-def sideslip_requirement(model_12, B_12, effectiveness, beta=math.radians(1.0)):
-    """Differential surface deflection (rad) a steady straight sideslip `beta` needs with the
-    wings level, p = q = r = 0 and only the surfaces with effectiveness > 0 (min-norm balance
-    of the roll and yaw moments, linearised 6-DOF in Euler coordinates): the largest |u|."""
+def sideslip_requirement(A_12, B_12, effectiveness, beta=math.radians(1.0), rudder=False):
+    """The largest surface deflection (rad) a steady straight sideslip `beta` needs with the
+    wings level and p = q = r = 0, balancing its roll and yaw moments with the surfaces of
+    effectiveness > 0 (and the rudder if `rudder`), linearised 6-DOF in Euler coordinates
+    (min-norm); inf when no deflection balances both (the canards alone: differential canard
+    gives roll and yaw in one fixed ratio)."""
     ip, ir, ib = (EULER_STATE_NAMES.index(n) for n in ('p', 'r', 'beta'))
-    cols = [j for j in range(6) if effectiveness[j] > 0]
+    cols = [j for j in range(6) if effectiveness[j] > 0] + ([6] if rudder else [])
     M = B_12[np.ix_([ip, ir], cols)]
-    rhs = -model_12[[ip, ir], ib] * beta
+    rhs = -A_12[[ip, ir], ib] * beta
     u = np.linalg.lstsq(M, rhs, rcond=None)[0]
+    if np.linalg.norm(M @ u - rhs) > 1e-6 * np.linalg.norm(rhs):
+        return math.inf
     return float(np.max(np.abs(u)))
 
 

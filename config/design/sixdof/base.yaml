@@ -5,7 +5,7 @@
 # Design model (admire-linearise --design-model): x = [alpha, beta, p, q, r, phi], the six
 # surfaces, integral action on alpha and on the bank phi (reference 0: wings level). Sideslip is
 # not integrated: on this aircraft an integrator on beta and level wings exclude each other once
-# the elevons are out (a 1 deg steady sideslip then needs about 56 deg of differential canard;
+# the elevons are out (no canard deflection balances a steady sideslip's roll and yaw moments;
 # README). beta follows its reference through a set-point on the state (the normal vertex's
 # steady-state gain, pftc_ros.sixdof_loop.loop_structure) and is weighted in z.
 model: ../../admire/admire_sixdof_design.json
