@@ -16,7 +16,7 @@
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 scenario=config/scenarios/scenario1.yaml
-gains=config/gains/pftc_theorem1.json
+gains=
 plant=linear
 condition=
 duration=20.0
@@ -49,12 +49,28 @@ while [ $# -gt 0 ]; do
   esac
 done
 case "$plant" in linear|sixdof) ;; *) echo "launch.sh: --plant must be linear or sixdof" >&2; exit 2 ;; esac
+# The default controller: the paper's Theorem 1 PFTC on the linear plant, the 6-DOF PFTC
+# (bank and speed held, pftc_ros/sixdof_loop.py) on the 6-DOF.
+if [ -z "$gains" ]; then
+  if [ "$plant" = sixdof ]; then gains=config/gains/sixdof_theorem1.json; else gains=config/gains/pftc_theorem1.json; fi
+fi
 [[ "$condition" =~ ^[A-Za-z0-9_.]*$ ]] || { echo "launch.sh: --flight-condition must name a grid point, e.g. M0.6_h5000" >&2; exit 2; }
 [[ "$duration" =~ ^[0-9]+([.][0-9]*)?$ ]] || { echo "launch.sh: --duration must be a number of seconds" >&2; exit 2; }
 [[ "$duration" == *.* ]] || duration="$duration.0"
 for f in "$scenario" "$gains" "$params"; do
   [ -f "$root/$f" ] || [ -f "$f" ] || { echo "launch.sh: file not found: $f" >&2; exit 2; }
 done
+
+# A 6-DOF PFTC gains file (it carries the loop-as-flown certificate) flies the 6-DOF only, with
+# its design model and the autothrottle it was certified with.
+sixdof_pftc=false
+gains_path="$gains"; [ -f "$gains_path" ] || gains_path="$root/$gains"
+if grep -q '"loop_certificate"' "$gains_path"; then sixdof_pftc=true; fi
+if [ "$sixdof_pftc" = true ] && [ "$plant" != sixdof ]; then
+  echo "launch.sh: $gains is a 6-DOF PFTC: it flies the 6-DOF (--plant sixdof)" >&2; exit 2
+fi
+controller_model=config/admire/admire_linear.json
+[ "$sixdof_pftc" = true ] && controller_model=config/admire/admire_sixdof_design.json
 
 "$root/scripts/bootstrap.sh"
 source "$root/scripts/env.sh"
@@ -83,10 +99,12 @@ cat > "$overrides" <<YAML
     plant: "$plant"
     flight_condition: "$condition"
     duration: $duration
+    autothrottle: $sixdof_pftc
     wait_for_subscribers: 3      # sensors, recorder, viz bridge
 /**/controller:
   ros__parameters:
     gains_file: "$gains"
+    model_file: "$controller_model"
     wait_for_subscribers: 3      # actuators, recorder, viz bridge
 /**/actuators:
   ros__parameters:

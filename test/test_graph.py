@@ -20,7 +20,8 @@ def _params(**values):
 
 
 def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', plant='linear',
-              timeout=120.0, extra_nodes=(), plant_params=None):
+              timeout=120.0, extra_nodes=(), plant_params=None,
+              controller_model='admire_linear.json'):
     from admire_sim_ros.actuators_node import ActuatorsNode
     from admire_sim_ros.plant_node import PlantNode
     from admire_sim_ros.sensors_node import SensorsNode
@@ -37,7 +38,8 @@ def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', p
         RecorderNode(context=ctx, parameter_overrides=_params(
             record_file=str(tmp_path / 'run.npz'), scenario_file=scenario)),
         ControllerNode(context=ctx, parameter_overrides=_params(
-            gains_file=str(config_dir / 'gains' / gains), model_file=model, scenario_file=scenario,
+            gains_file=str(config_dir / 'gains' / gains),
+            model_file=str(config_dir / 'admire' / controller_model), scenario_file=scenario,
             grid_file=str(config_dir / 'admire' / 'admire_linear_grid.json'))),
         SensorsNode(context=ctx),
         ActuatorsNode(context=ctx, parameter_overrides=_params(scenario_file=scenario,
@@ -83,6 +85,27 @@ def test_lockstep_graph_matches_the_batch_simulator(ctx, config_dir, tmp_path, a
     np.testing.assert_allclose(rec['u_cmd'][:-1], batch.u_cmd[:-1], rtol=0, atol=1e-9)
     assert np.all(rec['effectiveness'][1100, 2:] == 0) and np.all(rec['effectiveness'][900] == 1)
     assert wall < 60
+
+
+def test_lockstep_6dof_pftc_matches_the_batch_simulator(ctx, config_dir, tmp_path):
+    """./launch.sh --plant sixdof's loop: the 6-DOF with the autothrottle, the 6-DOF PFTC
+    measuring the wing-line bank from the state's pitch and roll; equal to the batch run."""
+    from admire_sim_ros.sixdof import SixDofAdmire
+    from pftc_ros.sixdof_loop import load_design_model, sixdof_plant, sixdof_runs
+    plant, rec, _ = run_graph(ctx, config_dir, tmp_path, duration=3.0,
+                              gains='sixdof_theorem1.json', plant='sixdof',
+                              plant_params={'autothrottle': True},
+                              controller_model='admire_sixdof_design.json')
+    assert plant.done and plant.k == 300 and plant.plant.autothrottle is not None
+    dm = load_design_model(config_dir)
+    s1 = load_scenario(config_dir / 'scenarios' / 'scenario1.yaml').with_changes(duration=3.0)
+    six = SixDofAdmire(config_dir / 'admire' / 'aero_schedule.json')
+    g = load_gains(config_dir / 'gains' / 'sixdof_theorem1.json', dm)
+    batch = simulate(sixdof_plant(six, six.trim()), sixdof_runs(s1, g, dm))[0]
+    # the bank from Euler angles against the quaternion's: equal to rounding
+    np.testing.assert_allclose(rec['y'], batch.y[:, :5], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rec['u_cmd'][:-1], batch.u_cmd[:-1], rtol=0, atol=1e-9)
+    assert np.max(np.abs(batch.y[:, 1])) > np.radians(0.5)      # the sideslip was flown
 
 
 def test_scheduled_gains_fly_the_plant_at_an_off_design_point(ctx, config_dir, tmp_path):

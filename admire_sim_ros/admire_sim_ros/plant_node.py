@@ -52,6 +52,8 @@ class PlantNode(Node):
                                  'flight grid JSON (models at 28 flight conditions)')
         self.condition = declare(self, 'flight_condition', '', 'grid point to fly the linear '
                                  'plant at, e.g. M0.6_h5000 (empty: model_file)')
+        self.autothrottle = declare(self, 'autothrottle', False, '6-DOF: hold the trim speed with '
+                                    'the throttle (sixdof.Autothrottle, the 6-DOF PFTC\'s)')
         for name, value in (('model_file', self.model_file), ('aero_schedule_file', self.schedule_file)):
             if (name == 'model_file' or self.kind == 'sixdof') and not Path(value).is_file():
                 raise ParameterError(f'parameter {name!r}: file {value!r} not found')
@@ -73,8 +75,9 @@ class PlantNode(Node):
                 grid_point = _grid_point_of(model, self.grid_file)
             self.plant = LinearAircraft(model)
         else:
-            from .sixdof import SixDofAdmire, SixDofAircraft
-            self.plant = SixDofAircraft(SixDofAdmire(self.schedule_file))
+            from .sixdof import Autothrottle, SixDofAdmire, SixDofAircraft
+            self.plant = SixDofAircraft(SixDofAdmire(self.schedule_file),
+                                        autothrottle=Autothrottle() if self.autothrottle else None)
         self.period = 1.0 / self.rate
         self.n_steps = int(round(self.duration * self.rate)) if self.duration > 0 else None
         self.x = self.plant.initial_state(1)

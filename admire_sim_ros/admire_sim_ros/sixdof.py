@@ -419,6 +419,14 @@ def wing_bank(x):
     return np.arcsin(np.clip(np.where(belly_down < 0, -wing_down, wing_down), -1.0, 1.0))
 
 
+def wing_bank_from_euler(theta, phi):
+    """wing_bank from Euler angles (rad): what a controller computes from a message that
+    carries pitch and roll."""
+    theta, phi = np.asarray(theta, dtype=float), np.asarray(phi, dtype=float)
+    wing_down, belly_down = np.cos(theta) * np.sin(phi), np.cos(theta) * np.cos(phi)
+    return np.arcsin(np.clip(np.where(belly_down < 0, -wing_down, wing_down), -1.0, 1.0))
+
+
 def altitude(x):
     return -np.atleast_2d(x)[:, Z_D]
 

@@ -16,6 +16,7 @@
     flight_condition: ""         # a grid point to fly the linear plant at, e.g. M0.6_h5000
                                  # ("": model_file); reported on flight_condition
     aero_schedule_file: config/admire/aero_schedule.json
+    autothrottle: false          # 6-DOF: hold the trim speed with the throttle (the 6-DOF PFTC's)
     mode: lockstep               # lockstep (owns /clock) | realtime
     duration: 20.0               # s of simulated time, then the plant stops
     kick_period: 0.2             # wall s between re-publications while waiting

@@ -22,13 +22,16 @@ from pathlib import Path
 import numpy as np
 from rclpy.node import Node
 
-from admire_sim_ros.linear_model import ModelError, load_linear_model
+from admire_sim_ros.linear_model import ModelError, load_model
 from admire_sim_ros.ros_util import (ParameterError, PeersReady, aero_state_array, declare,
                                      flight_qos, from_time, joint_state, period_index, run,
                                      set_time)
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
+from admire_sim_ros.sixdof import wing_bank_from_euler
+
 from .control_law import ControlLaw
+from .sixdof_loop import ANTI_WINDUP, is_sixdof_design, loop_structure
 from admire_sim_ros.flight_envelope import load_flight_grid
 from admire_sim_ros.ros_util import latched_qos
 
@@ -45,7 +48,8 @@ class ControllerNode(Node):
         gains_file = declare(self, 'gains_file', 'config/gains/pftc_theorem1.json',
                              'gains file written by pftc-design')
         model_file = declare(self, 'model_file', 'config/admire/admire_linear.json',
-                             'the linear model the gains must have been designed for')
+                             'the linear model the gains must have been designed for (the '
+                             '6-DOF PFTC: config/admire/admire_sixdof_design.json)')
         scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
                                 'scenario YAML: reference schedule, limits, anti-windup')
         self.rate = declare(self, 'control_rate', 100.0, 'control rate, Hz', low=1.0, high=10000.0)
@@ -74,15 +78,21 @@ class ControllerNode(Node):
                 self.gains = self.schedule
                 K0 = self.schedule.gain_at(dp['mach'], dp['altitude_m'])
             else:
-                self.gains = load_gains(gains_file, load_linear_model(model_file))
+                model = load_model(model_file)
+                self.gains = load_gains(gains_file, model)
                 K0 = self.gains.K
             self.scenario = load_scenario(scenario_file)
         except (GainsFileError, ModelError, ScenarioError) as exc:
             raise ParameterError(str(exc)) from None
         self.period = 1.0 / self.rate
         s = self.scenario
+        # the 6-DOF PFTC (pftc_ros.sixdof_loop): its loop structure and anti-windup, and the
+        # wing-line bank measured from the state's pitch and roll
+        self.sixdof = self.schedule is None and is_sixdof_design(model)
         self.law = ControlLaw(K0, self.period, s.actuators.limit, 1,
-                              anti_windup=s.anti_windup, tracking_time=s.tracking_time)
+                              anti_windup=ANTI_WINDUP if self.sixdof else s.anti_windup,
+                              tracking_time=s.tracking_time,
+                              structure=loop_structure(model, K0) if self.sixdof else None)
         qos = flight_qos()
         self.pub_cmd = self.create_publisher(JointState, 'surface_commands', qos)
         self.pub_ref = self.create_publisher(Vector3Stamped, 'reference', qos)
@@ -129,6 +139,12 @@ class ControllerNode(Node):
                 self.pub_cmd.publish(self.last_cmd)
             return
         y = aero_state_array(msg)
+        if self.sixdof:
+            if not msg.full_state:
+                self.get_logger().error('the 6-DOF PFTC needs the full state (pitch, roll): '
+                                        'measurement ignored')
+                return
+            y = np.append(y, wing_bank_from_euler(msg.pitch, msg.roll))
         if not np.all(np.isfinite(y)):
             self.get_logger().error('non-finite measurement ignored')
             return

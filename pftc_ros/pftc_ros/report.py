@@ -26,6 +26,7 @@ from .gains import GainsFileError, load_gains
 from .metrics import run_metrics, worst
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 from .simulate import Run, simulate
+from .sixdof_report import section as sixdof_section
 
 #: Controllers of the report: key -> (label, gains file name).
 CONTROLLERS = {
@@ -323,7 +324,8 @@ def _nonlinear_section(runs, nonlinear, out_dir):
     return lines
 
 
-def write_report(out_dir: Path, runs: dict, elapsed: float, nonlinear: dict | None = None) -> Path:
+def write_report(out_dir: Path, runs: dict, elapsed: float, nonlinear: dict | None = None,
+                 sixdof_lines: list | None = None) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = ['# Scenario report: the paper\'s Tables 2 and 3, regenerated', '',
              'Linear ADMIRE (Mach 0.45, 3000 m), actuators 1/(0.05 s + 1) limited to +-25 deg, '
@@ -397,6 +399,8 @@ def write_report(out_dir: Path, runs: dict, elapsed: float, nonlinear: dict | No
         lines += [f'![{scen} outputs]({fo})', '', f'![{scen} surfaces]({fs})', '']
     if nonlinear is not None:
         lines += _nonlinear_section(runs, nonlinear, out_dir)
+    if sixdof_lines:
+        lines += sixdof_lines
     lines.append(f'Simulated in {elapsed:.1f} s (wall time, before plotting).')
     path = out_dir / 'report.md'
     path.write_text('\n'.join(lines) + '\n')
@@ -416,10 +420,13 @@ def main(argv=None) -> int:
     try:
         runs = run_scenarios(args.config_dir)
         nonlinear = None if args.linear_only else run_scenarios(args.config_dir, 'sixdof')
+        args.output_dir.mkdir(parents=True, exist_ok=True)
+        sixdof_lines = None if args.linear_only else sixdof_section(args.config_dir,
+                                                                     args.output_dir)
     except (GainsFileError, ScenarioError, OSError) as exc:
         print(f'pftc-report: {exc}', file=sys.stderr)
         return 2
-    path = write_report(args.output_dir, runs, time.perf_counter() - t0, nonlinear)
+    path = write_report(args.output_dir, runs, time.perf_counter() - t0, nonlinear, sixdof_lines)
     n_fig = len(SCENARIOS) * 2 * (1 if nonlinear is None else 2)
     print(f'pftc-report: wrote {path} and {n_fig} figures in {args.output_dir} '
           f'({time.perf_counter() - t0:.1f} s)')

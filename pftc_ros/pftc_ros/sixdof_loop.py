@@ -44,10 +44,11 @@ from .augmented import augment
 from .control_law import LoopStructure
 
 DESIGN_MODEL_FILE = Path('admire') / 'admire_sixdof_design.json'
-#: The autothrottle flown with the 6-DOF PFTC: k_p 0.05 per m/s, k_i 0.01 per m (throttle
-#: fraction); with dT/dtss = 55.4 kN and m = 9100 kg the speed loop's poles are near
-#: -0.19 +- 0.16j 1/s (time constant about 5 s), slower than the PFTC's (decay > 0.5 1/s).
-AUTOTHROTTLE = Autothrottle(k_p=0.05, k_i=0.01)
+#: The autothrottle flown with the 6-DOF PFTC, Autothrottle's defaults (the plant node's too):
+#: k_p 0.05 per m/s, k_i 0.01 per m (throttle fraction); with dT/dtss = 55.4 kN and m = 9100 kg
+#: the speed loop's poles are near -0.19 +- 0.16j 1/s (time constant about 5 s), slower than
+#: the PFTC's (decay > 0.65 1/s).
+AUTOTHROTTLE = Autothrottle()
 #: The scenario's references (alpha, beta) -> the integrated outputs (alpha, phi).
 REFERENCE_MATRIX = np.array([[1.0, 0.0], [0.0, 0.0]])
 
