@@ -9,7 +9,8 @@
 #     ADMIRE): reports/report.md with Tables 2 and 3 beside the paper's, and the figures;
 #  3. every committed design across the flight envelope (pftc-envelope: 28 flight conditions x
 #     22 fault cases, reports/envelope/envelope.md with the maps; about 4 minutes);
-#  4. the paper's Scenario 1 through the ROS 2 node graph (launch.sh: plant, actuators,
+#  4. the paper's Scenario 1 through the ROS 2 node graph on the nonlinear 6-DOF with the
+#     6-DOF PFTC (launch.sh --plant sixdof: plant, actuators,
 #     sensors, PFTC controller, recorder as separate processes, lockstep sim time), ending with
 #     the recordings (reports/run.rrd for rerun, reports/run.npz) and its metrics table.
 # Usage: ./run.sh [-q] [design config ...]   (default: every config/design/*.yaml)
@@ -22,4 +23,4 @@ with_design_configs "$@"
 "$PFTC_VENV/bin/pftc-design" --output-dir reports/gains "${PFTC_ARGS[@]}"
 "$PFTC_VENV/bin/pftc-report" --output-dir reports
 "$PFTC_VENV/bin/pftc-envelope" -q --output-dir reports/envelope config/gains/*.json
-exec "$root/launch.sh" --scenario config/scenarios/scenario1.yaml --gains config/gains/pftc_theorem1.json
+exec "$root/launch.sh" --scenario config/scenarios/scenario1.yaml --plant sixdof --gains config/gains/sixdof_theorem1.json

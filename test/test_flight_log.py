@@ -18,7 +18,10 @@ def flight(tmp_path_factory):
         delta = np.radians([5.0, -5.0, 10.0 * math.sin(t), 2.0, 3.0, 4.0])
         failed = np.array([False, False, k >= 150, False, False, False])
         eff = np.where(failed, 0.0, 1.0)
-        log.outputs(t, np.array([math.radians(t), 0.0, 0.0, 0.0, 0.0]), None, alpha_abs=0.06)
+        # the 6-DOF's full state: climbing north at 100 m/s, pitch t/10 rad
+        log.outputs(t, np.array([math.radians(t), 0.0, 0.0, 0.0, 0.0]), (0.0, t / 10, 0.0),
+                    alpha_abs=0.06, position=(100.0 * t, 0.0, -3000.0 - 10.0 * t),
+                    airspeed=100.0 + t)
         log.reference(t, (0.0, 0.0))
         log.commands(t, delta)
         log.positions(t, delta, failed)
@@ -49,9 +52,35 @@ def test_surfaces_move_at_20_hz_with_their_deflection_and_turn_red_when_failed(f
     for ti, qi in zip(t[mask], q[mask]):
         angle = 2 * math.atan2(qi[0][1], qi[0][3])               # about body y
         assert abs(angle - math.radians(10.0 * math.sin(ti))) < 1e-6
-    colors = df['/aircraft/surfaces/ROE:Boxes3D:colors']
+    colors = df['/aircraft/surfaces/ROE:Mesh3D:albedo_factor']
     cmask = colors.notna().to_numpy()
     changes = [(ti, int(c[0])) for ti, c in zip(t[cmask], colors[cmask])]
     red = (230 << 24) | (40 << 16) | (40 << 8) | 255            # rerun packs RGBA in a u32
     assert changes[0][0] == 0.0 and changes[0][1] != red
     assert changes[-1] == (1.5, red)
+
+
+def test_aircraft_is_a_mesh_that_flies_its_path(flight):
+    """The airframe a triangle mesh; the aircraft's transform at its position (north, up from
+    the start) and attitude; the path behind it; V, theta and altitude series."""
+    from viz_bridge_ros.flight_log import SCALE, aircraft_mesh, read_scalars
+    path, df = flight
+    verts, tris = aircraft_mesh()
+    assert len(tris) > 30 and max(max(t) for t in tris) == len(verts) - 1
+    span = max(v[1] for v in verts) - min(v[1] for v in verts)
+    length = max(v[0] for v in verts) - min(v[0] for v in verts)
+    assert 8.0 < span < 9.0 and 14.0 < length < 15.5           # ADMIRE's size, drawn SCALE x
+    assert df['/aircraft/airframe:Mesh3D:triangle_indices'].notna().any()
+    t = df['sim_time'].dt.total_seconds().to_numpy()
+    tr = df['/aircraft:Transform3D:translation']
+    m = tr.notna().to_numpy()
+    last_t, last = t[m][-1], tr[m].iloc[-1][0]
+    np.testing.assert_allclose(last, [100.0 * last_t, 0.0, 10.0 * last_t], atol=1e-6)
+    q = df['/aircraft:Transform3D:quaternion'][m].iloc[-1][0]
+    assert 2 * math.atan2(-q[1], q[3]) == pytest.approx(last_t / 10, abs=1e-6)   # pitch up
+    strips = df['/path:LineStrips3D:strips']
+    assert strips.notna().sum() >= 5 and SCALE > 1
+    series = read_scalars(path)
+    np.testing.assert_allclose(series['flight/V'][1], 100.0 + series['flight/V'][0], atol=1e-9)
+    np.testing.assert_allclose(series['flight/altitude'][1],
+                               3000.0 + 10.0 * series['flight/altitude'][0], atol=1e-9)

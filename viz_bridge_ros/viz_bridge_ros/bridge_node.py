@@ -41,8 +41,11 @@ class BridgeNode(Node):
         self.last_state_stamp = stamp
         y = aero_state_array(msg)
         self.last_alpha_deg = math.degrees(y[0])
-        attitude = (msg.roll, msg.pitch, msg.yaw) if msg.full_state else None
-        self.log.outputs(from_time(msg.header.stamp), y, attitude, alpha_abs=msg.alpha)
+        full = msg.full_state
+        attitude = (msg.roll, msg.pitch, msg.yaw) if full else None
+        self.log.outputs(from_time(msg.header.stamp), y, attitude, alpha_abs=msg.alpha,
+                         position=(msg.north, msg.east, msg.down) if full else None,
+                         airspeed=msg.airspeed if full else None)
 
     def on_reference(self, msg):
         self.log.reference(from_time(msg.header.stamp), (msg.vector.x, msg.vector.y))

@@ -6,14 +6,20 @@ Timeline `sim_time` (s). Entities (degrees in the views, labelled; radians on th
     surfaces/<RC..LOE>/command, surfaces/<...>/position, surfaces/limits   deg, with +-limit
     effectiveness/<RC..LOE>                                                 0 ... 1
     events/faults                                                           text log + markers
-    aircraft                                                                3-D: body, canards and
-                                                                            elevons as boxes that
-                                                                            deflect, red when failed
+    flight/V, flight/phi, flight/theta, flight/altitude                     m/s, deg, m (the 6-DOF)
+    aircraft                                                                3-D: a delta-wing
+                                                                            canard mesh at its
+                                                                            attitude and position,
+                                                                            canards and elevons as
+                                                                            plates that deflect,
+                                                                            red when failed
+    path                                                                    the flight path behind
 
 Everything that changes every sample is buffered and sent in columns (send_columns: one call
 per entity for about 1,000 samples, or what came in 0.25 s of wall time, so a live viewer lags
 at most that much): the scalars, and the 3-D view at 20 Hz of simulated time as transforms of
-boxes drawn once (a surface's colour is logged when its fault state changes). Logging
+meshes drawn once (a surface's colour is logged when its fault state changes; the path is
+re-logged every PATH_PERIOD s of simulated time). Logging
 archetypes one sample at a time cost about 0.7 ms per control period; in columns it is under a
 tenth of that (bench/flight_log_bench.py). A blueprint lays the views out so that all of it
 is visible when the viewer opens. The recording goes to an .rrd file (default), to a spawned
@@ -29,12 +35,62 @@ from pathlib import Path
 import numpy as np
 
 SURFACES = ('RC', 'LC', 'ROE', 'RIE', 'LIE', 'LOE')
-# Geometry (m, body axes x forward, y right, z down, drawn with z up): positions of the surface
-# hinges and box sizes; illustrative, not to scale.
-_BODY = dict(half_sizes=[[7.5, 0.8, 0.7]], centers=[[0.0, 0.0, 0.0]])
-_WING = dict(half_sizes=[[2.0, 4.0, 0.08]], centers=[[-3.0, 0.0, 0.0]])
-_HINGES = {'RC': (3.5, 1.8), 'LC': (3.5, -1.8), 'ROE': (-5.2, 4.2), 'RIE': (-5.2, 1.9),
-           'LIE': (-5.2, -1.9), 'LOE': (-5.2, -4.2)}
+# Geometry (m, body axes x forward, y right, z down; drawn with z up, y left): a delta-wing
+# canard aircraft of ADMIRE's size (15 m long, 8.4 m span; illustrative, not a CAD model),
+# drawn SCALE times its size so that it shows beside a flight path kilometres long. Surface
+# hinges (x, y) and plate sizes (chord, half span).
+SCALE = 8.0
+_HINGES = {'RC': (3.3, 1.7), 'LC': (3.3, -1.7), 'ROE': (-5.3, 3.3), 'RIE': (-5.6, 1.6),
+           'LIE': (-5.6, -1.6), 'LOE': (-5.3, -3.3)}
+_PLATE = {'C': (1.4, 0.8), 'E': (0.9, 0.8)}      # canards all-moving (hinge mid-chord); elevons
+PATH_PERIOD = 0.5       # s of simulated time between re-logs of the path
+
+
+def _drawn(points):
+    """Body-axis points (m) as drawn: y left, z up, SCALE times."""
+    p = np.asarray(points, dtype=float)
+    return (p * [1.0, -1.0, -1.0] * SCALE).tolist()
+
+
+def aircraft_mesh():
+    """(vertices, triangles) of the airframe without its control surfaces, body axes (m)."""
+    v, tri = [], []
+
+    def add(points, faces):
+        base = len(v)
+        v.extend(points)
+        tri.extend([[base + a, base + b, base + c] for a, b, c in faces])
+
+    # fuselage: diamond sections (x, half width, half height), a nose point, a flat tail
+    sections = [(5.0, 0.55, 0.6), (2.0, 0.8, 0.75), (-3.0, 0.8, 0.75), (-6.8, 0.6, 0.55)]
+    ring = []
+    for x, w, h in sections:
+        ring.append(len(v))
+        add([(x, 0, -h), (x, w, 0), (x, 0, h), (x, -w, 0)], [])
+    nose = len(v)
+    add([(7.6, 0, 0)], [])
+    for i in range(4):
+        tri.append([nose, ring[0] + i, ring[0] + (i + 1) % 4])
+    for a, b in zip(ring[:-1], ring[1:]):
+        for i in range(4):
+            j = (i + 1) % 4
+            tri += [[a + i, b + i, b + j], [a + i, b + j, a + j]]
+    tri += [[ring[-1], ring[-1] + 1, ring[-1] + 2], [ring[-1], ring[-1] + 2, ring[-1] + 3]]
+    # the delta wing (leading edge from the root at x 1.0 to the tip, trailing edge ahead of
+    # the elevons), the canards' fixed roots and the fin
+    for side in (1, -1):
+        add([(1.0, 0.7 * side, 0), (-5.4, 4.2 * side, 0), (-5.3, 0.7 * side, 0)], [(0, 1, 2)])
+    add([(-1.5, 0, -0.7), (-6.8, 0, -0.6), (-6.2, 0, -3.6), (-5.0, 0, -3.6)],
+        [(0, 1, 2), (0, 2, 3)])
+    return v, tri
+
+
+def _plate(kind):
+    """A control surface as a plate in its hinge frame (x back from the hinge, y span)."""
+    chord, half = _PLATE[kind]
+    x0 = chord / 2 if kind == 'C' else 0.0        # canards turn about mid-chord
+    return [(x0, -half, 0), (x0 - chord, -half, 0), (x0 - chord, half, 0), (x0, half, 0)], \
+        [[0, 1, 2], [0, 2, 3]]
 _HEALTHY, _FAILED, _CANARD = (90, 160, 230), (230, 40, 40), (120, 200, 120)
 RATE_3D = 20.0          # Hz of simulated time: the 3-D view needs no more
 BATCH = 1000            # samples per buffer (on average) that trigger a send
@@ -71,6 +127,9 @@ class FlightLog:
         self.buffered = 0                # samples waiting in self.buffers
         self.first_buffered = None       # wall time the oldest of them came
         self.last_3d = -math.inf         # the 3-D view is drawn at RATE_3D
+        self.path = []                   # drawn positions of the aircraft (m)
+        self.origin = None               # the first position (north, east, altitude)
+        self.last_path = -math.inf
         self.colors = {}                 # surface -> colour last logged
         self._send_blueprint()
         self._static()
@@ -87,13 +146,19 @@ class FlightLog:
                     rrb.TimeSeriesView(origin='/', name='alpha, beta and references (deg); '
                                        'fault events as red points',
                                        contents=['outputs/**', 'events/markers']),
-                    rrb.Spatial3DView(origin='aircraft', name='attitude'),
+                    rrb.Spatial3DView(origin='/', name='aircraft (drawn 8x) and flight path',
+                                      contents=['aircraft/**', 'path/**']),
                     rrb.TextLogView(origin='events', name='faults'),
                     row_shares=[2, 2, 1]),
                 rrb.Vertical(
                     rrb.Grid(*surfaces, grid_columns=2),
                     rrb.TimeSeriesView(origin='effectiveness', name='effectiveness (0 ... 1)'),
-                    row_shares=[3, 1]),
+                    rrb.Grid(rrb.TimeSeriesView(origin='flight/V', name='V (m/s)'),
+                             rrb.TimeSeriesView(origin='flight/altitude', name='altitude (m)'),
+                             rrb.TimeSeriesView(origin='flight/theta', name='theta (deg)'),
+                             rrb.TimeSeriesView(origin='flight/phi', name='phi (deg)'),
+                             grid_columns=2),
+                    row_shares=[3, 1, 2]),
                 column_shares=[1, 1]),
             collapse_panels=True)
         self.rec.send_blueprint(bp)
@@ -120,13 +185,17 @@ class FlightLog:
                                                              names=['-limit']), static=True)
         self.rec.log('events/markers', rr.SeriesPoints(colors=[[230, 40, 40]], names=['fault'],
                                                        marker_sizes=[6.0]), static=True)
-        self.rec.log('aircraft/body', rr.Boxes3D(**_BODY, colors=[[200, 200, 210]],
-                                                 fill_mode='solid'), static=True)
-        self.rec.log('aircraft/wing', rr.Boxes3D(**_WING, colors=[[170, 170, 185]],
-                                                 fill_mode='solid'), static=True)
-        for s in SURFACES:     # each surface a box in its own frame, moved by a transform
-            self.rec.log(f'aircraft/surfaces/{s}', rr.Boxes3D(half_sizes=[[0.6, 0.9, 0.05]],
-                                                              fill_mode='solid'), static=True)
+        for name, unit in (('V', 'm/s'), ('altitude', 'm'), ('theta', 'deg'), ('phi', 'deg')):
+            self.rec.log(f'flight/{name}', rr.SeriesLines(names=[f'{name} ({unit})'],
+                                                          widths=[2.0]), static=True)
+        verts, tris = aircraft_mesh()
+        self.rec.log('aircraft/airframe', rr.Mesh3D(vertex_positions=_drawn(verts),
+                                                     triangle_indices=tris,
+                                                     albedo_factor=[200, 200, 210]), static=True)
+        for s in SURFACES:     # each surface a plate in its own frame, moved by a transform
+            pv, pt = _plate(s[-1])
+            self.rec.log(f'aircraft/surfaces/{s}', rr.Mesh3D(vertex_positions=_drawn(pv),
+                                                              triangle_indices=pt), static=True)
 
     def _time(self, t):
         self.rr.set_time('sim_time', duration=float(t), recording=self.rec)
@@ -175,18 +244,40 @@ class FlightLog:
             self._send(path)
         self.buffered, self.first_buffered = 0, None
 
-    def outputs(self, t, y, attitude=None, alpha_abs=None):
+    def outputs(self, t, y, attitude=None, alpha_abs=None, position=None, airspeed=None):
         """y = [alpha, beta, p, q, r] from trim (rad); attitude (roll, pitch, yaw) rad, or None
-        (the 5-state model: the body is drawn pitched by the absolute alpha, wings level)."""
+        (the 5-state model: the body is drawn pitched by the absolute alpha, wings level);
+        position (north, east, down) m and airspeed m/s from the 6-DOF, or None."""
         self._scalar('outputs/alpha', t, math.degrees(y[0]))
         self._scalar('outputs/beta', t, math.degrees(y[1]))
         self._scalar('surfaces/limits/upper', t, self.limit_deg)
         self._scalar('surfaces/limits/lower', t, -self.limit_deg)
+        if airspeed is not None:
+            self._scalar('flight/V', t, airspeed)
+        if attitude is not None:
+            self._scalar('flight/phi', t, math.degrees(attitude[0]))
+            self._scalar('flight/theta', t, math.degrees(attitude[1]))
+        at = [0.0, 0.0, 0.0]
+        if position is not None:
+            n, e, d = (float(v) for v in position)
+            self._scalar('flight/altitude', t, -d)
+            if self.origin is None:
+                self.origin = (n, e, d)
+            # NED shown in a z-up frame: north, west, up from the start
+            at = [n - self.origin[0], -(e - self.origin[1]), -(d - self.origin[2])]
         if t - self.last_3d >= 1.0 / RATE_3D - 1e-9:
             roll, pitch, yaw = attitude if attitude is not None else (0.0, alpha_abs or y[0], 0.0)
             # NED body attitude shown in a z-up frame: flip y and z
             q = quaternion_from_euler(roll, pitch, yaw)
-            self._buffer('aircraft', 'transform', t, ([0.0, 0.0, 0.0], [q[0], -q[1], -q[2], q[3]]))
+            self._buffer('aircraft', 'transform', t, (at, [q[0], -q[1], -q[2], q[3]]))
+            if position is not None:
+                self.path.append(at)
+                if t - self.last_path >= PATH_PERIOD - 1e-9 and len(self.path) > 1:
+                    self.last_path = t
+                    self._time(t)
+                    self.rec.log('path', self.rr.LineStrips3D([self.path],
+                                                             colors=[[240, 180, 40]],
+                                                             radii=[1.5]))
         self._maybe_send()
 
     def reference(self, t, ref):
@@ -210,13 +301,13 @@ class FlightLog:
             color = _FAILED if failed[i] else (_CANARD if s.endswith('C') else _HEALTHY)
             if self.colors.get(s) != color:
                 self._time(t)
-                self.rec.log(f'aircraft/surfaces/{s}', rr.Boxes3D.from_fields(colors=[color]))
+                self.rec.log(f'aircraft/surfaces/{s}', rr.Mesh3D.from_fields(albedo_factor=color))
                 self.colors[s] = color
-            # trailing edge down is positive: a rotation about body y (drawn -y, z up), the
-            # box's centre half a chord behind the hinge
+            # trailing edge down is positive: a rotation about body y (drawn -y, z up) at the
+            # hinge, the plate drawn behind it (canards about mid-chord)
             v = float(v)
             self._buffer(f'aircraft/surfaces/{s}', 'transform', t,
-                         ([x - 0.6 * math.cos(v), -y, 0.6 * math.sin(v)],
+                         ([x * SCALE, -y * SCALE, 0.0],
                           [0.0, math.sin(v / 2), 0.0, math.cos(v / 2)]))
 
     def faults(self, t, effectiveness, stuck, hardover, y_alpha_deg=None):
