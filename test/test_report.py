@@ -5,7 +5,10 @@ from pftc_ros.report import PAPER, ROWS, compare, main
 
 
 def test_report_writes_tables_and_figures(tmp_path, config_dir, capsys):
-    assert main(['--output-dir', str(tmp_path), '--config-dir', str(config_dir)]) == 0
+    # the 6-DOF PFTC section's runs take minutes: ./run.sh makes it (its criteria are asserted
+    # by test/test_sixdof_loop.py)
+    assert main(['--output-dir', str(tmp_path), '--config-dir', str(config_dir),
+                 '--skip-sixdof-pftc']) == 0
     out = capsys.readouterr().out
     assert f'wrote {tmp_path / "report.md"} and 8 figures' in out
     text = (tmp_path / 'report.md').read_text()

@@ -415,14 +415,16 @@ def main(argv=None) -> int:
                         help='the configuration folder (model, gains, scenarios)')
     parser.add_argument('--linear-only', action='store_true',
                         help='skip the nonlinear 6-DOF runs')
+    parser.add_argument('--skip-sixdof-pftc', action='store_true',
+                        help='skip the 6-DOF PFTC section (its runs take a few minutes)')
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     try:
         runs = run_scenarios(args.config_dir)
         nonlinear = None if args.linear_only else run_scenarios(args.config_dir, 'sixdof')
         args.output_dir.mkdir(parents=True, exist_ok=True)
-        sixdof_lines = None if args.linear_only else sixdof_section(args.config_dir,
-                                                                     args.output_dir)
+        sixdof_lines = None if args.linear_only or args.skip_sixdof_pftc else \
+            sixdof_section(args.config_dir, args.output_dir)
     except (GainsFileError, ScenarioError, OSError) as exc:
         print(f'pftc-report: {exc}', file=sys.stderr)
         return 2
