@@ -136,6 +136,8 @@ class SixDofAdmire:
                                                          'dC_dphat', 'dC_dqhat', 'dC_drhat')])
         self.surface_tables = np.stack([table(f'dC_d{k}_secant_plus0p1rad_per_rad')
                                         for k in _SURFACE_KEYS])          # (7, 6, nodes)
+        # both interpolated at once (one index and weight per state)
+        self._tables = np.concatenate([self.state_tables, self.surface_tables])
 
     # --- the model ---------------------------------------------------------------------------
 
@@ -152,9 +154,9 @@ class SixDofAdmire:
         vars_ = np.stack([beta, np.abs(beta), p * self.b / (2 * V), q * self.c / (2 * V),
                           r * self.b / (2 * V)], axis=1)                  # (N, 5)
         C = self.static(alpha)
-        C = C + np.einsum('nj,njk->nk', vars_, self._interp(self.state_tables, alpha))
-        surf = self._interp(self.surface_tables, alpha)                    # (N, 7, 6)
-        return C + np.einsum('nj,njk->nk', delta - self.delta_trim, surf)
+        tables = self._interp(self._tables, alpha)                         # (N, 5 + 7, 6)
+        C = C + np.einsum('nj,njk->nk', vars_, tables[:, :5])
+        return C + np.einsum('nj,njk->nk', delta - self.delta_trim, tables[:, 5:])
 
     def outside_domain(self, x):
         """(N,) bool: where a state leaves the data's domain (or is not finite)."""
