@@ -22,5 +22,8 @@ cd "$root"
 with_design_configs "$@"
 "$PFTC_VENV/bin/pftc-design" --output-dir reports/gains "${PFTC_ARGS[@]}"
 "$PFTC_VENV/bin/pftc-report" --output-dir reports
-"$PFTC_VENV/bin/pftc-envelope" -q --output-dir reports/envelope config/gains/*.json
+# the designs on the 5-state model (the 6-DOF PFTCs' design model is no point of the grid)
+paper_gains=()
+for f in config/gains/*.json; do case "$f" in */sixdof_*) ;; *) paper_gains+=("$f") ;; esac; done
+"$PFTC_VENV/bin/pftc-envelope" -q --output-dir reports/envelope "${paper_gains[@]}"
 exec "$root/launch.sh" --scenario config/scenarios/scenario1.yaml --plant sixdof --gains config/gains/sixdof_theorem1.json
