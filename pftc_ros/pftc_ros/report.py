@@ -20,12 +20,13 @@ from pathlib import Path
 import numpy as np
 
 from admire_sim_ros.linear_model import LinearAircraft, load_linear_model
-from admire_sim_ros.sixdof import SixDofAdmire, SixDofAircraft
+from admire_sim_ros.sixdof import SixDofAdmire, SixDofAircraft, altitude, euler_angles
 
 from .gains import GainsFileError, load_gains
 from .metrics import run_metrics, worst
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 from .simulate import Run, simulate
+from .sixdof_report import section as sixdof_section
 
 #: Controllers of the report: key -> (label, gains file name).
 CONTROLLERS = {
@@ -293,8 +294,9 @@ def _nonlinear_section(runs, nonlinear, out_dir):
             m = cr.metrics
             res = cr.results[0]
             ok = np.isfinite(res.x[:, 0])
-            V, phi, theta = res.x[ok, 0], np.degrees(res.x[ok, 8]), np.degrees(res.x[ok, 7])
-            h = -res.x[ok, 11]
+            e = euler_angles(res.x[ok])
+            V, phi, theta = res.x[ok, 0], np.degrees(e[:, 2]), np.degrees(e[:, 1])
+            h = altitude(res.x[ok])
             status = m.status + (f' at {m.diverged[0]:.2f} s ({m.diverged[1]})' if m.diverged else '')
             lines.append(f'- {CONTROLLERS[k][0]}: after the failure {status}; over the run '
                          f'({res.run.realisation.name if res.run.realisation else "nominal model"}) '
@@ -305,7 +307,8 @@ def _nonlinear_section(runs, nonlinear, out_dir):
         fo, fs = f'{scen}_sixdof_outputs.png', f'{scen}_sixdof_surfaces.png'
         _plot([nonlinear[(scen, k)] for k in keys], f'{scen} (6-DOF)', out_dir / fo, out_dir / fs)
         lines += [f'![{scen} 6-DOF outputs]({fo})', '', f'![{scen} 6-DOF surfaces]({fs})', '']
-    worst_phi = max(np.nanmax(np.abs(np.degrees(nonlinear[(sc, k)].results[0].x[:, 8])))
+    worst_phi = max(np.nanmax(np.abs(np.degrees(
+        euler_angles(nonlinear[(sc, k)].results[0].x)[:, 2])))
                     for sc, ks in SCENARIOS.items() for k in ks if k.startswith('pftc'))
     lines += ['What differs and why: the controllers were designed on the 5-state model, which '
               'freezes airspeed and attitude, and the 6-DOF has nothing else that holds them. '
@@ -321,7 +324,8 @@ def _nonlinear_section(runs, nonlinear, out_dir):
     return lines
 
 
-def write_report(out_dir: Path, runs: dict, elapsed: float, nonlinear: dict | None = None) -> Path:
+def write_report(out_dir: Path, runs: dict, elapsed: float, nonlinear: dict | None = None,
+                 sixdof_lines: list | None = None) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     lines = ['# Scenario report: the paper\'s Tables 2 and 3, regenerated', '',
              'Linear ADMIRE (Mach 0.45, 3000 m), actuators 1/(0.05 s + 1) limited to +-25 deg, '
@@ -395,6 +399,8 @@ def write_report(out_dir: Path, runs: dict, elapsed: float, nonlinear: dict | No
         lines += [f'![{scen} outputs]({fo})', '', f'![{scen} surfaces]({fs})', '']
     if nonlinear is not None:
         lines += _nonlinear_section(runs, nonlinear, out_dir)
+    if sixdof_lines:
+        lines += sixdof_lines
     lines.append(f'Simulated in {elapsed:.1f} s (wall time, before plotting).')
     path = out_dir / 'report.md'
     path.write_text('\n'.join(lines) + '\n')
@@ -409,15 +415,20 @@ def main(argv=None) -> int:
                         help='the configuration folder (model, gains, scenarios)')
     parser.add_argument('--linear-only', action='store_true',
                         help='skip the nonlinear 6-DOF runs')
+    parser.add_argument('--skip-sixdof-pftc', action='store_true',
+                        help='skip the 6-DOF PFTC section (its runs take a few minutes)')
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     try:
         runs = run_scenarios(args.config_dir)
         nonlinear = None if args.linear_only else run_scenarios(args.config_dir, 'sixdof')
+        args.output_dir.mkdir(parents=True, exist_ok=True)
+        sixdof_lines = None if args.linear_only or args.skip_sixdof_pftc else \
+            sixdof_section(args.config_dir, args.output_dir)
     except (GainsFileError, ScenarioError, OSError) as exc:
         print(f'pftc-report: {exc}', file=sys.stderr)
         return 2
-    path = write_report(args.output_dir, runs, time.perf_counter() - t0, nonlinear)
+    path = write_report(args.output_dir, runs, time.perf_counter() - t0, nonlinear, sixdof_lines)
     n_fig = len(SCENARIOS) * 2 * (1 if nonlinear is None else 2)
     print(f'pftc-report: wrote {path} and {n_fig} figures in {args.output_dir} '
           f'({time.perf_counter() - t0:.1f} s)')

@@ -45,7 +45,7 @@ from admire_sim_ros.actuators import FaultSchedule, FaultState, actuator_stages,
 from admire_sim_ros.linear_model import LinearAircraft, plant_rk4
 from admire_sim_ros.sensors import Sensors
 
-from .control_law import ControlLaw
+from .control_law import ControlLaw, LoopStructure
 from admire_sim_ros.scenario import FRealisation, Scenario
 
 
@@ -58,14 +58,16 @@ class Run:
     K: np.ndarray
     realisation: FRealisation | None = None
     labels: dict = field(default_factory=dict)     # free-form: controller, scenario, ...
+    structure: LoopStructure | None = None         # None: the paper's loop (track x[:2])
 
 
 @dataclass
 class Result:
     """Recorded signals of one run, at every control sample t_k = k T, k = 0..n_steps.
 
-    x (n+1, n_states) true plant state; y (n+1, 5) its [alpha, beta, p, q, r] as the controller
-    sees them without sensor errors (perturbations from trim; equal to x for the linear plant);
+    x (n+1, n_states) true plant state; y (n+1, n_measured) what the controller measures
+    without sensor errors, [alpha, beta, p, q, r] (perturbations from trim; equal to x for the
+    linear plant) and, for the 6-DOF PFTC, the bank after them;
     y_ref (n+1, 2), u_cmd (n+1, 6) commands, delta (n+1, 6) surface
     positions, u_eff (n+1, 6) effective deflections l * delta, effectiveness (n+1, 6),
     saturated (n+1, 6) command beyond the limit; all rad, rad/s. The command at t_k is the one
@@ -92,8 +94,10 @@ class Result:
 METHODS = ('rk4', 'exact', 'auto')
 
 
-def _group_key(s: Scenario):
-    return (s.n_steps, s.control_rate, s.integration_substeps, s.actuators)
+def _group_key(run: Run):
+    s = run.scenario
+    return (s.n_steps, s.control_rate, s.integration_substeps, s.actuators,
+            None if run.structure is None else run.structure.key())
 
 
 def exact_applies(plant, runs) -> str | None:
@@ -122,7 +126,7 @@ def simulate(plant, runs, *, check_every: int = 1, method: str = 'rk4') -> list:
     runs = list(runs)
     groups = {}
     for i, run in enumerate(runs):
-        groups.setdefault(_group_key(run.scenario), []).append(i)
+        groups.setdefault(_group_key(run), []).append(i)
     results = [None] * len(runs)
     for idx in groups.values():
         batch = [runs[i] for i in idx]
@@ -139,14 +143,18 @@ class Recorder:
     def start(self, runs, t, y_ref, n_states):
         N, k, m = len(runs), len(t), 6
         self.runs, self.t, self.y_ref = runs, t, y_ref
+        # y: what the controller measures, [alpha, beta, p, q, r] and for the 6-DOF PFTC the
+        # bank after them: its width is known at the first sample
         self.rec = {name: np.full((N, k, width), np.nan) for name, width in
-                    (('x', n_states), ('y', 5), ('u_cmd', m), ('delta', m), ('u_eff', m),
+                    (('x', n_states), ('u_cmd', m), ('delta', m), ('u_eff', m),
                      ('effectiveness', m))}
         self.saturated = np.zeros((N, k, m), dtype=bool)
         self.diverged = [None] * N
 
     def sample(self, k, s):
         rec = self.rec
+        if 'y' not in rec:
+            rec['y'] = np.full(rec['x'].shape[:2] + s.y.shape[1:], np.nan)
         rec['x'][:, k] = s.x
         rec['y'][:, k] = s.y
         rec['u_cmd'][:, k] = s.u
@@ -306,7 +314,7 @@ def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4
     N = len(runs)
     s0 = runs[0].scenario
     T, n_steps, n_sub, act = s0.period, s0.n_steps, s0.integration_substeps, s0.actuators
-    if any(_group_key(r.scenario) != _group_key(s0) for r in runs):
+    if any(_group_key(r) != _group_key(runs[0]) for r in runs):
         raise ValueError('runs batched together must share duration, rate, substeps and '
                          'actuators')
     method = resolve_method(plant, runs, method)
@@ -328,7 +336,9 @@ def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4
     Ks = [r.K for r in runs]
     shared = all(K is Ks[0] or np.array_equal(K, Ks[0]) for K in Ks)
     law = ControlLaw(Ks[0] if shared else np.stack(Ks), T, act.limit, N,
-                     anti_windup=s0.anti_windup, tracking_time=s0.tracking_time)
+                     anti_windup=s0.anti_windup, tracking_time=s0.tracking_time,
+                     structure=None if runs[0].structure is None else
+                     LoopStructure.stacked([r.structure for r in runs]))
     laws_differ = any(r.scenario.anti_windup != s0.anti_windup or
                       r.scenario.tracking_time != s0.tracking_time for r in runs)
     if laws_differ:
