@@ -4,72 +4,126 @@
 # clock owner, lockstep sim time). --compose runs plant, actuators, sensors and controller in
 # one process instead (pftc-container: the paper's Unit 1) and the viz bridge with the recorder
 # in another (Unit 2): the same nodes and topics, about twice as fast.
-# Stops every process at the end or on Ctrl-C, prints the metrics table and where the record
+# Checks every node's parameters first (a refused launch starts nothing and writes nothing),
+# stops every process at the end or on Ctrl-C, prints the metrics table and where the record
 # is, and reports a node that died (with the end of its log) instead of hanging.
 #
 #   ./launch.sh [--scenario FILE] [--gains FILE] [--plant linear|sixdof] [--duration S]
-#               [--flight-condition M0.6_h5000] [--ns /name] [--domain ID] [--record FILE]
-#               [--params FILE] [--timeout S] [--rrd FILE] [--spawn] [--compose]
+#               [--flight-condition M0.6_h5000] [--mode lockstep|realtime] [--ns /name]
+#               [--domain ID] [--out DIR] [--record FILE] [--rrd FILE] [--params FILE]
+#               [--stall S] [--timeout S] [--spawn] [--compose]
+# Outputs: a folder per run, reports/runs/<run>/ (run.npz, its sample stream run.samples,
+# run.rrd); reports/run.npz and reports/run.rrd point at the latest run's. --out DIR: that
+# folder instead (must not exist); --record / --rrd: those files (must not exist).
 # --flight-condition: fly the linear plant at that grid point (a gain schedule follows it).
-# --rrd: the rerun recording (default reports/run.rrd); --spawn: also open a rerun viewer.
-# --timeout (wall s, default 300): give up on a graph that stops advancing.
+# --spawn: also open a rerun viewer. --stall (wall s, default 30): stop a graph whose simulated
+# time has not advanced for that long; --timeout (wall s, default 0 = none): a cap on the run.
+# Exit status: 0 a complete run; 1 a node failed or did not stop, the graph stalled or timed
+# out, the actuators' watchdog tripped, or a recording is incomplete; 2 a usage or parameter
+# error (nothing started); 3 the aircraft was lost (left the model's domain); 130 interrupted.
 set -euo pipefail
+# A script's background job starts with SIGINT ignored, and bash cannot trap a signal ignored
+# on entry: start again with SIGINT at its default, so that Ctrl-C / kill -INT stop the graph.
+sigign="$(awk '/^SigIgn:/ { print $2 }' /proc/$$/status 2>/dev/null || true)"
+if [ -n "$sigign" ] && (( (16#$sigign >> 1) & 1 )) && [ -z "${PFTC_LAUNCH_REEXEC:-}" ]; then
+  export PFTC_LAUNCH_REEXEC=1
+  if command -v perl > /dev/null; then
+    exec perl -e '$SIG{INT} = "DEFAULT"; exec @ARGV or die "launch.sh: $!\n"' bash "$0" "$@"
+  fi
+  exec python3 -c 'import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); os.execvp("bash", ["bash"] + sys.argv[1:])' "$0" "$@"
+fi
+unset PFTC_LAUNCH_REEXEC
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 scenario=config/scenarios/scenario1.yaml
 gains=config/gains/pftc_theorem1.json
 plant=linear
 condition=
+mode=lockstep
 duration=20.0
 ns=/
 domain="${ROS_DOMAIN_ID:-}"
-record=reports/run.npz
+out=
+record=
 params=config/ros/graph.yaml
-timeout=300
-rrd=reports/run.rrd
+stall=30
+timeout=0
+rrd=
 spawn=false
 compose=false
-usage() { sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//'; }
+die() { echo "launch.sh: $*" >&2; exit 2; }
+value() { [ $# -ge 2 ] && [ -n "$2" ] || die "$1 needs a value (launch.sh --help)"; }
 while [ $# -gt 0 ]; do
   case "$1" in
-    --scenario) scenario="$2"; shift 2 ;;
-    --gains) gains="$2"; shift 2 ;;
-    --plant) plant="$2"; shift 2 ;;
-    --flight-condition) condition="$2"; shift 2 ;;
-    --duration) duration="$2"; shift 2 ;;
-    --ns) ns="$2"; shift 2 ;;
-    --domain) domain="$2"; shift 2 ;;
-    --record) record="$2"; shift 2 ;;
-    --params) params="$2"; shift 2 ;;
-    --timeout) timeout="$2"; shift 2 ;;
-    --rrd) rrd="$2"; shift 2 ;;
-    --spawn) spawn=true; shift ;;
-    --compose) compose=true; shift ;;
+    --spawn) spawn=true; shift; continue ;;
+    --compose) compose=true; shift; continue ;;
     -h|--help) usage; exit 0 ;;
+    --scenario|--gains|--plant|--flight-condition|--mode|--duration|--ns|--domain|--out|--record|--params|--stall|--timeout|--rrd)
+      value "$@" ;;
     *) echo "launch.sh: unknown argument $1" >&2; usage >&2; exit 2 ;;
   esac
+  case "$1" in
+    --scenario) scenario="$2" ;;
+    --gains) gains="$2" ;;
+    --plant) plant="$2" ;;
+    --flight-condition) condition="$2" ;;
+    --mode) mode="$2" ;;
+    --duration) duration="$2" ;;
+    --ns) ns="$2" ;;
+    --domain) domain="$2" ;;
+    --out) out="$2" ;;
+    --record) record="$2" ;;
+    --params) params="$2" ;;
+    --stall) stall="$2" ;;
+    --timeout) timeout="$2" ;;
+    --rrd) rrd="$2" ;;
+  esac
+  shift 2
 done
-case "$plant" in linear|sixdof) ;; *) echo "launch.sh: --plant must be linear or sixdof" >&2; exit 2 ;; esac
-[[ "$condition" =~ ^[A-Za-z0-9_.]*$ ]] || { echo "launch.sh: --flight-condition must name a grid point, e.g. M0.6_h5000" >&2; exit 2; }
-[[ "$duration" =~ ^[0-9]+([.][0-9]*)?$ ]] || { echo "launch.sh: --duration must be a number of seconds" >&2; exit 2; }
+case "$plant" in linear|sixdof) ;; *) die "--plant must be linear or sixdof, got '$plant'" ;; esac
+case "$mode" in lockstep|realtime) ;; *) die "--mode must be lockstep or realtime, got '$mode'" ;; esac
+[[ "$condition" =~ ^[A-Za-z0-9_.]*$ ]] || die "--flight-condition must name a grid point, e.g. M0.6_h5000"
+[[ "$duration" =~ ^[0-9]+([.][0-9]*)?$ ]] || die "--duration must be a number of seconds, got '$duration'"
 [[ "$duration" == *.* ]] || duration="$duration.0"
+[[ "$stall" =~ ^[0-9]+$ ]] && [ "$stall" -ge 1 ] || die "--stall must be a whole number of seconds >= 1, got '$stall'"
+[[ "$timeout" =~ ^[0-9]+$ ]] || die "--timeout must be a whole number of seconds (0: none), got '$timeout'"
+[ -z "$domain" ] || { [[ "$domain" =~ ^[0-9]+$ ]] && [ "$domain" -le 232 ]; } || die "--domain must be a ROS domain id 0 ... 232, got '$domain'"
+[[ "$ns" =~ ^/([A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*)?$ ]] || die "--ns must be a namespace such as /uav1, got '$ns'"
 for f in "$scenario" "$gains" "$params"; do
-  [ -f "$root/$f" ] || [ -f "$f" ] || { echo "launch.sh: file not found: $f" >&2; exit 2; }
+  [ -f "$root/$f" ] || [ -f "$f" ] || die "file not found: $f"
 done
+case "$scenario$gains$params$out$record$rrd" in *'"'*|*'\'*) die "file names with \" or \\ are not accepted" ;; esac
 
 "$root/scripts/bootstrap.sh"
 source "$root/scripts/env.sh"
 cd "$root"
 export ROS_DOMAIN_ID="${domain:-$(( (RANDOM % 100) + 100 ))}"
-logdir="$root/log/launch/$(date +%Y%m%d-%H%M%S)-$$"
+run_id="$(date +%Y%m%d-%H%M%S)-$$"
+# Where this run's outputs go: a folder of its own unless files are named; nothing that exists
+# is overwritten (checked here, claimed once the graph's parameters have passed).
+default_out=false
+if [ -z "$out" ] && [ -z "$record" ] && [ -z "$rrd" ]; then out="reports/runs/$run_id"; default_out=true; fi
+if [ -n "$out" ]; then
+  [ ! -e "$out" ] || die "--out $out exists; every run gets a folder of its own"
+  record="${record:-$out/run.npz}"; rrd="${rrd:-$out/run.rrd}"
+fi
+record="${record:-reports/runs/$run_id/run.npz}"; rrd="${rrd:-reports/runs/$run_id/run.rrd}"
+case "$record" in *.npz) ;; *) die "--record must name an .npz file, got '$record'" ;; esac
+case "$rrd" in *.rrd) ;; *) die "--rrd must name an .rrd file, got '$rrd'" ;; esac
+samples="${record%.npz}.samples"
+for f in "$record" "$samples" "$rrd"; do
+  [ ! -e "$f" ] || die "$f exists; a run does not overwrite another's files (give another --record / --rrd / --out, or remove it)"
+done
+
+logdir="$root/log/launch/$run_id"
 mkdir -p "$logdir"
 chmod 700 "$logdir"
 export ROS_LOG_DIR="$logdir/ros"
+progress="$logdir/progress"
 # The run's secret: only the injector, the actuators and fault-inject (which read this 0600
 # file) can sign fault requests and lists; log/launch/latest points at the newest run.
 keyfile="$logdir/fault.key"
 "$PFTC_VENV/bin/python" -c 'import sys; from admire_sim_ros.fault_auth import write_key; write_key(sys.argv[1])' "$keyfile"
-ln -sfn "$logdir" "$root/log/launch/latest"
-export PFTC_FAULT_KEY_FILE="$keyfile"
 
 # What the command line sets goes into a second params file, with node-specific sections: in a
 # params file those take precedence over plain -p overrides, and a later file over an earlier.
@@ -78,19 +132,21 @@ cat > "$overrides" <<YAML
 /**:
   ros__parameters:
     scenario_file: "$scenario"
+    mode: $mode
 /**/plant:
   ros__parameters:
     plant: "$plant"
     flight_condition: "$condition"
     duration: $duration
     wait_for_subscribers: 3      # sensors, recorder, viz bridge
+    progress_file: "$progress"
 /**/controller:
   ros__parameters:
     gains_file: "$gains"
     wait_for_subscribers: 3      # actuators, recorder, viz bridge
 /**/actuators:
   ros__parameters:
-    wait_for_subscribers: 2      # recorder, viz bridge
+    wait_for_subscribers: 3      # controller (to start from after a restart), recorder, viz bridge
     key_file: "$keyfile"
 /**/recorder:
   ros__parameters:
@@ -106,40 +162,64 @@ cat > "$overrides" <<YAML
     key_file: "$keyfile"
 YAML
 common=(--ros-args --params-file "$params" --params-file "$overrides" -r "__ns:=$ns")
+# Every node's parameters, checked before anything starts (no discovery: it meets nobody).
+if ! ROS_AUTOMATIC_DISCOVERY_RANGE=OFF "$PFTC_VENV/bin/pftc-container" --check plant actuators sensors \
+    controller recorder fault_injector viz_bridge "${common[@]}" > "$logdir/check.log" 2>&1; then
+  echo "launch.sh: refused, nothing started:" >&2
+  grep -v '^\[' "$logdir/check.log" | tail -n 5 >&2
+  rm -rf "$logdir"
+  exit 2
+fi
+ln -sfn "$logdir" "$root/log/launch/latest"
+export PFTC_FAULT_KEY_FILE="$keyfile"
+# claim the outputs: created here exclusively (noclobber), so two runs never share a file
+for f in "$record" "$samples" "$rrd"; do
+  mkdir -p "$(dirname "$f")"
+  ( set -o noclobber; : > "$f" ) 2> /dev/null || { echo "launch.sh: $f was taken by another run meanwhile" >&2; rm -rf "$logdir"; exit 2; }
+done
+
 declare -A pids
 start() {   # name executable [arguments before --ros-args...]
   local name="$1" exe="$2"; shift 2
   "$PFTC_VENV/bin/$exe" "$@" "${common[@]}" > "$logdir/$name.log" 2>&1 &
   pids[$name]=$!
 }
-stop_all() {
+declare -A rcs
+stop() {   # name...: SIGTERM each, wait up to 10 s, then SIGKILL (and say so)
   local name
-  for name in "${!pids[@]}"; do kill -INT "${pids[$name]}" 2>/dev/null || true; done
-  for _ in $(seq 50); do
+  for name in "$@"; do kill -TERM "${pids[$name]}" 2>/dev/null || true; done
+  for _ in $(seq 200); do
     local alive=0
-    for name in "${!pids[@]}"; do kill -0 "${pids[$name]}" 2>/dev/null && alive=1; done
+    for name in "$@"; do kill -0 "${pids[$name]}" 2>/dev/null && alive=1; done
     [ "$alive" -eq 0 ] && break
-    sleep 0.1
+    sleep 0.05
   done
-  for name in "${!pids[@]}"; do kill -KILL "${pids[$name]}" 2>/dev/null || true; done
-  wait 2>/dev/null || true
+  for name in "$@"; do
+    if kill -0 "${pids[$name]}" 2>/dev/null; then
+      echo "launch.sh: $name did not stop within 10 s of SIGTERM; killed" >&2
+      kill -KILL "${pids[$name]}" 2>/dev/null || true
+    fi
+    [ -n "${rcs[$name]:-}" ] && continue
+    wait "${pids[$name]}" 2>/dev/null && rcs[$name]=0 || rcs[$name]=$?
+  done
 }
 interrupted=0
 trap 'interrupted=1' INT TERM
 
-echo "launch.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, namespace $ns, $plant plant, $scenario, $gains; logs in $logdir"
+echo "launch.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, namespace $ns, $plant plant, $mode, $scenario, $gains; logs in $logdir"
 echo "launch.sh: fault key $keyfile (fault-inject finds it from here; elsewhere: export PFTC_FAULT_KEY_FILE=$keyfile, or --key-file)"
 if [ "$compose" = true ]; then
-  main=unit1; others=(unit2 fault_injector); recorder_log=unit2
+  main=unit1; listeners=(unit2); others=(fault_injector)
+  actuators_log=unit1; recorder_log=unit2
   start unit2 pftc-container viz_bridge recorder
   start fault_injector fault-injector
   start unit1 pftc-container plant actuators sensors controller
 else
-  recorder_log=recorder
+  main=plant; listeners=(viz_bridge recorder); others=(fault_injector controller sensors actuators)
+  actuators_log=actuators; recorder_log=recorder
   start viz_bridge viz-bridge
   start recorder pftc-recorder
   start fault_injector fault-injector
-  main=plant; others=(viz_bridge recorder fault_injector controller sensors actuators)
   start controller pftc-controller
   start sensors admire-sensors
   start actuators admire-actuators
@@ -147,42 +227,91 @@ else
 fi
 
 status=0
+failed=()
 t0=$(date +%s)
+last_sim=""; last_advance=$t0; trips=0; flight_end=""
 while :; do
   if [ "$interrupted" -eq 1 ]; then echo "launch.sh: interrupted; stopping the graph" >&2; status=130; break; fi
+  now=$(date +%s)
   if ! kill -0 "${pids[$main]}" 2>/dev/null; then
     wait "${pids[$main]}" && rc=0 || rc=$?
-    if [ "$rc" -ne 0 ]; then
+    rcs[$main]=$rc
+    # the actuators' watchdog while the aircraft flew (a trip after its end is no matter)
+    flight_end="${flight_end:-$(date +%s.%N)}"
+    trips=$(awk -v end="$flight_end" '/actuator watchdog: no surface command/ {
+      t = substr($2, 2, length($2) - 2); if (t + 0 < end + 0) n++ } END { print n + 0 }' \
+      "$logdir/$actuators_log.log")
+    if [ "$rc" -eq 3 ]; then
+      echo "launch.sh: the aircraft was lost: $(grep -ho 'it left the model domain.*' "$logdir/$main.log" | head -n 1)" >&2
+      status=3
+    elif [ "$rc" -ne 0 ]; then
       echo "launch.sh: the $main process exited with status $rc; its log:" >&2
-      tail -n 20 "$logdir/$main.log" >&2; status=1
+      tail -n 20 "$logdir/$main.log" >&2; status=1; failed+=("$main")
     fi
     break
   fi
-  if [ $(( $(date +%s) - t0 )) -gt "$timeout" ]; then
-    echo "launch.sh: no end after $timeout s wall; the last lines of each log:" >&2
-    for name in "$main" "${others[@]}"; do
+  if [ "$timeout" -gt 0 ] && [ $(( now - t0 )) -ge "$timeout" ]; then
+    echo "launch.sh: stopped at the --timeout of $timeout s wall (simulated: ${last_sim:-0} s)" >&2
+    status=1; break
+  fi
+  read -r sim _ state 2>/dev/null < "$progress" || { sim=""; state=""; }
+  if [ -z "$flight_end" ] && { [ "$state" = finished ] || [ "$state" = lost ]; }; then
+    flight_end="$(date +%s.%N)"
+  fi
+  if [ "$sim" != "$last_sim" ]; then last_sim="$sim"; last_advance=$now; fi
+  if [ $(( now - last_advance )) -ge "$stall" ]; then
+    echo "launch.sh: stalled: simulated time has not advanced for $stall s wall (at ${last_sim:-start-up, 0} s); the last lines of each log:" >&2
+    for name in "$main" "${listeners[@]}" "${others[@]}"; do
       echo "--- $name" >&2; tail -n 3 "$logdir/$name.log" >&2
     done
-    status=1
-    break
+    status=1; break
   fi
-  for name in "${others[@]}"; do
+  for name in "${listeners[@]}" "${others[@]}"; do
     if ! kill -0 "${pids[$name]}" 2>/dev/null; then
-      echo "launch.sh: node '$name' died; the end of its log ($logdir/$name.log):" >&2
+      wait "${pids[$name]}" && rcs[$name]=0 || rcs[$name]=$?
+      echo "launch.sh: node '$name' died (exit status ${rcs[$name]}); the end of its log ($logdir/$name.log):" >&2
       tail -n 20 "$logdir/$name.log" >&2
-      status=1
+      status=1; failed+=("$name")
       break 2
     fi
   done
   sleep 0.05 || true      # a Ctrl-C kills the sleep; the trap then stops the graph
 done
-stop_all
+# the aircraft's side first, then the listeners (they drain what is on its way), so that they
+# see everything that was sent
+stop "$main" "${others[@]}"
+stop "${listeners[@]}"
 trap - INT TERM
-grep -h "left the model domain" "$logdir/$main.log" >&2 || true
+if [ "$status" -ne 130 ]; then
+  for name in "$main" "${listeners[@]}" "${others[@]}"; do
+    rc="${rcs[$name]:-0}"
+    if [ "$rc" -ne 0 ] && [ "$rc" -ne 3 ] && [[ ! " ${failed[*]} " == *" $name "* ]]; then
+      echo "launch.sh: $name ended with exit status $rc; the end of its log:" >&2
+      tail -n 10 "$logdir/$name.log" >&2
+      [ "$status" -eq 0 ] && status=1
+    fi
+  done
+fi
+if [ "${trips:-0}" -gt 0 ]; then
+  echo "launch.sh: the actuators' watchdog tripped $trips time(s) during the flight:" >&2
+  grep -h 'actuator watchdog' "$logdir/$actuators_log.log" | head -n 6 | cut -c1-250 >&2
+  [ "$status" -eq 0 ] && status=1
+fi
 if [ -s "$logdir/$recorder_log.log" ]; then grep -v '^\[\|^viz-bridge:' "$logdir/$recorder_log.log" || true; fi
+# The recordings: each must be readable whatever happened; what a dead node left is recovered
+# (the record from its sample stream, the rerun recording re-encoded) and the run is failed.
+if ! "$PFTC_VENV/bin/python" -m pftc_ros.run_outputs --record "$record" --rrd "$rrd" --scenario "$scenario"; then
+  [ "$status" -eq 0 ] && status=1
+fi
+if [ "$default_out" = true ]; then
+  ln -sfn "runs/$run_id" reports/latest
+  [ -s "$record" ] && ln -sfn "runs/$run_id/run.npz" reports/run.npz
+  [ -s "$rrd" ] && ln -sfn "runs/$run_id/run.rrd" reports/run.rrd
+fi
 speed="$(grep -ho 'run: .* periods' "$logdir/$main.log" || true)"
 if [ -n "$speed" ]; then echo "launch.sh: plant $speed"; fi
 echo "launch.sh: run took $(( $(date +%s) - t0 )) s wall; record: $record; rerun recording: $rrd (open it with: .venv/bin/rerun $rrd); logs: $logdir"
 ns_hint=""; [ "$ns" != "/" ] && ns_hint=" --ns $ns"
 echo "launch.sh: inject a fault while it runs with: ROS_DOMAIN_ID=$ROS_DOMAIN_ID .venv/bin/fault-inject elevons outage --now$ns_hint (signed with $keyfile); audit log: $logdir/fault_audit.log"
+echo "launch.sh: exit status $status"
 exit "$status"

@@ -16,6 +16,20 @@ from anyone else in the ROS domain is refused, logged and reported on /diagnosti
 Without a key file the node refuses to start unless `allow_unauthenticated:=true`. With
 wait_for_fault_list (default) the first command is answered only once a list has arrived, so
 a scheduled fault is never missed.
+
+Watchdog (safety in depth, behind the controller's own): once commands have flowed, no valid
+command for `command_timeout` s of wall time trips it - an ERROR on /diagnostics and in the log
+('actuator watchdog: ...', which launch.sh reports) - and the surfaces go to the safe
+deflection, the trim (zero command), through the actuator model (lag, limits, rate limit; failed
+surfaces stay as their faults have them). Why trim and not hold: the last command was computed
+for a state the aircraft has left, and holding it (a manoeuvre's command, or a
+fault-compensating one) keeps pushing the aircraft; the trim deflection is the one command known
+to balance the aircraft at a known flight condition, and ADMIRE's open-loop instability is the
+same either way. In realtime mode the node then steps the surfaces itself every control period.
+In lockstep mode simulated time stands still without commands (the plant waits for stages), so
+nothing moves; the node re-publishes the current positions on `surface_positions` every 0.1 s,
+so that a restarted controller can take over bumplessly from them. The first command that
+comes ends it (diagnostics OK).
 """
 from __future__ import annotations
 
@@ -28,9 +42,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from .actuators import FaultSchedule, FaultSpecError, FaultState, actuator_stages
 from .fault_auth import check_tag, fault_list_bytes
 from .scenario import ScenarioError, load_scenario
-from .ros_util import (ParameterError, PeersReady, declare, declare_key, faults_from_fault_list,
-                       flight_qos, from_time, joint_state, period_index, run,
-                       surfaces_from_joint_state)
+from .ros_util import (ParameterError, PeersReady, declare, declare_key, declare_timing,
+                       faults_from_fault_list, flight_qos, joint_state, period_index, run,
+                       set_time, surfaces_from_joint_state)
 
 
 class ActuatorsNode(Node):
@@ -41,8 +55,6 @@ class ActuatorsNode(Node):
         self.scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
                                      'scenario YAML: the actuator model (its faults reach this '
                                      'node through the fault injector)')
-        self.rate = declare(self, 'control_rate', 100.0, 'control rate, Hz', low=1.0, high=10000.0)
-        self.substeps = declare(self, 'substeps', 2, 'RK4 steps per control period', low=1, high=1000)
         self.wait_for_list = declare(self, 'wait_for_fault_list', True, 'answer the first '
                                      'command only once the fault injector\'s list has arrived')
         self.wait_for = declare(self, 'wait_for_subscribers', 0, 'answer the first command only '
@@ -55,6 +67,13 @@ class ActuatorsNode(Node):
         except ScenarioError as exc:
             raise ParameterError(f'parameter scenario_file: {exc}') from None
         self.params = scenario.actuators
+        self.rate, self.substeps = declare_timing(self, scenario)
+        self.mode = declare(self, 'mode', 'lockstep', 'the plant\'s mode: lockstep (simulated '
+                            'time waits for the stages) or realtime', choices=('lockstep',
+                                                                                'realtime'))
+        self.command_timeout = declare(self, 'command_timeout', 0.25, 'wall s without a '
+                                       'surface command before the watchdog trips (surfaces '
+                                       'to trim)', low=0.001, high=3600.0)
         self.key = declare_key(self)
         self.last_sequence = 0
         self.period = 1.0 / self.rate
@@ -81,6 +100,15 @@ class ActuatorsNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.stages_msg, self.positions_msg, self.faults_msg = (SurfaceStages(), JointState(),
                                                                  FaultStateMsg())
+        import time
+        from rclpy.clock import Clock, ClockType
+        self._time = time
+        self.last_command_wall = None          # wall time of the last valid command
+        self.tripped = False
+        self.trips = 0
+        self.last_repeat = 0.0
+        tick = self.period if self.mode == 'realtime' else min(0.05, self.command_timeout / 2)
+        self.create_timer(tick, self.on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def report(self, level: int, message: str):
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -154,19 +182,56 @@ class ActuatorsNode(Node):
                 self.get_logger().info('waiting for the fault injector\'s list on '
                                        'fault_commands (wait_for_fault_list)', once=True)
             return           # not everyone listens yet, or no fault list; the command comes again
+        self.last_command_wall = self._time.monotonic()
+        if self.tripped:
+            self.tripped = False
+            if self.mode == 'realtime':
+                self.last_k = min(self.last_k, k - 1)      # the plant's count, not ours
+            text = f'actuator watchdog: surface commands back at period {k}; following them'
+            self.get_logger().info(text)
+            self.report(0, text)
         if k <= self.last_k:
             return                                  # this period is done already
+        self.advance(k, command)
+
+    def on_watchdog(self):
+        """Trips when commands stop (see the module's doc); while tripped, steps the surfaces
+        to trim (realtime) or re-publishes where they are (lockstep)."""
+        if self.last_command_wall is None:
+            return                               # not armed before the first command
+        now = self._time.monotonic()
+        if not self.tripped and now - self.last_command_wall > self.command_timeout:
+            self.tripped = True
+            self.trips += 1
+            action = ('surfaces going to trim' if self.mode == 'realtime' else
+                      'simulated time waits; surfaces where they are, positions re-published')
+            text = (f'actuator watchdog: no surface command for {self.command_timeout:g} s '
+                    f'(after period {self.last_k}): {action}')
+            self.get_logger().error(text)
+            self.report(2, text)
+        if not self.tripped:
+            return
+        if self.mode == 'realtime':
+            self.advance(self.last_k + 1, np.zeros(6))
+        elif now - self.last_repeat >= 0.1:
+            self.last_repeat = now
+            t = (self.last_k + 1) * self.period
+            self.pub_positions.publish(joint_state(self.delta[0], t, out=self.positions_msg))
+
+    def advance(self, k, command):
+        """Integrate the surfaces over period k with `command` (rad) and publish the stages,
+        the positions at the period's start and the fault state, stamped k."""
         for j in range(self.last_k + 1, k + 1):
             self.schedule.apply(j, self.faults, self.delta)
         self.last_k = k
-        t = from_time(msg.header.stamp)
+        t = k * self.period
         position = self.delta[0].copy()
         stages, self.delta = actuator_stages(self.delta, self.faults.surface_command(command[None]),
                                              self.params, self.faults.stuck,
                                              self.period / self.substeps, self.substeps)
         # one message of each kind, refilled each period (publish() serialises at once)
         out = self.stages_msg
-        out.header.stamp = msg.header.stamp
+        set_time(out.header.stamp, t)
         out.period = self.period
         out.substeps = self.substeps
         eff = self.faults.effectiveness[0]
@@ -176,7 +241,7 @@ class ActuatorsNode(Node):
         self.pub_stages.publish(out)
         self.pub_positions.publish(joint_state(position, t, out=self.positions_msg))
         fs = self.faults_msg
-        fs.header.stamp = msg.header.stamp
+        set_time(fs.header.stamp, t)
         fs.effectiveness = eff.tolist()
         fs.stuck = [bool(v) for v in self.faults.stuck[0]]
         fs.hardover = [bool(v) for v in self.faults.hardover[0]]

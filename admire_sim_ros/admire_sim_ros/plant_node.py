@@ -6,8 +6,11 @@ delivers (pftc_interfaces/SurfaceStages on `surface_stages`), publishes the true
 period only when that period's stages have arrived, so a run is reproducible and as fast as the
 graph allows. While it waits it re-publishes the current state every `kick_period` s of wall
 time (a late subscriber or a lost message cannot stall the loop). In realtime mode it steps on a
-wall-clock timer with the latest stages. Parameters: see `declare` calls below and
-config/ros/graph.yaml.
+wall-clock timer with the latest stages. The timing (control rate, RK4 substeps) is the
+scenario file's. An aircraft that leaves the model's domain is lost: the node stops and exits
+with status 3 (LOST_AIRCRAFT). With `progress_file` it writes its simulated time there twice a
+second of wall time (launch.sh's stall watchdog reads it). Parameters: see `declare` calls below
+and config/ros/graph.yaml.
 """
 from __future__ import annotations
 
@@ -19,8 +22,12 @@ from rclpy.node import Node
 
 from .flight_envelope import load_flight_grid, speed_of_sound
 from .linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
-from .ros_util import (ParameterError, PeersReady, aero_state_msg, declare, flight_qos,
-                       latched_qos, period_index, run, set_time)
+from .ros_util import (ParameterError, PeersReady, aero_state_msg, checking, declare,
+                       declare_timing, flight_qos, latched_qos, period_index, run, set_time)
+from .scenario import ScenarioError, load_scenario
+
+#: exit status of a run whose aircraft left the model's domain
+LOST_AIRCRAFT = 3
 
 
 class PlantNode(Node):
@@ -34,8 +41,17 @@ class PlantNode(Node):
                                   'linear model JSON (also gives the trim for the 6-DOF check)')
         self.schedule_file = declare(self, 'aero_schedule_file', 'config/admire/aero_schedule.json',
                                      '6-DOF aerodynamic schedule JSON')
-        self.rate = declare(self, 'control_rate', 100.0, 'control rate, Hz', low=1.0, high=10000.0)
-        self.substeps = declare(self, 'substeps', 2, 'RK4 steps per control period', low=1, high=1000)
+        scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
+                                'scenario YAML: its timing (control_rate, integration_substeps)')
+        if not Path(scenario_file).is_file():
+            raise ParameterError(f'parameter scenario_file: file {scenario_file!r} not found')
+        try:
+            scenario = load_scenario(scenario_file)
+        except ScenarioError as exc:
+            raise ParameterError(f'parameter scenario_file: {exc}') from None
+        self.rate, self.substeps = declare_timing(self, scenario)
+        self.progress_file = declare(self, 'progress_file', '', 'file the simulated time is '
+                                     'written to twice a wall second ("" for none)')
         self.duration = declare(self, 'duration', 20.0, 'stop after this simulated time, s '
                                 '(0: run until shut down)', low=0.0, high=1e6)
         self.mode = declare(self, 'mode', 'lockstep', 'lockstep (owns /clock) or realtime',
@@ -82,6 +98,10 @@ class PlantNode(Node):
         self.done = False          # the node may exit
         self.finished = None       # wall time the run ended
         self.diverged = None
+        self.exit_status = 0
+        self.progress_written = 0.0
+        if checking():
+            self.progress_file = ''
         qos = flight_qos()
         self.pub_state = self.create_publisher(AeroState, 'aero_state', qos)
         self.pub_clock = self.create_publisher(Clock, '/clock', qos) if self.mode == 'lockstep' else None
@@ -129,7 +149,26 @@ class PlantNode(Node):
         self.pub_state.publish(aero_state_msg(y, self.plant.alpha_trim, t, full, self.state_msg))
         self.last_publish = time.monotonic()
 
+    def write_progress(self):
+        """'<simulated s> <period> <state>' to progress_file (replaced whole: a reader never
+        sees half a line); state is waiting, flying, finished or lost."""
+        now = time.monotonic()
+        if not self.progress_file or now - self.progress_written < 0.5:
+            return
+        self.progress_written = now
+        state = ('lost' if self.diverged else 'finished' if self.finished is not None else
+                 'waiting' if self.waiting else 'flying')
+        tmp = f'{self.progress_file}.tmp'
+        try:
+            with open(tmp, 'w') as f:
+                f.write(f'{self.k * self.period:.3f} {self.k} {state}\n')
+            import os
+            os.replace(tmp, self.progress_file)
+        except OSError as exc:
+            self.get_logger().warning(f'progress_file: {exc}', once=True)
+
     def on_kick(self):
+        self.write_progress()
         if self.waiting:
             if not self.peers():
                 return
@@ -148,6 +187,8 @@ class PlantNode(Node):
     def finish(self):
         self.finished = time.monotonic()
         self.done = self.linger == 0
+        self.progress_written = 0.0
+        self.write_progress()
         if self.cycle_s and self.started is not None:
             wall = self.finished - self.started
             c = np.array(self.cycle_s) * 1e3
@@ -174,8 +215,9 @@ class PlantNode(Node):
         self.k += 1
         if self.plant.outside_domain(self.x)[0]:
             self.diverged = (self.k * self.period, self.plant.domain_reason(self.x[0]))
-            self.get_logger().error(f'aircraft left the model domain at {self.diverged[0]:.2f} s: '
-                                    f'{self.diverged[1]}; stopping')
+            self.get_logger().error(f'aircraft lost: it left the model domain at '
+                                    f'{self.diverged[0]:.2f} s: {self.diverged[1]}; stopping')
+            self.exit_status = LOST_AIRCRAFT
             self.finish()
             return
         self.publish()

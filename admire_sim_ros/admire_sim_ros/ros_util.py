@@ -61,6 +61,31 @@ def declare(node, name, default, description, *, low=None, high=None, choices=No
     return value
 
 
+def declare_timing(node, scenario):
+    """(control_rate Hz, substeps) of a node: the scenario's timing (control_rate,
+    integration_substeps), which parameters control_rate and substeps may repeat (0, the
+    default: the scenario's) but not contradict - a graph at another rate than its scenario
+    would fly a different experiment without a word. With no scenario (None) the parameters
+    are used, 0 meaning 100 Hz and 2 substeps."""
+    rate = declare(node, 'control_rate', 0.0, 'control rate, Hz (0: the scenario\'s)',
+                   low=0.0, high=10000.0)
+    substeps = declare(node, 'substeps', 0, 'RK4 steps per control period (0: the '
+                       'scenario\'s)', low=0, high=1000)
+    if 0.0 < rate < 1.0:
+        raise ParameterError(f'parameter \'control_rate\' = {rate} Hz: 0 (the scenario\'s) '
+                             f'or 1 ... 10000 Hz accepted')
+    if scenario is None:
+        return rate or 100.0, substeps or 2
+    for name, value, own in (('control_rate', rate, scenario.control_rate),
+                             ('substeps', substeps, scenario.integration_substeps)):
+        if value and abs(value - own) > 1e-9 * max(1.0, own):
+            key = 'control_rate' if name == 'control_rate' else 'integration_substeps'
+            raise ParameterError(f'parameter {name!r} = {value:g} contradicts the scenario '
+                                 f'{scenario.name!r} ({key}: {own:g}): give 0 (the '
+                                 f'scenario\'s) or {own:g}, or a scenario with that timing')
+    return float(scenario.control_rate), int(scenario.integration_substeps)
+
+
 def declare_key(node):
     """The fault key of a node that takes or makes fault lists (injector, actuators):
     parameters key_file (the run's 0600 key file; launch.sh makes one) and
@@ -276,47 +301,84 @@ def subscribe_flight(node):
         node.create_subscription(msg_type, topic, counted(handler), qos)
 
 
-def run(node_factory, args=None, drain=False):
-    """init, build the node (a ParameterError is printed and exits 2), spin, shut down cleanly
-    on Ctrl-C / SIGTERM / the node's own request (node.done; the exit status is then the
-    node's exit_status, 0 if it has none).
+_CHECKING = []
+
+
+def checking() -> bool:
+    """True while run(check=True) builds the nodes only to check their parameters: a node then
+    opens no output file (a refused launch writes nothing)."""
+    return bool(_CHECKING)
+
+
+def _program(args):
+    import os
+    argv = sys.argv if args is None else args
+    return os.path.basename(argv[0]) if argv else 'node'
+
+
+def run(node_factory, args=None, drain=False, check=False):
+    """init, build the node, spin, shut down cleanly on Ctrl-C / SIGTERM / the node's own
+    request (node.done; the exit status is then the node's exit_status, 0 if it has none).
+
+    Every error of the parameters - a ParameterError of a node, a params file rclpy cannot
+    parse, a parameter of the wrong type (use_sim_time: "yes") - is printed as one line and the
+    exit status is 2. check=True builds the nodes and ends there (exit 0: they would start).
 
     node_factory may also be a list of factories: the nodes are built in that order into one
     process and spun on one executor (manual composition; they still talk over topics), and the
     process ends when any of them is done.
 
-    drain=True (the recording nodes): on Ctrl-C / SIGTERM keep taking the messages already on
-    their way until none has come for 0.5 s (at most 10 s), then close: every node gets the
-    signal at once, and a listener that is behind would otherwise drop what the others sent.
+    Signals: SIGTERM, and SIGINT unless the process started with SIGINT ignored (a background
+    job of a script, as launch.sh starts the nodes: launch.sh then stops each with SIGTERM, in
+    order), end the spin loop; the nodes are closed, taken off the executor and destroyed
+    before the context is shut down, so no callback runs on a dead context.
+    drain=True (the recording nodes): keep taking the messages already on their way until none
+    has come for 0.5 s (at most 3 s), then close.
     """
-    import os
     import signal
     import time
 
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
     factories = list(node_factory) if isinstance(node_factory, (list, tuple)) else [node_factory]
+    prog = _program(args)
     stop = []
-    if drain:
-        from rclpy.signals import SignalHandlerOptions
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        if sig == signal.SIGINT and signal.getsignal(sig) == signal.SIG_IGN:
+            continue
+        signal.signal(sig, lambda *_: stop.append(time.monotonic()))
+    try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: stop.append(time.monotonic()))
-    else:
-        rclpy.init(args=args)
+    except Exception as exc:           # rclpy's RCLError: a params file or argument it refuses
+        print(f'{prog}: the ROS arguments were refused: {_one_line(exc)}', file=sys.stderr)
+        return 2
     nodes, executor = [], None
 
     def received():
         return sum(getattr(n, 'flight_messages', 0) for n in nodes)
     try:
         try:
+            if check:
+                _CHECKING.append(True)
             for factory in factories:
                 nodes.append(factory())
         except ParameterError as exc:
             print(f'{exc}', file=sys.stderr)
             return 2
+        except Exception as exc:
+            from rclpy.exceptions import ParameterException
+            if not isinstance(exc, ParameterException) and type(exc).__name__ != 'RCLError':
+                raise
+            print(f'{prog}: a parameter was refused: {_one_line(exc)}', file=sys.stderr)
+            return 2
+        finally:
+            _CHECKING.clear()
+        if check:
+            return 0
         # EventsExecutor (the fastest, spun here in the main thread; in a background thread it
         # hangs) unless PFTC_EXECUTOR=single asks for the SingleThreadedExecutor.
+        import os
         if os.environ.get('PFTC_EXECUTOR', 'events') == 'events':
             from rclpy.experimental import EventsExecutor
             executor = EventsExecutor()
@@ -324,14 +386,13 @@ def run(node_factory, args=None, drain=False):
             executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
-        # the hot loop (one event per call): only the nodes that can end are asked; a context
-        # shut down by a signal makes spin_once raise ExternalShutdownException
+        # the hot loop (one event per call): only the nodes that can end are asked
         enders = [n for n in nodes if hasattr(n, 'done')]
         while not stop and not any(n.done for n in enders):
             executor.spin_once(timeout_sec=0.1)
-        if stop:
+        if stop and drain:
             count, quiet_since = received(), time.monotonic()
-            while time.monotonic() - quiet_since < 0.5 and time.monotonic() - stop[0] < 10.0:
+            while time.monotonic() - quiet_since < 0.5 and time.monotonic() - stop[0] < 3.0:
                 executor.spin_once(timeout_sec=0.05)
                 if received() != count:
                     count, quiet_since = received(), time.monotonic()
@@ -354,8 +415,13 @@ def run(node_factory, args=None, drain=False):
     return max((getattr(n, 'exit_status', 0) for n in nodes), default=0)
 
 
+def _one_line(exc) -> str:
+    text = ' '.join(str(exc).split())
+    return text[:500] or type(exc).__name__
+
+
 __all__ = ['STATE_NAMES', 'SURFACE_JOINTS', 'ParameterError', 'declare', 'to_time', 'set_time',
            'from_time',
            'period_index', 'aero_state_msg', 'aero_state_array', 'joint_state',
            'surfaces_from_joint_state', 'fault_list_msg', 'faults_from_fault_list', 'flight_qos',
-           'PeersReady', 'subscribe_flight', 'run', 'declare_key']
+           'PeersReady', 'subscribe_flight', 'run', 'declare_key', 'declare_timing', 'checking']

@@ -3,8 +3,10 @@
 # SI units and radians everywhere. launch.sh passes this file to every node.
 /**:
   ros__parameters:
-    control_rate: 100.0          # Hz, all nodes alike
-    substeps: 2                  # RK4 steps per control period (plant and actuators)
+    # the timing (control_rate Hz, substeps RK4 steps per period) is the scenario file's;
+    # control_rate / substeps here must agree with it or the nodes refuse to start (0: the
+    # scenario's)
+    mode: lockstep               # lockstep (the plant owns /clock) | realtime (plant, actuators)
     scenario_file: config/scenarios/scenario1.yaml
     model_file: config/admire/admire_linear.json
     grid_file: config/admire/admire_linear_grid.json   # the 28 flight conditions (plant, controller)
@@ -16,11 +18,11 @@
     flight_condition: ""         # a grid point to fly the linear plant at, e.g. M0.6_h5000
                                  # ("": model_file); reported on flight_condition
     aero_schedule_file: config/admire/aero_schedule.json
-    mode: lockstep               # lockstep (owns /clock) | realtime
     duration: 20.0               # s of simulated time, then the plant stops
     kick_period: 0.2             # wall s between re-publications while waiting
 /**/actuators:
   ros__parameters:
+    command_timeout: 0.25        # wall s without a command: the watchdog trips (surfaces to trim)
     wait_for_fault_list: true    # start only once the injector's fault list has arrived
     key_file: ""                 # the run's fault key (launch.sh makes one per run); lists
                                  # whose tag does not verify with it are refused

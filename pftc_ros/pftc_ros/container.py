@@ -13,6 +13,10 @@ and `launch.sh --compose` runs the viz bridge and the recorder as a second one (
 listening process instead of two; the graph ran 7.6x real time that way against 6.2x). A container with the
 recorder or the bridge drains what is on its way before closing on Ctrl-C / SIGTERM.
 
+`pftc-container --check NODE ...` builds the nodes and stops there: exit 0 when all would
+start, 2 with the message of the first refusal otherwise; they open no output file
+(launch.sh checks the whole graph this way before it starts anything).
+
 Every `--ros-args` argument applies to all the nodes it hosts (`/**/plant:` sections of a
 params file still reach only the plant). The process ends when the plant ends its run, on
 Ctrl-C or SIGTERM.
@@ -33,7 +37,7 @@ NODES = {
     'viz_bridge': ('viz_bridge_ros.bridge_node', 'BridgeNode'),
 }
 LISTENERS = ('recorder', 'viz_bridge')       # they drain what is on its way when stopped
-USAGE = ('usage: pftc-container NODE [NODE ...] [--ros-args ...]\n'
+USAGE = ('usage: pftc-container [--check] NODE [NODE ...] [--ros-args ...]\n'
          f'NODE: one of {", ".join(NODES)}; each at most once')
 
 
@@ -67,12 +71,15 @@ def main(args=None):
     if any(n in ('-h', '--help') for n in names):
         print(__doc__.strip() + '\n\n' + USAGE)
         return 0
+    check = '--check' in names
+    names = [n for n in names if n != '--check']
     try:
         classes = node_classes(names)
     except ValueError as exc:
         print(f'pftc-container: {exc}\n{USAGE}', file=sys.stderr)
         return 2
-    return run(classes, argv, drain=any(n in LISTENERS for n in names))
+    argv = [a for a in argv if a != '--check']
+    return run(classes, argv, drain=any(n in LISTENERS for n in names), check=check)
 
 
 if __name__ == '__main__':

@@ -53,6 +53,15 @@ class ControlLaw:
         self.K_x = np.ascontiguousarray(K[:, :, self.h:])
         self.K_e_pinv = np.linalg.pinv(self.K_e)                 # (N, h, m)
 
+    def initialise(self, u, x_meas):
+        """Set the integrator so that the next command K_e xi + K_x x is as near the deflections
+        `u` (N, m) as K_e allows: xi = K_e^+ (u - K_x x), the least-squares fit (K_e has rank h
+        < m, so in general the command matches u only in K_e's range). A controller restarted in
+        flight takes over from where the surfaces are instead of from xi = 0 (bumpless)."""
+        u = np.asarray(u, dtype=float).reshape(self.xi.shape[0], -1)
+        rest = u - np.einsum('nij,nj->ni', self.K_x, x_meas)
+        self.xi = np.einsum('nij,nj->ni', self.K_e_pinv, rest)
+
     def step(self, y_ref, x_meas):
         """One sample: returns (u_cmd (N, m), saturated (N, m) bool) and advances xi."""
         u = np.einsum('nij,nj->ni', self.K_e, self.xi) + np.einsum('nij,nj->ni', self.K_x, x_meas)

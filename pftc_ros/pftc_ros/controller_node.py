@@ -9,6 +9,13 @@ stamp) and its reference on `reference`. The control law is pftc_ros.control_law
 simulator. Watchdog: if no measurement arrives for `watchdog_timeout` s of wall time, it holds
 the last command, reports ERROR on /diagnostics, and resumes when data returns.
 
+Bumpless restart: a controller whose first measurement is of a period after 0 joins a flight
+in progress (it was restarted). It waits (at most `restart_wait` s of wall time) for the
+surface positions on `surface_positions` (the actuators' watchdog re-publishes them while no
+command comes) and initialises its integrator from them (ControlLaw.initialise), so that its
+first command continues the deflections the aircraft has instead of jumping to xi = 0. The
+timing (control rate) is the scenario file's.
+
 A gain schedule (pftc-gain-schedule/1, verified against `grid_file`) is flown on the flight
 condition the plant reports on `flight_condition`: K is interpolated there (the schedule's
 bilinear law) and the node answers no measurement before it knows the condition; a condition
@@ -24,8 +31,8 @@ from rclpy.node import Node
 
 from admire_sim_ros.linear_model import ModelError, load_linear_model
 from admire_sim_ros.ros_util import (ParameterError, PeersReady, aero_state_array, declare,
-                                     flight_qos, from_time, joint_state, period_index, run,
-                                     set_time)
+                                     declare_timing, flight_qos, from_time, joint_state,
+                                     period_index, run, set_time, surfaces_from_joint_state)
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
 from .control_law import ControlLaw
@@ -48,7 +55,6 @@ class ControllerNode(Node):
                              'the linear model the gains must have been designed for')
         scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
                                 'scenario YAML: reference schedule, limits, anti-windup')
-        self.rate = declare(self, 'control_rate', 100.0, 'control rate, Hz', low=1.0, high=10000.0)
         self.timeout = declare(self, 'watchdog_timeout', 0.5, 'wall s without a measurement '
                                'before the watchdog holds the command', low=0.001, high=3600.0)
         self.wait_for = declare(self, 'wait_for_subscribers', 1, 'answer the first measurement '
@@ -58,6 +64,9 @@ class ControllerNode(Node):
                                         'scenario: the scenario file\'s schedule; topic: the '
                                         'latest reference_command (x alpha, y beta, rad from trim)',
                                         choices=('scenario', 'topic'))
+        self.restart_wait = declare(self, 'restart_wait', 2.0, 'wall s a controller joining a '
+                                    'flight in progress waits for the surface positions to '
+                                    'start from', low=0.0, high=60.0)
         grid_file = declare(self, 'grid_file', 'config/admire/admire_linear_grid.json',
                             'flight grid a gain schedule must have been designed on')
         for name, value in (('gains_file', gains_file), ('model_file', model_file),
@@ -79,6 +88,7 @@ class ControllerNode(Node):
             self.scenario = load_scenario(scenario_file)
         except (GainsFileError, ModelError, ScenarioError) as exc:
             raise ParameterError(str(exc)) from None
+        self.rate, _ = declare_timing(self, self.scenario)
         self.period = 1.0 / self.rate
         s = self.scenario
         self.law = ControlLaw(K0, self.period, s.actuators.limit, 1,
@@ -88,6 +98,12 @@ class ControllerNode(Node):
         self.pub_ref = self.create_publisher(Vector3Stamped, 'reference', qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(AeroState, 'measured_state', self.on_measurement, qos)
+        # needed only to start from (destroyed once the actuators follow: one message less per
+        # period)
+        self.sub_positions = self.create_subscription(JointState, 'surface_positions',
+                                                      self.on_position, qos)
+        self.position = None           # the latest surface positions (rad), for a restart
+        self.joined = None             # wall time a restarted controller first saw a state
         self.condition = None          # (mach, altitude_m) the schedule is flying at
         self.warned_condition = False
         if self.schedule is not None:
@@ -124,6 +140,8 @@ class ControllerNode(Node):
             return           # the plant will publish this state again
         if self.last_k < 0 and not self.peers():
             return           # not everyone listens yet; the plant will publish this state again
+        if self.last_k < 0 and k > 0 and not self.take_over(k, msg):
+            return           # a restart waiting for the surface positions
         if k <= self.last_k:
             if self.last_cmd is not None:          # a re-publication: answer it again
                 self.pub_cmd.publish(self.last_cmd)
@@ -145,6 +163,37 @@ class ControllerNode(Node):
         set_time(ref.header.stamp, t)
         ref.vector.x, ref.vector.y = float(r[0, 0]), float(r[0, 1])
         self.pub_ref.publish(ref)
+
+    def on_position(self, msg):
+        if self.last_k >= 0 and period_index(msg.header.stamp, self.period) >= self.last_k:
+            # the actuators follow this controller's commands (they count it among the
+            # listeners they wait for at the start): no need of the positions any more
+            self.destroy_subscription(self.sub_positions)
+            self.sub_positions = None
+            return
+        try:
+            self.position = surfaces_from_joint_state(msg)
+        except ValueError:
+            pass
+
+    def take_over(self, k, msg) -> bool:
+        """A controller joining a flight in progress at period k: initialise the integrator from
+        the surface positions (True), or wait for them (False) up to restart_wait, then start
+        from xi = 0."""
+        now = time.monotonic()
+        if self.joined is None:
+            self.joined = now
+        if self.position is None and now - self.joined < self.restart_wait:
+            return False
+        y = aero_state_array(msg)
+        if self.position is None:
+            self.diagnose(1, f'joined the flight at period {k} without surface positions after '
+                             f'{self.restart_wait:g} s: integrator from zero')
+        elif np.all(np.isfinite(y)):
+            self.law.initialise(self.position[None], y[None])
+            self.diagnose(0, f'joined the flight at period {k}: integrator initialised from the '
+                             f'surface positions (bumpless)')
+        return True
 
     def on_condition(self, msg):
         mach, altitude = float(msg.mach), float(msg.altitude_m)

@@ -1,31 +1,41 @@
 """pftc-recorder: records a run of the graph and prints its Table 2/3 metrics at the end.
 
 Subscribes to `aero_state`, `reference`, `surface_commands`, `surface_positions` and
-`fault_state`, keyed by control period. On shutdown (end of run, Ctrl-C, SIGTERM) it writes
-every sample it received to `record_file` (.npz: t, y, y_ref, u_cmd, delta, effectiveness,
-attitude) and, with a scenario file, prints the metrics table (pftc_ros.metrics, as pftc-report).
-Periods a topic did not deliver stay NaN in the record, and a warning counts them.
+`fault_state`, keyed by control period, and appends every message to the sample stream beside
+`record_file` (run.npz -> run.samples, pftc_ros.record) the moment it arrives: a recorder that
+is killed leaves every sample up to its death on disk (pftc_ros.record.load_record reads the
+stream), and one restarted on the same record_file goes on appending. On shutdown (end of run,
+Ctrl-C, SIGTERM) it writes the record, `record_file` (.npz: t, y, y_ref, u_cmd, delta,
+effectiveness, attitude; empty when nothing came), and, with a scenario file, prints the
+metrics table (pftc_ros.metrics, as pftc-report). Periods a topic did not deliver stay NaN in
+the record, and a warning counts them and says when.
+
+    pftc-recorder --recover STREAM RECORD [--scenario FILE]   the record of a stream, after a death
 """
 from __future__ import annotations
 
-from pathlib import Path
+import sys
 
 import numpy as np
 from rclpy.node import Node
 
-from admire_sim_ros.ros_util import (ParameterError, aero_state_array, declare,
+from admire_sim_ros.ros_util import (ParameterError, aero_state_array, checking, declare,
+                                     declare_timing,
                                      period_index, run, subscribe_flight,
                                      surfaces_from_joint_state)
 from admire_sim_ros.scenario import ScenarioError, load_scenario
+
+from .record import (RecordError, StreamWriter, gap_ranges, load_stream, missing, save_record,
+                     stream_path, to_record)
 
 
 class RecorderNode(Node):
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
-        self.record_file = declare(self, 'record_file', 'reports/run.npz', 'where the record goes')
+        self.record_file = declare(self, 'record_file', 'reports/run.npz', 'where the record goes '
+                                   '(.npz; the sample stream beside it, .samples)')
         scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
                                 'scenario YAML for the metrics ("" for none)')
-        self.rate = declare(self, 'control_rate', 100.0, 'control rate, Hz', low=1.0, high=10000.0)
         self.label = declare(self, 'label', 'ROS graph', 'name of the run in the metrics table')
         self.scenario = None
         if scenario_file:
@@ -33,9 +43,16 @@ class RecorderNode(Node):
                 self.scenario = load_scenario(scenario_file)
             except ScenarioError as exc:
                 raise ParameterError(f'parameter scenario_file: {exc}') from None
+        self.rate, _ = declare_timing(self, self.scenario)
         self.period = 1.0 / self.rate
-        self.data = {name: {} for name in ('y', 'attitude', 'y_ref', 'u_cmd', 'delta',
-                                           'effectiveness')}
+        self.stream_file = stream_path(self.record_file)
+        self.closed = checking()             # only checking the parameters: no file
+        if self.closed:
+            return
+        try:
+            self.stream = StreamWriter(self.stream_file, self.period)
+        except (OSError, RecordError) as exc:
+            raise ParameterError(f'parameter record_file: {exc}') from None
         subscribe_flight(self)
         self.closed = False
 
@@ -43,117 +60,128 @@ class RecorderNode(Node):
         return period_index(msg.header.stamp, self.period)
 
     def on_state(self, msg):
-        k = self._k(msg)
-        self.data['y'][k] = aero_state_array(msg)
-        self.data['attitude'][k] = np.array([msg.roll, msg.pitch, msg.yaw, msg.airspeed])
+        self.stream.write('state', self._k(msg), (*aero_state_array(msg), msg.roll, msg.pitch,
+                                                  msg.yaw, msg.airspeed))
 
     def on_reference(self, msg):
-        self.data['y_ref'][self._k(msg)] = np.array([msg.vector.x, msg.vector.y])
+        self.stream.write('y_ref', self._k(msg), (msg.vector.x, msg.vector.y))
 
     def on_command(self, msg):
         try:
-            self.data['u_cmd'][self._k(msg)] = surfaces_from_joint_state(msg)
+            self.stream.write('u_cmd', self._k(msg), surfaces_from_joint_state(msg))
         except ValueError:
             pass
 
     def on_position(self, msg):
         try:
-            self.data['delta'][self._k(msg)] = surfaces_from_joint_state(msg)
+            self.stream.write('delta', self._k(msg), surfaces_from_joint_state(msg))
         except ValueError:
             pass
 
     def on_faults(self, msg):
-        self.data['effectiveness'][self._k(msg)] = np.array(msg.effectiveness)
+        if len(msg.effectiveness) == 6:
+            self.stream.write('effectiveness', self._k(msg), msg.effectiveness)
 
     def arrays(self):
-        """The record as arrays over the periods every topic covered (NaN where one is missing)."""
-        ks = sorted(self.data['y'])
-        if not ks:
-            return None
-        n = ks[-1] + 1
-        out = {'t': np.arange(n) * self.period}
-        widths = {'y': 5, 'attitude': 4, 'y_ref': 2, 'u_cmd': 6, 'delta': 6, 'effectiveness': 6}
-        for name, width in widths.items():
-            arr = np.full((n, width), np.nan)
-            for k, v in self.data[name].items():
-                if 0 <= k < n:
-                    arr[k] = v
-            out[name] = arr
-        return out
+        """The record so far, read back from the stream (None before the first state)."""
+        rec = to_record(*load_stream(self.stream_file))
+        return rec if len(rec['t']) else None
 
     def missing(self, rec) -> dict:
-        """Periods each topic did not deliver, over the periods the state covers: {array name:
-        count}, only where some are missing. The actuators' and the controller's messages of the
-        last period follow the plant's last state and never come, so that period is not counted
-        for them."""
-        gaps = {}
-        n = len(rec['t'])
-        for name in ('y', 'y_ref', 'u_cmd', 'delta', 'effectiveness'):
-            upto = n if name == 'y' else n - 1
-            count = int(np.isnan(rec[name][:upto]).all(axis=1).sum())
-            if count:
-                gaps[name] = count
-        return gaps
-
-    def metrics_table(self, rec) -> str:
-        from .metrics import run_metrics
-        from .report import ROWS, format_cell, table_values
-        from .simulate import Result, Run
-        s = self.scenario
-        n = len(rec['t'])
-        # the last period's command and position follow the last state: repeat them
-        for name in ('u_cmd', 'delta', 'effectiveness', 'y_ref'):
-            a = rec[name]
-            for k in range(1, n):
-                if np.isnan(a[k]).all():
-                    a[k] = a[k - 1]
-        y_ref = s.reference(rec['t'])
-        res = Result(run=Run(self.label, s, np.zeros((6, 7))), t=rec['t'], x=rec['y'], y=rec['y'],
-                     y_ref=y_ref, u_cmd=rec['u_cmd'], delta=rec['delta'], u_eff=rec['delta'],
-                     effectiveness=rec['effectiveness'],
-                     saturated=np.abs(rec['u_cmd']) > s.actuators.limit, diverged=None)
-        m = run_metrics(res)
-        v = table_values(m)
-        lines = [f'| metric ({self.label}, {s.name}) | normal / failure |', '|---|---|']
-        for row, label in ROWS:
-            lines.append(f'| {label} | ' + ' / '.join(format_cell(row, x, m.status if i else None)
-                                                    for i, x in enumerate(v[row])) + ' |')
-        lines.append(f'status after the failure: {m.status}; saturated: '
-                     f'{"yes" if m.saturated_normal or m.saturated_failure else "no"}')
-        return '\n'.join(lines)
+        return missing(rec)
 
     def close(self):
         if self.closed:
             return
         self.closed = True
-        rec = self.arrays()
-        if rec is None:
-            print('pftc-recorder: nothing was recorded', flush=True)
-            return
-        path = Path(self.record_file)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(path, **rec)
-        print(f'pftc-recorder: {len(rec["t"])} samples ({rec["t"][-1]:.2f} s) written to {path}',
+        self.stream.close()
+        finish(self.stream_file, self.record_file, self.scenario, self.label)
+
+
+def finish(stream_file, record_file, scenario=None, label='ROS graph') -> int:
+    """Write the record of a stream (the whole stream: a record with no state is written
+    empty, so that every run leaves a readable record), say what it holds and what is missing,
+    and print the metrics table. Returns 0 when the record is complete, 1 when periods are
+    missing."""
+    rec = to_record(*load_stream(stream_file))
+    save_record(record_file, rec)
+    n = len(rec['t'])
+    if n == 0:
+        print(f'pftc-recorder: nothing was recorded; an empty record written to {record_file}',
               flush=True)
-        gaps = self.missing(rec)
-        if gaps:
-            topics = {'y': 'aero_state', 'y_ref': 'reference', 'u_cmd': 'surface_commands',
-                      'delta': 'surface_positions', 'effectiveness': 'fault_state'}
-            print('pftc-recorder: WARNING: periods missing (NaN in the record): ' + ', '.join(
-                f'{topics[k]} {v}' for k, v in gaps.items()), flush=True)
-        t_fail = None if self.scenario is None else self.scenario.failure_time
-        if self.scenario is not None and t_fail is not None and rec['t'][-1] <= t_fail:
-            print(f'pftc-recorder: no metrics: the run ended at {rec["t"][-1]:.2f} s, before the '
-                  f'scenario\'s failure at {t_fail:.2f} s (the table compares before and after '
-                  f'it)', flush=True)
-        elif self.scenario is not None and len(rec['t']) > 1:
-            try:
-                print(self.metrics_table(rec), flush=True)
-            except (ValueError, IndexError) as exc:
-                print(f'pftc-recorder: no metrics: {exc}', flush=True)
+        return 0
+    print(f'pftc-recorder: {n} samples ({rec["t"][-1]:.2f} s) written to {record_file}',
+          flush=True)
+    gaps = missing(rec)
+    if gaps:
+        topics = {'y': 'aero_state', 'y_ref': 'reference', 'u_cmd': 'surface_commands',
+                  'delta': 'surface_positions', 'effectiveness': 'fault_state'}
+        where = ', '.join(f'{a:.2f}-{b:.2f} s' for a, b in gap_ranges(rec, next(iter(gaps))))
+        print('pftc-recorder: WARNING: periods missing (NaN in the record): ' + ', '.join(
+            f'{topics[k]} {v}' for k, v in gaps.items()) + f' ({where})', flush=True)
+    t_fail = None if scenario is None else scenario.failure_time
+    if scenario is not None and t_fail is not None and rec['t'][-1] <= t_fail:
+        print(f'pftc-recorder: no metrics: the run ended at {rec["t"][-1]:.2f} s, before the '
+              f'scenario\'s failure at {t_fail:.2f} s (the table compares before and after '
+              f'it)', flush=True)
+    elif scenario is not None and n > 1:
+        try:
+            print(metrics_table(rec, scenario, label), flush=True)
+        except (ValueError, IndexError) as exc:
+            print(f'pftc-recorder: no metrics: {exc}', flush=True)
+    return 1 if gaps else 0
+
+
+def metrics_table(rec, s, label) -> str:
+    from .metrics import run_metrics
+    from .report import ROWS, format_cell, table_values
+    from .simulate import Result, Run
+    n = len(rec['t'])
+    # the last period's command and position follow the last state: repeat them
+    for name in ('u_cmd', 'delta', 'effectiveness', 'y_ref'):
+        a = rec[name]
+        for k in range(1, n):
+            if np.isnan(a[k]).all():
+                a[k] = a[k - 1]
+    y_ref = s.reference(rec['t'])
+    res = Result(run=Run(label, s, np.zeros((6, 7))), t=rec['t'], x=rec['y'], y=rec['y'],
+                 y_ref=y_ref, u_cmd=rec['u_cmd'], delta=rec['delta'], u_eff=rec['delta'],
+                 effectiveness=rec['effectiveness'],
+                 saturated=np.abs(rec['u_cmd']) > s.actuators.limit, diverged=None)
+    m = run_metrics(res)
+    v = table_values(m)
+    lines = [f'| metric ({label}, {s.name}) | normal / failure |', '|---|---|']
+    for row, row_label in ROWS:
+        lines.append(f'| {row_label} | ' + ' / '.join(format_cell(row, x, m.status if i else None)
+                                                for i, x in enumerate(v[row])) + ' |')
+    lines.append(f'status after the failure: {m.status}; saturated: '
+                 f'{"yes" if m.saturated_normal or m.saturated_failure else "no"}')
+    return '\n'.join(lines)
+
+
+def recover(argv) -> int:
+    """pftc-recorder --recover STREAM RECORD [--scenario FILE]: exit 0 complete, 1 periods
+    missing, 2 a usage error or a stream that cannot be read."""
+    import argparse
+    parser = argparse.ArgumentParser(prog='pftc-recorder --recover',
+                                     description='the record (.npz) of a sample stream')
+    parser.add_argument('stream')
+    parser.add_argument('record')
+    parser.add_argument('--scenario', default='')
+    parser.add_argument('--label', default='ROS graph')
+    a = parser.parse_args(argv)
+    try:
+        scenario = load_scenario(a.scenario) if a.scenario else None
+        return finish(a.stream, a.record, scenario, a.label)
+    except (RecordError, ScenarioError, OSError) as exc:
+        print(f'pftc-recorder: {exc}', file=sys.stderr)
+        return 2
 
 
 def main(args=None):
+    argv = sys.argv if args is None else args
+    if len(argv) > 1 and argv[1] == '--recover':
+        return recover(argv[2:])
     return run(RecorderNode, args, drain=True)
 
 

@@ -13,7 +13,7 @@ import math
 import numpy as np
 from rclpy.node import Node
 
-from admire_sim_ros.ros_util import (aero_state_array, declare, from_time, run,
+from admire_sim_ros.ros_util import (aero_state_array, checking, declare, from_time, run,
                                      subscribe_flight, surfaces_from_joint_state)
 
 from .flight_log import FlightLog
@@ -27,11 +27,15 @@ class BridgeNode(Node):
         serve = declare(self, 'serve', False, 'also serve gRPC for a viewer to connect to')
         limit = declare(self, 'limit', math.radians(25.0), 'surface limit drawn, rad', low=0.001,
                         high=math.pi / 2)
+        self.log = None
+        if checking():                   # only checking the parameters: no recording
+            return
         self.log = FlightLog(record or None, spawn=spawn, serve=serve, limit=limit)
         self.failed = np.zeros(6, dtype=bool)
         self.last_alpha_deg = 0.0
         subscribe_flight(self)
         self.last_state_stamp = None
+        self.last_position_stamp = None
         self.get_logger().info(f'recording to {record or "(no file)"}')
 
     def on_state(self, msg):
@@ -54,6 +58,10 @@ class BridgeNode(Node):
             pass
 
     def on_position(self, msg):
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        if stamp == self.last_position_stamp:
+            return                # re-published (the actuators' watchdog, for a restart)
+        self.last_position_stamp = stamp
         try:
             self.log.positions(from_time(msg.header.stamp), surfaces_from_joint_state(msg),
                                self.failed)
@@ -67,6 +75,8 @@ class BridgeNode(Node):
                         self.last_alpha_deg)
 
     def close(self):
+        if self.log is None:
+            return
         self.log.close()
         print(f'viz-bridge: recording closed ({self.log.path})', flush=True)
 

@@ -18,7 +18,9 @@ archetypes one sample at a time cost about 0.7 ms per control period; in columns
 tenth of that (bench/flight_log_bench.py). A blueprint lays the views out so that all of it
 is visible when the viewer opens. The recording goes to an .rrd file (default), to a spawned
 viewer, or to a gRPC server for a viewer to connect to; close() flushes it, so it is complete
-on a normal end, Ctrl-C or SIGTERM.
+on a normal end, Ctrl-C or SIGTERM. A writer that dies (SIGKILL) leaves a file without its
+footer, perhaps with its last frame cut short: open_recording() reads it all the same (as
+read_scalars does), repair_recording() makes it whole for any rerun tool.
 """
 from __future__ import annotations
 
@@ -245,12 +247,81 @@ class FlightLog:
             self.rec.disconnect()
 
 
+RRD_HEADER = 12          # "RRF2", version, options; then frames: kind u64, length u64, payload
+
+
+def complete_frames(data: bytes) -> int:
+    """Bytes of an .rrd's content that are whole frames: a recorder killed while writing leaves
+    its last frame cut short, and rerun's reader refuses the whole file for it."""
+    import struct
+    if len(data) < RRD_HEADER or data[:4] != b'RRF2':
+        return 0
+    off = RRD_HEADER
+    while off + 16 <= len(data):
+        _, length = struct.unpack_from('<QQ', data, off)
+        if off + 16 + length > len(data):
+            break
+        off += 16 + length
+    return off
+
+
+def open_recording(path):
+    """The chunk store of an .rrd (rerun's own reader, rerun.chunk; needs the
+    rerun-sdk[catalog] extra the bootstrap installs), whatever state its writer left it in:
+    complete (with its footer), without the footer (a writer that was killed: read as a
+    stream), or with its last frame cut short (read up to it). Raises ValueError naming the
+    file when there is no recording in it at all."""
+    import tempfile
+    import warnings
+
+    import rerun.chunk as rc
+    path = Path(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')          # "no footer: a legacy format" is expected here
+        try:
+            return rc.RrdReader(str(path)).store().stream().collect()
+        except (RuntimeError, ValueError, OSError):
+            pass
+        try:
+            return rc.RrdReader(str(path)).stream().collect()
+        except (RuntimeError, ValueError, OSError):
+            pass
+        data = path.read_bytes() if path.is_file() else b''
+        n = complete_frames(data)
+        if n <= RRD_HEADER:
+            raise ValueError(f'{path}: no rerun recording in it ({len(data)} bytes)')
+        with tempfile.NamedTemporaryFile(suffix='.rrd') as f:
+            f.write(data[:n])
+            f.flush()
+            return rc.RrdReader(f.name).stream().collect()
+
+
+def repair_recording(path) -> str:
+    """Make an .rrd left by a dead writer readable by any rerun tool, in place: its last frame
+    cut short is dropped; a file with no recording at all becomes an empty recording (the
+    layout and no samples). Returns what was done ('' when it was whole)."""
+    path = Path(path)
+    data = path.read_bytes() if path.is_file() else b''
+    n = complete_frames(data)
+    if n <= RRD_HEADER:
+        FlightLog(path).close()
+        return f'no recording in it ({len(data)} bytes): an empty one written'
+    if n < len(data):
+        tmp = path.with_name(f'.{path.name}.repair')
+        tmp.write_bytes(data[:n])
+        tmp.replace(path)
+        return f'the last {len(data) - n} bytes (a frame cut short) dropped'
+    return ''
+
+
 def read_scalars(path) -> dict:
     """Every scalar series of a recording: {entity path: (sim times s, values)} (rerun's own
-    reader, rerun.chunk; needs the rerun-sdk[catalog] extra the bootstrap installs)."""
-    import rerun.chunk as rc
-    store = rc.RrdReader(str(path)).store().stream().collect()
-    df = store.reader(index='sim_time').to_pandas()
+    reader, through open_recording: also a recording whose writer was killed)."""
+    store = open_recording(path)
+    try:
+        df = store.reader(index='sim_time').to_pandas()
+    except ValueError:                    # no sample at all: no sim_time timeline
+        return {}
     t = df['sim_time'].dt.total_seconds().to_numpy()
     out = {}
     for col in df.columns:
