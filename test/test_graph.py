@@ -369,3 +369,82 @@ def test_recorder_counts_the_periods_a_topic_did_not_deliver(ctx, config_dir, tm
     assert "no metrics: the run ended at 0.04 s, before the scenario's failure at 10.00 s" in said
     assert np.isnan(np.load(tmp_path / 'r.npz')['u_cmd'][2]).all()
     node.destroy_node()
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, tmp_path, mode):
+    """The controller dies 1 s after the reference steps (its integrator far from zero): the
+    actuators' watchdog trips (ERROR on /diagnostics; realtime: the surfaces hold), a new
+    controller starts from the surface positions, and its first command continues them; a
+    controller started from xi = 0 would have jumped by several degrees."""
+    import time
+    from diagnostic_msgs.msg import DiagnosticArray
+    from pftc_ros.controller_node import ControllerNode
+    from admire_sim_ros.plant_node import PlantNode
+    ns = f'restart_{mode}'
+    g = _graph(ctx, config_dir, tmp_path, ns, 4.0)
+    if mode == 'realtime':
+        g['plant'].destroy_node()
+        g['plant'] = PlantNode(context=ctx, namespace=ns, parameter_overrides=_params(
+            model_file=str(config_dir / 'admire' / 'admire_linear.json'), duration=4.0,
+            linger=0.0, mode='realtime'))
+        g['actuators'].destroy_node()
+        from admire_sim_ros.actuators_node import ActuatorsNode
+        g['actuators'] = ActuatorsNode(context=ctx, namespace=ns, parameter_overrides=_params(
+            scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml'), mode='realtime',
+            wait_for_fault_list=False, allow_unauthenticated=True))
+    executor = SingleThreadedExecutor(context=ctx)
+    for n in g.values():
+        executor.add_node(n)
+    diags = []
+    listener = rclpy.create_node('diag_listener_' + mode, context=ctx)
+    listener.create_subscription(DiagnosticArray, '/diagnostics',
+                                 lambda m: diags.extend(s.message for s in m.status), 10)
+    executor.add_node(listener)
+    plant, old = g['plant'], g['controller']
+
+    def spin_until(cond, limit):
+        t0 = time.monotonic()
+        while not cond() and time.monotonic() - t0 < limit:
+            executor.spin_once(timeout_sec=0.01)
+    spin_until(lambda: plant.k >= 200, 30)
+    K_x = old.law.K_x[0].copy()
+    executor.remove_node(old)
+    old.destroy_node()
+    k_kill = plant.k
+    spin_until(lambda: False, 0.8)                        # the watchdog's 0.25 s, and more
+    assert any('actuator watchdog: no surface command' in d for d in diags), diags
+    new = ControllerNode(context=ctx, namespace=ns, parameter_overrides=_params(
+        gains_file=str(config_dir / 'gains' / 'pftc_theorem1.json'),
+        model_file=str(config_dir / 'admire' / 'admire_linear.json'),
+        scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml'), watchdog_timeout=0.3))
+    executor.add_node(new)
+    spin_until(lambda: plant.done, 60)
+    assert plant.done and plant.k == 400
+    assert any('bumpless' in d for d in diags), diags
+    assert any('surface commands back' in d for d in diags), diags
+    rec = g['recorder'].arrays()
+    # the new controller's first command, against the surfaces it found and what xi = 0 gives
+    first = new.first_k
+    delta, x = rec['delta'][first], rec['y'][first]
+    jump = np.abs(rec['u_cmd'][first] - delta).max()
+    naive = np.abs(K_x @ x - delta).max()
+    assert np.degrees(naive) > 3.0, np.degrees(naive)        # there was a bump to avoid
+    assert jump < naive / 5, (np.degrees(jump), np.degrees(naive))
+    if mode == 'realtime':
+        # without commands the surfaces held the last command, the aircraft stayed in the domain
+        held = rec['delta'][k_kill + 5:first - 1]
+        held = held[np.isfinite(held).all(axis=1)]       # the periods the actuators stamped
+        assert len(held) > 20 and np.abs(held - held[0]).max() < np.radians(0.5)
+    else:
+        # lockstep: simulated time waited; the flight goes on as if nothing happened
+        assert np.isfinite(rec['u_cmd'][:399]).all()
+        assert np.abs(np.degrees(rec['y'][-1, 0]) - 5.0) < 0.5
+    assert np.degrees(np.abs(rec['u_cmd'][first:399]).max()) < 25.0       # no surface saturated
+    for n in list(g.values())[:-1] + [new, listener]:
+        if n is not old:
+            executor.remove_node(n)
+            n.destroy_node()
+    executor.remove_node(g['plant'])
+    g['plant'].destroy_node()
+    executor.shutdown()

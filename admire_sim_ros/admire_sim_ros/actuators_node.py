@@ -19,17 +19,20 @@ a scheduled fault is never missed.
 
 Watchdog (safety in depth, behind the controller's own): once commands have flowed, no valid
 command for `command_timeout` s of wall time trips it - an ERROR on /diagnostics and in the log
-('actuator watchdog: ...', which launch.sh reports) - and the surfaces go to the safe
-deflection, the trim (zero command), through the actuator model (lag, limits, rate limit; failed
-surfaces stay as their faults have them). Why trim and not hold: the last command was computed
-for a state the aircraft has left, and holding it (a manoeuvre's command, or a
-fault-compensating one) keeps pushing the aircraft; the trim deflection is the one command known
-to balance the aircraft at a known flight condition, and ADMIRE's open-loop instability is the
-same either way. In realtime mode the node then steps the surfaces itself every control period.
-In lockstep mode simulated time stands still without commands (the plant waits for stages), so
-nothing moves; the node re-publishes the current positions on `surface_positions` every 0.1 s,
-so that a restarted controller can take over bumplessly from them. The first command that
-comes ends it (diagnostics OK).
+('actuator watchdog: ...', which launch.sh reports) - and the surfaces HOLD the last command
+(fail-fixed), through the actuator model (lag, limits; failed surfaces stay as their faults
+have them). Why hold and not a safe deflection such as the trim (zero command): ADMIRE is
+unstable in pitch, and the last command is the one that balanced the aircraft at its last
+state; going to the trim deflection takes that balancing moment away at once. Measured in
+realtime mode on Scenario 1 with the controller killed 1 s after the reference step (alpha
+5 deg): surfaces to trim, the aircraft left the model's domain (alpha 20 deg) 1.2 s later;
+holding, it stayed inside for the whole 1.1 s a restarted controller needed to take over (on
+main, where the plant simply repeated the last stages, it left 4.9 s after the controller).
+In realtime mode the node steps the surfaces itself every control period while tripped. In
+lockstep mode simulated time stands still without commands (the plant waits for stages), so
+nothing moves. Either way the node re-publishes the positions on `surface_positions` every
+0.1 s (also before the first command), so that a restarted or late controller can take over
+bumplessly from them. The first command that comes ends it (diagnostics OK).
 """
 from __future__ import annotations
 
@@ -72,8 +75,8 @@ class ActuatorsNode(Node):
                             'time waits for the stages) or realtime', choices=('lockstep',
                                                                                 'realtime'))
         self.command_timeout = declare(self, 'command_timeout', 0.25, 'wall s without a '
-                                       'surface command before the watchdog trips (surfaces '
-                                       'to trim)', low=0.001, high=3600.0)
+                                       'surface command before the watchdog trips (the '
+                                       'surfaces hold the last command)', low=0.001, high=3600.0)
         self.key = declare_key(self)
         self.last_sequence = 0
         self.period = 1.0 / self.rate
@@ -104,6 +107,7 @@ class ActuatorsNode(Node):
         from rclpy.clock import Clock, ClockType
         self._time = time
         self.last_command_wall = None          # wall time of the last valid command
+        self.last_command = np.zeros(6)
         self.tripped = False
         self.trips = 0
         self.last_repeat = 0.0
@@ -192,18 +196,21 @@ class ActuatorsNode(Node):
             self.report(0, text)
         if k <= self.last_k:
             return                                  # this period is done already
+        self.last_command = command
         self.advance(k, command)
 
     def on_watchdog(self):
         """Trips when commands stop (see the module's doc); while tripped, steps the surfaces
-        to trim (realtime) or re-publishes where they are (lockstep)."""
-        if self.last_command_wall is None:
-            return                               # not armed before the first command
+        with the last command (realtime) or re-publishes where they are (lockstep). Before the first command
+        it only re-publishes the positions (a controller that starts late starts from them)."""
         now = self._time.monotonic()
+        if self.last_command_wall is None:
+            self.repeat_positions(now)           # not armed before the first command
+            return
         if not self.tripped and now - self.last_command_wall > self.command_timeout:
             self.tripped = True
             self.trips += 1
-            action = ('surfaces going to trim' if self.mode == 'realtime' else
+            action = ('surfaces holding the last command' if self.mode == 'realtime' else
                       'simulated time waits; surfaces where they are, positions re-published')
             text = (f'actuator watchdog: no surface command for {self.command_timeout:g} s '
                     f'(after period {self.last_k}): {action}')
@@ -212,8 +219,13 @@ class ActuatorsNode(Node):
         if not self.tripped:
             return
         if self.mode == 'realtime':
-            self.advance(self.last_k + 1, np.zeros(6))
-        elif now - self.last_repeat >= 0.1:
+            self.advance(self.last_k + 1, self.last_command)
+        else:
+            self.repeat_positions(now)
+
+    def repeat_positions(self, now):
+        """The positions at the start of the next period, every 0.1 s of wall time."""
+        if now - self.last_repeat >= 0.1:
             self.last_repeat = now
             t = (self.last_k + 1) * self.period
             self.pub_positions.publish(joint_state(self.delta[0], t, out=self.positions_msg))

@@ -64,7 +64,7 @@ class ControllerNode(Node):
                                         'scenario: the scenario file\'s schedule; topic: the '
                                         'latest reference_command (x alpha, y beta, rad from trim)',
                                         choices=('scenario', 'topic'))
-        self.restart_wait = declare(self, 'restart_wait', 2.0, 'wall s a controller joining a '
+        self.restart_wait = declare(self, 'restart_wait', 1.0, 'wall s a controller joining a '
                                     'flight in progress waits for the surface positions to '
                                     'start from', low=0.0, high=60.0)
         grid_file = declare(self, 'grid_file', 'config/admire/admire_linear_grid.json',
@@ -120,6 +120,7 @@ class ControllerNode(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.ref_msg = Vector3Stamped()
         self.last_k = -1
+        self.first_k = None            # the first period this controller answered
         self.last_cmd = None
         self.last_wall = time.monotonic()
         self.stale = False
@@ -154,6 +155,8 @@ class ControllerNode(Node):
         r = self.scenario.reference([t]) if self.reference_source == 'scenario' \
             else self.commanded[None].copy()
         u, _ = self.law.step(r, y[None])
+        if self.last_k < 0:
+            self.first_k = k
         self.last_k = k
         # one message of each kind, refilled (publish() serialises at once); last_cmd is what a
         # re-publication or the watchdog sends again
