@@ -17,7 +17,8 @@
 # folder instead (must not exist); --record / --rrd: those files (must not exist).
 # --flight-condition: fly the linear plant at that grid point (a gain schedule follows it).
 # --spawn: also open a rerun viewer. --stall (wall s, default 30): stop a graph whose simulated
-# time has not advanced for that long; --timeout (wall s, default 0 = none): a cap on the run.
+# time has not advanced for that long (60 s at least before it first moves); --timeout
+# (wall s, default 0 = none): a cap on the whole run.
 # Exit status: 0 a complete run; 1 a node failed or did not stop, the graph stalled or timed
 # out, the actuators' watchdog tripped, or a recording is incomplete; 2 a usage or parameter
 # error (nothing started); 3 the aircraft was lost (left the model's domain); 130 interrupted.
@@ -97,6 +98,18 @@ case "$scenario$gains$params$out$record$rrd" in *'"'*|*'\'*) die "file names wit
 "$root/scripts/bootstrap.sh"
 source "$root/scripts/env.sh"
 cd "$root"
+# From here a Ctrl-C / SIGTERM is noted and the run wound up in order; the commands that take a
+# while run in the background (a script's background job ignores SIGINT), waited for.
+interrupted=0
+trap 'interrupted=1' INT TERM
+waitfor() {   # command...: run it to its end whatever signal comes meanwhile; its exit status
+  "$@" &
+  local pid=$! rc=0
+  while :; do
+    wait "$pid" && return 0 || rc=$?
+    kill -0 "$pid" 2>/dev/null || return "$rc"
+  done
+}
 export ROS_DOMAIN_ID="${domain:-$(( (RANDOM % 100) + 100 ))}"
 run_id="$(date +%Y%m%d-%H%M%S)-$$"
 # Where this run's outputs go: a folder of its own unless files are named; nothing that exists
@@ -123,7 +136,7 @@ progress="$logdir/progress"
 # The run's secret: only the injector, the actuators and fault-inject (which read this 0600
 # file) can sign fault requests and lists; log/launch/latest points at the newest run.
 keyfile="$logdir/fault.key"
-"$PFTC_VENV/bin/python" -c 'import sys; from admire_sim_ros.fault_auth import write_key; write_key(sys.argv[1])' "$keyfile"
+waitfor "$PFTC_VENV/bin/python" -c 'import sys; from admire_sim_ros.fault_auth import write_key; write_key(sys.argv[1])' "$keyfile"
 
 # What the command line sets goes into a second params file, with node-specific sections: in a
 # params file those take precedence over plain -p overrides, and a later file over an earlier.
@@ -146,7 +159,7 @@ cat > "$overrides" <<YAML
     wait_for_subscribers: 3      # actuators, recorder, viz bridge
 /**/actuators:
   ros__parameters:
-    wait_for_subscribers: 3      # controller (to start from after a restart), recorder, viz bridge
+    wait_for_subscribers: 2      # recorder, viz bridge (the controller is not counted)
     key_file: "$keyfile"
 /**/recorder:
   ros__parameters:
@@ -163,8 +176,15 @@ cat > "$overrides" <<YAML
 YAML
 common=(--ros-args --params-file "$params" --params-file "$overrides" -r "__ns:=$ns")
 # Every node's parameters, checked before anything starts (no discovery: it meets nobody).
-if ! ROS_AUTOMATIC_DISCOVERY_RANGE=OFF "$PFTC_VENV/bin/pftc-container" --check plant actuators sensors \
-    controller recorder fault_injector viz_bridge "${common[@]}" > "$logdir/check.log" 2>&1; then
+checked=0
+ROS_AUTOMATIC_DISCOVERY_RANGE=OFF waitfor "$PFTC_VENV/bin/pftc-container" --check plant actuators \
+  sensors controller recorder fault_injector viz_bridge "${common[@]}" > "$logdir/check.log" 2>&1 || checked=$?
+if [ "$interrupted" -eq 1 ]; then
+  echo "launch.sh: interrupted before the start; nothing started" >&2
+  rm -rf "$logdir"
+  exit 130
+fi
+if [ "$checked" -ne 0 ]; then
   echo "launch.sh: refused, nothing started:" >&2
   grep -v '^\[' "$logdir/check.log" | tail -n 5 >&2
   rm -rf "$logdir"
@@ -188,11 +208,12 @@ declare -A rcs
 stop() {   # name...: SIGTERM each, wait up to 10 s, then SIGKILL (and say so)
   local name
   for name in "$@"; do kill -TERM "${pids[$name]}" 2>/dev/null || true; done
-  for _ in $(seq 200); do
+  local i
+  for ((i = 0; i < 200; i++)); do
     local alive=0
     for name in "$@"; do kill -0 "${pids[$name]}" 2>/dev/null && alive=1; done
     [ "$alive" -eq 0 ] && break
-    sleep 0.05
+    sleep 0.05 || true
   done
   for name in "$@"; do
     if kill -0 "${pids[$name]}" 2>/dev/null; then
@@ -203,9 +224,6 @@ stop() {   # name...: SIGTERM each, wait up to 10 s, then SIGKILL (and say so)
     wait "${pids[$name]}" 2>/dev/null && rcs[$name]=0 || rcs[$name]=$?
   done
 }
-interrupted=0
-trap 'interrupted=1' INT TERM
-
 echo "launch.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, namespace $ns, $plant plant, $mode, $scenario, $gains; logs in $logdir"
 echo "launch.sh: fault key $keyfile (fault-inject finds it from here; elsewhere: export PFTC_FAULT_KEY_FILE=$keyfile, or --key-file)"
 if [ "$compose" = true ]; then
@@ -228,19 +246,14 @@ fi
 
 status=0
 failed=()
-t0=$(date +%s)
+t0=$EPOCHSECONDS
 last_sim=""; last_advance=$t0; trips=0; flight_end=""
 while :; do
   if [ "$interrupted" -eq 1 ]; then echo "launch.sh: interrupted; stopping the graph" >&2; status=130; break; fi
-  now=$(date +%s)
+  now=$EPOCHSECONDS          # builtins only in this loop: a Ctrl-C kills child commands
   if ! kill -0 "${pids[$main]}" 2>/dev/null; then
     wait "${pids[$main]}" && rc=0 || rc=$?
     rcs[$main]=$rc
-    # the actuators' watchdog while the aircraft flew (a trip after its end is no matter)
-    flight_end="${flight_end:-$(date +%s.%N)}"
-    trips=$(awk -v end="$flight_end" '/actuator watchdog: no surface command/ {
-      t = substr($2, 2, length($2) - 2); if (t + 0 < end + 0) n++ } END { print n + 0 }' \
-      "$logdir/$actuators_log.log")
     if [ "$rc" -eq 3 ]; then
       echo "launch.sh: the aircraft was lost: $(grep -ho 'it left the model domain.*' "$logdir/$main.log" | head -n 1)" >&2
       status=3
@@ -256,11 +269,15 @@ while :; do
   fi
   read -r sim _ state 2>/dev/null < "$progress" || { sim=""; state=""; }
   if [ -z "$flight_end" ] && { [ "$state" = finished ] || [ "$state" = lost ]; }; then
-    flight_end="$(date +%s.%N)"
+    flight_end="$EPOCHREALTIME"
   fi
   if [ "$sim" != "$last_sim" ]; then last_sim="$sim"; last_advance=$now; fi
-  if [ $(( now - last_advance )) -ge "$stall" ]; then
-    echo "launch.sh: stalled: simulated time has not advanced for $stall s wall (at ${last_sim:-start-up, 0} s); the last lines of each log:" >&2
+  # start-up (discovery, every listener matched, the first period) may take longer than a
+  # stall: 60 s at least until simulated time first moves
+  allowed=$stall
+  case "${sim:-0}" in 0|0.000) [ "$stall" -ge 60 ] || allowed=60 ;; esac
+  if [ $(( now - last_advance )) -ge "$allowed" ]; then
+    echo "launch.sh: stalled: simulated time has not advanced for $allowed s wall (at ${last_sim:-start-up, 0} s); the last lines of each log:" >&2
     for name in "$main" "${listeners[@]}" "${others[@]}"; do
       echo "--- $name" >&2; tail -n 3 "$logdir/$name.log" >&2
     done
@@ -277,11 +294,17 @@ while :; do
   done
   sleep 0.05 || true      # a Ctrl-C kills the sleep; the trap then stops the graph
 done
+# winding up: a second Ctrl-C changes nothing (the stop below ends in 10 s per group at most)
+trap '' INT
+# the actuators' watchdog while the aircraft flew (a trip after its end is no matter)
+flight_end="${flight_end:-$EPOCHREALTIME}"
+trips=$(awk -v end="$flight_end" '/actuator watchdog: no surface command/ {
+  t = substr($2, 2, length($2) - 2); if (t + 0 < end + 0) n++ } END { print n + 0 }' \
+  "$logdir/$actuators_log.log" 2>/dev/null || echo 0)
 # the aircraft's side first, then the listeners (they drain what is on its way), so that they
 # see everything that was sent
 stop "$main" "${others[@]}"
 stop "${listeners[@]}"
-trap - INT TERM
 if [ "$status" -ne 130 ]; then
   for name in "$main" "${listeners[@]}" "${others[@]}"; do
     rc="${rcs[$name]:-0}"
@@ -300,7 +323,7 @@ fi
 if [ -s "$logdir/$recorder_log.log" ]; then grep -v '^\[\|^viz-bridge:' "$logdir/$recorder_log.log" || true; fi
 # The recordings: each must be readable whatever happened; what a dead node left is recovered
 # (the record from its sample stream, the rerun recording re-encoded) and the run is failed.
-if ! "$PFTC_VENV/bin/python" -m pftc_ros.run_outputs --record "$record" --rrd "$rrd" --scenario "$scenario"; then
+if ! waitfor "$PFTC_VENV/bin/python" -m pftc_ros.run_outputs --record "$record" --rrd "$rrd" --scenario "$scenario"; then
   [ "$status" -eq 0 ] && status=1
 fi
 if [ "$default_out" = true ]; then
@@ -310,7 +333,7 @@ if [ "$default_out" = true ]; then
 fi
 speed="$(grep -ho 'run: .* periods' "$logdir/$main.log" || true)"
 if [ -n "$speed" ]; then echo "launch.sh: plant $speed"; fi
-echo "launch.sh: run took $(( $(date +%s) - t0 )) s wall; record: $record; rerun recording: $rrd (open it with: .venv/bin/rerun $rrd); logs: $logdir"
+echo "launch.sh: run took $(( EPOCHSECONDS - t0 )) s wall; record: $record; rerun recording: $rrd (open it with: .venv/bin/rerun $rrd); logs: $logdir"
 ns_hint=""; [ "$ns" != "/" ] && ns_hint=" --ns $ns"
 echo "launch.sh: inject a fault while it runs with: ROS_DOMAIN_ID=$ROS_DOMAIN_ID .venv/bin/fault-inject elevons outage --now$ns_hint (signed with $keyfile); audit log: $logdir/fault_audit.log"
 echo "launch.sh: exit status $status"

@@ -60,13 +60,53 @@ def test_launch_runs_the_full_scenario_as_processes_with_both_recordings(root, t
     assert subprocess.run(['pgrep', '-f', f'record_file:={record}'], capture_output=True).returncode == 1
 
 
-def test_launch_reports_a_node_that_dies(root, tmp_path):
+def test_a_refused_launch_starts_nothing_and_writes_nothing(root, tmp_path):
+    """Every node's parameters are checked before anything starts: a refused gains file ends
+    the launch with exit status 2 and the node's message, and no record, rerun recording or
+    log folder is left."""
+    record, rrd = tmp_path / 'refused.npz', tmp_path / 'refused.rrd'
     out = subprocess.run(['bash', str(root / 'launch.sh'), '--gains', 'config/design/theorem1.yaml',
-                          '--duration', '2', '--timeout', '60'],
+                          '--record', str(record), '--rrd', str(rrd)],
                          cwd=root, capture_output=True, text=True, timeout=200, env=_env(tmp_path))
-    assert out.returncode == 1
-    assert "node 'controller' died" in out.stderr
+    assert out.returncode == 2, out.stderr[-2000:]
+    assert 'refused, nothing started' in out.stderr
     assert 'not a gains file' in out.stderr or 'not valid JSON' in out.stderr
+    assert list(tmp_path.glob('refused*')) == []
+    # the command line's own errors: exit 2 with a message, before anything is set up
+    for args, message in ((['--duration'], '--duration needs a value'),
+                          (['--stall', 'soon'], '--stall must be a whole number'),
+                          (['--mode', 'fast'], '--mode must be lockstep or realtime'),
+                          (['--ns', 'a b'], '--ns must be a namespace'),
+                          (['--record', str(tmp_path)], '--record must name an .npz file')):
+        bad = subprocess.run(['bash', str(root / 'launch.sh'), *args], cwd=root,
+                             capture_output=True, text=True, timeout=60, env=_env(tmp_path))
+        assert bad.returncode == 2 and message in bad.stderr, (args, bad.stderr)
+
+
+def test_launch_refuses_to_overwrite_another_runs_files(root, tmp_path):
+    rrd = tmp_path / 'taken.rrd'
+    rrd.write_bytes(b'another run')
+    out = subprocess.run(['bash', str(root / 'launch.sh'), '--record', str(tmp_path / 'x.npz'),
+                          '--rrd', str(rrd)], cwd=root, capture_output=True, text=True,
+                         timeout=60, env=_env(tmp_path))
+    assert out.returncode == 2 and 'exists; a run does not overwrite' in out.stderr
+    assert rrd.read_bytes() == b'another run'
+
+
+@pytest.mark.parametrize('text, message', [
+    ('/**:\n  ros__parameters:\n    duration: [1, \n', 'the ROS arguments were refused'),
+    ('/**:\n  ros__parameters:\n    use_sim_time: "yes"\n', 'a parameter was refused'),
+    ('/**:\n  ros__parameters:\n    control_rate: 50.0\n', "parameter 'control_rate' = 50 "
+     "contradicts the scenario 'scenario1' (control_rate: 100)"),
+])
+def test_a_broken_params_file_is_a_parameter_error(root, tmp_path, text, message):
+    params = tmp_path / 'params.yaml'
+    params.write_text(text)
+    out = subprocess.run([str(VENV_BIN / 'admire-plant'), '--ros-args', '--params-file',
+                          str(params)], cwd=root, capture_output=True, text=True, timeout=60,
+                         env=_env(tmp_path))
+    assert out.returncode == 2 and message in out.stderr, out.stderr
+    assert 'Traceback' not in out.stderr
 
 
 @pytest.mark.parametrize('exe, args, message', [
@@ -166,3 +206,109 @@ def test_interrupt_stops_every_node_and_keeps_the_record(root, tmp_path, how, la
         assert abs(len(t) - n) <= 2, (name, len(t), n)
     assert subprocess.run(['pgrep', '-f', f'record_file: "{record}"|{record}'],
                           capture_output=True).returncode == 1
+
+
+def _start(root, tmp_path, *args):
+    """launch.sh in a session of its own; (process, log folder) once it has said where."""
+    p = subprocess.Popen(['bash', str(root / 'launch.sh'), *args], cwd=root,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True, env=_env(tmp_path))
+    first = p.stdout.readline()
+    return p, Path(first.split('logs in ')[1].strip()), first
+
+
+def _wait_flying(logdir, seconds=3.0, limit=90):
+    """Until the plant has flown `seconds` of simulated time (its progress file)."""
+    import time
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < limit:
+        try:
+            sim, _, state = (logdir / 'progress').read_text().split()
+            if state == 'flying' and float(sim) >= seconds:
+                return float(sim)
+        except (OSError, ValueError):
+            pass
+        time.sleep(0.05)
+    raise AssertionError(f'the graph did not fly {seconds} s in {limit} s')
+
+
+def _pid(pattern):
+    out = subprocess.run(['pgrep', '-f', pattern], capture_output=True, text=True)
+    pids = [int(x) for x in out.stdout.split()]
+    assert len(pids) == 1, (pattern, pids)
+    return pids[0]
+
+
+@pytest.mark.parametrize('layout', [[], ['--compose']], ids=['processes', 'composed'])
+def test_killed_listeners_leave_readable_recordings_and_a_failed_run(root, tmp_path, layout):
+    """SIGKILL to the recorder and the viz bridge (Unit 2 when composed) in flight: launch.sh
+    says so and exits 1; the record is made from the recorder's sample stream, every period
+    up to its death there without a gap, and the .rrd the bridge left is read by the project's
+    reader (flight_log.read_scalars), also without a gap."""
+    import signal
+    from pftc_ros.record import load_record
+    from viz_bridge_ros.flight_log import read_scalars
+    record, rrd = tmp_path / 'killed.npz', tmp_path / 'killed.rrd'
+    p, logdir, _ = _start(root, tmp_path, '--duration', '500', '--record', str(record),
+                          '--rrd', str(rrd), '--stall', '60', *layout)
+    _wait_flying(logdir, 4.0)
+    names = ['pftc-container viz_bridge recorder'] if layout else ['bin/pftc-recorder',
+                                                                    'bin/viz-bridge']
+    for name in names:
+        os.kill(_pid(f'{name} .*{logdir}'), signal.SIGKILL)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 1, err[-2000:]
+    assert 'died' in err and 'recording incomplete' in err, err[-2000:]
+    rec = load_record(record)
+    n = len(rec['t'])
+    assert n > 300 and np.isfinite(rec['y']).all()
+    assert np.isfinite(rec['u_cmd'][:n - 1]).all() and np.isfinite(rec['delta'][:n - 1]).all()
+    series = read_scalars(rrd)
+    t = series['outputs/alpha'][0]
+    assert len(t) > 200 and t[0] == 0.0 and np.allclose(np.diff(t), 0.01)
+
+
+def test_a_stalled_graph_is_stopped_by_the_stall_watchdog(root, tmp_path):
+    """The controller stopped (SIGSTOP) in flight: lockstep time stands still, the actuators'
+    watchdog trips, and after --stall s launch.sh stops the graph and exits 1 saying both."""
+    import signal
+    import threading
+    p, logdir, _ = _start(root, tmp_path, '--duration', '500', '--stall', '3', '--record',
+                          str(tmp_path / 's.npz'), '--rrd', str(tmp_path / 's.rrd'))
+    _wait_flying(logdir, 2.0)
+    pid = _pid(f'bin/pftc-controller .*{logdir}')
+    os.kill(pid, signal.SIGSTOP)
+    threading.Timer(7.0, os.kill, (pid, signal.SIGCONT)).start()
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 1, err[-2000:]
+    assert 'stalled: simulated time has not advanced for 3 s wall' in err
+    assert "the actuators' watchdog tripped 1 time(s)" in err
+    assert 'actuator watchdog: no surface command for 0.25 s' in err
+
+
+def test_a_lost_aircraft_is_a_failed_run(root, tmp_path):
+    """The nominal design loses the aircraft after the elevon outage: exit status 3."""
+    out = subprocess.run(['bash', str(root / 'launch.sh'), '--gains', 'config/gains/nominal_p2p.json',
+                          '--duration', '14', '--compose', '--record', str(tmp_path / 'l.npz'),
+                          '--rrd', str(tmp_path / 'l.rrd')],
+                         cwd=root, capture_output=True, text=True, timeout=300, env=_env(tmp_path))
+    assert out.returncode == 3, out.stderr[-2000:]
+    assert 'launch.sh: the aircraft was lost: it left the model domain at 1' in out.stderr
+
+
+def test_ctrl_c_during_start_up_leaves_readable_recordings(root, tmp_path):
+    import signal
+    import time
+    from pftc_ros.record import load_record
+    from viz_bridge_ros.flight_log import read_scalars
+    record, rrd = tmp_path / 'early.npz', tmp_path / 'early.rrd'
+    p, logdir, _ = _start(root, tmp_path, '--record', str(record), '--rrd', str(rrd))
+    time.sleep(0.5)
+    os.killpg(p.pid, signal.SIGINT)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err[-2000:]
+    assert 'Traceback' not in out + err
+    assert len(load_record(record)['t']) >= 0          # readable (possibly empty)
+    assert isinstance(read_scalars(rrd), dict)
+    for log in logdir.glob('*.log'):
+        assert 'Traceback' not in log.read_text(), log

@@ -61,7 +61,8 @@ class ActuatorsNode(Node):
         self.wait_for_list = declare(self, 'wait_for_fault_list', True, 'answer the first '
                                      'command only once the fault injector\'s list has arrived')
         self.wait_for = declare(self, 'wait_for_subscribers', 0, 'answer the first command only '
-                                'when this many nodes subscribe to surface_positions',
+                                'when this many nodes (the controller not counted) subscribe '
+                                'to surface_positions',
                                 low=0, high=100)
         if not Path(self.scenario_file).is_file():
             raise ParameterError(f'parameter scenario_file: file {self.scenario_file!r} not found')
@@ -91,7 +92,8 @@ class ActuatorsNode(Node):
         self.pub_positions = self.create_publisher(JointState, 'surface_positions', qos)
         self.pub_faults = self.create_publisher(FaultStateMsg, 'fault_state', qos)
         self.create_subscription(JointState, 'surface_commands', self.on_command, qos)
-        self.peers_positions = PeersReady(self.pub_positions, self.wait_for)
+        self.peers_positions = PeersReady(self.pub_positions, self.wait_for, node=self,
+                                          ignore=('controller',))
         self.peers_stages = PeersReady(self.pub_stages, 1)
         from pftc_interfaces.msg import FaultList
         from rclpy.qos import DurabilityPolicy

@@ -62,8 +62,9 @@ class PlantNode(Node):
                               're-publishing the final state for late subscribers', low=0.0,
                               high=60.0)
         self.wait_for = declare(self, 'wait_for_subscribers', 1, 'start only when this many '
-                                'nodes subscribe to aero_state (sensors, recorder, bridge: '
-                                'nothing recorded is missed)', low=0, high=100)
+                                'nodes (the fault injector not counted) subscribe to '
+                                'aero_state (sensors, recorder, bridge: nothing recorded is '
+                                'missed)', low=0, high=100)
         self.grid_file = declare(self, 'grid_file', 'config/admire/admire_linear_grid.json',
                                  'flight grid JSON (models at 28 flight conditions)')
         self.condition = declare(self, 'flight_condition', '', 'grid point to fly the linear '
@@ -116,7 +117,10 @@ class PlantNode(Node):
         self.started = None
         self.create_timer(min(self.kick, 0.05), self.on_kick)
         self.waiting = True            # for the subscribers, before period 0
-        self.peers = PeersReady(self.pub_state, self.wait_for)
+        # the injector listens for its clock only: not counted (else the bridge, slow to start,
+        # could miss the first states)
+        self.peers = PeersReady(self.pub_state, self.wait_for, node=self,
+                                ignore=('fault_injector',))
         if self.mode == 'realtime':
             self.create_timer(self.period, self.on_wall_step)
         self.get_logger().info(f'{self.kind} plant, {self.mode}, {self.rate:g} Hz, '
@@ -221,6 +225,7 @@ class PlantNode(Node):
             self.finish()
             return
         self.publish()
+        self.write_progress()        # here too: a busy executor may delay the kick timer
         if self.n_steps is not None and self.k >= self.n_steps:
             self.finish()
 

@@ -263,15 +263,24 @@ def latched_qos():
 class PeersReady:
     """True once `publisher` has had at least `count` subscriptions for `settle` s of wall time:
     the publisher may see a subscription a moment before that subscriber can receive, and a
-    sample published in between would be lost to it."""
+    sample published in between would be lost to it. With `node` and `ignore` (node names),
+    subscriptions of those nodes do not count (the controller listens to the surface positions
+    only to start from: the actuators wait for the recorder and the bridge, not for it)."""
 
-    def __init__(self, publisher, count: int, settle: float = 0.3):
+    def __init__(self, publisher, count: int, settle: float = 0.3, node=None, ignore=()):
         import time
         self.publisher, self.count, self.settle, self._time = publisher, count, settle, time
+        self.node, self.ignore = node, tuple(ignore)
         self.since = None
 
+    def subscriptions(self) -> int:
+        if self.node is None or not self.ignore:
+            return self.publisher.get_subscription_count()
+        return sum(1 for info in self.node.get_subscriptions_info_by_topic(
+            self.publisher.topic_name) if info.node_name not in self.ignore)
+
     def __call__(self) -> bool:
-        if self.publisher.get_subscription_count() < self.count:
+        if self.subscriptions() < self.count:
             self.since = None
             return False
         if self.since is None:
