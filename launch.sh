@@ -199,6 +199,7 @@ for f in "$record" "$samples" "$rrd"; do
 done
 
 declare -A pids
+export PFTC_DIE_WITH_PARENT=1     # a node ends when launch.sh does, even when it is killed
 start() {   # name executable [arguments before --ros-args...]
   local name="$1" exe="$2"; shift 2
   "$PFTC_VENV/bin/$exe" "$@" "${common[@]}" > "$logdir/$name.log" 2>&1 &

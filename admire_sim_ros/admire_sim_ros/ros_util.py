@@ -344,6 +344,7 @@ def run(node_factory, args=None, drain=False, check=False):
     drain=True (the recording nodes): keep taking the messages already on their way until none
     has come for 0.5 s (at most 3 s), then close.
     """
+    import os
     import signal
     import time
 
@@ -353,6 +354,8 @@ def run(node_factory, args=None, drain=False, check=False):
     factories = list(node_factory) if isinstance(node_factory, (list, tuple)) else [node_factory]
     prog = _program(args)
     stop = []
+    if os.environ.get('PFTC_DIE_WITH_PARENT') == '1':
+        _die_with_parent()
     for sig in (signal.SIGINT, signal.SIGTERM):
         if sig == signal.SIGINT and signal.getsignal(sig) == signal.SIG_IGN:
             continue
@@ -387,7 +390,6 @@ def run(node_factory, args=None, drain=False, check=False):
             return 0
         # EventsExecutor (the fastest, spun here in the main thread; in a background thread it
         # hangs) unless PFTC_EXECUTOR=single asks for the SingleThreadedExecutor.
-        import os
         if os.environ.get('PFTC_EXECUTOR', 'events') == 'events':
             from rclpy.experimental import EventsExecutor
             executor = EventsExecutor()
@@ -422,6 +424,21 @@ def run(node_factory, args=None, drain=False, check=False):
         rclpy.try_shutdown()
     # a node that ended the process for a reason of its own says so by its exit_status
     return max((getattr(n, 'exit_status', 0) for n in nodes), default=0)
+
+
+def _die_with_parent():
+    """SIGTERM to this process when its parent dies (Linux prctl PR_SET_PDEATHSIG): a node
+    launch.sh started does not outlive a launch.sh that was killed."""
+    import ctypes
+    import os
+    import signal
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, int(signal.SIGTERM), 0, 0, 0)          # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() == 1:               # the parent died before the call: nobody to wait for
+        os.kill(os.getpid(), signal.SIGTERM)
 
 
 def _one_line(exc) -> str:
