@@ -152,6 +152,7 @@ cat > "$overrides" <<YAML
     flight_condition: "$condition"
     duration: $duration
     wait_for_subscribers: 3      # sensors, recorder, viz bridge
+    pace_listeners: 2            # recorder, viz bridge: never more than 400 periods ahead
     progress_file: "$progress"
 /**/controller:
   ros__parameters:

@@ -65,6 +65,12 @@ class PlantNode(Node):
                                 'nodes (the fault injector not counted) subscribe to '
                                 'aero_state (sensors, recorder, bridge: nothing recorded is '
                                 'missed)', low=0, high=100)
+        self.pace = declare(self, 'pace_listeners', 0, 'lockstep: stay at most pace_window '
+                            'periods ahead of this many listeners (their listener_progress)',
+                            low=0, high=100)
+        self.window = declare(self, 'pace_window', 400, 'periods a paced plant may run ahead '
+                              'of its slowest listener (below the topics\' depth of 1,000)',
+                              low=10, high=900)
         self.grid_file = declare(self, 'grid_file', 'config/admire/admire_linear_grid.json',
                                  'flight grid JSON (models at 28 flight conditions)')
         self.condition = declare(self, 'flight_condition', '', 'grid point to fly the linear '
@@ -108,6 +114,12 @@ class PlantNode(Node):
         self.pub_clock = self.create_publisher(Clock, '/clock', qos) if self.mode == 'lockstep' else None
         self.clock_msg, self.state_msg = Clock(), AeroState()    # reused: publish() serialises
         self.create_subscription(SurfaceStages, 'surface_stages', self.on_stages, qos)
+        self.listeners = {}            # name -> period it has taken everything up to
+        self.pending = None            # stages held back while a listener catches up
+        self.paused = 0                # times that happened
+        if self.pace and self.mode == 'lockstep':
+            from std_msgs.msg import Header
+            self.create_subscription(Header, 'listener_progress', self.on_progress, 10)
         self.pub_condition = self.create_publisher(FlightCondition, 'flight_condition',
                                                    latched_qos())
         self.pub_condition.publish(self._condition_msg(grid_point))
@@ -185,7 +197,7 @@ class PlantNode(Node):
         if self.finished is not None:
             self.publish()
             self.done = time.monotonic() - self.finished >= self.linger
-        elif time.monotonic() - self.last_publish >= self.kick:
+        elif self.pending is None and time.monotonic() - self.last_publish >= self.kick:
             self.publish()
 
     def finish(self):
@@ -199,7 +211,8 @@ class PlantNode(Node):
             self.get_logger().info(
                 f'run: {self.k * self.period:.2f} s simulated in {wall:.2f} s wall '
                 f'(real-time factor {self.k * self.period / wall:.1f}); cycle latency median '
-                f'{np.median(c):.3f} ms, p99 {np.percentile(c, 99):.3f} ms over {c.size} periods')
+                f'{np.median(c):.3f} ms, p99 {np.percentile(c, 99):.3f} ms over {c.size} periods'
+                + (f'; waited {self.paused} time(s) for a listener' if self.paused else ''))
 
     def _check(self, msg):
         if abs(msg.period - self.period) > 1e-12 or msg.substeps != self.substeps:
@@ -244,7 +257,27 @@ class PlantNode(Node):
         if self.started is None:
             self.started = self.last_publish
         self.cycle_s.append(now - self.last_publish)
+        if self.ahead():
+            if self.pending is None:
+                self.paused += 1
+            self.pending = stages             # on_progress steps once the listeners catch up
+            return
         self.step(stages)
+
+    def ahead(self) -> bool:
+        """Lockstep with pace_listeners: the next state would be more than pace_window periods
+        ahead of the slowest listener (one not heard from yet counts as at period 0)."""
+        if not self.pace:
+            return False
+        heard = sorted(self.listeners.values())
+        slowest = heard[0] if len(heard) >= self.pace else 0
+        return self.k + 1 - slowest > self.window
+
+    def on_progress(self, msg):
+        self.listeners[msg.frame_id] = period_index(msg.stamp, self.period)
+        if self.pending is not None and self.finished is None and not self.ahead():
+            stages, self.pending = self.pending, None
+            self.step(stages)
 
     def on_wall_step(self):
         if self.finished is not None or self.waiting:

@@ -288,26 +288,49 @@ class PeersReady:
         return self._time.monotonic() - self.since >= self.settle
 
 
+#: every this many states a listener reports how far it has taken every topic
+PROGRESS_EVERY = 50
+
+
 def subscribe_flight(node):
     """Subscribe a listening node (recorder, viz bridge) to everything a flight publishes, with
-    its handlers on_state, on_reference, on_command, on_position and on_faults."""
+    its handlers on_state, on_reference, on_command, on_position and on_faults.
+
+    The listener also reports on `listener_progress` (std_msgs/Header: frame_id its name, stamp
+    the simulated time up to which it has taken all five topics) every PROGRESS_EVERY states:
+    a lockstep plant with pace_listeners waits for its listeners instead of running more than
+    pace_window periods ahead of them (a listener further behind than the topics' depth of
+    1,000 samples would lose the oldest)."""
     from geometry_msgs.msg import Vector3Stamped
     from pftc_interfaces.msg import AeroState, FaultState
     from sensor_msgs.msg import JointState
+    from std_msgs.msg import Header
     qos = flight_qos()
     node.flight_messages = 0          # counted, so that run(drain=True) knows when all is in
+    latest = [0.0] * 5                # simulated time of the last message of each topic
+    progress = node.create_publisher(Header, 'listener_progress', 10)
+    report = Header()
+    report.frame_id = node.get_fully_qualified_name()
+    states = [0]
 
-    def counted(handler):
+    def counted(handler, i):
         def receive(msg):
             node.flight_messages += 1
+            latest[i] = from_time(msg.header.stamp)
             handler(msg)
+            if i == 0:
+                states[0] += 1
+                if states[0] % PROGRESS_EVERY == 0:
+                    set_time(report.stamp, min(latest))
+                    progress.publish(report)
         return receive
-    for msg_type, topic, handler in ((AeroState, 'aero_state', node.on_state),
-                                     (Vector3Stamped, 'reference', node.on_reference),
-                                     (JointState, 'surface_commands', node.on_command),
-                                     (JointState, 'surface_positions', node.on_position),
-                                     (FaultState, 'fault_state', node.on_faults)):
-        node.create_subscription(msg_type, topic, counted(handler), qos)
+    for i, (msg_type, topic, handler) in enumerate((
+            (AeroState, 'aero_state', node.on_state),
+            (Vector3Stamped, 'reference', node.on_reference),
+            (JointState, 'surface_commands', node.on_command),
+            (JointState, 'surface_positions', node.on_position),
+            (FaultState, 'fault_state', node.on_faults))):
+        node.create_subscription(msg_type, topic, counted(handler, i), qos)
 
 
 _CHECKING = []
