@@ -412,7 +412,7 @@ def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, 
     executor.remove_node(old)
     old.destroy_node()
     k_kill = plant.k
-    spin_until(lambda: False, 0.8)                        # the watchdog's 0.25 s, and more
+    spin_until(lambda: False, 1.0)                        # the watchdog's 0.5 s, and more
     assert any('actuator watchdog: no surface command' in d for d in diags), diags
     new = ControllerNode(context=ctx, namespace=ns, parameter_overrides=_params(
         gains_file=str(config_dir / 'gains' / 'pftc_theorem1.json'),

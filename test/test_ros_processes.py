@@ -283,7 +283,7 @@ def test_a_stalled_graph_is_stopped_by_the_stall_watchdog(root, tmp_path):
     assert p.returncode == 1, err[-2000:]
     assert 'stalled: simulated time has not advanced for 3 s wall' in err
     assert "the actuators' watchdog tripped 1 time(s)" in err
-    assert 'actuator watchdog: no surface command for 0.25 s' in err
+    assert 'actuator watchdog: no surface command for 0.5 s' in err
 
 
 def test_a_lost_aircraft_is_a_failed_run(root, tmp_path):

@@ -75,7 +75,7 @@ class ActuatorsNode(Node):
         self.mode = declare(self, 'mode', 'lockstep', 'the plant\'s mode: lockstep (simulated '
                             'time waits for the stages) or realtime', choices=('lockstep',
                                                                                 'realtime'))
-        self.command_timeout = declare(self, 'command_timeout', 0.25, 'wall s without a '
+        self.command_timeout = declare(self, 'command_timeout', 0.5, 'wall s without a '
                                        'surface command before the watchdog trips (the '
                                        'surfaces hold the last command)', low=0.001, high=3600.0)
         self.key = declare_key(self)

@@ -197,7 +197,9 @@ class PlantNode(Node):
         if self.finished is not None:
             self.publish()
             self.done = time.monotonic() - self.finished >= self.linger
-        elif self.pending is None and time.monotonic() - self.last_publish >= self.kick:
+        elif time.monotonic() - self.last_publish >= self.kick:
+            # also while waiting for a listener: the controller answers again, so the
+            # actuators' watchdog sees the graph alive
             self.publish()
 
     def finish(self):

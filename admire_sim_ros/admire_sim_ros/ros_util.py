@@ -297,7 +297,8 @@ def subscribe_flight(node):
     its handlers on_state, on_reference, on_command, on_position and on_faults.
 
     The listener also reports on `listener_progress` (std_msgs/Header: frame_id its name, stamp
-    the simulated time up to which it has taken all five topics) every PROGRESS_EVERY states:
+    the simulated time up to which it has taken all five topics) every PROGRESS_EVERY states
+    and every 0.1 s of wall time when it has changed:
     a lockstep plant with pace_listeners waits for its listeners instead of running more than
     pace_window periods ahead of them (a listener further behind than the topics' depth of
     1,000 samples would lose the oldest)."""
@@ -313,6 +314,15 @@ def subscribe_flight(node):
     report.frame_id = node.get_fully_qualified_name()
     states = [0]
 
+    reported = [-1.0]
+
+    def send_progress():
+        upto = min(latest)
+        if upto != reported[0]:
+            reported[0] = upto
+            set_time(report.stamp, upto)
+            progress.publish(report)
+
     def counted(handler, i):
         def receive(msg):
             node.flight_messages += 1
@@ -321,9 +331,11 @@ def subscribe_flight(node):
             if i == 0:
                 states[0] += 1
                 if states[0] % PROGRESS_EVERY == 0:
-                    set_time(report.stamp, min(latest))
-                    progress.publish(report)
+                    send_progress()
         return receive
+    # and every 0.1 s of wall time (a plant waiting for it sends no more states)
+    from rclpy.clock import Clock, ClockType
+    node.create_timer(0.1, send_progress, clock=Clock(clock_type=ClockType.STEADY_TIME))
     for i, (msg_type, topic, handler) in enumerate((
             (AeroState, 'aero_state', node.on_state),
             (Vector3Stamped, 'reference', node.on_reference),

@@ -22,7 +22,7 @@
     kick_period: 0.2             # wall s between re-publications while waiting
 /**/actuators:
   ros__parameters:
-    command_timeout: 0.25        # wall s without a command: the watchdog trips (surfaces hold)
+    command_timeout: 0.5         # wall s without a command: the watchdog trips (surfaces hold)
     wait_for_fault_list: true    # start only once the injector's fault list has arrived
     key_file: ""                 # the run's fault key (launch.sh makes one per run); lists
                                  # whose tag does not verify with it are refused

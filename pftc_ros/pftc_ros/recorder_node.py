@@ -116,7 +116,9 @@ def finish(stream_file, record_file, scenario=None, label='ROS graph') -> int:
     if gaps:
         topics = {'y': 'aero_state', 'y_ref': 'reference', 'u_cmd': 'surface_commands',
                   'delta': 'surface_positions', 'effectiveness': 'fault_state'}
-        where = ', '.join(f'{a:.2f}-{b:.2f} s' for a, b in gap_ranges(rec, next(iter(gaps))))
+        ranges = gap_ranges(rec, next(iter(gaps)))
+        where = ', '.join(f'{a:.2f}-{b:.2f} s' for a, b in ranges[:4]) + (
+            f' and {len(ranges) - 4} more' if len(ranges) > 4 else '')
         print('pftc-recorder: WARNING: periods missing (NaN in the record): ' + ', '.join(
             f'{topics[k]} {v}' for k, v in gaps.items()) + f' ({where})', flush=True)
     t_fail = None if scenario is None else scenario.failure_time
