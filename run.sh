@@ -11,7 +11,8 @@
 #     22 fault cases, reports/envelope/envelope.md with the maps; about 4 minutes);
 #  4. the paper's Scenario 1 through the ROS 2 node graph (launch.sh: plant, actuators,
 #     sensors, PFTC controller, recorder as separate processes, lockstep sim time), ending with
-#     the recordings (reports/run.rrd for rerun, reports/run.npz) and its metrics table.
+#     the recordings (reports/runs/<run>/run.rrd for rerun, run.npz; reports/run.rrd and
+#     reports/run.npz point at the latest) and its metrics table.
 # Usage: ./run.sh [-q] [design config ...]   (default: every config/design/*.yaml)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"

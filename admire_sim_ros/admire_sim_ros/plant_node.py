@@ -125,7 +125,10 @@ class PlantNode(Node):
         self.pub_condition.publish(self._condition_msg(grid_point))
         self.latest = None
         self.last_publish = 0.0
-        self.cycle_s = []                  # wall time from publishing a state to its stages
+        # wall time from publishing a state to its stages: a histogram (bounded memory however
+        # long the run), log-spaced bins 1 us ... 10 s at 1 % resolution
+        self.cycle_edges = np.logspace(-6, 1, 1621)
+        self.cycle_counts = np.zeros(self.cycle_edges.size + 1, dtype=np.int64)
         self.started = None
         self.create_timer(min(self.kick, 0.05), self.on_kick)
         self.waiting = True            # for the subscribers, before period 0
@@ -207,13 +210,20 @@ class PlantNode(Node):
         self.done = self.linger == 0
         self.progress_written = 0.0
         self.write_progress()
-        if self.cycle_s and self.started is not None:
+        if self.cycle_counts.sum() and self.started is not None:
             wall = self.finished - self.started
-            c = np.array(self.cycle_s) * 1e3
+            n = int(self.cycle_counts.sum())
+            cumulative = np.cumsum(self.cycle_counts)
+            mids = np.concatenate(([self.cycle_edges[0]], np.sqrt(self.cycle_edges[1:] *
+                                                                  self.cycle_edges[:-1]),
+                                   [self.cycle_edges[-1]])) * 1e3
+
+            def quantile(q):
+                return mids[int(np.searchsorted(cumulative, q * n))]
             self.get_logger().info(
                 f'run: {self.k * self.period:.2f} s simulated in {wall:.2f} s wall '
                 f'(real-time factor {self.k * self.period / wall:.1f}); cycle latency median '
-                f'{np.median(c):.3f} ms, p99 {np.percentile(c, 99):.3f} ms over {c.size} periods'
+                f'{quantile(0.5):.3f} ms, p99 {quantile(0.99):.3f} ms over {n} periods'
                 + (f'; waited {self.paused} time(s) for a listener' if self.paused else ''))
 
     def _check(self, msg):
@@ -258,7 +268,7 @@ class PlantNode(Node):
         now = time.monotonic()
         if self.started is None:
             self.started = self.last_publish
-        self.cycle_s.append(now - self.last_publish)
+        self.cycle_counts[np.searchsorted(self.cycle_edges, now - self.last_publish)] += 1
         if self.ahead():
             if self.pending is None:
                 self.paused += 1
