@@ -170,10 +170,11 @@ def load_record(path) -> dict:
         raise RecordError(f'{path}: {exc.strerror}') from None
     if head == MAGIC:
         return to_record(*load_stream(path))
+    import zipfile
     try:
         with np.load(path) as z:
             return {k: z[k] for k in z.files}
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise RecordError(f'{path}: not a record ({exc})') from None
 
 
