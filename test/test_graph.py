@@ -448,3 +448,26 @@ def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, 
     executor.remove_node(g['plant'])
     g['plant'].destroy_node()
     executor.shutdown()
+
+
+def test_the_recorder_reports_a_foreign_publisher(ctx, config_dir, tmp_path):
+    """Two publishers on aero_state in one namespace (another plant, or a hand-made one): the
+    recorder says so and ends with exit status 1."""
+    import time
+    from pftc_interfaces.msg import AeroState
+    from pftc_ros.recorder_node import RecorderNode
+    rec = RecorderNode(context=ctx, namespace='foreign', parameter_overrides=_params(
+        record_file=str(tmp_path / 'f.npz'),
+        scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml')))
+    others = [rclpy.create_node(f'pub{i}', namespace='foreign', context=ctx) for i in range(2)]
+    pubs = [n.create_publisher(AeroState, 'aero_state', 10) for n in others]
+    t0 = time.monotonic()
+    while rec.foreign is None and time.monotonic() - t0 < 20:
+        time.sleep(0.1)
+        rec.check_publishers()
+    assert rec.foreign == ('aero_state', 2)
+    rec.close()
+    assert rec.exit_status == 1
+    del pubs
+    for n in others + [rec]:
+        n.destroy_node()

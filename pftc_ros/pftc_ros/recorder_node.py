@@ -28,6 +28,9 @@ from admire_sim_ros.scenario import ScenarioError, load_scenario
 from .record import (RecordError, StreamWriter, gap_ranges, load_stream, missing, save_record,
                      stream_path, to_record)
 
+FLIGHT_TOPICS = ('aero_state', 'reference', 'surface_commands', 'surface_positions',
+                 'fault_state')
+
 
 class RecorderNode(Node):
     def __init__(self, **kwargs):
@@ -55,6 +58,25 @@ class RecorderNode(Node):
             raise ParameterError(f'parameter record_file: {exc}') from None
         subscribe_flight(self)
         self.closed = False
+        self.exit_status = 0
+        self.foreign = None            # (topic, publishers) of a topic more than one publishes
+        from rclpy.clock import Clock, ClockType
+        self.create_timer(1.0, self.check_publishers,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def check_publishers(self):
+        """Each flight topic has one publisher in a graph; a second one (another aircraft in
+        this namespace, a hand-made publisher) mixes samples into the record: reported, and the
+        recorder then exits with status 1 (launch.sh fails the run)."""
+        if self.foreign is not None:
+            return
+        for topic in FLIGHT_TOPICS:
+            n = self.count_publishers(topic)
+            if n > 1:
+                self.foreign = (topic, n)
+                self.get_logger().error(f'{n} publishers on {topic}: samples from another '
+                                        f'publisher may be mixed into the record')
+                return
 
     def _k(self, msg):
         return period_index(msg.header.stamp, self.period)
@@ -96,6 +118,10 @@ class RecorderNode(Node):
         self.closed = True
         self.stream.close()
         finish(self.stream_file, self.record_file, self.scenario, self.label)
+        if self.foreign is not None:
+            print(f'pftc-recorder: WARNING: {self.foreign[1]} publishers on {self.foreign[0]}: '
+                  f'the record may mix their samples', flush=True)
+            self.exit_status = 1
 
 
 def finish(stream_file, record_file, scenario=None, label='ROS graph') -> int:
