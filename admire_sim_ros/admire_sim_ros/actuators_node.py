@@ -50,6 +50,10 @@ from .ros_util import (ParameterError, PeersReady, declare, declare_key, declare
                        set_time, surfaces_from_joint_state)
 
 
+#: frame_id of surface positions the watchdog re-publishes (for a controller to start from)
+REPEAT = 'repeat'
+
+
 class ActuatorsNode(Node):
     def __init__(self, **kwargs):
         super().__init__('actuators', **kwargs)
@@ -230,7 +234,10 @@ class ActuatorsNode(Node):
         if now - self.last_repeat >= 0.1:
             self.last_repeat = now
             t = (self.last_k + 1) * self.period
-            self.pub_positions.publish(joint_state(self.delta[0], t, out=self.positions_msg))
+            msg = joint_state(self.delta[0], t, out=self.positions_msg)
+            msg.header.frame_id = REPEAT        # the recorder and the bridge need no repeat
+            self.pub_positions.publish(msg)
+            msg.header.frame_id = ''
 
     def advance(self, k, command):
         """Integrate the surfaces over period k with `command` (rad) and publish the stages,

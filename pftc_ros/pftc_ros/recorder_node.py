@@ -95,6 +95,8 @@ class RecorderNode(Node):
             pass
 
     def on_position(self, msg):
+        if msg.header.frame_id == 'repeat':
+            return            # re-published by the actuators' watchdog (for a controller)
         try:
             self.stream.write('delta', self._k(msg), surfaces_from_joint_state(msg))
         except ValueError:

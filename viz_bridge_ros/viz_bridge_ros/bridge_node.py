@@ -59,9 +59,8 @@ class BridgeNode(Node):
 
     def on_position(self, msg):
         stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-        if stamp == self.last_position_stamp or (self.last_state_stamp is not None
-                                                 and stamp > self.last_state_stamp):
-            return     # re-published (the actuators' watchdog), or past the plant's last state
+        if stamp == self.last_position_stamp or msg.header.frame_id == 'repeat':
+            return            # re-published by the actuators' watchdog (for a controller)
         self.last_position_stamp = stamp
         try:
             self.log.positions(from_time(msg.header.stamp), surfaces_from_joint_state(msg),
