@@ -228,6 +228,17 @@ class LinearAircraft:
         """Trim: zero perturbation."""
         return np.zeros((n, self.n_states))
 
+    def matrices(self, F=None):
+        """(A + D F E1, B + D F E2): the plant as x' = A_F x + B_F u for one realisation F
+        (p, q), or (A, B) for none; the same plant `derivative` evaluates."""
+        A, B = np.array(self.model.A), np.array(self.model.B)
+        if F is None:
+            return A, B
+        if self.uncertainty is None:
+            raise ValueError('an uncertainty realisation F was given but the plant has none')
+        DF = self._D @ np.asarray(F, dtype=float)
+        return A + DF @ self._E1, B + DF @ self._E2
+
     def derivative(self, x, u, F=None):
         dx = x @ self.model.A.T + u @ self.model.B.T
         if F is not None:
@@ -243,11 +254,16 @@ class LinearAircraft:
 
     def outside_domain(self, x):
         """(N,) bool: where the state has left the model's domain (or is not finite)."""
-        alpha = self.alpha_trim + x[:, 0]
+        if not hasattr(self, '_box'):
+            lo = np.array([ALPHA_RANGE[0] - self.alpha_trim, -BETA_LIMIT] + [-RATE_LIMIT] * 3)
+            hi = np.array([ALPHA_RANGE[1] - self.alpha_trim, BETA_LIMIT] + [RATE_LIMIT] * 3)
+            self._box = ((lo + hi) / 2, (hi - lo) / 2)
+        centre, half = self._box
+        # column by column (numpy reduces over a short last axis slowly); NaN compares False
         with np.errstate(invalid='ignore'):
-            ok = ((alpha >= ALPHA_RANGE[0]) & (alpha <= ALPHA_RANGE[1])
-                  & (np.abs(x[:, 1]) <= BETA_LIMIT)
-                  & np.all(np.abs(x[:, 2:5]) <= RATE_LIMIT, axis=1))
+            ok = np.abs(x[:, 0] - centre[0]) <= half[0]
+            for i in range(1, x.shape[1]):
+                ok &= np.abs(x[:, i] - centre[i]) <= half[i]
         return ~ok
 
     def domain_reason(self, x_row) -> str:

@@ -41,7 +41,7 @@ def check_record(record, scenario_file='') -> tuple[dict | None, list[str]]:
     if stream.is_file() and stream.stat().st_size > 0:
         from admire_sim_ros.scenario import load_scenario
 
-        from .recorder_node import finish
+        from .record import finish
         problems.append(f'{record}: not written by the recorder (did it die?); made from its '
                         f'sample stream {stream}')
         try:

@@ -16,17 +16,16 @@ from __future__ import annotations
 
 import sys
 
-import numpy as np
 from rclpy.node import Node
 
-from admire_sim_ros.ros_util import (ParameterError, aero_state_array, checking, declare,
+from admire_sim_ros.ros.ros_util import (ParameterError, aero_state_array, checking, declare,
                                      declare_timing,
                                      period_index, run, subscribe_flight,
                                      surfaces_from_joint_state)
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
-from .record import (RecordError, StreamWriter, gap_ranges, load_stream, missing, save_record,
-                     stream_path, to_record)
+from ..record import (RecordError, StreamWriter, finish, load_stream, missing, stream_path,
+                      to_record)
 
 FLIGHT_TOPICS = ('aero_state', 'reference', 'surface_commands', 'surface_positions',
                  'fault_state')
@@ -124,69 +123,6 @@ class RecorderNode(Node):
             print(f'pftc-recorder: WARNING: {self.foreign[1]} publishers on {self.foreign[0]}: '
                   f'the record may mix their samples', flush=True)
             self.exit_status = 1
-
-
-def finish(stream_file, record_file, scenario=None, label='ROS graph') -> int:
-    """Write the record of a stream (the whole stream: a record with no state is written
-    empty, so that every run leaves a readable record), say what it holds and what is missing,
-    and print the metrics table. Returns 0 when the record is complete, 1 when periods are
-    missing."""
-    rec = to_record(*load_stream(stream_file))
-    save_record(record_file, rec)
-    n = len(rec['t'])
-    if n == 0:
-        print(f'pftc-recorder: nothing was recorded; an empty record written to {record_file}',
-              flush=True)
-        return 0
-    print(f'pftc-recorder: {n} samples ({rec["t"][-1]:.2f} s) written to {record_file}',
-          flush=True)
-    gaps = missing(rec)
-    if gaps:
-        topics = {'y': 'aero_state', 'y_ref': 'reference', 'u_cmd': 'surface_commands',
-                  'delta': 'surface_positions', 'effectiveness': 'fault_state'}
-        ranges = gap_ranges(rec, next(iter(gaps)))
-        where = ', '.join(f'{a:.2f}-{b:.2f} s' for a, b in ranges[:4]) + (
-            f' and {len(ranges) - 4} more' if len(ranges) > 4 else '')
-        print('pftc-recorder: WARNING: periods missing (NaN in the record): ' + ', '.join(
-            f'{topics[k]} {v}' for k, v in gaps.items()) + f' ({where})', flush=True)
-    t_fail = None if scenario is None else scenario.failure_time
-    if scenario is not None and t_fail is not None and rec['t'][-1] <= t_fail:
-        print(f'pftc-recorder: no metrics: the run ended at {rec["t"][-1]:.2f} s, before the '
-              f'scenario\'s failure at {t_fail:.2f} s (the table compares before and after '
-              f'it)', flush=True)
-    elif scenario is not None and n > 1:
-        try:
-            print(metrics_table(rec, scenario, label), flush=True)
-        except (ValueError, IndexError) as exc:
-            print(f'pftc-recorder: no metrics: {exc}', flush=True)
-    return 1 if gaps else 0
-
-
-def metrics_table(rec, s, label) -> str:
-    from .metrics import run_metrics
-    from .report import ROWS, format_cell, table_values
-    from .simulate import Result, Run
-    n = len(rec['t'])
-    # the last period's command and position follow the last state: repeat them
-    for name in ('u_cmd', 'delta', 'effectiveness', 'y_ref'):
-        a = rec[name]
-        for k in range(1, n):
-            if np.isnan(a[k]).all():
-                a[k] = a[k - 1]
-    y_ref = s.reference(rec['t'])
-    res = Result(run=Run(label, s, np.zeros((6, 7))), t=rec['t'], x=rec['y'], y=rec['y'],
-                 y_ref=y_ref, u_cmd=rec['u_cmd'], delta=rec['delta'], u_eff=rec['delta'],
-                 effectiveness=rec['effectiveness'],
-                 saturated=np.abs(rec['u_cmd']) > s.actuators.limit, diverged=None)
-    m = run_metrics(res)
-    v = table_values(m)
-    lines = [f'| metric ({label}, {s.name}) | normal / failure |', '|---|---|']
-    for row, row_label in ROWS:
-        lines.append(f'| {row_label} | ' + ' / '.join(format_cell(row, x, m.status if i else None)
-                                                for i, x in enumerate(v[row])) + ' |')
-    lines.append(f'status after the failure: {m.status}; saturated: '
-                 f'{"yes" if m.saturated_normal or m.saturated_failure else "no"}')
-    return '\n'.join(lines)
 
 
 def recover(argv) -> int:

@@ -30,16 +30,16 @@ import numpy as np
 from rclpy.node import Node
 
 from admire_sim_ros.linear_model import ModelError, load_linear_model
-from admire_sim_ros.ros_util import (ParameterError, PeersReady, aero_state_array, declare,
+from admire_sim_ros.ros.ros_util import (ParameterError, PeersReady, aero_state_array, declare,
                                      declare_timing, flight_qos, from_time, joint_state,
                                      period_index, run, set_time, surfaces_from_joint_state)
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
-from .control_law import ControlLaw
+from ..control_law import ControlLaw
 from admire_sim_ros.flight_envelope import load_flight_grid
-from admire_sim_ros.ros_util import latched_qos
+from admire_sim_ros.ros.ros_util import latched_qos
 
-from .gains import SCHEDULE_FORMAT, GainsFileError, load_gain_schedule, load_gains
+from ..gains import SCHEDULE_FORMAT, GainsFileError, load_gain_schedule, load_gains
 
 
 class ControllerNode(Node):
@@ -83,7 +83,10 @@ class ControllerNode(Node):
                 self.gains = self.schedule
                 K0 = self.schedule.gain_at(dp['mach'], dp['altitude_m'])
             else:
-                self.gains = load_gains(gains_file, load_linear_model(model_file))
+                # a gain designed over the flight grid has its proof checked at every grid
+                # point when the grid is at hand, else at its design point (logged below)
+                grid = load_flight_grid(grid_file) if Path(grid_file).is_file() else None
+                self.gains = load_gains(gains_file, load_linear_model(model_file), grid=grid)
                 K0 = self.gains.K
             self.scenario = load_scenario(scenario_file)
         except (GainsFileError, ModelError, ScenarioError) as exc:
@@ -91,7 +94,7 @@ class ControllerNode(Node):
         self.rate, _ = declare_timing(self, self.scenario)
         self.period = 1.0 / self.rate
         s = self.scenario
-        self.law = ControlLaw(K0, self.period, s.actuators.limit, 1,
+        self.law = ControlLaw(np.asarray(K0)[None], self.period, s.actuators.limit, 1,
                               anti_windup=s.anti_windup, tracking_time=s.tracking_time)
         qos = flight_qos()
         self.pub_cmd = self.create_publisher(JointState, 'surface_commands', qos)
@@ -124,8 +127,14 @@ class ControllerNode(Node):
         self.last_cmd = None
         self.last_wall = time.monotonic()
         self.stale = False
+        proof = self.gains.proof
         self.get_logger().info(f'{self.gains.name} ({self.gains.method}, gamma '
-                               f'{self.gains.gamma:.4f}) from {gains_file}')
+                               f'{self.gains.gamma:.4f}) from {gains_file}; its LMI proof '
+                               f're-checked at {proof.vertices_checked} vertices (smallest '
+                               f'margin {proof.min_margin:.2e})')
+        if proof.vertices_skipped:
+            self.get_logger().warning(f'{proof.vertices_skipped} vertices of the proof not '
+                                      f'checked: grid_file {grid_file!r} not found')
 
     def on_measurement(self, msg):
         self.last_wall = time.monotonic()
