@@ -20,7 +20,7 @@
 # time has not advanced for that long (60 s at least before it first moves); --timeout
 # (wall s, default 0 = none): a cap on the whole run.
 # Exit status: 0 a complete run; 1 a node failed or did not stop, the graph stalled or timed
-# out, the actuators' watchdog tripped, or a recording is incomplete; 2 a usage or parameter
+# out, the actuators' watchdog tripped (realtime), or a recording is incomplete; 2 a usage or parameter
 # error (nothing started); 3 the aircraft was lost (left the model's domain); 130 interrupted.
 set -euo pipefail
 # A script's background job starts with SIGINT ignored, and bash cannot trap a signal ignored
@@ -51,7 +51,7 @@ timeout=0
 rrd=
 spawn=false
 compose=false
-usage() { sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,25p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "launch.sh: $*" >&2; exit 2; }
 value() { [ $# -ge 2 ] && [ -n "$2" ] || die "$1 needs a value (launch.sh --help)"; }
 while [ $# -gt 0 ]; do
@@ -318,9 +318,11 @@ if [ "$status" -ne 130 ]; then
   done
 fi
 if [ "${trips:-0}" -gt 0 ]; then
-  echo "launch.sh: the actuators' watchdog tripped $trips time(s) during the flight:" >&2
+  # realtime: the aircraft flew on held surfaces, a failed run; lockstep: simulated time waited
+  # (a stall is the stall watchdog's), so it is said and no more
+  echo "launch.sh: the actuators' watchdog tripped $trips time(s) during the flight ($mode):" >&2
   grep -h 'actuator watchdog' "$logdir/$actuators_log.log" | head -n 6 | cut -c1-250 >&2
-  [ "$status" -eq 0 ] && status=1
+  [ "$mode" = realtime ] && [ "$status" -eq 0 ] && status=1
 fi
 if [ -s "$logdir/$recorder_log.log" ]; then grep -v '^\[\|^viz-bridge:' "$logdir/$recorder_log.log" || true; fi
 # The recordings: each must be readable whatever happened; what a dead node left is recovered

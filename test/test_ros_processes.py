@@ -282,7 +282,7 @@ def test_a_stalled_graph_is_stopped_by_the_stall_watchdog(root, tmp_path):
     out, err = p.communicate(timeout=120)
     assert p.returncode == 1, err[-2000:]
     assert 'stalled: simulated time has not advanced for 3 s wall' in err
-    assert "the actuators' watchdog tripped 1 time(s)" in err
+    assert "the actuators' watchdog tripped 1 time(s) during the flight (lockstep)" in err
     assert 'actuator watchdog: no surface command for 0.5 s' in err
 
 
