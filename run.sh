@@ -16,7 +16,8 @@
 #  5. the paper's Scenario 1 through the ROS 2 node graph on the nonlinear 6-DOF with the
 #     6-DOF PFTC (launch.sh --plant sixdof: plant, actuators,
 #     sensors, PFTC controller, recorder as separate processes, lockstep sim time), ending with
-#     the recordings (reports/run.rrd for rerun, reports/run.npz) and its metrics table.
+#     the recordings (reports/runs/<run>/run.rrd for rerun, run.npz; reports/run.rrd and
+#     reports/run.npz point at the latest) and its metrics table.
 # Usage: ./run.sh [-q] [design config ...]   (default: every config/design/*.yaml)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"

@@ -3,8 +3,12 @@
 # SI units and radians everywhere. launch.sh passes this file to every node.
 /**:
   ros__parameters:
-    control_rate: 100.0          # Hz, all nodes alike
-    substeps: 2                  # RK4 steps per control period (plant and actuators)
+    # the timing (control_rate Hz, substeps RK4 steps per period) is the scenario file's;
+    # control_rate / substeps here must agree with it or the nodes refuse to start (0: the
+    # scenario's)
+    control_rate: 0.0            # Hz (plant, actuators, controller, recorder)
+    substeps: 0                  # RK4 steps per control period
+    mode: lockstep               # lockstep (the plant owns /clock) | realtime (plant, actuators)
     scenario_file: config/scenarios/scenario1.yaml
     model_file: config/admire/admire_linear.json
     grid_file: config/admire/admire_linear_grid.json   # the 28 flight conditions (plant, controller)
@@ -17,14 +21,18 @@
                                  # ("": model_file); reported on flight_condition
     aero_schedule_file: config/admire/aero_schedule.json
     autothrottle: false          # 6-DOF: hold the trim speed with the throttle (the 6-DOF PFTC's)
-    mode: lockstep               # lockstep (owns /clock) | realtime
     duration: 20.0               # s of simulated time, then the plant stops
     kick_period: 0.2             # wall s between re-publications while waiting
+    progress_file: ""            # file the simulated time is written to (launch.sh's watchdog)
+    pace_listeners: 0            # lockstep: stay at most pace_window periods ahead of this many
+                                 # listeners (launch.sh: 2, the recorder and the bridge)
+    pace_window: 400             # periods (below the topics' depth of 1,000)
     linger: 0.3                  # wall s it stays up after the run for late subscribers
     wait_for_subscribers: 1      # start when this many subscribe to aero_state (a node run
                                  # alone: the sensors; launch.sh: 3, the recorder and bridge too)
 /**/actuators:
   ros__parameters:
+    command_timeout: 0.5         # wall s without a command: the watchdog trips (surfaces hold)
     wait_for_fault_list: true    # start only once the injector's fault list has arrived
     key_file: ""                 # the run's fault key (launch.sh makes one per run); lists
                                  # whose tag does not verify with it are refused
@@ -43,6 +51,8 @@
     gains_file: config/gains/pftc_theorem1.json
     reference_source: scenario   # scenario | topic (reference_command)
     watchdog_timeout: 0.5        # wall s
+    restart_wait: 1.0            # wall s a controller joining a flight waits for the surface
+                                 # positions to start from (bumpless)
     wait_for_subscribers: 1      # answer period 0 when this many subscribe to surface_commands
                                  # (a node run alone: the actuators; launch.sh: 3)
 /**/recorder:

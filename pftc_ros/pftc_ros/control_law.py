@@ -136,6 +136,16 @@ class ControlLaw:
         self._T = [np.ascontiguousarray(M.T) if M.ndim == 2 else None
                    for M in (self.K_e, self.K_x, self.K_e_pinv)]
 
+    def initialise(self, u, x_meas):
+        """Set the integrator so that the next command K_e xi + K_x x is as near the deflections
+        `u` (N, m) as K_e allows: xi = K_e^+ (u - K_x x), the least-squares fit (K_e has rank h
+        < m, so in general the command matches u only in K_e's range). A controller restarted in
+        flight takes over from where the surfaces are instead of from xi = 0 (bumpless)."""
+        _, Kx_T, pinv_T = self._T
+        u = np.asarray(u, dtype=float).reshape(self.xi.shape[0], -1)
+        rest = u - _times(self.K_x, x_meas, Kx_T)
+        self.xi = _times(self.K_e_pinv, rest, pinv_T)
+
     def step(self, y_ref, x_meas):
         """One sample: returns (u_cmd (N, m), saturated (N, m) bool) and advances xi."""
         st = self.structure

@@ -16,6 +16,23 @@ from anyone else in the ROS domain is refused, logged and reported on /diagnosti
 Without a key file the node refuses to start unless `allow_unauthenticated:=true`. With
 wait_for_fault_list (default) the first command is answered only once a list has arrived, so
 a scheduled fault is never missed.
+
+Watchdog (safety in depth, behind the controller's own): once commands have flowed, no valid
+command for `command_timeout` s of wall time trips it - an ERROR on /diagnostics and in the log
+('actuator watchdog: ...', which launch.sh reports) - and the surfaces HOLD the last command
+(fail-fixed), through the actuator model (lag, limits; failed surfaces stay as their faults
+have them). Why hold and not a safe deflection such as the trim (zero command): ADMIRE is
+unstable in pitch, and the last command is the one that balanced the aircraft at its last
+state; going to the trim deflection takes that balancing moment away at once. Measured in
+realtime mode on Scenario 1 with the controller killed 1 s after the reference step (alpha
+5 deg): surfaces to trim, the aircraft left the model's domain (alpha 20 deg) 1.2 s later;
+holding, it stayed inside for the whole 1.1 s a restarted controller needed to take over (on
+main, where the plant simply repeated the last stages, it left 4.9 s after the controller).
+In realtime mode the node steps the surfaces itself every control period while tripped. In
+lockstep mode simulated time stands still without commands (the plant waits for stages), so
+nothing moves. Either way the node re-publishes the positions on `surface_positions` every
+0.1 s (also before the first command), so that a restarted or late controller can take over
+bumplessly from them. The first command that comes ends it (diagnostics OK).
 """
 from __future__ import annotations
 
@@ -28,9 +45,13 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from ..actuators import FaultSchedule, FaultSpecError, FaultState, actuator_stages
 from ..fault_auth import check_tag, fault_list_bytes
 from ..scenario import ScenarioError, load_scenario
-from .ros_util import (ParameterError, PeersReady, declare, declare_key, faults_from_fault_list,
-                       flight_qos, from_time, joint_state, period_index, run,
-                       surfaces_from_joint_state)
+from .ros_util import (ParameterError, PeersReady, declare, declare_key, declare_timing,
+                       faults_from_fault_list, flight_qos, joint_state, period_index, run,
+                       set_time, surfaces_from_joint_state)
+
+
+#: frame_id of surface positions the watchdog re-publishes (for a controller to start from)
+REPEAT = 'repeat'
 
 
 class ActuatorsNode(Node):
@@ -41,12 +62,11 @@ class ActuatorsNode(Node):
         self.scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
                                      'scenario YAML: the actuator model (its faults reach this '
                                      'node through the fault injector)')
-        self.rate = declare(self, 'control_rate', 100.0, 'control rate, Hz', low=1.0, high=10000.0)
-        self.substeps = declare(self, 'substeps', 2, 'RK4 steps per control period', low=1, high=1000)
         self.wait_for_list = declare(self, 'wait_for_fault_list', True, 'answer the first '
                                      'command only once the fault injector\'s list has arrived')
         self.wait_for = declare(self, 'wait_for_subscribers', 0, 'answer the first command only '
-                                'when this many nodes subscribe to surface_positions',
+                                'when this many nodes (the controller not counted) subscribe '
+                                'to surface_positions',
                                 low=0, high=100)
         if not Path(self.scenario_file).is_file():
             raise ParameterError(f'parameter scenario_file: file {self.scenario_file!r} not found')
@@ -55,6 +75,13 @@ class ActuatorsNode(Node):
         except ScenarioError as exc:
             raise ParameterError(f'parameter scenario_file: {exc}') from None
         self.params = scenario.actuators
+        self.rate, self.substeps = declare_timing(self, scenario)
+        self.mode = declare(self, 'mode', 'lockstep', 'the plant\'s mode: lockstep (simulated '
+                            'time waits for the stages) or realtime', choices=('lockstep',
+                                                                                'realtime'))
+        self.command_timeout = declare(self, 'command_timeout', 0.5, 'wall s without a '
+                                       'surface command before the watchdog trips (the '
+                                       'surfaces hold the last command)', low=0.001, high=3600.0)
         self.key = declare_key(self)
         self.last_sequence = 0
         self.period = 1.0 / self.rate
@@ -69,7 +96,8 @@ class ActuatorsNode(Node):
         self.pub_positions = self.create_publisher(JointState, 'surface_positions', qos)
         self.pub_faults = self.create_publisher(FaultStateMsg, 'fault_state', qos)
         self.create_subscription(JointState, 'surface_commands', self.on_command, qos)
-        self.peers_positions = PeersReady(self.pub_positions, self.wait_for)
+        self.peers_positions = PeersReady(self.pub_positions, self.wait_for, node=self,
+                                          ignore=('controller',))
         self.peers_stages = PeersReady(self.pub_stages, 1)
         from pftc_interfaces.msg import FaultList
         from rclpy.qos import DurabilityPolicy
@@ -81,6 +109,16 @@ class ActuatorsNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.stages_msg, self.positions_msg, self.faults_msg = (SurfaceStages(), JointState(),
                                                                  FaultStateMsg())
+        import time
+        from rclpy.clock import Clock, ClockType
+        self._time = time
+        self.last_command_wall = None          # wall time of the last valid command
+        self.last_command = np.zeros(6)
+        self.tripped = False
+        self.trips = 0
+        self.last_repeat = 0.0
+        tick = self.period if self.mode == 'realtime' else min(0.05, self.command_timeout / 2)
+        self.create_timer(tick, self.on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def report(self, level: int, message: str):
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -154,19 +192,67 @@ class ActuatorsNode(Node):
                 self.get_logger().info('waiting for the fault injector\'s list on '
                                        'fault_commands (wait_for_fault_list)', once=True)
             return           # not everyone listens yet, or no fault list; the command comes again
+        self.last_command_wall = self._time.monotonic()
+        if self.tripped:
+            self.tripped = False
+            if self.mode == 'realtime':
+                self.last_k = min(self.last_k, k - 1)      # the plant's count, not ours
+            text = f'actuator watchdog: surface commands back at period {k}; following them'
+            self.get_logger().info(text)
+            self.report(0, text)
         if k <= self.last_k:
             return                                  # this period is done already
+        self.last_command = command
+        self.advance(k, command)
+
+    def on_watchdog(self):
+        """Trips when commands stop (see the module's doc); while tripped, steps the surfaces
+        with the last command (realtime) or re-publishes where they are (lockstep). Before the first command
+        it only re-publishes the positions (a controller that starts late starts from them)."""
+        now = self._time.monotonic()
+        if self.last_command_wall is None:
+            self.repeat_positions(now)           # not armed before the first command
+            return
+        if not self.tripped and now - self.last_command_wall > self.command_timeout:
+            self.tripped = True
+            self.trips += 1
+            action = ('surfaces holding the last command' if self.mode == 'realtime' else
+                      'simulated time waits; surfaces where they are, positions re-published')
+            text = (f'actuator watchdog: no surface command for {self.command_timeout:g} s '
+                    f'(after period {self.last_k}): {action}')
+            self.get_logger().error(text)
+            self.report(2, text)
+        if not self.tripped:
+            return
+        if self.mode == 'realtime':
+            self.advance(self.last_k + 1, self.last_command)
+        else:
+            self.repeat_positions(now)
+
+    def repeat_positions(self, now):
+        """The positions at the start of the next period, every 0.1 s of wall time."""
+        if now - self.last_repeat >= 0.1:
+            self.last_repeat = now
+            t = (self.last_k + 1) * self.period
+            msg = joint_state(self.delta[0], t, out=self.positions_msg)
+            msg.header.frame_id = REPEAT        # the recorder and the bridge need no repeat
+            self.pub_positions.publish(msg)
+            msg.header.frame_id = ''
+
+    def advance(self, k, command):
+        """Integrate the surfaces over period k with `command` (rad) and publish the stages,
+        the positions at the period's start and the fault state, stamped k."""
         for j in range(self.last_k + 1, k + 1):
             self.schedule.apply(j, self.faults, self.delta)
         self.last_k = k
-        t = from_time(msg.header.stamp)
+        t = k * self.period
         position = self.delta[0].copy()
         stages, self.delta = actuator_stages(self.delta, self.faults.surface_command(command[None]),
                                              self.params, self.faults.stuck,
                                              self.period / self.substeps, self.substeps)
         # one message of each kind, refilled each period (publish() serialises at once)
         out = self.stages_msg
-        out.header.stamp = msg.header.stamp
+        set_time(out.header.stamp, t)
         out.period = self.period
         out.substeps = self.substeps
         eff = self.faults.effectiveness[0]
@@ -176,7 +262,7 @@ class ActuatorsNode(Node):
         self.pub_stages.publish(out)
         self.pub_positions.publish(joint_state(position, t, out=self.positions_msg))
         fs = self.faults_msg
-        fs.header.stamp = msg.header.stamp
+        set_time(fs.header.stamp, t)
         fs.effectiveness = eff.tolist()
         fs.stuck = [bool(v) for v in self.faults.stuck[0]]
         fs.hardover = [bool(v) for v in self.faults.hardover[0]]

@@ -6,8 +6,11 @@ delivers (pftc_interfaces/SurfaceStages on `surface_stages`), publishes the true
 period only when that period's stages have arrived, so a run is reproducible and as fast as the
 graph allows. While it waits it re-publishes the current state every `kick_period` s of wall
 time (a late subscriber or a lost message cannot stall the loop). In realtime mode it steps on a
-wall-clock timer with the latest stages. Parameters: see `declare` calls below and
-config/ros/graph.yaml.
+wall-clock timer with the latest stages. The timing (control rate, RK4 substeps) is the
+scenario file's. An aircraft that leaves the model's domain is lost: the node stops and exits
+with status 3 (LOST_AIRCRAFT). With `progress_file` it writes its simulated time there twice a
+second of wall time (launch.sh's stall watchdog reads it). Parameters: see `declare` calls below
+and config/ros/graph.yaml.
 """
 from __future__ import annotations
 
@@ -19,8 +22,12 @@ from rclpy.node import Node
 
 from ..flight_envelope import load_flight_grid, speed_of_sound
 from ..linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
-from .ros_util import (ParameterError, PeersReady, aero_state_msg, declare, flight_qos,
-                       latched_qos, period_index, run, set_time)
+from .ros_util import (ParameterError, PeersReady, aero_state_msg, checking, declare,
+                       declare_timing, flight_qos, latched_qos, period_index, run, set_time)
+from ..scenario import ScenarioError, load_scenario
+
+#: exit status of a run whose aircraft left the model's domain
+LOST_AIRCRAFT = 3
 
 
 class PlantNode(Node):
@@ -34,8 +41,17 @@ class PlantNode(Node):
                                   'linear model JSON (also gives the trim for the 6-DOF check)')
         self.schedule_file = declare(self, 'aero_schedule_file', 'config/admire/aero_schedule.json',
                                      '6-DOF aerodynamic schedule JSON')
-        self.rate = declare(self, 'control_rate', 100.0, 'control rate, Hz', low=1.0, high=10000.0)
-        self.substeps = declare(self, 'substeps', 2, 'RK4 steps per control period', low=1, high=1000)
+        scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
+                                'scenario YAML: its timing (control_rate, integration_substeps)')
+        if not Path(scenario_file).is_file():
+            raise ParameterError(f'parameter scenario_file: file {scenario_file!r} not found')
+        try:
+            scenario = load_scenario(scenario_file)
+        except ScenarioError as exc:
+            raise ParameterError(f'parameter scenario_file: {exc}') from None
+        self.rate, self.substeps = declare_timing(self, scenario)
+        self.progress_file = declare(self, 'progress_file', '', 'file the simulated time is '
+                                     'written to twice a wall second ("" for none)')
         self.duration = declare(self, 'duration', 20.0, 'stop after this simulated time, s '
                                 '(0: run until shut down)', low=0.0, high=1e6)
         self.mode = declare(self, 'mode', 'lockstep', 'lockstep (owns /clock) or realtime',
@@ -46,8 +62,15 @@ class PlantNode(Node):
                               're-publishing the final state for late subscribers', low=0.0,
                               high=60.0)
         self.wait_for = declare(self, 'wait_for_subscribers', 1, 'start only when this many '
-                                'nodes subscribe to aero_state (sensors, recorder, bridge: '
-                                'nothing recorded is missed)', low=0, high=100)
+                                'nodes (the fault injector not counted) subscribe to '
+                                'aero_state (sensors, recorder, bridge: nothing recorded is '
+                                'missed)', low=0, high=100)
+        self.pace = declare(self, 'pace_listeners', 0, 'lockstep: stay at most pace_window '
+                            'periods ahead of this many listeners (their listener_progress)',
+                            low=0, high=100)
+        self.window = declare(self, 'pace_window', 400, 'periods a paced plant may run ahead '
+                              'of its slowest listener (below the topics\' depth of 1,000)',
+                              low=10, high=900)
         self.grid_file = declare(self, 'grid_file', 'config/admire/admire_linear_grid.json',
                                  'flight grid JSON (models at 28 flight conditions)')
         self.condition = declare(self, 'flight_condition', '', 'grid point to fly the linear '
@@ -85,21 +108,37 @@ class PlantNode(Node):
         self.done = False          # the node may exit
         self.finished = None       # wall time the run ended
         self.diverged = None
+        self.exit_status = 0
+        self.progress_written = 0.0
+        if checking():
+            self.progress_file = ''
         qos = flight_qos()
         self.pub_state = self.create_publisher(AeroState, 'aero_state', qos)
         self.pub_clock = self.create_publisher(Clock, '/clock', qos) if self.mode == 'lockstep' else None
         self.clock_msg, self.state_msg = Clock(), AeroState()    # reused: publish() serialises
         self.create_subscription(SurfaceStages, 'surface_stages', self.on_stages, qos)
+        self.listeners = {}            # name -> period it has taken everything up to
+        self.pending = None            # stages held back while a listener catches up
+        self.paused = 0                # times that happened
+        if self.pace and self.mode == 'lockstep':
+            from std_msgs.msg import Header
+            self.create_subscription(Header, 'listener_progress', self.on_progress, 10)
         self.pub_condition = self.create_publisher(FlightCondition, 'flight_condition',
                                                    latched_qos())
         self.pub_condition.publish(self._condition_msg(grid_point))
         self.latest = None
         self.last_publish = 0.0
-        self.cycle_s = []                  # wall time from publishing a state to its stages
+        # wall time from publishing a state to its stages: a histogram (bounded memory however
+        # long the run), log-spaced bins 1 us ... 10 s at 1 % resolution
+        self.cycle_edges = np.logspace(-6, 1, 1621)
+        self.cycle_counts = np.zeros(self.cycle_edges.size + 1, dtype=np.int64)
         self.started = None
         self.create_timer(min(self.kick, 0.05), self.on_kick)
         self.waiting = True            # for the subscribers, before period 0
-        self.peers = PeersReady(self.pub_state, self.wait_for)
+        # the injector listens for its clock only: not counted (else the bridge, slow to start,
+        # could miss the first states)
+        self.peers = PeersReady(self.pub_state, self.wait_for, node=self,
+                                ignore=('fault_injector',))
         if self.mode == 'realtime':
             self.create_timer(self.period, self.on_wall_step)
         self.get_logger().info(f'{self.kind} plant, {self.mode}, {self.rate:g} Hz, '
@@ -135,7 +174,26 @@ class PlantNode(Node):
         self.pub_state.publish(aero_state_msg(y, self.plant.alpha_trim, t, full, self.state_msg))
         self.last_publish = time.monotonic()
 
+    def write_progress(self):
+        """'<simulated s> <period> <state>' to progress_file (replaced whole: a reader never
+        sees half a line); state is waiting, flying, finished or lost."""
+        now = time.monotonic()
+        if not self.progress_file or now - self.progress_written < 0.5:
+            return
+        self.progress_written = now
+        state = ('lost' if self.diverged else 'finished' if self.finished is not None else
+                 'waiting' if self.waiting else 'flying')
+        tmp = f'{self.progress_file}.tmp'
+        try:
+            with open(tmp, 'w') as f:
+                f.write(f'{self.k * self.period:.3f} {self.k} {state}\n')
+            import os
+            os.replace(tmp, self.progress_file)
+        except OSError as exc:
+            self.get_logger().warning(f'progress_file: {exc}', once=True)
+
     def on_kick(self):
+        self.write_progress()
         if self.waiting:
             if not self.peers():
                 return
@@ -149,18 +207,30 @@ class PlantNode(Node):
             self.publish()
             self.done = time.monotonic() - self.finished >= self.linger
         elif time.monotonic() - self.last_publish >= self.kick:
+            # also while waiting for a listener: the controller answers again, so the
+            # actuators' watchdog sees the graph alive
             self.publish()
 
     def finish(self):
         self.finished = time.monotonic()
         self.done = self.linger == 0
-        if self.cycle_s and self.started is not None:
+        self.progress_written = 0.0
+        self.write_progress()
+        if self.cycle_counts.sum() and self.started is not None:
             wall = self.finished - self.started
-            c = np.array(self.cycle_s) * 1e3
+            n = int(self.cycle_counts.sum())
+            cumulative = np.cumsum(self.cycle_counts)
+            mids = np.concatenate(([self.cycle_edges[0]], np.sqrt(self.cycle_edges[1:] *
+                                                                  self.cycle_edges[:-1]),
+                                   [self.cycle_edges[-1]])) * 1e3
+
+            def quantile(q):
+                return mids[int(np.searchsorted(cumulative, q * n))]
             self.get_logger().info(
                 f'run: {self.k * self.period:.2f} s simulated in {wall:.2f} s wall '
                 f'(real-time factor {self.k * self.period / wall:.1f}); cycle latency median '
-                f'{np.median(c):.3f} ms, p99 {np.percentile(c, 99):.3f} ms over {c.size} periods')
+                f'{quantile(0.5):.3f} ms, p99 {quantile(0.99):.3f} ms over {n} periods'
+                + (f'; waited {self.paused} time(s) for a listener' if self.paused else ''))
 
     def _check(self, msg):
         if abs(msg.period - self.period) > 1e-12 or msg.substeps != self.substeps:
@@ -180,11 +250,13 @@ class PlantNode(Node):
         self.k += 1
         if self.plant.outside_domain(self.x)[0]:
             self.diverged = (self.k * self.period, self.plant.domain_reason(self.x[0]))
-            self.get_logger().error(f'aircraft left the model domain at {self.diverged[0]:.2f} s: '
-                                    f'{self.diverged[1]}; stopping')
+            self.get_logger().error(f'aircraft lost: it left the model domain at '
+                                    f'{self.diverged[0]:.2f} s: {self.diverged[1]}; stopping')
+            self.exit_status = LOST_AIRCRAFT
             self.finish()
             return
         self.publish()
+        self.write_progress()        # here too: a busy executor may delay the kick timer
         if self.n_steps is not None and self.k >= self.n_steps:
             self.finish()
 
@@ -202,8 +274,28 @@ class PlantNode(Node):
         now = time.monotonic()
         if self.started is None:
             self.started = self.last_publish
-        self.cycle_s.append(now - self.last_publish)
+        self.cycle_counts[np.searchsorted(self.cycle_edges, now - self.last_publish)] += 1
+        if self.ahead():
+            if self.pending is None:
+                self.paused += 1
+            self.pending = stages             # on_progress steps once the listeners catch up
+            return
         self.step(stages)
+
+    def ahead(self) -> bool:
+        """Lockstep with pace_listeners: the next state would be more than pace_window periods
+        ahead of the slowest listener (one not heard from yet counts as at period 0)."""
+        if not self.pace:
+            return False
+        heard = sorted(self.listeners.values())
+        slowest = heard[0] if len(heard) >= self.pace else 0
+        return self.k + 1 - slowest > self.window
+
+    def on_progress(self, msg):
+        self.listeners[msg.frame_id] = period_index(msg.stamp, self.period)
+        if self.pending is not None and self.finished is None and not self.ahead():
+            stages, self.pending = self.pending, None
+            self.step(stages)
 
     def on_wall_step(self):
         if self.finished is not None or self.waiting:
