@@ -7,6 +7,12 @@ import pytest
 
 from admire_sim_ros.linear_model import load_linear_model
 
+# Under pytest-xdist each worker (gw0, gw1, ...) gets a ROS domain of its own, so that graphs
+# of tests running side by side never meet: the run's domain plus the worker's number.
+if os.environ.get('PYTEST_XDIST_WORKER', '').startswith('gw'):
+    _base = int(os.environ.get('ROS_DOMAIN_ID', '150'))
+    os.environ['ROS_DOMAIN_ID'] = str((_base + int(os.environ['PYTEST_XDIST_WORKER'][2:])) % 230)
+
 # What scripts/env.sh exports, for a plain `pytest` run from the venv.
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')

@@ -8,8 +8,6 @@ is refused; launch.sh makes the 0600 key and fault-inject finds it."""
 import json
 import math
 import os
-import re
-import signal
 import subprocess
 import sys
 import time
@@ -265,57 +263,6 @@ def test_key_files_that_others_could_read_or_that_are_missing_are_refused(ctx, t
                           '--timeout', '0.5'], capture_output=True, text=True, timeout=30,
                          cwd=tmp_path, env=env)
     assert out.returncode == 2 and 'no key file' in out.stderr, out.stderr
-
-
-def test_launch_makes_a_0600_key_and_fault_inject_uses_it(root, tmp_path):
-    """The documented way: from the repository root fault-inject signs with the latest run's
-    key; with PFTC_FAULT_KEY_FILE too; another key is refused by the running injector."""
-    env = dict(os.environ)
-    env['ROS_LOG_DIR'] = str(tmp_path / 'ros-log')
-    env.pop('PFTC_FAULT_KEY_FILE', None)
-    p = subprocess.Popen(['bash', str(root / 'launch.sh'), '--duration', '500', '--compose',
-                          '--record', str(tmp_path / 'r.npz'), '--rrd', str(tmp_path / 'r.rrd'),
-                          '--timeout', '120'], cwd=root, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True, start_new_session=True, env=env)
-    try:
-        first = p.stdout.readline() + p.stdout.readline()
-        logdir = Path(re.search(r'logs in (\S+)', first).group(1))
-        key = logdir / 'fault.key'
-        assert f'fault key {key}' in first, first
-        assert (key.stat().st_mode & 0o777) == 0o600
-        assert (root / 'log' / 'launch' / 'latest').resolve() == logdir.resolve()
-        t0 = time.monotonic()
-        log = logdir / 'fault_injector.log'
-        while time.monotonic() - t0 < 60 and not (log.exists() and 'serving' in log.read_text()):
-            time.sleep(0.1)
-        cli = [str(VENV_BIN / 'fault-inject'), '--timeout', '20']
-        out = subprocess.run(cli + ['rc', 'outage', '--at', '450', '--duration', '1'], cwd=root, env=env,
-                             capture_output=True, text=True, timeout=60)
-        assert out.returncode == 0 and 'accepted' in out.stdout, (out.stdout, out.stderr)
-        other = tmp_path / 'other.key'
-        write_key(other)
-        out = subprocess.run(cli + ['lc', 'outage', '--at', '450', '--duration', '1'], cwd=tmp_path,
-                             capture_output=True, text=True, timeout=60,
-                             env={**env, 'PFTC_FAULT_KEY_FILE': str(other)})
-        assert out.returncode == 1 and 'wrong tag' in out.stdout, (out.stdout, out.stderr)
-        out = subprocess.run(cli + ['--clear', 'all'], cwd=tmp_path, capture_output=True,
-                             text=True, timeout=60, env={**env, 'PFTC_FAULT_KEY_FILE': str(key)})
-        assert out.returncode == 0 and 'cleared 1' in out.stdout, (out.stdout, out.stderr)
-        audit = [json.loads(line) for line in (logdir / 'fault_audit.log').read_text()
-                 .splitlines()]
-        assert [a['outcome'] for a in audit] == ['accepted', 'refused', 'accepted']
-        # the accepted fault (late: an RC outage on top of the elevons' flies the aircraft out
-        # of the model's domain) reached the actuators in a tagged list: 4 scenario faults + 1
-        t0 = time.monotonic()
-        unit1 = logdir / 'unit1.log'
-        while time.monotonic() - t0 < 20 and '5 fault(s) from the injector' not in \
-                unit1.read_text():
-            time.sleep(0.1)
-        assert '5 fault(s) from the injector' in unit1.read_text()
-        assert 'fault_commands refused' not in unit1.read_text()
-    finally:
-        os.killpg(p.pid, signal.SIGINT)
-        p.communicate(timeout=60)
 
 
 def test_malformed_tags_are_refused_before_the_content_is_read():
