@@ -429,9 +429,10 @@ def run(node_factory, args=None, drain=False, check=False):
             _CHECKING.clear()
         if check:
             return 0
-        # EventsExecutor (the fastest, spun here in the main thread; in a background thread it
-        # hangs) unless PFTC_EXECUTOR=single asks for the SingleThreadedExecutor.
-        if os.environ.get('PFTC_EXECUTOR', 'events') == 'events':
+        # The SingleThreadedExecutor, unless PFTC_EXECUTOR=events asks for the EventsExecutor
+        # (about 2.5x faster here, but its spin_once sometimes never returns: a controller then
+        # ignored SIGTERM at the end of a clean-clone CI run and was killed).
+        if os.environ.get('PFTC_EXECUTOR', 'single') == 'events':
             from rclpy.experimental import EventsExecutor
             executor = EventsExecutor()
         else:
