@@ -131,11 +131,15 @@ class Scenario:
 # --- loading --------------------------------------------------------------------------------
 
 class _Reader:
+    """Validation of one file: every error (of class `error`) names the file and the field."""
+
+    error = ScenarioError
+
     def __init__(self, path):
         self.path = path
 
     def fail(self, where, message):
-        raise ScenarioError(f'{self.path}: {where}: {message}')
+        raise self.error(f'{self.path}: {where}: {message}')
 
     def mapping(self, data, where, allowed, required=()):
         if not isinstance(data, dict):

@@ -52,7 +52,7 @@ import numpy as np
 from admire_sim_ros.actuators import FAULT_TYPES, FaultSpecError, resolve_actuators
 from admire_sim_ros.files import read_document
 from admire_sim_ros.linear_model import INPUT_NAMES, LinearAircraft, Uncertainty, load_linear_model
-from admire_sim_ros.scenario import ScenarioError, parse_scenario
+from admire_sim_ros.scenario import ScenarioError, _Reader, parse_scenario
 
 from .augmented import AugmentedPlant, PerformanceWeights
 from .faults import enumerate_outages
@@ -90,26 +90,11 @@ class Spec:
         return self.values[int(rng.choice(len(self.values), p=p))]
 
 
-class _Fields:
-    """Validation of one campaign file: every error names the file and the field."""
+class _Fields(_Reader):
+    """Validation of one campaign file (the scenario reader's mapping checks, and the campaign's
+    value specs): every error names the file and the field."""
 
-    def __init__(self, path):
-        self.path = path
-
-    def fail(self, where, message):
-        raise CampaignError(f'{self.path}: {where}: {message}')
-
-    def mapping(self, data, where, allowed, required=()):
-        if not isinstance(data, dict):
-            self.fail(where, f'expected a mapping with {", ".join(sorted(allowed))}')
-        unknown = set(data) - set(allowed)
-        if unknown:
-            self.fail(where, f'unknown field(s) {sorted(unknown)}; accepted: '
-                             f'{", ".join(sorted(allowed))}')
-        missing = [k for k in required if k not in data]
-        if missing:
-            self.fail(where, f'missing field(s) {missing}')
-        return data
+    error = CampaignError
 
     def number(self, value, where, low=None, high=None, integer=False):
         ok = not isinstance(value, bool) and isinstance(value, (int, float)) and \
