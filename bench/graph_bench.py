@@ -49,10 +49,11 @@ LOOP_ONLY = """/**/plant:
 
 
 def run_launch(layout, duration):
-    args = ['bash', str(ROOT / 'launch.sh'), '--duration', str(duration),
-            '--record', '/tmp/pftc-graph-bench.npz', '--rrd', '/tmp/pftc-graph-bench.rrd']
-    out = subprocess.run(args + (['--compose'] if layout == 'composed' else []), cwd=ROOT,
-                         capture_output=True, text=True, timeout=900)
+    with tempfile.TemporaryDirectory() as tmp:          # a run writes only new files
+        args = ['bash', str(ROOT / 'launch.sh'), '--duration', str(duration),
+                '--out', str(Path(tmp) / 'run')]
+        out = subprocess.run(args + (['--compose'] if layout == 'composed' else []), cwd=ROOT,
+                             capture_output=True, text=True, timeout=900)
     logdir = re.search(r'logs: (\S+)', out.stdout)
     if out.returncode != 0 or not logdir:
         raise RuntimeError(f'launch.sh failed ({out.returncode}): {out.stderr[-500:]}')

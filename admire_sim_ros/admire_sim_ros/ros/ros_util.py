@@ -384,6 +384,13 @@ def run(node_factory, args=None, drain=False, check=False):
     before the context is shut down, so no callback runs on a dead context.
     drain=True (the recording nodes): keep taking the messages already on their way until none
     has come for 0.5 s (at most 3 s), then close.
+
+    Executor: the EventsExecutor (rclpy.experimental; PFTC_EXECUTOR=single for the
+    SingleThreadedExecutor, which rebuilds its wait set of every entity at each wait: 4-5x
+    slower here, too slow for 100 Hz in realtime mode on a busy machine). Its spin_once has
+    been seen never to return (once in a CI run: a controller deaf to SIGTERM); a _Watchdog
+    thread therefore sees every signal too, and if the spin loop has not ended STOP_GRACE s
+    after one, it closes the nodes itself (nothing recorded is lost) and ends the process.
     """
     import os
     import signal
@@ -407,6 +414,7 @@ def run(node_factory, args=None, drain=False, check=False):
         print(f'{prog}: the ROS arguments were refused: {_one_line(exc)}', file=sys.stderr)
         return 2
     nodes, executor = [], None
+    watchdog = _Watchdog(prog, nodes)
 
     def received():
         return sum(getattr(n, 'flight_messages', 0) for n in nodes)
@@ -429,14 +437,11 @@ def run(node_factory, args=None, drain=False, check=False):
             _CHECKING.clear()
         if check:
             return 0
-        # The SingleThreadedExecutor, unless PFTC_EXECUTOR=events asks for the EventsExecutor
-        # (about 2.5x faster here, but its spin_once sometimes never returns: a controller then
-        # ignored SIGTERM at the end of a clean-clone CI run and was killed).
-        if os.environ.get('PFTC_EXECUTOR', 'single') == 'events':
+        if os.environ.get('PFTC_EXECUTOR', 'events') == 'single':
+            executor = SingleThreadedExecutor()
+        else:
             from rclpy.experimental import EventsExecutor
             executor = EventsExecutor()
-        else:
-            executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
         # the hot loop (one event per call): only the nodes that can end are asked
@@ -452,11 +457,10 @@ def run(node_factory, args=None, drain=False, check=False):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        watchdog.spun()
         # record first (nothing recorded is lost), then take the nodes off the executor before
         # destroying either: destroying a node an executor still holds can spin forever
-        for node in nodes:
-            if getattr(node, 'close', None) is not None:
-                node.close()
+        watchdog.close_nodes()
         if executor is not None:
             for node in nodes:
                 executor.remove_node(node)
@@ -464,8 +468,99 @@ def run(node_factory, args=None, drain=False, check=False):
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
-    # a node that ended the process for a reason of its own says so by its exit_status
+        watchdog.stop()
+    return _exit_status(nodes)
+
+
+def _exit_status(nodes) -> int:
+    """A node that ended the process for a reason of its own says so by its exit_status."""
     return max((getattr(n, 'exit_status', 0) for n in nodes), default=0)
+
+
+#: wall s from a signal to the end of the spin loop (drain included, at most 3 s) after which
+#: the watchdog takes over; launch.sh waits 10 s before it kills a node
+STOP_GRACE = 5.0
+
+
+class _Watchdog:
+    """Ends the process when its spin loop does not end after a signal.
+
+    Python runs a signal handler only in the main thread, between bytecodes: an executor call
+    that never returns would leave SIGTERM unanswered. The C-level handler also writes the
+    signal's number to a wakeup fd (signal.set_wakeup_fd) from whichever thread takes it; a
+    thread of this class reads it, and if the spin loop has not ended STOP_GRACE s later it
+    closes the nodes (the recorders write what they hold) and ends the process (os._exit) with
+    the nodes' exit status, saying so. The nodes are closed once, by whichever thread comes
+    first."""
+
+    QUIT = b'\xff'                 # not a signal number: the thread's own end
+
+    def __init__(self, prog, nodes):
+        import os
+        import signal
+        import threading
+        self.prog, self.nodes = prog, nodes
+        self.lock = threading.Lock()
+        self.closed = False
+        self.done = threading.Event()
+        self.read_fd = self.write_fd = None
+        self.thread = None
+        if threading.current_thread() is not threading.main_thread():
+            return                   # set_wakeup_fd works only in the main thread
+        self.read_fd, self.write_fd = os.pipe()
+        os.set_blocking(self.write_fd, False)
+        try:
+            self.previous = signal.set_wakeup_fd(self.write_fd, warn_on_full_buffer=False)
+        except ValueError:
+            os.close(self.read_fd)
+            os.close(self.write_fd)
+            self.read_fd = self.write_fd = None
+            return
+        self.thread = threading.Thread(target=self._watch, name='pftc-signal-watchdog',
+                                       daemon=True)
+        self.thread.start()
+
+    def _watch(self):
+        import os
+        while True:
+            try:
+                got = os.read(self.read_fd, 64)
+            except OSError:
+                return
+            if not got or self.QUIT in got:
+                return
+            if self.done.wait(STOP_GRACE):
+                return
+            print(f'{self.prog}: the executor did not return within {STOP_GRACE:g} s of the '
+                  f'signal: closing the nodes and exiting', file=sys.stderr, flush=True)
+            self.close_nodes()
+            sys.stdout.flush()
+            os._exit(_exit_status(self.nodes))
+
+    def spun(self):
+        """The spin loop has ended."""
+        self.done.set()
+
+    def close_nodes(self):
+        with self.lock:
+            if self.closed:
+                return
+            self.closed = True
+            for node in self.nodes:
+                if getattr(node, 'close', None) is not None:
+                    node.close()
+
+    def stop(self):
+        import os
+        import signal
+        if self.thread is None:
+            return
+        signal.set_wakeup_fd(self.previous)
+        os.write(self.write_fd, self.QUIT)
+        self.thread.join(timeout=1.0)
+        os.close(self.read_fd)
+        os.close(self.write_fd)
+        self.thread = None
 
 
 def _die_with_parent():

@@ -1,0 +1,58 @@
+"""The node runner (admire_sim_ros.ros.ros_util.run): a process whose executor never returns
+from a callback still ends on SIGTERM, its nodes closed first (nothing recorded is lost)."""
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+# A node whose timer callback blocks for good (as an executor call that never returns would),
+# and whose close() writes a file: the record a recorder would have written.
+STUCK = textwrap.dedent("""
+    import sys, threading
+    from rclpy.node import Node
+    from admire_sim_ros.ros.ros_util import run
+
+    class Stuck(Node):
+        def __init__(self):
+            super().__init__('stuck')
+            self.exit_status = 0
+            self.create_timer(0.05, self.block)
+
+        def block(self):
+            print('blocked', flush=True)
+            threading.Event().wait()          # never returns; the GIL is released
+
+        def close(self):
+            with open(sys.argv[1], 'w') as f:
+                f.write('closed')
+
+    raise SystemExit(run(Stuck, ['stuck']))
+""")
+
+
+@pytest.mark.parametrize('executor', ['events', 'single'])
+def test_a_process_whose_executor_never_returns_still_ends_on_sigterm(tmp_path, executor):
+    from admire_sim_ros.ros.ros_util import STOP_GRACE
+    script, closed = tmp_path / 'stuck.py', tmp_path / 'closed'
+    script.write_text(STUCK)
+    env = dict(os.environ, PFTC_EXECUTOR=executor, ROS_LOG_DIR=str(tmp_path / 'log'))
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    proc = subprocess.Popen([sys.executable, str(script), str(closed)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        assert proc.stdout.readline().strip() == 'blocked'     # inside the callback for good
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        status = proc.wait(timeout=STOP_GRACE + 20)
+        took = time.monotonic() - t0
+    finally:
+        proc.kill()
+    err = proc.stderr.read()
+    assert status == 0, err
+    assert 'the executor did not return within 5 s of the signal: closing the nodes' in err
+    assert closed.read_text() == 'closed'
+    assert STOP_GRACE - 0.5 <= took < STOP_GRACE + 15
