@@ -168,17 +168,17 @@ cat > "$overrides" <<YAML
     flight_condition: "$condition"
     duration: $duration
     autothrottle: $sixdof_pftc
-    wait_for_subscribers: 3      # sensors, recorder, viz bridge
-    pace_listeners: 2            # recorder, viz bridge: never more than 400 periods ahead
+    wait_for_subscribers: 1      # the sensors, on aero_state
+    listeners: 2                 # recorder, viz bridge, on telemetry: waited for, and never
+                                 # more than 400 periods ahead of them
     progress_file: "$progress"
 /**/controller:
   ros__parameters:
     gains_file: "$gains"
     model_file: "$controller_model"
-    wait_for_subscribers: 3      # actuators, recorder, viz bridge
+    wait_for_subscribers: 1      # the actuators
 /**/actuators:
   ros__parameters:
-    wait_for_subscribers: 2      # recorder, viz bridge (the controller is not counted)
     key_file: "$keyfile"
 /**/recorder:
   ros__parameters:

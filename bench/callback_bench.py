@@ -26,7 +26,6 @@ ALONE = """/**/plant:
     wait_for_subscribers: 0
 /**/actuators:
   ros__parameters:
-    wait_for_subscribers: 0
     wait_for_fault_list: false
     allow_unauthenticated: true
 """
@@ -46,7 +45,7 @@ def main():
     import rclpy
     from admire_sim_ros.ros.actuators_node import ActuatorsNode
     from admire_sim_ros.ros.plant_node import PlantNode
-    from admire_sim_ros.ros.ros_util import aero_state_msg, joint_state, to_time
+    from admire_sim_ros.ros.messages import aero_state_msg, surface_commands_msg, to_time
     from admire_sim_ros.ros.sensors_node import SensorsNode
     from pftc_interfaces.msg import SurfaceStages
     from pftc_ros.ros.controller_node import ControllerNode
@@ -59,11 +58,11 @@ def main():
                                                  ControllerNode())
     # no listeners to wait for: start at once
     plant.waiting = False
-    actuators.peers_positions = actuators.peers_stages = controller.peers = lambda: True
+    actuators.peers_stages = controller.peers = lambda: True
     n, period = args.periods * args.repeats, 0.01
     y = np.zeros(5)
     states = [aero_state_msg(y, plant.plant.alpha_trim, k * period) for k in range(n)]
-    commands = [joint_state(np.zeros(6), k * period) for k in range(n)]
+    commands = [surface_commands_msg(np.zeros(6), np.zeros(2), k * period) for k in range(n)]
 
     def stages_msg(k):
         m = SurfaceStages()
@@ -72,11 +71,11 @@ def main():
         m.stage_effective = [0.0] * (plant.substeps * 24)
         return m
     stages = [stages_msg(k) for k in range(n)]
-    cases = (('plant (stages in: RK4, /clock and aero_state out)', plant.on_stages, stages),
-             ('actuators (command in: faults, RK4, three messages out)', actuators.on_command,
+    cases = (('plant (stages in: RK4, /clock, telemetry and aero_state out)', plant.on_stages, stages),
+             ('actuators (command in: faults, RK4, stages and positions out)', actuators.on_command,
               commands),
              ('sensors (aero_state in, measured_state out)', sensors.on_state, states),
-             ('controller (measured_state in: law, command and reference out)',
+             ('controller (measured_state in: law, command out)',
               controller.on_measurement, states))
     print('| callback | us per control period (best of repeats) |')
     print('|---|---|')

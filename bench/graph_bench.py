@@ -40,7 +40,6 @@ LOOP_ONLY = """/**/plant:
     wait_for_subscribers: 1
 /**/actuators:
   ros__parameters:
-    wait_for_subscribers: 0
     key_file: "{key_file}"
 /**/fault_injector:
   ros__parameters:

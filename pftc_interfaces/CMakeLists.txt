@@ -22,6 +22,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/FaultState.msg"
   "msg/FaultList.msg"
   "msg/FlightCondition.msg"
+  "msg/SurfaceCommands.msg"
+  "msg/Telemetry.msg"
   "srv/InjectFault.srv"
   "srv/ClearFaults.srv"
   DEPENDENCIES std_msgs

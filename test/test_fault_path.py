@@ -488,7 +488,7 @@ def test_fault_list_round_trip_is_exact_and_validates_whatever_the_book_holds():
     random valid faults, touching end to start, at the edges of the accepted range."""
     from hypothesis import given, settings, strategies as st
     from admire_sim_ros.actuators import MAX_FAULT_TIME, MIN_FAULT_DURATION
-    from admire_sim_ros.ros.ros_util import fault_list_msg, faults_from_fault_list
+    from admire_sim_ros.ros.messages import fault_list_msg, faults_from_fault_list
     from fault_injector_ros.registry import FaultRegistry
     lim = math.radians(25)
     times = st.one_of(st.floats(0, MAX_FAULT_TIME), st.sampled_from([0.0, MAX_FAULT_TIME, 0.1]))

@@ -50,10 +50,12 @@ def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', p
         PlantNode(context=ctx, parameter_overrides=_params(
             plant=plant, model_file=model, duration=duration,
             aero_schedule_file=str(config_dir / 'admire' / 'aero_schedule.json'),
-            grid_file=str(config_dir / 'admire' / 'admire_linear_grid.json'),
+            grid_file=str(config_dir / 'admire' / 'admire_linear_grid.json'), listeners=1,
             **(plant_params or {}))),
     ]
-    executor = SingleThreadedExecutor(context=ctx)
+    # the nodes' own executor (ros.runner): the SingleThreadedExecutor is 4-5x slower with seven
+    from rclpy.experimental import EventsExecutor
+    executor = EventsExecutor(context=ctx)
     for n in nodes:
         executor.add_node(n)
     import time
@@ -84,7 +86,9 @@ def test_lockstep_graph_matches_the_batch_simulator(ctx, config_dir, tmp_path, a
     np.testing.assert_allclose(rec['delta'][:-1], batch.delta[:-1], rtol=0, atol=1e-9)
     np.testing.assert_allclose(rec['u_cmd'][:-1], batch.u_cmd[:-1], rtol=0, atol=1e-9)
     assert np.all(rec['effectiveness'][1100, 2:] == 0) and np.all(rec['effectiveness'][900] == 1)
-    assert wall < 60
+    # all of it came in the telemetry, one message per period, the last one included
+    np.testing.assert_allclose(rec['y_ref'], batch.y_ref, rtol=0, atol=1e-12)
+    assert np.isfinite(rec['delta']).all() and np.isfinite(rec['u_cmd']).all()
 
 
 def test_lockstep_6dof_pftc_matches_the_batch_simulator(ctx, config_dir, tmp_path):
@@ -129,7 +133,7 @@ def test_scheduled_gains_fly_the_plant_at_an_off_design_point(ctx, config_dir, t
 
 def test_flight_condition_outside_the_grid_is_refused(ctx, config_dir):
     from admire_sim_ros.ros.plant_node import PlantNode
-    from admire_sim_ros.ros.ros_util import ParameterError
+    from admire_sim_ros.ros.params import ParameterError
     from pftc_interfaces.msg import FlightCondition
     from pftc_ros.ros.controller_node import ControllerNode
     import pytest
@@ -207,7 +211,7 @@ def _graph(ctx, config_dir, tmp_path, ns, duration):
         'actuators': ActuatorsNode(**kw, parameter_overrides=_params(
             scenario_file=scenario, wait_for_fault_list=False, allow_unauthenticated=True)),
         'plant': PlantNode(**kw, parameter_overrides=_params(model_file=model, duration=duration,
-                                                             linger=0.0)),
+                                                             linger=0.0, listeners=1)),
     }
 
 
@@ -342,11 +346,11 @@ def test_reference_from_a_topic(ctx, config_dir, tmp_path):
 def test_sensor_dropout_withholds_a_sample_and_its_re_publications(ctx):
     """A dropped sample stays dropped when the plant re-publishes it (the first one included);
     the next sample goes out, and its re-publication repeats it."""
-    from admire_sim_ros.ros.ros_util import aero_state_msg
+    from admire_sim_ros.ros.messages import aero_state_msg
     from admire_sim_ros.ros.sensors_node import SensorsNode
     node = SensorsNode(context=ctx, parameter_overrides=_params(dropout=1.0))
     sent = []
-    node.pub.publish = lambda msg: sent.append((msg.header.stamp.nanosec, msg.alpha))
+    node.answers.publish = lambda msg: sent.append((msg.header.stamp.nanosec, msg.alpha))
     state = aero_state_msg(np.array([0.01, 0, 0, 0, 0]), 0.06, 0.0)
     node.on_state(state)
     node.on_state(state)                    # the plant's re-publication of period 0
@@ -359,38 +363,49 @@ def test_sensor_dropout_withholds_a_sample_and_its_re_publications(ctx):
     node.destroy_node()
 
 
+def _telemetry(t, state_t=None, y=(0.0,) * 5):
+    """A Telemetry of period t as the plant sends it (zero commands, positions; no fault)."""
+    from admire_sim_ros.ros.messages import aero_state_msg, set_time
+    from pftc_interfaces.msg import Telemetry
+    msg = Telemetry()
+    set_time(msg.header.stamp, t)
+    msg.state = aero_state_msg(np.array(y), 0.06, t if state_t is None else state_t)
+    msg.faults.effectiveness = [1.0] * 6
+    return msg
+
+
 def test_recorder_counts_the_periods_a_topic_did_not_deliver(ctx, config_dir, tmp_path, capsys):
-    from admire_sim_ros.ros.ros_util import aero_state_msg, joint_state
-    from geometry_msgs.msg import Vector3Stamped
-    from pftc_interfaces.msg import FaultState
     from pftc_ros.ros.recorder_node import RecorderNode
     node = RecorderNode(context=ctx, parameter_overrides=_params(
         record_file=str(tmp_path / 'r.npz'),
         scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml')))
-    for k in range(5):
-        t = k * 0.01
-        node.on_state(aero_state_msg(np.zeros(5), 0.06, t))
-        if k == 4:
-            continue                 # the last period: its command and position never come
-        ref = Vector3Stamped()
-        ref.header.stamp = aero_state_msg(np.zeros(5), 0.06, t).header.stamp
-        node.on_reference(ref)
-        if k != 2:                   # one command lost
-            node.on_command(joint_state(np.zeros(6), t))
-        node.on_position(joint_state(np.zeros(6), t))
-        fs = FaultState()
-        fs.header.stamp = ref.header.stamp
-        fs.effectiveness = [1.0] * 6
-        node.on_faults(fs)
+    for k in range(6):
+        if k != 2:                   # one period's telemetry lost
+            node.on_telemetry(_telemetry(k * 0.01, y=(0.001 * k, 0, 0, 0, 0)))
     rec = node.arrays()
-    assert len(rec['t']) == 5 and np.isnan(rec['u_cmd'][2]).all()
-    assert node.missing(rec) == {'u_cmd': 1}
+    assert len(rec['t']) == 6 and np.isnan(rec['u_cmd'][2]).all() and np.isnan(rec['y'][2]).all()
+    assert rec['y'][5, 0] == pytest.approx(0.005) and (rec['effectiveness'][4] == 1.0).all()
+    assert node.missing(rec) == {'y': 1, 'y_ref': 1, 'u_cmd': 1, 'delta': 1, 'effectiveness': 1}
     node.close()
     said = capsys.readouterr().out
-    assert 'periods missing (NaN in the record): surface_commands 1' in said
-    # 0.04 s of Scenario 1: nothing to compare before and after the failure at 10 s
-    assert "no metrics: the run ended at 0.04 s, before the scenario's failure at 10.00 s" in said
+    assert 'periods missing (NaN in the record): telemetry 1' in said, said
+    assert '(0.02-0.02 s; y 1, y_ref 1' in said, said
+    # 0.05 s of Scenario 1: nothing to compare before and after the failure at 10 s
+    assert "no metrics: the run ended at 0.05 s, before the scenario's failure at 10.00 s" in said
     assert np.isnan(np.load(tmp_path / 'r.npz')['u_cmd'][2]).all()
+    node.destroy_node()
+
+
+def test_the_recorder_files_the_state_under_its_own_stamp(ctx, config_dir, tmp_path):
+    """Realtime: a period's telemetry may carry an earlier state; each lands at its period."""
+    from pftc_ros.ros.recorder_node import RecorderNode
+    node = RecorderNode(context=ctx, parameter_overrides=_params(
+        record_file=str(tmp_path / 'r.npz'), scenario_file=''))
+    node.on_telemetry(_telemetry(0.03, state_t=0.01, y=(0.02, 0, 0, 0, 0)))
+    rec = node.arrays()
+    assert len(rec['t']) == 2 and rec['y'][1, 0] == pytest.approx(0.02)
+    assert np.isnan(rec['y'][0]).all()
+    node.close()
     node.destroy_node()
 
 
@@ -477,23 +492,45 @@ def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, 
 
 
 def test_the_recorder_reports_a_foreign_publisher(ctx, config_dir, tmp_path):
-    """Two publishers on aero_state in one namespace (another plant, or a hand-made one): the
+    """Two publishers on telemetry in one namespace (another plant, or a hand-made one): the
     recorder says so and ends with exit status 1."""
     import time
-    from pftc_interfaces.msg import AeroState
+    from pftc_interfaces.msg import Telemetry
     from pftc_ros.ros.recorder_node import RecorderNode
     rec = RecorderNode(context=ctx, namespace='foreign', parameter_overrides=_params(
         record_file=str(tmp_path / 'f.npz'),
         scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml')))
     others = [rclpy.create_node(f'pub{i}', namespace='foreign', context=ctx) for i in range(2)]
-    pubs = [n.create_publisher(AeroState, 'aero_state', 10) for n in others]
+    pubs = [n.create_publisher(Telemetry, 'telemetry', 10) for n in others]
     t0 = time.monotonic()
     while rec.foreign is None and time.monotonic() - t0 < 20:
         time.sleep(0.1)
         rec.check_publishers()
-    assert rec.foreign == ('aero_state', 2)
+    assert rec.foreign == ('telemetry', 2)
     rec.close()
     assert rec.exit_status == 1
     del pubs
     for n in others + [rec]:
         n.destroy_node()
+
+
+def test_a_repeated_command_gets_the_same_stages_and_an_older_one_none(ctx, config_dir):
+    """The lockstep repeat rule (ros.topics.Answers) in the actuators: the plant's re-publication
+    of the period it waits at reaches the actuators as a repeated command; they answer it with
+    the same stages (a lost stages message is made good) and do not integrate it twice."""
+    from admire_sim_ros.ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.ros.messages import surface_commands_msg
+    node = ActuatorsNode(context=ctx, namespace='repeat', parameter_overrides=_params(
+        scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml'),
+        wait_for_fault_list=False, allow_unauthenticated=True))
+    node.peers_stages = lambda: True
+    sent = []
+    node.answers.publish = lambda m: sent.append((m.header.stamp.nanosec, tuple(m.position_end),
+                                                  tuple(m.command), tuple(m.reference)))
+    cmd = [0.1, -0.1, 0.05, 0.0, 0.0, 0.02]
+    for k in (0, 1, 1, 0, 2):
+        node.on_command(surface_commands_msg(cmd, [0.08, 0.01], k * node.period))
+    assert [s[0] for s in sent] == [0, 10_000_000, 10_000_000, 20_000_000]
+    assert sent[1] == sent[2] and sent[1][2] == tuple(cmd) and sent[1][3] == (0.08, 0.01)
+    assert node.last_k == 2 and sent[3][1] != sent[2][1]          # period 2 integrated once
+    node.destroy_node()

@@ -19,7 +19,7 @@ NODES = {
     'fault_injector': 'fault_injector_ros/fault_injector_ros/ros/injector_node.py',
     'viz_bridge': 'viz_bridge_ros/viz_bridge_ros/ros/bridge_node.py',
 }
-HELPERS = ROOT / 'admire_sim_ros/admire_sim_ros/ros/ros_util.py'
+HELPERS = ROOT / 'admire_sim_ros/admire_sim_ros/ros/params.py'
 BUILT_IN = {'use_sim_time'}         # declared by rclpy itself
 COMPUTED = object()
 
@@ -38,7 +38,7 @@ def _declares(tree) -> dict:
 
 
 def _helper_declares() -> dict:
-    """function name -> the parameters it declares, for ros_util's helpers (declare_key...)."""
+    """function name -> the parameters it declares, for ros.params' helpers (declare_key...)."""
     tree = ast.parse(HELPERS.read_text())
     return {f.name: _declares(f) for f in tree.body
             if isinstance(f, ast.FunctionDef) and f.name != 'declare' and _declares(f)}
@@ -79,5 +79,5 @@ def test_params_file_and_declared_parameters_agree(node_name):
 
 
 def test_the_scan_sees_a_helper_declared_parameter():
-    # the actuators' key_file comes from ros_util.declare_key, not a declare() of their own
+    # the actuators' key_file comes from ros.params.declare_key, not a declare() of their own
     assert 'key_file' in declared('actuators') and 'allow_unauthenticated' in declared('actuators')

@@ -1,4 +1,4 @@
-"""The node runner (admire_sim_ros.ros.ros_util.run): a process whose executor never returns
+"""The node runner (admire_sim_ros.ros.runner.run): a process whose executor never returns
 from a callback still ends on SIGTERM, its nodes closed first (nothing recorded is lost)."""
 import os
 import signal
@@ -14,7 +14,7 @@ import pytest
 STUCK = textwrap.dedent("""
     import sys, threading
     from rclpy.node import Node
-    from admire_sim_ros.ros.ros_util import run
+    from admire_sim_ros.ros.runner import run
 
     class Stuck(Node):
         def __init__(self):
@@ -36,7 +36,7 @@ STUCK = textwrap.dedent("""
 
 @pytest.mark.parametrize('executor', ['events', 'single'])
 def test_a_process_whose_executor_never_returns_still_ends_on_sigterm(tmp_path, executor):
-    from admire_sim_ros.ros.ros_util import STOP_GRACE
+    from admire_sim_ros.ros.runner import STOP_GRACE
     script, closed = tmp_path / 'stuck.py', tmp_path / 'closed'
     script.write_text(STUCK)
     env = dict(os.environ, PFTC_EXECUTOR=executor, ROS_LOG_DIR=str(tmp_path / 'log'))

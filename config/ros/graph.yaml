@@ -24,12 +24,13 @@
     duration: 20.0               # s of simulated time, then the plant stops
     kick_period: 0.2             # wall s between re-publications while waiting
     progress_file: ""            # file the simulated time is written to (launch.sh's watchdog)
-    pace_listeners: 0            # lockstep: stay at most pace_window periods ahead of this many
-                                 # listeners (launch.sh: 2, the recorder and the bridge)
+    listeners: 0                 # the nodes that take the telemetry: start when this many
+                                 # subscribe to it and, in lockstep, stay at most pace_window
+                                 # periods ahead of the slowest (launch.sh: 2, the recorder
+                                 # and the viz bridge)
     pace_window: 400             # periods (below the topics' depth of 1,000)
     linger: 0.3                  # wall s it stays up after the run for late subscribers
-    wait_for_subscribers: 1      # start when this many subscribe to aero_state (a node run
-                                 # alone: the sensors; launch.sh: 3, the recorder and bridge too)
+    wait_for_subscribers: 1      # start when this many subscribe to aero_state (the sensors)
 /**/actuators:
   ros__parameters:
     command_timeout: 0.5         # wall s without a command: the watchdog trips (surfaces hold)
@@ -37,8 +38,6 @@
     key_file: ""                 # the run's fault key (launch.sh makes one per run); lists
                                  # whose tag does not verify with it are refused
     allow_unauthenticated: false # with no key_file: refuse to start (true: apply any list)
-    wait_for_subscribers: 0      # answer the first command when this many subscribe to
-                                 # surface_positions (launch.sh: 2, the recorder and bridge)
 /**/sensors:
   ros__parameters:
     noise_std: [0.0, 0.0, 0.0, 0.0, 0.0]   # rad, rad, rad/s, rad/s, rad/s
@@ -54,7 +53,7 @@
     restart_wait: 1.0            # wall s a controller joining a flight waits for the surface
                                  # positions to start from (bumpless)
     wait_for_subscribers: 1      # answer period 0 when this many subscribe to surface_commands
-                                 # (a node run alone: the actuators; launch.sh: 3)
+                                 # (the actuators)
 /**/recorder:
   ros__parameters:
     record_file: reports/run.npz

@@ -7,4 +7,8 @@ float64 period                     # s
 uint32 substeps
 float64[] stage_effective          # rad, substeps x 4 x 6
 float64[6] position_end            # rad, surface positions at the end of the period
-float64[6] effectiveness
+# What made the period, for the telemetry the plant publishes (pftc_interfaces/Telemetry):
+float64[6] command                 # rad: the controller's commands the actuators followed
+float64[2] reference               # rad from trim: the reference the controller tracked
+float64[6] position_start          # rad: surface positions at the period's start
+FaultState faults                  # the faults in force over the period

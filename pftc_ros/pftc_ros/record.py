@@ -199,13 +199,13 @@ def finish(stream_file, record_file, scenario=None, label='ROS graph') -> int:
           flush=True)
     gaps = missing(rec)
     if gaps:
-        topics = {'y': 'aero_state', 'y_ref': 'reference', 'u_cmd': 'surface_commands',
-                  'delta': 'surface_positions', 'effectiveness': 'fault_state'}
         ranges = gap_ranges(rec, next(iter(gaps)))
         where = ', '.join(f'{a:.2f}-{b:.2f} s' for a, b in ranges[:4]) + (
             f' and {len(ranges) - 4} more' if len(ranges) > 4 else '')
-        print('pftc-recorder: WARNING: periods missing (NaN in the record): ' + ', '.join(
-            f'{topics[k]} {v}' for k, v in gaps.items()) + f' ({where})', flush=True)
+        # every array comes with the telemetry: the most-missed one counts the messages lost
+        print(f'pftc-recorder: WARNING: periods missing (NaN in the record): telemetry '
+              f'{max(gaps.values())} ({where}; ' + ', '.join(f'{k} {v}' for k, v in gaps.items())
+              + ')', flush=True)
     t_fail = None if scenario is None else scenario.failure_time
     if scenario is not None and t_fail is not None and rec['t'][-1] <= t_fail:
         print(f'pftc-recorder: no metrics: the run ended at {rec["t"][-1]:.2f} s, before the '

@@ -1,10 +1,13 @@
 """admire-actuators: the six control-surface actuators and their faults as a ROS 2 node.
 
-Commands in (sensor_msgs/JointState on `surface_commands`, rad), for each control period: the
-faults active at that period are switched, the lag 1/(tau s + 1) with the +-limit (and rate
-limit) is integrated over the period, and the effective deflections at the RK4 stages go to the
-plant (`surface_stages`); the surface positions go out on `surface_positions` and the active
-faults on `fault_state`. The physics is admire_sim_ros.actuators, as in the batch simulator.
+Commands in (pftc_interfaces/SurfaceCommands on `surface_commands`, rad), for each control
+period: the faults active at that period are switched, the lag 1/(tau s + 1) with the +-limit
+(and rate limit) is integrated over the period, and the effective deflections at the RK4
+stages go to the plant (`surface_stages`, which also carries the command, the controller's
+reference, the positions at the period's start and the faults in force: the plant's telemetry
+is made of them). The surface positions also go out on `surface_positions` (for a controller
+that starts or restarts), and the faults in force on `fault_state` whenever they change
+(transient local). The physics is admire_sim_ros.actuators, as in the batch simulator.
 
 Faults: the node applies only the list the fault injector publishes on `fault_commands` (the
 injector owns every fault of a run, the scenario file's included; the scenario file here gives
@@ -40,14 +43,15 @@ from pathlib import Path
 
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from ..actuators import FaultSchedule, FaultSpecError, FaultState, actuator_stages
 from ..fault_auth import check_tag, fault_list_bytes
 from ..scenario import ScenarioError, load_scenario
-from .ros_util import (ParameterError, PeersReady, declare, declare_key, declare_timing,
-                       faults_from_fault_list, flight_qos, joint_state, period_index, run,
-                       set_time, surfaces_from_joint_state)
+from .messages import (commands_of, fault_state_msg, faults_from_fault_list, joint_state,
+                       period_index, set_time)
+from .params import ParameterError, declare, declare_key, declare_timing
+from .runner import run
+from .topics import Answers, PeersReady, flight_qos, latched_qos
 
 
 #: frame_id of surface positions the watchdog re-publishes (for a controller to start from)
@@ -57,17 +61,13 @@ REPEAT = 'repeat'
 class ActuatorsNode(Node):
     def __init__(self, **kwargs):
         super().__init__('actuators', **kwargs)
-        from pftc_interfaces.msg import FaultState as FaultStateMsg, SurfaceStages
+        from pftc_interfaces.msg import FaultState as FaultStateMsg, SurfaceCommands, SurfaceStages
         from sensor_msgs.msg import JointState
         self.scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
                                      'scenario YAML: the actuator model (its faults reach this '
                                      'node through the fault injector)')
         self.wait_for_list = declare(self, 'wait_for_fault_list', True, 'answer the first '
                                      'command only once the fault injector\'s list has arrived')
-        self.wait_for = declare(self, 'wait_for_subscribers', 0, 'answer the first command only '
-                                'when this many nodes (the controller not counted) subscribe '
-                                'to surface_positions',
-                                low=0, high=100)
         if not Path(self.scenario_file).is_file():
             raise ParameterError(f'parameter scenario_file: file {self.scenario_file!r} not found')
         try:
@@ -90,21 +90,16 @@ class ActuatorsNode(Node):
         self.refused_lists = 0
         self.faults = FaultState(1)
         self.delta = np.zeros((1, 6))
-        self.last_k = -1
         qos = flight_qos()
         self.pub_stages = self.create_publisher(SurfaceStages, 'surface_stages', qos)
         self.pub_positions = self.create_publisher(JointState, 'surface_positions', qos)
-        self.pub_faults = self.create_publisher(FaultStateMsg, 'fault_state', qos)
-        self.create_subscription(JointState, 'surface_commands', self.on_command, qos)
-        self.peers_positions = PeersReady(self.pub_positions, self.wait_for, node=self,
-                                          ignore=('controller',))
+        self.pub_faults = self.create_publisher(FaultStateMsg, 'fault_state', latched_qos())
+        self.create_subscription(SurfaceCommands, 'surface_commands', self.on_command, qos)
         self.peers_stages = PeersReady(self.pub_stages, 1)
+        self.answers = Answers(self.pub_stages.publish)   # a repeated command: the same stages
         from pftc_interfaces.msg import FaultList
-        from rclpy.qos import DurabilityPolicy
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.sub_faults = self.create_subscription(FaultList, 'fault_commands',
-                                                   self.on_fault_list, latched)
+                                                   self.on_fault_list, latched_qos())
         from diagnostic_msgs.msg import DiagnosticArray
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.stages_msg, self.positions_msg, self.faults_msg = (SurfaceStages(), JointState(),
@@ -114,6 +109,8 @@ class ActuatorsNode(Node):
         self._time = time
         self.last_command_wall = None          # wall time of the last valid command
         self.last_command = np.zeros(6)
+        self.last_reference = np.zeros(2)
+        self.published_faults = None           # the fault state last sent on fault_state
         self.tripped = False
         self.trips = 0
         self.last_repeat = 0.0
@@ -181,17 +178,17 @@ class ActuatorsNode(Node):
 
     def on_command(self, msg):
         try:
-            command = surfaces_from_joint_state(msg)
+            command, reference = commands_of(msg)
         except ValueError as exc:
             self.get_logger().error(f'surface command refused: {exc}')
             return
         k = period_index(msg.header.stamp, self.period)
-        if self.last_k < 0 and not (self.peers_positions() and self.peers_stages() and
+        if self.last_k < 0 and not (self.peers_stages() and
                                     (self.have_fault_list or not self.wait_for_list)):
             if not self.have_fault_list and self.wait_for_list:
                 self.get_logger().info('waiting for the fault injector\'s list on '
                                        'fault_commands (wait_for_fault_list)', once=True)
-            return           # not everyone listens yet, or no fault list; the command comes again
+            return           # the plant does not listen yet, or no fault list; it comes again
         self.last_command_wall = self._time.monotonic()
         if self.tripped:
             self.tripped = False
@@ -200,10 +197,19 @@ class ActuatorsNode(Node):
             text = f'actuator watchdog: surface commands back at period {k}; following them'
             self.get_logger().info(text)
             self.report(0, text)
-        if k <= self.last_k:
+        if self.answers.repeat(k):
             return                                  # this period is done already
-        self.last_command = command
-        self.advance(k, command)
+        self.last_command, self.last_reference = command, reference
+        self.advance(k, command, reference)
+
+    @property
+    def last_k(self) -> int:
+        """The last period integrated (-1: none yet)."""
+        return self.answers.k
+
+    @last_k.setter
+    def last_k(self, k: int):
+        self.answers.k = k
 
     def on_watchdog(self):
         """Trips when commands stop (see the module's doc); while tripped, steps the surfaces
@@ -225,7 +231,7 @@ class ActuatorsNode(Node):
         if not self.tripped:
             return
         if self.mode == 'realtime':
-            self.advance(self.last_k + 1, self.last_command)
+            self.advance(self.last_k + 1, self.last_command, self.last_reference)
         else:
             self.repeat_positions(now)
 
@@ -235,13 +241,14 @@ class ActuatorsNode(Node):
             self.last_repeat = now
             t = (self.last_k + 1) * self.period
             msg = joint_state(self.delta[0], t, out=self.positions_msg)
-            msg.header.frame_id = REPEAT        # the recorder and the bridge need no repeat
+            msg.header.frame_id = REPEAT        # marked: not a period of its own
             self.pub_positions.publish(msg)
             msg.header.frame_id = ''
 
-    def advance(self, k, command):
-        """Integrate the surfaces over period k with `command` (rad) and publish the stages,
-        the positions at the period's start and the fault state, stamped k."""
+    def advance(self, k, command, reference):
+        """Integrate the surfaces over period k with `command` (rad) and publish the stages
+        (with the command, the `reference` it tracks, the positions at the period's start and
+        the faults in force) and the positions, stamped k; the fault state when it changed."""
         for j in range(self.last_k + 1, k + 1):
             self.schedule.apply(j, self.faults, self.delta)
         self.last_k = k
@@ -257,17 +264,18 @@ class ActuatorsNode(Node):
         out.substeps = self.substeps
         eff = self.faults.effectiveness[0]
         out.stage_effective = (eff * stages[0]).ravel().tolist()
-        out.position_end = self.delta[0].tolist()
-        out.effectiveness = eff.tolist()
-        self.pub_stages.publish(out)
+        out.position_end = self.delta[0]
+        out.command = command
+        out.reference = reference
+        out.position_start = position
+        fault_state_msg(self.faults, t, out=out.faults)
+        self.answers.answer(k, out)
         self.pub_positions.publish(joint_state(position, t, out=self.positions_msg))
-        fs = self.faults_msg
-        set_time(fs.header.stamp, t)
-        fs.effectiveness = eff.tolist()
-        fs.stuck = [bool(v) for v in self.faults.stuck[0]]
-        fs.hardover = [bool(v) for v in self.faults.hardover[0]]
-        fs.hardover_position = self.faults.hardover_position[0].tolist()
-        self.pub_faults.publish(fs)
+        state = (tuple(out.faults.effectiveness), tuple(out.faults.stuck),
+                 tuple(out.faults.hardover), tuple(out.faults.hardover_position))
+        if state != self.published_faults:
+            self.published_faults = state
+            self.pub_faults.publish(fault_state_msg(self.faults, t, out=self.faults_msg))
 
 
 def main(args=None):

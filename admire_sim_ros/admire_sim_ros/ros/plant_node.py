@@ -2,7 +2,10 @@
 
 Integrates the aircraft over each control period with the surface stages the actuators node
 delivers (pftc_interfaces/SurfaceStages on `surface_stages`), publishes the true state on
-`aero_state` and, in lockstep mode, owns simulated time: it publishes /clock and advances one
+`aero_state`, and for each period's stages the period's `telemetry` (pftc_interfaces/Telemetry:
+the state with the reference, commands, positions and faults the stages carry; the recorder
+and the viz bridge take only that: one message per period from Unit 1 to Unit 2), and, in
+lockstep mode, owns simulated time: it publishes /clock and advances one
 period only when that period's stages have arrived, so a run is reproducible and as fast as the
 graph allows. While it waits it re-publishes the current state every `kick_period` s of wall
 time (a late subscriber or a lost message cannot stall the loop). In realtime mode it steps on a
@@ -22,9 +25,11 @@ from rclpy.node import Node
 
 from ..flight_envelope import load_flight_grid, speed_of_sound
 from ..linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
-from .ros_util import (ParameterError, PeersReady, aero_state_msg, checking, declare,
-                       declare_timing, flight_qos, latched_qos, period_index, run, set_time)
 from ..scenario import ScenarioError, load_scenario
+from .messages import aero_state_msg, fill_telemetry, period_index, set_time
+from .params import ParameterError, checking, declare, declare_timing
+from .runner import run
+from .topics import PeersReady, flight_qos, latched_qos
 
 #: exit status of a run whose aircraft left the model's domain
 LOST_AIRCRAFT = 3
@@ -33,7 +38,7 @@ LOST_AIRCRAFT = 3
 class PlantNode(Node):
     def __init__(self, **kwargs):
         super().__init__('plant', **kwargs)
-        from pftc_interfaces.msg import AeroState, FlightCondition, SurfaceStages
+        from pftc_interfaces.msg import AeroState, FlightCondition, SurfaceStages, Telemetry
         from rosgraph_msgs.msg import Clock
         self.kind = declare(self, 'plant', 'linear', 'aircraft model: linear (5-state) or sixdof',
                             choices=('linear', 'sixdof'))
@@ -63,10 +68,11 @@ class PlantNode(Node):
                               high=60.0)
         self.wait_for = declare(self, 'wait_for_subscribers', 1, 'start only when this many '
                                 'nodes (the fault injector not counted) subscribe to '
-                                'aero_state (sensors, recorder, bridge: nothing recorded is '
-                                'missed)', low=0, high=100)
-        self.pace = declare(self, 'pace_listeners', 0, 'lockstep: stay at most pace_window '
-                            'periods ahead of this many listeners (their listener_progress)',
+                                'aero_state (the sensors)', low=0, high=100)
+        self.pace = declare(self, 'listeners', 0, 'the nodes that take the telemetry (recorder, '
+                            'viz bridge): start only when this many subscribe to it (nothing '
+                            'recorded is missed) and, in lockstep, stay at most pace_window '
+                            'periods ahead of the slowest (their listener_progress)',
                             low=0, high=100)
         self.window = declare(self, 'pace_window', 400, 'periods a paced plant may run ahead '
                               'of its slowest listener (below the topics\' depth of 1,000)',
@@ -114,6 +120,10 @@ class PlantNode(Node):
             self.progress_file = ''
         qos = flight_qos()
         self.pub_state = self.create_publisher(AeroState, 'aero_state', qos)
+        self.pub_telemetry = self.create_publisher(Telemetry, 'telemetry', qos)
+        self.telemetry_msg, self.telemetry_state = Telemetry(), AeroState()
+        self.telemetry_k = -1          # the last period whose telemetry went out
+        self.recent = {}               # realtime: period -> (y, full state) published
         self.pub_clock = self.create_publisher(Clock, '/clock', qos) if self.mode == 'lockstep' else None
         self.clock_msg, self.state_msg = Clock(), AeroState()    # reused: publish() serialises
         self.create_subscription(SurfaceStages, 'surface_stages', self.on_stages, qos)
@@ -139,6 +149,7 @@ class PlantNode(Node):
         # could miss the first states)
         self.peers = PeersReady(self.pub_state, self.wait_for, node=self,
                                 ignore=('fault_injector',))
+        self.peers_telemetry = PeersReady(self.pub_telemetry, self.pace)
         if self.mode == 'realtime':
             self.create_timer(self.period, self.on_wall_step)
         self.get_logger().info(f'{self.kind} plant, {self.mode}, {self.rate:g} Hz, '
@@ -173,6 +184,28 @@ class PlantNode(Node):
             full = to_euler_state(self.x)[0]
         self.pub_state.publish(aero_state_msg(y, self.plant.alpha_trim, t, full, self.state_msg))
         self.last_publish = time.monotonic()
+        if self.mode == 'realtime':          # for the telemetry of the stages still to come
+            self.recent[self.k] = (y, full)
+            self.recent.pop(self.k - 200, None)
+
+    def send_telemetry(self, k, stages):
+        """The telemetry of period k: its stages (`stages`, the message) and the state at its
+        start - in lockstep the state the plant holds (it waits at k for these stages), in
+        realtime the one published for k (kept for 200 periods). Once per period."""
+        if k <= self.telemetry_k:
+            return                        # a repeat
+        if self.mode == 'lockstep':
+            if k != self.k:
+                return
+            state = self.state_msg
+        else:
+            if k not in self.recent:
+                return
+            y, full = self.recent[k]
+            state = aero_state_msg(y, self.plant.alpha_trim, k * self.period, full,
+                                   self.telemetry_state)
+        self.telemetry_k = k
+        self.pub_telemetry.publish(fill_telemetry(self.telemetry_msg, stages, state))
 
     def write_progress(self):
         """'<simulated s> <period> <state>' to progress_file (replaced whole: a reader never
@@ -195,11 +228,12 @@ class PlantNode(Node):
     def on_kick(self):
         self.write_progress()
         if self.waiting:
-            if not self.peers():
+            if not (self.peers() and self.peers_telemetry()):
                 return
             self.waiting = False
             self.get_logger().info(f'{self.pub_state.get_subscription_count()} subscriber(s) '
-                                   f'to aero_state: starting')
+                                   f'to aero_state, {self.pub_telemetry.get_subscription_count()}'
+                                   f' to telemetry: starting')
             if self.mode == 'lockstep':
                 self.publish()
             return
@@ -261,15 +295,19 @@ class PlantNode(Node):
             self.finish()
 
     def on_stages(self, msg):
-        if self.finished is not None or self.waiting:
+        if self.waiting:
             return
         stages = self._check(msg)
         if stages is None:
             return
+        k = period_index(msg.header.stamp, self.period)
+        self.send_telemetry(k, msg)       # also of the last period, after the run's end
+        if self.finished is not None:
+            return
         if self.mode == 'realtime':
             self.latest = stages
             return
-        if period_index(msg.header.stamp, self.period) != self.k:
+        if k != self.k:
             return              # a repeat of an earlier period, or ahead of us: not ours
         now = time.monotonic()
         if self.started is None:
@@ -283,7 +321,7 @@ class PlantNode(Node):
         self.step(stages)
 
     def ahead(self) -> bool:
-        """Lockstep with pace_listeners: the next state would be more than pace_window periods
+        """Lockstep with listeners: the next state would be more than pace_window periods
         ahead of the slowest listener (one not heard from yet counts as at period 0)."""
         if not self.pace:
             return False

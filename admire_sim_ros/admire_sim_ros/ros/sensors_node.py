@@ -10,7 +10,10 @@ from __future__ import annotations
 import numpy as np
 from rclpy.node import Node
 
-from .ros_util import ParameterError, aero_state_array, declare, flight_qos, run
+from .messages import aero_state_array
+from .params import ParameterError, declare
+from .runner import run
+from .topics import Answers, flight_qos
 from ..sensors import SensorParams, Sensors
 
 
@@ -33,20 +36,16 @@ class SensorsNode(Node):
         qos = flight_qos()
         self.pub = self.create_publisher(AeroState, 'measured_state', qos)
         self.create_subscription(AeroState, 'aero_state', self.on_state, qos)
-        self.last_stamp = None
         self.out_msg = AeroState()
-        self.last_out = None          # the last measurement sent (None: none yet, or dropped)
+        self.answers = Answers(self.pub.publish)     # a re-publication: the same measurement
 
     def on_state(self, msg):
-        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-        if stamp == self.last_stamp:
-            if self.last_out is not None:        # a re-publication: the same measurement again
-                self.pub.publish(self.last_out)
+        k = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec   # its period
+        if self.answers.repeat(k):
             return
         y = self.sensors.measure(aero_state_array(msg)[None])[0]
-        self.last_stamp = stamp
         if self.dropout and self.rng.random() < self.dropout:
-            self.last_out = None                 # withheld, and withheld again if re-published
+            self.answers.answer(k, None)         # withheld, and withheld again if re-published
             return
         out = self.out_msg            # one message, refilled (publish() serialises at once)
         out.header = msg.header
@@ -56,8 +55,7 @@ class SensorsNode(Node):
         out.full_state = msg.full_state
         out.airspeed, out.roll, out.pitch, out.yaw = msg.airspeed, msg.roll, msg.pitch, msg.yaw
         out.north, out.east, out.down = msg.north, msg.east, msg.down
-        self.last_out = out
-        self.pub.publish(out)
+        self.answers.answer(k, out)
 
 
 def main(args=None):

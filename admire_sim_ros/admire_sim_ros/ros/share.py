@@ -5,7 +5,7 @@ A file parameter such as `gains_file: config/gains/pftc_theorem1.json` is used a
 that file exists (an absolute path, or one relative to the working folder: the repository root
 for launch.sh and the tests); otherwise a relative path is looked up under the project's share
 folders, on every prefix of AMENT_PREFIX_PATH and then this interpreter's prefix (the venv, where
-pip installs them). `ros_util.declare` does this for every parameter whose default is one of the
+pip installs them). `params.declare` does this for every parameter whose default is one of the
 project's config files (it starts with `config/`), so `ros2 run pftc_ros pftc-controller` starts
 with its defaults from any folder.
 """

@@ -36,8 +36,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from admire_sim_ros.actuators import ActuatorParams
 from admire_sim_ros.fault_auth import ReplayGuard, check_tag, request_bytes
-from admire_sim_ros.ros.ros_util import (ParameterError, declare, declare_key, fault_list_msg,
-                                     from_time, run, to_time)
+from admire_sim_ros.ros.messages import fault_list_msg, from_time, to_time
+from admire_sim_ros.ros.params import ParameterError, declare, declare_key
+from admire_sim_ros.ros.runner import run
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
 from ..registry import AuditLog, FaultRegistry, Outcome

@@ -3,9 +3,9 @@
 Loads a gains file (refusing a model-checksum mismatch or a failed certificate), follows the
 reference schedule of the scenario file (or, with reference_source:=topic, the latest
 `reference_command`, geometry_msgs/Vector3Stamped x alpha, y beta in rad from trim), and for
-each `measured_state` (one per control period
-in lockstep) publishes the commanded deflections on `surface_commands` (JointState, rad, same
-stamp) and its reference on `reference`. The control law is pftc_ros.control_law, as in the batch
+each `measured_state` (one per control period in lockstep) publishes the commanded deflections
+and the reference they track on `surface_commands` (pftc_interfaces/SurfaceCommands, rad, same
+stamp). The control law is pftc_ros.control_law, as in the batch
 simulator. Watchdog: if no measurement arrives for `watchdog_timeout` s of wall time, it holds
 the last command, reports ERROR on /diagnostics, and resumes when data returns.
 
@@ -29,20 +29,19 @@ from pathlib import Path
 import numpy as np
 from rclpy.node import Node
 
+from admire_sim_ros.flight_envelope import load_flight_grid
 from admire_sim_ros.linear_model import ModelError, load_model
-from admire_sim_ros.ros.ros_util import (ParameterError, PeersReady, aero_state_array, declare,
-                                     declare_timing, flight_qos, from_time, joint_state,
-                                     period_index, run, set_time, surfaces_from_joint_state)
+from admire_sim_ros.ros.messages import (aero_state_array, from_time, period_index,
+                                         surface_commands_msg, surfaces_from_joint_state)
+from admire_sim_ros.ros.params import ParameterError, declare, declare_timing
+from admire_sim_ros.ros.runner import run
+from admire_sim_ros.ros.topics import Answers, PeersReady, flight_qos, latched_qos
 from admire_sim_ros.scenario import ScenarioError, load_scenario
-
 from admire_sim_ros.sixdof import wing_bank_from_euler
 
 from ..control_law import ControlLaw
-from ..sixdof_loop import ANTI_WINDUP, is_sixdof_design, loop_structure
-from admire_sim_ros.flight_envelope import load_flight_grid
-from admire_sim_ros.ros.ros_util import latched_qos
-
 from ..gains import SCHEDULE_FORMAT, GainsFileError, load_gain_schedule, load_gains
+from ..sixdof_loop import ANTI_WINDUP, is_sixdof_design, loop_structure
 
 
 class ControllerNode(Node):
@@ -50,7 +49,7 @@ class ControllerNode(Node):
         super().__init__('controller', **kwargs)
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import Vector3Stamped
-        from pftc_interfaces.msg import AeroState
+        from pftc_interfaces.msg import AeroState, SurfaceCommands
         from sensor_msgs.msg import JointState
         gains_file = declare(self, 'gains_file', 'config/gains/pftc_theorem1.json',
                              'gains file written by pftc-design')
@@ -107,8 +106,7 @@ class ControllerNode(Node):
                               tracking_time=s.tracking_time,
                               structure=loop_structure(model, K0) if self.sixdof else None)
         qos = flight_qos()
-        self.pub_cmd = self.create_publisher(JointState, 'surface_commands', qos)
-        self.pub_ref = self.create_publisher(Vector3Stamped, 'reference', qos)
+        self.pub_cmd = self.create_publisher(SurfaceCommands, 'surface_commands', qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(AeroState, 'measured_state', self.on_measurement, qos)
         # needed only to start from (destroyed once the actuators follow: one message less per
@@ -131,8 +129,7 @@ class ControllerNode(Node):
         from rclpy.clock import Clock, ClockType
         self.create_timer(min(self.timeout / 2, 0.1), self.on_watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.ref_msg = Vector3Stamped()
-        self.last_k = -1
+        self.answers = Answers(self.pub_cmd.publish)    # a re-publication: the same command
         self.first_k = None            # the first period this controller answered
         self.last_cmd = None
         self.last_wall = time.monotonic()
@@ -162,9 +159,7 @@ class ControllerNode(Node):
             return           # not everyone listens yet; the plant will publish this state again
         if self.last_k < 0 and k > 0 and not self.take_over(k, msg):
             return           # a restart waiting for the surface positions
-        if k <= self.last_k:
-            if self.last_cmd is not None:          # a re-publication: answer it again
-                self.pub_cmd.publish(self.last_cmd)
+        if self.answers.repeat(k):
             return
         y = aero_state_array(msg)
         if self.sixdof:
@@ -182,15 +177,15 @@ class ControllerNode(Node):
         u, _ = self.law.step(r, y[None])
         if self.last_k < 0:
             self.first_k = k
-        self.last_k = k
-        # one message of each kind, refilled (publish() serialises at once); last_cmd is what a
-        # re-publication or the watchdog sends again
-        self.last_cmd = joint_state(u[0], t, out=self.last_cmd)
-        self.pub_cmd.publish(self.last_cmd)
-        ref = self.ref_msg
-        set_time(ref.header.stamp, t)
-        ref.vector.x, ref.vector.y = float(r[0, 0]), float(r[0, 1])
-        self.pub_ref.publish(ref)
+        # one message, refilled (publish() serialises at once); it is what a re-publication or
+        # the watchdog sends again
+        self.last_cmd = surface_commands_msg(u[0], r[0], t, out=self.last_cmd)
+        self.answers.answer(k, self.last_cmd)
+
+    @property
+    def last_k(self) -> int:
+        """The last period answered (-1: none yet)."""
+        return self.answers.k
 
     def on_position(self, msg):
         if self.last_k >= 0 and period_index(msg.header.stamp, self.period) >= self.last_k:

@@ -1,8 +1,9 @@
 """pftc-recorder: records a run of the graph and prints its Table 2/3 metrics at the end.
 
-Subscribes to `aero_state`, `reference`, `surface_commands`, `surface_positions` and
-`fault_state`, keyed by control period, and appends every message to the sample stream beside
-`record_file` (run.npz -> run.samples, pftc_ros.record) the moment it arrives: a recorder that
+Subscribes to `telemetry` (pftc_interfaces/Telemetry: one message per control period with the
+state, reference, commands, surface positions and faults), keyed by control period, and
+appends each to the sample stream beside `record_file` (run.npz -> run.samples,
+pftc_ros.record) the moment it arrives: a recorder that
 is killed leaves every sample up to its death on disk (pftc_ros.record.load_record reads the
 stream), and one restarted on the same record_file goes on appending. On shutdown (end of run,
 Ctrl-C, SIGTERM) it writes the record, `record_file` (.npz: t, y, y_ref, u_cmd, delta,
@@ -18,17 +19,17 @@ import sys
 
 from rclpy.node import Node
 
-from admire_sim_ros.ros.ros_util import (ParameterError, aero_state_array, checking, declare,
-                                     declare_timing,
-                                     period_index, run, subscribe_flight,
-                                     surfaces_from_joint_state)
+from admire_sim_ros.ros.messages import frame_of
+from admire_sim_ros.ros.params import ParameterError, checking, declare, declare_timing
+from admire_sim_ros.ros.runner import run
+from admire_sim_ros.ros.topics import subscribe_telemetry
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 
 from ..record import (RecordError, StreamWriter, finish, load_stream, missing, stream_path,
                       to_record)
 
-FLIGHT_TOPICS = ('aero_state', 'reference', 'surface_commands', 'surface_positions',
-                 'fault_state')
+#: what the recorder listens to; one publisher (the plant) in a graph
+FLIGHT_TOPICS = ('telemetry',)
 
 
 class RecorderNode(Node):
@@ -55,7 +56,7 @@ class RecorderNode(Node):
             self.stream = StreamWriter(self.stream_file, self.period)
         except (OSError, RecordError) as exc:
             raise ParameterError(f'parameter record_file: {exc}') from None
-        subscribe_flight(self)
+        subscribe_telemetry(self, self.on_telemetry)
         self.closed = False
         self.exit_status = 0
         self.foreign = None            # (topic, publishers) of a topic more than one publishes
@@ -77,33 +78,15 @@ class RecorderNode(Node):
                                         f'publisher may be mixed into the record')
                 return
 
-    def _k(self, msg):
-        return period_index(msg.header.stamp, self.period)
-
-    def on_state(self, msg):
-        self.stream.write('state', self._k(msg), (*aero_state_array(msg), msg.roll, msg.pitch,
-                                                  msg.yaw, msg.airspeed))
-
-    def on_reference(self, msg):
-        self.stream.write('y_ref', self._k(msg), (msg.vector.x, msg.vector.y))
-
-    def on_command(self, msg):
-        try:
-            self.stream.write('u_cmd', self._k(msg), surfaces_from_joint_state(msg))
-        except ValueError:
-            pass
-
-    def on_position(self, msg):
-        if msg.header.frame_id == 'repeat':
-            return            # re-published by the actuators' watchdog (for a controller)
-        try:
-            self.stream.write('delta', self._k(msg), surfaces_from_joint_state(msg))
-        except ValueError:
-            pass
-
-    def on_faults(self, msg):
-        if len(msg.effectiveness) == 6:
-            self.stream.write('effectiveness', self._k(msg), msg.effectiveness)
+    def on_telemetry(self, msg):
+        f = frame_of(msg)
+        k = int(round(f.t / self.period))
+        w = self.stream.write
+        w('state', int(round(f.state_t / self.period)), (*f.y, *f.attitude, f.airspeed))
+        w('y_ref', k, f.reference)
+        w('u_cmd', k, f.command)
+        w('delta', k, f.position)
+        w('effectiveness', k, f.effectiveness)
 
     def arrays(self):
         """The record so far, read back from the stream (None before the first state)."""

@@ -1,20 +1,21 @@
 """viz-bridge: streams the flight to rerun (viz_bridge_ros.flight_log), the paper's Unit 2.
 
-Subscribes to `aero_state`, `reference`, `surface_commands`, `surface_positions` and
-`fault_state` and logs each on the simulated-time timeline as it arrives. Records to
-`record_file` (.rrd, default reports/run.rrd); `spawn:=true` also opens a viewer, `serve:=true`
-serves gRPC for one to connect to. The recording is flushed and closed on a normal end, Ctrl-C
-and SIGTERM.
+Subscribes to `telemetry` (pftc_interfaces/Telemetry: one message per control period with the
+state, reference, commands, surface positions and faults) and logs each on the simulated-time
+timeline as it arrives. Records to `record_file` (.rrd, default reports/run.rrd); `spawn:=true`
+also opens a viewer, `serve:=true` serves gRPC for one to connect to. The recording is flushed
+and closed on a normal end, Ctrl-C and SIGTERM.
 """
 from __future__ import annotations
 
 import math
 
-import numpy as np
 from rclpy.node import Node
 
-from admire_sim_ros.ros.ros_util import (aero_state_array, checking, declare, from_time, run,
-                                     subscribe_flight, surfaces_from_joint_state)
+from admire_sim_ros.ros.messages import frame_of
+from admire_sim_ros.ros.params import checking, declare
+from admire_sim_ros.ros.runner import run
+from admire_sim_ros.ros.topics import subscribe_telemetry
 
 from ..flight_log import FlightLog
 
@@ -31,51 +32,23 @@ class BridgeNode(Node):
         if checking():                   # only checking the parameters: no recording
             return
         self.log = FlightLog(record or None, spawn=spawn, serve=serve, limit=limit)
-        self.failed = np.zeros(6, dtype=bool)
-        self.last_alpha_deg = 0.0
-        subscribe_flight(self)
-        self.last_state_stamp = None
-        self.last_position_stamp = None
+        self.last_state_t = None
+        subscribe_telemetry(self, self.on_telemetry)
         self.get_logger().info(f'recording to {record or "(no file)"}')
 
-    def on_state(self, msg):
-        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-        if stamp == self.last_state_stamp:
-            return                                   # a re-publication
-        self.last_state_stamp = stamp
-        y = aero_state_array(msg)
-        self.last_alpha_deg = math.degrees(y[0])
-        full = msg.full_state
-        attitude = (msg.roll, msg.pitch, msg.yaw) if full else None
-        self.log.outputs(from_time(msg.header.stamp), y, attitude, alpha_abs=msg.alpha,
-                         position=(msg.north, msg.east, msg.down) if full else None,
-                         airspeed=msg.airspeed if full else None)
-
-    def on_reference(self, msg):
-        self.log.reference(from_time(msg.header.stamp), (msg.vector.x, msg.vector.y))
-
-    def on_command(self, msg):
-        try:
-            self.log.commands(from_time(msg.header.stamp), surfaces_from_joint_state(msg))
-        except ValueError:
-            pass
-
-    def on_position(self, msg):
-        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
-        if stamp == self.last_position_stamp or msg.header.frame_id == 'repeat':
-            return            # re-published by the actuators' watchdog (for a controller)
-        self.last_position_stamp = stamp
-        try:
-            self.log.positions(from_time(msg.header.stamp), surfaces_from_joint_state(msg),
-                               self.failed)
-        except ValueError:
-            pass
-
-    def on_faults(self, msg):
-        eff = np.array(msg.effectiveness)
-        self.failed = (eff < 1.0) | np.array(msg.stuck) | np.array(msg.hardover)
-        self.log.faults(from_time(msg.header.stamp), eff, list(msg.stuck), list(msg.hardover),
-                        self.last_alpha_deg)
+    def on_telemetry(self, msg):
+        f = frame_of(msg)
+        log = self.log
+        if f.state_t != self.last_state_t:          # (realtime: a state may come twice)
+            self.last_state_t = f.state_t
+            log.outputs(f.state_t, f.y, f.attitude if f.full_state else None, alpha_abs=f.alpha,
+                        position=f.position_ned if f.full_state else None,
+                        airspeed=f.airspeed if f.full_state else None)
+        log.reference(f.t, f.reference)
+        log.commands(f.t, f.command)
+        log.positions(f.t, f.position, f.failed)
+        log.faults(f.t, f.effectiveness, list(f.stuck), list(f.hardover),
+                   math.degrees(f.y[0]))
 
     def close(self):
         if self.log is None:

@@ -1,0 +1,226 @@
+"""Messages <-> arrays: every encode/decode pair of the graph's messages in one place (SI units
+and radians, REP 103; surfaces in the order RC, LC, ROE, RIE, LIE, LOE)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..linear_model import INPUT_NAMES
+
+SURFACE_JOINTS = tuple(n.lower() for n in INPUT_NAMES)    # rc, lc, roe, rie, lie, loe
+
+def to_time(seconds: float):
+    from builtin_interfaces.msg import Time
+    return set_time(Time(), seconds)
+
+
+def set_time(stamp, seconds: float):
+    """Set a builtin_interfaces/Time in place to `seconds` (rounded to the ns); returns it."""
+    ns = int(round(seconds * 1e9))
+    stamp.sec, stamp.nanosec = ns // 1_000_000_000, ns % 1_000_000_000
+    return stamp
+
+
+def from_time(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def period_index(stamp, period: float) -> int:
+    return int(round(from_time(stamp) / period))
+
+
+def aero_state_msg(y, alpha_trim, t, x_full=None, out=None):
+    """AeroState from [alpha - alpha_trim, beta, p, q, r] (and the 6-DOF state if given),
+    filled into `out` if given (a publisher may reuse one message: publish() serialises it at
+    once)."""
+    from pftc_interfaces.msg import AeroState
+    msg = AeroState() if out is None else out
+    set_time(msg.header.stamp, t)
+    msg.alpha = float(y[0] + alpha_trim)
+    msg.beta, msg.p, msg.q, msg.r = (float(v) for v in y[1:5])
+    msg.alpha_trim = float(alpha_trim)
+    if x_full is not None:
+        msg.full_state = True
+        msg.airspeed = float(x_full[0])
+        msg.yaw, msg.pitch, msg.roll = float(x_full[6]), float(x_full[7]), float(x_full[8])
+        msg.north, msg.east, msg.down = float(x_full[9]), float(x_full[10]), float(x_full[11])
+    return msg
+
+
+def aero_state_array(msg) -> np.ndarray:
+    """[alpha - alpha_trim, beta, p, q, r] of an AeroState."""
+    return np.array([msg.alpha - msg.alpha_trim, msg.beta, msg.p, msg.q, msg.r])
+
+
+def joint_state(values, t, names=SURFACE_JOINTS, out=None):
+    """JointState of positions `values` (rad) named `names`, filled into `out` if given."""
+    from sensor_msgs.msg import JointState
+    msg = JointState() if out is None else out
+    set_time(msg.header.stamp, t)
+    if out is None or list(msg.name) != list(names):
+        msg.name = list(names)
+    msg.position = [float(v) for v in values]
+    return msg
+
+
+def surfaces_from_joint_state(msg) -> np.ndarray:
+    """Positions in SURFACE_JOINTS order from a JointState naming them (any order)."""
+    if len(msg.name) != len(msg.position):
+        raise ValueError(f'JointState has {len(msg.name)} names and {len(msg.position)} positions')
+    lookup = dict(zip(msg.name, msg.position))
+    missing = [n for n in SURFACE_JOINTS if n not in lookup]
+    if missing:
+        raise ValueError(f'JointState lacks surfaces {missing}; expected {list(SURFACE_JOINTS)}')
+    values = np.array([lookup[n] for n in SURFACE_JOINTS], dtype=float)
+    if not np.all(np.isfinite(values)):
+        raise ValueError('JointState has non-finite positions')
+    return values
+
+
+def fault_list_msg(faults: dict, t: float, out=None, key=None, topic='', sequence=0):
+    """Encode the injector's faults {id: ActuatorFault} as a pftc_interfaces/FaultList stamped
+    t: parallel arrays; end = start + duration (+inf for a permanent fault); values 0 for the
+    types that take none; with a key, tagged (fault_auth) for `topic` (its fully qualified
+    name) and `sequence`. faults_from_fault_list is its inverse."""
+    from array import array
+
+    from pftc_interfaces.msg import FaultList
+    msg = FaultList() if out is None else out
+    set_time(msg.header.stamp, t)
+    ids = sorted(faults)
+    held = [faults[i] for i in ids]
+    # typed arrays: the message takes them without checking element by element
+    msg.ids = array('I', ids)
+    msg.actuators = array('B', [f.actuator for f in held])
+    msg.types = [f.type for f in held]
+    msg.start = array('d', [f.start for f in held])
+    msg.end = array('d', [f.end for f in held])
+    msg.values = array('d', [0.0 if f.value is None else f.value for f in held])
+    msg.sequence = sequence
+    msg.tag = ''
+    if key is not None:
+        from ..fault_auth import fault_list_bytes, tag
+        msg.tag = tag(key, fault_list_bytes(topic, msg))
+    return msg
+
+
+def faults_from_fault_list(msg, limit: float) -> dict:
+    """Decode a FaultList into {id: ActuatorFault}, every entry checked by validate_fault (the
+    same check as a request: a list that would crash or reverse the actuators is refused) and
+    the whole list for unique ids and no overlap. Raises FaultSpecError naming the entry and
+    field (e.g. 'entries[3].start')."""
+    from dataclasses import replace
+
+    from ..actuators import (MAX_FAULT_TIME, MAX_FAULTS, MIN_FAULT_DURATION, PERMANENT,
+                            FaultSpecError, check_conflicts, validate_fault)
+    n = len(msg.ids)
+    if n > MAX_FAULTS:
+        raise FaultSpecError('ids', f'{n} faults; at most {MAX_FAULTS}')
+    lengths = {k: len(getattr(msg, k)) for k in ('actuators', 'types', 'start', 'end', 'values')}
+    if any(v != n for v in lengths.values()):
+        raise FaultSpecError('ids', f'{n} ids but arrays of lengths {lengths}')
+    faults = {}
+    for j, (i, a, t, s0, s1, v) in enumerate(zip(msg.ids, msg.actuators, msg.types, msg.start,
+                                                 msg.end, msg.values)):
+        if i in faults:
+            raise FaultSpecError(f'entries[{j}].id', f'id {i} given twice')
+        if not 0 <= a < len(INPUT_NAMES):
+            raise FaultSpecError(f'entries[{j}].actuator', f'index {a} outside 0 ... '
+                                                           f'{len(INPUT_NAMES) - 1}')
+        duration = PERMANENT if s1 == PERMANENT else s1 - s0
+        if MIN_FAULT_DURATION - 1e-8 <= duration < MIN_FAULT_DURATION:     # rounding of
+            duration = MIN_FAULT_DURATION                                  # end = start + d
+        elif MAX_FAULT_TIME < duration <= MAX_FAULT_TIME + 1e-8:
+            duration = MAX_FAULT_TIME
+        try:
+            fault, = validate_fault([INPUT_NAMES[a]], t, s0, duration, v, limit=limit)
+        except FaultSpecError as exc:
+            raise exc.renamed(prefix=f'entries[{j}].') from None
+        faults[i] = replace(fault, end=float(s1))           # the wire's end, exactly
+    check_conflicts(faults.values())
+    return faults
+
+
+def surface_commands_msg(command, reference, t, out=None):
+    """pftc_interfaces/SurfaceCommands of `command` (6 surfaces, rad) and the `reference`
+    [alpha, beta] (rad from trim) it tracks, stamped t; filled into `out` if given."""
+    from pftc_interfaces.msg import SurfaceCommands
+    msg = SurfaceCommands() if out is None else out
+    set_time(msg.header.stamp, t)
+    msg.command = np.asarray(command, dtype=float)
+    msg.reference = np.asarray(reference, dtype=float)
+    return msg
+
+
+def commands_of(msg) -> tuple[np.ndarray, np.ndarray]:
+    """(command (6,), reference (2,)) of a SurfaceCommands, rad; ValueError if not finite."""
+    command, reference = np.array(msg.command, dtype=float), np.array(msg.reference, dtype=float)
+    if not (np.all(np.isfinite(command)) and np.all(np.isfinite(reference))):
+        raise ValueError(f'non-finite surface command {command.tolist()} or reference '
+                         f'{reference.tolist()}')
+    return command, reference
+
+
+def fault_state_msg(faults, t, out=None):
+    """pftc_interfaces/FaultState of the actuators' FaultState `faults` (admire_sim_ros.
+    actuators, run 0), stamped t; filled into `out` if given."""
+    from pftc_interfaces.msg import FaultState
+    msg = FaultState() if out is None else out
+    set_time(msg.header.stamp, t)
+    msg.effectiveness = faults.effectiveness[0].astype(float)
+    msg.stuck = [bool(v) for v in faults.stuck[0]]
+    msg.hardover = [bool(v) for v in faults.hardover[0]]
+    msg.hardover_position = faults.hardover_position[0].astype(float)
+    return msg
+
+
+def fill_telemetry(out, stages, state):
+    """The Telemetry `out` of one period: the period's SurfaceStages `stages` (the controller's
+    and the actuators' part) and the plant's AeroState `state` of the same period. The nested
+    messages are shared, not copied (publish() serialises at once)."""
+    out.header.stamp = stages.header.stamp
+    out.state = state
+    out.reference = stages.reference
+    out.command = stages.command
+    out.position = stages.position_start
+    out.faults = stages.faults
+    return out
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One period of a flight as the listeners take it from a Telemetry (rad, rad/s, m/s, m).
+    t is the period's start; state_t the state's stamp (the same in lockstep)."""
+    t: float
+    state_t: float
+    y: np.ndarray                  # [alpha - alpha_trim, beta, p, q, r]
+    alpha: float                   # rad, absolute
+    full_state: bool               # the 6-DOF: the fields below are valid
+    attitude: tuple                # (roll, pitch, yaw) rad
+    position_ned: tuple            # (north, east, down) m
+    airspeed: float                # m/s
+    reference: np.ndarray          # (2,) rad from trim
+    command: np.ndarray            # (6,) rad
+    position: np.ndarray           # (6,) rad, surface positions
+    effectiveness: np.ndarray      # (6,)
+    stuck: np.ndarray              # (6,) bool
+    hardover: np.ndarray           # (6,) bool
+
+    @property
+    def failed(self) -> np.ndarray:
+        """Surfaces with a fault in force (loss of effectiveness, stuck or hardover)."""
+        return (self.effectiveness < 1.0) | self.stuck | self.hardover
+
+
+def frame_of(msg) -> Frame:
+    """The Frame of a pftc_interfaces/Telemetry."""
+    s, f = msg.state, msg.faults
+    return Frame(t=from_time(msg.header.stamp), state_t=from_time(s.header.stamp),
+                 y=aero_state_array(s), alpha=s.alpha, full_state=s.full_state,
+                 attitude=(s.roll, s.pitch, s.yaw), position_ned=(s.north, s.east, s.down),
+                 airspeed=s.airspeed, reference=np.array(msg.reference),
+                 command=np.array(msg.command), position=np.array(msg.position),
+                 effectiveness=np.array(f.effectiveness), stuck=np.array(f.stuck, dtype=bool),
+                 hardover=np.array(f.hardover, dtype=bool))

@@ -1,0 +1,107 @@
+"""Node parameters: declared with descriptors (description, range, choices) and checked at
+start-up, so that a bad value stops the node with one line naming it (exit 2, ros.runner)."""
+
+from __future__ import annotations
+
+import math
+
+class ParameterError(ValueError):
+    """A node parameter outside what is accepted, naming it."""
+
+
+def declare(node, name, default, description, *, low=None, high=None, choices=None,
+            read_only=True):
+    """Declare a parameter with a descriptor (description, range) and return its value, checked:
+    a value outside [low, high] or not among `choices` raises ParameterError naming it. A
+    parameter whose default is a project file (`config/...`) is resolved through the share
+    folders when the path given does not exist from the working folder."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+    desc = ParameterDescriptor(description=description, read_only=read_only)
+    # a float parameter also takes an integer (`-p duration:=12`); it is converted below
+    desc.dynamic_typing = isinstance(default, float)
+    if low is not None and isinstance(default, float):
+        desc.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high))]
+    elif low is not None and isinstance(default, int) and not isinstance(default, bool):
+        desc.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=1)]
+    if choices:
+        desc.additional_constraints = 'one of: ' + ', '.join(choices)
+    try:
+        value = node.declare_parameter(name, default, desc).value
+    except Exception as exc:          # rclpy raises its own types for out-of-range / wrong type
+        raise ParameterError(f'parameter {name!r}: {exc} (expected {description})') from None
+    if isinstance(default, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(f'parameter {name!r} must be a number ({description}), got '
+                                 f'{value!r}')
+        value = float(value)
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ParameterError(f'parameter {name!r} must be finite, got {value}')
+    if low is not None and not (low <= value <= high):
+        raise ParameterError(f'parameter {name!r} = {value} outside [{low}, {high}]')
+    if choices and value not in choices:
+        raise ParameterError(f'parameter {name!r} = {value!r}; accepted: {", ".join(choices)}')
+    if isinstance(default, str) and default.startswith('config/'):
+        # one of the project's files: found from any folder (admire_sim_ros.ros.share)
+        from .share import resolve
+        value = resolve(value)
+    return value
+
+
+def declare_timing(node, scenario):
+    """(control_rate Hz, substeps) of a node: the scenario's timing (control_rate,
+    integration_substeps), which parameters control_rate and substeps may repeat (0, the
+    default: the scenario's) but not contradict - a graph at another rate than its scenario
+    would fly a different experiment without a word. With no scenario (None) the parameters
+    are used, 0 meaning 100 Hz and 2 substeps."""
+    rate = declare(node, 'control_rate', 0.0, 'control rate, Hz (0: the scenario\'s)',
+                   low=0.0, high=10000.0)
+    substeps = declare(node, 'substeps', 0, 'RK4 steps per control period (0: the '
+                       'scenario\'s)', low=0, high=1000)
+    if 0.0 < rate < 1.0:
+        raise ParameterError(f'parameter \'control_rate\' = {rate} Hz: 0 (the scenario\'s) '
+                             f'or 1 ... 10000 Hz accepted')
+    if scenario is None:
+        return rate or 100.0, substeps or 2
+    for name, value, own in (('control_rate', rate, scenario.control_rate),
+                             ('substeps', substeps, scenario.integration_substeps)):
+        if value and abs(value - own) > 1e-9 * max(1.0, own):
+            key = 'control_rate' if name == 'control_rate' else 'integration_substeps'
+            raise ParameterError(f'parameter {name!r} = {value:g} contradicts the scenario '
+                                 f'{scenario.name!r} ({key}: {own:g}): give 0 (the '
+                                 f'scenario\'s) or {own:g}, or a scenario with that timing')
+    return float(scenario.control_rate), int(scenario.integration_substeps)
+
+
+def declare_key(node):
+    """The fault key of a node that takes or makes fault lists (injector, actuators):
+    parameters key_file (the run's 0600 key file; launch.sh makes one) and
+    allow_unauthenticated. Returns the key, or None when key_file is '' and
+    allow_unauthenticated is true; no key file and no such permission raises ParameterError,
+    so that no node runs without authentication by accident."""
+    from ..fault_auth import KeyFileError, load_key
+    key_file = declare(node, 'key_file', '', "the run's fault key file (mode 0600; launch.sh "
+                       "writes log/launch/<run>/fault.key); '' for none")
+    allow = declare(node, 'allow_unauthenticated', False, "with no key_file: run without "
+                    "authentication (anyone in the ROS domain may inject faults)")
+    if key_file:
+        try:
+            return load_key(key_file)
+        except KeyFileError as exc:
+            raise ParameterError(f'parameter key_file: {exc}') from None
+    if not allow:
+        raise ParameterError('parameter key_file: no key file given; give the run\'s key '
+                             '(-p key_file:=log/launch/<run>/fault.key), or -p '
+                             'allow_unauthenticated:=true to let anyone in the ROS domain '
+                             'inject faults')
+    node.get_logger().warning('no key file: fault requests and lists are not authenticated '
+                              '(allow_unauthenticated)')
+    return None
+
+
+_CHECKING = []
+
+
+def checking() -> bool:
+    """True while run(check=True) builds the nodes only to check their parameters: a node then
+    opens no output file (a refused launch writes nothing)."""
+    return bool(_CHECKING)

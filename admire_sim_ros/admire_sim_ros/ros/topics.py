@@ -1,0 +1,138 @@
+"""The graph's topics, their QoS, and how a node waits for its peers and listens to a flight.
+
+Topics (all SI units and radians, REP 103; relative to the namespace unless absolute):
+    aero_state         pftc_interfaces/AeroState        plant -> sensors, fault injector (its
+                                                        clock): the true state
+    measured_state     pftc_interfaces/AeroState        sensors -> controller
+    surface_commands   pftc_interfaces/SurfaceCommands  controller -> actuators: the commands
+                                                        and the reference they track
+    surface_stages     pftc_interfaces/SurfaceStages    actuators -> plant: one control period
+                                                        (and what made it, for the telemetry)
+    telemetry          pftc_interfaces/Telemetry        plant -> recorder, viz bridge: one
+                                                        message per control period (Unit 1 ->
+                                                        Unit 2)
+    surface_positions  sensor_msgs/JointState           actuators -> a (re)started controller
+    fault_state        pftc_interfaces/FaultState       actuators -> anyone, when it changes
+                                                        (transient local: a late subscriber
+                                                        gets the faults in force)
+    fault_commands     pftc_interfaces/FaultList        fault injector -> actuators
+    flight_condition   pftc_interfaces/FlightCondition  plant -> controller (transient local)
+    listener_progress  std_msgs/Header                  recorder, viz bridge -> plant (pacing)
+    /clock             rosgraph_msgs/Clock              plant, in lockstep mode
+"""
+
+from __future__ import annotations
+
+from .messages import from_time, set_time
+
+
+def flight_qos():
+    """QoS of every flight topic: reliable, keeping the last 1,000 samples (10 s at 100 Hz) on
+    both sides, so that a listener that falls behind for a while (the recorder, the viz bridge on
+    a busy machine) catches up instead of losing samples."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def latched_qos():
+    """QoS of a value published once and kept for late subscribers (the flight condition):
+    reliable, transient local, depth 1."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class PeersReady:
+    """True once `publisher` has had at least `count` subscriptions for `settle` s of wall time:
+    the publisher may see a subscription a moment before that subscriber can receive, and a
+    sample published in between would be lost to it. With `node` and `ignore` (node names),
+    subscriptions of those nodes do not count (the controller listens to the surface positions
+    only to start from: the actuators wait for the recorder and the bridge, not for it)."""
+
+    def __init__(self, publisher, count: int, settle: float = 0.3, node=None, ignore=()):
+        import time
+        self.publisher, self.count, self.settle, self._time = publisher, count, settle, time
+        self.node, self.ignore = node, tuple(ignore)
+        self.since = None
+
+    def subscriptions(self) -> int:
+        if self.node is None or not self.ignore:
+            return self.publisher.get_subscription_count()
+        return sum(1 for info in self.node.get_subscriptions_info_by_topic(
+            self.publisher.topic_name) if info.node_name not in self.ignore)
+
+    def __call__(self) -> bool:
+        if self.subscriptions() < self.count:
+            self.since = None
+            return False
+        if self.since is None:
+            self.since = self._time.monotonic()
+        return self._time.monotonic() - self.since >= self.settle
+
+
+#: every this many telemetry messages a listener reports how far it has taken them
+PROGRESS_EVERY = 50
+
+
+def subscribe_telemetry(node, handler):
+    """Subscribe a listening node (recorder, viz bridge) to the flight's `telemetry` with
+    `handler` (called with each pftc_interfaces/Telemetry).
+
+    The listener also reports on `listener_progress` (std_msgs/Header: frame_id its name, stamp
+    the simulated time up to which it has taken the telemetry) every PROGRESS_EVERY messages
+    and every 0.1 s of wall time when it has changed: a lockstep plant with `listeners` waits
+    for them instead of running more than pace_window periods ahead (a listener further behind
+    than the topic's depth of 1,000 samples would lose the oldest). node.flight_messages counts
+    the messages taken (ros.runner.run's drain waits for them to stop coming)."""
+    from pftc_interfaces.msg import Telemetry
+    from rclpy.clock import Clock, ClockType
+    from std_msgs.msg import Header
+    node.flight_messages = 0
+    progress = node.create_publisher(Header, 'listener_progress', 10)
+    report = Header()
+    report.frame_id = node.get_fully_qualified_name()
+    latest, reported = [0.0], [-1.0]
+
+    def send_progress():
+        if latest[0] != reported[0]:
+            reported[0] = latest[0]
+            set_time(report.stamp, latest[0])
+            progress.publish(report)
+
+    def receive(msg):
+        node.flight_messages += 1
+        latest[0] = from_time(msg.header.stamp)
+        handler(msg)
+        if node.flight_messages % PROGRESS_EVERY == 0:
+            send_progress()
+    # and every 0.1 s of wall time (a plant waiting for it sends no more)
+    node.create_timer(0.1, send_progress, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    node.create_subscription(Telemetry, 'telemetry', receive, flight_qos())
+
+
+class Answers:
+    """Each node of the lockstep loop (sensors, controller, actuators) answers each control
+    period once. The plant re-publishes the state of the period it waits at (every
+    kick_period), so any message on the way may come more than once: a repeat of the period
+    answered last is answered again with the same message (a message lost further on is made
+    good), an older period is ignored. `k` is the last period answered (-1: none yet), `message`
+    its answer (None: withheld, e.g. a sensor dropout: withheld again when repeated)."""
+
+    def __init__(self, publish):
+        self.publish = publish
+        self.k = -1
+        self.message = None
+
+    def repeat(self, k: int) -> bool:
+        """True if period k was answered already (a repeat of the last one is answered again)."""
+        if k > self.k:
+            return False
+        if k == self.k and self.message is not None:
+            self.publish(self.message)
+        return True
+
+    def answer(self, k: int, message):
+        """Period k's answer (None: none); sent now, and again to a repeat of period k."""
+        self.k, self.message = k, message
+        if message is not None:
+            self.publish(message)
