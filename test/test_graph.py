@@ -288,7 +288,7 @@ def test_realtime_mode_steps_on_the_wall_clock(ctx, config_dir, tmp_path):
     from admire_sim_ros.ros.plant_node import PlantNode
     plant = PlantNode(context=ctx, namespace='rt', parameter_overrides=_params(
         model_file=str(config_dir / 'admire' / 'admire_linear.json'), duration=1.0, linger=0.0,
-        mode='realtime'))
+        mode='realtime', listeners=1))
     g['plant'] = plant
     executor = SingleThreadedExecutor(context=ctx)
     for n in g.values():
@@ -301,6 +301,11 @@ def test_realtime_mode_steps_on_the_wall_clock(ctx, config_dir, tmp_path):
     assert 0.9 < wall < 5.0                       # paced by the wall clock, not as fast as possible
     # the controller got measurements and commanded the surfaces
     assert g['controller'].last_k > 50
+    # and the telemetry of those periods, with the state the plant published for each, was
+    # recorded: a state and the command answering it in the same row
+    rec = g['recorder'].arrays()
+    both = np.isfinite(rec['y'][:, 0]) & np.isfinite(rec['u_cmd'][:, 0])
+    assert both.sum() > 50, both.sum()
     for n in g.values():
         executor.remove_node(n)
         n.destroy_node()
