@@ -7,6 +7,7 @@ import numpy as np
 import rclpy
 from hypothesis import HealthCheck, given, settings, strategies as st
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 
 from fault_injector_ros.registry import FaultRegistry
@@ -80,7 +81,7 @@ def _graph(ctx, config_dir, tmp_path, ns, duration, injector_scenario=''):
         'injector': InjectorNode(**kw, parameter_overrides=[sim] + _p(
             scenario_file=injector_scenario, claim_wait=0.0, allow_unauthenticated=True)),
         'plant': PlantNode(**kw, parameter_overrides=_p(model_file=model, duration=duration,
-                                                        linger=0.0)),
+                                                        linger=0.0, listeners=1)),
     }
 
 
@@ -110,7 +111,7 @@ def test_injected_fault_acts_at_its_time_and_clear_restores(ctx, config_dir, tmp
     client_node = rclpy.create_node('client', namespace='inj', context=ctx)
     inject = client_node.create_client(InjectFault, 'inject_fault')
     clear = client_node.create_client(ClearFaults, 'clear_faults')
-    ex = SingleThreadedExecutor(context=ctx)
+    ex = EventsExecutor(context=ctx)          # as the nodes spin
     for n in list(g.values()) + [client_node]:
         ex.add_node(n)
     plant = g['plant']
@@ -142,7 +143,7 @@ def test_scheduled_faults_from_the_scenario_file_match_the_batch_run(ctx, config
     from pftc_ros.simulate import Run, simulate
     g = _graph(ctx, config_dir, tmp_path, 'sched', 12.0,
                injector_scenario=str(config_dir / 'scenarios' / 'scenario1.yaml'))
-    ex = SingleThreadedExecutor(context=ctx)
+    ex = EventsExecutor(context=ctx)          # as the nodes spin
     for n in g.values():
         ex.add_node(n)
     assert _spin_until(ex, lambda: g['plant'].done)

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 
 from admire_sim_ros.linear_model import LinearAircraft
@@ -54,7 +55,6 @@ def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', p
             **(plant_params or {}))),
     ]
     # the nodes' own executor (ros.runner): the SingleThreadedExecutor is 4-5x slower with seven
-    from rclpy.experimental import EventsExecutor
     executor = EventsExecutor(context=ctx)
     for n in nodes:
         executor.add_node(n)
@@ -220,7 +220,7 @@ def test_two_aircraft_side_by_side_in_namespaces(ctx, config_dir, tmp_path):
     cross-talk would break the lockstep or the agreement between them)."""
     import time
     graphs = [_graph(ctx, config_dir, tmp_path, ns, 3.0) for ns in ('uav1', 'uav2')]
-    executor = SingleThreadedExecutor(context=ctx)
+    executor = EventsExecutor(context=ctx)       # as the nodes spin
     for g in graphs:
         for n in g.values():
             executor.add_node(n)
