@@ -27,13 +27,13 @@ def flight(tmp_path_factory):
         log.positions(t, delta, failed)
         log.faults(t, eff, [False] * 6, [False] * 6, 0.0)
     log.close()
-    import rerun.chunk as rc
-    df = rc.RrdReader(str(path)).store().stream().collect().reader(index='sim_time').to_pandas()
+    from viz_bridge_ros.flight_log import open_recording
+    df = open_recording(path).reader(index='sim_time').to_pandas()
     return path, df
 
 
 def test_every_scalar_sample_is_recorded_at_its_time(flight):
-    from viz_bridge_ros.flight_log import read_scalars
+    from viz_bridge_ros.flight_log import read_recording, read_scalars
     series = read_scalars(flight[0])
     t, alpha = series['outputs/alpha']
     assert len(t) == 300 and np.allclose(t, np.arange(300) * 0.01, atol=1e-9)
@@ -41,6 +41,7 @@ def test_every_scalar_sample_is_recorded_at_its_time(flight):
     t, eff = series['effectiveness/ROE']
     assert eff[149] == 1.0 and eff[150] == 0.0
     assert list(series['events/markers'][0]) == [1.5]
+    assert read_recording(flight[0])[1]                          # closed by its writer
 
 
 def test_surfaces_move_at_20_hz_with_their_deflection_and_turn_red_when_failed(flight):
@@ -78,9 +79,40 @@ def test_aircraft_is_a_mesh_that_flies_its_path(flight):
     np.testing.assert_allclose(last, [100.0 * last_t, 0.0, 10.0 * last_t], atol=1e-6)
     q = df['/aircraft:Transform3D:quaternion'][m].iloc[-1][0]
     assert 2 * math.atan2(-q[1], q[3]) == pytest.approx(last_t / 10, abs=1e-6)   # pitch up
-    strips = df['/path:LineStrips3D:strips']
+    strips = df['/path/0:LineStrips3D:strips']
     assert strips.notna().sum() >= 5 and SCALE > 1
     series = read_scalars(path)
     np.testing.assert_allclose(series['flight/V'][1], 100.0 + series['flight/V'][0], atol=1e-9)
     np.testing.assert_allclose(series['flight/altitude'][1],
                                3000.0 + 10.0 * series['flight/altitude'][0], atol=1e-9)
+
+
+def test_a_long_flight_keeps_its_whole_path_in_bounded_blocks(tmp_path, monkeypatch):
+    """What the log holds stays bounded however long the flight (the path behind the aircraft
+    in blocks of PATH_BLOCK s, here 1 s: 20 points; the send buffers), and the blocks together
+    are the whole path: each starts where the one before ends."""
+    import viz_bridge_ros.flight_log as fl
+    monkeypatch.setattr(fl, 'PATH_BLOCK', 1.0)
+    path = tmp_path / 'long.rrd'
+    log = fl.FlightLog(path)
+    longest = most_buffered = 0
+    for k in range(1000):                                        # 10 s at 100 Hz
+        t = k * 0.01
+        log.outputs(t, np.zeros(5), (0.0, 0.0, 0.0), position=(100.0 * t, 0.0, -3000.0),
+                    airspeed=100.0)
+        log.positions(t, np.zeros(6))
+        longest = max(longest, len(log.trail))
+        most_buffered = max(most_buffered, log.buffered)
+    log.close()
+    assert longest <= 1.0 * fl.RATE_3D + 1
+    assert most_buffered <= fl.BATCH * len(log.buffers) + 40
+    df = fl.open_recording(path).reader(index='sim_time').to_pandas()
+    blocks = [np.array([list(p) for p in df[f'/path/{b}:LineStrips3D:strips'].dropna().iloc[-1][0]])
+              for b in range(log.path_block + 1)]
+    assert len(blocks) >= 9
+    for before, after in zip(blocks, blocks[1:]):
+        assert list(before[-1]) == list(after[0])
+    whole = np.concatenate([blocks[0]] + [b[1:] for b in blocks[1:]])
+    north = whole[:, 0]
+    assert np.allclose(np.diff(north), 100.0 / fl.RATE_3D)       # every 20 Hz point, once
+    assert north[0] == 0.0 and north[-1] == pytest.approx(100.0 * 9.95)

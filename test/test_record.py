@@ -61,7 +61,7 @@ def test_the_record_is_written_whole_or_not_at_all(tmp_path):
 
 
 def test_an_rrd_whose_writer_was_killed_is_read_and_repaired(tmp_path):
-    from viz_bridge_ros.flight_log import read_scalars, repair_recording
+    from viz_bridge_ros.flight_log import read_recording, read_scalars, repair_recording
     path = tmp_path / 'killed.rrd'
     code = (f'import os, signal, time, numpy as np\n'
             f'from viz_bridge_ros.flight_log import FlightLog\n'
@@ -74,9 +74,8 @@ def test_an_rrd_whose_writer_was_killed_is_read_and_repaired(tmp_path):
                          env={**os.environ, 'PYTHONPATH': os.pathsep.join(sys.path)})
     assert out.returncode == -signal.SIGKILL
     import rerun.chunk as rc
-    with pytest.raises(RuntimeError, match='without footer'):
-        rc.RrdReader(str(path)).store()             # rerun's own store refuses it
-    assert len(read_scalars(path)['outputs/alpha'][0]) == 500
+    series, closed = read_recording(path)
+    assert len(series['outputs/alpha'][0]) == 500 and not closed
     data = path.read_bytes()
     path.write_bytes(data[:-100])                    # and killed in the middle of a frame
     t, _ = read_scalars(path)['outputs/alpha']

@@ -60,27 +60,21 @@ def check_record(record, scenario_file='') -> tuple[dict | None, list[str]]:
 
 
 def check_rrd(rrd, n_record) -> list[str]:
-    import warnings
-
-    import rerun.chunk as rc
-    from viz_bridge_ros.flight_log import read_scalars, repair_recording
+    from viz_bridge_ros.flight_log import read_recording, read_scalars, repair_recording
     rrd, problems = Path(rrd), []
-    whole = False
-    with warnings.catch_warnings():
-        warnings.simplefilter('ignore')
-        try:
-            rc.RrdReader(str(rrd)).store()
-            whole = True
-        except (RuntimeError, ValueError, OSError):
-            pass
-    if not whole:
+    try:
+        series, closed = read_recording(rrd)     # also one whose writer was killed
+    except (ValueError, RuntimeError, OSError):
+        series, closed = None, False             # no recording in it at all
+    if not closed:
         done = repair_recording(rrd)
         problems.append(f'{rrd}: not closed by the viz bridge (did it die?)' +
-                        (f'; {done}' if done else '; readable without its footer'))
-    try:
-        series = read_scalars(rrd)
-    except (ValueError, RuntimeError, OSError) as exc:
-        return problems + [f'{rrd}: unreadable: {exc}']
+                        (f'; {done}' if done else '; readable as it is'))
+    if series is None:
+        try:
+            series = read_scalars(rrd)
+        except (ValueError, RuntimeError, OSError) as exc:
+            return problems + [f'{rrd}: unreadable: {exc}']
     n = len(series.get('outputs/alpha', ((),))[0])
     if n_record is not None and abs(n - n_record) > 2:
         problems.append(f'{rrd}: {n} samples of alpha, the record {n_record}')

@@ -13,20 +13,28 @@ Timeline `sim_time` (s). Entities (degrees in the views, labelled; radians on th
                                                                             canards and elevons as
                                                                             plates that deflect,
                                                                             red when failed
-    path                                                                    the flight path behind
+    path/<k>                                                                the flight path behind,
+                                                                            PATH_BLOCK s of it each
+    recording/closed                                                        one point: the writer
+                                                                            closed the recording
 
 Everything that changes every sample is buffered and sent in columns (send_columns: one call
 per entity for about 1,000 samples, or what came in 0.25 s of wall time, so a live viewer lags
 at most that much): the scalars, and the 3-D view at 20 Hz of simulated time as transforms of
-meshes drawn once (a surface's colour is logged when its fault state changes; the path is
-re-logged every PATH_PERIOD s of simulated time). Logging
+meshes drawn once (a surface's colour is logged when its fault state changes; the path grows
+in blocks of PATH_BLOCK s of simulated time, the newest re-logged every PATH_PERIOD s, so that
+a long flight's whole path stays in view at a cost per re-log that does not grow). Logging
 archetypes one sample at a time cost about 0.7 ms per control period; in columns it is under a
 tenth of that (bench/flight_log_bench.py). A blueprint lays the views out so that all of it
 is visible when the viewer opens. The recording goes to an .rrd file (default), to a spawned
-viewer, or to a gRPC server for a viewer to connect to; close() flushes it, so it is complete
-on a normal end, Ctrl-C or SIGTERM. A writer that dies (SIGKILL) leaves a file without its
-footer, perhaps with its last frame cut short: open_recording() reads it all the same (as
-read_scalars does), repair_recording() makes it whole for any rerun tool.
+viewer, or to a gRPC server for a viewer to connect to; close() flushes it and marks it closed
+(recording/closed), so it is complete on a normal end, Ctrl-C or SIGTERM. The file is written
+without rerun's footer: the footer's manifest holds about 1 kB of memory per chunk written until
+the end, which grew the bridge by 50 MB in a 600 s run (bench/memory_bench.py); without it the
+memory stays flat and rerun's readers read the file as a stream. A writer that dies (SIGKILL)
+leaves a file without the closed mark, perhaps with its last frame cut short: open_recording()
+reads it all the same (as read_scalars and read_recording do), repair_recording() makes it
+whole for any rerun tool.
 """
 from __future__ import annotations
 
@@ -46,6 +54,8 @@ _HINGES = {'RC': (3.3, 1.7), 'LC': (3.3, -1.7), 'ROE': (-5.3, 3.3), 'RIE': (-5.6
            'LIE': (-5.6, -1.6), 'LOE': (-5.3, -3.3)}
 _PLATE = {'C': (1.4, 0.8), 'E': (0.9, 0.8)}      # canards all-moving (hinge mid-chord); elevons
 PATH_PERIOD = 0.5       # s of simulated time between re-logs of the path
+PATH_BLOCK = 60.0       # s of simulated time of path per entity (path/0, path/1, ...)
+CLOSED = 'recording/closed'     # a point logged by close(): the writer closed the recording
 
 
 def _drawn(points):
@@ -117,7 +127,8 @@ class FlightLog:
         self.path = Path(path) if path else None
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self.rec.save(str(self.path))
+            # no footer: its manifest would grow ~1 kB per chunk until close (module docstring)
+            self.rec.save(str(self.path), write_footer=False)
         if spawn:
             self.rec.spawn(connect=True)
         if serve:
@@ -129,9 +140,11 @@ class FlightLog:
         self.buffered = 0                # samples waiting in self.buffers
         self.first_buffered = None       # wall time the oldest of them came
         self.last_3d = -math.inf         # the 3-D view is drawn at RATE_3D
-        self.path = []                   # drawn positions of the aircraft (m)
+        self.trail = []                  # drawn positions of the aircraft (m), this path block
+        self.path_block = 0              # path/<path_block> is the block growing
         self.origin = None               # the first position (north, east, altitude)
         self.last_path = -math.inf
+        self.t_end = 0.0                 # sim time of the last state (s)
         self.colors = {}                 # surface -> colour last logged
         self._send_blueprint()
         self._static()
@@ -250,6 +263,7 @@ class FlightLog:
         """y = [alpha, beta, p, q, r] from trim (rad); attitude (roll, pitch, yaw) rad, or None
         (the 5-state model: the body is drawn pitched by the absolute alpha, wings level);
         position (north, east, down) m and airspeed m/s from the 6-DOF, or None."""
+        self.t_end = t
         self._scalar('outputs/alpha', t, math.degrees(y[0]))
         self._scalar('outputs/beta', t, math.degrees(y[1]))
         self._scalar('surfaces/limits/upper', t, self.limit_deg)
@@ -273,14 +287,28 @@ class FlightLog:
             q = quaternion_from_euler(roll, pitch, yaw)
             self._buffer('aircraft', 'transform', t, (at, [q[0], -q[1], -q[2], q[3]]))
             if position is not None:
-                self.path.append(at)
-                if t - self.last_path >= PATH_PERIOD - 1e-9 and len(self.path) > 1:
-                    self.last_path = t
-                    self._time(t)
-                    self.rec.log('path', self.rr.LineStrips3D([self.path],
-                                                             colors=[[240, 180, 40]],
-                                                             radii=[1.5]))
+                self._path(t, at)
         self._maybe_send()
+
+    def _path(self, t, at):
+        """The flight path up to `at` (drawn, m): the block growing re-logged every PATH_PERIOD
+        s; a block PATH_BLOCK s long is left as it is (still shown) and the next one starts
+        where it ends."""
+        self.trail.append(at)
+        if t - self.last_path < PATH_PERIOD - 1e-9:
+            return
+        self._log_path(t)
+        if len(self.trail) > PATH_BLOCK * RATE_3D:
+            self.trail = [self.trail[-1]]
+            self.path_block += 1
+
+    def _log_path(self, t):
+        if len(self.trail) < 2:
+            return
+        self.last_path = t
+        self._time(t)
+        self.rec.log(f'path/{self.path_block}', self.rr.LineStrips3D(
+            [self.trail], colors=[[240, 180, 40]], radii=[1.5]))
 
     def reference(self, t, ref):
         self._scalar('outputs/alpha_ref', t, math.degrees(ref[0]))
@@ -334,6 +362,10 @@ class FlightLog:
         if not self.closed:
             self.closed = True
             self.flush_buffers()
+            if self.last_path < self.t_end:
+                self._log_path(self.t_end)           # the path up to the end
+            self._time(self.t_end)
+            self.rec.log(CLOSED, self.rr.Scalars(1.0))
             self.rec.flush(timeout_sec=10.0)
             self.rec.disconnect()
 
@@ -408,11 +440,16 @@ def repair_recording(path) -> str:
 def read_scalars(path) -> dict:
     """Every scalar series of a recording: {entity path: (sim times s, values)} (rerun's own
     reader, through open_recording: also a recording whose writer was killed)."""
+    return read_recording(path)[0]
+
+
+def read_recording(path) -> tuple[dict, bool]:
+    """(read_scalars(path), whether its writer closed it), reading the file once."""
     store = open_recording(path)
     try:
         df = store.reader(index='sim_time').to_pandas()
     except ValueError:                    # no sample at all: no sim_time timeline
-        return {}
+        return {}, False
     t = df['sim_time'].dt.total_seconds().to_numpy()
     out = {}
     for col in df.columns:
@@ -420,4 +457,5 @@ def read_scalars(path) -> dict:
             mask = df[col].notna().to_numpy()
             values = np.array([float(v[0]) for v in df[col][mask]])
             out[col.split(':')[0].lstrip('/')] = (t[mask], values)
-    return out
+    closed = out.pop(CLOSED, None) is not None
+    return out, closed
