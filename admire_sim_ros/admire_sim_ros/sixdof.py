@@ -36,7 +36,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import scipy.optimize
 
 from .linear_model import ALPHA_RANGE, BETA_LIMIT, RATE_LIMIT
 
@@ -303,6 +302,7 @@ class SixDofAdmire:
         throttle held at the FCS table value, canards and elevons on the FCS pitch selector line,
         alpha and the selector variable k minimising `trim_cost` (Nelder-Mead, from alpha 3 deg,
         k 0); speed not trimmed (V_dot != 0). Trim.x is in Euler coordinates (12)."""
+        import scipy.optimize      # here: the nodes that import this module never trim (scipy: ~40 MB)
         res = scipy.optimize.minimize(lambda z: self.trim_cost(z[0], z[1]),
                                       x0=[math.radians(3.0), 0.0], method='Nelder-Mead',
                                       options={'xatol': 1e-12, 'fatol': 1e-20, 'maxiter': 20000,
