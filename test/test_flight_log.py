@@ -116,3 +116,14 @@ def test_a_long_flight_keeps_its_whole_path_in_bounded_blocks(tmp_path, monkeypa
     north = whole[:, 0]
     assert np.allclose(np.diff(north), 100.0 / fl.RATE_3D)       # every 20 Hz point, once
     assert north[0] == 0.0 and north[-1] == pytest.approx(100.0 * 9.95)
+
+
+def test_a_log_with_nowhere_to_send_keeps_nothing():
+    """No file, viewer or server: the stream is off (rerun would buffer every sample in memory
+    for a sink that never comes), and logging and closing still work."""
+    from viz_bridge_ros.flight_log import FlightLog
+    log = FlightLog(None)
+    assert not log.rec.is_enabled()
+    log.outputs(0.0, np.zeros(5), None, alpha_abs=0.05)
+    log.positions(0.0, np.zeros(6))
+    log.close()

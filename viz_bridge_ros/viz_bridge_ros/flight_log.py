@@ -123,7 +123,8 @@ class FlightLog:
                  limit=math.radians(25.0)):
         import rerun as rr
         self.rr = rr
-        self.rec = rr.RecordingStream(application_id)
+        # with nowhere to send it (no file, viewer or server) rerun would keep it all in memory
+        self.rec = rr.RecordingStream(application_id, default_enabled=bool(path or spawn or serve))
         self.path = Path(path) if path else None
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -146,7 +147,8 @@ class FlightLog:
         self.last_path = -math.inf
         self.t_end = 0.0                 # sim time of the last state (s)
         self.colors = {}                 # surface -> colour last logged
-        self._send_blueprint()
+        if self.rec.is_enabled():
+            self._send_blueprint()
         self._static()
         self.closed = False
 
