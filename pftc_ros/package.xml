@@ -19,7 +19,6 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-pandas</exec_depend>
   <exec_depend>python3-pyarrow</exec_depend>
-  <exec_depend>python3-rerun-sdk-pip</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-threadpoolctl</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
