@@ -127,3 +127,22 @@ def test_a_log_with_nowhere_to_send_keeps_nothing():
     log.outputs(0.0, np.zeros(5), None, alpha_abs=0.05)
     log.positions(0.0, np.zeros(6))
     log.close()
+
+
+def test_serving_a_viewer_still_records_the_file(tmp_path):
+    """serve (a gRPC server for viewers) and a file at once: each has its sink (rerun's
+    serve_grpc() after save() replaced the file's: the .rrd then held 1.2 kB and no sample)."""
+    import socket
+    from viz_bridge_ros.flight_log import FlightLog, read_recording
+    with socket.socket() as s:                      # a free port, not rerun's default
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+    path = tmp_path / 'served.rrd'
+    log = FlightLog(path, serve=True, port=port)
+    for k in range(200):
+        log.outputs(k * 0.01, np.array([0.001 * k, 0, 0, 0, 0]), None, alpha_abs=0.05)
+    log.close()
+    series, closed = read_recording(path)
+    t, alpha = series['outputs/alpha']
+    assert closed and len(t) == 200
+    np.testing.assert_allclose(alpha, np.degrees(0.001 * np.arange(200)))

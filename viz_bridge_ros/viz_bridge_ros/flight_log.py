@@ -120,20 +120,27 @@ def quaternion_from_euler(roll, pitch, yaw):
 
 class FlightLog:
     def __init__(self, path=None, *, spawn=False, serve=False, application_id='pftc',
-                 limit=math.radians(25.0)):
+                 limit=math.radians(25.0), port=9876):
+        """Record to `path` (.rrd), and/or stream to a spawned viewer (`spawn`), and/or serve
+        gRPC on `port` for viewers to connect to (`serve`): all of them at once (one sink each:
+        rerun's save(), spawn() and serve_grpc() would each replace the others)."""
         import rerun as rr
         self.rr = rr
         # with nowhere to send it (no file, viewer or server) rerun would keep it all in memory
         self.rec = rr.RecordingStream(application_id, default_enabled=bool(path or spawn or serve))
         self.path = Path(path) if path else None
+        sinks = []
         if self.path is not None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             # no footer: its manifest would grow ~1 kB per chunk until close (module docstring)
-            self.rec.save(str(self.path), write_footer=False)
+            sinks.append(rr.FileSink(str(self.path), write_footer=False))
         if spawn:
-            self.rec.spawn(connect=True)
+            self.rec.spawn(connect=False)          # a viewer listening on rerun's default port
+            sinks.append(rr.GrpcSink())
         if serve:
-            self.rec.serve_grpc()
+            sinks.append(rr.GrpcServerSink(port=port))
+        if sinks:
+            self.rec.set_sinks(*sinks)
         self.limit_deg = math.degrees(limit)
         self.last_faults = None
         # entity path -> (kind: 'scalar' or 'transform', [times], [values]): sent in columns
