@@ -301,11 +301,17 @@ def test_realtime_mode_steps_on_the_wall_clock(ctx, config_dir, tmp_path):
     assert 0.9 < wall < 5.0                       # paced by the wall clock, not as fast as possible
     # the controller got measurements and commanded the surfaces
     assert g['controller'].last_k > 50
-    # and the telemetry of those periods, with the state the plant published for each, was
-    # recorded: a state and the command answering it in the same row
+    # and the telemetry was recorded: every state the plant published (those before the
+    # controller's first command, or whose stages came too late, alone), and each command in
+    # the row of the state it answered
+    t0 = time.monotonic()              # the last states went out alone at the end
+    while len(g['recorder'].arrays()['t']) < 101 and time.monotonic() - t0 < 20:
+        executor.spin_once(timeout_sec=0.01)
     rec = g['recorder'].arrays()
-    both = np.isfinite(rec['y'][:, 0]) & np.isfinite(rec['u_cmd'][:, 0])
-    assert both.sum() > 50, both.sum()
+    assert len(rec['t']) == 101 and np.isfinite(rec['y']).all()
+    answered = np.isfinite(rec['u_cmd'][:, 0])
+    assert answered.sum() > 20, answered.sum()
+    np.testing.assert_array_equal(answered, np.isfinite(rec['delta'][:, 0]))
     for n in g.values():
         executor.remove_node(n)
         n.destroy_node()
@@ -375,6 +381,7 @@ def _telemetry(t, state_t=None, y=(0.0,) * 5):
     msg = Telemetry()
     set_time(msg.header.stamp, t)
     msg.state = aero_state_msg(np.array(y), 0.06, t if state_t is None else state_t)
+    msg.frame = True
     msg.faults.effectiveness = [1.0] * 6
     return msg
 

@@ -182,6 +182,7 @@ def fill_telemetry(out, stages, state):
     messages are shared, not copied (publish() serialises at once)."""
     out.header.stamp = stages.header.stamp
     out.state = state
+    out.frame = True
     out.reference = stages.reference
     out.command = stages.command
     out.position = stages.position_start
@@ -189,12 +190,22 @@ def fill_telemetry(out, stages, state):
     return out
 
 
+def fill_state_only(out, state):
+    """The Telemetry `out` of a period with its state alone (frame false)."""
+    out.header.stamp = state.header.stamp
+    out.state = state
+    out.frame = False
+    return out
+
+
 @dataclass(frozen=True)
 class Frame:
     """One period of a flight as the listeners take it from a Telemetry (rad, rad/s, m/s, m).
-    t is the period's start; state_t the state's stamp (the same in lockstep)."""
+    t is the period's start; state_t the state's stamp (the same in lockstep). Without
+    `frame` only the state fields are meaningful."""
     t: float
     state_t: float
+    frame: bool
     y: np.ndarray                  # [alpha - alpha_trim, beta, p, q, r]
     alpha: float                   # rad, absolute
     full_state: bool               # the 6-DOF: the fields below are valid
@@ -218,7 +229,7 @@ def frame_of(msg) -> Frame:
     """The Frame of a pftc_interfaces/Telemetry."""
     s, f = msg.state, msg.faults
     return Frame(t=from_time(msg.header.stamp), state_t=from_time(s.header.stamp),
-                 y=aero_state_array(s), alpha=s.alpha, full_state=s.full_state,
+                 frame=msg.frame, y=aero_state_array(s), alpha=s.alpha, full_state=s.full_state,
                  attitude=(s.roll, s.pitch, s.yaw), position_ned=(s.north, s.east, s.down),
                  airspeed=s.airspeed, reference=np.array(msg.reference),
                  command=np.array(msg.command), position=np.array(msg.position),

@@ -26,7 +26,7 @@ from rclpy.node import Node
 from ..flight_envelope import load_flight_grid, speed_of_sound
 from ..linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
 from ..scenario import ScenarioError, load_scenario
-from .messages import aero_state_msg, fill_telemetry, period_index, set_time
+from .messages import aero_state_msg, fill_state_only, fill_telemetry, period_index, set_time
 from .params import ParameterError, checking, declare, declare_timing
 from .runner import run
 from .topics import PeersReady, flight_qos, latched_qos
@@ -184,9 +184,23 @@ class PlantNode(Node):
             full = to_euler_state(self.x)[0]
         self.pub_state.publish(aero_state_msg(y, self.plant.alpha_trim, t, full, self.state_msg))
         self.last_publish = time.monotonic()
-        if self.mode == 'realtime':          # for the telemetry of the stages still to come
+        if self.mode == 'realtime' and self.k not in self.recent and self.k > self.telemetry_k:
+            # kept for the telemetry of the stages still to come; one whose stages never came
+            # goes out alone when it is 200 periods old (or at the end)
             self.recent[self.k] = (y, full)
-            self.recent.pop(self.k - 200, None)
+            if self.k - 200 in self.recent:
+                self.send_state_only(self.k - 200)
+
+    def flush_states(self):
+        """At the end (realtime): the states whose stages never came go out alone."""
+        for k in sorted(self.recent):
+            self.send_state_only(k)
+
+    def send_state_only(self, k):
+        y, full = self.recent.pop(k)
+        state = aero_state_msg(y, self.plant.alpha_trim, k * self.period, full,
+                               self.telemetry_state)
+        self.pub_telemetry.publish(fill_state_only(self.telemetry_msg, state))
 
     def send_telemetry(self, k, stages):
         """The telemetry of period k: its stages (`stages`, the message) and the state at its
@@ -200,8 +214,10 @@ class PlantNode(Node):
             state = self.state_msg
         else:
             if k not in self.recent:
-                return
-            y, full = self.recent[k]
+                return                    # gone out alone already
+            for old in [j for j in self.recent if j < k]:
+                self.send_state_only(old)     # in period order: their stages will not come
+            y, full = self.recent.pop(k)
             state = aero_state_msg(y, self.plant.alpha_trim, k * self.period, full,
                                    self.telemetry_state)
         self.telemetry_k = k
@@ -234,12 +250,13 @@ class PlantNode(Node):
             self.get_logger().info(f'{self.pub_state.get_subscription_count()} subscriber(s) '
                                    f'to aero_state, {self.pub_telemetry.get_subscription_count()}'
                                    f' to telemetry: starting')
-            if self.mode == 'lockstep':
-                self.publish()
+            self.publish()                # period 0 (realtime: the wall clock steps from here)
             return
         if self.finished is not None:
             self.publish()
             self.done = time.monotonic() - self.finished >= self.linger
+            if self.done:
+                self.flush_states()
         elif time.monotonic() - self.last_publish >= self.kick:
             # also while waiting for a listener: the controller answers again, so the
             # actuators' watchdog sees the graph alive
@@ -248,6 +265,8 @@ class PlantNode(Node):
     def finish(self):
         self.finished = time.monotonic()
         self.done = self.linger == 0
+        if self.done:
+            self.flush_states()
         self.progress_written = 0.0
         self.write_progress()
         if self.cycle_counts.sum() and self.started is not None:

@@ -83,6 +83,8 @@ class RecorderNode(Node):
         k = int(round(f.t / self.period))
         w = self.stream.write
         w('state', int(round(f.state_t / self.period)), (*f.y, *f.attitude, f.airspeed))
+        if not f.frame:
+            return                        # the state alone
         w('y_ref', k, f.reference)
         w('u_cmd', k, f.command)
         w('delta', k, f.position)

@@ -44,6 +44,8 @@ class BridgeNode(Node):
             log.outputs(f.state_t, f.y, f.attitude if f.full_state else None, alpha_abs=f.alpha,
                         position=f.position_ned if f.full_state else None,
                         airspeed=f.airspeed if f.full_state else None)
+        if not f.frame:
+            return                                   # the state alone
         log.reference(f.t, f.reference)
         log.commands(f.t, f.command)
         log.positions(f.t, f.position, f.failed)
