@@ -71,3 +71,20 @@ def test_checksum_identifies_the_matrices(admire):
     A = admire.A.copy()
     A[0, 0] += 1e-12
     assert LinearModel(A=A, B=admire.B, C=admire.C).checksum() != admire.checksum()
+
+
+def test_the_domain_is_the_box_on_the_first_five_states_of_a_larger_model(config_dir):
+    """The 6-DOF PFTC's design model has a sixth state (the bank angle): the domain check
+    bounds alpha, beta, p, q, r and leaves it free (it indexed past the 5-entry box and
+    stopped `pftc-report`'s 6-DOF section with an IndexError)."""
+    import math
+
+    from admire_sim_ros.linear_model import LinearAircraft
+    from pftc_ros.sixdof_loop import load_design_model
+    dm = load_design_model(config_dir)
+    assert dm.n_states == 6
+    plant = LinearAircraft(dm)
+    x = np.zeros((3, 6))
+    x[1, 5] = math.radians(60.0)                  # banked 60 deg: inside the domain
+    x[2, 1] = math.radians(25.0)                  # beta 25 deg: outside
+    assert plant.outside_domain(x).tolist() == [False, False, True]

@@ -309,7 +309,9 @@ class LinearAircraft:
         return x
 
     def outside_domain(self, x):
-        """(N,) bool: where the state has left the model's domain (or is not finite)."""
+        """(N,) bool: where the state has left the model's domain (or is not finite). The
+        domain is a box on [alpha, beta, p, q, r], the first five states; a design model's
+        further states (the 6-DOF PFTC's bank angle) are not bounded by it."""
         if not hasattr(self, '_box'):
             lo = np.array([ALPHA_RANGE[0] - self.alpha_trim, -BETA_LIMIT] + [-RATE_LIMIT] * 3)
             hi = np.array([ALPHA_RANGE[1] - self.alpha_trim, BETA_LIMIT] + [RATE_LIMIT] * 3)
@@ -318,7 +320,7 @@ class LinearAircraft:
         # column by column (numpy reduces over a short last axis slowly); NaN compares False
         with np.errstate(invalid='ignore'):
             ok = np.abs(x[:, 0] - centre[0]) <= half[0]
-            for i in range(1, x.shape[1]):
+            for i in range(1, len(centre)):
                 ok &= np.abs(x[:, i] - centre[i]) <= half[i]
         return ~ok
 
