@@ -279,7 +279,32 @@ def test_a_burst_is_published_as_one_list_per_gap_and_the_last_list_holds_everyt
     ex.shutdown()
 
 
-def test_conflict_check_prunes_ended_faults_and_takes_under_a_millisecond_with_1000_held():
+class _CountingBook(dict):
+    """The registry's book of faults, counting how many held faults a request looks at."""
+    looked = 0
+
+    def __getitem__(self, key):
+        _CountingBook.looked += 1
+        return super().__getitem__(key)
+
+    def __iter__(self):
+        _CountingBook.looked += len(self)
+        return super().__iter__()
+
+    def values(self):
+        _CountingBook.looked += len(self)
+        return super().values()
+
+    def items(self):
+        _CountingBook.looked += len(self)
+        return super().items()
+
+
+def test_conflict_check_looks_at_one_candidate_with_1000_held_and_prunes_ended_faults():
+    """The conflict check is a bisection per actuator, not a scan of the book: with 1,000 faults
+    held a request looks at a handful of them (a scan would look at all 1,000). Its speed is
+    bench/injector_bench.py's (13 us median measured): wall time on this shared machine is no
+    test (a p99 < 1 ms assertion failed a clean-clone CI run at 2.4 ms)."""
     from fault_injector_ros.registry import FaultRegistry
     reg = FaultRegistry(math.radians(25))
     names = ['rc', 'lc', 'roe', 'rie', 'lie', 'loe']
@@ -287,20 +312,17 @@ def test_conflict_check_prunes_ended_faults_and_takes_under_a_millisecond_with_1
         r = reg.inject([names[i % 6]], 'outage', 0.0, False, 10.0 + i // 6, 0.5, now=0.0)
         assert r[0], r[1]
     assert len(reg.faults) == 1000
-    rounds = []
-    for _ in range(3):                    # the best of three rounds: the machine is shared
-        times = []
-        for j in range(300):              # half conflict, half fit between two held ones
-            start = 10.0 + (j % 150) + (0.2 if j % 2 else 0.6)
-            t0 = time.perf_counter()
-            r = reg.inject([names[j % 6]], 'stuck', 0.0, False, start, 0.3, now=0.0)
-            times.append(time.perf_counter() - t0)
-            assert r[0] == bool(j % 2 == 0), (j, r[1])
-            if r[0]:
-                reg.clear(list(r[2]), now=0.0)
-        rounds.append((np.percentile(times, 99), np.median(times)))
-    p99, median = min(rounds)
-    assert median < 1e-3 and p99 < 1e-3, rounds
+    reg.faults = _CountingBook(reg.faults)
+    looked = []
+    for j in range(300):                  # half conflict, half fit between two held ones
+        start = 10.0 + (j % 150) + (0.2 if j % 2 else 0.6)
+        _CountingBook.looked = 0
+        r = reg.inject([names[j % 6]], 'stuck', 0.0, False, start, 0.3, now=0.0)
+        looked.append(_CountingBook.looked)
+        assert r[0] == bool(j % 2 == 0), (j, r[1])
+        if r[0]:
+            reg.clear(list(r[2]), now=0.0)
+    assert max(looked) <= 5, max(looked)
     # an hour later every fault has ended: the next request prunes them
     r = reg.inject(['rc'], 'outage', 0.0, True, 0.0, math.inf, now=3600.0)
     assert r[0] and len(reg.faults) == 1
