@@ -27,18 +27,16 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / p) for p in ('pftc_ros', 'viz_bridge_ros', 'admire_sim_ros')]
 from pftc_ros.record import load_record, missing  # noqa: E402
+from admire_sim_ros.ros.plant_node import read_progress  # noqa: E402
 from viz_bridge_ros.flight_log import read_scalars  # noqa: E402
 
 
 def flying(logdir, seconds, limit=120):
     t0 = time.monotonic()
     while time.monotonic() - t0 < limit:
-        try:
-            sim, _, state = (logdir / 'progress').read_text().split()
-            if state == 'flying' and float(sim) >= seconds:
-                return float(sim)
-        except (OSError, ValueError):
-            pass
+        progress = read_progress(logdir / 'progress')
+        if progress and progress[2] == 'flying' and progress[0] >= seconds:
+            return progress[0]
         time.sleep(0.02)
     return None
 

@@ -46,3 +46,16 @@ def ctx():
     rclpy.init(context=context, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '150')) % 230)
     yield context
     rclpy.shutdown(context=context)
+
+
+@pytest.fixture(scope='session')
+def sixdof(config_dir):
+    """The nonlinear 6-DOF ADMIRE of the committed aerodynamic schedule."""
+    from admire_sim_ros.sixdof import SixDofAdmire
+    return SixDofAdmire(config_dir / 'admire' / 'aero_schedule.json')
+
+
+@pytest.fixture(scope='session')
+def trim(sixdof):
+    """Its straight-and-level trim."""
+    return sixdof.trim()

@@ -546,3 +546,35 @@ def test_a_repeated_command_gets_the_same_stages_and_an_older_one_none(ctx, conf
     assert sent[1] == sent[2] and sent[1][2] == tuple(cmd) and sent[1][3] == (0.08, 0.01)
     assert node.last_k == 2 and sent[3][1] != sent[2][1]          # period 2 integrated once
     node.destroy_node()
+
+
+def test_the_plant_ignores_stages_with_a_non_finite_frame(ctx, config_dir):
+    """Well-formed stages from anyone in the domain, with a NaN command (or reference, position,
+    effectiveness): refused whole, so neither the integration nor the telemetry takes them;
+    the period's genuine stages then go through."""
+    from admire_sim_ros.ros.messages import to_time
+    from admire_sim_ros.ros.plant_node import PlantNode
+    from pftc_interfaces.msg import SurfaceStages
+    plant = PlantNode(context=ctx, namespace='nanframe', parameter_overrides=_params(
+        model_file=str(config_dir / 'admire' / 'admire_linear.json'), wait_for_subscribers=0))
+    plant.waiting = False
+    sent = []
+    plant.pub_telemetry.publish = lambda m: sent.append(m.header.stamp.nanosec)
+
+    def stages(**bad):
+        m = SurfaceStages()
+        m.header.stamp = to_time(0.0)
+        m.period, m.substeps = plant.period, plant.substeps
+        m.stage_effective = [0.0] * (plant.substeps * 24)
+        m.faults.effectiveness = [1.0] * 6
+        for name, value in bad.items():
+            setattr(m, name, value)
+        return m
+    for field, size in (('command', 6), ('reference', 2), ('position_start', 6)):
+        value = np.zeros(size)
+        value[1] = np.nan
+        plant.on_stages(stages(**{field: value}))
+    assert plant.k == 0 and sent == []
+    plant.on_stages(stages())
+    assert plant.k == 1 and sent == [0]
+    plant.destroy_node()

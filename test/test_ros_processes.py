@@ -243,14 +243,12 @@ def _start(root, tmp_path, *args):
 def _wait_flying(logdir, seconds=3.0, limit=90):
     """Until the plant has flown `seconds` of simulated time (its progress file)."""
     import time
+    from admire_sim_ros.ros.plant_node import read_progress
     t0 = time.monotonic()
     while time.monotonic() - t0 < limit:
-        try:
-            sim, _, state = (logdir / 'progress').read_text().split()
-            if state == 'flying' and float(sim) >= seconds:
-                return float(sim)
-        except (OSError, ValueError):
-            pass
+        progress = read_progress(logdir / 'progress')
+        if progress and progress[2] == 'flying' and progress[0] >= seconds:
+            return progress[0]
         time.sleep(0.05)
     raise AssertionError(f'the graph did not fly {seconds} s in {limit} s')
 

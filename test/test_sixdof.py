@@ -7,21 +7,11 @@ import numpy as np
 import pytest
 
 from admire_sim_ros.linear_model import LinearAircraft
-from admire_sim_ros.sixdof import OutOfDomain, SixDofAdmire, SixDofAircraft, reduced
+from admire_sim_ros.sixdof import OutOfDomain, SixDofAircraft, reduced
 from pftc_ros.gains import load_gains
 from pftc_ros.metrics import run_metrics
 from admire_sim_ros.scenario import load_scenario
 from pftc_ros.simulate import Run, simulate
-
-
-@pytest.fixture(scope='module')
-def sixdof(config_dir):
-    return SixDofAdmire(config_dir / 'admire' / 'aero_schedule.json')
-
-
-@pytest.fixture(scope='module')
-def trim(sixdof):
-    return sixdof.trim()
 
 
 def test_trim_is_the_one_admire_linear_json_was_made_at(sixdof, trim, config_dir):

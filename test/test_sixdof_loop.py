@@ -7,23 +7,13 @@ import pytest
 
 from admire_sim_ros.linear_model import load_model
 from admire_sim_ros.scenario import Step, load_scenario
-from admire_sim_ros.sixdof import (EULER_STATE_NAMES, SixDofAdmire, altitude, design_model,
+from admire_sim_ros.sixdof import (EULER_STATE_NAMES, altitude, design_model,
                                    euler_angles, to_quaternion_state, wing_bank)
 from pftc_ros.faults import load_fault_set
 from pftc_ros.gains import load_gains
 from pftc_ros.simulate import simulate
 from pftc_ros.sixdof_loop import (acceptance, certify_loop, load_design_model, loop_structure,
                                   sideslip_requirement, sixdof_plant, sixdof_runs)
-
-
-@pytest.fixture(scope='module')
-def sixdof(config_dir):
-    return SixDofAdmire(config_dir / 'admire' / 'aero_schedule.json')
-
-
-@pytest.fixture(scope='module')
-def trim(sixdof):
-    return sixdof.trim()
 
 
 @pytest.fixture(scope='module')

@@ -6,7 +6,7 @@
 std_msgs/Header header     # stamp: the period's start t_k
 AeroState state            # the true state at t_k
 bool frame                 # false: the state alone (realtime: no stages came for the period,
-                           # e.g. before the controller's first command); the rest is unset
+                           # e.g. before the controller's first command); the rest NaN
 float64[2] reference       # rad from trim: the [alpha, beta] reference the controller tracked
 float64[6] command         # rad: the controller's surface commands (RC, LC, ROE, RIE, LIE, LOE)
 float64[6] position        # rad: the surface positions at t_k

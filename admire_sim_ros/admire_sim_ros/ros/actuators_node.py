@@ -102,8 +102,7 @@ class ActuatorsNode(Node):
                                                    self.on_fault_list, latched_qos())
         from diagnostic_msgs.msg import DiagnosticArray
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.stages_msg, self.positions_msg, self.faults_msg = (SurfaceStages(), JointState(),
-                                                                 FaultStateMsg())
+        self.stages_msg, self.positions_msg = SurfaceStages(), JointState()
         import time
         from rclpy.clock import Clock, ClockType
         self._time = time
@@ -180,7 +179,8 @@ class ActuatorsNode(Node):
         try:
             command, reference = commands_of(msg)
         except ValueError as exc:
-            self.get_logger().error(f'surface command refused: {exc}')
+            self.get_logger().error(f'surface command refused: {exc}',
+                                    throttle_duration_sec=1.0)     # a burst: one a second
             return
         k = period_index(msg.header.stamp, self.period)
         if self.last_k < 0 and not (self.peers_stages() and
@@ -275,7 +275,7 @@ class ActuatorsNode(Node):
                  tuple(out.faults.hardover), tuple(out.faults.hardover_position))
         if state != self.published_faults:
             self.published_faults = state
-            self.pub_faults.publish(fault_state_msg(self.faults, t, out=self.faults_msg))
+            self.pub_faults.publish(out.faults)      # the stages' own, stamped this period
 
 
 def main(args=None):

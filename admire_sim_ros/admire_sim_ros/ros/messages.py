@@ -191,10 +191,15 @@ def fill_telemetry(out, stages, state):
 
 
 def fill_state_only(out, state):
-    """The Telemetry `out` of a period with its state alone (frame false)."""
+    """The Telemetry `out` of a period with its state alone (frame false; the rest NaN, not
+    a reused message's last period)."""
     out.header.stamp = state.header.stamp
     out.state = state
     out.frame = False
+    nan = float('nan')
+    out.reference = np.full(2, nan)
+    out.command, out.position = np.full(6, nan), np.full(6, nan)
+    out.faults.effectiveness = np.full(6, nan)
     return out
 
 

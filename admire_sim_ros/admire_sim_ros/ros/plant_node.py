@@ -215,8 +215,8 @@ class PlantNode(Node):
         else:
             if k not in self.recent:
                 return                    # gone out alone already
-            for old in [j for j in self.recent if j < k]:
-                self.send_state_only(old)     # in period order: their stages will not come
+            while next(iter(self.recent)) < k:     # kept in period order
+                self.send_state_only(next(iter(self.recent)))   # their stages will not come
             y, full = self.recent.pop(k)
             state = aero_state_msg(y, self.plant.alpha_trim, k * self.period, full,
                                    self.telemetry_state)
@@ -289,12 +289,21 @@ class PlantNode(Node):
         if abs(msg.period - self.period) > 1e-12 or msg.substeps != self.substeps:
             self.get_logger().error(f'surface stages for period {msg.period} s / {msg.substeps} '
                                     f'substeps, expected {self.period} s / {self.substeps}: '
-                                    f'ignored (set control_rate and substeps alike on all nodes)')
+                                    f'ignored (set control_rate and substeps alike on all nodes)',
+                                    throttle_duration_sec=1.0)
             return None
         stages = np.asarray(msg.stage_effective, dtype=float)
         if stages.size != self.substeps * 4 * 6 or not np.all(np.isfinite(stages)):
             self.get_logger().error(f'surface stages with {stages.size} values (expected '
-                                    f'{self.substeps * 24}, finite): ignored')
+                                    f'{self.substeps * 24}, finite): ignored',
+                                    throttle_duration_sec=1.0)
+            return None
+        frame = np.concatenate((msg.command, msg.reference, msg.position_start,
+                                msg.faults.effectiveness))
+        if not np.all(np.isfinite(frame)):
+            self.get_logger().error('surface stages with a non-finite command, reference, '
+                                    'position or effectiveness: ignored',
+                                    throttle_duration_sec=1.0)     # a burst: one a second
             return None
         return stages.reshape(1, self.substeps, 4, 6)
 
@@ -359,6 +368,16 @@ class PlantNode(Node):
             return
         stages = self.latest if self.latest is not None else np.zeros((1, self.substeps, 4, 6))
         self.step(stages)
+
+
+def read_progress(path):
+    """(simulated s, period, state) from a plant's progress_file (PlantNode.write_progress),
+    or None while there is none or it cannot be read."""
+    try:
+        sim, k, state = Path(path).read_text().split()
+        return float(sim), int(k), state
+    except (OSError, ValueError):
+        return None
 
 
 def _grid_point_of(model, grid_file):
