@@ -45,6 +45,17 @@ def ctx():
     context = Context()
     rclpy.init(context=context, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '150')) % 230)
     yield context
+    # a node the test left alive (a failed assertion keeps its frame's nodes in the traceback)
+    # would keep its DDS participant and publishers in this worker's domain after shutdown,
+    # where later tests' graphs see them (an injector then refuses to start: a rival)
+    import gc
+
+    from rclpy.node import Node
+    for node in [o for o in gc.get_objects() if isinstance(o, Node) and o.context is context]:
+        try:
+            node.destroy_node()
+        except Exception:           # noqa: BLE001 - already destroyed
+            pass
     rclpy.shutdown(context=context)
 
 

@@ -257,20 +257,33 @@ def test_a_burst_of_a_thousand_requests_is_answered_and_audited_one_bounded_line
     ex.shutdown()
 
 
-def test_a_burst_is_published_as_one_list_per_gap_and_the_last_list_holds_everything(ctx):
+def test_a_burst_is_published_as_one_list_per_gap_and_the_last_list_holds_everything(
+        ctx, monkeypatch):
+    # the injector's wall clock is the test's: a loaded machine cannot stretch the burst past
+    # the gap (4 requests once took 97 ms in CI against a 50 ms gap)
+    from types import SimpleNamespace
+
+    from fault_injector_ros.ros import injector_node
+    wall = [1000.0]
+    monkeypatch.setattr(injector_node, 'time',
+                        SimpleNamespace(monotonic=lambda: wall[0], time_ns=time.time_ns))
     node = _injector(ctx, publish_gap=0.05)
     sent = _published(node)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
-    while time.monotonic() - node.last_publish < 0.06:      # the start-up list's gap passes
-        ex.spin_once(timeout_sec=0.01)
+    wall[0] += 0.06                                         # the start-up list's gap passes
     for i, name in enumerate(['rc', 'lc', 'roe', 'rie']):
         assert _inject(node, actuators=[name], type='outage', start_time=5.0 + i).success
-    assert len(sent) == 1 and len(sent[0]) == 1            # the first at once, then deferred
+    assert len(sent) == 1 and len(sent[0]) == 1             # the first at once, then deferred
+    for _ in range(10):                                     # the publish timer runs, but the
+        ex.spin_once(timeout_sec=0.01)                      # gap has not passed
+    assert len(sent) == 1
+    wall[0] += 0.06
     t0 = time.monotonic()
     while len(sent) < 2 and time.monotonic() - t0 < 5:
         ex.spin_once(timeout_sec=0.01)
     assert len(sent) == 2 and [e[0] for e in sent[1]] == [1, 2, 3, 4]
+    wall[0] += 1.0
     for _ in range(10):
         ex.spin_once(timeout_sec=0.02)
     assert len(sent) == 2                                   # nothing more to say
