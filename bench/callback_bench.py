@@ -7,6 +7,9 @@ would receive, publishing included: best of --repeats runs of --periods calls, m
 per call. The messages the callbacks receive are built outside the timing.
 
     .venv/bin/python bench/callback_bench.py [--periods 2000] [--repeats 5]
+                                             [--profile plant|actuators|sensors|controller]
+
+--profile also runs that callback under cProfile and prints where its time goes.
 """
 import argparse
 import os
@@ -35,6 +38,8 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--periods', type=int, default=2000)
     parser.add_argument('--repeats', type=int, default=5)
+    parser.add_argument('--profile', choices=('plant', 'actuators', 'sensors', 'controller'),
+                        help='profile this callback too (cProfile, top 25 by own time)')
     args = parser.parse_args()
     import subprocess        # the nodes are imported from the installed packages: bring them up to date
     subprocess.run(['bash', str(ROOT / 'scripts' / 'bootstrap.sh')], check=True,
@@ -59,7 +64,7 @@ def main():
     # no listeners to wait for: start at once
     plant.waiting = False
     actuators.peers_stages = controller.peers = lambda: True
-    n, period = args.periods * args.repeats, 0.01
+    n, period = args.periods * (args.repeats + (args.profile is not None)), 0.01
     y = np.zeros(5)
     states = [aero_state_msg(y, plant.plant.alpha_trim, k * period) for k in range(n)]
     commands = [surface_commands_msg(np.zeros(6), np.zeros(2), k * period) for k in range(n)]
@@ -91,6 +96,18 @@ def main():
         total += best
         print(f'| {label} | {best:.0f} |', flush=True)
     print(f'| all four | {total:.0f} |')
+    if args.profile:
+        import cProfile
+        import pstats
+        label, callback, msgs = next(c for c in cases if c[0].startswith(args.profile))
+        chunk = msgs[args.repeats * args.periods:]
+        profiler = cProfile.Profile()
+        profiler.enable()
+        for m in chunk:
+            callback(m)
+        profiler.disable()
+        print(f'\n{label}, {len(chunk)} calls under cProfile:')
+        pstats.Stats(profiler).sort_stats('tottime').print_stats(25)
     done = {'plant': plant.k, 'actuators': actuators.last_k + 1, 'controller': controller.last_k + 1}
     for name, k in done.items():
         if k != n:

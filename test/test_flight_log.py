@@ -146,3 +146,42 @@ def test_serving_a_viewer_still_records_the_file(tmp_path):
     t, alpha = series['outputs/alpha']
     assert closed and len(t) == 200
     np.testing.assert_allclose(alpha, np.degrees(0.001 * np.arange(200)))
+
+
+_LOG_200 = """
+import sys
+import numpy as np
+from viz_bridge_ros.flight_log import FlightLog, keep_pandas_out
+if sys.argv[2] == 'out':
+    keep_pandas_out()
+log = FlightLog(sys.argv[1])
+for k in range(200):
+    t = k * 0.01
+    log.outputs(t, np.array([0.001 * k, 0, 0, 0, 0]), (0.0, 0.1, 0.0), alpha_abs=0.05,
+                position=(100.0 * t, 0.0, -3000.0), airspeed=150.0)
+    log.reference(t, (0.0, 0.0))
+    log.commands(t, np.zeros(6))
+    log.positions(t, np.zeros(6), np.zeros(6, bool))
+    log.faults(t, np.ones(6), [False] * 6, [False] * 6, 0.0)
+log.close()
+print('pandas loaded' if sys.modules.get('pandas') is not None else 'no pandas')
+"""
+
+
+@pytest.mark.parametrize('pandas', ['out', 'allowed'])
+def test_the_bridge_process_records_without_pandas(tmp_path, pandas):
+    """The viz bridge's entry point keeps pandas out of its process (pyarrow would import it,
+    ~40 MB, to ask whether rerun's inputs are pandas objects): the recording is the same."""
+    import subprocess
+    import sys
+    from viz_bridge_ros.flight_log import read_recording
+    path = tmp_path / f'{pandas}.rrd'
+    out = subprocess.run([sys.executable, '-c', _LOG_200, str(path), pandas],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == ('no pandas' if pandas == 'out' else 'pandas loaded')
+    series, closed = read_recording(path)
+    t, alpha = series['outputs/alpha']
+    assert closed and len(t) == 200
+    np.testing.assert_allclose(alpha, np.degrees(0.001 * np.arange(200)))
+    assert len(series['surfaces/ROE/position'][0]) == 200 and len(series['flight/V'][0]) == 200

@@ -109,6 +109,19 @@ BATCH = 1000            # samples per buffer (on average) that trigger a send
 BATCH_WALL = 0.25       # s of wall time a sample may wait in a buffer at most
 
 
+def keep_pandas_out():
+    """For a process that only logs to rerun (the viz bridge, Unit 2): stop pandas from being
+    imported. pyarrow's pa.array(), which rerun calls on every component it builds, imports
+    pandas when it is installed only to ask whether its input is a pandas object; the bridge
+    gives rerun numpy arrays and lists, and pandas costs such a process ~40 MB resident (the
+    bridge's peak RSS, a 3 s recording: 152 -> 111 MB). pyarrow treats the refused import as
+    "pandas is not installed". Does nothing if pandas is already loaded; called from the
+    processes' entry points, never on import, so a user's own process is left alone."""
+    import sys
+    if 'pandas' not in sys.modules:
+        sys.modules['pandas'] = None         # import pandas -> ImportError
+
+
 def quaternion_from_euler(roll, pitch, yaw):
     """xyzw quaternion of the yaw-pitch-roll rotation (body to NED), as rerun wants it."""
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)

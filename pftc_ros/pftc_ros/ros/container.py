@@ -79,6 +79,9 @@ def main(args=None):
         print(f'pftc-container: {exc}\n{USAGE}', file=sys.stderr)
         return 2
     argv = [a for a in argv if a != '--check']
+    if 'viz_bridge' in names:
+        from viz_bridge_ros.flight_log import keep_pandas_out
+        keep_pandas_out()
     return run(classes, argv, drain=any(n in LISTENERS for n in names), check=check)
 
 

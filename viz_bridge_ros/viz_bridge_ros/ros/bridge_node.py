@@ -60,6 +60,8 @@ class BridgeNode(Node):
 
 
 def main(args=None):
+    from ..flight_log import keep_pandas_out
+    keep_pandas_out()
     return run(BridgeNode, args, drain=True)
 
 
