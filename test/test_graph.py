@@ -503,6 +503,57 @@ def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, 
     executor.shutdown()
 
 
+@pytest.mark.parametrize('name', ['actuators', 'sensors'])
+def test_actuators_or_sensors_killed_and_restarted_fly_on_as_if_nothing_happened(
+        ctx, config_dir, tmp_path, admire, name):
+    """Lockstep: the actuators (or sensors) node dies 0.5 s after the reference steps and a new
+    one starts 1 s of wall time later. Simulated time waits meanwhile; the new actuators take
+    the surfaces from where the plant has them, so the flight is the uninterrupted one (the
+    batch simulator's) to rounding. Before, restarted actuators began at trim: every surface
+    jumped in one period (LC -2.3 -> 0 deg here)."""
+    import time
+    from admire_sim_ros.ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.ros.sensors_node import SensorsNode
+    ns = f'restart_{name}'
+    g = _graph(ctx, config_dir, tmp_path, ns, 4.0)
+    executor = SingleThreadedExecutor(context=ctx)
+    for n in g.values():
+        executor.add_node(n)
+    plant = g['plant']
+
+    def spin_until(cond, limit):
+        t0 = time.monotonic()
+        while not cond() and time.monotonic() - t0 < limit:
+            executor.spin_once(timeout_sec=0.01)
+    spin_until(lambda: plant.k >= 150, 30)
+    old = g[name]
+    executor.remove_node(old)
+    old.destroy_node()
+    k_kill = plant.k
+    spin_until(lambda: False, 1.0)
+    assert plant.k <= k_kill + 1                   # simulated time waited for the new node
+    scenario = str(config_dir / 'scenarios' / 'scenario1.yaml')
+    g[name] = (ActuatorsNode(context=ctx, namespace=ns, parameter_overrides=_params(
+        scenario_file=scenario, wait_for_fault_list=False, allow_unauthenticated=True))
+        if name == 'actuators' else SensorsNode(context=ctx, namespace=ns))
+    executor.add_node(g[name])
+    spin_until(lambda: plant.done, 60)
+    assert plant.done and plant.k == 400
+    for _ in range(20):
+        executor.spin_once(timeout_sec=0.01)
+    rec = g['recorder'].arrays()
+    s1 = load_scenario(scenario).with_changes(duration=4.0)
+    K = load_gains(config_dir / 'gains' / 'pftc_theorem1.json', admire).K
+    batch = simulate(LinearAircraft(admire), [Run('batch', s1, K)])[0]
+    np.testing.assert_allclose(rec['y'], batch.y, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rec['delta'][:-1], batch.delta[:-1], rtol=0, atol=1e-9)
+    assert np.abs(batch.delta[k_kill]).max() > np.radians(1.0)   # there was a jump to avoid
+    for n in g.values():
+        executor.remove_node(n)
+        n.destroy_node()
+    executor.shutdown()
+
+
 def test_the_recorder_reports_a_foreign_publisher(ctx, config_dir, tmp_path):
     """Two publishers on telemetry in one namespace (another plant, or a hand-made one): the
     recorder says so and ends with exit status 1."""

@@ -34,6 +34,8 @@
 /**/actuators:
   ros__parameters:
     command_timeout: 0.5         # wall s without a command: the watchdog trips (surfaces hold)
+    restart_wait: 1.0            # wall s a node joining a flight waits for the plant's surface
+                                 # positions to continue from (then: from trim)
     wait_for_fault_list: true    # start only once the injector's fault list has arrived
     key_file: ""                 # the run's fault key (launch.sh makes one per run); lists
                                  # whose tag does not verify with it are refused

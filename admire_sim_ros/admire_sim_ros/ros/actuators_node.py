@@ -5,9 +5,16 @@ period: the faults active at that period are switched, the lag 1/(tau s + 1) wit
 (and rate limit) is integrated over the period, and the effective deflections at the RK4
 stages go to the plant (`surface_stages`, which also carries the command, the controller's
 reference, the positions at the period's start and the faults in force: the plant's telemetry
-is made of them). The surface positions also go out on `surface_positions` (for a controller
-that starts or restarts), and the faults in force on `fault_state` whenever they change
-(transient local). The physics is admire_sim_ros.actuators, as in the batch simulator.
+is made of them), and the faults in force on `fault_state` whenever they change (transient
+local). The physics is admire_sim_ros.actuators, as in the batch simulator.
+
+Restart: the surfaces' positions live in the plant (the simulated world; it publishes them on
+`surface_positions` with each state). A node that joins a flight in progress (its first command
+is for a period k > 0: it was restarted, or started late) takes the surfaces from there, the
+positions stamped k or later, before it answers; it waits for them up to `restart_wait` s of
+wall time (lockstep: the plant waits too), then starts from trim, saying so. So a killed and
+restarted actuators node continues the flight where the surfaces are (it used to start them at
+trim: a jump of every surface in one period).
 
 Faults: the node applies only the list the fault injector publishes on `fault_commands` (the
 injector owns every fault of a run, the scenario file's included; the scenario file here gives
@@ -33,9 +40,8 @@ holding, it stayed inside for the whole 1.1 s a restarted controller needed to t
 main, where the plant simply repeated the last stages, it left 4.9 s after the controller).
 In realtime mode the node steps the surfaces itself every control period while tripped. In
 lockstep mode simulated time stands still without commands (the plant waits for stages), so
-nothing moves. Either way the node re-publishes the positions on `surface_positions` every
-0.1 s (also before the first command), so that a restarted or late controller can take over
-bumplessly from them. The first command that comes ends it (diagnostics OK).
+nothing moves (the plant re-publishes its state and the surface positions, which a restarted
+controller takes over from). The first command that comes ends it (diagnostics OK).
 """
 from __future__ import annotations
 
@@ -47,22 +53,18 @@ from rclpy.node import Node
 from ..actuators import FaultSchedule, FaultSpecError, FaultState, actuator_stages
 from ..fault_auth import check_tag, fault_list_bytes
 from ..scenario import ScenarioError, load_scenario
-from .messages import (commands_of, fault_state_msg, faults_from_fault_list, joint_state,
-                       period_index, set_time)
+from .messages import (commands_of, fault_state_msg, faults_from_fault_list, period_index,
+                       set_time, surfaces_from_joint_state)
 from .params import ParameterError, declare, declare_key, declare_timing
 from .runner import run
 from .topics import Answers, PeersReady, flight_qos, latched_qos
 
-
-#: frame_id of surface positions the watchdog re-publishes (for a controller to start from)
-REPEAT = 'repeat'
 
 
 class ActuatorsNode(Node):
     def __init__(self, **kwargs):
         super().__init__('actuators', **kwargs)
         from pftc_interfaces.msg import FaultState as FaultStateMsg, SurfaceCommands, SurfaceStages
-        from sensor_msgs.msg import JointState
         self.scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
                                      'scenario YAML: the actuator model (its faults reach this '
                                      'node through the fault injector)')
@@ -82,6 +84,9 @@ class ActuatorsNode(Node):
         self.command_timeout = declare(self, 'command_timeout', 0.5, 'wall s without a '
                                        'surface command before the watchdog trips (the '
                                        'surfaces hold the last command)', low=0.001, high=3600.0)
+        self.restart_wait = declare(self, 'restart_wait', 1.0, 'wall s a node joining a flight '
+                                    'in progress waits for the plant\'s surface positions '
+                                    'before starting from trim', low=0.0, high=3600.0)
         self.key = declare_key(self)
         self.last_sequence = 0
         self.period = 1.0 / self.rate
@@ -92,7 +97,6 @@ class ActuatorsNode(Node):
         self.delta = np.zeros((1, 6))
         qos = flight_qos()
         self.pub_stages = self.create_publisher(SurfaceStages, 'surface_stages', qos)
-        self.pub_positions = self.create_publisher(JointState, 'surface_positions', qos)
         self.pub_faults = self.create_publisher(FaultStateMsg, 'fault_state', latched_qos())
         self.create_subscription(SurfaceCommands, 'surface_commands', self.on_command, qos)
         self.peers_stages = PeersReady(self.pub_stages, 1)
@@ -102,7 +106,14 @@ class ActuatorsNode(Node):
                                                    self.on_fault_list, latched_qos())
         from diagnostic_msgs.msg import DiagnosticArray
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.stages_msg, self.positions_msg = SurfaceStages(), JointState()
+        self.stages_msg = SurfaceStages()
+        from sensor_msgs.msg import JointState
+        # where the surfaces are (the plant's), for joining a flight in progress; dropped once
+        # this node follows commands (one message less per period)
+        self.sub_positions = self.create_subscription(JointState, 'surface_positions',
+                                                      self.on_positions, latched_qos())
+        self.position = None           # (period, positions rad) latest from the plant
+        self.joined = None             # wall time a joining node first had a command
         import time
         from rclpy.clock import Clock, ClockType
         self._time = time
@@ -112,7 +123,6 @@ class ActuatorsNode(Node):
         self.published_faults = None           # the fault state last sent on fault_state
         self.tripped = False
         self.trips = 0
-        self.last_repeat = 0.0
         tick = self.period if self.mode == 'realtime' else min(0.05, self.command_timeout / 2)
         self.create_timer(tick, self.on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -189,6 +199,11 @@ class ActuatorsNode(Node):
                 self.get_logger().info('waiting for the fault injector\'s list on '
                                        'fault_commands (wait_for_fault_list)', once=True)
             return           # the plant does not listen yet, or no fault list; it comes again
+        if self.last_k < 0 and k > 0 and not self.take_over(k):
+            return           # joining a flight: waiting for the surface positions
+        if self.sub_positions is not None:
+            self.destroy_subscription(self.sub_positions)
+            self.sub_positions = None
         self.last_command_wall = self._time.monotonic()
         if self.tripped:
             self.tripped = False
@@ -202,6 +217,36 @@ class ActuatorsNode(Node):
         self.last_command, self.last_reference = command, reference
         self.advance(k, command, reference)
 
+    def on_positions(self, msg):
+        try:
+            self.position = (period_index(msg.header.stamp, self.period),
+                             surfaces_from_joint_state(msg))
+        except ValueError as exc:
+            self.get_logger().error(f'surface positions refused: {exc}',
+                                    throttle_duration_sec=1.0)
+
+    def take_over(self, k) -> bool:
+        """Joining a flight at period k: the surfaces from the plant's positions stamped k or
+        later (True), or wait for them (False) up to restart_wait, then from trim."""
+        now = self._time.monotonic()
+        if self.joined is None:
+            self.joined = now
+        if self.position is not None and self.position[0] >= k:
+            self.delta[0] = self.position[1]
+            text = (f'joined the flight at period {k}: surfaces from the plant\'s positions at '
+                    f'period {self.position[0]}')
+        elif now - self.joined < self.restart_wait:
+            return False
+        else:
+            text = (f'joined the flight at period {k} without the surface positions after '
+                    f'{self.restart_wait:g} s: surfaces from trim')
+            self.get_logger().warning(text)
+            self.report(1, text)
+            return True
+        self.get_logger().info(text)
+        self.report(0, text)
+        return True
+
     @property
     def last_k(self) -> int:
         """The last period integrated (-1: none yet)."""
@@ -213,42 +258,26 @@ class ActuatorsNode(Node):
 
     def on_watchdog(self):
         """Trips when commands stop (see the module's doc); while tripped, steps the surfaces
-        with the last command (realtime) or re-publishes where they are (lockstep). Before the first command
-        it only re-publishes the positions (a controller that starts late starts from them)."""
+        with the last command (realtime). Not armed before the first command."""
         now = self._time.monotonic()
         if self.last_command_wall is None:
-            self.repeat_positions(now)           # not armed before the first command
             return
         if not self.tripped and now - self.last_command_wall > self.command_timeout:
             self.tripped = True
             self.trips += 1
             action = ('surfaces holding the last command' if self.mode == 'realtime' else
-                      'simulated time waits; surfaces where they are, positions re-published')
+                      'simulated time waits; surfaces where they are')
             text = (f'actuator watchdog: no surface command for {self.command_timeout:g} s '
                     f'(after period {self.last_k}): {action}')
             self.get_logger().error(text)
             self.report(2, text)
-        if not self.tripped:
-            return
-        if self.mode == 'realtime':
+        if self.tripped and self.mode == 'realtime':
             self.advance(self.last_k + 1, self.last_command, self.last_reference)
-        else:
-            self.repeat_positions(now)
-
-    def repeat_positions(self, now):
-        """The positions at the start of the next period, every 0.1 s of wall time."""
-        if now - self.last_repeat >= 0.1:
-            self.last_repeat = now
-            t = (self.last_k + 1) * self.period
-            msg = joint_state(self.delta[0], t, out=self.positions_msg)
-            msg.header.frame_id = REPEAT        # marked: not a period of its own
-            self.pub_positions.publish(msg)
-            msg.header.frame_id = ''
 
     def advance(self, k, command, reference):
         """Integrate the surfaces over period k with `command` (rad) and publish the stages
         (with the command, the `reference` it tracks, the positions at the period's start and
-        the faults in force) and the positions, stamped k; the fault state when it changed."""
+        the faults in force), stamped k; the fault state when it changed."""
         for j in range(self.last_k + 1, k + 1):
             self.schedule.apply(j, self.faults, self.delta)
         self.last_k = k
@@ -270,7 +299,6 @@ class ActuatorsNode(Node):
         out.position_start = position
         fault_state_msg(self.faults, t, out=out.faults)
         self.answers.answer(k, out)
-        self.pub_positions.publish(joint_state(position, t, out=self.positions_msg))
         state = (tuple(out.faults.effectiveness), tuple(out.faults.stuck),
                  tuple(out.faults.hardover), tuple(out.faults.hardover_position))
         if state != self.published_faults:

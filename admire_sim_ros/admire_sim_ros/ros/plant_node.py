@@ -9,11 +9,14 @@ lockstep mode, owns simulated time: it publishes /clock and advances one
 period only when that period's stages have arrived, so a run is reproducible and as fast as the
 graph allows. While it waits it re-publishes the current state every `kick_period` s of wall
 time (a late subscriber or a lost message cannot stall the loop). In realtime mode it steps on a
-wall-clock timer with the latest stages. The timing (control rate, RK4 substeps) is the
-scenario file's. An aircraft that leaves the model's domain is lost: the node stops and exits
-with status 3 (LOST_AIRCRAFT). With `progress_file` it writes its simulated time there twice a
-second of wall time (launch.sh's stall watchdog reads it). Parameters: see `declare` calls below
-and config/ros/graph.yaml.
+wall-clock timer with the latest stages. With each state it publishes where the surfaces are at
+that instant on `surface_positions` (the end of the stages it integrated last; transient local):
+the plant is the simulated world, so the surfaces stay where they are when the actuators node
+dies, and a restarted actuators or controller node takes over from them. The timing (control
+rate, RK4 substeps) is the scenario file's. An aircraft that leaves the model's domain is lost:
+the node stops and exits with status 3 (LOST_AIRCRAFT). With `progress_file` it writes its
+simulated time there twice a second of wall time (launch.sh's stall watchdog reads it).
+Parameters: see `declare` calls below and config/ros/graph.yaml.
 """
 from __future__ import annotations
 
@@ -26,7 +29,8 @@ from rclpy.node import Node
 from ..flight_envelope import load_flight_grid, speed_of_sound
 from ..linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
 from ..scenario import ScenarioError, load_scenario
-from .messages import aero_state_msg, fill_state_only, fill_telemetry, period_index, set_time
+from .messages import (aero_state_msg, fill_state_only, fill_telemetry, joint_state,
+                       period_index, set_time)
 from .params import ParameterError, checking, declare, declare_timing
 from .runner import run
 from .topics import PeersReady, flight_qos, latched_qos
@@ -40,6 +44,7 @@ class PlantNode(Node):
         super().__init__('plant', **kwargs)
         from pftc_interfaces.msg import AeroState, FlightCondition, SurfaceStages, Telemetry
         from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
         self.kind = declare(self, 'plant', 'linear', 'aircraft model: linear (5-state) or sixdof',
                             choices=('linear', 'sixdof'))
         self.model_file = declare(self, 'model_file', 'config/admire/admire_linear.json',
@@ -121,6 +126,9 @@ class PlantNode(Node):
         qos = flight_qos()
         self.pub_state = self.create_publisher(AeroState, 'aero_state', qos)
         self.pub_telemetry = self.create_publisher(Telemetry, 'telemetry', qos)
+        self.pub_positions = self.create_publisher(JointState, 'surface_positions', latched_qos())
+        self.positions_msg = JointState()
+        self.position = np.zeros(6)    # rad from trim: the surfaces at the start of period k
         self.telemetry_msg, self.telemetry_state = Telemetry(), AeroState()
         self.telemetry_k = -1          # the last period whose telemetry went out
         self.recent = {}               # realtime: period -> (y, full state) published
@@ -183,6 +191,7 @@ class PlantNode(Node):
             from ..sixdof import to_euler_state
             full = to_euler_state(self.x)[0]
         self.pub_state.publish(aero_state_msg(y, self.plant.alpha_trim, t, full, self.state_msg))
+        self.pub_positions.publish(joint_state(self.position, t, out=self.positions_msg))
         self.last_publish = time.monotonic()
         if self.mode == 'realtime' and self.k not in self.recent and self.k > self.telemetry_k:
             # kept for the telemetry of the stages still to come; one whose stages never came
@@ -299,16 +308,17 @@ class PlantNode(Node):
                                     throttle_duration_sec=1.0)
             return None
         frame = np.concatenate((msg.command, msg.reference, msg.position_start,
-                                msg.faults.effectiveness))
+                                msg.position_end, msg.faults.effectiveness))
         if not np.all(np.isfinite(frame)):
             self.get_logger().error('surface stages with a non-finite command, reference, '
                                     'position or effectiveness: ignored',
                                     throttle_duration_sec=1.0)     # a burst: one a second
             return None
-        return stages.reshape(1, self.substeps, 4, 6)
+        return stages.reshape(1, self.substeps, 4, 6), np.array(msg.position_end, dtype=float)
 
-    def step(self, stages):
+    def step(self, stages, position_end):
         self.x = plant_rk4(self.plant, self.x, stages, None, self.period / self.substeps)
+        self.position = position_end
         self.k += 1
         if self.plant.outside_domain(self.x)[0]:
             self.diverged = (self.k * self.period, self.plant.domain_reason(self.x[0]))
@@ -325,7 +335,7 @@ class PlantNode(Node):
     def on_stages(self, msg):
         if self.waiting:
             return
-        stages = self._check(msg)
+        stages = self._check(msg)          # (stages, the positions at their end)
         if stages is None:
             return
         k = period_index(msg.header.stamp, self.period)
@@ -346,7 +356,7 @@ class PlantNode(Node):
                 self.paused += 1
             self.pending = stages             # on_progress steps once the listeners catch up
             return
-        self.step(stages)
+        self.step(*stages)
 
     def ahead(self) -> bool:
         """Lockstep with listeners: the next state would be more than pace_window periods
@@ -361,13 +371,15 @@ class PlantNode(Node):
         self.listeners[msg.frame_id] = period_index(msg.stamp, self.period)
         if self.pending is not None and self.finished is None and not self.ahead():
             stages, self.pending = self.pending, None
-            self.step(stages)
+            self.step(*stages)
 
     def on_wall_step(self):
         if self.finished is not None or self.waiting:
             return
-        stages = self.latest if self.latest is not None else np.zeros((1, self.substeps, 4, 6))
-        self.step(stages)
+        if self.latest is None:         # no stages yet: the surfaces at trim
+            self.step(np.zeros((1, self.substeps, 4, 6)), self.position)
+        else:
+            self.step(*self.latest)
 
 
 def read_progress(path):

@@ -11,7 +11,9 @@ Topics (all SI units and radians, REP 103; relative to the namespace unless abso
     telemetry          pftc_interfaces/Telemetry        plant -> recorder, viz bridge: one
                                                         message per control period (Unit 1 ->
                                                         Unit 2)
-    surface_positions  sensor_msgs/JointState           actuators -> a (re)started controller
+    surface_positions  sensor_msgs/JointState           plant -> a (re)started actuators or
+                                                        controller node: where the surfaces
+                                                        are, with each state (transient local)
     fault_state        pftc_interfaces/FaultState       actuators -> anyone, when it changes
                                                         (transient local: a late subscriber
                                                         gets the faults in force)

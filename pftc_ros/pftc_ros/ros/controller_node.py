@@ -11,8 +11,8 @@ the last command, reports ERROR on /diagnostics, and resumes when data returns.
 
 Bumpless restart: a controller whose first measurement is of a period after 0 joins a flight
 in progress (it was restarted). It waits (at most `restart_wait` s of wall time) for the
-surface positions on `surface_positions` (the actuators' watchdog re-publishes them while no
-command comes) and initialises its integrator from them (ControlLaw.initialise), so that its
+surface positions on `surface_positions` (the plant's, with each state it publishes; transient
+local) and initialises its integrator from them (ControlLaw.initialise), so that its
 first command continues the deflections the aircraft has instead of jumping to xi = 0. The
 timing (control rate) is the scenario file's.
 
@@ -112,7 +112,7 @@ class ControllerNode(Node):
         # needed only to start from (destroyed once the actuators follow: one message less per
         # period)
         self.sub_positions = self.create_subscription(JointState, 'surface_positions',
-                                                      self.on_position, qos)
+                                                      self.on_position, latched_qos())
         self.position = None           # the latest surface positions (rad), for a restart
         self.joined = None             # wall time a restarted controller first saw a state
         self.condition = None          # (mach, altitude_m) the schedule is flying at
