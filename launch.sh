@@ -191,6 +191,7 @@ cat > "$overrides" <<YAML
   ros__parameters:
     scenario_file: "$scenario"   # the injector owns the scenario's faults
     audit_file: "$logdir/fault_audit.log"
+    book_file: "$logdir/fault_book.json"   # a restarted injector continues this run's book
     key_file: "$keyfile"
 YAML
 common=(--ros-args --params-file "$params" --params-file "$overrides" -r "__ns:=$ns")

@@ -162,6 +162,47 @@ def test_injector_holds_the_scenarios_faults_and_refuses_a_request_that_would_un
     node.destroy_node()
 
 
+def test_a_restarted_injector_continues_its_book(ctx, tmp_path):
+    """Killed and started again with the same book_file, the injector holds what it held - the
+    scenario's faults and the injected ones, under their ids - publishes that list, and gives
+    the next id on; without the book it would publish the scenario's faults alone and undo the
+    injected ones. A book that is not this run's, or broken, is refused naming the file."""
+    from admire_sim_ros.ros.params import ParameterError
+    book = tmp_path / 'fault_book.json'
+    first = _injector(ctx, scenario_file=SCENARIO1, book_file=str(book))
+    r = _inject(first, actuators=['canards'], type='loss_of_effectiveness', value=0.5,
+                start_time=3.0, duration=2.0)
+    assert r.success and list(r.fault_ids) == [5, 6], r.message
+    assert _clear(first, fault_ids=[5]).success
+    held = dict(first.registry.faults)
+    assert sorted(held) == [1, 2, 3, 4, 6]
+    first.destroy_node()                            # as a kill: nothing more is written
+
+    again = _injector(ctx, scenario_file=SCENARIO1, book_file=str(book))
+    sent = _published(again)
+    assert again.continued and again.registry.faults == held
+    assert again.registry.scheduled == {1, 2, 3, 4}
+    r = _inject(again, actuators=['rc'], type='outage', start_time=1.0, duration=1.0)
+    assert r.success and list(r.fault_ids) == [7]
+    assert [e[0] for e in sent[-1]] == [1, 2, 3, 4, 6, 7]
+    assert not _clear(again, fault_ids=[1]).success           # still the scenario's
+    again.destroy_node()
+
+    with pytest.raises(ParameterError, match='another run'):   # another scenario's book
+        _injector(ctx, book_file=str(book))
+    book.write_text(book.read_text().replace('"start": [', '"start": [-5.0, '))
+    with pytest.raises(ParameterError, match=r'fault_book.json: .*(lengths|ids)'):
+        _injector(ctx, scenario_file=SCENARIO1, book_file=str(book))
+    book.write_text('{"format": "pftc-fault-book/1", "ids": [1]')
+    with pytest.raises(ParameterError, match='not a readable fault book'):
+        _injector(ctx, scenario_file=SCENARIO1, book_file=str(book))
+    book.unlink()                                   # a new run: from the scenario
+    fresh = _injector(ctx, scenario_file=SCENARIO1, book_file=str(book))
+    assert not fresh.continued and sorted(fresh.registry.faults) == [1, 2, 3, 4]
+    assert json.loads(book.read_text())['ids'] == [1, 2, 3, 4]
+    fresh.destroy_node()
+
+
 # --- clearing ----------------------------------------------------------------------------
 
 def test_clear_is_atomic_and_all_must_be_explicit(ctx):

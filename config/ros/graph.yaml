@@ -67,6 +67,8 @@
     claim_wait: 5.0              # wall s watching for another injector before serving
     publish_gap: 0.05            # wall s: at most one fault list per gap in a burst
     audit_file: ""               # "" for the node's log; launch.sh puts it in the run's logs
+    book_file: ""                # where its book of faults is kept, continued if it exists (a
+                                 # restart); launch.sh: fault_book.json in the run's logs
     key_file: ""                 # the run's fault key: requests must be signed with it
     allow_unauthenticated: false # with no key_file: refuse to start (true: accept anyone)
     scenario_file: ""            # the scenario whose faults it holds ("": none); launch.sh

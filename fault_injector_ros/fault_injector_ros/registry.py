@@ -63,9 +63,10 @@ class FaultRegistry:
         self.next_id = 1
 
     # --- the book --------------------------------------------------------------------------
-    def _add(self, fault, scheduled=False) -> int:
-        i = self.next_id
-        self.next_id += 1
+    def _add(self, fault, scheduled=False, i=None) -> int:
+        if i is None:
+            i = self.next_id
+        self.next_id = max(self.next_id, i + 1)
         self.faults[i] = fault
         a = fault.actuator
         j = bisect.bisect_right(self._starts[a], fault.start)
@@ -109,6 +110,15 @@ class FaultRegistry:
         """The scenario file's faults (already validated by its loader), checked together."""
         check_conflicts(list(self.faults.values()) + list(faults))
         return [self._add(f, scheduled=True) for f in faults]
+
+    def restore(self, faults: dict, scheduled, next_id: int):
+        """A book written before (a restarted injector): {id: fault} (already decoded and
+        checked together), the ids that are the scenario's, the next id to give."""
+        if self.faults:
+            raise ValueError('restore() needs an empty book')
+        for i in sorted(faults):
+            self._add(faults[i], scheduled=i in scheduled, i=i)
+        self.next_id = max(self.next_id, next_id)
 
     # --- requests ----------------------------------------------------------------------------
     def inject(self, actuators, type, value, start_now, start_time, duration, now) -> Outcome:

@@ -25,10 +25,19 @@ status on /diagnostics.
   '' for the node's log). With injection_enabled false every request is refused (tagged or
   not), and the list published holds the scenario's faults only.
 - The services keep up to 4,096 requests queued, so a burst is answered, every request.
+- Restart: with `book_file` (launch.sh: fault_book.json in the run's folder) the node writes
+  its book there whenever it publishes it (replaced whole: a kill never leaves half a file).
+  Started with a book file that exists, it continues that book - the faults injected before
+  it died stay in force and ids go on from where they were - instead of starting again from
+  the scenario's faults, which would silently undo every injected fault. The book must hold
+  the scenario's faults as its own (else it is another run's: refused, exit 2).
 """
 from __future__ import annotations
 
+import json
+import os
 import time
+from types import SimpleNamespace
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -36,7 +45,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from admire_sim_ros.actuators import ActuatorParams
 from admire_sim_ros.fault_auth import ReplayGuard, check_tag, request_bytes
-from admire_sim_ros.ros.messages import fault_list_msg, from_time, to_time
+from admire_sim_ros.actuators import FaultSpecError
+from admire_sim_ros.ros.messages import (fault_list_msg, faults_from_fault_list, from_time,
+                                         to_time)
 from admire_sim_ros.ros.params import ParameterError, declare, declare_key
 from admire_sim_ros.ros.runner import run
 from admire_sim_ros.scenario import ScenarioError, load_scenario
@@ -60,6 +71,8 @@ class InjectorNode(Node):
         scenario_file = declare(self, 'scenario_file', '', 'scenario YAML whose faults this '
                                 'node holds from the start ("" for none); its actuator limit '
                                 'bounds hardover values')
+        self.book_file = declare(self, 'book_file', '', 'file the book of faults is kept in, '
+                                 'continued if it exists (a restart; "" for none)')
         audit_file = declare(self, 'audit_file', '', 'file the audit lines are appended to '
                              '("" for the node\'s log)')
         self.claim_wait = declare(self, 'claim_wait', 5.0, 'wall s to watch for another '
@@ -79,8 +92,12 @@ class InjectorNode(Node):
                 raise ParameterError(f'parameter scenario_file: {exc}') from None
             limit = scenario.actuators.limit
         self.registry = FaultRegistry(limit, enabled)
-        if scenario is not None:
-            self.registry.load(scenario.faults)
+        scheduled = () if scenario is None else scenario.faults
+        self.continued = self.book_file and os.path.isfile(self.book_file)
+        if self.continued:
+            restore_book(self.registry, self.book_file, scheduled)
+        else:
+            self.registry.load(scheduled)
         try:
             self.audit = AuditLog(audit_file, sink=self.get_logger().info)
         except OSError as exc:
@@ -104,7 +121,9 @@ class InjectorNode(Node):
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.claim_timer = self.create_timer(0.05, self.on_claim, clock=self.wall)
         self.get_logger().info(f'holding {len(self.registry.faults)} fault(s) from '
-                               f'{scenario_file or "no scenario file"}; watching for another '
+                               + (f'the book {self.book_file} (continued: a restart)'
+                                  if self.continued else scenario_file or 'no scenario file')
+                               + f'; watching for another '
                                f'injector for {self.claim_wait:g} s; requests '
                                f'{"authenticated" if self.key else "NOT authenticated"}; '
                                f'injection {"enabled" if enabled else "disabled"}')
@@ -193,6 +212,8 @@ class InjectorNode(Node):
         msg = fault_list_msg(self.registry.faults, self.t, key=self.key,
                              topic=self.pub.topic_name, sequence=self.sequence)
         self.pub.publish(msg)
+        if self.book_file:
+            self.write_book(msg)
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         arr = DiagnosticArray()
         arr.header.stamp = to_time(self.t)
@@ -206,6 +227,22 @@ class InjectorNode(Node):
                                        values=[KeyValue(key=str(k), value=v)
                                                for k, v in enumerate(lines)])]
         self.pub_diag.publish(arr)
+
+    def write_book(self, msg):
+        """The book as published (the list's arrays), the scenario's ids and the next id, to
+        book_file, replaced whole."""
+        book = {'format': BOOK_FORMAT, 'next_id': self.registry.next_id,
+                'scheduled': sorted(self.registry.scheduled), 'ids': list(msg.ids),
+                'actuators': list(msg.actuators), 'types': list(msg.types),
+                'start': list(msg.start), 'end': list(msg.end), 'values': list(msg.values)}
+        tmp = f'{self.book_file}.tmp'
+        try:
+            with open(tmp, 'w') as f:
+                json.dump(book, f)          # a permanent fault's end: Infinity
+            os.replace(tmp, self.book_file)
+        except OSError as exc:
+            self.get_logger().error(f'book_file: {exc}: a restart would not find this book',
+                                    throttle_duration_sec=5.0)
 
     # --- the services -------------------------------------------------------------------------
     def authenticate(self, service, request):
@@ -261,6 +298,43 @@ class InjectorNode(Node):
 
     def close(self):
         self.audit.close()
+
+
+BOOK_FORMAT = 'pftc-fault-book/1'
+
+
+def restore_book(registry, path, scheduled):
+    """Continue the book in `path` (InjectorNode.write_book): every fault decoded and checked
+    as a published list is (faults_from_fault_list), the scenario's faults `scheduled` present
+    in it as the scenario's. ParameterError naming the file and what is wrong."""
+    def refuse(why):
+        raise ParameterError(f'parameter book_file: {path}: {why} (delete it to start from the '
+                             f'scenario\'s faults)')
+    try:
+        with open(path) as f:
+            book = json.load(f)
+    except (OSError, ValueError) as exc:
+        refuse(f'not a readable fault book ({exc})')
+    if not isinstance(book, dict) or book.get('format') != BOOK_FORMAT:
+        refuse(f'not a fault book (format {BOOK_FORMAT!r} expected)')
+    try:
+        arrays = SimpleNamespace(**{k: list(book[k]) for k in
+                                    ('ids', 'actuators', 'types', 'start', 'end', 'values')})
+        faults = faults_from_fault_list(arrays, registry.limit)
+        ids = {int(i) for i in book['scheduled']}
+        next_id = int(book['next_id'])
+    except FaultSpecError as exc:
+        refuse(str(exc))
+    except (KeyError, TypeError, ValueError) as exc:
+        refuse(f'malformed ({type(exc).__name__}: {exc})')
+    if not ids <= set(faults) or next_id <= max(faults, default=0):
+        refuse('its scheduled ids or next_id do not match its faults')
+    def key(f):
+        return (f.actuator, f.type, f.start, f.end, f.value or 0.0)
+    if sorted(key(faults[i]) for i in ids) != sorted(key(f) for f in scheduled):
+        refuse(f'its scenario faults ({len(ids)}) are not the scenario file\'s '
+               f'({len(scheduled)}): the book of another run')
+    registry.restore(faults, ids, next_id)
 
 
 def main(args=None):
