@@ -11,14 +11,20 @@
 #   ./launch.sh [--scenario FILE] [--gains FILE] [--plant linear|sixdof] [--duration S]
 #               [--flight-condition M0.6_h5000] [--mode lockstep|realtime] [--ns /name]
 #               [--domain ID] [--out DIR] [--record FILE] [--rrd FILE] [--params FILE]
-#               [--stall S] [--timeout S] [--spawn] [--compose]
+#               [--stall S] [--timeout S] [--respawn N] [--spawn] [--compose]
 # Outputs: a folder per run, reports/runs/<run>/ (run.npz, its sample stream run.samples,
 # run.rrd); reports/run.npz and reports/run.rrd point at the latest run's. --out DIR: that
 # folder instead (must not exist); --record / --rrd: those files (must not exist).
 # --flight-condition: fly the linear plant at that grid point (a gain schedule follows it).
 # --spawn: also open a rerun viewer. --stall (wall s, default 30): stop a graph whose simulated
 # time has not advanced for that long (60 s at least before it first moves); --timeout
-# (wall s, default 0 = none): a cap on the whole run.
+# (wall s, default 0 = none): a cap on the whole run. --respawn N: start a node that dies again,
+# up to N times each, like ROS 2 launch's respawn (the fault injector, controller, sensors and
+# actuators; not the plant, which is the flight, nor the recorder and viz bridge, whose files
+# are the run's): the actuators continue from the surfaces where the plant has them, the
+# controller bumplessly from them, the injector its book of faults. Without it (default 0) a
+# node that dies stops the run. A run whose dead nodes all came back and that otherwise
+# completed exits 0 and says which nodes were respawned.
 # Exit status: 0 a complete run; 1 a node failed or did not stop, the graph stalled or timed
 # out, the actuators' watchdog tripped (realtime), or a recording is incomplete; 2 a usage or parameter
 # error (nothing started); 3 the aircraft was lost (left the model's domain); 130 interrupted.
@@ -51,7 +57,8 @@ timeout=0
 rrd=
 spawn=false
 compose=false
-usage() { sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//'; }
+respawn=0
+usage() { sed -n '2,30p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "launch.sh: $*" >&2; exit 2; }
 value() { [ $# -ge 2 ] && [ -n "$2" ] || die "$1 needs a value (launch.sh --help)"; }
 while [ $# -gt 0 ]; do
@@ -59,7 +66,7 @@ while [ $# -gt 0 ]; do
     --spawn) spawn=true; shift; continue ;;
     --compose) compose=true; shift; continue ;;
     -h|--help) usage; exit 0 ;;
-    --scenario|--gains|--plant|--flight-condition|--mode|--duration|--ns|--domain|--out|--record|--params|--stall|--timeout|--rrd)
+    --scenario|--gains|--plant|--flight-condition|--mode|--duration|--ns|--domain|--out|--record|--params|--stall|--timeout|--rrd|--respawn)
       value "$@" ;;
     *) echo "launch.sh: unknown argument $1" >&2; usage >&2; exit 2 ;;
   esac
@@ -78,6 +85,7 @@ while [ $# -gt 0 ]; do
     --stall) stall="$2" ;;
     --timeout) timeout="$2" ;;
     --rrd) rrd="$2" ;;
+    --respawn) respawn="$2" ;;
   esac
   shift 2
 done
@@ -92,6 +100,7 @@ fi
 [[ "$duration" =~ ^[0-9]+([.][0-9]*)?$ ]] || die "--duration must be a number of seconds, got '$duration'"
 [[ "$duration" == *.* ]] || duration="$duration.0"
 [[ "$stall" =~ ^[0-9]+$ ]] && [ "$stall" -ge 1 ] || die "--stall must be a whole number of seconds >= 1, got '$stall'"
+[[ "$respawn" =~ ^[0-9]+$ ]] && [ "$respawn" -le 100 ] || die "--respawn must be a whole number of restarts per node, 0 ... 100, got '$respawn'"
 [[ "$timeout" =~ ^[0-9]+$ ]] || die "--timeout must be a whole number of seconds (0: none), got '$timeout'"
 [ -z "$domain" ] || { [[ "$domain" =~ ^[0-9]+$ ]] && [ "$domain" -le 232 ]; } || die "--domain must be a ROS domain id 0 ... 232, got '$domain'"
 [[ "$ns" =~ ^/([A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*)?$ ]] || die "--ns must be a namespace such as /uav1, got '$ns'"
@@ -220,10 +229,21 @@ done
 
 declare -A pids
 export PFTC_DIE_WITH_PARENT=1     # a node ends when launch.sh does, even when it is killed
+declare -A commands respawned
+respawn_summary=""
 start() {   # name executable [arguments before --ros-args...]
   local name="$1" exe="$2"; shift 2
+  commands[$name]="$exe $*"
   "$PFTC_VENV/bin/$exe" "$@" "${common[@]}" > "$logdir/$name.log" 2>&1 &
   pids[$name]=$!
+}
+start_again() {   # name: its command again, its log continued
+  local name="$1"
+  # shellcheck disable=SC2086  # the command's words, as start() was given them
+  "$PFTC_VENV/bin/"${commands[$name]} "${common[@]}" >> "$logdir/$name.log" 2>&1 &
+  pids[$name]=$!
+  respawned[$name]=$(( ${respawned[$name]:-0} + 1 ))
+  respawn_summary+=" $name"
 }
 declare -A rcs
 stop() {   # name...: SIGTERM each, wait up to 10 s, then SIGKILL (and say so)
@@ -307,6 +327,12 @@ while :; do
   for name in "${listeners[@]}" "${others[@]}"; do
     if ! kill -0 "${pids[$name]}" 2>/dev/null; then
       wait "${pids[$name]}" && rcs[$name]=0 || rcs[$name]=$?
+      if [[ " ${others[*]} " == *" $name "* ]] && [ "${respawned[$name]:-0}" -lt "$respawn" ]; then
+        echo "launch.sh: node '$name' died (exit status ${rcs[$name]}) at ${last_sim:-0} s simulated; respawning it ($(( ${respawned[$name]:-0} + 1 )) of $respawn)" >&2
+        unset "rcs[$name]"
+        start_again "$name"
+        continue
+      fi
       echo "launch.sh: node '$name' died (exit status ${rcs[$name]}); the end of its log ($logdir/$name.log):" >&2
       tail -n 20 "$logdir/$name.log" >&2
       status=1; failed+=("$name")
@@ -359,5 +385,8 @@ if [ -n "$speed" ]; then echo "launch.sh: plant $speed"; fi
 echo "launch.sh: run took $(( EPOCHSECONDS - t0 )) s wall; record: $record; rerun recording: $rrd (open it with: .venv/bin/rerun $rrd); logs: $logdir"
 ns_hint=""; [ "$ns" != "/" ] && ns_hint=" --ns $ns"
 echo "launch.sh: inject a fault while it runs with: ROS_DOMAIN_ID=$ROS_DOMAIN_ID .venv/bin/fault-inject elevons outage --now$ns_hint (signed with $keyfile); audit log: $logdir/fault_audit.log"
+if [ -n "$respawn_summary" ]; then
+  echo "launch.sh: respawned (--respawn $respawn), once each time named:$respawn_summary" >&2
+fi
 echo "launch.sh: exit status $status"
 exit "$status"

@@ -9,7 +9,10 @@ lockstep mode, owns simulated time: it publishes /clock and advances one
 period only when that period's stages have arrived, so a run is reproducible and as fast as the
 graph allows. While it waits it re-publishes the current state every `kick_period` s of wall
 time (a late subscriber or a lost message cannot stall the loop). In realtime mode it steps on a
-wall-clock timer with the latest stages. With each state it publishes where the surfaces are at
+wall-clock timer with the latest stages, from the moment the loop first answers (the stages of
+period 0 arrive; until then it re-publishes the state of period 0 every `kick_period` s): the
+aircraft does not fly uncontrolled while the other nodes start (the actuators wait for the fault
+injector's list, up to its claim_wait of 5 s). With each state it publishes where the surfaces are at
 that instant on `surface_positions` (the end of the stages it integrated last; transient local):
 the plant is the simulated world, so the surfaces stay where they are when the actuators node
 dies, and a restarted actuators or controller node takes over from them. The timing (control
@@ -158,6 +161,7 @@ class PlantNode(Node):
         self.peers = PeersReady(self.pub_state, self.wait_for, node=self,
                                 ignore=('fault_injector',))
         self.peers_telemetry = PeersReady(self.pub_telemetry, self.pace)
+        self.loop_closed = self.mode == 'lockstep'    # realtime: once period 0 is answered
         if self.mode == 'realtime':
             self.create_timer(self.period, self.on_wall_step)
         self.get_logger().info(f'{self.kind} plant, {self.mode}, {self.rate:g} Hz, '
@@ -344,6 +348,9 @@ class PlantNode(Node):
             return
         if self.mode == 'realtime':
             self.latest = stages
+            if not self.loop_closed:
+                self.loop_closed = True
+                self.get_logger().info('the loop answered period 0: the wall clock runs')
             return
         if k != self.k:
             return              # a repeat of an earlier period, or ahead of us: not ours
@@ -374,7 +381,7 @@ class PlantNode(Node):
             self.step(*stages)
 
     def on_wall_step(self):
-        if self.finished is not None or self.waiting:
+        if self.finished is not None or self.waiting or not self.loop_closed:
             return
         if self.latest is None:         # no stages yet: the surfaces at trim
             self.step(np.zeros((1, self.substeps, 4, 6)), self.position)
