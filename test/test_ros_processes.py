@@ -391,3 +391,56 @@ def test_launch_makes_a_0600_key_and_fault_inject_uses_it(root, tmp_path):
     finally:
         os.killpg(p.pid, signal.SIGINT)
         p.communicate(timeout=60)
+
+
+def test_respawned_injector_and_actuators_continue_the_flight(root, tmp_path):
+    """launch.sh --respawn 1, lockstep: a fault is injected (RC loss of effectiveness 0.5 from
+    50 s for 1 s), then the fault injector and, later, the actuators are SIGKILLed in flight.
+    Both come back: the injector continues its book (the injected fault acts at 50 s), the
+    actuators continue from the surfaces where they were (no jump at the restart), the run
+    completes and exits 0, naming the respawned nodes."""
+    import re
+    import signal
+    import time
+    from pftc_ros.record import load_record
+    record = tmp_path / 'respawn.npz'
+    p, logdir, _ = _start(root, tmp_path, '--duration', '60', '--respawn', '1', '--record',
+                          str(record), '--rrd', str(tmp_path / 'respawn.rrd'), '--stall', '60')
+    try:
+        log = logdir / 'fault_injector.log'
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 60 and not (log.exists() and 'serving' in log.read_text()):
+            time.sleep(0.1)
+        env = {**_env(tmp_path), 'PFTC_FAULT_KEY_FILE': str(logdir / 'fault.key')}
+        out = subprocess.run([str(VENV_BIN / 'fault-inject'), '--timeout', '20', 'rc',
+                              'loss_of_effectiveness', '--value', '0.5', '--at', '50',
+                              '--duration', '1'], cwd=root, env=env, capture_output=True,
+                             text=True, timeout=60)
+        assert out.returncode == 0 and 'accepted' in out.stdout, (out.stdout, out.stderr)
+        os.kill(_pid(f'bin/fault-injector .*{logdir}'), signal.SIGKILL)
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 60 and 'continued: a restart' not in log.read_text():
+            time.sleep(0.1)
+        # the scenario's four and the injected one
+        assert 'holding 5 fault(s) from the book' in log.read_text(), log.read_text()[-2000:]
+        os.kill(_pid(f'bin/admire-actuators .*{logdir}'), signal.SIGKILL)
+        out, err = p.communicate(timeout=180)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGINT)
+            p.communicate(timeout=60)
+    assert p.returncode == 0, err[-3000:]
+    assert "node 'fault_injector' died" in err and "node 'actuators' died" in err, err[-3000:]
+    assert 'respawned (--respawn 1), once each time named: fault_injector actuators' in err
+    rec = load_record(record)
+    t, eff, delta = rec['t'], rec['effectiveness'][:, 0], np.degrees(rec['delta'])
+    assert len(t) == 6001 and np.isfinite(delta).all()
+    assert np.all(eff[(t >= 50.0) & (t < 51.0)] == 0.5) and np.all(eff[t < 50.0] == 1.0)
+    assert np.all(eff[t >= 51.0] == 1.0)
+    # the flight: the step response's largest move in one period is 1.3 deg, the elevon
+    # outage at 10 s moves the canards more; a restart from trim jumped 2-5 deg in one period
+    k_restart = int(re.search(r'joined the flight at period (\d+)',
+                              (logdir / 'actuators.log').read_text()).group(1))
+    step = np.abs(np.diff(delta, axis=0)).max(axis=1)
+    around = step[k_restart - 3:k_restart + 3]
+    assert around.max() < 1.0, (k_restart, around)
