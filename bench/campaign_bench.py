@@ -70,9 +70,17 @@ def simulator_alone(c):
 
 
 def on_cluster(c, workers):
+    """(runs, wall s including the cluster's start-up, and that start-up in s)."""
     with tempfile.TemporaryDirectory() as tmp:
         stats = cp.execute(c, Path(tmp) / 'out', workers=workers, progress=False)
-    return stats['ran'], stats['wall_s']
+    return stats['ran'], stats['wall_s'], stats['start_s']
+
+
+def cluster_line(label, runs, seconds, start):
+    rate = line(label, runs, seconds)
+    print(f'    of which {start:.1f} s bringing the cluster up; after it: '
+          f'{runs / (seconds - start) * 60:,.0f} runs/min', flush=True)
+    return rate
 
 
 def line(label, runs, seconds, cpu=None):
@@ -96,7 +104,7 @@ def main():
     print(f'campaign {args.config.name}: {args.samples} samples x {n} controllers, '
           f'{c.run["duration"]:g} s each, chunks of {c.chunk_size} samples')
     a = line('(a) direct batch simulator, one process', *direct(c))
-    b = line(f'(b) campaign, local cluster of {args.workers}', *on_cluster(c, args.workers))
+    b = cluster_line(f'(b) campaign, local cluster of {args.workers}', *on_cluster(c, args.workers))
     print(f'    campaign / direct = {b / a:.2f} ({b / a / args.workers:.2f} per worker)')
 
     kind = cp.Spec('choice', ('none', 'constant'), (2, 1))
@@ -104,13 +112,14 @@ def main():
     line('(c) exact path only, simulator alone (no scoring), one batch, one process',
          *simulator_alone(exact))
     line('(c) exact path only, direct, one process', *direct(exact))
-    line(f'(c) exact path only, local cluster of {args.workers}',
-         *on_cluster(exact, args.workers))
+    cluster_line(f'(c) exact path only, local cluster of {args.workers}',
+                 *on_cluster(exact, args.workers))
 
     six = cp._replace(c, samples=args.sixdof_samples, plant=cp.Spec('const', ('sixdof',)),
                       chunk_size=max(1, -(-args.sixdof_samples // args.workers)))
-    runs, sec = on_cluster(six, args.workers)
-    line(f'(d) 6-DOF (RK4), local cluster of {args.workers}', runs, sec)
+    if args.sixdof_samples:
+        cluster_line(f'(d) 6-DOF (RK4), local cluster of {args.workers}',
+                     *on_cluster(six, args.workers))
 
 
 if __name__ == '__main__':

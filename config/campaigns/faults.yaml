@@ -10,7 +10,9 @@ description: >-
   ADMIRE at Mach 0.45 / 3000 m.
 seed: 1
 samples: 2000            # every controller flies every sample
-chunk_size: 500          # runs per task: fixed here, so rows do not depend on the workers
+chunk_size: 1000         # samples per task (x 5 controllers): fixed here, so rows do not
+                         # depend on the workers; 1,000: one task per worker of 2, batches of
+                         # 1,000 runs (500: 34,400 runs/min in one process, 1,000: 50,700)
 model: ../admire/admire_linear.json
 aero_schedule: ../admire/aero_schedule.json   # the 6-DOF, for plant: sixdof
 controllers:

@@ -838,7 +838,8 @@ def _client(scheduler, workers):
 
 def execute(c: Campaign, out_dir: Path, *, scheduler=None, workers=None, resume=False,
             progress=True, direct=False) -> dict:
-    """Run the campaign's missing chunks; returns {'runs', 'ran', 'wall_s', 'tasks'}.
+    """Run the campaign's missing chunks; returns {'runs', 'ran', 'wall_s', 'start_s',
+    'tasks'} (start_s: of wall_s, the seconds spent bringing the cluster up).
     direct=True runs the chunks in this process (no Dask): the batch simulator alone."""
     model = load_linear_model(c.model_path)
     tasks = plan(c)
@@ -869,6 +870,7 @@ def execute(c: Campaign, out_dir: Path, *, scheduler=None, workers=None, resume=
         bar = tqdm(total=total, initial=total - sum(t.samples for t in todo) * per_sample,
                    unit='run', desc=f'campaign {c.name}', smoothing=0.05, dynamic_ncols=True)
     t0 = time.perf_counter()
+    start_s = 0.0
     ran = 0
 
     def finished(t, rows):
@@ -887,6 +889,7 @@ def execute(c: Campaign, out_dir: Path, *, scheduler=None, workers=None, resume=
             client, cluster = _client(scheduler, workers or os.cpu_count() or 1)
             try:
                 ctx_f = client.scatter(ctx, broadcast=True)
+                start_s = time.perf_counter() - t0
                 futures = {client.submit(run_chunk, t, ctx_f, key=f'{t.id}-{c.fingerprint[7:19]}',
                                          pure=False): t for t in todo}
                 for fut in as_completed(futures):
@@ -898,7 +901,8 @@ def execute(c: Campaign, out_dir: Path, *, scheduler=None, workers=None, resume=
     finally:
         if bar is not None:
             bar.close()
-    return {'runs': total, 'ran': ran, 'wall_s': time.perf_counter() - t0, 'tasks': len(tasks)}
+    return {'runs': total, 'ran': ran, 'wall_s': time.perf_counter() - t0, 'start_s': start_s,
+            'tasks': len(tasks)}
 
 
 def replay(c: Campaign, controller: str, sample: int, ctx: Context | None = None):
@@ -977,7 +981,9 @@ def main(argv=None) -> int:
         return 1
     rate = stats['ran'] / stats['wall_s'] * 60 if stats['ran'] else 0.0
     print(f'pftc-campaign: {stats["runs"]} runs in {stats["tasks"]} chunks; ran {stats["ran"]} '
-          f'in {stats["wall_s"]:.1f} s ({rate:,.0f} runs/min)')
+          f'in {stats["wall_s"]:.1f} s ({rate:,.0f} runs/min'
+          + (f'; {stats["start_s"]:.1f} s of it bringing the cluster up' if stats['start_s']
+             else '') + ')')
     if not args.no_report:
         from .campaign_report import write_report
         summary = write_report(c, out_dir, stats)
