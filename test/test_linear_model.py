@@ -88,3 +88,45 @@ def test_the_domain_is_the_box_on_the_first_five_states_of_a_larger_model(config
     x[1, 5] = math.radians(60.0)                  # banked 60 deg: inside the domain
     x[2, 1] = math.radians(25.0)                  # beta 25 deg: outside
     assert plant.outside_domain(x).tolist() == [False, False, True]
+
+
+def test_one_aircrafts_domain_check_is_the_batchs(admire):
+    """The plant node's check of its one state (Python floats) says what the batch check says,
+    row by row: inside, just outside each bound, and non-finite."""
+    import math
+
+    from admire_sim_ros.linear_model import LinearAircraft
+    plant = LinearAircraft(admire)
+    rng = np.random.default_rng(3)
+    rows = [rng.normal(scale=0.2, size=5) for _ in range(200)]
+    plant.outside_domain(np.zeros((2, 5)))
+    centre, half = plant._box
+    for i in range(5):
+        for sign in (-1.0, 1.0):
+            on, beyond = np.zeros(5), np.zeros(5)
+            on[i] = centre[i] + sign * half[i]                  # on the bound: inside
+            beyond[i] = centre[i] + sign * half[i] * (1 + 1e-9)  # just beyond: outside
+            rows += [on, beyond]
+    rows += [np.array([math.nan, 0, 0, 0, 0]), np.array([0, 0, math.inf, 0, 0])]
+    x = np.array(rows)
+    batch = plant.outside_domain(x)
+    one = np.array([plant.outside_domain(r[None])[0] for r in x])
+    np.testing.assert_array_equal(one, batch)
+    assert batch.any() and not batch.all() and batch[-2:].all()
+    assert batch[200:210].tolist() == [False, True] * 5
+
+
+def test_the_period_map_is_plant_rk4(admire):
+    """The plant node's one product per period equals plant_rk4's eight derivatives on any
+    state and stage inputs (it is plant_rk4 applied to unit vectors: linearity)."""
+    from admire_sim_ros.linear_model import LinearAircraft, plant_rk4
+    plant = LinearAircraft(admire)
+    rng = np.random.default_rng(7)
+    x = rng.normal(scale=0.1, size=(50, 5))
+    stages = rng.normal(scale=0.2, size=(50, 2, 4, 6))
+    M_x, M_u = plant.period_map(2, 0.005)
+    assert M_x.shape == (5, 5) and M_u.shape == (48, 5)
+    np.testing.assert_allclose(x @ M_x + stages.reshape(50, -1) @ M_u,
+                               plant_rk4(plant, x, stages, None, 0.005), rtol=0, atol=1e-13)
+    assert plant.period_map(2, 0.005)[0] is M_x                      # cached
+    assert plant.period_map(4, 0.0025)[1].shape == (96, 5)

@@ -308,6 +308,21 @@ class LinearAircraft:
         """[alpha, beta, p, q, r] perturbations, what the controller uses."""
         return x
 
+    def period_map(self, substeps: int, h: float):
+        """plant_rk4 over one control period without uncertainty, as the linear map it is:
+        (M_x (n, n), M_u (substeps * 24, n)) with plant_rk4(self, x, stages, None, h) equal to
+        x @ M_x + stages.reshape(N, -1) @ M_u (to rounding). Obtained by running plant_rk4
+        itself on unit states and unit stage inputs (no second integrator); cached."""
+        key = (substeps, h)
+        cache = self.__dict__.setdefault('_period_maps', {})
+        if key not in cache:
+            n, m = self.n_states, substeps * 4 * 6
+            x = np.vstack([np.eye(n), np.zeros((m, n))])
+            stages = np.vstack([np.zeros((n, m)), np.eye(m)]).reshape(n + m, substeps, 4, 6)
+            out = plant_rk4(self, x, stages, None, h)
+            cache[key] = (np.ascontiguousarray(out[:n]), np.ascontiguousarray(out[n:]))
+        return cache[key]
+
     def outside_domain(self, x):
         """(N,) bool: where the state has left the model's domain (or is not finite). The
         domain is a box on [alpha, beta, p, q, r], the first five states; a design model's
@@ -316,7 +331,12 @@ class LinearAircraft:
             lo = np.array([ALPHA_RANGE[0] - self.alpha_trim, -BETA_LIMIT] + [-RATE_LIMIT] * 3)
             hi = np.array([ALPHA_RANGE[1] - self.alpha_trim, BETA_LIMIT] + [RATE_LIMIT] * 3)
             self._box = ((lo + hi) / 2, (hi - lo) / 2)
+            self._box_lists = tuple(a.tolist() for a in self._box)
         centre, half = self._box
+        if x.shape[0] == 1:             # one aircraft (the plant node): in Python floats, 15x
+            row = x[0, :len(centre)].tolist()          # faster than the numpy passes
+            return np.array([not all(abs(v - c) <= w for v, c, w in
+                                     zip(row, self._box_lists[0], self._box_lists[1]))])
         # column by column (numpy reduces over a short last axis slowly); NaN compares False
         with np.errstate(invalid='ignore'):
             ok = np.abs(x[:, 0] - centre[0]) <= half[0]

@@ -321,7 +321,11 @@ class PlantNode(Node):
         return stages.reshape(1, self.substeps, 4, 6), np.array(msg.position_end, dtype=float)
 
     def step(self, stages, position_end):
-        self.x = plant_rk4(self.plant, self.x, stages, None, self.period / self.substeps)
+        if self.kind == 'linear':       # RK4 as its linear map: one product, not 8 derivatives
+            M_x, M_u = self.plant.period_map(self.substeps, self.period / self.substeps)
+            self.x = self.x @ M_x + stages.reshape(1, -1) @ M_u
+        else:
+            self.x = plant_rk4(self.plant, self.x, stages, None, self.period / self.substeps)
         self.position = position_end
         self.k += 1
         if self.plant.outside_domain(self.x)[0]:
