@@ -554,6 +554,36 @@ def test_actuators_or_sensors_killed_and_restarted_fly_on_as_if_nothing_happened
     executor.shutdown()
 
 
+def test_surface_positions_beyond_the_limits_are_refused_by_a_joining_node(ctx, config_dir):
+    """A JointState on surface_positions is taken only if it names the six surfaces with finite
+    positions inside +-25 deg: a foreign one at 1 rad (or NaN) must not become where a restarted
+    actuators node puts the surfaces, nor what a restarted controller starts from."""
+    import math
+
+    from admire_sim_ros.ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.ros.messages import joint_state
+    from pftc_ros.ros.controller_node import ControllerNode
+    scenario = str(config_dir / 'scenarios' / 'scenario1.yaml')
+    act = ActuatorsNode(context=ctx, namespace='limits', parameter_overrides=_params(
+        scenario_file=scenario, wait_for_fault_list=False, allow_unauthenticated=True))
+    con = ControllerNode(context=ctx, namespace='limits', parameter_overrides=_params(
+        gains_file=str(config_dir / 'gains' / 'pftc_theorem1.json'),
+        model_file=str(config_dir / 'admire' / 'admire_linear.json'), scenario_file=scenario))
+    try:
+        for bad in ([1.0, 0, 0, 0, 0, 0], [0, 0, math.nan, 0, 0, 0], [0, 0, 0, 0, 0, -0.44]):
+            act.on_positions(joint_state(bad, 1.0))
+            con.on_position(joint_state(bad, 1.0))
+            assert act.position is None and con.position is None, bad
+        good = [0.1, -0.2, 0.0, math.radians(25.0), 0.0, -0.3]
+        act.on_positions(joint_state(good, 1.0))
+        con.on_position(joint_state(good, 1.0))
+        assert act.position[0] == 100 and act.position[1].tolist() == good
+        assert con.position.tolist() == good
+    finally:
+        act.destroy_node()
+        con.destroy_node()
+
+
 def test_the_recorder_reports_a_foreign_publisher(ctx, config_dir, tmp_path):
     """Two publishers on telemetry in one namespace (another plant, or a hand-made one): the
     recorder says so and ends with exit status 1."""

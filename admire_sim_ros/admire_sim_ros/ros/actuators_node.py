@@ -220,7 +220,7 @@ class ActuatorsNode(Node):
     def on_positions(self, msg):
         try:
             self.position = (period_index(msg.header.stamp, self.period),
-                             surfaces_from_joint_state(msg))
+                             surfaces_from_joint_state(msg, self.params.limit))
         except ValueError as exc:
             self.get_logger().error(f'surface positions refused: {exc}',
                                     throttle_duration_sec=1.0)

@@ -65,8 +65,9 @@ def joint_state(values, t, names=SURFACE_JOINTS, out=None):
     return msg
 
 
-def surfaces_from_joint_state(msg) -> np.ndarray:
-    """Positions in SURFACE_JOINTS order from a JointState naming them (any order)."""
+def surfaces_from_joint_state(msg, limit: float | None = None) -> np.ndarray:
+    """Positions in SURFACE_JOINTS order from a JointState naming them (any order); with
+    `limit` (rad), each must be within +-limit (where a surface can be)."""
     if len(msg.name) != len(msg.position):
         raise ValueError(f'JointState has {len(msg.name)} names and {len(msg.position)} positions')
     lookup = dict(zip(msg.name, msg.position))
@@ -76,6 +77,9 @@ def surfaces_from_joint_state(msg) -> np.ndarray:
     values = np.array([lookup[n] for n in SURFACE_JOINTS], dtype=float)
     if not np.all(np.isfinite(values)):
         raise ValueError('JointState has non-finite positions')
+    if limit is not None and np.any(np.abs(values) > limit + 1e-9):
+        raise ValueError(f'JointState has positions beyond the surfaces\' +-{limit:.4f} rad '
+                         f'(largest {np.abs(values).max():.4f} rad)')
     return values
 
 

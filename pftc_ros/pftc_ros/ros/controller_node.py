@@ -195,9 +195,10 @@ class ControllerNode(Node):
             self.sub_positions = None
             return
         try:
-            self.position = surfaces_from_joint_state(msg)
-        except ValueError:
-            pass
+            self.position = surfaces_from_joint_state(msg, self.scenario.actuators.limit)
+        except ValueError as exc:
+            self.get_logger().error(f'surface positions refused: {exc}',
+                                    throttle_duration_sec=1.0)
 
     def take_over(self, k, msg) -> bool:
         """A controller joining a flight in progress at period k: initialise the integrator from
