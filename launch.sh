@@ -15,6 +15,7 @@
 # Outputs: a folder per run, reports/runs/<run>/ (run.npz, its sample stream run.samples,
 # run.rrd); reports/run.npz and reports/run.rrd point at the latest run's. --out DIR: that
 # folder instead (must not exist); --record / --rrd: those files (must not exist).
+# --duration: simulated s (default 20; 0: until stopped with Ctrl-C or SIGTERM).
 # --flight-condition: fly the linear plant at that grid point (a gain schedule follows it).
 # --spawn: also open a rerun viewer. --stall (wall s, default 30): stop a graph whose simulated
 # time has not advanced for that long (60 s at least before it first moves); --timeout
@@ -24,7 +25,7 @@
 # are the run's): the actuators continue from the surfaces where the plant has them, the
 # controller bumplessly from them, the injector its book of faults. Without it (default 0) a
 # node that dies stops the run. A run whose dead nodes all came back and that otherwise
-# completed exits 0 and says which nodes were respawned.
+# completed exits 0 and says which nodes were respawned; none is once the flight is over.
 # Exit status: 0 a complete run; 1 a node failed or did not stop, the graph stalled or timed
 # out, the actuators' watchdog tripped (realtime), or a recording is incomplete; 2 a usage or parameter
 # error (nothing started); 3 the aircraft was lost (left the model's domain); 130 interrupted.
@@ -58,7 +59,7 @@ rrd=
 spawn=false
 compose=false
 respawn=0
-usage() { sed -n '2,30p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,31p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "launch.sh: $*" >&2; exit 2; }
 value() { [ $# -ge 2 ] && [ -n "$2" ] || die "$1 needs a value (launch.sh --help)"; }
 while [ $# -gt 0 ]; do
@@ -327,7 +328,8 @@ while :; do
   for name in "${listeners[@]}" "${others[@]}"; do
     if ! kill -0 "${pids[$name]}" 2>/dev/null; then
       wait "${pids[$name]}" && rcs[$name]=0 || rcs[$name]=$?
-      if [[ " ${others[*]} " == *" $name "* ]] && [ "${respawned[$name]:-0}" -lt "$respawn" ]; then
+      # not once the flight is over: the run is ending, a node started now would be stopped
+      if [ -z "$flight_end" ] && [[ " ${others[*]} " == *" $name "* ]] && [ "${respawned[$name]:-0}" -lt "$respawn" ]; then
         echo "launch.sh: node '$name' died (exit status ${rcs[$name]}) at ${last_sim:-0} s simulated; respawning it ($(( ${respawned[$name]:-0} + 1 )) of $respawn)" >&2
         unset "rcs[$name]"
         start_again "$name"

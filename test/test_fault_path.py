@@ -188,19 +188,57 @@ def test_a_restarted_injector_continues_its_book(ctx, tmp_path):
     assert not _clear(again, fault_ids=[1]).success           # still the scenario's
     again.destroy_node()
 
+    good = book.read_text()
     with pytest.raises(ParameterError, match='another run'):   # another scenario's book
         _injector(ctx, book_file=str(book))
-    book.write_text(book.read_text().replace('"start": [', '"start": [-5.0, '))
+    book.write_text(good.replace('"start": [', '"start": [-5.0, '))
     with pytest.raises(ParameterError, match=r'fault_book.json: .*(lengths|ids)'):
         _injector(ctx, scenario_file=SCENARIO1, book_file=str(book))
     book.write_text('{"format": "pftc-fault-book/1", "ids": [1]')
     with pytest.raises(ParameterError, match='not a readable fault book'):
         _injector(ctx, scenario_file=SCENARIO1, book_file=str(book))
+    import re
+    assert re.search(r'"next_id": \d+', good)
+    book.write_text(re.sub(r'"next_id": \d+', '"next_id": Infinity', good))
+    with pytest.raises(ParameterError, match='malformed|next_id'):
+        _injector(ctx, scenario_file=SCENARIO1, book_file=str(book))
+    book.write_text(good)                            # another namespace's injector: refused
+    with pytest.raises(ParameterError, match="'/fault_commands', not this one's "
+                                             "'/uav2/fault_commands'"):
+        _injector(ctx, scenario_file=SCENARIO1, book_file=str(book), namespace='uav2')
     book.unlink()                                   # a new run: from the scenario
     fresh = _injector(ctx, scenario_file=SCENARIO1, book_file=str(book))
     assert not fresh.continued and sorted(fresh.registry.faults) == [1, 2, 3, 4]
     assert json.loads(book.read_text())['ids'] == [1, 2, 3, 4]
     fresh.destroy_node()
+
+
+def test_a_book_written_under_the_runs_key_is_refused_when_altered_or_under_another(
+        ctx, tmp_path):
+    """With the run's key the book is signed: the restarted injector continues it; one whose
+    faults were edited (an outage turned into a hardover) or that was signed with another key
+    is refused, naming the tag."""
+    from admire_sim_ros.fault_auth import write_key
+    from admire_sim_ros.ros.params import ParameterError
+    key, other = tmp_path / 'fault.key', tmp_path / 'other.key'
+    write_key(str(key))
+    write_key(str(other))
+    book = tmp_path / 'fault_book.json'
+    params = dict(scenario_file=SCENARIO1, book_file=str(book), key_file=str(key),
+                  allow_unauthenticated=False)
+    first = _injector(ctx, **params)
+    first.destroy_node()
+    assert len(json.loads(book.read_text())['tag']) == 64
+    again = _injector(ctx, **params)
+    assert again.continued and sorted(again.registry.faults) == [1, 2, 3, 4]
+    again.destroy_node()
+    good = book.read_text()
+    book.write_text(good.replace('"outage"', '"hardover"', 1))
+    with pytest.raises(ParameterError, match='tag: wrong tag'):
+        _injector(ctx, **params)
+    book.write_text(good)
+    with pytest.raises(ParameterError, match='tag: wrong tag'):
+        _injector(ctx, **dict(params, key_file=str(other)))
 
 
 # --- clearing ----------------------------------------------------------------------------

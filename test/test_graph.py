@@ -579,6 +579,11 @@ def test_surface_positions_beyond_the_limits_are_refused_by_a_joining_node(ctx, 
         con.on_position(joint_state(good, 1.0))
         assert act.position[0] == 100 and act.position[1].tolist() == good
         assert con.position.tolist() == good
+        # stamped far ahead of the flight (a foreign publisher's 1000 s): not taken, waited for
+        act.on_positions(joint_state(good, 1000.0))
+        assert act.position[0] == 100000 and not act.take_over(150)
+        act.on_positions(joint_state(good, 1.5))
+        assert act.take_over(150) and act.delta[0].tolist() == good
     finally:
         act.destroy_node()
         con.destroy_node()

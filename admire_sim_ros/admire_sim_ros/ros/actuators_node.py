@@ -61,6 +61,11 @@ from .topics import Answers, PeersReady, flight_qos, latched_qos
 
 
 
+#: periods after a joining node's first command that the surface positions it takes may be
+#: stamped (realtime: the plant steps on while the command travels)
+JOIN_WINDOW = 100
+
+
 class ActuatorsNode(Node):
     def __init__(self, **kwargs):
         super().__init__('actuators', **kwargs)
@@ -226,14 +231,15 @@ class ActuatorsNode(Node):
                                     throttle_duration_sec=1.0)
 
     def take_over(self, k) -> bool:
-        """Joining a flight at period k: the surfaces from the plant's positions stamped k or
-        later (True), or wait for them (False) up to restart_wait, then from trim."""
+        """Joining a flight at period k: the surfaces from the positions on surface_positions
+        stamped k ... k + JOIN_WINDOW periods (True; later ones are not the plant's at this
+        point of the flight), or wait for them (False) up to restart_wait, then from trim."""
         now = self._time.monotonic()
         if self.joined is None:
             self.joined = now
-        if self.position is not None and self.position[0] >= k:
+        if self.position is not None and k <= self.position[0] <= k + JOIN_WINDOW:
             self.delta[0] = self.position[1]
-            text = (f'joined the flight at period {k}: surfaces from the plant\'s positions at '
+            text = (f'joined the flight at period {k}: surfaces from surface_positions at '
                     f'period {self.position[0]}')
         elif now - self.joined < self.restart_wait:
             return False

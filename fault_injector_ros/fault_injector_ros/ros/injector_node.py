@@ -29,8 +29,10 @@ status on /diagnostics.
   its book there whenever it publishes it (replaced whole: a kill never leaves half a file).
   Started with a book file that exists, it continues that book - the faults injected before
   it died stay in force and ids go on from where they were - instead of starting again from
-  the scenario's faults, which would silently undo every injected fault. The book must hold
-  the scenario's faults as its own (else it is another run's: refused, exit 2).
+  the scenario's faults, which would silently undo every injected fault. The book names the
+  injector's topic (another namespace's book is refused), is signed with the run's key (a book
+  altered or written under another key is refused) and must hold the scenario's faults as its
+  own (else it is another run's): a refused book stops the node with exit 2, naming the file.
 """
 from __future__ import annotations
 
@@ -44,7 +46,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from admire_sim_ros.actuators import ActuatorParams
-from admire_sim_ros.fault_auth import ReplayGuard, check_tag, request_bytes
+from admire_sim_ros.fault_auth import ReplayGuard, check_tag, request_bytes, tag
 from admire_sim_ros.actuators import FaultSpecError
 from admire_sim_ros.ros.messages import (fault_list_msg, faults_from_fault_list, from_time,
                                          to_time)
@@ -95,7 +97,8 @@ class InjectorNode(Node):
         scheduled = () if scenario is None else scenario.faults
         self.continued = self.book_file and os.path.isfile(self.book_file)
         if self.continued:
-            restore_book(self.registry, self.book_file, scheduled)
+            restore_book(self.registry, self.book_file, scheduled,
+                         self.resolve_topic_name('fault_commands'), self.key)
         else:
             self.registry.load(scheduled)
         try:
@@ -231,10 +234,13 @@ class InjectorNode(Node):
     def write_book(self, msg):
         """The book as published (the list's arrays), the scenario's ids and the next id, to
         book_file, replaced whole."""
-        book = {'format': BOOK_FORMAT, 'next_id': self.registry.next_id,
+        book = {'format': BOOK_FORMAT, 'topic': self.pub.topic_name,
+                'next_id': self.registry.next_id,
                 'scheduled': sorted(self.registry.scheduled), 'ids': list(msg.ids),
                 'actuators': list(msg.actuators), 'types': list(msg.types),
                 'start': list(msg.start), 'end': list(msg.end), 'values': list(msg.values)}
+        if self.key is not None:
+            book['tag'] = tag(self.key, book_bytes(book))
         tmp = f'{self.book_file}.tmp'
         try:
             with open(tmp, 'w') as f:
@@ -301,12 +307,21 @@ class InjectorNode(Node):
 
 
 BOOK_FORMAT = 'pftc-fault-book/1'
+MAX_ID = 2**32 - 1          # FaultList ids are uint32
 
 
-def restore_book(registry, path, scheduled):
-    """Continue the book in `path` (InjectorNode.write_book): every fault decoded and checked
-    as a published list is (faults_from_fault_list), the scenario's faults `scheduled` present
-    in it as the scenario's. ParameterError naming the file and what is wrong."""
+def book_bytes(book: dict) -> bytes:
+    """The canonical bytes of a book (all but its tag) that its tag signs."""
+    content = {k: v for k, v in book.items() if k != 'tag'}
+    return b'pftc/fault_book/1\n' + json.dumps(content, sort_keys=True).encode()
+
+
+def restore_book(registry, path, scheduled, topic, key=None):
+    """Continue the book in `path` (InjectorNode.write_book): written for `topic` (this
+    injector's fault_commands, fully qualified), signed with `key` (when there is one), every
+    fault decoded and checked as a published list is (faults_from_fault_list), the scenario's
+    faults `scheduled` present in it as the scenario's. ParameterError naming the file and
+    what is wrong."""
     def refuse(why):
         raise ParameterError(f'parameter book_file: {path}: {why} (delete it to start from the '
                              f'scenario\'s faults)')
@@ -317,6 +332,13 @@ def restore_book(registry, path, scheduled):
         refuse(f'not a readable fault book ({exc})')
     if not isinstance(book, dict) or book.get('format') != BOOK_FORMAT:
         refuse(f'not a fault book (format {BOOK_FORMAT!r} expected)')
+    if book.get('topic') != topic:
+        refuse(f'the book of the injector publishing {book.get("topic")!r}, not this one\'s '
+               f'{topic!r} (another namespace\'s)')
+    if key is not None:
+        reason = check_tag(key, lambda: book_bytes(book), book.get('tag'))
+        if reason is not None:
+            refuse(f'tag: {reason}')
     try:
         arrays = SimpleNamespace(**{k: list(book[k]) for k in
                                     ('ids', 'actuators', 'types', 'start', 'end', 'values')})
@@ -325,10 +347,10 @@ def restore_book(registry, path, scheduled):
         next_id = int(book['next_id'])
     except FaultSpecError as exc:
         refuse(str(exc))
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
         refuse(f'malformed ({type(exc).__name__}: {exc})')
-    if not ids <= set(faults) or next_id <= max(faults, default=0):
-        refuse('its scheduled ids or next_id do not match its faults')
+    if not ids <= set(faults) or not max(faults, default=0) < next_id <= MAX_ID:
+        refuse(f'its scheduled ids or next_id do not match its faults (ids 1 ... {MAX_ID})')
     def key(f):
         return (f.actuator, f.type, f.start, f.end, f.value or 0.0)
     if sorted(key(faults[i]) for i in ids) != sorted(key(f) for f in scheduled):
