@@ -395,8 +395,8 @@ def test_launch_makes_a_0600_key_and_fault_inject_uses_it(root, tmp_path):
 
 def test_respawned_injector_and_actuators_continue_the_flight(root, tmp_path):
     """launch.sh --respawn 1, lockstep: a fault is injected (RC loss of effectiveness 0.5 from
-    50 s for 1 s), then the fault injector and, later, the actuators are SIGKILLed in flight.
-    Both come back: the injector continues its book (the injected fault acts at 50 s), the
+    100 s for 1 s), then the fault injector and, later, the actuators are SIGKILLed in flight.
+    Both come back: the injector continues its book (the injected fault acts at 100 s), the
     actuators continue from the surfaces where they were (no jump at the restart), the run
     completes and exits 0, naming the respawned nodes."""
     import re
@@ -404,7 +404,8 @@ def test_respawned_injector_and_actuators_continue_the_flight(root, tmp_path):
     import time
     from pftc_ros.record import load_record
     record = tmp_path / 'respawn.npz'
-    p, logdir, _ = _start(root, tmp_path, '--duration', '60', '--respawn', '1', '--record',
+    # 120 s: the injector's respawn takes ~8 s of wall time (its claim_wait 5 s), ~30 s flown
+    p, logdir, _ = _start(root, tmp_path, '--duration', '120', '--respawn', '1', '--record',
                           str(record), '--rrd', str(tmp_path / 'respawn.rrd'), '--stall', '60')
     try:
         log = logdir / 'fault_injector.log'
@@ -413,7 +414,7 @@ def test_respawned_injector_and_actuators_continue_the_flight(root, tmp_path):
             time.sleep(0.1)
         env = {**_env(tmp_path), 'PFTC_FAULT_KEY_FILE': str(logdir / 'fault.key')}
         out = subprocess.run([str(VENV_BIN / 'fault-inject'), '--timeout', '20', 'rc',
-                              'loss_of_effectiveness', '--value', '0.5', '--at', '50',
+                              'loss_of_effectiveness', '--value', '0.5', '--at', '100',
                               '--duration', '1'], cwd=root, env=env, capture_output=True,
                              text=True, timeout=60)
         assert out.returncode == 0 and 'accepted' in out.stdout, (out.stdout, out.stderr)
@@ -423,6 +424,9 @@ def test_respawned_injector_and_actuators_continue_the_flight(root, tmp_path):
             time.sleep(0.1)
         # the scenario's four and the injected one
         assert 'holding 5 fault(s) from the book' in log.read_text(), log.read_text()[-2000:]
+        from admire_sim_ros.ros.plant_node import read_progress
+        flown = read_progress(logdir / 'progress')
+        assert flown and flown[0] < 110, f'the flight is nearly over ({flown}): kill in flight'
         os.kill(_pid(f'bin/admire-actuators .*{logdir}'), signal.SIGKILL)
         out, err = p.communicate(timeout=180)
     finally:
@@ -434,9 +438,9 @@ def test_respawned_injector_and_actuators_continue_the_flight(root, tmp_path):
     assert 'respawned (--respawn 1), once each time named: fault_injector actuators' in err
     rec = load_record(record)
     t, eff, delta = rec['t'], rec['effectiveness'][:, 0], np.degrees(rec['delta'])
-    assert len(t) == 6001 and np.isfinite(delta).all()
-    assert np.all(eff[(t >= 50.0) & (t < 51.0)] == 0.5) and np.all(eff[t < 50.0] == 1.0)
-    assert np.all(eff[t >= 51.0] == 1.0)
+    assert len(t) == 12001 and np.isfinite(delta).all()
+    assert np.all(eff[(t >= 100.0) & (t < 101.0)] == 0.5) and np.all(eff[t < 100.0] == 1.0)
+    assert np.all(eff[t >= 101.0] == 1.0)
     # the flight: the step response's largest move in one period is 1.3 deg, the elevon
     # outage at 10 s moves the canards more; a restart from trim jumped 2-5 deg in one period
     k_restart = int(re.search(r'joined the flight at period (\d+)',
