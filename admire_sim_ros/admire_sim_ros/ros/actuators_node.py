@@ -11,10 +11,10 @@ local). The physics is admire_sim_ros.actuators, as in the batch simulator.
 Restart: the surfaces' positions live in the plant (the simulated world; it publishes them on
 `surface_positions` with each state). A node that joins a flight in progress (its first command
 is for a period k > 0: it was restarted, or started late) takes the surfaces from there, the
-positions stamped k or later, before it answers; it waits for them up to `restart_wait` s of
-wall time (lockstep: the plant waits too), then starts from trim, saying so. So a killed and
-restarted actuators node continues the flight where the surfaces are (it used to start them at
-trim: a jump of every surface in one period).
+positions stamped k ... k + JOIN_WINDOW and inside the surfaces' limits, before it answers;
+it waits for them up to `restart_wait` s of wall time (lockstep: the plant waits too), then
+starts from trim, saying so. So a killed and restarted actuators node continues the flight
+where the surfaces are (it used to start them at trim: a jump of every surface in one period).
 
 Faults: the node applies only the list the fault injector publishes on `fault_commands` (the
 injector owns every fault of a run, the scenario file's included; the scenario file here gives
@@ -58,8 +58,6 @@ from .messages import (commands_of, fault_state_msg, faults_from_fault_list, per
 from .params import ParameterError, declare, declare_key, declare_timing
 from .runner import run
 from .topics import Answers, PeersReady, flight_qos, latched_qos
-
-
 
 #: periods after a joining node's first command that the surface positions it takes may be
 #: stamped (realtime: the plant steps on while the command travels)

@@ -116,6 +116,9 @@ class PlantNode(Node):
             self.plant = SixDofAircraft(SixDofAdmire(self.schedule_file),
                                         autothrottle=Autothrottle() if self.autothrottle else None)
         self.period = 1.0 / self.rate
+        # the linear plant's RK4 over a period as its linear map (one product, not 8 derivatives)
+        self.rk4_map = (self.plant.period_map(self.substeps, self.period / self.substeps)
+                        if self.kind == 'linear' else None)
         self.n_steps = int(round(self.duration * self.rate)) if self.duration > 0 else None
         self.x = self.plant.initial_state(1)
         self.k = 0
@@ -321,8 +324,8 @@ class PlantNode(Node):
         return stages.reshape(1, self.substeps, 4, 6), np.array(msg.position_end, dtype=float)
 
     def step(self, stages, position_end):
-        if self.kind == 'linear':       # RK4 as its linear map: one product, not 8 derivatives
-            M_x, M_u = self.plant.period_map(self.substeps, self.period / self.substeps)
+        if self.rk4_map is not None:
+            M_x, M_u = self.rk4_map
             self.x = self.x @ M_x + stages.reshape(1, -1) @ M_u
         else:
             self.x = plant_rk4(self.plant, self.x, stages, None, self.period / self.substeps)
@@ -343,15 +346,15 @@ class PlantNode(Node):
     def on_stages(self, msg):
         if self.waiting:
             return
-        stages = self._check(msg)          # (stages, the positions at their end)
-        if stages is None:
+        checked = self._check(msg)         # (stages, the positions at their end)
+        if checked is None:
             return
         k = period_index(msg.header.stamp, self.period)
         self.send_telemetry(k, msg)       # also of the last period, after the run's end
         if self.finished is not None:
             return
         if self.mode == 'realtime':
-            self.latest = stages
+            self.latest = checked
             if not self.loop_closed:
                 self.loop_closed = True
                 self.get_logger().info('the loop answered period 0: the wall clock runs')
@@ -365,9 +368,9 @@ class PlantNode(Node):
         if self.ahead():
             if self.pending is None:
                 self.paused += 1
-            self.pending = stages             # on_progress steps once the listeners catch up
+            self.pending = checked            # on_progress steps once the listeners catch up
             return
-        self.step(*stages)
+        self.step(*checked)
 
     def ahead(self) -> bool:
         """Lockstep with listeners: the next state would be more than pace_window periods

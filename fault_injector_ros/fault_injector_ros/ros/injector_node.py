@@ -45,9 +45,8 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from admire_sim_ros.actuators import ActuatorParams
+from admire_sim_ros.actuators import ActuatorParams, FaultSpecError
 from admire_sim_ros.fault_auth import ReplayGuard, check_tag, request_bytes, tag
-from admire_sim_ros.actuators import FaultSpecError
 from admire_sim_ros.ros.messages import (fault_list_msg, faults_from_fault_list, from_time,
                                          to_time)
 from admire_sim_ros.ros.params import ParameterError, declare, declare_key
@@ -351,9 +350,9 @@ def restore_book(registry, path, scheduled, topic, key=None):
         refuse(f'malformed ({type(exc).__name__}: {exc})')
     if not ids <= set(faults) or not max(faults, default=0) < next_id <= MAX_ID:
         refuse(f'its scheduled ids or next_id do not match its faults (ids 1 ... {MAX_ID})')
-    def key(f):
+    def as_tuple(f):
         return (f.actuator, f.type, f.start, f.end, f.value or 0.0)
-    if sorted(key(faults[i]) for i in ids) != sorted(key(f) for f in scheduled):
+    if sorted(as_tuple(faults[i]) for i in ids) != sorted(as_tuple(f) for f in scheduled):
         refuse(f'its scenario faults ({len(ids)}) are not the scenario file\'s '
                f'({len(scheduled)}): the book of another run')
     registry.restore(faults, ids, next_id)
