@@ -16,6 +16,7 @@
   <exec_depend>python3-cvxpy-pip</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-pandas</exec_depend>
   <exec_depend>python3-pyarrow</exec_depend>

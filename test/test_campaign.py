@@ -158,6 +158,93 @@ def test_coverage_rules():
     assert not cp.in_hull(np.array(paper), np.array([1, 1, 0.5, 0.5, 0.5, 0.4]))
 
 
+def test_in_hull_shortcuts_agree_with_the_lp():
+    """The vertex, bounding-box and segment shortcuts decide as the LP does: points on, near
+    and off the hull of 1, 2 and 4 vertices."""
+    rng = np.random.default_rng(3)
+    decided = {True: 0, False: 0}
+    for n_v in (1, 2, 4):
+        for _ in range(60):
+            V = rng.choice([0.0, 0.5, 1.0], size=(n_v, 6))
+            w = rng.dirichlet(np.ones(n_v))
+            l = w @ V
+            for point in (l, l + rng.normal(scale=1e-3, size=6), l + 1e-9,
+                          np.clip(l + rng.normal(scale=0.2, size=6), 0, 1)):
+                got = cp.in_hull(V, point)
+                assert got == cp.lp_in_hull(V, point), (V, point)
+                decided[got] += 1
+    assert min(decided.values()) > 20           # both answers exercised
+
+
+class _Tee:
+    """Observer forwarding every call to a Scorer and keeping what it saw (xi included)."""
+
+    def __init__(self, scorer):
+        self.scorer, self.seen = scorer, []
+
+    def start(self, *args):
+        self.scorer.start(*args)
+
+    def sample(self, k, s):
+        self.scorer.sample(k, s)
+        self.seen.append({f: np.array(getattr(s, f)) for f in
+                          ('y', 'y_ref', 'xi', 'delta', 'effectiveness', 'saturated', 'alive')})
+
+    def stopped(self, *args):
+        self.scorer.stopped(*args)
+
+
+def test_scorer_equals_the_scores_recomputed_from_the_recorded_runs(tmp_path, config_dir,
+                                                                   admire):
+    """The compiled scorer (pftc_ros.kernels) against its definitions evaluated in plain numpy
+    on the same batch's recorded samples: every controller of the default campaign in one
+    batch, runs lost, saturated and with two fault windows among them."""
+    from pftc_ros.simulate import run_batch
+    c = cp.load_campaign(_write(tmp_path, yaml.safe_dump(_tiny(config_dir, samples=30))))
+    ctx = cp.make_context(c, admire)
+    draws = [cp.draw_sample(c, i, ctx.sets) for i in range(c.samples)]
+    draws = [d for d in draws if d.uncertainty != 'time_varying']
+    scens = [cp._parse(c, d) for d in draws]
+    claims, runs = [], []
+    for cl in ctx.claims:
+        for d, sc in zip(draws, scens):
+            claims.append(cl)
+            runs.append(Run(f'{cl.name}:{d.index}', sc, cl.K,
+                            sc.realisations[0] if sc.realisations else None))
+    tee = _Tee(cp.Scorer(claims, c.band, c.return_within))
+    assert run_batch(ctx.plants['linear'], runs, tee, method='auto') == 'exact'
+    rows = tee.scorer.rows()
+    seen = {f: np.stack([s[f] for s in tee.seen], axis=1) for f in tee.seen[0]}   # (N, k, .)
+    T = runs[0].scenario.period
+    t = np.arange(seen['y'].shape[1]) * T
+    assert sum(not r['in_domain'] for r in rows) and sum(r['saturated'] for r in rows)
+    assert any(len(r['return_times']) == 2 for r in rows)
+    for j, (cl, run, row) in enumerate(zip(claims, runs, rows)):
+        alive = seen['alive'][j]
+        z = (np.hstack([seen['xi'][j], seen['y'][j][:, :5]]) @ cl.C_z.T +
+             (seen['effectiveness'][j] * seen['delta'][j]) @ cl.D_z.T)
+        assert row['peak_z'] == pytest.approx(np.max(np.linalg.norm(z[alive], axis=1)),
+                                              rel=1e-12, abs=1e-15)
+        for i, name in enumerate(('RC', 'LC', 'ROE', 'RIE', 'LIE', 'LOE')):
+            assert row[f'peak_{name}'] == np.max(np.abs(seen['delta'][j][alive, i]))
+        assert row['saturated_time'] == pytest.approx(
+            np.sum(seen['saturated'][j].any(axis=1) & alive) * T)
+        onsets = sorted({int(np.ceil(f.start / T - 1e-9)) for f in run.scenario.faults})
+        err = np.abs(seen['y_ref'][j] - seen['y'][j][:, :2])
+        band = c.band * np.max(np.abs(seen['y_ref'][j]))
+        after = alive & (np.arange(len(t)) >= (onsets[0] if onsets else len(t)))
+        for i, name in enumerate(('alpha', 'beta')):
+            assert row[f'peak_dev_{name}'] == (np.max(err[after, i]) if after.any() else 0.0)
+        for w, k0 in enumerate(onsets):
+            k1 = onsets[w + 1] if w + 1 < len(onsets) else len(t)
+            out = np.flatnonzero((err[k0:k1].max(axis=1) > band) & alive[k0:k1])
+            want = (0.0 if not out.size else
+                    np.nan if k0 + out[-1] >= k1 - 1 else t[k0 + out[-1] + 1] - t[k0])
+            if not row['in_domain']:
+                want = np.nan
+            np.testing.assert_equal(row['return_times'][w], want)
+
+
 def test_draws_reproducible_and_replayable(tmp_path, config_dir, admire):
     c = cp.load_campaign(_write(tmp_path, yaml.safe_dump(_tiny(config_dir))))
     sets = cp.actuator_sets(admire, 2)

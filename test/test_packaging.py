@@ -18,7 +18,8 @@ PYPI_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python
              'matplotlib': 'python3-matplotlib', 'cvxpy': 'python3-cvxpy-pip',
              'threadpoolctl': 'python3-threadpoolctl', 'rerun': 'python3-rerun-sdk-pip',
              'dask': 'python3-dask', 'distributed': 'python3-distributed',
-             'pyarrow': 'python3-pyarrow', 'pandas': 'python3-pandas', 'tqdm': 'python3-tqdm'}
+             'pyarrow': 'python3-pyarrow', 'pandas': 'python3-pandas', 'tqdm': 'python3-tqdm',
+             'numba': 'python3-numba'}
 
 #: Needed at run time without an import of their own: clarabel is the solver cvxpy calls by
 #: name (cp.CLARABEL) in the design step.
@@ -90,3 +91,29 @@ def test_the_core_imports_no_ros(package):
 def test_the_import_scan_sees_imports_inside_functions():
     # the controller node imports FlightCondition inside __init__; the scan must see it
     assert 'pftc_interfaces' in imported_keys('pftc_ros')
+
+
+def test_no_node_loads_numba():
+    """The campaign's compiled kernels (numba, llvmlite: about 50 MB in a process) stay out of
+    every ROS node's process: importing each node module, and the simulator and recorder
+    modules a node may import later, loads neither."""
+    import subprocess
+    modules = ['admire_sim_ros.ros.plant_node', 'admire_sim_ros.ros.actuators_node',
+               'admire_sim_ros.ros.sensors_node', 'fault_injector_ros.ros.injector_node',
+               'pftc_ros.ros.controller_node', 'pftc_ros.ros.recorder_node',
+               'pftc_ros.ros.container', 'viz_bridge_ros.ros.bridge_node', 'pftc_ros.simulate',
+               'pftc_ros.record']
+    code = ('import sys, importlib\n'
+            f'for m in {modules!r}: importlib.import_module(m)\n'
+            'print(sorted(m for m in ("numba", "llvmlite") if m in sys.modules))')
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        str(ROOT / p) for p in PACKAGES) + os.pathsep + os.environ.get('PYTHONPATH', ''))
+    out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == '[]', out.stdout
+    # and the check can fail: the campaign does load it
+    out = subprocess.run([sys.executable, '-c', 'import sys, pftc_ros.campaign; '
+                          'print("numba" in sys.modules)'], env=env, capture_output=True,
+                         text=True, timeout=120)
+    assert out.stdout.strip() == 'True', out.stderr

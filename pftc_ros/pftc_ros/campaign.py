@@ -57,6 +57,7 @@ from admire_sim_ros.scenario import ScenarioError, _Reader, parse_scenario
 from .augmented import AugmentedPlant, PerformanceWeights
 from .faults import enumerate_outages
 from .gains import GainsFileError, load_gains
+from . import kernels
 from .simulate import Run, run_batch
 
 PLANTS = ('linear', 'sixdof')
@@ -388,16 +389,32 @@ def load_claims(campaign: Campaign, model) -> list:
     return claims
 
 
-def in_hull(vertices, l, tol=1e-9) -> bool:
-    """Whether l is a convex combination of the vertices (rows): a feasibility LP."""
-    import scipy.optimize
+def in_hull(vertices, l, tol=1e-9, *, residual=1e-7) -> bool:
+    """Whether l is a convex combination of the vertices (rows), to `residual`: decided
+    without an LP where it can be (l a vertex; l outside the vertices' bounding box, which
+    holds the hull; two vertices: the distance from l to their segment), else a feasibility
+    LP."""
     V = np.asarray(vertices, dtype=float)
+    l = np.asarray(l, dtype=float)
     if np.any(np.all(np.abs(V - l) <= tol, axis=1)):
         return True
+    if np.any(l < V.min(axis=0) - residual) or np.any(l > V.max(axis=0) + residual):
+        return False
+    if len(V) == 2:
+        d = V[1] - V[0]
+        dd = float(np.dot(d, d))
+        s = 0.0 if dd == 0 else min(1.0, max(0.0, float(np.dot(l - V[0], d)) / dd))
+        return float(np.max(np.abs(V[0] + s * d - l))) <= residual
+    return lp_in_hull(V, l, residual)
+
+
+def lp_in_hull(V, l, residual=1e-7) -> bool:
+    """in_hull by the feasibility LP alone: l = V^T w, sum w = 1, w >= 0."""
+    import scipy.optimize
     A_eq = np.vstack([V.T, np.ones(len(V))])
     res = scipy.optimize.linprog(np.zeros(len(V)), A_eq=A_eq, b_eq=np.append(l, 1.0),
                                  bounds=[(0, None)] * len(V), method='highs')
-    return res.status == 0 and np.max(np.abs(A_eq @ res.x - np.append(l, 1.0))) <= 1e-7
+    return res.status == 0 and np.max(np.abs(A_eq @ res.x - np.append(l, 1.0))) <= residual
 
 
 def effectiveness_cases(faults) -> list:
@@ -538,7 +555,18 @@ def draw_sample(c: Campaign, i: int, sets: list) -> Draw:
 
 class Scorer:
     """Observer (pftc_ros.simulate.run_batch) scoring a batch of runs while they fly; rows()
-    gives one dict per run."""
+    gives one dict per run. Per sample, while a run is in the domain (pftc_ros.kernels'
+    score_sample does the pass over the batch):
+
+        peak_z        max |z_a|, z_a = C_z [xi; y] + D_z (l delta), the design's
+                      performance output (its certificate bounds it by gamma max ||y_ref||)
+        peak_<surf>   max |delta| per surface;  saturated_time: samples with a command beyond
+                      the limit, times T
+        peak_dev_*    max |alpha_ref - alpha|, |beta_ref - beta| from the first fault's onset
+        return_times  per fault window (from an onset to the next): the time from the onset
+                      to the sample after the last one with alpha or beta outside the band
+                      (band x the reference's amplitude), i.e. back inside for good; 0 if
+                      never out, NaN if still out at the window's end or lost."""
 
     def __init__(self, claims, band: float, return_within: float):
         """claims: the Claim of each run (runs of one controller best kept together)."""
@@ -547,9 +575,17 @@ class Scorer:
     def start(self, runs, t, y_ref, n_states):
         N = len(runs)
         self.runs, self.t, self.T = runs, t, t[1] - t[0]
-        amp = np.max(np.abs(y_ref), axis=(1, 2))                             # (N,)
-        self.band = self.band_fraction * amp
-        self.ref_peak = np.max(np.linalg.norm(y_ref, axis=2), axis=1)
+        # per distinct reference (runs of one sample share theirs): its amplitude max |y_ref|
+        # sets the band, its peak max ||y_ref(t)|| the certified bound gamma * peak
+        which = {}
+        index = np.array([which.setdefault(id(r.scenario), j) for j, r in enumerate(runs)])
+        first = np.array(sorted(set(index.tolist())))
+        Y = y_ref[first]
+        amp = np.max(np.abs(Y), axis=(1, 2))
+        peak = np.sqrt(np.max(np.einsum('nki,nki->nk', Y, Y), axis=1))
+        at = np.searchsorted(first, index)
+        self.band = self.band_fraction * amp[at]
+        self.ref_peak = peak[at]
         # fault windows: from each onset (the period it takes effect) to the next
         self.onset_k, self.window_starts = [], {}
         for j, r in enumerate(runs):
@@ -558,67 +594,43 @@ class Scorer:
             for k in ks:
                 self.window_starts.setdefault(k, []).append(j)
         n_f = max([len(o) for o in self.onset_k] + [1])
-        self.window = np.zeros(N, dtype=int)               # faults begun so far
-        self.last_out = np.full((N, n_f), -1)
-        self.peak_dev0, self.peak_dev1 = np.zeros(N), np.zeros(N)
+        self.window = np.zeros(N, dtype=np.int64)              # faults begun so far
+        self.last_out = np.full((N, n_f), -1, dtype=np.int64)   # last sample out of band
+        self.peak_dev = np.zeros((N, 2))                   # |alpha, beta - reference|
         self.peak_defl = np.zeros((N, 6))
-        self.peak_z = np.zeros(N)
-        self.sat_count = np.zeros(N, dtype=int)
+        self.peak_z = np.zeros(N)                          # of |z_a|^2
+        self.sat_count = np.zeros(N, dtype=np.int64)
         self.lost = [None] * N
-        # z_a = C_z [xi; y] + D_z L delta per controller, over its runs (a slice when together)
-        self.z_groups = []
+        # z_a = [C_z, D_z] [xi; y; l delta] per controller, each by its nonzero entries (a
+        # weighted selection of errors and inputs), each run's controller as an index
         names = [cl.name for cl in self.claims]
-        for name in dict.fromkeys(names):
-            idx = np.flatnonzero(np.array(names) == name)
-            cl = self.claims[idx[0]]
-            h = cl.C_z.shape[1] - 5                        # x_a = [int e (h); x (5)]
-            rows = slice(idx[0], idx[-1] + 1) if idx[-1] - idx[0] + 1 == idx.size else idx
-            self.z_groups.append((slice(None) if idx.size == N else rows,
-                                  np.ascontiguousarray(cl.C_z[:, :h].T),
-                                  np.ascontiguousarray(cl.C_z[:, h:].T),
-                                  np.ascontiguousarray(cl.D_z.T)))
-        self.any_fault = False
+        order = list(dict.fromkeys(names))
+        first = [names.index(name) for name in order]
+        self.z_group = np.array([order.index(name) for name in names], dtype=np.int64)
+        h = self.claims[0].C_z.shape[1] - 5               # x_a = [int e (h); x (5)]
+        ptr, rows, cols, vals = [0], [], [], []
+        for j in first:
+            cl = self.claims[j]
+            if cl.C_z.shape[1] != h + 5:
+                raise ValueError('Scorer: the controllers batched together must share their '
+                                 f'integrator size, got {cl.C_z.shape[1] - 5} and {h}')
+            r, col = np.nonzero(np.hstack([cl.C_z, cl.D_z]))
+            rows += r.tolist()
+            cols += col.tolist()
+            vals += np.hstack([cl.C_z, cl.D_z])[r, col].tolist()
+            ptr.append(len(rows))
+        self.z_sparse = (np.array(ptr, dtype=np.int64), np.array(rows, dtype=np.int64),
+                         np.array(cols, dtype=np.int64), np.array(vals, dtype=float),
+                         max(self.claims[j].C_z.shape[0] for j in first))
 
     def sample(self, k, s):
         started = self.window_starts.get(k)
         if started:
             self.window[started] += 1
-            self.any_fault = True
-        alive = s.alive
-        all_alive = alive.all()
-        # column by column: numpy reduces over a short last axis slowly
-        e0 = np.abs(s.y_ref[:, 0] - s.y[:, 0])
-        e1 = np.abs(s.y_ref[:, 1] - s.y[:, 1])
-        u_eff = s.effectiveness * s.delta
-        if len(self.z_groups) == 1:
-            _, Cxi, Cy, Dz = self.z_groups[0]
-            z = s.xi @ Cxi + s.y[:, :5] @ Cy + u_eff @ Dz
-            zn = np.einsum('ij,ij->i', z, z)
-        else:
-            zn = np.empty(len(alive))
-            for rows, Cxi, Cy, Dz in self.z_groups:
-                z = s.xi[rows] @ Cxi + s.y[rows, :5] @ Cy + u_eff[rows] @ Dz
-                zn[rows] = np.einsum('ij,ij->i', z, z)
-        sat = s.saturated[:, 0] | s.saturated[:, 1]
-        for i in range(2, s.saturated.shape[1]):
-            sat |= s.saturated[:, i]
-        if all_alive:
-            np.maximum(self.peak_defl, np.abs(s.delta), out=self.peak_defl)
-            np.maximum(self.peak_z, zn, out=self.peak_z)
-            self.sat_count += sat
-        else:
-            np.maximum(self.peak_defl, np.abs(s.delta) * alive[:, None], out=self.peak_defl)
-            np.maximum(self.peak_z, zn * alive, out=self.peak_z)
-            self.sat_count += sat & alive
-        if self.any_fault:
-            if started or not all_alive:
-                self.after = (self.window > 0) & alive
-            after = self.after
-            np.maximum(self.peak_dev0, e0, out=self.peak_dev0, where=after)
-            np.maximum(self.peak_dev1, e1, out=self.peak_dev1, where=after)
-            out = np.flatnonzero((np.maximum(e0, e1) > self.band) & after)
-            if out.size:
-                self.last_out[out, self.window[out] - 1] = k
+        kernels.score_sample(k, s.y_ref, s.y, s.xi, s.delta, s.effectiveness, s.saturated,
+                             s.alive, self.z_group, *self.z_sparse, self.window, self.band,
+                             self.peak_defl, self.peak_z, self.sat_count, self.peak_dev,
+                             self.last_out)
 
     def stopped(self, j, t, reason):
         self.lost[j] = (t, reason)
@@ -653,8 +665,8 @@ class Scorer:
                    'max_return_time': max(returns) if returns and returned else
                    (math.nan if returns else 0.0),
                    'survived': ok,
-                   'peak_dev_alpha': float(self.peak_dev0[j]),
-                   'peak_dev_beta': float(self.peak_dev1[j]),
+                   'peak_dev_alpha': float(self.peak_dev[j, 0]),
+                   'peak_dev_beta': float(self.peak_dev[j, 1]),
                    'ref_peak': float(self.ref_peak[j]), 'peak_z': float(peak_z[j])}
             row.update({f'peak_{a}': float(self.peak_defl[j, i])
                         for i, a in enumerate(INPUT_NAMES)})
@@ -666,8 +678,8 @@ class Scorer:
 
 @dataclass(frozen=True)
 class Task:
-    """One chunk: samples [first, last) for every controller (each sample drawn once, each
-    controller a batch per plant and integration path)."""
+    """One chunk: samples [first, last) for every controller (each sample drawn once; every
+    controller's runs in one batch per plant and integration path)."""
 
     id: str
     first: int
@@ -719,16 +731,16 @@ def run_samples(ctx: Context, draws, scenarios, controllers=None) -> list:
     from threadpoolctl import threadpool_limits
     c = ctx.campaign
     chosen = [ci for ci in range(len(ctx.claims)) if controllers is None or ci in controllers]
-    # the linear plant with constant F: a batch per controller (one K: matrix products for the
-    # whole batch, the exact path); the rest (RK4): one batch of every controller's runs
+    # one batch per plant and path (the linear plant with a time-varying F flies RK4, with a
+    # constant one the exact path), every controller's runs in it, each controller's together
+    # (the control law then takes one matrix product per controller)
     batches = {}
     for d, scen in zip(draws, scenarios):
         tv = d.uncertainty == 'time_varying'
         for ci in chosen:
-            key = (d.plant, tv, ci if d.plant == 'linear' and not tv else None)
-            batches.setdefault(key, []).append((ci, d, scen))
-    by_run = {}
-    for (plant, _, _), members in batches.items():
+            batches.setdefault((d.plant, tv), []).append((ci, d, scen))
+    by_run, hull = {}, {}
+    for (plant, _), members in batches.items():
         members.sort(key=lambda m: (m[0], m[2].realisations[0].name if m[2].realisations else ''))
         claims = [ctx.claims[ci] for ci, _, _ in members]
         runs = [Run(f'{cl.name}:{d.index}', scen, cl.K,
@@ -737,7 +749,6 @@ def run_samples(ctx: Context, draws, scenarios, controllers=None) -> list:
         scorer = Scorer(claims, c.band, c.return_within)
         with threadpool_limits(limits=1, user_api='blas'):
             method = run_batch(ctx.plants[plant], runs, scorer, method='auto')
-        hull = {}
         for cl, (ci, d, scen), score in zip(claims, members, scorer.rows()):
             by_run[ci, d.index] = _row(cl, d, scen, score, method, hull)
     return [by_run[ci, d.index] for ci in chosen for d in draws]
@@ -781,17 +792,18 @@ def describe_faults(faults) -> str:
 
 # --- results on disk ------------------------------------------------------------------------
 
-def _table(rows):
+def chunk_table(task: Task, ctx: Context):
+    """run_chunk's rows as an Arrow table: what a worker sends back (columns pickle an order
+    of magnitude smaller and faster than a list of dicts, and the conversion runs on the
+    worker, not on the process that writes every chunk)."""
     import pyarrow as pa
-    for r in rows:
-        r.pop('_wall_s', None)
-    return pa.Table.from_pylist(rows)
+    return pa.Table.from_pylist(run_chunk(task, ctx))
 
 
-def write_chunk(path: Path, rows, fingerprint: str):
-    """One chunk's rows as a Parquet file, atomically (temporary file, then rename)."""
+def write_chunk(path: Path, table, fingerprint: str):
+    """One chunk's table (chunk_table) as a Parquet file, atomically (temporary file, then
+    rename)."""
     import pyarrow.parquet as pq
-    table = _table(rows)
     table = table.replace_schema_metadata({b'pftc_campaign': fingerprint.encode()})
     tmp = path.with_suffix('.parquet.tmp')
     pq.write_table(table, tmp)
@@ -873,24 +885,24 @@ def execute(c: Campaign, out_dir: Path, *, scheduler=None, workers=None, resume=
     start_s = 0.0
     ran = 0
 
-    def finished(t, rows):
+    def finished(t, table):
         nonlocal ran
-        write_chunk(chunk_dir / f'{t.id}.parquet', rows, c.fingerprint)
-        ran += len(rows)
+        write_chunk(chunk_dir / f'{t.id}.parquet', table, c.fingerprint)
+        ran += table.num_rows
         if bar is not None:
-            bar.update(len(rows))
+            bar.update(table.num_rows)
 
     try:
         if direct or not todo:
             for t in todo:
-                finished(t, run_chunk(t, ctx))
+                finished(t, chunk_table(t, ctx))
         else:
             from distributed import as_completed
             client, cluster = _client(scheduler, workers or os.cpu_count() or 1)
             try:
                 ctx_f = client.scatter(ctx, broadcast=True)
                 start_s = time.perf_counter() - t0
-                futures = {client.submit(run_chunk, t, ctx_f, key=f'{t.id}-{c.fingerprint[7:19]}',
+                futures = {client.submit(chunk_table, t, ctx_f, key=f'{t.id}-{c.fingerprint[7:19]}',
                                          pure=False): t for t in todo}
                 for fut in as_completed(futures):
                     finished(futures[fut], fut.result())

@@ -43,6 +43,24 @@ def _times(M, v, M_T=None):
     return np.einsum('nij,nj->ni', M, v)
 
 
+def _gain_groups(K):
+    """For K per aircraft (N, m, c) that holds a few distinct gains (a campaign batches every
+    controller's runs together): [(rows, index of one aircraft of the group)], rows a slice
+    where the group's aircraft are contiguous; None when most aircraft have a gain of their
+    own (the einsum is then as fast)."""
+    N = K.shape[0]
+    _, first, inverse = np.unique(K.reshape(N, -1), axis=0, return_index=True,
+                                  return_inverse=True)
+    if len(first) * 4 > N:
+        return None
+    groups = []
+    for g, j in enumerate(first):
+        idx = np.flatnonzero(inverse.ravel() == g)
+        groups.append((slice(idx[0], idx[-1] + 1) if idx[-1] - idx[0] + 1 == idx.size
+                       else idx, int(j)))
+    return groups
+
+
 class LoopStructure:
     """How references and measurements enter u = K x_a (see the module docstring):
     C (h, n) the integrated outputs, R_e (h, r) their references from the r scenario
@@ -133,18 +151,31 @@ class ControlLaw:
         self.K_e = np.ascontiguousarray(K[..., :self.h])
         self.K_x = np.ascontiguousarray(K[..., self.h:])
         self.K_e_pinv = np.linalg.pinv(self.K_e)                 # (h, m) or (N, h, m)
-        self._T = [np.ascontiguousarray(M.T) if M.ndim == 2 else None
-                   for M in (self.K_e, self.K_x, self.K_e_pinv)]
+        mats = (self.K_e, self.K_x, self.K_e_pinv)
+        self._T = [np.ascontiguousarray(M.T) if M.ndim == 2 else None for M in mats]
+        # a few distinct gains per aircraft: one matrix product per group of aircraft
+        groups = _gain_groups(K) if K.ndim == 3 else None
+        self._groups = None if groups is None else [
+            (rows, [np.ascontiguousarray(M[j].T) for M in mats]) for rows, j in groups]
+
+    def _times(self, which: int, v):
+        """M v over the batch for M = (K_e, K_x, K_e^+)[which]."""
+        M = (self.K_e, self.K_x, self.K_e_pinv)[which]
+        if self._groups is None:
+            return _times(M, v, self._T[which])
+        out = np.empty((v.shape[0], M.shape[-2]))
+        for rows, M_T in self._groups:
+            out[rows] = v[rows] @ M_T[which]
+        return out
 
     def initialise(self, u, x_meas):
         """Set the integrator so that the next command K_e xi + K_x x is as near the deflections
         `u` (N, m) as K_e allows: xi = K_e^+ (u - K_x x), the least-squares fit (K_e has rank h
         < m, so in general the command matches u only in K_e's range). A controller restarted in
         flight takes over from where the surfaces are instead of from xi = 0 (bumpless)."""
-        _, Kx_T, pinv_T = self._T
         u = np.asarray(u, dtype=float).reshape(self.xi.shape[0], -1)
-        rest = u - _times(self.K_x, x_meas, Kx_T)
-        self.xi = _times(self.K_e_pinv, rest, pinv_T)
+        rest = u - self._times(1, x_meas)
+        self.xi = self._times(2, rest)
 
     def step(self, y_ref, x_meas):
         """One sample: returns (u_cmd (N, m), saturated (N, m) bool) and advances xi."""
@@ -173,9 +204,8 @@ class ControlLaw:
                 x_fb = x_meas - st.setpoint(self.r_f)
             if st.setpoint_time > 0:
                 self.r_f = self.r_f + min(1.0, self.period / st.setpoint_time) * (y_ref - self.r_f)
-        Ke_T, Kx_T, pinv_T = self._T
-        u = _times(self.K_e, self.xi, Ke_T)
-        u += _times(self.K_x, x_fb, Kx_T)
+        u = self._times(0, self.xi)
+        u += self._times(1, x_fb)
         saturated = np.abs(u) > self.limit
         if st is None:
             e = y_ref - x_meas[:, :self.h]
@@ -183,6 +213,6 @@ class ControlLaw:
             e = y_ref @ st.R_e.T - x_meas @ st.C.T
         if self.anti_windup == 'back_calculation' and saturated.any():
             excess = np.clip(u, -self.limit, self.limit) - u
-            e = e + _times(self.K_e_pinv, excess, pinv_T) / self.tracking_time
+            e = e + self._times(2, excess) / self.tracking_time
         self.xi = self.xi + self.period * e
         return u, saturated

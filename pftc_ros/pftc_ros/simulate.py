@@ -26,7 +26,7 @@ Two ways to advance [x, delta] over a period, chosen by `method`:
              (Fr the not-stuck mask), so one period is advanced exactly by the zero-order-hold
              discretisation [[Phi, Gam], [0, I]] = expm([[M, N], [0, 0]] T); the actuators
              being decoupled lags, its columns are linear in l and the stuck mask, so it is
-             computed once per F and applied as one matrix product per F for the batch
+             computed once per F and applied by one compiled pass over the batch per period
              (ExactLinearStep);
     'auto'   'exact' where it applies, else 'rk4'.
 
@@ -211,24 +211,22 @@ class ExactLinearStep:
         delta+ = a * delta + b * c      (a, b: the lag's for a free surface; 1, 0 for a stuck one)
 
     with Phi_xx = expm(A_F T) and the columns P, Q (all surfaces free) and R (all stuck) read
-    off the expm of the full mode at l = 1, per F: one matrix product per F for the whole
-    batch, the fault state entering as per-run weights. (Runs sharing an F are best kept
-    together in the batch: their rows are then a view.)"""
+    off the expm of the full mode at l = 1, once per distinct F, the fault state entering as
+    per-run weights: one compiled pass over the batch per period (pftc_ros.kernels)."""
 
     def __init__(self, plant: LinearAircraft, act, period: float, Fs, F_index, n: int):
+        from . import kernels            # numba: only where the exact path runs
+        self._kernel = kernels.exact_step
         self.plant, self.act, self.T = plant, act, period
         self.n, self.m = plant.n_states, 6
         F_index = np.asarray(F_index)
-        self.blocks, self.lag = {}, None
-        for f in sorted(set(F_index.tolist())):
-            self.blocks[f] = self._blocks(None if f < 0 else Fs[f])
-        self.groups = []
-        for f in self.blocks:
-            idx = np.flatnonzero(F_index == f)
-            contiguous = idx[-1] - idx[0] + 1 == idx.size        # a view, not a copy
-            self.groups.append((f, slice(idx[0], idx[-1] + 1) if contiguous else idx))
-        if len(self.groups) == 1:
-            self.groups = [(self.groups[0][0], slice(None))]
+        self.lag = None
+        distinct = sorted(set(F_index.tolist()))
+        blocks = [self._blocks(None if f < 0 else Fs[f]) for f in distinct]
+        # (G, ...) stacks of Phi_xx, P, Q, R, one per distinct F; each run's F as an index
+        self.Phi, self.P, self.Q, self.R = (np.ascontiguousarray(np.stack(M)) for M in
+                                            zip(*blocks))
+        self.group = np.searchsorted(distinct, F_index).astype(np.int64)
         self.w_free = np.ones((n, self.m))
         self.w_stuck = np.zeros((n, self.m))
         self.a = np.tile(self.lag[0], (n, 1))
@@ -244,15 +242,14 @@ class ExactLinearStep:
         return scipy.linalg.expm(big * self.T)
 
     def _blocks(self, F):
+        """(Phi_xx, P, Q, R) of F (None: the nominal plant)."""
         n, m = self.n, self.m
         A, B = self.plant.matrices(F)
         free = self._mode(A, B, np.zeros(m, dtype=bool))
         stuck = self._mode(A, B, np.ones(m, dtype=bool))
         self.lag = (np.diag(free[n:n + m, n:n + m]).copy(), np.diag(free[n:n + m, n + m:]).copy(),
                     np.diag(stuck[n:n + m, n:n + m]).copy(), np.diag(stuck[n:n + m, n + m:]).copy())
-        # transposed, for row vectors: x+ = x Phi_xx^T + (l free delta) P^T + ...
-        return tuple(np.ascontiguousarray(M.T) for M in
-                     (free[:n, :n], free[:n, n:n + m], free[:n, n + m:], stuck[:n, n:n + m]))
+        return free[:n, :n], free[:n, n:n + m], free[:n, n + m:], stuck[:n, n:n + m]
 
     def refresh(self, effectiveness, stuck, runs):
         """Re-derive the weights of `runs` (their faults switched)."""
@@ -269,26 +266,11 @@ class ExactLinearStep:
 
     def advance(self, x, delta, command):
         """[x, delta] one period on, following `command` (N, m) (saturated here)."""
-        c = np.clip(command, -self.act.limit, self.act.limit)
-        d_free, c_free = self.w_free * delta, self.w_free * c
-        d_stuck = self.w_stuck * delta if self.any_stuck else None
-        if len(self.groups) == 1:
-            x_new = self._x_step(self.groups[0][0], x, d_free, c_free, d_stuck)
-        else:
-            x_new = np.empty_like(x)
-            for f, idx in self.groups:
-                x_new[idx] = self._x_step(f, x[idx], d_free[idx], c_free[idx],
-                                          None if d_stuck is None else d_stuck[idx])
-        return x_new, self.a * delta + self.b * c
-
-    def _x_step(self, f, x, d_free, c_free, d_stuck):
-        Phi, P, Q, R = self.blocks[f]
-        out = x @ Phi
-        out += d_free @ P
-        out += c_free @ Q
-        if d_stuck is not None:
-            out += d_stuck @ R
-        return out
+        x_new, delta_new = np.empty_like(x), np.empty_like(delta)
+        self._kernel(x, delta, np.ascontiguousarray(command, dtype=float), float(self.act.limit),
+                     self.group, self.Phi, self.P, self.Q, self.R, self.w_free, self.w_stuck,
+                     self.any_stuck, self.a, self.b, x_new, delta_new)
+        return x_new, delta_new
 
 
 def _constant_Fs(runs):
@@ -322,7 +304,15 @@ def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4
     t = np.arange(n_steps + 1) * T
 
     # Per-run time series known in advance: references, F, fault events.
-    y_ref = np.stack([r.scenario.reference(t) for r in runs])                  # (N, k, 2)
+    # references per sample, contiguous (a column of (N, k, 2) is N scattered reads), each
+    # distinct scenario's computed once (a campaign flies one scenario with every controller)
+    which = {}
+    index = [which.setdefault(id(r.scenario), len(which)) for r in runs]
+    distinct = {i: r.scenario for r in runs for i in (which[id(r.scenario)],)}
+    y_ref_k = np.stack([distinct[i].reference(t) for i in range(len(distinct))], axis=1)
+    if len(distinct) < N:
+        y_ref_k = y_ref_k[:, index]                                            # (k, N, 2)
+    y_ref = np.moveaxis(y_ref_k, 0, 1)                                         # (N, k, 2)
     uncertain = [r.realisation is not None for r in runs]
     F = None
     if any(uncertain) and method == 'rk4':
@@ -343,8 +333,8 @@ def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4
                       r.scenario.tracking_time != s0.tracking_time for r in runs)
     if laws_differ:
         raise ValueError('runs batched together must share the anti-windup settings')
-    sensors = [Sensors(r.scenario.sensors, 1) for r in runs]
-    ideal = all(p.params.ideal for p in sensors)
+    ideal = all(r.scenario.sensors.ideal for r in runs)
+    sensors = None if ideal else [Sensors(r.scenario.sensors, 1) for r in runs]
     faults = FaultState(N, 6)
 
     x = plant.initial_state(N)
@@ -354,8 +344,6 @@ def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4
     if method == 'exact':
         exact = ExactLinearStep(plant, act, T, *_constant_Fs(runs), N)
     observer.start(runs, t, y_ref, plant.n_states)
-    # per sample, contiguous: a column of (N, k, ...) is N scattered reads
-    y_ref_k = np.ascontiguousarray(np.moveaxis(y_ref, 1, 0))
     F_k = None if F is None else np.ascontiguousarray(np.moveaxis(F, 1, 0))
 
     for k in range(n_steps + 1):
