@@ -193,3 +193,31 @@ def test_sensor_bias_and_delay():
     noisy = Sensors(SensorParams(noise_std=(0.01,) * 5, seed=3), 1)
     draws = np.array([noisy.measure(np.zeros((1, 5)))[0] for _ in range(2000)])
     assert draws.std(axis=0) == pytest.approx([0.01] * 5, rel=0.1)
+
+
+def test_linear_actuator_stages_equal_the_rk4_recurrence():
+    """actuator_stages without a rate limit (a delta + b target per stage) gives the RK4
+    recurrence's stages and end positions, stuck surfaces and saturated commands included; with
+    a rate limit it is the recurrence itself."""
+    from admire_sim_ros.actuators import ActuatorParams, _rk4_stages, actuator_stages
+    rng = np.random.default_rng(7)
+    params = ActuatorParams()
+    for substeps in (1, 2, 5):
+        h = 0.01 / substeps
+        delta = rng.uniform(-0.4, 0.4, (50, 6))
+        command = rng.uniform(-0.8, 0.8, (50, 6))            # half beyond the +-0.436 limit
+        stuck = rng.random((50, 6)) < 0.2
+        for s in (None, np.zeros((50, 6), dtype=bool), stuck):
+            stages, end = actuator_stages(delta, command, params, s, h, substeps)
+            free = None if s is None or not s.any() else ~s
+            want, want_end = _rk4_stages(delta, np.clip(command, -params.limit, params.limit),
+                                         1 / params.time_constant, None, free, h, substeps)
+            np.testing.assert_allclose(stages, want, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(end, want_end, rtol=0, atol=1e-15)
+        if s is not None:
+            assert np.array_equal(end[stuck], delta[stuck])
+    limited = ActuatorParams(rate_limit=1.0)
+    stages, end = actuator_stages(delta, command, limited, stuck, 0.005, 2)
+    want, want_end = _rk4_stages(delta, np.clip(command, -limited.limit, limited.limit),
+                                 1 / limited.time_constant, 1.0, ~stuck, 0.005, 2)
+    assert np.array_equal(stages, want) and np.array_equal(end, want_end)

@@ -21,6 +21,7 @@ the one check of a fault, whoever asks for it.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -296,12 +297,39 @@ def actuator_stages(delta, command, params: ActuatorParams, stuck, h: float, sub
     integrates with exactly these (plant_rk4), so integrating the actuators first and then the
     aircraft is the same as one RK4 over both (the actuators do not depend on the aircraft).
     The command is held over the period, so it is saturated once (_lag_rate is the derivative).
+
+    Without a rate limit the recurrence is linear in (delta, target) and the same for every
+    surface: each stage is a delta + b target with (a, b) obtained by running it on (1, 0) and
+    (0, 1) (_linear_stages, cached), a stuck surface's stages its position; with a rate limit
+    the recurrence runs on the batch (_rk4_stages).
     """
+    target = np.clip(command, -params.limit, params.limit)
+    free = None if stuck is None or not np.any(stuck) else ~np.asarray(stuck, dtype=bool)
+    if params.rate_limit is not None:
+        return _rk4_stages(delta, target, 1.0 / params.time_constant, params.rate_limit, free,
+                           h, substeps)
+    a, b, a_end, b_end = _linear_stages(params.time_constant, h, substeps)
+    stages = delta[:, None, None, :] * a + target[:, None, None, :] * b
+    end = a_end * delta + b_end * target
+    if free is not None:
+        stages = np.where(free[:, None, None, :], stages, delta[:, None, None, :])
+        end = np.where(free, end, delta)
+    return stages, end
+
+
+@functools.lru_cache(maxsize=32)
+def _linear_stages(time_constant: float, h: float, substeps: int):
+    """(a, b) (substeps, 4, 1) and (a_end, b_end): _rk4_stages without a rate limit run on
+    (delta, target) = (1, 0) and (0, 1)."""
+    stages, end = _rk4_stages(np.array([[1.0], [0.0]]), np.array([[0.0], [1.0]]),
+                              1.0 / time_constant, None, None, h, substeps)
+    return stages[0], stages[1], float(end[0, 0]), float(end[1, 0])
+
+
+def _rk4_stages(delta, target, inv_tau, rate_limit, free, h, substeps):
+    """The RK4 recurrence of actuator_stages on a batch (target: the saturated command)."""
     n, m = delta.shape
     stages = np.empty((n, substeps, 4, m))
-    target = np.clip(command, -params.limit, params.limit)
-    inv_tau, rate_limit = 1.0 / params.time_constant, params.rate_limit
-    free = None if stuck is None or not np.any(stuck) else ~np.asarray(stuck, dtype=bool)
     for j in range(substeps):
         k1 = _lag_rate(delta, target, inv_tau, rate_limit, free)
         s1 = delta + 0.5 * h * k1

@@ -12,10 +12,12 @@
     scenario_file: config/scenarios/scenario1.yaml
     model_file: config/admire/admire_linear.json
     grid_file: config/admire/admire_linear_grid.json   # the 28 flight conditions (plant, controller)
-    use_sim_time: true           # the plant's /clock (the plant itself keeps its own time)
+    use_sim_time: false          # the nodes' time is the stamps of the messages they step on
+                                 # (lockstep); /clock is the plant's for other ROS tools (set
+                                 # use_sim_time there), and no node of the graph pays for it
 /**/plant:
   ros__parameters:
-    use_sim_time: false          # it is the clock
+    use_sim_time: false          # it is the clock: publishes /clock in lockstep
     plant: linear                # linear | sixdof
     flight_condition: ""         # a grid point to fly the linear plant at, e.g. M0.6_h5000
                                  # ("": model_file); reported on flight_condition

@@ -51,7 +51,7 @@ def _gain_groups(K):
     N = K.shape[0]
     _, first, inverse = np.unique(K.reshape(N, -1), axis=0, return_index=True,
                                   return_inverse=True)
-    if len(first) * 4 > N:
+    if len(first) > 1 and len(first) * 4 > N:
         return None
     groups = []
     for g, j in enumerate(first):
@@ -163,6 +163,8 @@ class ControlLaw:
         M = (self.K_e, self.K_x, self.K_e_pinv)[which]
         if self._groups is None:
             return _times(M, v, self._T[which])
+        if len(self._groups) == 1:                      # one gain for all: a shared one
+            return v @ self._groups[0][1][which]
         out = np.empty((v.shape[0], M.shape[-2]))
         for rows, M_T in self._groups:
             out[rows] = v[rows] @ M_T[which]

@@ -132,7 +132,7 @@ class ActuatorsNode(Node):
     def report(self, level: int, message: str):
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
         arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
+        set_time(arr.header.stamp, max(self.last_k, 0) * self.period)   # the aircraft's time
         arr.status = [DiagnosticStatus(level=bytes([level]), name=self.get_fully_qualified_name(),
                                        message=message[:300], hardware_id='pftc')]
         self.pub_diag.publish(arr)

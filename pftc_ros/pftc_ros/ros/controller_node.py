@@ -31,7 +31,7 @@ from rclpy.node import Node
 
 from admire_sim_ros.flight_envelope import load_flight_grid
 from admire_sim_ros.linear_model import ModelError, load_model
-from admire_sim_ros.ros.messages import (aero_state_array, from_time, period_index,
+from admire_sim_ros.ros.messages import (aero_state_array, from_time, period_index, set_time,
                                          surface_commands_msg, surfaces_from_joint_state)
 from admire_sim_ros.ros.params import ParameterError, declare, declare_timing
 from admire_sim_ros.ros.runner import run
@@ -252,7 +252,7 @@ class ControllerNode(Node):
     def diagnose(self, level, message):
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
         arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
+        set_time(arr.header.stamp, max(self.last_k, 0) * self.period)   # the aircraft's time
         arr.status = [DiagnosticStatus(level=bytes([level]), name='pftc_controller',
                                        message=message, hardware_id='pftc')]
         self.pub_diag.publish(arr)
