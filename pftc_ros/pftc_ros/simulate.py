@@ -306,10 +306,10 @@ def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4
     # Per-run time series known in advance: references, F, fault events.
     # references per sample, contiguous (a column of (N, k, 2) is N scattered reads), each
     # distinct scenario's computed once (a campaign flies one scenario with every controller)
-    which = {}
-    index = [which.setdefault(id(r.scenario), len(which)) for r in runs]
-    distinct = {i: r.scenario for r in runs for i in (which[id(r.scenario)],)}
-    y_ref_k = np.stack([distinct[i].reference(t) for i in range(len(distinct))], axis=1)
+    distinct, index = {}, []                  # id(scenario) -> (its number, the scenario)
+    for r in runs:
+        index.append(distinct.setdefault(id(r.scenario), (len(distinct), r.scenario))[0])
+    y_ref_k = np.stack([s.reference(t) for _, s in distinct.values()], axis=1)  # (k, G, 2)
     if len(distinct) < N:
         y_ref_k = y_ref_k[:, index]                                            # (k, N, 2)
     y_ref = np.moveaxis(y_ref_k, 0, 1)                                         # (N, k, 2)
