@@ -51,7 +51,13 @@ def ctx():
     import gc
 
     from rclpy.node import Node
-    for node in [o for o in gc.get_objects() if isinstance(o, Node) and o.context is context]:
+
+    def ours(o):
+        try:
+            return isinstance(o, Node) and o.context is context
+        except ReferenceError:      # a weakref.proxy whose object is gone (seen in the suite)
+            return False
+    for node in [o for o in gc.get_objects() if ours(o)]:
         try:
             node.destroy_node()
         except Exception:           # noqa: BLE001 - already destroyed

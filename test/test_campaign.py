@@ -159,8 +159,9 @@ def test_coverage_rules():
 
 
 def test_in_hull_shortcuts_agree_with_the_lp():
-    """The vertex, bounding-box and segment shortcuts decide as the LP does: points on, near
-    and off the hull of 1, 2 and 4 vertices."""
+    """The vertex, bounding-box and segment shortcuts decide as the LP does: points on, 1e-9
+    from, 1e-3 from and far off the hull of 1, 2 and 4 vertices (within about 1e-7 of it the
+    two may differ: in_hull's docstring)."""
     rng = np.random.default_rng(3)
     decided = {True: 0, False: 0}
     for n_v in (1, 2, 4):

@@ -550,7 +550,8 @@ def test_realtime_mode_injector_clock_follows_the_aircraft_and_now_faults_act(ct
     from pftc_ros.ros.recorder_node import RecorderNode
     model = str(config_dir / 'admire' / 'admire_linear.json')
     kw = {'context': ctx, 'namespace': 'rtf'}
-    # every node on sim time as in config/ros/graph.yaml: in realtime mode no /clock comes
+    # every node on sim time (config/ros/graph.yaml has it off; a user may turn it on): in
+    # realtime mode no /clock comes, and no node may depend on it
     sim = {'use_sim_time': True}
     nodes = {
         'recorder': RecorderNode(**kw, parameter_overrides=_p(

@@ -449,10 +449,14 @@ def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, 
     executor = SingleThreadedExecutor(context=ctx)
     for n in g.values():
         executor.add_node(n)
-    diags = []
+    diags, stamped = [], []
+
+    def on_diag(m):
+        diags.extend(s.message for s in m.status)
+        stamped.extend((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, s.message)
+                       for s in m.status)
     listener = rclpy.create_node('diag_listener_' + mode, context=ctx)
-    listener.create_subscription(DiagnosticArray, '/diagnostics',
-                                 lambda m: diags.extend(s.message for s in m.status), 10)
+    listener.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
     executor.add_node(listener)
     plant, old = g['plant'], g['controller']
 
@@ -479,6 +483,12 @@ def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, 
     rec = g['recorder'].arrays()
     # the new controller's first command, against the surfaces it found and what xi = 0 gives
     first = new.first_k
+    # /diagnostics carry the aircraft's time, the joining controller's too (not 0)
+    T = plant.period
+    joined = [t for t, d in stamped if 'bumpless' in d]
+    assert joined and abs(joined[0] - first * T) <= 2 * T + 1e-9, (joined, first * T)
+    tripped = [t for t, d in stamped if 'actuator watchdog: no surface command' in d]
+    assert tripped and abs(tripped[0] - k_kill * T) <= 2 * T + 1e-9, (tripped, k_kill * T)
     delta, x = rec['delta'][first], rec['y'][first]
     jump = np.abs(rec['u_cmd'][first] - delta).max()
     naive = np.abs(K_x @ x - delta).max()

@@ -221,3 +221,16 @@ def test_linear_actuator_stages_equal_the_rk4_recurrence():
     want, want_end = _rk4_stages(delta, np.clip(command, -limited.limit, limited.limit),
                                  1 / limited.time_constant, 1.0, ~stuck, 0.005, 2)
     assert np.array_equal(stages, want) and np.array_equal(end, want_end)
+
+
+def test_a_kernel_that_cannot_be_cached_is_compiled_in_process():
+    """Where numba finds no writable cache (a read-only install with no home folder) it
+    refuses cache=True with 'no locator available'; a function with no file behind it gets
+    the same refusal, and _compiled then compiles it in the process instead."""
+    import numba
+    from pftc_ros.kernels import _compiled
+    namespace = {}
+    exec('def twice(a):\n    return 2.0 * a\n', namespace)          # no source file: no locator
+    with pytest.raises(RuntimeError, match='no locator'):
+        numba.njit(cache=True)(namespace['twice'])
+    assert _compiled(namespace['twice'])(3.0) == 6.0

@@ -323,6 +323,7 @@ def _linear_stages(time_constant: float, h: float, substeps: int):
     (delta, target) = (1, 0) and (0, 1)."""
     stages, end = _rk4_stages(np.array([[1.0], [0.0]]), np.array([[0.0], [1.0]]),
                               1.0 / time_constant, None, None, h, substeps)
+    stages.flags.writeable = False                  # cached: shared by every caller
     return stages[0], stages[1], float(end[0, 0]), float(end[1, 0])
 
 

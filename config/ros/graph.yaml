@@ -17,7 +17,6 @@
                                  # use_sim_time there), and no node of the graph pays for it
 /**/plant:
   ros__parameters:
-    use_sim_time: false          # it is the clock: publishes /clock in lockstep
     plant: linear                # linear | sixdof
     flight_condition: ""         # a grid point to fly the linear plant at, e.g. M0.6_h5000
                                  # ("": model_file); reported on flight_condition
@@ -64,7 +63,6 @@
     label: ROS graph
 /**/fault_injector:
   ros__parameters:
-    use_sim_time: false          # its clock is its aircraft's: the stamps of aero_state
     injection_enabled: true      # false: every request is refused
     claim_wait: 5.0              # wall s watching for another injector before serving
     publish_gap: 0.05            # wall s: at most one fault list per gap in a burst

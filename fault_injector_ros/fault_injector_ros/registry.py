@@ -153,7 +153,10 @@ class FaultRegistry:
         ids = tuple(self._add(f) for f in new)
         names = ', '.join(f.actuator_name for f in new)
         d = new[0].duration
-        return Outcome(True, f'{type} on {names} from {new[0].start:.3f} s' +
+        when = (f'from {new[0].start:.3f} s (its aircraft\'s latest state: in force from the '
+                f'first period the actuators integrate after the list reaches them)'
+                if start_now else f'from {new[0].start:.3f} s')
+        return Outcome(True, f'{type} on {names} {when}' +
                        (' (permanent)' if d == PERMANENT else f' for {d:g} s'), ids)
 
     def clear(self, ids, all=False, now=0.0) -> Outcome:

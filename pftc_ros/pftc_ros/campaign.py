@@ -390,10 +390,11 @@ def load_claims(campaign: Campaign, model) -> list:
 
 
 def in_hull(vertices, l, tol=1e-9, *, residual=1e-7) -> bool:
-    """Whether l is a convex combination of the vertices (rows), to `residual`: decided
-    without an LP where it can be (l a vertex; l outside the vertices' bounding box, which
-    holds the hull; two vertices: the distance from l to their segment), else a feasibility
-    LP."""
+    """Whether l is a convex combination of the vertices (rows), to `residual` (largest
+    component of the miss): decided without an LP where it can be (l a vertex; l outside the
+    vertices' bounding box, which holds the hull; two vertices: the distance from l to their
+    segment), else a feasibility LP (lp_in_hull: the same residual, on top of the solver's
+    own tolerance, so a point within about 1e-7 of the hull may be decided differently)."""
     V = np.asarray(vertices, dtype=float)
     l = np.asarray(l, dtype=float)
     if np.any(np.all(np.abs(V - l) <= tol, axis=1)):
@@ -572,20 +573,14 @@ class Scorer:
         """claims: the Claim of each run (runs of one controller best kept together)."""
         self.claims, self.band_fraction, self.return_within = list(claims), band, return_within
 
-    def start(self, runs, t, y_ref, n_states):
+    def start(self, runs, t, refs, n_states):
         N = len(runs)
         self.runs, self.t, self.T = runs, t, t[1] - t[0]
-        # per distinct reference (runs of one sample share theirs): its amplitude max |y_ref|
-        # sets the band, its peak max ||y_ref(t)|| the certified bound gamma * peak
-        which = {}
-        index = np.array([which.setdefault(id(r.scenario), j) for j, r in enumerate(runs)])
-        first = np.array(sorted(set(index.tolist())))
-        Y = y_ref[first]
-        amp = np.max(np.abs(Y), axis=(1, 2))
-        peak = np.sqrt(np.max(np.einsum('nki,nki->nk', Y, Y), axis=1))
-        at = np.searchsorted(first, index)
-        self.band = self.band_fraction * amp[at]
-        self.ref_peak = peak[at]
+        # per distinct reference (pftc_ros.simulate.References): its amplitude max |y_ref| sets
+        # the band, its peak max ||y_ref(t)|| the certified bound gamma * peak
+        Y = refs.distinct
+        self.band = self.band_fraction * np.max(np.abs(Y), axis=(1, 2))[refs.index]
+        self.ref_peak = np.sqrt(np.max(np.einsum('nki,nki->nk', Y, Y), axis=1))[refs.index]
         # fault windows: from each onset (the period it takes effect) to the next
         self.onset_k, self.window_starts = [], {}
         for j, r in enumerate(runs):

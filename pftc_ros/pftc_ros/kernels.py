@@ -3,8 +3,8 @@
 A period of a batch of N runs is a few hundred flops per run; written as numpy operations on
 (N, 6) arrays it is some forty calls, each paying numpy's fixed cost, and that fixed cost, not
 the arithmetic, bounded a campaign (bench/campaign_bench.py). These kernels do one pass over the
-runs per period instead, compiled by numba (`cache=True`: compiled once per machine, into
-__pycache__ beside this file or numba's user cache). They hold no model of their own: the
+runs per period instead, compiled by numba (once per machine, cached into __pycache__ beside
+this file or numba's user cache: _compiled). They hold no model of their own: the
 matrices and weights come from pftc_ros.simulate.ExactLinearStep and the definitions of every
 score from pftc_ros.campaign.Scorer, whose docstrings state the math; this module only runs it.
 
@@ -17,7 +17,18 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True, nogil=True)
+def _compiled(fn):
+    """numba.njit(fn), its machine code cached on disk where numba can write (beside this
+    file, $NUMBA_CACHE_DIR or the user's cache folder); where none is writable (a read-only
+    install with no home folder) compiled afresh in each process instead, about 1 s, rather
+    than refusing to load."""
+    try:
+        return numba.njit(cache=True, nogil=True)(fn)
+    except RuntimeError:            # "cannot cache function ...: no locator available"
+        return numba.njit(nogil=True)(fn)
+
+
+@_compiled
 def exact_step(x, delta, command, limit, group, Phi, P, Q, R, w_free, w_stuck, any_stuck, a,
                b, x_out, delta_out):
     """One period of ExactLinearStep for every run j, its F's matrices Phi[g], P[g], Q[g],
@@ -52,7 +63,7 @@ def exact_step(x, delta, command, limit, group, Phi, P, Q, R, w_free, w_stuck, a
             x_out[j, r] = acc
 
 
-@numba.njit(cache=True, nogil=True)
+@_compiled
 def score_sample(k, y_ref, y, xi, delta, effectiveness, saturated, alive, group, z_ptr, z_row,
                  z_col, z_val, n_z, window, band, peak_defl, peak_z, sat_count, peak_dev,
                  last_out):

@@ -137,12 +137,25 @@ def simulate(plant, runs, *, check_every: int = 1, method: str = 'rk4') -> list:
     return results
 
 
+@dataclass(frozen=True)
+class References:
+    """The reference time histories of a batch's runs, each distinct scenario's once (runs of
+    one campaign sample share theirs): distinct (G, k, 2) rad, index (N,) each run's row."""
+
+    distinct: np.ndarray
+    index: np.ndarray
+
+    def of(self, j: int) -> np.ndarray:
+        """Run j's (k, 2)."""
+        return self.distinct[self.index[j]]
+
+
 class Recorder:
     """Observer keeping every signal at every sample: the Results of simulate()."""
 
-    def start(self, runs, t, y_ref, n_states):
+    def start(self, runs, t, refs: References, n_states):
         N, k, m = len(runs), len(t), 6
-        self.runs, self.t, self.y_ref = runs, t, y_ref
+        self.runs, self.t, self.refs = runs, t, refs
         # y: what the controller measures, [alpha, beta, p, q, r] and for the 6-DOF PFTC the
         # bank after them: its width is known at the first sample
         self.rec = {name: np.full((N, k, width), np.nan) for name, width in
@@ -174,7 +187,7 @@ class Recorder:
     def results(self):
         rec = self.rec
         return [Result(run=self.runs[j], t=self.t, x=rec['x'][j], y=rec['y'][j],
-                       y_ref=self.y_ref[j], u_cmd=rec['u_cmd'][j], delta=rec['delta'][j],
+                       y_ref=self.refs.of(j), u_cmd=rec['u_cmd'][j], delta=rec['delta'][j],
                        u_eff=rec['u_eff'][j], effectiveness=rec['effectiveness'][j],
                        saturated=self.saturated[j], diverged=self.diverged[j])
                 for j in range(len(self.runs))]
@@ -292,7 +305,7 @@ def _constant_Fs(runs):
 def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4'):
     """The closed loop of a batch of runs sharing timing and actuators; every sample goes to
     observer.sample(k, Sample), a run that leaves the domain to observer.stopped(j, t, why),
-    after observer.start(runs, t, y_ref, n_states). Returns the method used."""
+    after observer.start(runs, t, References, n_states). Returns the method used."""
     N = len(runs)
     s0 = runs[0].scenario
     T, n_steps, n_sub, act = s0.period, s0.n_steps, s0.integration_substeps, s0.actuators
@@ -304,15 +317,16 @@ def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4
     t = np.arange(n_steps + 1) * T
 
     # Per-run time series known in advance: references, F, fault events.
-    # references per sample, contiguous (a column of (N, k, 2) is N scattered reads), each
-    # distinct scenario's computed once (a campaign flies one scenario with every controller)
+    # each distinct scenario's references computed and kept once (a campaign flies one
+    # scenario with every controller: a (k, N, 2) copy was 160 MB a chunk), gathered per
+    # sample into a contiguous (N, 2)
     distinct, index = {}, []                  # id(scenario) -> (its number, the scenario)
     for r in runs:
         index.append(distinct.setdefault(id(r.scenario), (len(distinct), r.scenario))[0])
-    y_ref_k = np.stack([s.reference(t) for _, s in distinct.values()], axis=1)  # (k, G, 2)
-    if len(distinct) < N:
-        y_ref_k = y_ref_k[:, index]                                            # (k, N, 2)
-    y_ref = np.moveaxis(y_ref_k, 0, 1)                                         # (N, k, 2)
+    refs = References(np.stack([s.reference(t) for _, s in distinct.values()]),
+                      np.array(index))                                         # (G, k, 2)
+    y_ref_k = np.ascontiguousarray(np.moveaxis(refs.distinct, 1, 0))           # (k, G, 2)
+    one_each = len(distinct) == N              # index is 0 ... N-1: the rows as they are
     uncertain = [r.realisation is not None for r in runs]
     F = None
     if any(uncertain) and method == 'rk4':
@@ -343,7 +357,7 @@ def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4
     exact = None
     if method == 'exact':
         exact = ExactLinearStep(plant, act, T, *_constant_Fs(runs), N)
-    observer.start(runs, t, y_ref, plant.n_states)
+    observer.start(runs, t, refs, plant.n_states)
     F_k = None if F is None else np.ascontiguousarray(np.moveaxis(F, 1, 0))
 
     for k in range(n_steps + 1):
@@ -356,8 +370,9 @@ def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4
         else:
             y = np.vstack([s.measure(y_true[j:j + 1]) for j, s in enumerate(sensors)])
         xi = law.xi
-        u, sat = law.step(y_ref_k[k], y)
-        observer.sample(k, Sample(t[k], x, y_true, y_ref_k[k], xi, u, sat, delta,
+        y_ref = y_ref_k[k] if one_each else y_ref_k[k][refs.index]
+        u, sat = law.step(y_ref, y)
+        observer.sample(k, Sample(t[k], x, y_true, y_ref, xi, u, sat, delta,
                                   faults.effectiveness, alive))
         if k == n_steps:
             break

@@ -117,6 +117,7 @@ class ActuatorsNode(Node):
                                                       self.on_positions, latched_qos())
         self.position = None           # (period, positions rad) latest from the plant
         self.joined = None             # wall time a joining node first had a command
+        self.seen_k = -1               # the latest period commanded: the aircraft's time
         import time
         from rclpy.clock import Clock, ClockType
         self._time = time
@@ -132,7 +133,9 @@ class ActuatorsNode(Node):
     def report(self, level: int, message: str):
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
         arr = DiagnosticArray()
-        set_time(arr.header.stamp, max(self.last_k, 0) * self.period)   # the aircraft's time
+        # the aircraft's time: the latest period commanded (0 before any command: a node that
+        # joins a flight knows its time only from the first command it sees)
+        set_time(arr.header.stamp, max(self.seen_k, 0) * self.period)
         arr.status = [DiagnosticStatus(level=bytes([level]), name=self.get_fully_qualified_name(),
                                        message=message[:300], hardware_id='pftc')]
         self.pub_diag.publish(arr)
@@ -196,6 +199,7 @@ class ActuatorsNode(Node):
                                     throttle_duration_sec=1.0)     # a burst: one a second
             return
         k = period_index(msg.header.stamp, self.period)
+        self.seen_k = max(self.seen_k, k)
         if self.last_k < 0 and not (self.peers_stages() and
                                     (self.have_fault_list or not self.wait_for_list)):
             if not self.have_fault_list and self.wait_for_list:

@@ -115,6 +115,7 @@ class ControllerNode(Node):
                                                       self.on_position, latched_qos())
         self.position = None           # the latest surface positions (rad), for a restart
         self.joined = None             # wall time a restarted controller first saw a state
+        self.seen_k = -1               # the latest period measured: the aircraft's time
         self.condition = None          # (mach, altitude_m) the schedule is flying at
         self.warned_condition = False
         if self.schedule is not None:
@@ -145,10 +146,11 @@ class ControllerNode(Node):
 
     def on_measurement(self, msg):
         self.last_wall = time.monotonic()
+        k = period_index(msg.header.stamp, self.period)
+        self.seen_k = max(self.seen_k, k)
         if self.stale:
             self.stale = False
             self.diagnose(0, 'measurements back; control resumed')
-        k = period_index(msg.header.stamp, self.period)
         if self.schedule is not None and self.condition is None:
             if not self.warned_condition:
                 self.warned_condition = True
@@ -252,7 +254,9 @@ class ControllerNode(Node):
     def diagnose(self, level, message):
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
         arr = DiagnosticArray()
-        set_time(arr.header.stamp, max(self.last_k, 0) * self.period)   # the aircraft's time
+        # the aircraft's time: the latest period measured (0 before any measurement: a node
+        # that joins a flight knows its time only from the first state it sees)
+        set_time(arr.header.stamp, max(self.seen_k, 0) * self.period)
         arr.status = [DiagnosticStatus(level=bytes([level]), name='pftc_controller',
                                        message=message, hardware_id='pftc')]
         self.pub_diag.publish(arr)
