@@ -151,7 +151,8 @@ class ControlLaw:
         self.K_e = np.ascontiguousarray(K[..., :self.h])
         self.K_x = np.ascontiguousarray(K[..., self.h:])
         self.K_e_pinv = np.linalg.pinv(self.K_e)                 # (h, m) or (N, h, m)
-        mats = (self.K_e, self.K_x, self.K_e_pinv)
+        self.K = np.ascontiguousarray(K)                         # [K_e, K_x]
+        mats = (self.K_e, self.K_x, self.K_e_pinv, self.K)
         self._T = [np.ascontiguousarray(M.T) if M.ndim == 2 else None for M in mats]
         # a few distinct gains per aircraft: one matrix product per group of aircraft
         groups = _gain_groups(K) if K.ndim == 3 else None
@@ -159,15 +160,18 @@ class ControlLaw:
             (rows, [np.ascontiguousarray(M[j].T) for M in mats]) for rows, j in groups]
 
     def _times(self, which: int, v):
-        """M v over the batch for M = (K_e, K_x, K_e^+)[which]."""
-        M = (self.K_e, self.K_x, self.K_e_pinv)[which]
+        """M v over the batch for M = (K_e, K_x, K_e^+, K)[which]."""
+        M = (self.K_e, self.K_x, self.K_e_pinv, self.K)[which]
         if self._groups is None:
             return _times(M, v, self._T[which])
         if len(self._groups) == 1:                      # one gain for all: a shared one
             return v @ self._groups[0][1][which]
         out = np.empty((v.shape[0], M.shape[-2]))
         for rows, M_T in self._groups:
-            out[rows] = v[rows] @ M_T[which]
+            if isinstance(rows, slice):                 # the group's rows as a view
+                np.matmul(v[rows], M_T[which], out=out[rows])
+            else:
+                out[rows] = v[rows] @ M_T[which]
         return out
 
     def initialise(self, u, x_meas):
@@ -206,8 +210,7 @@ class ControlLaw:
                 x_fb = x_meas - st.setpoint(self.r_f)
             if st.setpoint_time > 0:
                 self.r_f = self.r_f + min(1.0, self.period / st.setpoint_time) * (y_ref - self.r_f)
-        u = self._times(0, self.xi)
-        u += self._times(1, x_fb)
+        u = self._times(3, np.concatenate((self.xi, x_fb), axis=1))    # K [xi; x]
         saturated = np.abs(u) > self.limit
         if st is None:
             e = y_ref - x_meas[:, :self.h]

@@ -280,7 +280,7 @@ class ExactLinearStep:
     def advance(self, x, delta, command):
         """[x, delta] one period on, following `command` (N, m) (saturated here)."""
         x_new, delta_new = np.empty_like(x), np.empty_like(delta)
-        self._kernel(x, delta, np.ascontiguousarray(command, dtype=float), float(self.act.limit),
+        self._kernel(x, delta, command, float(self.act.limit),
                      self.group, self.Phi, self.P, self.Q, self.R, self.w_free, self.w_stuck,
                      self.any_stuck, self.a, self.b, x_new, delta_new)
         return x_new, delta_new
