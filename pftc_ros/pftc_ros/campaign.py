@@ -840,7 +840,12 @@ def _client(scheduler, workers):
         return Client(scheduler), None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                            dashboard_address=None, silence_logs=logging.ERROR)
-    return Client(cluster), cluster
+    client = Client(cluster)
+    # every worker registered before the context is broadcast to them (the scheduler sends a
+    # chunk where its context already is, so a worker that registered later would be passed
+    # over)
+    client.wait_for_workers(workers, timeout=120)
+    return client, cluster
 
 
 def execute(c: Campaign, out_dir: Path, *, scheduler=None, workers=None, resume=False,
