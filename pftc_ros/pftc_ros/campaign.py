@@ -838,8 +838,18 @@ def _client(scheduler, workers):
     from distributed import Client, LocalCluster
     if scheduler:
         return Client(scheduler), None
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, silence_logs=logging.ERROR)
+    # glibc's allocator in the workers: Dask sets MALLOC_TRIM_THRESHOLD_ to 64 KiB, which also
+    # switches off glibc's adaptive mmap threshold, so every array above 128 KiB - a batch's
+    # per-period arrays - was mapped and unmapped again each time, page faults and all: chunks
+    # took 1.3-1.4x as long as in one process (bench/campaign_bench.py, (b): 60,000 against
+    # 80,000-84,000 runs per minute with the thresholds below). The workers live for one
+    # campaign; keeping up to 1 GiB of freed memory for reuse costs nothing here.
+    import dask
+    environ = dict(dask.config.get('distributed.nanny.pre-spawn-environ'),
+                   MALLOC_TRIM_THRESHOLD_=1 << 30, MALLOC_MMAP_THRESHOLD_=1 << 26)
+    with dask.config.set({'distributed.nanny.pre-spawn-environ': environ}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
     client = Client(cluster)
     # every worker registered before the context is broadcast to them (the scheduler sends a
     # chunk where its context already is, so a worker that registered later would be passed
