@@ -14,6 +14,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>viz_bridge_ros</exec_depend>
   <exec_depend>python3-cvxpy-pip</exec_depend>
+  <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numba</exec_depend>
