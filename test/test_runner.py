@@ -53,6 +53,64 @@ def test_a_process_whose_executor_never_returns_still_ends_on_sigterm(tmp_path, 
         proc.kill()
     err = proc.stderr.read()
     assert status == 0, err
-    assert 'the executor did not return within 5 s of the signal: closing the nodes' in err
+    assert 'not shut down within 5 s of the signal' in err and 'closing the nodes' in err
+    assert closed.read_text() == 'closed'
+    assert STOP_GRACE - 0.5 <= took < STOP_GRACE + 15
+
+
+HANGS_IN_TEARDOWN = """
+import sys
+import threading
+from rclpy.node import Node
+from admire_sim_ros.ros.runner import run
+
+
+class Hangs(Node):
+    def __init__(self):
+        super().__init__('hangs')
+        self.exit_status = 0
+        self.said = False
+        self.create_timer(0.05, self.tick)
+
+    def tick(self):
+        if not self.said:
+            self.said = True
+            print('spinning', flush=True)
+
+    def close(self):
+        with open(sys.argv[1], 'w') as f:
+            f.write('closed')
+
+    def destroy_node(self):
+        print('destroying', flush=True)
+        threading.Event().wait()          # never returns; the GIL is released
+
+
+raise SystemExit(run(Hangs, ['hangs']))
+"""
+
+
+def test_a_process_whose_teardown_hangs_still_ends_on_sigterm(tmp_path):
+    """The spin loop ends on SIGTERM, then destroying the node never returns: the watchdog
+    still ends the process STOP_GRACE s after the signal, the node closed first."""
+    from admire_sim_ros.ros.runner import STOP_GRACE
+    script, closed = tmp_path / 'hangs.py', tmp_path / 'closed'
+    script.write_text(HANGS_IN_TEARDOWN)
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / 'log'))
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    proc = subprocess.Popen([sys.executable, str(script), str(closed)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        assert proc.stdout.readline().strip() == 'spinning'
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGTERM)
+        assert proc.stdout.readline().strip() == 'destroying'
+        status = proc.wait(timeout=STOP_GRACE + 20)
+        took = time.monotonic() - t0
+    finally:
+        proc.kill()
+    err = proc.stderr.read()
+    assert status == 0, err
+    assert 'not shut down within 5 s of the signal' in err, err
     assert closed.read_text() == 'closed'
     assert STOP_GRACE - 0.5 <= took < STOP_GRACE + 15

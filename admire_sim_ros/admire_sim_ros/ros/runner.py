@@ -35,8 +35,9 @@ def run(node_factory, args=None, drain=False, check=False):
     SingleThreadedExecutor, which rebuilds its wait set of every entity at each wait: 4-5x
     slower here, too slow for 100 Hz in realtime mode on a busy machine). Its spin_once has
     been seen never to return (once in a CI run: a controller deaf to SIGTERM); a _Watchdog
-    thread therefore sees every signal too, and if the spin loop has not ended STOP_GRACE s
-    after one, it closes the nodes itself (nothing recorded is lost) and ends the process.
+    thread therefore sees every signal too, and if the process has not shut down (spin loop
+    and teardown) STOP_GRACE s after one, it closes the nodes itself (nothing recorded is lost)
+    and ends the process.
     """
     import os
     import signal
@@ -103,9 +104,10 @@ def run(node_factory, args=None, drain=False, check=False):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        watchdog.spun()
         # record first (nothing recorded is lost), then take the nodes off the executor before
-        # destroying either: destroying a node an executor still holds can spin forever
+        # destroying either: destroying a node an executor still holds can spin forever. The
+        # watchdog keeps watching until all of it is done: a respawned actuators node once hung
+        # here, after its spin loop had ended, deaf to SIGTERM until launch.sh killed it
         watchdog.close_nodes()
         if executor is not None:
             for node in nodes:
@@ -114,6 +116,7 @@ def run(node_factory, args=None, drain=False, check=False):
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+        watchdog.spun()
         watchdog.stop()
     return _exit_status(nodes)
 
@@ -123,8 +126,8 @@ def _exit_status(nodes) -> int:
     return max((getattr(n, 'exit_status', 0) for n in nodes), default=0)
 
 
-#: wall s from a signal to the end of the spin loop (drain included, at most 3 s) after which
-#: the watchdog takes over; launch.sh waits 10 s before it kills a node
+#: wall s from a signal to the end of the spin loop and the teardown (drain included, at most
+#: 3 s) after which the watchdog takes over; launch.sh waits 10 s before it kills a node
 STOP_GRACE = 5.0
 
 
@@ -177,14 +180,15 @@ class _Watchdog:
                 return
             if self.done.wait(STOP_GRACE):
                 return
-            print(f'{self.prog}: the executor did not return within {STOP_GRACE:g} s of the '
-                  f'signal: closing the nodes and exiting', file=sys.stderr, flush=True)
+            print(f'{self.prog}: not shut down within {STOP_GRACE:g} s of the signal (the '
+                  f'executor or the teardown hung): closing the nodes and exiting',
+                  file=sys.stderr, flush=True)
             self.close_nodes()
             sys.stdout.flush()
             os._exit(_exit_status(self.nodes))
 
     def spun(self):
-        """The spin loop has ended."""
+        """The spin loop and the teardown have ended."""
         self.done.set()
 
     def close_nodes(self):
