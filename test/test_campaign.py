@@ -373,3 +373,19 @@ def test_cli_errors(tmp_path, config_dir, capsys):
     assert 'CONTROLLER:SAMPLE' in capsys.readouterr().err
     with pytest.raises(SystemExit):
         cp.main([str(good), '--workers', '0'])
+
+
+def test_local_workers_keep_the_allocator_adaptive():
+    """pftc-campaign's local workers start with glibc's trim and mmap thresholds raised (Dask's
+    own 64 KiB trim threshold made every per-period array a fresh mapping: chunks 1.3-1.4x
+    slower than in one process), and with Dask's one-thread BLAS settings kept."""
+    client, cluster = cp._client(None, 1)
+    try:
+        env = client.run(lambda: {k: os.environ.get(k) for k in (
+            'MALLOC_TRIM_THRESHOLD_', 'MALLOC_MMAP_THRESHOLD_', 'OPENBLAS_NUM_THREADS')})
+    finally:
+        client.close()
+        cluster.close()
+    (worker_env,) = env.values()
+    assert worker_env == {'MALLOC_TRIM_THRESHOLD_': str(1 << 30),
+                          'MALLOC_MMAP_THRESHOLD_': str(1 << 26), 'OPENBLAS_NUM_THREADS': '1'}
