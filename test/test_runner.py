@@ -34,28 +34,38 @@ STUCK = textwrap.dedent("""
 """)
 
 
-@pytest.mark.parametrize('executor', ['events', 'single'])
-def test_a_process_whose_executor_never_returns_still_ends_on_sigterm(tmp_path, executor):
+def _sigterm_ends_it(tmp_path, script_text, ready, after_signal=None, **environ):
+    """Run the script, SIGTERM it once it has printed `ready` (and `after_signal` after the
+    signal, if given): it must end with status 0 STOP_GRACE s later, the watchdog saying so,
+    its node closed first."""
     from admire_sim_ros.ros.runner import STOP_GRACE
-    script, closed = tmp_path / 'stuck.py', tmp_path / 'closed'
-    script.write_text(STUCK)
-    env = dict(os.environ, PFTC_EXECUTOR=executor, ROS_LOG_DIR=str(tmp_path / 'log'))
+    script, closed = tmp_path / 'node.py', tmp_path / 'closed'
+    script.write_text(script_text)
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / 'log'), **environ)
     env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     proc = subprocess.Popen([sys.executable, str(script), str(closed)], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
     try:
-        assert proc.stdout.readline().strip() == 'blocked'     # inside the callback for good
+        assert proc.stdout.readline().strip() == ready
         t0 = time.monotonic()
         proc.send_signal(signal.SIGTERM)
+        if after_signal is not None:
+            assert proc.stdout.readline().strip() == after_signal
         status = proc.wait(timeout=STOP_GRACE + 20)
         took = time.monotonic() - t0
     finally:
         proc.kill()
     err = proc.stderr.read()
     assert status == 0, err
-    assert 'not shut down within 5 s of the signal' in err and 'closing the nodes' in err
+    assert 'not shut down within 5 s of the signal' in err and 'closing the nodes' in err, err
     assert closed.read_text() == 'closed'
     assert STOP_GRACE - 0.5 <= took < STOP_GRACE + 15
+
+
+@pytest.mark.parametrize('executor', ['events', 'single'])
+def test_a_process_whose_executor_never_returns_still_ends_on_sigterm(tmp_path, executor):
+    # 'blocked': inside the callback for good
+    _sigterm_ends_it(tmp_path, STUCK, 'blocked', PFTC_EXECUTOR=executor)
 
 
 HANGS_IN_TEARDOWN = """
@@ -93,24 +103,4 @@ raise SystemExit(run(Hangs, ['hangs']))
 def test_a_process_whose_teardown_hangs_still_ends_on_sigterm(tmp_path):
     """The spin loop ends on SIGTERM, then destroying the node never returns: the watchdog
     still ends the process STOP_GRACE s after the signal, the node closed first."""
-    from admire_sim_ros.ros.runner import STOP_GRACE
-    script, closed = tmp_path / 'hangs.py', tmp_path / 'closed'
-    script.write_text(HANGS_IN_TEARDOWN)
-    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / 'log'))
-    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
-    proc = subprocess.Popen([sys.executable, str(script), str(closed)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
-    try:
-        assert proc.stdout.readline().strip() == 'spinning'
-        t0 = time.monotonic()
-        proc.send_signal(signal.SIGTERM)
-        assert proc.stdout.readline().strip() == 'destroying'
-        status = proc.wait(timeout=STOP_GRACE + 20)
-        took = time.monotonic() - t0
-    finally:
-        proc.kill()
-    err = proc.stderr.read()
-    assert status == 0, err
-    assert 'not shut down within 5 s of the signal' in err, err
-    assert closed.read_text() == 'closed'
-    assert STOP_GRACE - 0.5 <= took < STOP_GRACE + 15
+    _sigterm_ends_it(tmp_path, HANGS_IN_TEARDOWN, 'spinning', after_signal='destroying')

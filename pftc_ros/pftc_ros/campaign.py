@@ -609,10 +609,11 @@ class Scorer:
             if cl.C_z.shape[1] != h + 5:
                 raise ValueError('Scorer: the controllers batched together must share their '
                                  f'integrator size, got {cl.C_z.shape[1] - 5} and {h}')
-            r, col = np.nonzero(np.hstack([cl.C_z, cl.D_z]))
+            M = np.hstack([cl.C_z, cl.D_z])
+            r, col = np.nonzero(M)
             rows += r.tolist()
             cols += col.tolist()
-            vals += np.hstack([cl.C_z, cl.D_z])[r, col].tolist()
+            vals += M[r, col].tolist()
             ptr.append(len(rows))
         self.z_sparse = (np.array(ptr, dtype=np.int64), np.array(rows, dtype=np.int64),
                          np.array(cols, dtype=np.int64), np.array(vals, dtype=float),

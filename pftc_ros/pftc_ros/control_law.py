@@ -34,15 +34,6 @@ import numpy as np
 from admire_sim_ros.scenario import ANTI_WINDUP
 
 
-def _times(M, v, M_T=None):
-    """M v for a batch: M shared (r, c) or per aircraft (N, r, c); v (N, c). M_T: M.T as a
-    contiguous array, for the shared case (4x faster than numpy's product with a transposed
-    view here)."""
-    if M.ndim == 2:
-        return v @ (M.T if M_T is None else M_T)
-    return np.einsum('nij,nj->ni', M, v)
-
-
 def _gain_groups(K):
     """For K per aircraft (N, m, c) that holds a few distinct gains (a campaign batches every
     controller's runs together): [(rows, index of one aircraft of the group)], rows a slice
@@ -152,19 +143,23 @@ class ControlLaw:
         self.K_x = np.ascontiguousarray(K[..., self.h:])
         self.K_e_pinv = np.linalg.pinv(self.K_e)                 # (h, m) or (N, h, m)
         self.K = np.ascontiguousarray(K)                         # [K_e, K_x]
+        # the products' matrices, transposed and contiguous (for row vectors: 4x faster than
+        # numpy's product with a transposed view here), per group of aircraft sharing a gain:
+        # one group for a shared K; None when most aircraft have a gain of their own (einsum)
         mats = (self.K_e, self.K_x, self.K_e_pinv, self.K)
-        self._T = [np.ascontiguousarray(M.T) if M.ndim == 2 else None for M in mats]
-        # a few distinct gains per aircraft: one matrix product per group of aircraft
-        groups = _gain_groups(K) if K.ndim == 3 else None
-        self._groups = None if groups is None else [
-            (rows, [np.ascontiguousarray(M[j].T) for M in mats]) for rows, j in groups]
+        if K.ndim == 2:
+            self._groups = [(slice(None), [np.ascontiguousarray(M.T) for M in mats])]
+        else:
+            groups = _gain_groups(K)
+            self._groups = None if groups is None else [
+                (rows, [np.ascontiguousarray(M[j].T) for M in mats]) for rows, j in groups]
 
     def _times(self, which: int, v):
-        """M v over the batch for M = (K_e, K_x, K_e^+, K)[which]."""
+        """M v over the batch (v (N, c)) for M = (K_e, K_x, K_e^+, K)[which]."""
         M = (self.K_e, self.K_x, self.K_e_pinv, self.K)[which]
         if self._groups is None:
-            return _times(M, v, self._T[which])
-        if len(self._groups) == 1:                      # one gain for all: a shared one
+            return np.einsum('nij,nj->ni', M, v)
+        if len(self._groups) == 1:                      # one gain for all
             return v @ self._groups[0][1][which]
         out = np.empty((v.shape[0], M.shape[-2]))
         for rows, M_T in self._groups:
