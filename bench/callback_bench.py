@@ -3,7 +3,8 @@
 
 Builds the plant, actuators, sensors and controller nodes in one process (config/ros/graph.yaml,
 no subscribers anywhere) and calls each one's message callback directly with the message it
-would receive, publishing included: best of --repeats runs of --periods calls, microseconds
+would receive (the bytes of its raw subscription), publishing included: best of --repeats runs
+of --periods calls, microseconds
 per call. The messages the callbacks receive are built outside the timing.
 
     .venv/bin/python bench/callback_bench.py [--periods 2000] [--repeats 5]
@@ -54,6 +55,7 @@ def main():
     from admire_sim_ros.ros.sensors_node import SensorsNode
     from pftc_interfaces.msg import SurfaceStages
     from pftc_ros.ros.controller_node import ControllerNode
+    from rclpy.serialization import serialize_message
     with tempfile.NamedTemporaryFile('w', suffix='.yaml') as f:
         f.write(ALONE)
         f.flush()
@@ -66,18 +68,21 @@ def main():
     actuators.peers_stages = controller.peers = lambda: True
     n, period = args.periods * (args.repeats + (args.profile is not None)), 0.01
     y = np.zeros(5)
-    states = [aero_state_msg(y, plant.plant.alpha_trim, k * period) for k in range(n)]
-    commands = [surface_commands_msg(np.zeros(6), np.zeros(2), k * period) for k in range(n)]
+    # the callbacks take the bytes the nodes' raw subscriptions deliver (ros.cdr)
+    states = [serialize_message(aero_state_msg(y, plant.plant.alpha_trim, k * period))
+              for k in range(n)]
+    commands = [serialize_message(surface_commands_msg(np.zeros(6), np.zeros(2), k * period))
+                for k in range(n)]
 
     def stages_msg(k):
         m = SurfaceStages()
         m.header.stamp = to_time(k * period)
         m.period, m.substeps = period, plant.substeps
         m.stage_effective = [0.0] * (plant.substeps * 24)
-        return m
+        return serialize_message(m)
     stages = [stages_msg(k) for k in range(n)]
     cases = (('plant (stages in: RK4, /clock, telemetry and aero_state out)', plant.on_stages, stages),
-             ('actuators (command in: faults, RK4, stages and positions out)', actuators.on_command,
+             ('actuators (command in: faults, RK4, stages out)', actuators.on_command,
               commands),
              ('sensors (aero_state in, measured_state out)', sensors.on_state, states),
              ('controller (measured_state in: law, command out)',

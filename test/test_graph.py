@@ -361,7 +361,13 @@ def test_sensor_dropout_withholds_a_sample_and_its_re_publications(ctx):
     from admire_sim_ros.ros.sensors_node import SensorsNode
     node = SensorsNode(context=ctx, parameter_overrides=_params(dropout=1.0))
     sent = []
-    node.answers.publish = lambda msg: sent.append((msg.header.stamp.nanosec, msg.alpha))
+    from pftc_interfaces.msg import AeroState
+    from rclpy.serialization import deserialize_message
+
+    def publish(raw):                       # the node publishes bytes (ros.cdr)
+        msg = deserialize_message(raw, AeroState)
+        sent.append((msg.header.stamp.nanosec, msg.alpha))
+    node.answers.publish = publish
     state = aero_state_msg(np.array([0.01, 0, 0, 0, 0]), 0.06, 0.0)
     node.on_state(state)
     node.on_state(state)                    # the plant's re-publication of period 0
@@ -633,8 +639,14 @@ def test_a_repeated_command_gets_the_same_stages_and_an_older_one_none(ctx, conf
         wait_for_fault_list=False, allow_unauthenticated=True))
     node.peers_stages = lambda: True
     sent = []
-    node.answers.publish = lambda m: sent.append((m.header.stamp.nanosec, tuple(m.position_end),
-                                                  tuple(m.command), tuple(m.reference)))
+    from pftc_interfaces.msg import SurfaceStages
+    from rclpy.serialization import deserialize_message
+
+    def publish(raw):                       # the node publishes bytes (ros.cdr)
+        m = deserialize_message(raw, SurfaceStages)
+        sent.append((m.header.stamp.nanosec, tuple(m.position_end), tuple(m.command),
+                     tuple(m.reference)))
+    node.answers.publish = publish
     cmd = [0.1, -0.1, 0.05, 0.0, 0.0, 0.02]
     for k in (0, 1, 1, 0, 2):
         node.on_command(surface_commands_msg(cmd, [0.08, 0.01], k * node.period))
@@ -655,7 +667,10 @@ def test_the_plant_ignores_stages_with_a_non_finite_frame(ctx, config_dir):
         model_file=str(config_dir / 'admire' / 'admire_linear.json'), wait_for_subscribers=0))
     plant.waiting = False
     sent = []
-    plant.pub_telemetry.publish = lambda m: sent.append(m.header.stamp.nanosec)
+    from pftc_interfaces.msg import Telemetry
+    from rclpy.serialization import deserialize_message
+    plant.pub_telemetry.publish = lambda raw: sent.append(
+        deserialize_message(raw, Telemetry).header.stamp.nanosec)
 
     def stages(**bad):
         m = SurfaceStages()

@@ -53,8 +53,10 @@ from rclpy.node import Node
 from ..actuators import FaultSchedule, FaultSpecError, FaultState, actuator_stages
 from ..fault_auth import check_tag, fault_list_bytes
 from ..scenario import ScenarioError, load_scenario
-from .messages import (commands_of, fault_state_msg, faults_from_fault_list, period_index,
-                       set_time, surfaces_from_joint_state)
+from .cdr import set_stamp, stamp_ns
+from .messages import (active_tail, commands_layout, commands_of, fault_state_msg,
+                       faults_from_fault_list, period_index, set_time, stages_layout,
+                       surfaces_from_joint_state, take)
 from .params import ParameterError, declare, declare_key, declare_timing
 from .runner import run
 from .topics import Answers, PeersReady, flight_qos, latched_qos
@@ -101,7 +103,10 @@ class ActuatorsNode(Node):
         qos = flight_qos()
         self.pub_stages = self.create_publisher(SurfaceStages, 'surface_stages', qos)
         self.pub_faults = self.create_publisher(FaultStateMsg, 'fault_state', latched_qos())
-        self.create_subscription(SurfaceCommands, 'surface_commands', self.on_command, qos)
+        # as bytes (ros.cdr): no message objects on the loop
+        self.create_subscription(SurfaceCommands, 'surface_commands', self.on_command, qos,
+                                 raw=True)
+        self.commands_layout = commands_layout()
         self.peers_stages = PeersReady(self.pub_stages, 1)
         self.answers = Answers(self.pub_stages.publish)   # a repeated command: the same stages
         from pftc_interfaces.msg import FaultList
@@ -109,7 +114,7 @@ class ActuatorsNode(Node):
                                                    self.on_fault_list, latched_qos())
         from diagnostic_msgs.msg import DiagnosticArray
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.stages_msg = SurfaceStages()
+        self.stages_buffer = stages_layout(self.substeps).buffer()
         from sensor_msgs.msg import JointState
         # where the surfaces are (the plant's), for joining a flight in progress; dropped once
         # this node follows commands (one message less per period)
@@ -191,14 +196,17 @@ class ActuatorsNode(Node):
                                f'{self.last_k + 1}')
         self.report(0, f'{len(faults)} fault(s) from the injector in force')
 
-    def on_command(self, msg):
+    def on_command(self, raw):
+        msg = take(raw, self.commands_layout)
         try:
+            if msg is None:
+                raise ValueError('not of the SurfaceCommands layout')
             command, reference = commands_of(msg)
         except ValueError as exc:
             self.get_logger().error(f'surface command refused: {exc}',
                                     throttle_duration_sec=1.0)     # a burst: one a second
             return
-        k = period_index(msg.header.stamp, self.period)
+        k = int(round(stamp_ns(msg) * 1e-9 / self.period))
         self.seen_k = max(self.seen_k, k)
         if self.last_k < 0 and not (self.peers_stages() and
                                     (self.have_fault_list or not self.wait_for_list)):
@@ -294,24 +302,28 @@ class ActuatorsNode(Node):
         stages, self.delta = actuator_stages(self.delta, self.faults.surface_command(command[None]),
                                              self.params, self.faults.stuck,
                                              self.period / self.substeps, self.substeps)
-        # one message of each kind, refilled each period (publish() serialises at once)
-        out = self.stages_msg
-        set_time(out.header.stamp, t)
-        out.period = self.period
-        out.substeps = self.substeps
-        eff = self.faults.effectiveness[0]
-        out.stage_effective = (eff * stages[0]).ravel().tolist()
-        out.position_end = self.delta[0]
-        out.command = command
-        out.reference = reference
-        out.position_start = position
-        fault_state_msg(self.faults, t, out=out.faults)
-        self.answers.answer(k, out)
-        state = (tuple(out.faults.effectiveness), tuple(out.faults.stuck),
-                 tuple(out.faults.hardover), tuple(out.faults.hardover_position))
+        # the stages as bytes (ros.cdr), one buffer refilled each period
+        out = self.stages_buffer[0]
+        ns = int(round(t * 1e9))
+        set_stamp(out, 'header.stamp', ns)
+        out['period'] = self.period
+        out['substeps'] = self.substeps
+        f = self.faults
+        out['stage_effective'] = (f.effectiveness[0] * stages[0]).ravel()
+        out['position_end'] = self.delta[0]
+        out['command'] = command
+        out['reference'] = reference
+        out['position_start'] = position
+        set_stamp(out, 'faults.header.stamp', ns)
+        out['faults.effectiveness'] = f.effectiveness[0]
+        out['faults.stuck'], out['faults.hardover'] = f.stuck[0], f.hardover[0]
+        out['faults.hardover_position'] = f.hardover_position[0]
+        self.answers.answer(k, self.stages_buffer.tobytes() + active_tail())
+        state = (tuple(out['faults.effectiveness']), tuple(out['faults.stuck']),
+                 tuple(out['faults.hardover']), tuple(out['faults.hardover_position']))
         if state != self.published_faults:
             self.published_faults = state
-            self.pub_faults.publish(out.faults)      # the stages' own, stamped this period
+            self.pub_faults.publish(fault_state_msg(self.faults, t))   # stamped this period
 
 
 def main(args=None):

@@ -3,11 +3,13 @@ and radians, REP 103; surfaces in the order RC, LC, ROE, RIE, LIE, LOE)."""
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..linear_model import INPUT_NAMES
+from .cdr import Layout, set_stamp
 
 SURFACE_JOINTS = tuple(n.lower() for n in INPUT_NAMES)    # rc, lc, roe, rie, lie, loe
 
@@ -158,15 +160,6 @@ def surface_commands_msg(command, reference, t, out=None):
     return msg
 
 
-def commands_of(msg) -> tuple[np.ndarray, np.ndarray]:
-    """(command (6,), reference (2,)) of a SurfaceCommands, rad; ValueError if not finite."""
-    command, reference = np.array(msg.command, dtype=float), np.array(msg.reference, dtype=float)
-    if not (np.all(np.isfinite(command)) and np.all(np.isfinite(reference))):
-        raise ValueError(f'non-finite surface command {command.tolist()} or reference '
-                         f'{reference.tolist()}')
-    return command, reference
-
-
 def fault_state_msg(faults, t, out=None):
     """pftc_interfaces/FaultState of the actuators' FaultState `faults` (admire_sim_ros.
     actuators, run 0), stamped t; filled into `out` if given."""
@@ -178,33 +171,6 @@ def fault_state_msg(faults, t, out=None):
     msg.hardover = [bool(v) for v in faults.hardover[0]]
     msg.hardover_position = faults.hardover_position[0].astype(float)
     return msg
-
-
-def fill_telemetry(out, stages, state):
-    """The Telemetry `out` of one period: the period's SurfaceStages `stages` (the controller's
-    and the actuators' part) and the plant's AeroState `state` of the same period. The nested
-    messages are shared, not copied (publish() serialises at once)."""
-    out.header.stamp = stages.header.stamp
-    out.state = state
-    out.frame = True
-    out.reference = stages.reference
-    out.command = stages.command
-    out.position = stages.position_start
-    out.faults = stages.faults
-    return out
-
-
-def fill_state_only(out, state):
-    """The Telemetry `out` of a period with its state alone (frame false; the rest NaN, not
-    a reused message's last period)."""
-    out.header.stamp = state.header.stamp
-    out.state = state
-    out.frame = False
-    nan = float('nan')
-    out.reference = np.full(2, nan)
-    out.command, out.position = np.full(6, nan), np.full(6, nan)
-    out.faults.effectiveness = np.full(6, nan)
-    return out
 
 
 @dataclass(frozen=True)
@@ -244,3 +210,143 @@ def frame_of(msg) -> Frame:
                  command=np.array(msg.command), position=np.array(msg.position),
                  effectiveness=np.array(f.effectiveness), stuck=np.array(f.stuck, dtype=bool),
                  hardover=np.array(f.hardover, dtype=bool))
+
+
+# --- the loop's topics as bytes (ros.cdr): aero_state, measured_state, surface_commands,
+# surface_stages and telemetry; the nodes take and publish these without message objects ------
+
+@functools.cache
+def aero_layout():
+    from pftc_interfaces.msg import AeroState
+    return Layout(AeroState)
+
+
+@functools.cache
+def commands_layout():
+    from pftc_interfaces.msg import SurfaceCommands
+    return Layout(SurfaceCommands)
+
+
+@functools.cache
+def stages_layout(substeps: int):
+    """SurfaceStages of `substeps` substeps; its tail is the faults' `active` lines."""
+    from pftc_interfaces.msg import SurfaceStages
+    return Layout(SurfaceStages, sizes={'stage_effective': substeps * 4 * 6},
+                  stop='faults.active')
+
+
+@functools.cache
+def telemetry_layout():
+    """Telemetry up to its faults, which follow as bytes: those of the period's stages, or of
+    NAN_FAULTS. That the FaultState bytes of either serve here unchanged (CDR aligns from the
+    stream's start) is checked: each FaultState starts at an offset = 0 mod 8, and the state at
+    the same offset mod 8 as an AeroState's own fields."""
+    from pftc_interfaces.msg import Telemetry
+    layout = Layout(Telemetry, stop='faults')
+    start = stages_layout(1).offset('faults.header.stamp.sec') - 4
+    state = layout.spans['state'][0] - 4
+    if layout.tail_origin % 8 or start % 8 or state % 8 != (aero_layout().spans['header'][0]
+                                                            - 4) % 8:
+        raise RuntimeError('Telemetry and SurfaceStages layouts do not line up')   # unreachable
+    return layout
+
+
+def take(raw, layout):
+    """The record of a message taken raw on a topic of `layout`'s type (a message object, as a
+    test hands a callback, is serialised first), or None if it has not the layout's sizes even
+    after its strings are set to the layout's (a frame_id another publisher filled in)."""
+    return take_raw(raw, layout)[0]
+
+
+def take_raw(raw, layout):
+    """(take's record, the bytes it views): those of `raw`, or of the message conformed."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    if not isinstance(raw, bytes):
+        raw = serialize_message(raw)
+    record = layout.decode(raw)
+    if record is None:
+        raw = serialize_message(layout.conform(deserialize_message(raw, layout.msg_type)))
+        record = layout.decode(raw)
+    return record, raw
+
+
+def aero_array(record) -> np.ndarray:
+    """[alpha - alpha_trim, beta, p, q, r] of an AeroState record."""
+    return np.array([record['alpha'] - record['alpha_trim'], record['beta'], record['p'],
+                     record['q'], record['r']])
+
+
+def fill_aero_state(buf, y, alpha_trim, ns, x_full=None):
+    """An AeroState buffer (aero_layout().buffer()) from [alpha - alpha_trim, beta, p, q, r]
+    stamped `ns` (and the 6-DOF state if given, as aero_state_msg); its bytes."""
+    r = buf[0]
+    set_stamp(r, 'header.stamp', ns)
+    r['alpha'] = y[0] + alpha_trim
+    r['beta'], r['p'], r['q'], r['r'] = y[1], y[2], y[3], y[4]
+    r['alpha_trim'] = alpha_trim
+    if x_full is not None:
+        r['full_state'] = True
+        r['airspeed'] = x_full[0]
+        r['yaw'], r['pitch'], r['roll'] = x_full[6], x_full[7], x_full[8]
+        r['north'], r['east'], r['down'] = x_full[9], x_full[10], x_full[11]
+    return buf.tobytes()
+
+
+def commands_of(record) -> tuple[np.ndarray, np.ndarray]:
+    """(command (6,), reference (2,)) of a SurfaceCommands record, rad; ValueError if not
+    finite."""
+    command, reference = np.array(record['command']), np.array(record['reference'])
+    if not (np.isfinite(command).all() and np.isfinite(reference).all()):
+        raise ValueError(f'non-finite surface command {command.tolist()} or reference '
+                         f'{reference.tolist()}')
+    return command, reference
+
+
+def fill_commands(buf, command, reference, ns) -> bytes:
+    """A SurfaceCommands buffer (commands_layout().buffer()) stamped `ns`; its bytes."""
+    r = buf[0]
+    set_stamp(r, 'header.stamp', ns)
+    r['command'], r['reference'] = command, reference
+    return buf.tobytes()
+
+
+@functools.cache
+def active_tail(active: tuple = ()) -> bytes:
+    """The bytes of a FaultState's `active` lines, as they end a SurfaceStages."""
+    from pftc_interfaces.msg import FaultState
+    from rclpy.serialization import serialize_message
+    fixed = Layout(FaultState, stop='active').itemsize
+    return serialize_message(FaultState(active=list(active)))[fixed:]
+
+
+@functools.cache
+def nan_faults() -> bytes:
+    """A FaultState's bytes (effectiveness NaN, nothing active) ending a state-only
+    Telemetry."""
+    from pftc_interfaces.msg import FaultState
+    from rclpy.serialization import serialize_message
+    return serialize_message(FaultState(effectiveness=np.full(6, np.nan)))[4:]
+
+
+def fill_telemetry_bytes(buf, state: bytes, stages=None, stages_raw=b'') -> bytes:
+    """A Telemetry (telemetry_layout().buffer()) of one period: the AeroState bytes `state`
+    of the period's start and its SurfaceStages (`stages` record, `stages_raw` its bytes), or
+    the state alone (frame false, the rest NaN). Its bytes."""
+    layout = telemetry_layout()
+    r = buf[0]
+    s0, s1 = layout.spans['state']
+    a0 = aero_layout().spans['header'][0]
+    buf.view(np.uint8)[s0:s1] = np.frombuffer(state, np.uint8, s1 - s0, a0)
+    if stages is None:
+        r['header.stamp.sec'], r['header.stamp.nanosec'] = (r['state.header.stamp.sec'],
+                                                            r['state.header.stamp.nanosec'])
+        r['frame'] = False
+        r['reference'], r['command'], r['position'] = np.nan, np.nan, np.nan
+        return buf.tobytes() + nan_faults()
+    r['header.stamp.sec'] = stages['header.stamp.sec']
+    r['header.stamp.nanosec'] = stages['header.stamp.nanosec']
+    r['frame'] = True
+    r['reference'], r['command'] = stages['reference'], stages['command']
+    r['position'] = stages['position_start']
+    start = stages.dtype.fields['faults.header.stamp.sec'][1]
+    return buf.tobytes() + stages_raw[start:]

@@ -32,8 +32,9 @@ from rclpy.node import Node
 from ..flight_envelope import load_flight_grid, speed_of_sound
 from ..linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
 from ..scenario import ScenarioError, load_scenario
-from .messages import (aero_state_msg, fill_state_only, fill_telemetry, joint_state,
-                       period_index, set_time)
+from .cdr import stamp_ns
+from .messages import (aero_layout, fill_aero_state, fill_telemetry_bytes, joint_state,
+                       period_index, set_time, stages_layout, take_raw, telemetry_layout)
 from .params import ParameterError, checking, declare, declare_timing
 from .runner import run
 from .topics import PeersReady, flight_qos, latched_qos
@@ -135,12 +136,16 @@ class PlantNode(Node):
         self.pub_positions = self.create_publisher(JointState, 'surface_positions', latched_qos())
         self.positions_msg = JointState()
         self.position = np.zeros(6)    # rad from trim: the surfaces at the start of period k
-        self.telemetry_msg, self.telemetry_state = Telemetry(), AeroState()
+        # the loop's topics as bytes (ros.cdr): aero_state and telemetry out, stages in
+        self.aero_buffer = aero_layout().buffer()
+        self.telemetry_buffer = telemetry_layout().buffer()
+        self.stages_layout = stages_layout(self.substeps)
+        self.state_bytes = self.aero_buffer.tobytes()   # the AeroState of the plant's period
         self.telemetry_k = -1          # the last period whose telemetry went out
-        self.recent = {}               # realtime: period -> (y, full state) published
+        self.recent = {}               # realtime: period -> the AeroState published (bytes)
         self.pub_clock = self.create_publisher(Clock, '/clock', qos) if self.mode == 'lockstep' else None
-        self.clock_msg, self.state_msg = Clock(), AeroState()    # reused: publish() serialises
-        self.create_subscription(SurfaceStages, 'surface_stages', self.on_stages, qos)
+        self.clock_msg = Clock()       # reused: publish() serialises at once
+        self.create_subscription(SurfaceStages, 'surface_stages', self.on_stages, qos, raw=True)
         self.listeners = {}            # name -> period it has taken everything up to
         self.pending = None            # stages held back while a listener catches up
         self.paused = 0                # times that happened
@@ -197,13 +202,15 @@ class PlantNode(Node):
         if self.kind == 'sixdof':
             from ..sixdof import to_euler_state
             full = to_euler_state(self.x)[0]
-        self.pub_state.publish(aero_state_msg(y, self.plant.alpha_trim, t, full, self.state_msg))
+        self.state_bytes = fill_aero_state(self.aero_buffer, y, self.plant.alpha_trim,
+                                           int(round(t * 1e9)), full)
+        self.pub_state.publish(self.state_bytes)
         self.pub_positions.publish(joint_state(self.position, t, out=self.positions_msg))
         self.last_publish = time.monotonic()
         if self.mode == 'realtime' and self.k not in self.recent and self.k > self.telemetry_k:
             # kept for the telemetry of the stages still to come; one whose stages never came
             # goes out alone when it is 200 periods old (or at the end)
-            self.recent[self.k] = (y, full)
+            self.recent[self.k] = self.state_bytes
             if self.k - 200 in self.recent:
                 self.send_state_only(self.k - 200)
 
@@ -213,13 +220,11 @@ class PlantNode(Node):
             self.send_state_only(k)
 
     def send_state_only(self, k):
-        y, full = self.recent.pop(k)
-        state = aero_state_msg(y, self.plant.alpha_trim, k * self.period, full,
-                               self.telemetry_state)
-        self.pub_telemetry.publish(fill_state_only(self.telemetry_msg, state))
+        self.pub_telemetry.publish(fill_telemetry_bytes(self.telemetry_buffer,
+                                                        self.recent.pop(k)))
 
-    def send_telemetry(self, k, stages):
-        """The telemetry of period k: its stages (`stages`, the message) and the state at its
+    def send_telemetry(self, k, stages, raw):
+        """The telemetry of period k: its stages (`stages` record, `raw` its bytes) and the state at its
         start - in lockstep the state the plant holds (it waits at k for these stages), in
         realtime the one published for k (kept for 200 periods). Once per period."""
         if k <= self.telemetry_k:
@@ -227,17 +232,16 @@ class PlantNode(Node):
         if self.mode == 'lockstep':
             if k != self.k:
                 return
-            state = self.state_msg
+            state = self.state_bytes
         else:
             if k not in self.recent:
                 return                    # gone out alone already
             while next(iter(self.recent)) < k:     # kept in period order
                 self.send_state_only(next(iter(self.recent)))   # their stages will not come
-            y, full = self.recent.pop(k)
-            state = aero_state_msg(y, self.plant.alpha_trim, k * self.period, full,
-                                   self.telemetry_state)
+            state = self.recent.pop(k)
         self.telemetry_k = k
-        self.pub_telemetry.publish(fill_telemetry(self.telemetry_msg, stages, state))
+        self.pub_telemetry.publish(fill_telemetry_bytes(self.telemetry_buffer, state, stages,
+                                                        raw))
 
     def write_progress(self):
         """'<simulated s> <period> <state>' to progress_file (replaced whole: a reader never
@@ -302,26 +306,41 @@ class PlantNode(Node):
                 + (f'; waited {self.paused} time(s) for a listener' if self.paused else ''))
 
     def _check(self, msg):
+        """(stages (1, substeps, 4, 6), the positions at their end) of a SurfaceStages record,
+        or None (logged) if it is not for this plant's period and substeps or not finite."""
+        if abs(msg['period'] - self.period) > 1e-12 or msg['substeps'] != self.substeps:
+            self._refuse(f'surface stages for period {msg["period"]} s / {msg["substeps"]} '
+                         f'substeps, expected {self.period} s / {self.substeps}: ignored (set '
+                         f'control_rate and substeps alike on all nodes)')
+            return None
+        stages = msg['stage_effective']
+        if not np.isfinite(stages).all():
+            self._refuse(f'surface stages with {stages.size} values (expected '
+                         f'{self.substeps * 24}, finite): ignored')
+            return None
+        frame = np.concatenate((msg['command'], msg['reference'], msg['position_start'],
+                                msg['position_end'], msg['faults.effectiveness']))
+        if not np.isfinite(frame).all():
+            self._refuse('surface stages with a non-finite command, reference, position or '
+                         'effectiveness: ignored')
+            return None
+        return stages.reshape(1, self.substeps, 4, 6), np.array(msg['position_end'])
+
+    def _refuse(self, text):
+        self.get_logger().error(text, throttle_duration_sec=1.0)     # a burst: one a second
+
+    def _stages_of_other_sizes(self, raw):
+        """Stages that do not fit this plant's layout: refused, saying what they hold."""
+        from pftc_interfaces.msg import SurfaceStages
+        from rclpy.serialization import deserialize_message
+        msg = deserialize_message(raw, SurfaceStages)
         if abs(msg.period - self.period) > 1e-12 or msg.substeps != self.substeps:
-            self.get_logger().error(f'surface stages for period {msg.period} s / {msg.substeps} '
-                                    f'substeps, expected {self.period} s / {self.substeps}: '
-                                    f'ignored (set control_rate and substeps alike on all nodes)',
-                                    throttle_duration_sec=1.0)
-            return None
-        stages = np.asarray(msg.stage_effective, dtype=float)
-        if stages.size != self.substeps * 4 * 6 or not np.all(np.isfinite(stages)):
-            self.get_logger().error(f'surface stages with {stages.size} values (expected '
-                                    f'{self.substeps * 24}, finite): ignored',
-                                    throttle_duration_sec=1.0)
-            return None
-        frame = np.concatenate((msg.command, msg.reference, msg.position_start,
-                                msg.position_end, msg.faults.effectiveness))
-        if not np.all(np.isfinite(frame)):
-            self.get_logger().error('surface stages with a non-finite command, reference, '
-                                    'position or effectiveness: ignored',
-                                    throttle_duration_sec=1.0)     # a burst: one a second
-            return None
-        return stages.reshape(1, self.substeps, 4, 6), np.array(msg.position_end, dtype=float)
+            self._refuse(f'surface stages for period {msg.period} s / {msg.substeps} substeps, '
+                         f'expected {self.period} s / {self.substeps}: ignored (set '
+                         f'control_rate and substeps alike on all nodes)')
+        else:
+            self._refuse(f'surface stages with {len(msg.stage_effective)} values (expected '
+                         f'{self.substeps * 24}, finite): ignored')
 
     def step(self, stages, position_end):
         if self.rk4_map is not None:
@@ -343,14 +362,18 @@ class PlantNode(Node):
         if self.n_steps is not None and self.k >= self.n_steps:
             self.finish()
 
-    def on_stages(self, msg):
+    def on_stages(self, raw):
         if self.waiting:
+            return
+        msg, raw = take_raw(raw, self.stages_layout)
+        if msg is None:
+            self._stages_of_other_sizes(raw)
             return
         checked = self._check(msg)         # (stages, the positions at their end)
         if checked is None:
             return
-        k = period_index(msg.header.stamp, self.period)
-        self.send_telemetry(k, msg)       # also of the last period, after the run's end
+        k = int(round(stamp_ns(msg) * 1e-9 / self.period))
+        self.send_telemetry(k, msg, raw)  # also of the last period, after the run's end
         if self.finished is not None:
             return
         if self.mode == 'realtime':

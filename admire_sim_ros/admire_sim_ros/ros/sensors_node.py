@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 from rclpy.node import Node
 
-from .messages import aero_state_array
+from .cdr import stamp_ns
+from .messages import aero_array, aero_layout, take
 from .params import ParameterError, declare
 from .runner import run
 from .topics import Answers, flight_qos
@@ -35,27 +36,30 @@ class SensorsNode(Node):
         self.rng = np.random.default_rng(seed + 1)
         qos = flight_qos()
         self.pub = self.create_publisher(AeroState, 'measured_state', qos)
-        self.create_subscription(AeroState, 'aero_state', self.on_state, qos)
-        self.out_msg = AeroState()
+        # as bytes (ros.cdr): no message objects on the loop
+        self.create_subscription(AeroState, 'aero_state', self.on_state, qos, raw=True)
+        self.layout = aero_layout()
+        self.out = self.layout.buffer()
         self.answers = Answers(self.pub.publish)     # a re-publication: the same measurement
 
-    def on_state(self, msg):
-        k = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec   # its period
+    def on_state(self, raw):
+        state = take(raw, self.layout)
+        if state is None:
+            self.get_logger().error('aero_state of an unexpected layout: ignored',
+                                    throttle_duration_sec=1.0)
+            return
+        k = stamp_ns(state)                          # its period
         if self.answers.repeat(k):
             return
-        y = self.sensors.measure(aero_state_array(msg)[None])[0]
+        y = self.sensors.measure(aero_array(state)[None])[0]
         if self.dropout and self.rng.random() < self.dropout:
             self.answers.answer(k, None)         # withheld, and withheld again if re-published
             return
-        out = self.out_msg            # one message, refilled (publish() serialises at once)
-        out.header = msg.header
-        out.alpha_trim = msg.alpha_trim
-        out.alpha = float(y[0] + msg.alpha_trim)
-        out.beta, out.p, out.q, out.r = (float(v) for v in y[1:])
-        out.full_state = msg.full_state
-        out.airspeed, out.roll, out.pitch, out.yaw = msg.airspeed, msg.roll, msg.pitch, msg.yaw
-        out.north, out.east, out.down = msg.north, msg.east, msg.down
-        self.answers.answer(k, out)
+        self.out[0] = state           # the state as it came (stamp, full state), measured
+        out = self.out[0]
+        out['alpha'] = y[0] + state['alpha_trim']
+        out['beta'], out['p'], out['q'], out['r'] = y[1], y[2], y[3], y[4]
+        self.answers.answer(k, self.out.tobytes())
 
 
 def main(args=None):

@@ -47,8 +47,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from admire_sim_ros.actuators import ActuatorParams, FaultSpecError
 from admire_sim_ros.fault_auth import ReplayGuard, check_tag, request_bytes, tag
-from admire_sim_ros.ros.messages import (fault_list_msg, faults_from_fault_list, from_time,
-                                         to_time)
+from admire_sim_ros.ros.messages import (aero_layout, fault_list_msg, faults_from_fault_list,
+                                         take, to_time)
 from admire_sim_ros.ros.params import ParameterError, declare, declare_key
 from admire_sim_ros.ros.runner import run
 from admire_sim_ros.scenario import ScenarioError, load_scenario
@@ -113,7 +113,9 @@ class InjectorNode(Node):
         from diagnostic_msgs.msg import DiagnosticArray
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         clock_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
-        self.create_subscription(AeroState, 'aero_state', self.on_state, clock_qos)
+        # as bytes (admire_sim_ros.ros.cdr): only the stamp is read
+        self.create_subscription(AeroState, 'aero_state', self.on_state, clock_qos, raw=True)
+        self.state_layout = aero_layout()
         self.watch = self.create_subscription(FaultList, 'fault_commands', self.on_foreign,
                                               latched_qos())
         self.started = time.monotonic()
@@ -185,10 +187,12 @@ class InjectorNode(Node):
             self.publish()                  # the diagnostics say so too
 
     # --- time --------------------------------------------------------------------------------
-    def on_state(self, msg):
+    def on_state(self, raw):
         # the latest stamp, not the largest: one stray message cannot push the clock ahead
         # for good (the plant's next state sets it back)
-        self.t = from_time(msg.header.stamp)
+        msg = take(raw, self.state_layout)
+        if msg is not None:
+            self.t = int(msg['header.stamp.sec']) + int(msg['header.stamp.nanosec']) * 1e-9
 
     def now(self) -> float:
         return self.t

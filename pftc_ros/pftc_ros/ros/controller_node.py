@@ -31,8 +31,9 @@ from rclpy.node import Node
 
 from admire_sim_ros.flight_envelope import load_flight_grid
 from admire_sim_ros.linear_model import ModelError, load_model
-from admire_sim_ros.ros.messages import (aero_state_array, from_time, period_index, set_time,
-                                         surface_commands_msg, surfaces_from_joint_state)
+from admire_sim_ros.ros.cdr import stamp_ns
+from admire_sim_ros.ros.messages import (aero_array, aero_layout, commands_layout, fill_commands,
+                                         period_index, set_time, surfaces_from_joint_state, take)
 from admire_sim_ros.ros.params import ParameterError, declare, declare_timing
 from admire_sim_ros.ros.runner import run
 from admire_sim_ros.ros.topics import Answers, PeersReady, flight_qos, latched_qos
@@ -108,7 +109,10 @@ class ControllerNode(Node):
         qos = flight_qos()
         self.pub_cmd = self.create_publisher(SurfaceCommands, 'surface_commands', qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(AeroState, 'measured_state', self.on_measurement, qos)
+        # as bytes (ros.cdr): no message objects on the loop
+        self.create_subscription(AeroState, 'measured_state', self.on_measurement, qos, raw=True)
+        self.measurement_layout = aero_layout()
+        self.command_buffer = commands_layout().buffer()
         # needed only to start from (destroyed once the actuators follow: one message less per
         # period)
         self.sub_positions = self.create_subscription(JointState, 'surface_positions',
@@ -144,9 +148,15 @@ class ControllerNode(Node):
             self.get_logger().warning(f'{proof.vertices_skipped} vertices of the proof not '
                                       f'checked: grid_file {grid_file!r} not found')
 
-    def on_measurement(self, msg):
+    def on_measurement(self, raw):
         self.last_wall = time.monotonic()
-        k = period_index(msg.header.stamp, self.period)
+        msg = take(raw, self.measurement_layout)
+        if msg is None:
+            self.get_logger().error('measured_state of an unexpected layout: ignored',
+                                    throttle_duration_sec=1.0)
+            return
+        ns = stamp_ns(msg)
+        k = int(round(ns * 1e-9 / self.period))
         self.seen_k = max(self.seen_k, k)
         if self.stale:
             self.stale = False
@@ -163,25 +173,24 @@ class ControllerNode(Node):
             return           # a restart waiting for the surface positions
         if self.answers.repeat(k):
             return
-        y = aero_state_array(msg)
+        y = aero_array(msg)
         if self.sixdof:
-            if not msg.full_state:
+            if not msg['full_state']:
                 self.get_logger().error('the 6-DOF PFTC needs the full state (pitch, roll): '
                                         'measurement ignored')
                 return
-            y = np.append(y, wing_bank_from_euler(msg.pitch, msg.roll))
-        if not np.all(np.isfinite(y)):
+            y = np.append(y, wing_bank_from_euler(msg['pitch'], msg['roll']))
+        if not np.isfinite(y).all():
             self.get_logger().error('non-finite measurement ignored')
             return
-        t = from_time(msg.header.stamp)
+        t = int(msg['header.stamp.sec']) + int(msg['header.stamp.nanosec']) * 1e-9
         r = self.scenario.reference([t]) if self.reference_source == 'scenario' \
             else self.commanded[None].copy()
         u, _ = self.law.step(r, y[None])
         if self.last_k < 0:
             self.first_k = k
-        # one message, refilled (publish() serialises at once); it is what a re-publication or
-        # the watchdog sends again
-        self.last_cmd = surface_commands_msg(u[0], r[0], t, out=self.last_cmd)
+        # the bytes are what a re-publication or the watchdog sends again
+        self.last_cmd = fill_commands(self.command_buffer, u[0], r[0], ns)
         self.answers.answer(k, self.last_cmd)
 
     @property
@@ -211,7 +220,7 @@ class ControllerNode(Node):
             self.joined = now
         if self.position is None and now - self.joined < self.restart_wait:
             return False
-        y = aero_state_array(msg)
+        y = aero_array(msg)
         if self.position is None:
             self.diagnose(1, f'joined the flight at period {k} without surface positions after '
                              f'{self.restart_wait:g} s: integrator from zero')
