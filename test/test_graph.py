@@ -380,6 +380,11 @@ def test_sensor_dropout_withholds_a_sample_and_its_re_publications(ctx):
     node.destroy_node()
 
 
+def frame_of(msg):
+    from admire_sim_ros.ros.messages import frame_of
+    return frame_of(msg)
+
+
 def _telemetry(t, state_t=None, y=(0.0,) * 5):
     """A Telemetry of period t as the plant sends it (zero commands, positions; no fault)."""
     from admire_sim_ros.ros.messages import aero_state_msg, set_time
@@ -399,7 +404,7 @@ def test_recorder_counts_the_periods_a_topic_did_not_deliver(ctx, config_dir, tm
         scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml')))
     for k in range(6):
         if k != 2:                   # one period's telemetry lost
-            node.on_telemetry(_telemetry(k * 0.01, y=(0.001 * k, 0, 0, 0, 0)))
+            node.on_telemetry(frame_of(_telemetry(k * 0.01, y=(0.001 * k, 0, 0, 0, 0))))
     rec = node.arrays()
     assert len(rec['t']) == 6 and np.isnan(rec['u_cmd'][2]).all() and np.isnan(rec['y'][2]).all()
     assert rec['y'][5, 0] == pytest.approx(0.005) and (rec['effectiveness'][4] == 1.0).all()
@@ -419,7 +424,7 @@ def test_the_recorder_files_the_state_under_its_own_stamp(ctx, config_dir, tmp_p
     from pftc_ros.ros.recorder_node import RecorderNode
     node = RecorderNode(context=ctx, parameter_overrides=_params(
         record_file=str(tmp_path / 'r.npz'), scenario_file=''))
-    node.on_telemetry(_telemetry(0.03, state_t=0.01, y=(0.02, 0, 0, 0, 0)))
+    node.on_telemetry(frame_of(_telemetry(0.03, state_t=0.01, y=(0.02, 0, 0, 0, 0))))
     rec = node.arrays()
     assert len(rec['t']) == 2 and rec['y'][1, 0] == pytest.approx(0.02)
     assert np.isnan(rec['y'][0]).all()

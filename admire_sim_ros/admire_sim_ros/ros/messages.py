@@ -51,11 +51,6 @@ def aero_state_msg(y, alpha_trim, t, x_full=None, out=None):
     return msg
 
 
-def aero_state_array(msg) -> np.ndarray:
-    """[alpha - alpha_trim, beta, p, q, r] of an AeroState."""
-    return np.array([msg.alpha - msg.alpha_trim, msg.beta, msg.p, msg.q, msg.r])
-
-
 def joint_state(values, t, names=SURFACE_JOINTS, out=None):
     """JointState of positions `values` (rad) named `names`, filled into `out` if given."""
     from sensor_msgs.msg import JointState
@@ -201,15 +196,24 @@ class Frame:
 
 
 def frame_of(msg) -> Frame:
-    """The Frame of a pftc_interfaces/Telemetry."""
-    s, f = msg.state, msg.faults
-    return Frame(t=from_time(msg.header.stamp), state_t=from_time(s.header.stamp),
-                 frame=msg.frame, y=aero_state_array(s), alpha=s.alpha, full_state=s.full_state,
-                 attitude=(s.roll, s.pitch, s.yaw), position_ned=(s.north, s.east, s.down),
-                 airspeed=s.airspeed, reference=np.array(msg.reference),
-                 command=np.array(msg.command), position=np.array(msg.position),
-                 effectiveness=np.array(f.effectiveness), stuck=np.array(f.stuck, dtype=bool),
-                 hardover=np.array(f.hardover, dtype=bool))
+    """The Frame of a pftc_interfaces/Telemetry: its bytes (a raw subscription's) or the
+    message."""
+    r = take(msg, telemetry_read_layout())
+
+    def t(field):
+        return int(r[field + '.sec']) + int(r[field + '.nanosec']) * 1e-9
+    return Frame(t=t('header.stamp'), state_t=t('state.header.stamp'), frame=bool(r['frame']),
+                 y=np.array([r['state.alpha'] - r['state.alpha_trim'], r['state.beta'],
+                             r['state.p'], r['state.q'], r['state.r']]),
+                 alpha=float(r['state.alpha']), full_state=bool(r['state.full_state']),
+                 attitude=(float(r['state.roll']), float(r['state.pitch']),
+                           float(r['state.yaw'])),
+                 position_ned=(float(r['state.north']), float(r['state.east']),
+                               float(r['state.down'])),
+                 airspeed=float(r['state.airspeed']), reference=np.array(r['reference']),
+                 command=np.array(r['command']), position=np.array(r['position']),
+                 effectiveness=np.array(r['faults.effectiveness']),
+                 stuck=np.array(r['faults.stuck']), hardover=np.array(r['faults.hardover']))
 
 
 # --- the loop's topics as bytes (ros.cdr): aero_state, measured_state, surface_commands,
@@ -249,6 +253,13 @@ def telemetry_layout():
                                                             - 4) % 8:
         raise RuntimeError('Telemetry and SurfaceStages layouts do not line up')   # unreachable
     return layout
+
+
+@functools.cache
+def telemetry_read_layout():
+    """Telemetry as its listeners read it: all but the faults' `active` lines."""
+    from pftc_interfaces.msg import Telemetry
+    return Layout(Telemetry, stop='faults.active')
 
 
 def take(raw, layout):

@@ -25,7 +25,7 @@ Topics (all SI units and radians, REP 103; relative to the namespace unless abso
 
 from __future__ import annotations
 
-from .messages import from_time, set_time
+from .messages import frame_of, set_time
 
 
 def flight_qos():
@@ -101,15 +101,17 @@ def subscribe_telemetry(node, handler):
             set_time(report.stamp, latest[0])
             progress.publish(report)
 
-    def receive(msg):
+    def receive(raw):
         node.flight_messages += 1
-        latest[0] = from_time(msg.header.stamp)
-        handler(msg)
+        frame = frame_of(raw)
+        latest[0] = frame.t
+        handler(frame)
         if node.flight_messages % PROGRESS_EVERY == 0:
             send_progress()
     # and every 0.1 s of wall time (a plant waiting for it sends no more)
     node.create_timer(0.1, send_progress, clock=Clock(clock_type=ClockType.STEADY_TIME))
-    node.create_subscription(Telemetry, 'telemetry', receive, flight_qos())
+    # as bytes (ros.cdr): one Frame from one np.frombuffer, no message objects
+    node.create_subscription(Telemetry, 'telemetry', receive, flight_qos(), raw=True)
 
 
 class Answers:

@@ -19,7 +19,6 @@ import sys
 
 from rclpy.node import Node
 
-from admire_sim_ros.ros.messages import frame_of
 from admire_sim_ros.ros.params import ParameterError, checking, declare, declare_timing
 from admire_sim_ros.ros.runner import run
 from admire_sim_ros.ros.topics import subscribe_telemetry
@@ -78,8 +77,8 @@ class RecorderNode(Node):
                                         f'publisher may be mixed into the record')
                 return
 
-    def on_telemetry(self, msg):
-        f = frame_of(msg)
+    def on_telemetry(self, f):
+        """One period's Frame (messages.frame_of of the telemetry)."""
         k = int(round(f.t / self.period))
         w = self.stream.write
         w('state', int(round(f.state_t / self.period)), (*f.y, *f.attitude, f.airspeed))

@@ -12,7 +12,6 @@ import math
 
 from rclpy.node import Node
 
-from admire_sim_ros.ros.messages import frame_of
 from admire_sim_ros.ros.params import checking, declare
 from admire_sim_ros.ros.runner import run
 from admire_sim_ros.ros.topics import subscribe_telemetry
@@ -36,8 +35,8 @@ class BridgeNode(Node):
         subscribe_telemetry(self, self.on_telemetry)
         self.get_logger().info(f'recording to {record or "(no file)"}')
 
-    def on_telemetry(self, msg):
-        f = frame_of(msg)
+    def on_telemetry(self, f):
+        """One period's Frame (messages.frame_of of the telemetry)."""
         log = self.log
         if f.state_t != self.last_state_t:          # (realtime: a state may come twice)
             self.last_state_t = f.state_t
