@@ -694,3 +694,60 @@ def test_the_plant_ignores_stages_with_a_non_finite_frame(ctx, config_dir):
     plant.on_stages(stages())
     assert plant.k == 1 and sent == [0]
     plant.destroy_node()
+
+
+def test_bytes_that_are_no_message_or_of_other_sizes_are_refused_and_the_node_goes_on(
+        ctx, config_dir, capfd):
+    """The loop's nodes take their topics raw (ros.cdr): anyone in the domain may publish any
+    bytes there. Garbage, a truncated message and one of another stage count are refused
+    (logged, nothing published, nothing integrated); a message with a frame_id set is read
+    (its values); after all of it the genuine messages still go through."""
+    from rclpy.serialization import serialize_message
+    from admire_sim_ros.ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.ros.messages import aero_state_msg, surface_commands_msg, to_time
+    from admire_sim_ros.ros.plant_node import PlantNode
+    from admire_sim_ros.ros.sensors_node import SensorsNode
+    from pftc_interfaces.msg import SurfaceStages
+    garbage = [b'', b'\x00\x01\x00\x00' + b'\xff' * 60, bytes(range(256)) * 3]
+    scenario = str(config_dir / 'scenarios' / 'scenario1.yaml')
+    sensors = SensorsNode(context=ctx, namespace='raw')
+    actuators = ActuatorsNode(context=ctx, namespace='raw', parameter_overrides=_params(
+        scenario_file=scenario, wait_for_fault_list=False, allow_unauthenticated=True))
+    actuators.peers_stages = lambda: True
+    plant = PlantNode(context=ctx, namespace='raw', parameter_overrides=_params(
+        model_file=str(config_dir / 'admire' / 'admire_linear.json'), wait_for_subscribers=0))
+    plant.waiting = False
+    sent = {'sensors': [], 'actuators': [], 'plant': []}
+    sensors.answers.publish = sent['sensors'].append
+    actuators.answers.publish = sent['actuators'].append
+    plant.pub_telemetry.publish = sent['plant'].append
+    state = serialize_message(aero_state_msg(np.array([0.01, 0, 0, 0, 0]), 0.06, 0.0))
+    command = serialize_message(surface_commands_msg([0.01] * 6, [0.0, 0.0], 0.0))
+
+    def stages(n):
+        m = SurfaceStages(period=plant.period, substeps=plant.substeps, stage_effective=[0.0] * n)
+        m.header.stamp = to_time(0.0)
+        m.faults.effectiveness = [1.0] * 6
+        return serialize_message(m)
+    for raw in garbage:
+        sensors.on_state(raw)
+        actuators.on_command(raw)
+        plant.on_stages(raw)
+    sensors.on_state(state[:-8])                            # each its own type, truncated
+    actuators.on_command(command[:-8])
+    plant.on_stages(stages(plant.substeps * 24)[:-8])
+    plant.on_stages(stages(plant.substeps * 24 - 24))
+    assert sent == {'sensors': [], 'actuators': [], 'plant': []} and plant.k == 0
+    assert actuators.last_k == -1
+    err = capfd.readouterr().err
+    assert 'aero_state of an unexpected layout: ignored' in err
+    assert 'surface command refused: not of the SurfaceCommands layout' in err
+    assert f'surface stages with {plant.substeps * 24 - 24} values' in err
+    framed = aero_state_msg(np.array([0.01, 0, 0, 0, 0]), 0.06, 0.0)
+    framed.header.frame_id = 'base_link'                    # another publisher's habit
+    sensors.on_state(serialize_message(framed))
+    actuators.on_command(command)
+    plant.on_stages(stages(plant.substeps * 24))
+    assert len(sent['sensors']) == 1 and len(sent['actuators']) == 1 and plant.k == 1
+    for node in (sensors, actuators, plant):
+        node.destroy_node()

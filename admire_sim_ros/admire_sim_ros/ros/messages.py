@@ -195,10 +195,12 @@ class Frame:
         return (self.effectiveness < 1.0) | self.stuck | self.hardover
 
 
-def frame_of(msg) -> Frame:
+def frame_of(msg) -> Frame | None:
     """The Frame of a pftc_interfaces/Telemetry: its bytes (a raw subscription's) or the
-    message."""
+    message; None for bytes that are no Telemetry."""
     r = take(msg, telemetry_read_layout())
+    if r is None:
+        return None
 
     def t(field):
         return int(r[field + '.sec']) + int(r[field + '.nanosec']) * 1e-9
@@ -265,7 +267,8 @@ def telemetry_read_layout():
 def take(raw, layout):
     """The record of a message taken raw on a topic of `layout`'s type (a message object, as a
     test hands a callback, is serialised first), or None if it has not the layout's sizes even
-    after its strings are set to the layout's (a frame_id another publisher filled in)."""
+    after its strings are set to the layout's (a frame_id another publisher filled in), or is
+    no message of the type at all (bytes anyone may publish raw)."""
     return take_raw(raw, layout)[0]
 
 
@@ -276,7 +279,11 @@ def take_raw(raw, layout):
         raw = serialize_message(raw)
     record = layout.decode(raw)
     if record is None:
-        raw = serialize_message(layout.conform(deserialize_message(raw, layout.msg_type)))
+        try:
+            msg = deserialize_message(raw, layout.msg_type)
+        except Exception:             # rclpy's RMWError: bytes that are no such message
+            return None, raw
+        raw = serialize_message(layout.conform(msg))
         record = layout.decode(raw)
     return record, raw
 

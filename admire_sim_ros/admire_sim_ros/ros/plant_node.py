@@ -307,40 +307,45 @@ class PlantNode(Node):
 
     def _check(self, msg):
         """(stages (1, substeps, 4, 6), the positions at their end) of a SurfaceStages record,
-        or None (logged) if it is not for this plant's period and substeps or not finite."""
+        or None (logged, once a second: a burst) if it is not for this plant's period and
+        substeps or not finite."""
+        log = self.get_logger()
         if abs(msg['period'] - self.period) > 1e-12 or msg['substeps'] != self.substeps:
-            self._refuse(f'surface stages for period {msg["period"]} s / {msg["substeps"]} '
-                         f'substeps, expected {self.period} s / {self.substeps}: ignored (set '
-                         f'control_rate and substeps alike on all nodes)')
+            log.error(f'surface stages for period {msg["period"]} s / {msg["substeps"]} '
+                      f'substeps, expected {self.period} s / {self.substeps}: ignored (set '
+                      f'control_rate and substeps alike on all nodes)', throttle_duration_sec=1.0)
             return None
         stages = msg['stage_effective']
         if not np.isfinite(stages).all():
-            self._refuse(f'surface stages with {stages.size} values (expected '
-                         f'{self.substeps * 24}, finite): ignored')
+            log.error(f'surface stages with {stages.size} values (expected '
+                      f'{self.substeps * 24}, finite): ignored', throttle_duration_sec=1.0)
             return None
         frame = np.concatenate((msg['command'], msg['reference'], msg['position_start'],
                                 msg['position_end'], msg['faults.effectiveness']))
         if not np.isfinite(frame).all():
-            self._refuse('surface stages with a non-finite command, reference, position or '
-                         'effectiveness: ignored')
+            log.error('surface stages with a non-finite command, reference, position or '
+                      'effectiveness: ignored', throttle_duration_sec=1.0)
             return None
         return stages.reshape(1, self.substeps, 4, 6), np.array(msg['position_end'])
-
-    def _refuse(self, text):
-        self.get_logger().error(text, throttle_duration_sec=1.0)     # a burst: one a second
 
     def _stages_of_other_sizes(self, raw):
         """Stages that do not fit this plant's layout: refused, saying what they hold."""
         from pftc_interfaces.msg import SurfaceStages
         from rclpy.serialization import deserialize_message
-        msg = deserialize_message(raw, SurfaceStages)
+        log = self.get_logger()
+        try:
+            msg = deserialize_message(raw, SurfaceStages)
+        except Exception:                 # rclpy's RMWError: not a SurfaceStages at all
+            log.error('surface_stages bytes that are no SurfaceStages message: ignored',
+                      throttle_duration_sec=1.0)
+            return
         if abs(msg.period - self.period) > 1e-12 or msg.substeps != self.substeps:
-            self._refuse(f'surface stages for period {msg.period} s / {msg.substeps} substeps, '
-                         f'expected {self.period} s / {self.substeps}: ignored (set '
-                         f'control_rate and substeps alike on all nodes)')
+            log.error(f'surface stages for period {msg.period} s / {msg.substeps} substeps, '
+                      f'expected {self.period} s / {self.substeps}: ignored (set control_rate '
+                      f'and substeps alike on all nodes)', throttle_duration_sec=1.0)
         else:
-            self._refuse(f'surface stages with {len(msg.stage_effective)} values (expected '
-                         f'{self.substeps * 24}, finite): ignored')
+            log.error(f'surface stages with {len(msg.stage_effective)} values (expected '
+                      f'{self.substeps * 24}, finite): ignored', throttle_duration_sec=1.0)
 
     def step(self, stages, position_end):
         if self.rk4_map is not None:

@@ -102,8 +102,12 @@ def subscribe_telemetry(node, handler):
             progress.publish(report)
 
     def receive(raw):
-        node.flight_messages += 1
         frame = frame_of(raw)
+        if frame is None:
+            node.get_logger().error('telemetry that is no Telemetry message: ignored',
+                                    throttle_duration_sec=1.0)
+            return
+        node.flight_messages += 1
         latest[0] = frame.t
         handler(frame)
         if node.flight_messages % PROGRESS_EVERY == 0:
