@@ -53,10 +53,12 @@ def _leaves(msg, prefix=''):
 def _layouts():
     from admire_sim_ros.ros import messages as m
     return {'AeroState': m.aero_layout(), 'SurfaceCommands': m.commands_layout(),
-            'SurfaceStages': m.stages_layout(2), 'Telemetry': m.telemetry_layout()}
+            'SurfaceStages': m.stages_layout(2), 'Telemetry': m.telemetry_layout(),
+            'Clock': m.clock_layout()}
 
 
-@pytest.mark.parametrize('name', ['AeroState', 'SurfaceCommands', 'SurfaceStages', 'Telemetry'])
+@pytest.mark.parametrize('name', ['AeroState', 'SurfaceCommands', 'SurfaceStages', 'Telemetry',
+                                  'Clock'])
 def test_each_layout_reads_and_writes_what_rclpy_serialises(name):
     """Random messages: every field of rclpy's bytes read through the layout equals the
     message's; the layout's own bytes, filled from those fields, deserialise (rclpy) to the

@@ -48,6 +48,7 @@ def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', p
         # the scenario's faults (the elevon outage at 10 s) reach the actuators from the injector
         InjectorNode(context=ctx, parameter_overrides=_params(scenario_file=scenario,
                                                               claim_wait=0.0, key_file=key_file)),
+        *extra_nodes,
         PlantNode(context=ctx, parameter_overrides=_params(
             plant=plant, model_file=model, duration=duration,
             aero_schedule_file=str(config_dir / 'admire' / 'aero_schedule.json'),
@@ -110,6 +111,33 @@ def test_lockstep_6dof_pftc_matches_the_batch_simulator(ctx, config_dir, tmp_pat
     np.testing.assert_allclose(rec['y'], batch.y[:, :5], rtol=0, atol=1e-9)
     np.testing.assert_allclose(rec['u_cmd'][:-1], batch.u_cmd[:-1], rtol=0, atol=1e-9)
     assert np.max(np.abs(batch.y[:, 1])) > np.radians(0.5)      # the sideslip was flown
+
+
+def test_clock_and_surface_positions_reach_a_listener_every_period(ctx, config_dir, tmp_path):
+    """The plant publishes /clock and surface_positions only while somebody listens (no node
+    of the graph does, once joined): a listener there from the start gets every period of
+    both, in order, the positions the plant's own."""
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from admire_sim_ros.ros.messages import from_time, surfaces_from_joint_state
+    from admire_sim_ros.ros.topics import flight_qos, latched_qos
+    clock, positions = [], []
+    listener = Node('listener', context=ctx)
+    listener.create_subscription(Clock, '/clock', lambda m: clock.append(from_time(m.clock)),
+                                 flight_qos())
+    listener.create_subscription(JointState, 'surface_positions', lambda m: positions.append(
+        (from_time(m.header.stamp), surfaces_from_joint_state(m))), latched_qos())
+    plant, rec, _ = run_graph(ctx, config_dir, tmp_path, 2.0, extra_nodes=(listener,))
+    periods = np.round(np.array(clock) / 0.01).astype(int)
+    assert plant.k == 200
+    # every period once (the kick re-publishes a waiting period: repeats only, never a gap)
+    assert periods[0] == 0 and periods[-1] == 200 and np.all(np.diff(periods) >= 0)
+    assert set(periods) == set(range(201))
+    stamps = np.round(np.array([t for t, _ in positions]) / 0.01).astype(int)
+    assert set(stamps) == set(range(201))
+    assert np.abs(positions[-1][1]).max() > 1e-3          # the surfaces have moved
+    np.testing.assert_array_equal(positions[-1][1], plant.position)
 
 
 def test_scheduled_gains_fly_the_plant_at_an_off_design_point(ctx, config_dir, tmp_path):

@@ -228,6 +228,12 @@ def aero_layout():
 
 
 @functools.cache
+def clock_layout():
+    from rosgraph_msgs.msg import Clock
+    return Layout(Clock)
+
+
+@functools.cache
 def commands_layout():
     from pftc_interfaces.msg import SurfaceCommands
     return Layout(SurfaceCommands)

@@ -32,9 +32,9 @@ from rclpy.node import Node
 from ..flight_envelope import load_flight_grid, speed_of_sound
 from ..linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
 from ..scenario import ScenarioError, load_scenario
-from .cdr import stamp_ns
-from .messages import (aero_layout, fill_aero_state, fill_telemetry_bytes, joint_state,
-                       period_index, set_time, stages_layout, take_raw, telemetry_layout)
+from .cdr import set_stamp, stamp_ns
+from .messages import (aero_layout, clock_layout, fill_aero_state, fill_telemetry_bytes, joint_state,
+                       period_index, stages_layout, take_raw, telemetry_layout)
 from .params import ParameterError, checking, declare, declare_timing
 from .runner import run
 from .topics import PeersReady, flight_qos, latched_qos
@@ -144,7 +144,7 @@ class PlantNode(Node):
         self.telemetry_k = -1          # the last period whose telemetry went out
         self.recent = {}               # realtime: period -> the AeroState published (bytes)
         self.pub_clock = self.create_publisher(Clock, '/clock', qos) if self.mode == 'lockstep' else None
-        self.clock_msg = Clock()       # reused: publish() serialises at once
+        self.clock_buffer = clock_layout().buffer()
         self.create_subscription(SurfaceStages, 'surface_stages', self.on_stages, qos, raw=True)
         self.listeners = {}            # name -> period it has taken everything up to
         self.pending = None            # stages held back while a listener catches up
@@ -194,18 +194,22 @@ class PlantNode(Node):
 
     def publish(self):
         t = self.k * self.period
-        if self.pub_clock is not None:
-            set_time(self.clock_msg.clock, t)
-            self.pub_clock.publish(self.clock_msg)
+        ns = int(round(t * 1e9))
+        # /clock and surface_positions only when somebody listens (a ROS tool on sim time; a
+        # joining actuators or controller node, which drops the subscription once it follows
+        # commands): each publish costs ~20 us even to nobody, and the loop has none to spare
+        if self.pub_clock is not None and self.pub_clock.get_subscription_count():
+            set_stamp(self.clock_buffer[0], 'clock', ns)
+            self.pub_clock.publish(self.clock_buffer.tobytes())
         y = self.plant.measure(self.x)[0]
         full = None
         if self.kind == 'sixdof':
             from ..sixdof import to_euler_state
             full = to_euler_state(self.x)[0]
-        self.state_bytes = fill_aero_state(self.aero_buffer, y, self.plant.alpha_trim,
-                                           int(round(t * 1e9)), full)
+        self.state_bytes = fill_aero_state(self.aero_buffer, y, self.plant.alpha_trim, ns, full)
         self.pub_state.publish(self.state_bytes)
-        self.pub_positions.publish(joint_state(self.position, t, out=self.positions_msg))
+        if self.pub_positions.get_subscription_count():
+            self.pub_positions.publish(joint_state(self.position, t, out=self.positions_msg))
         self.last_publish = time.monotonic()
         if self.mode == 'realtime' and self.k not in self.recent and self.k > self.telemetry_k:
             # kept for the telemetry of the stages still to come; one whose stages never came
