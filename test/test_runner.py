@@ -104,3 +104,50 @@ def test_a_process_whose_teardown_hangs_still_ends_on_sigterm(tmp_path):
     """The spin loop ends on SIGTERM, then destroying the node never returns: the watchdog
     still ends the process STOP_GRACE s after the signal, the node closed first."""
     _sigterm_ends_it(tmp_path, HANGS_IN_TEARDOWN, 'spinning', after_signal='destroying')
+
+
+HOLDS_THE_GIL = """
+import re
+from rclpy.node import Node
+from admire_sim_ros.ros.runner import run
+
+
+class Holds(Node):
+    def __init__(self):
+        super().__init__('holds')
+        self.create_timer(0.05, self.block)
+
+    def block(self):
+        print('blocked', flush=True)
+        re.match(r'(a+)+$', 'a' * 64 + 'b')    # hours in C with the GIL held: no thread runs
+
+
+raise SystemExit(run(Holds, ['holds']))
+"""
+
+
+def test_sigusr1_dumps_the_threads_of_a_process_that_holds_the_gil(tmp_path):
+    """A process stuck in C with the GIL held (no Python thread can run: neither a signal
+    handler nor the watchdog) still says where it is on SIGUSR1, as launch.sh asks before it
+    kills a node that did not stop: every thread's traceback, on stderr (its log)."""
+    script, err_path = tmp_path / 'node.py', tmp_path / 'stderr'
+    script.write_text(HOLDS_THE_GIL)
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / 'log'))
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    with open(err_path, 'w') as err:
+        proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
+                                stderr=err, text=True, env=env)
+    try:
+        assert proc.stdout.readline().strip() == 'blocked'
+        proc.send_signal(signal.SIGUSR1)
+        deadline = time.monotonic() + 10
+        while 'in block' not in err_path.read_text() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        text = err_path.read_text()
+        assert proc.poll() is None                 # a dump, not an end
+    finally:
+        proc.kill()
+        proc.wait()
+    line = next(i for i, t in enumerate(HOLDS_THE_GIL.splitlines(), 1) if 're.match' in t)
+    assert f'node.py", line {line} in block' in text, text
+    assert 'Thread 0x' in text and 'most recent call first' in text, text

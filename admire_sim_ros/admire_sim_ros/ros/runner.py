@@ -51,6 +51,7 @@ def run(node_factory, args=None, drain=False, check=False):
     stop = []
     if os.environ.get('PFTC_DIE_WITH_PARENT') == '1':
         _die_with_parent()
+    _dump_on_sigusr1()
     for sig in (signal.SIGINT, signal.SIGTERM):
         if sig == signal.SIGINT and signal.getsignal(sig) == signal.SIG_IGN:
             continue
@@ -211,6 +212,18 @@ class _Watchdog:
         os.close(self.read_fd)
         os.close(self.write_fd)
         self.thread = None
+
+
+def _dump_on_sigusr1():
+    """SIGUSR1 writes every thread's Python traceback to stderr (the node's log), from C,
+    without the GIL (faulthandler): what a process deaf to SIGTERM is doing. launch.sh sends it
+    before it kills a node that did not stop."""
+    import faulthandler
+    import signal
+    try:
+        faulthandler.register(signal.SIGUSR1, file=sys.stderr, all_threads=True)
+    except (AttributeError, ValueError, OSError, RuntimeError):
+        pass                           # no such signal here, or stderr has no file descriptor
 
 
 def _die_with_parent():
