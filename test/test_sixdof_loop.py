@@ -70,6 +70,12 @@ def test_sideslip_with_the_elevons_out_is_out_of_reach(sixdof, trim):
     assert sideslip_requirement(A, B, np.ones(6)) < math.radians(2.0)
     assert sideslip_requirement(A, B, [1, 1, 0, 0, 0, 0]) == math.inf
     assert sideslip_requirement(A, B, [1, 1, 0, 0, 0, 0], rudder=True) > math.radians(50.0)
+    # nor in a steady turn (bank, roll and yaw rate free): 1 deg of sideslip would need some
+    # 160 deg of differential canard (and a yaw rate of ~10 rad/s)
+    assert sideslip_requirement(A, B, [1, 1, 0, 0, 0, 0], turning=True) > math.radians(100.0)
+    assert sideslip_requirement(A, B, [1, 1, 0, 0, 0, 0], rudder=True,
+                                turning=True) > math.radians(50.0)
+    assert sideslip_requirement(A, B, np.ones(6), turning=True) < math.radians(2.0)
 
 
 def test_gains_carry_the_loop_certificate_and_it_holds(config_dir, sixdof, trim, dmodel):

@@ -103,18 +103,30 @@ def sixdof_plant(sixdof: SixDofAdmire, trim=None, uncertainty=None,
                           measured=('alpha', 'beta', 'p', 'q', 'r', 'phi'))
 
 
-def sideslip_requirement(A_12, B_12, effectiveness, beta=math.radians(1.0), rudder=False):
-    """The largest surface deflection (rad) a steady straight sideslip `beta` needs with the
-    wings level and p = q = r = 0, balancing its roll and yaw moments with the surfaces of
-    effectiveness > 0 (and the rudder if `rudder`), linearised 6-DOF in Euler coordinates
-    (min-norm); inf when no deflection balances both (the canards alone: differential canard
-    gives roll and yaw in one fixed ratio)."""
-    ip, ir, ib = (EULER_STATE_NAMES.index(n) for n in ('p', 'r', 'beta'))
+def sideslip_requirement(A_12, B_12, effectiveness, beta=math.radians(1.0), rudder=False,
+                         turning=False):
+    """The largest surface deflection (rad) a steady sideslip `beta` needs, balancing its roll
+    and yaw moments with the surfaces of effectiveness > 0 (and the rudder if `rudder`),
+    linearised 6-DOF in Euler coordinates (the min-norm deflections); inf when none does.
+
+    Straight flight (turning False): wings level and p = q = r = 0; the canards alone cannot
+    (differential canard gives roll and yaw in one fixed ratio). turning True also lets the
+    aircraft turn steadily: p, r and the bank are free, beta_dot, p_dot, r_dot and phi_dot
+    held at 0 (the yaw-rate damping then adds a second ratio; with the canards alone that
+    steady state is unique, as differential canard enters no longitudinal equation)."""
+    ip, ir, ib, iphi = (EULER_STATE_NAMES.index(n) for n in ('p', 'r', 'beta', 'phi'))
     cols = [j for j in range(6) if effectiveness[j] > 0] + ([6] if rudder else [])
-    M = B_12[np.ix_([ip, ir], cols)]
-    rhs = -A_12[[ip, ir], ib] * beta
-    u = np.linalg.lstsq(M, rhs, rcond=None)[0]
-    if np.linalg.norm(M @ u - rhs) > 1e-6 * np.linalg.norm(rhs):
+    rows = [ip, ir] + ([ib, iphi] if turning else [])
+    free = [ip, ir, iphi] if turning else []
+    D = B_12[np.ix_(rows, cols)]
+    rhs = -A_12[rows, ib] * beta
+    # the free states take what they can: the deflections (min-norm) balance the rest
+    P = np.eye(len(rows))
+    if free:
+        F = A_12[np.ix_(rows, free)]
+        P -= F @ np.linalg.pinv(F)
+    u = np.linalg.lstsq(P @ D, P @ rhs, rcond=None)[0]
+    if np.linalg.norm(P @ (D @ u - rhs)) > 1e-6 * np.linalg.norm(rhs):
         return math.inf
     return float(np.max(np.abs(u)))
 
