@@ -154,6 +154,10 @@ import numpy as np
 from viz_bridge_ros.flight_log import FlightLog, keep_pandas_out
 if sys.argv[2] == 'out':
     keep_pandas_out()
+# the first batch rerun builds in a process is not lost (it was the blueprint's first view)
+from rerun.blueprint.archetypes import ViewContents
+first = [len(b.as_arrow_array()) for b in ViewContents(['a/**', 'b']).as_component_batches()]
+assert first == [2], first
 log = FlightLog(sys.argv[1])
 for k in range(200):
     t = k * 0.01
@@ -179,6 +183,7 @@ def test_the_bridge_process_records_without_pandas(tmp_path, pandas):
     out = subprocess.run([sys.executable, '-c', _LOG_200, str(path), pandas],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
+    assert 'Warning' not in out.stderr, out.stderr      # rerun warns of a batch it dropped
     assert out.stdout.strip() == ('no pandas' if pandas == 'out' else 'pandas loaded')
     series, closed = read_recording(path)
     t, alpha = series['outputs/alpha']

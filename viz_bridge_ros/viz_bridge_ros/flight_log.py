@@ -114,12 +114,26 @@ def keep_pandas_out():
     imported. pyarrow's pa.array(), which rerun calls on every component it builds, imports
     pandas when it is installed only to ask whether its input is a pandas object; the bridge
     gives rerun numpy arrays and lists, and pandas costs such a process ~40 MB resident (the
-    bridge's peak RSS, a 3 s recording: 152 -> 111 MB). pyarrow treats the refused import as
-    "pandas is not installed". Does nothing if pandas is already loaded; called from the
-    processes' entry points, never on import, so a user's own process is left alone."""
+    bridge's peak RSS, a 3 s recording: 152 -> 111 MB). An import finder refuses `pandas`
+    (ModuleNotFoundError, as if it were not installed), which pyarrow takes as "no pandas".
+    (Not sys.modules['pandas'] = None: pyarrow's compiled import took that None for the
+    module, and the first batch rerun built failed - the blueprint's alpha/beta view came out
+    empty.) Does nothing if pandas is already loaded; called from the processes' entry
+    points, never on import, so a user's own process is left alone."""
     import sys
-    if 'pandas' not in sys.modules:
-        sys.modules['pandas'] = None         # import pandas -> ImportError
+    if 'pandas' in sys.modules or any(isinstance(f, _NoPandas) for f in sys.meta_path):
+        return
+    sys.meta_path.insert(0, _NoPandas())
+
+
+class _NoPandas:
+    """A meta path finder that refuses pandas and its submodules."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name == 'pandas' or name.startswith('pandas.'):
+            raise ModuleNotFoundError(f'No module named {name!r} (kept out of this process: '
+                                      f'viz_bridge_ros.flight_log.keep_pandas_out)', name=name)
+        return None
 
 
 def quaternion_from_euler(roll, pitch, yaw):
