@@ -262,7 +262,7 @@ stop() {   # name...: SIGTERM each, wait up to 10 s, then SIGKILL (and say so)
       # its threads' tracebacks first (ros.runner: faulthandler on SIGUSR1), into its log
       kill -USR1 "${pids[$name]}" 2>/dev/null || true
       sleep 0.5 || true
-      echo "launch.sh: $name did not stop within 10 s of SIGTERM; killed (its threads' tracebacks: the end of its log)" >&2
+      echo "launch.sh: $name did not stop within 10 s of SIGTERM; killed (its threads' tracebacks, if it had started spinning: the end of its log)" >&2
       kill -KILL "${pids[$name]}" 2>/dev/null || true
     fi
     [ -n "${rcs[$name]:-}" ] && continue

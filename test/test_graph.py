@@ -724,6 +724,53 @@ def test_the_plant_ignores_stages_with_a_non_finite_frame(ctx, config_dir):
     plant.destroy_node()
 
 
+def test_messages_stamped_beyond_reach_are_refused_and_the_flight_goes_on(ctx, config_dir,
+                                                                          tmp_path, capfd):
+    """Anyone in the domain may publish on the loop's topics. A message stamped far ahead of
+    the flight (2^31 s; 100 periods) was answered, after which every real period looked old
+    and the lockstep loop stalled; a telemetry message stamped so sized the record at 1.5 TiB.
+    Now they are refused (topics.Reach), as a non-finite state one period ahead is by the
+    sensors: injected at period 50 of a 3 s flight, the flight ends, every period recorded."""
+    from rclpy.node import Node
+    from rclpy.serialization import serialize_message
+    from admire_sim_ros.ros.cdr import stamp_ns
+    from admire_sim_ros.ros.messages import (aero_layout, aero_state_msg, fill_telemetry_bytes,
+                                             surface_commands_msg, take, telemetry_layout)
+    from admire_sim_ros.ros.topics import flight_qos
+    from pftc_interfaces.msg import AeroState, SurfaceCommands, Telemetry
+    hostile = Node('hostile', context=ctx)
+    qos = flight_qos()
+    pubs = {name: hostile.create_publisher(kind, name, qos) for name, kind in (
+        ('aero_state', AeroState), ('measured_state', AeroState),
+        ('surface_commands', SurfaceCommands), ('telemetry', Telemetry))}
+    fired = []
+
+    def on_state(raw):
+        record = take(raw, aero_layout())
+        k = int(round(stamp_ns(record) * 1e-9 / 0.01))
+        if k != 50 or fired:
+            return
+        fired.append(k)
+        far = (2**31 - 1) * 1.0
+        y = np.array([0.01, 0.0, 0.0, 0.0, 0.0])
+        pubs['aero_state'].publish(aero_state_msg(y, 0.06, far))
+        pubs['aero_state'].publish(aero_state_msg(y * np.nan, 0.06, 0.51))   # one ahead, NaN
+        pubs['measured_state'].publish(aero_state_msg(y, 0.06, 1.50))          # 100 periods
+        pubs['surface_commands'].publish(surface_commands_msg([0.1] * 6, [0.0, 0.0], far))
+        state = serialize_message(aero_state_msg(y, 0.06, far))
+        pubs['telemetry'].publish(fill_telemetry_bytes(telemetry_layout().buffer(), state))
+    hostile.create_subscription(AeroState, 'aero_state', on_state, qos, raw=True)
+    plant, rec, _ = run_graph(ctx, config_dir, tmp_path, 3.0, extra_nodes=(hostile,), timeout=60)
+    assert fired == [50]
+    assert plant.k == 300 and len(rec['t']) == 301
+    assert np.all(np.isfinite(rec['y'])) and np.all(np.isfinite(rec['u_cmd'][:-1]))
+    err = capfd.readouterr().err
+    for what in ('aero_state', 'measured_state', 'surface command', 'telemetry'):
+        assert f'{what} for period ' in err and 'beyond what the aircraft can have reached' \
+            in err, what
+    assert 'aero_state of period 51 not finite: ignored' in err
+
+
 def test_bytes_that_are_no_message_or_of_other_sizes_are_refused_and_the_node_goes_on(
         ctx, config_dir, capfd):
     """The loop's nodes take their topics raw (ros.cdr): anyone in the domain may publish any
@@ -771,6 +818,12 @@ def test_bytes_that_are_no_message_or_of_other_sizes_are_refused_and_the_node_go
     assert 'aero_state of an unexpected layout: ignored' in err
     assert 'surface command refused: not of the SurfaceCommands layout' in err
     assert f'surface stages with {plant.substeps * 24 - 24} values' in err
+    from rclpy.serialization import deserialize_message
+    huge = deserialize_message(stages(plant.substeps * 24), SurfaceStages)
+    huge.stage_effective = [1e300] * (plant.substeps * 24)       # finite, and absurd
+    plant.on_stages(serialize_message(huge))
+    assert plant.k == 0 and 'beyond the +-0.4363 rad the surfaces can reach' in \
+        capfd.readouterr().err
     framed = aero_state_msg(np.array([0.01, 0, 0, 0, 0]), 0.06, 0.0)
     framed.header.frame_id = 'base_link'                    # another publisher's habit
     sensors.on_state(serialize_message(framed))
@@ -779,3 +832,21 @@ def test_bytes_that_are_no_message_or_of_other_sizes_are_refused_and_the_node_go
     assert len(sent['sensors']) == 1 and len(sent['actuators']) == 1 and plant.k == 1
     for node in (sensors, actuators, plant):
         node.destroy_node()
+
+
+def test_reach_refuses_periods_the_aircraft_cannot_have_reached(monkeypatch):
+    """topics.Reach: the first period may be any (joining a flight); then at most AHEAD past
+    the latest, plus one per control period of wall time since it came; older periods and
+    repeats are within reach and leave the latest alone."""
+    from admire_sim_ros.ros import topics
+    now = [100.0]
+    reach = topics.Reach(0.01)
+    monkeypatch.setattr(reach, '_time', type('T', (), {'monotonic': staticmethod(lambda: now[0])}))
+    assert reach.beyond(7_000) == 0 and reach.k == 7_000           # a node joining at 70 s
+    assert reach.beyond(7_000 + topics.AHEAD + 1) == topics.AHEAD + 1
+    assert reach.beyond(7_000 + topics.AHEAD) == 0 and reach.k == 7_002
+    assert reach.beyond(6_990) == 0 and reach.k == 7_002            # older: not the latest
+    now[0] += 0.5                                                   # 50 periods of wall time
+    assert reach.beyond(7_002 + 53) == 53
+    assert reach.beyond(7_002 + 52) == 0 and reach.k == 7_054
+    assert reach.beyond(2**31) == 2**31 - 7_054

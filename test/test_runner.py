@@ -151,3 +151,29 @@ def test_sigusr1_dumps_the_threads_of_a_process_that_holds_the_gil(tmp_path):
     line = next(i for i, t in enumerate(HOLDS_THE_GIL.splitlines(), 1) if 're.match' in t)
     assert f'node.py", line {line} in block' in text, text
     assert 'Thread 0x' in text and 'most recent call first' in text, text
+
+
+def test_a_plant_stopped_by_a_signal_before_its_flight_ends_says_so_and_exits_1(tmp_path):
+    """SIGTERM to a plant whose flight (duration 100 s) has not ended: not a normal end - the
+    log says where it stopped, exit status 1 (launch.sh then reports the run as failed)."""
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / 'log'))
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    err_path = tmp_path / 'stderr'
+    with open(err_path, 'w') as err:
+        proc = subprocess.Popen([str(Path(sys.executable).parent / 'admire-plant'), '--ros-args',
+                                 '-p', 'duration:=100.0'], cwd=root, stdout=subprocess.PIPE,
+                                stderr=err, text=True, env=env)
+    try:
+        deadline = time.monotonic() + 60
+        while 'linear plant, lockstep' not in err_path.read_text():
+            assert proc.poll() is None and time.monotonic() < deadline, err_path.read_text()
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        status = proc.wait(timeout=30)
+    finally:
+        proc.kill()
+    text = err_path.read_text()
+    assert status == 1, text
+    assert 'stopped by a signal at 0.00 s of 100 s simulated: the flight is incomplete' in text

@@ -317,6 +317,15 @@ def actuator_stages(delta, command, params: ActuatorParams, stuck, h: float, sub
     return stages, end
 
 
+def stage_bound(params, h: float, substeps: int) -> float:
+    """The largest |deflection| (rad) an RK4 stage or the period's end can take (actuator_stages)
+    when the position at the start and the command are within +-limit: limit times the
+    largest |a| + |b| of the stages' a delta + b target (1 when h is small against the time
+    constant: each stage is then between the two). A rate limit only slows the surfaces."""
+    a, b, a_end, b_end = _linear_stages(params.time_constant, h, substeps)
+    return params.limit * float(max(np.max(np.abs(a) + np.abs(b)), abs(a_end) + abs(b_end)))
+
+
 @functools.lru_cache(maxsize=32)
 def _linear_stages(time_constant: float, h: float, substeps: int):
     """(a, b) (substeps, 4, 1) and (a_end, b_end): _rk4_stages without a rate limit run on

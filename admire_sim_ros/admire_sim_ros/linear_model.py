@@ -350,11 +350,17 @@ class LinearAircraft:
             return 'non-finite state'
         alpha = self.alpha_trim + x_row[0]
         if not ALPHA_RANGE[0] <= alpha <= ALPHA_RANGE[1]:
-            return f'alpha {math.degrees(alpha):.1f} deg outside -4 ... 20 deg'
+            return f'alpha {fmt_value(math.degrees(alpha))} deg outside -4 ... 20 deg'
         if abs(x_row[1]) > BETA_LIMIT:
-            return f'beta {math.degrees(x_row[1]):.1f} deg beyond +-20 deg'
+            return f'beta {fmt_value(math.degrees(x_row[1]))} deg beyond +-20 deg'
         i = int(np.argmax(np.abs(x_row[2:5])))
-        return f'{self.state_names[2 + i]} {x_row[2 + i]:.2f} rad/s beyond +-{RATE_LIMIT} rad/s'
+        return f'{self.state_names[2 + i]} {fmt_value(x_row[2 + i], 2)} rad/s beyond +-{RATE_LIMIT} rad/s'
+
+
+def fmt_value(v: float, digits: int = 1) -> str:
+    """A value for a message: fixed point, or 3 significant digits when it is huge (a state
+    driven by absurd inputs must not print 300 digits)."""
+    return f'{v:.{digits}f}' if abs(v) < 1e6 else f'{v:.3g}'
 
 
 def plant_rk4(plant, x, u_stages, F, h: float):

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .linear_model import ALPHA_RANGE, BETA_LIMIT, RATE_LIMIT
+from .linear_model import ALPHA_RANGE, BETA_LIMIT, RATE_LIMIT, fmt_value
 
 STATE_NAMES = ('V', 'alpha', 'beta', 'p', 'q', 'r', 'q0', 'q1', 'q2', 'q3', 'x_N', 'y_E', 'z_D')
 EULER_STATE_NAMES = ('V', 'alpha', 'beta', 'p', 'q', 'r', 'psi', 'theta', 'phi', 'x_N', 'y_E', 'z_D')
@@ -171,15 +171,15 @@ class SixDofAdmire:
         if not np.all(np.isfinite(x_row)):
             return 'non-finite state'
         if x_row[0] <= 0:
-            return f'airspeed {x_row[0]:.1f} m/s <= 0'
+            return f'airspeed {fmt_value(x_row[0])} m/s <= 0'
         if not ALPHA_RANGE[0] <= x_row[1] <= ALPHA_RANGE[1]:
-            return f'alpha {math.degrees(x_row[1]):.1f} deg outside -4 ... 20 deg'
+            return f'alpha {fmt_value(math.degrees(x_row[1]))} deg outside -4 ... 20 deg'
         if abs(x_row[2]) > BETA_LIMIT:
-            return f'beta {math.degrees(x_row[2]):.1f} deg beyond +-20 deg'
+            return f'beta {fmt_value(math.degrees(x_row[2]))} deg beyond +-20 deg'
         if not ALTITUDE_RANGE[0] <= -x_row[Z_D] <= ALTITUDE_RANGE[1]:
-            return f'altitude {-x_row[Z_D]:.0f} m outside the ISA troposphere 0 ... 11000 m'
+            return f'altitude {fmt_value(-x_row[Z_D], 0)} m outside the ISA troposphere 0 ... 11000 m'
         i = int(np.argmax(np.abs(x_row[3:6])))
-        return f'{STATE_NAMES[3 + i]} {x_row[3 + i]:.2f} rad/s beyond +-{RATE_LIMIT} rad/s'
+        return f'{STATE_NAMES[3 + i]} {fmt_value(x_row[3 + i], 2)} rad/s beyond +-{RATE_LIMIT} rad/s'
 
     def derivative(self, x, u, check=True):
         """x_dot for quaternion states x (N, 13) or (13,) and absolute inputs u (N, 8) or (8,).

@@ -108,7 +108,8 @@ class ActuatorsNode(Node):
                                  raw=True)
         self.commands_layout = commands_layout()
         self.peers_stages = PeersReady(self.pub_stages, 1)
-        self.answers = Answers(self.pub_stages.publish)   # a repeated command: the same stages
+        # a repeated command: the same stages
+        self.answers = Answers(self.pub_stages.publish, self, self.period, 'surface command')
         from pftc_interfaces.msg import FaultList
         self.sub_faults = self.create_subscription(FaultList, 'fault_commands',
                                                    self.on_fault_list, latched_qos())

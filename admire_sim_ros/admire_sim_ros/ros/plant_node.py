@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 from rclpy.node import Node
 
+from ..actuators import stage_bound
 from ..flight_envelope import load_flight_grid, speed_of_sound
 from ..linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
 from ..scenario import ScenarioError, load_scenario
@@ -41,6 +42,7 @@ from .topics import PeersReady, flight_qos, latched_qos
 
 #: exit status of a run whose aircraft left the model's domain
 LOST_AIRCRAFT = 3
+CUT_SHORT = 1            # exit status: stopped by a signal before the flight's duration
 
 
 class PlantNode(Node):
@@ -64,6 +66,9 @@ class PlantNode(Node):
         except ScenarioError as exc:
             raise ParameterError(f'parameter scenario_file: {exc}') from None
         self.rate, self.substeps = declare_timing(self, scenario)
+        # rad: no surface, and no RK4 stage of the actuators' lag, deflects further
+        self.limit = stage_bound(scenario.actuators, 1.0 / (self.rate * self.substeps),
+                                 self.substeps)
         self.progress_file = declare(self, 'progress_file', '', 'file the simulated time is '
                                      'written to twice a wall second ("" for none)')
         self.duration = declare(self, 'duration', 20.0, 'stop after this simulated time, s '
@@ -286,6 +291,16 @@ class PlantNode(Node):
             # actuators' watchdog sees the graph alive
             self.publish()
 
+    def cut_short(self):
+        """A signal ended the node before its flight did (ros.runner.run): say so, exit 1,
+        so that nobody takes the record for the whole flight. A flight without a duration
+        (0: until shut down) ends that way normally."""
+        if self.n_steps is None or self.finished is not None:
+            return
+        self.get_logger().error(f'stopped by a signal at {self.k * self.period:.2f} s of '
+                                f'{self.duration:g} s simulated: the flight is incomplete')
+        self.exit_status = CUT_SHORT
+
     def finish(self):
         self.finished = time.monotonic()
         self.done = self.linger == 0
@@ -329,6 +344,12 @@ class PlantNode(Node):
         if not np.isfinite(frame).all():
             log.error('surface stages with a non-finite command, reference, position or '
                       'effectiveness: ignored', throttle_duration_sec=1.0)
+            return None
+        reach = max(np.abs(stages).max(), np.abs(msg['position_start']).max(),
+                    np.abs(msg['position_end']).max())
+        if reach > self.limit + 1e-9:
+            log.error(f'surface stages deflecting {reach:.4g} rad, beyond the +-{self.limit:.4f} '
+                      f'rad the surfaces can reach: ignored', throttle_duration_sec=1.0)
             return None
         return stages.reshape(1, self.substeps, 4, 6), np.array(msg['position_end'])
 

@@ -15,6 +15,8 @@ def _program(args):
 def run(node_factory, args=None, drain=False, check=False):
     """init, build the node, spin, shut down cleanly on Ctrl-C / SIGTERM / the node's own
     request (node.done; the exit status is then the node's exit_status, 0 if it has none).
+    A node that a signal ends before it is done has its cut_short() called, if it has one (the
+    plant: a flight stopped before its duration exits 1).
 
     Every error of the parameters - a ParameterError of a node, a params file rclpy cannot
     parse, a parameter of the wrong type (use_sim_time: "yes") - is printed as one line and the
@@ -96,6 +98,10 @@ def run(node_factory, args=None, drain=False, check=False):
         enders = [n for n in nodes if hasattr(n, 'done')]
         while not stop and not any(n.done for n in enders):
             executor.spin_once(timeout_sec=0.1)
+        if stop:
+            for node in enders:          # ended by the signal, not by itself: it may say so
+                if not node.done and hasattr(node, 'cut_short'):
+                    node.cut_short()
         if stop and drain:
             count, quiet_since = received(), time.monotonic()
             while time.monotonic() - quiet_since < 0.5 and time.monotonic() - stop[0] < 3.0:

@@ -12,9 +12,10 @@ from rclpy.node import Node
 
 from .cdr import stamp_ns
 from .messages import aero_array, aero_layout, take
-from .params import ParameterError, declare
+from .params import ParameterError, declare, declare_timing
 from .runner import run
 from .topics import Answers, flight_qos
+from ..scenario import ScenarioError, load_scenario
 from ..sensors import SensorParams, Sensors
 
 
@@ -29,6 +30,16 @@ class SensorsNode(Node):
         seed = declare(self, 'seed', 0, 'noise and dropout seed', low=0, high=2**31 - 1)
         self.dropout = declare(self, 'dropout', 0.0, 'probability of withholding a sample',
                                low=0.0, high=1.0)
+        # the control period (the scenario's timing, as the other nodes of the loop): a state
+        # stamped beyond the periods the aircraft can have reached is refused (topics.Reach)
+        scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
+                                'scenario YAML: its timing (control_rate)')
+        try:
+            scenario = load_scenario(scenario_file)
+        except ScenarioError as exc:
+            raise ParameterError(f'parameter scenario_file: {exc}') from None
+        rate, _ = declare_timing(self, scenario)
+        self.period = 1.0 / rate
         try:
             self.sensors = Sensors(SensorParams(tuple(noise), tuple(bias), delay, seed), 1)
         except ValueError as exc:
@@ -40,7 +51,8 @@ class SensorsNode(Node):
         self.create_subscription(AeroState, 'aero_state', self.on_state, qos, raw=True)
         self.layout = aero_layout()
         self.out = self.layout.buffer()
-        self.answers = Answers(self.pub.publish)     # a re-publication: the same measurement
+        # a re-publication: the same measurement
+        self.answers = Answers(self.pub.publish, self, self.period, 'aero_state')
 
     def on_state(self, raw):
         state = take(raw, self.layout)
@@ -48,10 +60,15 @@ class SensorsNode(Node):
             self.get_logger().error('aero_state of an unexpected layout: ignored',
                                     throttle_duration_sec=1.0)
             return
-        k = stamp_ns(state)                          # its period
+        k = int(round(stamp_ns(state) * 1e-9 / self.period))      # its period
         if self.answers.repeat(k):
             return
-        y = self.sensors.measure(aero_array(state)[None])[0]
+        x = aero_array(state)
+        if not np.isfinite(x).all():
+            self.get_logger().error(f'aero_state of period {k} not finite: ignored',
+                                    throttle_duration_sec=1.0)
+            return
+        y = self.sensors.measure(x[None])[0]
         if self.dropout and self.rng.random() < self.dropout:
             self.answers.answer(k, None)         # withheld, and withheld again if re-published
             return

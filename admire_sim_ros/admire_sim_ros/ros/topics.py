@@ -76,9 +76,10 @@ class PeersReady:
 PROGRESS_EVERY = 50
 
 
-def subscribe_telemetry(node, handler):
+def subscribe_telemetry(node, handler, period: float | None = None):
     """Subscribe a listening node (recorder, viz bridge) to the flight's `telemetry` with
-    `handler` (called with each pftc_interfaces/Telemetry).
+    `handler` (called with each period's Frame); with the control `period` (s), telemetry
+    beyond reach (Reach) is refused.
 
     The listener also reports on `listener_progress` (std_msgs/Header: frame_id its name, stamp
     the simulated time up to which it has taken the telemetry) every PROGRESS_EVERY messages
@@ -94,6 +95,7 @@ def subscribe_telemetry(node, handler):
     report = Header()
     report.frame_id = node.get_fully_qualified_name()
     latest, reported = [0.0], [-1.0]
+    reach = None if period is None else Reach(period)
 
     def send_progress():
         if latest[0] != reported[0]:
@@ -107,6 +109,9 @@ def subscribe_telemetry(node, handler):
             node.get_logger().error('telemetry that is no Telemetry message: ignored',
                                     throttle_duration_sec=1.0)
             return
+        if reach is not None and reach.refuse(int(round(max(frame.t, frame.state_t) / period)),
+                                              node, 'telemetry'):
+            return
         node.flight_messages += 1
         latest[0] = frame.t
         handler(frame)
@@ -118,23 +123,69 @@ def subscribe_telemetry(node, handler):
     node.create_subscription(Telemetry, 'telemetry', receive, flight_qos(), raw=True)
 
 
+#: periods a flight message may lie past the latest one taken, besides one per period of wall
+#: time since then
+AHEAD = 2
+
+
+class Reach:
+    """The periods the aircraft can have reached: at most AHEAD past the latest one taken,
+    plus one for each control period of wall time since it came (a realtime flight's pace; in
+    lockstep every period follows the one before). A message stamped further ahead is no
+    message of this flight (a stray or hostile publisher's, a corrupted stamp): taken, it would
+    make every real period after it look old and stall the loop, or size a record by it. The
+    first message may be of any period (a node joining a flight in progress)."""
+
+    def __init__(self, period: float):
+        import time
+        self.period, self._time = period, time
+        self.k = None                    # the latest period taken
+        self.wall = 0.0                  # when it came (monotonic s)
+
+    def beyond(self, k: int) -> int:
+        """0 if period k is within reach (taken as the latest if later than it), else how
+        many periods past the latest one it lies."""
+        now = self._time.monotonic()
+        if self.k is not None and k > self.k + AHEAD + (now - self.wall) / self.period:
+            return k - self.k
+        if self.k is None or k > self.k:
+            self.k, self.wall = k, now
+        return 0
+
+    def refuse(self, k: int, node, what: str) -> bool:
+        """True (and an error in node's log, once a second: a burst) if period k of a `what`
+        message is beyond reach."""
+        ahead = self.beyond(k)
+        if ahead:
+            node.get_logger().error(f'{what} for period {k}, {ahead} periods past period '
+                                    f'{self.k}, the latest taken: beyond what the aircraft can '
+                                    f'have reached (another publisher\'s?); ignored',
+                                    throttle_duration_sec=1.0)
+        return bool(ahead)
+
+
 class Answers:
     """Each node of the lockstep loop (sensors, controller, actuators) answers each control
     period once. The plant re-publishes the state of the period it waits at (every
     kick_period), so any message on the way may come more than once: a repeat of the period
     answered last is answered again with the same message (a message lost further on is made
-    good), an older period is ignored. `k` is the last period answered (-1: none yet), `message`
-    its answer (None: withheld, e.g. a sensor dropout: withheld again when repeated)."""
+    good), an older period is ignored, and a period beyond reach (Reach) is refused, so that
+    one message from elsewhere cannot make the real ones look old. `k` is the last period
+    answered (-1: none yet), `message` its answer (None: withheld, e.g. a sensor dropout:
+    withheld again when repeated)."""
 
-    def __init__(self, publish):
+    def __init__(self, publish, node, period: float, what: str):
         self.publish = publish
         self.k = -1
         self.message = None
+        self.reach = Reach(period)
+        self._node, self._what = node, what
 
     def repeat(self, k: int) -> bool:
-        """True if period k was answered already (a repeat of the last one is answered again)."""
+        """True if period k is not to be answered now: answered already (a repeat of the last
+        one is answered again), or beyond reach (logged)."""
         if k > self.k:
-            return False
+            return self.reach.refuse(k, self._node, self._what)
         if k == self.k and self.message is not None:
             self.publish(self.message)
         return True
@@ -142,5 +193,6 @@ class Answers:
     def answer(self, k: int, message):
         """Period k's answer (None: none); sent now, and again to a repeat of period k."""
         self.k, self.message = k, message
+        self.reach.beyond(k)
         if message is not None:
             self.publish(message)

@@ -134,7 +134,8 @@ class ControllerNode(Node):
         from rclpy.clock import Clock, ClockType
         self.create_timer(min(self.timeout / 2, 0.1), self.on_watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.answers = Answers(self.pub_cmd.publish)    # a re-publication: the same command
+        # a re-publication: the same command
+        self.answers = Answers(self.pub_cmd.publish, self, self.period, 'measured_state')
         self.first_k = None            # the first period this controller answered
         self.last_cmd = None
         self.last_wall = time.monotonic()
@@ -181,7 +182,8 @@ class ControllerNode(Node):
                 return
             y = np.append(y, wing_bank_from_euler(msg['pitch'], msg['roll']))
         if not np.isfinite(y).all():
-            self.get_logger().error('non-finite measurement ignored')
+            self.get_logger().error('non-finite measurement ignored',
+                                    throttle_duration_sec=1.0)     # a burst: one a second
             return
         t = int(msg['header.stamp.sec']) + int(msg['header.stamp.nanosec']) * 1e-9
         r = self.scenario.reference([t]) if self.reference_source == 'scenario' \

@@ -55,7 +55,7 @@ class RecorderNode(Node):
             self.stream = StreamWriter(self.stream_file, self.period)
         except (OSError, RecordError) as exc:
             raise ParameterError(f'parameter record_file: {exc}') from None
-        subscribe_telemetry(self, self.on_telemetry)
+        subscribe_telemetry(self, self.on_telemetry, self.period)
         self.closed = False
         self.exit_status = 0
         self.foreign = None            # (topic, publishers) of a topic more than one publishes
