@@ -6,7 +6,7 @@
     # the timing (control_rate Hz, substeps RK4 steps per period) is the scenario file's;
     # control_rate / substeps here must agree with it or the nodes refuse to start (0: the
     # scenario's)
-    control_rate: 0.0            # Hz (plant, actuators, sensors, controller, recorder)
+    control_rate: 0.0            # Hz (plant, actuators, sensors, controller, recorder, viz bridge)
     substeps: 0                  # RK4 steps per control period
     mode: lockstep               # lockstep (the plant owns /clock) | realtime (plant, actuators)
     scenario_file: config/scenarios/scenario1.yaml

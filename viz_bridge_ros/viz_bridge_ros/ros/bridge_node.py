@@ -12,8 +12,9 @@ import math
 
 from rclpy.node import Node
 
-from admire_sim_ros.ros.params import checking, declare
+from admire_sim_ros.ros.params import ParameterError, checking, declare, declare_timing
 from admire_sim_ros.ros.runner import run
+from admire_sim_ros.scenario import ScenarioError, load_scenario
 from admire_sim_ros.ros.topics import subscribe_telemetry
 
 from ..flight_log import FlightLog
@@ -27,12 +28,19 @@ class BridgeNode(Node):
         serve = declare(self, 'serve', False, 'also serve gRPC for a viewer to connect to')
         limit = declare(self, 'limit', math.radians(25.0), 'surface limit drawn, rad', low=0.001,
                         high=math.pi / 2)
+        # the control period (the scenario's timing): telemetry beyond reach is refused
+        scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
+                                'scenario YAML: its timing (control_rate)')
+        try:
+            rate, _ = declare_timing(self, load_scenario(scenario_file))
+        except ScenarioError as exc:
+            raise ParameterError(f'parameter scenario_file: {exc}') from None
         self.log = None
         if checking():                   # only checking the parameters: no recording
             return
         self.log = FlightLog(record or None, spawn=spawn, serve=serve, limit=limit)
         self.last_state_t = None
-        subscribe_telemetry(self, self.on_telemetry)
+        subscribe_telemetry(self, self.on_telemetry, 1.0 / rate)
         self.get_logger().info(f'recording to {record or "(no file)"}')
 
     def on_telemetry(self, f):
