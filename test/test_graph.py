@@ -830,6 +830,10 @@ def test_bytes_that_are_no_message_or_of_other_sizes_are_refused_and_the_node_go
     actuators.on_command(command)
     plant.on_stages(stages(plant.substeps * 24))
     assert len(sent['sensors']) == 1 and len(sent['actuators']) == 1 and plant.k == 1
+    # a command stamped far ahead: refused, and the aircraft's time (diagnostics) stays
+    actuators.on_command(serialize_message(surface_commands_msg([0.01] * 6, [0.0, 0.0], 1e6)))
+    assert actuators.last_k == 0 and actuators.seen_k == 0 and len(sent['actuators']) == 1
+    assert 'surface command for period 100000000' in capfd.readouterr().err
     for node in (sensors, actuators, plant):
         node.destroy_node()
 

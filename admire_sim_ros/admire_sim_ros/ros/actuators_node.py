@@ -208,7 +208,8 @@ class ActuatorsNode(Node):
                                     throttle_duration_sec=1.0)     # a burst: one a second
             return
         k = int(round(stamp_ns(msg) * 1e-9 / self.period))
-        self.seen_k = max(self.seen_k, k)
+        if not self.answers.reach.beyond(k):        # the aircraft's time (diagnostics' stamps)
+            self.seen_k = max(self.seen_k, k)
         if self.last_k < 0 and not (self.peers_stages() and
                                     (self.have_fault_list or not self.wait_for_list)):
             if not self.have_fault_list and self.wait_for_list:

@@ -158,7 +158,8 @@ class ControllerNode(Node):
             return
         ns = stamp_ns(msg)
         k = int(round(ns * 1e-9 / self.period))
-        self.seen_k = max(self.seen_k, k)
+        if not self.answers.reach.beyond(k):        # the aircraft's time (diagnostics' stamps)
+            self.seen_k = max(self.seen_k, k)
         if self.stale:
             self.stale = False
             self.diagnose(0, 'measurements back; control resumed')
