@@ -53,9 +53,10 @@ from rclpy.node import Node
 from ..actuators import FaultSchedule, FaultSpecError, FaultState, actuator_stages
 from ..fault_auth import check_tag, fault_list_bytes
 from ..scenario import ScenarioError, load_scenario
-from .cdr import set_stamp, stamp_ns
+from .cdr import set_stamp
 from .messages import (active_tail, commands_layout, commands_of, fault_state_msg,
-                       faults_from_fault_list, period_index, set_time, stages_layout,
+                       faults_from_fault_list, period_index, record_period, set_time,
+                       stages_layout,
                        surfaces_from_joint_state, take)
 from .params import ParameterError, declare, declare_key, declare_timing
 from .runner import run
@@ -207,7 +208,7 @@ class ActuatorsNode(Node):
             self.get_logger().error(f'surface command refused: {exc}',
                                     throttle_duration_sec=1.0)     # a burst: one a second
             return
-        k = int(round(stamp_ns(msg) * 1e-9 / self.period))
+        k = record_period(msg, self.period)
         if not self.answers.reach.beyond(k):        # the aircraft's time (diagnostics' stamps)
             self.seen_k = max(self.seen_k, k)
         if self.last_k < 0 and not (self.peers_stages() and

@@ -187,3 +187,8 @@ def set_stamp(record, field: str, ns: int):
 
 def stamp_ns(record, field: str = 'header.stamp') -> int:
     return int(record[field + '.sec']) * 1_000_000_000 + int(record[field + '.nanosec'])
+
+
+def stamp_s(record, field: str = 'header.stamp') -> float:
+    """The builtin_interfaces/Time `field` of a record in seconds (as from_time)."""
+    return int(record[field + '.sec']) + int(record[field + '.nanosec']) * 1e-9

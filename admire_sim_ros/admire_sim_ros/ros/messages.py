@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..linear_model import INPUT_NAMES
-from .cdr import Layout, set_stamp
+from .cdr import Layout, set_stamp, stamp_s
 
 SURFACE_JOINTS = tuple(n.lower() for n in INPUT_NAMES)    # rc, lc, roe, rie, lie, loe
 
@@ -31,6 +31,11 @@ def from_time(stamp) -> float:
 
 def period_index(stamp, period: float) -> int:
     return int(round(from_time(stamp) / period))
+
+
+def record_period(record, period: float) -> int:
+    """period_index of a record's (ros.cdr) header stamp."""
+    return int(round(stamp_s(record) / period))
 
 
 def aero_state_msg(y, alpha_trim, t, x_full=None, out=None):
@@ -201,10 +206,7 @@ def frame_of(msg) -> Frame | None:
     r = take(msg, telemetry_read_layout())
     if r is None:
         return None
-
-    def t(field):
-        return int(r[field + '.sec']) + int(r[field + '.nanosec']) * 1e-9
-    return Frame(t=t('header.stamp'), state_t=t('state.header.stamp'), frame=bool(r['frame']),
+    return Frame(t=stamp_s(r), state_t=stamp_s(r, 'state.header.stamp'), frame=bool(r['frame']),
                  y=np.array([r['state.alpha'] - r['state.alpha_trim'], r['state.beta'],
                              r['state.p'], r['state.q'], r['state.r']]),
                  alpha=float(r['state.alpha']), full_state=bool(r['state.full_state']),

@@ -33,9 +33,10 @@ from ..actuators import stage_bound
 from ..flight_envelope import load_flight_grid, speed_of_sound
 from ..linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
 from ..scenario import ScenarioError, load_scenario
-from .cdr import set_stamp, stamp_ns
+from .cdr import set_stamp
 from .messages import (aero_layout, clock_layout, fill_aero_state, fill_telemetry_bytes, joint_state,
-                       period_index, stages_layout, take_raw, telemetry_layout)
+                       period_index, record_period, stages_layout, take_raw,
+                       telemetry_layout)
 from .params import ParameterError, checking, declare, declare_timing
 from .runner import run
 from .topics import PeersReady, flight_qos, latched_qos
@@ -329,10 +330,7 @@ class PlantNode(Node):
         or None (logged, once a second: a burst) if it is not for this plant's period and
         substeps or not finite."""
         log = self.get_logger()
-        if abs(msg['period'] - self.period) > 1e-12 or msg['substeps'] != self.substeps:
-            log.error(f'surface stages for period {msg["period"]} s / {msg["substeps"]} '
-                      f'substeps, expected {self.period} s / {self.substeps}: ignored (set '
-                      f'control_rate and substeps alike on all nodes)', throttle_duration_sec=1.0)
+        if self._other_timing(float(msg['period']), int(msg['substeps'])):
             return None
         stages = msg['stage_effective']
         if not np.isfinite(stages).all():
@@ -353,6 +351,16 @@ class PlantNode(Node):
             return None
         return stages.reshape(1, self.substeps, 4, 6), np.array(msg['position_end'])
 
+    def _other_timing(self, period: float, substeps: int) -> bool:
+        """True (logged, once a second) if stages are for another period or substeps."""
+        if abs(period - self.period) <= 1e-12 and substeps == self.substeps:
+            return False
+        self.get_logger().error(f'surface stages for period {period} s / {substeps} substeps, '
+                                f'expected {self.period} s / {self.substeps}: ignored (set '
+                                f'control_rate and substeps alike on all nodes)',
+                                throttle_duration_sec=1.0)
+        return True
+
     def _stages_of_other_sizes(self, raw):
         """Stages that do not fit this plant's layout: refused, saying what they hold."""
         from pftc_interfaces.msg import SurfaceStages
@@ -364,11 +372,7 @@ class PlantNode(Node):
             log.error('surface_stages bytes that are no SurfaceStages message: ignored',
                       throttle_duration_sec=1.0)
             return
-        if abs(msg.period - self.period) > 1e-12 or msg.substeps != self.substeps:
-            log.error(f'surface stages for period {msg.period} s / {msg.substeps} substeps, '
-                      f'expected {self.period} s / {self.substeps}: ignored (set control_rate '
-                      f'and substeps alike on all nodes)', throttle_duration_sec=1.0)
-        else:
+        if not self._other_timing(msg.period, msg.substeps):
             log.error(f'surface stages with {len(msg.stage_effective)} values (expected '
                       f'{self.substeps * 24}, finite): ignored', throttle_duration_sec=1.0)
 
@@ -402,7 +406,7 @@ class PlantNode(Node):
         checked = self._check(msg)         # (stages, the positions at their end)
         if checked is None:
             return
-        k = int(round(stamp_ns(msg) * 1e-9 / self.period))
+        k = record_period(msg, self.period)
         self.send_telemetry(k, msg, raw)  # also of the last period, after the run's end
         if self.finished is not None:
             return

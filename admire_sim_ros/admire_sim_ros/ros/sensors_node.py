@@ -10,8 +10,7 @@ from __future__ import annotations
 import numpy as np
 from rclpy.node import Node
 
-from .cdr import stamp_ns
-from .messages import aero_array, aero_layout, take
+from .messages import aero_array, aero_layout, record_period, take
 from .params import ParameterError, declare, declare_timing
 from .runner import run
 from .topics import Answers, flight_qos
@@ -60,7 +59,7 @@ class SensorsNode(Node):
             self.get_logger().error('aero_state of an unexpected layout: ignored',
                                     throttle_duration_sec=1.0)
             return
-        k = int(round(stamp_ns(state) * 1e-9 / self.period))      # its period
+        k = record_period(state, self.period)
         if self.answers.repeat(k):
             return
         x = aero_array(state)

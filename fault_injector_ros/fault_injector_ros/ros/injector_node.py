@@ -47,6 +47,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from admire_sim_ros.actuators import ActuatorParams, FaultSpecError
 from admire_sim_ros.fault_auth import ReplayGuard, check_tag, request_bytes, tag
+from admire_sim_ros.ros.cdr import stamp_s
 from admire_sim_ros.ros.messages import (aero_layout, fault_list_msg, faults_from_fault_list,
                                          take, to_time)
 from admire_sim_ros.ros.params import ParameterError, declare, declare_key
@@ -192,7 +193,7 @@ class InjectorNode(Node):
         # for good (the plant's next state sets it back)
         msg = take(raw, self.state_layout)
         if msg is not None:
-            self.t = int(msg['header.stamp.sec']) + int(msg['header.stamp.nanosec']) * 1e-9
+            self.t = stamp_s(msg)
 
     def now(self) -> float:
         return self.t

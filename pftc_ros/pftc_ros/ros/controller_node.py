@@ -31,9 +31,10 @@ from rclpy.node import Node
 
 from admire_sim_ros.flight_envelope import load_flight_grid
 from admire_sim_ros.linear_model import ModelError, load_model
-from admire_sim_ros.ros.cdr import stamp_ns
+from admire_sim_ros.ros.cdr import stamp_ns, stamp_s
 from admire_sim_ros.ros.messages import (aero_array, aero_layout, commands_layout, fill_commands,
-                                         period_index, set_time, surfaces_from_joint_state, take)
+                                         period_index, record_period, set_time,
+                                         surfaces_from_joint_state, take)
 from admire_sim_ros.ros.params import ParameterError, declare, declare_timing
 from admire_sim_ros.ros.runner import run
 from admire_sim_ros.ros.topics import Answers, PeersReady, flight_qos, latched_qos
@@ -157,7 +158,7 @@ class ControllerNode(Node):
                                     throttle_duration_sec=1.0)
             return
         ns = stamp_ns(msg)
-        k = int(round(ns * 1e-9 / self.period))
+        k = record_period(msg, self.period)
         if not self.answers.reach.beyond(k):        # the aircraft's time (diagnostics' stamps)
             self.seen_k = max(self.seen_k, k)
         if self.stale:
@@ -186,7 +187,7 @@ class ControllerNode(Node):
             self.get_logger().error('non-finite measurement ignored',
                                     throttle_duration_sec=1.0)     # a burst: one a second
             return
-        t = int(msg['header.stamp.sec']) + int(msg['header.stamp.nanosec']) * 1e-9
+        t = stamp_s(msg)
         r = self.scenario.reference([t]) if self.reference_source == 'scenario' \
             else self.commanded[None].copy()
         u, _ = self.law.step(r, y[None])

@@ -14,8 +14,8 @@ from rclpy.node import Node
 
 from admire_sim_ros.ros.params import ParameterError, checking, declare, declare_timing
 from admire_sim_ros.ros.runner import run
-from admire_sim_ros.scenario import ScenarioError, load_scenario
 from admire_sim_ros.ros.topics import subscribe_telemetry
+from admire_sim_ros.scenario import ScenarioError, load_scenario
 
 from ..flight_log import FlightLog
 
