@@ -7,13 +7,17 @@ import pytest
 
 from admire_sim_ros.linear_model import load_model
 from admire_sim_ros.scenario import Step, load_scenario
-from admire_sim_ros.sixdof import (EULER_STATE_NAMES, altitude, design_model,
-                                   euler_angles, to_quaternion_state, wing_bank)
+from admire_sim_ros.sixdof import (BANK_FADE_DEG, EULER_STATE_NAMES, altitude, design_model,
+                                   euler_angles, loop_bank, loop_bank_from_euler,
+                                   to_quaternion_state, wing_bank)
+from pftc_ros.control_law import ControlLaw, LoopStructure
+from pftc_ros.design import ConfigError, load_config, run_design
 from pftc_ros.faults import load_fault_set
 from pftc_ros.gains import load_gains
 from pftc_ros.simulate import simulate
-from pftc_ros.sixdof_loop import (acceptance, certify_loop, load_design_model, loop_structure,
-                                  sideslip_requirement, sixdof_plant, sixdof_runs)
+from pftc_ros.sixdof_loop import (TRIM, acceptance, certify_loop, load_design_model,
+                                  loop_structure, setpoint_trim, sideslip_requirement,
+                                  sixdof_plant, sixdof_runs)
 
 
 @pytest.fixture(scope='module')
@@ -60,6 +64,85 @@ def test_quaternion_and_euler_equations_agree(sixdof, trim):
                                        [148, 0.06, 0, 0, 0, 0, 0.3, 0.5, math.pi, 0, 0, -3000]]))
     np.testing.assert_allclose(wing_bank(lv), [0.1, 0.0, 0.0], atol=1e-12)
     assert EULER_STATE_NAMES.index('phi') == 8
+
+
+def _attitudes(theta, phi, psi=0.0):
+    n = np.broadcast(theta, phi).size
+    X = np.zeros((n, 12))
+    X[:, 0], X[:, 1], X[:, 11] = 148.0, 0.06, -3000.0
+    X[:, 6], X[:, 7], X[:, 8] = psi, theta, phi
+    return to_quaternion_state(X)
+
+
+def test_the_held_bank_goes_through_zero_where_the_wing_line_bank_flips():
+    """Over the top of a loop 3 deg off the vertical plane the belly passes the horizontal
+    with the wing 3 deg up: the wing-line bank jumps from -3 to +3 deg there (its sign is the
+    belly's); loop_bank, what the PFTC holds, fades it through 0 instead. Elsewhere (belly
+    more than BANK_FADE_DEG from the horizontal) the two are equal, and the controller node's
+    version from Euler angles is the same."""
+    # the nose pitched up and over (60 ... 120 deg) about a wing axis that stays tilted 3 deg
+    # in the earth frame (the loop's plane 3 deg off the vertical)
+    tilt = math.radians(-3.0)
+    up = np.radians(np.linspace(60.0, 120.0, 601))
+    R = []
+    for u in up:
+        cu, su, ct, st = math.cos(u), math.sin(u), math.cos(tilt), math.sin(tilt)
+        Ry = np.array([[cu, 0, su], [0, 1, 0], [-su, 0, cu]])
+        Rx = np.array([[1, 0, 0], [0, ct, -st], [0, st, ct]])
+        R.append(Rx @ Ry)               # body-to-earth: pitch u in the tilted plane
+    R = np.array(R)
+    theta = -np.arcsin(np.clip(R[:, 2, 0], -1, 1))
+    phi = np.arctan2(R[:, 2, 1], R[:, 2, 2])
+    psi = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+    x = _attitudes(theta, phi, psi)
+    wb, lb = np.degrees(wing_bank(x)), np.degrees(loop_bank(x))
+    assert np.max(np.abs(np.diff(wb))) > 5.0                 # the flip: -3 to +3 deg at once
+    assert np.max(np.abs(np.diff(lb))) < 0.1                 # continuous
+    belly = np.cos(theta) * np.cos(phi)
+    k = int(np.argmin(np.abs(belly)))
+    assert abs(lb[k]) < 0.2 and abs(abs(wb[k]) - 3.0) < 0.1
+    far = np.abs(belly) >= math.sin(math.radians(BANK_FADE_DEG))
+    assert far.any() and not far.all()
+    np.testing.assert_allclose(lb[far], wb[far], atol=1e-12)
+    assert np.max(np.abs(wb[far])) == pytest.approx(3.0, abs=0.01)
+    np.testing.assert_allclose(loop_bank_from_euler(theta, phi), np.radians(lb), atol=1e-12)
+    # in ordinary flight (|theta| < 70 deg, |phi| < 40 deg) the held bank is the wing-line bank
+    rng = np.random.default_rng(0)
+    th, ph = np.radians(rng.uniform(-70, 70, 50)), np.radians(rng.uniform(-40, 40, 50))
+    ordinary = _attitudes(th, ph, rng.uniform(-3, 3, 50))
+    np.testing.assert_allclose(loop_bank(ordinary), wing_bank(ordinary), atol=1e-12)
+
+
+def test_the_setpoint_trim_stops_outside_its_band():
+    """The set-point trim integrates the relative beta error only while it is within the
+    band: from 30 % short it trims up to its limit; from 80 % short (beta out of reach, as
+    with the elevons out) it holds still."""
+    st = LoopStructure(np.zeros((2, 6)), np.zeros((2, 2)),
+                       np.array([[0, 0], [0, 1.0], [0, 0], [0, 0], [0, 0], [0, 0]]),
+                       0.0, trim_rate=1.0, trim_limit=0.3, trim_band=0.5)
+    for short, expect in ((0.3, 0.3), (0.8, 0.0)):
+        law = ControlLaw(np.zeros((6, 8)), 0.01, 0.4363, 2, structure=st)
+        x = np.zeros((2, 6))
+        x[:, 1] = (1.0 - short) * 0.01
+        for _ in range(200):
+            law.step(np.array([[0.0, 0.01], [0.0, 0.01]]), x)
+        np.testing.assert_allclose(law.tau[:, 1], expect, atol=1e-12)
+    with pytest.raises(ValueError, match='trim_band'):
+        LoopStructure(np.zeros((2, 6)), np.zeros((2, 2)), np.zeros((6, 2)), trim_band=-1)
+
+
+def test_setpoint_trim_settings_are_checked(tmp_path, config_dir):
+    assert setpoint_trim(None) == TRIM
+    assert setpoint_trim({'limit': 0.3, 'band': 0.5})['rate_per_s'] == TRIM['rate_per_s']
+    for bad, word in (({'limit': -0.1}, 'limit'), ({'rate_per_s': float('nan')}, 'rate_per_s'),
+                      ({'band': 'wide'}, 'band'), ({'limits': 0.3}, 'mapping'),
+                      ({'limit': True}, 'limit')):
+        with pytest.raises(ValueError, match=word):
+            setpoint_trim(bad)
+    cfg = load_config(config_dir / 'design' / 'sixdof' / 'theorem2.yaml')
+    cfg['loop'] = dict(cfg['loop'], trim={'limit': float('inf')})
+    with pytest.raises(ConfigError, match='loop.trim.*limit'):
+        run_design(cfg, output=tmp_path / 'g.json')
 
 
 def test_sideslip_with_the_elevons_out_is_out_of_reach(sixdof, trim):
@@ -119,6 +202,26 @@ def test_scenario1_on_the_6dof_meets_the_criteria(config_dir, sixdof, trim, dmod
         # the pull of alpha + 5 deg curves the path up: climbing and slowing, near the vertical
         assert 60.0 < a['theta_range_deg'][1] < 95.0 and a['V_range_mps'][0] > 70.0
         assert a['altitude_change_m'] > 500.0
+
+
+def test_scenario2_constant_F_on_the_6dof_theorem2(config_dir, sixdof, trim, dmodel):
+    """Scenario 2 with a constant F, the Theorem 2 6-DOF PFTC (100 Hz, as the report): alpha
+    within 3 s of the step and of the failure, no working surface saturated and in the data's
+    domain for every constant F; beta within 3 s of the step for F = I, -I and the F of seed 3
+    (the F of seed 4 takes 4.3 s). Not met: |phi| <= 10 deg under F = I and seed 3's F,
+    whose pull reaches theta 80 deg just after the failure (docs/results.md)."""
+    s2 = load_scenario(config_dir / 'scenarios' / 'scenario2.yaml')
+    s2 = s2.with_changes(realisations=s2.realisations[:4])
+    g = load_gains(config_dir / 'gains' / 'sixdof_theorem2.json', dmodel)
+    assert g.payload['setpoint_trim'] == {'rate_per_s': 1.0, 'limit': 0.3, 'band': 0.5}
+    res = simulate(sixdof_plant(sixdof, trim, s2.uncertainty), sixdof_runs(s2, g, dmodel))
+    assert len(res) == 4
+    acc = [acceptance(r) for r in res]
+    for r, a in zip(res, acc):
+        assert a['in_domain'] and not a['saturated_working'], (r.name, a)
+        assert a['alpha_step_s'] <= 3.0 and a['alpha_failure_s'] <= 3.0, (r.name, a)
+    assert [a['beta_step_s'] <= 3.0 for a in acc] == [True, True, True, False]
+    assert acc[3]['beta_step_s'] < 5.0
 
 
 def test_a_loop_through_the_vertical_is_flown(config_dir, sixdof, trim, dmodel):

@@ -404,29 +404,60 @@ def to_euler_state(x):
     return np.concatenate([x[:, :6], euler_angles(x), x[:, 10:13]], axis=1)
 
 
-def wing_bank(x):
-    """(N,) the bank of the wing line (rad): asin of the right wing's downward component, signed
-    as a right roll moves it (a roll about the body x axis changes it at the rate p cos theta,
-    upright or inverted).
-
-    In level flight it is the Euler roll angle phi; unlike phi it stays meaningful through a
-    loop: wings kept level in a pull through the vertical keep it at 0 (phi jumps by 180 deg
-    over the top), and nose-vertical it goes to 0 (with the nose vertical every roll attitude
-    has level wings), so a bank hold that uses it asks nothing there."""
+def _wing_and_belly_down(x):
+    """(right wing's downward component, belly's downward component) of quaternion states:
+    cos theta sin phi and cos theta cos phi."""
     x = np.atleast_2d(x)
     e0, e1, e2, e3 = (x[:, i] for i in range(6, 10))
     n2 = e0**2 + e1**2 + e2**2 + e3**2
-    wing_down = 2 * (e2 * e3 + e0 * e1) / n2            # R[2, 1]: cos theta sin phi
-    belly_down = (e0**2 - e1**2 - e2**2 + e3**2) / n2   # R[2, 2]: cos theta cos phi
+    return 2 * (e2 * e3 + e0 * e1) / n2, (e0**2 - e1**2 - e2**2 + e3**2) / n2
+
+
+def _signed_bank(wing_down, belly_down):
     return np.arcsin(np.clip(np.where(belly_down < 0, -wing_down, wing_down), -1.0, 1.0))
 
 
-def wing_bank_from_euler(theta, phi):
-    """wing_bank from Euler angles (rad): what a controller computes from a message that
+def wing_bank(x):
+    """(N,) the bank of the wing line (rad): asin of the right wing's downward component, signed
+    as a right roll moves it (a roll about the body x axis changes the downward component at the
+    rate p times the belly's downward component, so the sign is the belly's: upright or
+    inverted).
+
+    In level flight it is the Euler roll angle phi; unlike phi it stays meaningful through a
+    loop: wings kept level in a pull through the vertical keep it at 0 (phi jumps by 180 deg
+    over the top). Where the belly passes the horizontal with the wings not level (a loop a
+    few degrees off the vertical plane) the sign changes and the value jumps to minus itself:
+    a measurement for reports; the loop holds loop_bank."""
+    return _signed_bank(*_wing_and_belly_down(x))
+
+
+#: loop_bank fades the wing-line bank out while the belly is within this angle of the
+#: horizontal (deg): there a roll hardly moves the wing line, and the sign flips.
+BANK_FADE_DEG = 15.0
+_FADE = math.sin(math.radians(BANK_FADE_DEG))
+
+
+def _faded(wing_down, belly_down):
+    return _signed_bank(wing_down, belly_down) * np.minimum(1.0, np.abs(belly_down) / _FADE)
+
+
+def loop_bank(x):
+    """(N,) the bank the 6-DOF PFTC holds (rad): wing_bank scaled by |belly's downward
+    component| / sin(BANK_FADE_DEG) where that is below 1, so it goes continuously through 0
+    where the belly passes the horizontal (nose near the vertical in a loop, or a bank near
+    90 deg) instead of jumping to minus itself. wing_bank itself wherever
+    |cos theta cos phi| >= sin(BANK_FADE_DEG) (for example |theta| < 70 deg with |phi| < 40
+    deg). Measured on
+    Scenario 2 with F = I and a random F: the jump (-3.1 to +3.3 deg at theta 87 deg)
+    saturated a canard; faded, none saturates."""
+    return _faded(*_wing_and_belly_down(x))
+
+
+def loop_bank_from_euler(theta, phi):
+    """loop_bank from Euler angles (rad): what a controller computes from a message that
     carries pitch and roll."""
     theta, phi = np.asarray(theta, dtype=float), np.asarray(phi, dtype=float)
-    wing_down, belly_down = np.cos(theta) * np.sin(phi), np.cos(theta) * np.cos(phi)
-    return np.arcsin(np.clip(np.where(belly_down < 0, -wing_down, wing_down), -1.0, 1.0))
+    return _faded(np.cos(theta) * np.sin(phi), np.cos(theta) * np.cos(phi))
 
 
 def altitude(x):
@@ -480,7 +511,7 @@ class SixDofAircraft:
     State (n_states = 13, or 14 with the autothrottle): the model's quaternion state, then xi.
     measure() gives the `measured` signals as perturbations from trim: by default
     [alpha - alpha_trim, beta, p, q, r], what the paper's controllers were designed on; 'phi' is
-    the wing-line bank (wing_bank), 'V' the airspeed minus the trim speed.
+    the bank the 6-DOF PFTC holds (loop_bank), 'V' the airspeed minus the trim speed.
     """
 
     state_names = STATE_NAMES
@@ -553,7 +584,7 @@ class SixDofAircraft:
             if name == 'alpha':
                 cols.append(x[:, 1] - self.alpha_trim)
             elif name == 'phi':
-                cols.append(wing_bank(x))
+                cols.append(loop_bank(x))
             elif name == 'V':
                 cols.append(x[:, 0] - self.V_trim)
             else:

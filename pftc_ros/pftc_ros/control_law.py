@@ -23,7 +23,9 @@ reference only as well as the design model predicts; a trim of limited authority
 each set-point reference j is scaled by (1 + tau_j), tau_j' = trim_rate (y_r,j - x_j) / y_r,j
 (x_j the state it sets), |tau_j| <= trim_limit, so the trim never asks more than trim_limit
 times the set-point (an integrator bounded by its clamp: where the reference cannot be
-reached, as the sideslip with the elevons out, it stops at the clamp).
+reached, as the sideslip with the elevons out, it stops at the clamp); with a trim_band it
+integrates only while |y_r,j - x_j| <= trim_band |y_r,j| (conditional integration: far from
+the reference it holds its value instead of running to the clamp).
 """
 from __future__ import annotations
 
@@ -58,11 +60,15 @@ class LoopStructure:
     references, R_x (n, r) the state set-point per reference."""
 
     def __init__(self, output_matrix, reference_matrix, setpoint_matrix, setpoint_time=0.0,
-                 trim_rate=0.0, trim_limit=0.0):
-        for name, v in (('trim_rate', trim_rate), ('trim_limit', trim_limit)):
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                 trim_rate=0.0, trim_limit=0.0, trim_band=math.inf):
+        for name, v in (('trim_rate', trim_rate), ('trim_limit', trim_limit),
+                        ('trim_band', trim_band)):
+            if not (isinstance(v, (int, float)) and not math.isnan(v) and v >= 0):
                 raise ValueError(f'LoopStructure: {name} must be a number >= 0, got {v!r}')
+        if math.isinf(trim_rate) or math.isinf(trim_limit):
+            raise ValueError('LoopStructure: trim_rate and trim_limit must be finite')
         self.trim_rate, self.trim_limit = float(trim_rate), float(trim_limit)
+        self.trim_band = float(trim_band)
         if not (isinstance(setpoint_time, (int, float)) and math.isfinite(setpoint_time)
                 and setpoint_time >= 0):
             raise ValueError(f'LoopStructure: setpoint_time must be a number >= 0 s, got '
@@ -87,7 +93,7 @@ class LoopStructure:
     def key(self) -> tuple:
         """What runs batched together must share (R_x may differ: see stacked)."""
         return tuple(M.tobytes() for M in (self.C, self.R_e)) + (
-            self.setpoint_time, self.trim_rate, self.trim_limit)
+            self.setpoint_time, self.trim_rate, self.trim_limit, self.trim_band)
 
     @classmethod
     def stacked(cls, structures) -> 'LoopStructure':
@@ -96,7 +102,7 @@ class LoopStructure:
         if any(s.key() != s0.key() for s in structures):
             raise ValueError('LoopStructure.stacked: the structures differ beyond R_x')
         return cls(s0.C, s0.R_e, np.stack([s.R_x for s in structures]), s0.setpoint_time,
-                   s0.trim_rate, s0.trim_limit)
+                   s0.trim_rate, s0.trim_limit, s0.trim_band)
 
     def setpoint(self, r):
         """(N, n) state set-points of references r (N, r)."""
@@ -199,6 +205,7 @@ class ControlLaw:
                                    (ref - np.einsum('nij,nj->ni', np.broadcast_to(
                                        self._sel, (ref.shape[0],) + self._sel.shape[1:]),
                                        x_meas)) / ref, 0.0)
+                rel = np.where(np.abs(rel) <= st.trim_band, rel, 0.0)
                 self.tau = np.clip(self.tau + self.period * st.trim_rate * rel,
                                    -st.trim_limit, st.trim_limit)
             else:

@@ -322,7 +322,8 @@ def run_design(cfg: dict, output=None, log=None) -> tuple:
                   'source': model.source},
         'certificate': cert,
         'lmi_solution': solution_section(result, _single_point_vertices(result, fault_set)),
-        **({} if loop_cert is None else {'loop_certificate': loop_cert}),
+        **({} if loop_cert is None else {'loop_certificate': loop_cert,
+                                          'setpoint_trim': _trim_settings(cfg)}),
         'solver': dict(result.solver, lambda_search=[list(entry) for entry in result.search]),
         'versions': _versions(),
         'design_time_s': elapsed,
@@ -338,22 +339,38 @@ def run_design(cfg: dict, output=None, log=None) -> tuple:
 def _loop_certificate(cfg, model, fault_set, K, cert_cfg):
     """For a 6-DOF design model (pftc_ros.sixdof_loop): the certificate of the loop as flown
     (autothrottle and set-point included), which needs `loop: {aero_schedule: file}`."""
-    from .sixdof_loop import certify_loop, is_sixdof_design
+    from .sixdof_loop import certify_loop, is_sixdof_design, loop_structure
     if not is_sixdof_design(model):
         return None
     loop = cfg.get('loop')
-    if not isinstance(loop, dict) or set(loop) != {'aero_schedule'}:
+    if not isinstance(loop, dict) or 'aero_schedule' not in loop or \
+            set(loop) - {'aero_schedule', 'trim'}:
         raise ConfigError(f'{cfg["_file"]}: a 6-DOF design model needs loop: {{aero_schedule: '
-                          f'file}} (the 6-DOF the loop is certified on), got {loop!r}')
+                          f'file}} (the 6-DOF the loop is certified on) and may give trim: '
+                          f'{{rate_per_s, limit, band}} (the set-point trim), got {loop!r}')
     from admire_sim_ros.sixdof import SixDofAdmire
     try:
         sixdof = SixDofAdmire(loop['aero_schedule'])
     except (OSError, KeyError, ValueError) as exc:
         raise ConfigError(f'{cfg["_file"]}: loop.aero_schedule: {exc}') from None
     out = certify_loop(sixdof, sixdof.trim(), model, K, fault_set,
+                       structure=loop_structure(model, K, trim=_trim_settings(cfg)),
                        hull_samples=int(cert_cfg.get('hull_samples', 200)),
                        seed=int(cert_cfg.get('seed', 0)))
     return out
+
+
+def _trim_settings(cfg):
+    """The 6-DOF loop's set-point trim (pftc_ros.sixdof_loop.setpoint_trim) of a config,
+    checked; None for any other design."""
+    from .sixdof_loop import setpoint_trim
+    loop = cfg.get('loop')
+    if not isinstance(loop, dict):
+        return None
+    try:
+        return setpoint_trim(loop.get('trim'))
+    except ValueError as exc:
+        raise ConfigError(f'{cfg["_file"]}: loop.trim: {exc}') from None
 
 
 def _units(model) -> str:

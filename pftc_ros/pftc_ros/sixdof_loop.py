@@ -11,7 +11,7 @@ on the 6-DOF the roll rolls the aircraft over. The loop here:
     sideslip       a set-point, not an integrator: u = K_e xi + K_x (x - R_x y_r), R_x putting
                    c beta_ref on the beta entry, c = 1 / (the normal vertex's steady-state beta
                    per unit set-point), so that beta_ref is reached in the normal case; the
-                   set-point through a 0.3 s lag and a trim of +-10 % authority (LoopStructure). An
+                   set-point through a 0.3 s lag and a bounded trim (TRIM, per design). An
                    integrator on beta is what rolls the aircraft over once the elevons are out:
                    with only the canards no deflection balances the roll and yaw moments of a
                    steady sideslip (differential canard gives them in one fixed ratio; with
@@ -21,7 +21,8 @@ on the 6-DOF the roll rolls the aircraft over. The loop here:
     speed          the Autothrottle (admire_sim_ros.sixdof), a PI on airspeed, part of the
                    plant the PFTC sees
     bank measured  as the wing-line bank (sixdof.wing_bank), not Euler phi, so that a pull
-                   through the vertical asks for no roll
+                   through the vertical asks for no roll; faded through 0 where the belly
+                   passes the horizontal, where its sign flips (sixdof.loop_bank)
 
 Certificate of the loop as flown (certify_loop): the linearisation of the 6-DOF in [V, alpha,
 beta, p, q, r, phi] plus the autothrottle integrator and the PFTC's integrators, closed with
@@ -66,10 +67,38 @@ def load_design_model(config_dir) -> LinearModel:
 SETPOINT_TIME = 0.3
 
 
-#: The set-point trim (LoopStructure): rate 1/s, authority (fraction of the set-point).
-#: The design model's set-point leaves beta about 6 % short on the 6-DOF (at alpha 8.7 deg
-#: its lateral derivatives are not those at trim); the trim removes that within 3 s.
-TRIM_RATE, TRIM_LIMIT = 1.0, 0.1
+#: The set-point trim (LoopStructure), the default of a 6-DOF design (its config's
+#: loop.trim, kept in the gains file as setpoint_trim): rate (1/s), authority (fraction of the
+#: set-point) and band (the trim integrates only while beta is within band x its set-point of
+#: it, null: always: it trims the model's error, and stops, not winds up, where the set-point
+#: is out of reach, as beta with the elevons out). The design model's set-point leaves beta about 6 %
+#: short on the 6-DOF (at alpha 8.7 deg its lateral derivatives are not those at trim); the
+#: default trim removes that within 3 s. Theorem 2's design gives it the authority the
+#: paper's uncertainty needs (config/design/sixdof/theorem2.yaml).
+TRIM = {'rate_per_s': 1.0, 'limit': 0.1, 'band': None}
+
+
+def setpoint_trim(settings=None) -> dict:
+    """The trim settings of a design config's loop.trim or a gains file's setpoint_trim,
+    checked; TRIM where none (gains files written before the field). Raises ValueError naming
+    what is wrong."""
+    if settings is None:
+        return dict(TRIM)
+    if not isinstance(settings, dict) or set(settings) - set(TRIM):
+        raise ValueError(f'the set-point trim must be a mapping of {sorted(TRIM)}, got '
+                         f'{settings!r}')
+    out = dict(TRIM, **settings)
+    for k, v in out.items():
+        if k == 'band' and v is None:
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                or v < 0:
+            raise ValueError(f'set-point trim {k}: expected a finite number >= 0'
+                             f'{" or null (no band)" if k == "band" else ""}, got {v!r}')
+        out[k] = float(v)
+    return out
+
+
 #: The 6-DOF PFTC runs without back-calculation anti-windup: after the elevon outage the dead
 #: elevons' commands go beyond the limit (harmless: they have no effect), and K_e^+ would
 #: pass that excess into the alpha integrator and bleed it (measured on Scenario 1: alpha
@@ -77,9 +106,10 @@ TRIM_RATE, TRIM_LIMIT = 1.0, 0.1
 ANTI_WINDUP = 'none'
 
 
-def loop_structure(model: LinearModel, K, setpoint_time: float = SETPOINT_TIME) -> LoopStructure:
+def loop_structure(model: LinearModel, K, setpoint_time: float = SETPOINT_TIME,
+                   trim: dict | None = None) -> LoopStructure:
     """C, R_e, R_x of the 6-DOF PFTC (module docstring); R_x's beta entry from the normal
-    vertex's steady state of the design model."""
+    vertex's steady state of the design model; the set-point trim `trim` (setpoint_trim)."""
     K = np.asarray(K, dtype=float)
     A_ao, B_ao, _ = augment(model)
     h = model.n_outputs
@@ -93,7 +123,9 @@ def loop_structure(model: LinearModel, K, setpoint_time: float = SETPOINT_TIME) 
                          f'beta in the normal case')
     R_x = np.zeros((model.n_states, 2))
     R_x[ib, 1] = 1.0 / gain
-    return LoopStructure(model.C, REFERENCE_MATRIX, R_x, setpoint_time, TRIM_RATE, TRIM_LIMIT)
+    t = setpoint_trim(trim)
+    return LoopStructure(model.C, REFERENCE_MATRIX, R_x, setpoint_time, t['rate_per_s'],
+                         t['limit'], math.inf if t['band'] is None else t['band'])
 
 
 def sixdof_plant(sixdof: SixDofAdmire, trim=None, uncertainty=None,
@@ -200,7 +232,7 @@ def sixdof_runs(scenario, gains, model: LinearModel, name=None, labels=None):
     """Runs (pftc_ros.simulate.Run) of a 6-DOF PFTC gains file on a scenario: one per F
     realisation (or one without uncertainty), with the loop structure and ANTI_WINDUP."""
     from .simulate import Run
-    structure = loop_structure(model, gains.K)
+    structure = loop_structure(model, gains.K, trim=gains.payload.get('setpoint_trim'))
     scenario = scenario.with_changes(anti_windup=ANTI_WINDUP)
     reals = scenario.realisations or (None,)
     runs = []

@@ -16,8 +16,8 @@ from admire_sim_ros.sixdof import (SixDofAdmire, altitude, euler_angles, flight_
 
 from .gains import load_gains
 from .simulate import simulate
-from .sixdof_loop import (ANTI_WINDUP, AUTOTHROTTLE, SETPOINT_TIME, TRIM_LIMIT, TRIM_RATE,
-                          _band_time, acceptance, load_design_model, sixdof_plant, sixdof_runs)
+from .sixdof_loop import (ANTI_WINDUP, AUTOTHROTTLE, SETPOINT_TIME, _band_time, acceptance,
+                          load_design_model, setpoint_trim, sixdof_plant, sixdof_runs)
 
 CONTROLLERS = {'sixdof_theorem1': '6-DOF Theorem 1 PFTC', 'sixdof_theorem2': '6-DOF Theorem 2 PFTC'}
 #: Bounds the pilot scenario must end within (asserted in test/test_sixdof_loop.py too).
@@ -80,9 +80,16 @@ def section(config_dir: Path, out_dir: Path) -> list:
              '6-DOF, x = [alpha, beta, p, q, r, phi], the six surfaces, faults on them (the '
              'paper\'s fault set), with integral action on alpha and on the bank (reference 0, '
              'wings level, measured as the wing-line bank, which stays meaningful through the '
-             'vertical). Sideslip is a set-point (its normal-case steady-state gain, through a '
-             f'{SETPOINT_TIME:g} s lag, trimmed by a bounded integrator of rate {TRIM_RATE:g} 1/s '
-             f'and authority +-{TRIM_LIMIT:.0%}), not an integrator: with the elevons out no canard '
+             'vertical, faded to 0 where the belly passes the horizontal, where its sign flips). '
+             'Sideslip is a set-point (its normal-case steady-state gain, through a '
+             f'{SETPOINT_TIME:g} s lag, trimmed by a bounded integrator: '
+             + '; '.join(f'{CONTROLLERS[k].split(" PFTC")[0]} rate {t["rate_per_s"]:g} 1/s, '
+                         f'authority +-{t["limit"]:.0%}, '
+                         + ('always integrating' if t['band'] is None else
+                            f'integrating only while beta is within {t["band"]:.0%} of it')
+                         for k, t in ((k, setpoint_trim(g.payload.get('setpoint_trim')))
+                                      for k, g in data['gains'].items()))
+             + '), not an integrator: with the elevons out no canard '
              'deflection balances the roll and yaw moments of a steady sideslip with level wings, '
              'so an integrator on beta would roll the aircraft (as the paper\'s loop does). '
              f'Speed: autothrottle throttle = 0.0752 + {at.k_p:g} (V_trim - V) + {at.k_i:g} '

@@ -39,7 +39,7 @@ from admire_sim_ros.ros.params import ParameterError, declare, declare_timing
 from admire_sim_ros.ros.runner import run
 from admire_sim_ros.ros.topics import Answers, PeersReady, flight_qos, latched_qos
 from admire_sim_ros.scenario import ScenarioError, load_scenario
-from admire_sim_ros.sixdof import wing_bank_from_euler
+from admire_sim_ros.sixdof import loop_bank_from_euler
 
 from ..control_law import ControlLaw
 from ..gains import SCHEDULE_FORMAT, GainsFileError, load_gain_schedule, load_gains
@@ -101,12 +101,18 @@ class ControllerNode(Node):
         self.period = 1.0 / self.rate
         s = self.scenario
         # the 6-DOF PFTC (pftc_ros.sixdof_loop): its loop structure and anti-windup, and the
-        # wing-line bank measured from the state's pitch and roll
+        # bank it holds (sixdof.loop_bank) measured from the state's pitch and roll
         self.sixdof = self.schedule is None and is_sixdof_design(model)
+        structure = None
+        if self.sixdof:
+            try:
+                structure = loop_structure(model, K0,
+                                           trim=self.gains.payload.get('setpoint_trim'))
+            except ValueError as exc:
+                raise ParameterError(f'gains file {gains_file!r}: {exc}') from None
         self.law = ControlLaw(np.asarray(K0)[None], self.period, s.actuators.limit, 1,
                               anti_windup=ANTI_WINDUP if self.sixdof else s.anti_windup,
-                              tracking_time=s.tracking_time,
-                              structure=loop_structure(model, K0) if self.sixdof else None)
+                              tracking_time=s.tracking_time, structure=structure)
         qos = flight_qos()
         self.pub_cmd = self.create_publisher(SurfaceCommands, 'surface_commands', qos)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -182,7 +188,7 @@ class ControllerNode(Node):
                 self.get_logger().error('the 6-DOF PFTC needs the full state (pitch, roll): '
                                         'measurement ignored')
                 return
-            y = np.append(y, wing_bank_from_euler(msg['pitch'], msg['roll']))
+            y = np.append(y, loop_bank_from_euler(msg['pitch'], msg['roll']))
         if not np.isfinite(y).all():
             self.get_logger().error('non-finite measurement ignored',
                                     throttle_duration_sec=1.0)     # a burst: one a second
