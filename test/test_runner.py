@@ -137,19 +137,28 @@ def test_sigusr1_dumps_the_threads_of_a_process_that_holds_the_gil(tmp_path):
     with open(err_path, 'w') as err:
         proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
                                 stderr=err, text=True, env=env)
+    line = next(i for i, t in enumerate(HOLDS_THE_GIL.splitlines(), 1) if 're.match' in t)
+    want = f'node.py", line {line} in block'
     try:
         assert proc.stdout.readline().strip() == 'blocked'
-        proc.send_signal(signal.SIGUSR1)
+        # 'blocked' is read while print() may still be returning (a dump then shows the print
+        # line): ask again, each dump appended, until one shows the line the process is stuck in
         deadline = time.monotonic() + 10
-        while 'in block' not in err_path.read_text() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        text = err_path.read_text()
+        text = ''
+        while want not in text and time.monotonic() < deadline:
+            size = len(text)
+            proc.send_signal(signal.SIGUSR1)
+            wait_until = time.monotonic() + 2      # for this dump to start appearing
+            while len(text) == size and time.monotonic() < wait_until:
+                time.sleep(0.05)
+                text = err_path.read_text()
+            time.sleep(0.1)                        # and to be written out
+            text = err_path.read_text()
         assert proc.poll() is None                 # a dump, not an end
     finally:
         proc.kill()
         proc.wait()
-    line = next(i for i, t in enumerate(HOLDS_THE_GIL.splitlines(), 1) if 're.match' in t)
-    assert f'node.py", line {line} in block' in text, text
+    assert want in text, text
     assert 'Thread 0x' in text and 'most recent call first' in text, text
 
 
