@@ -106,9 +106,9 @@ def test_the_held_bank_goes_through_zero_where_the_wing_line_bank_flips():
     np.testing.assert_allclose(lb[far], wb[far], atol=1e-12)
     assert np.max(np.abs(wb[far])) == pytest.approx(3.0, abs=0.01)
     np.testing.assert_allclose(loop_bank_from_euler(theta, phi), np.radians(lb), atol=1e-12)
-    # in ordinary flight (|theta| < 70 deg, |phi| < 40 deg) the held bank is the wing-line bank
+    # in ordinary flight (|theta| < 80 deg, |phi| < 35 deg) the held bank is the wing-line bank
     rng = np.random.default_rng(0)
-    th, ph = np.radians(rng.uniform(-70, 70, 50)), np.radians(rng.uniform(-40, 40, 50))
+    th, ph = np.radians(rng.uniform(-80, 80, 50)), np.radians(rng.uniform(-35, 35, 50))
     ordinary = _attitudes(th, ph, rng.uniform(-3, 3, 50))
     np.testing.assert_allclose(loop_bank(ordinary), wing_bank(ordinary), atol=1e-12)
 

@@ -432,8 +432,11 @@ def wing_bank(x):
 
 
 #: loop_bank fades the wing-line bank out while the belly is within this angle of the
-#: horizontal (deg): there a roll hardly moves the wing line, and the sign flips.
-BANK_FADE_DEG = 15.0
+#: horizontal (deg): there a roll hardly moves the wing line, and the sign flips. Measured on
+#: Scenario 2 (Theorem 2, F = I / the F of seed 3): largest wing-line bank 7.9 / 9.2 deg with
+#: 8 deg, 8.9 / 13.6 deg with 15 deg (fading from theta 75 deg lets the bank drift as the
+#: nose nears the vertical), 9.9 / 9.9 deg with 5 deg; no working surface saturated in any.
+BANK_FADE_DEG = 8.0
 _FADE = math.sin(math.radians(BANK_FADE_DEG))
 
 
@@ -446,10 +449,9 @@ def loop_bank(x):
     component| / sin(BANK_FADE_DEG) where that is below 1, so it goes continuously through 0
     where the belly passes the horizontal (nose near the vertical in a loop, or a bank near
     90 deg) instead of jumping to minus itself. wing_bank itself wherever
-    |cos theta cos phi| >= sin(BANK_FADE_DEG) (for example |theta| < 70 deg with |phi| < 40
-    deg). Measured on
-    Scenario 2 with F = I and a random F: the jump (-3.1 to +3.3 deg at theta 87 deg)
-    saturated a canard; faded, none saturates."""
+    |cos theta cos phi| >= sin(BANK_FADE_DEG) (for example |theta| < 80 deg with |phi| < 35
+    deg). Measured on Scenario 2 with F = I and a random F: the jump (-3.1 to +3.3 deg at
+    theta 87 deg) saturated a canard; faded, none saturates."""
     return _faded(*_wing_and_belly_down(x))
 
 
