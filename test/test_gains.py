@@ -46,6 +46,16 @@ def test_edited_file_is_refused(tmp_path, admire, gains_payload):
         load_gains(p, admire)
 
 
+def test_a_file_holding_nan_is_refused_by_name(tmp_path, admire, gains_payload):
+    """NaN or Infinity (valid to Python's JSON reader, never written by pftc-design) is a
+    GainsFileError that says so, not a traceback from the checksum."""
+    gains_payload['gamma'] = float('nan')
+    p = tmp_path / 'nan.json'
+    p.write_text(json.dumps(gains_payload))
+    with pytest.raises(GainsFileError, match='NaN or Infinity'):
+        load_gains(p, admire)
+
+
 def test_truncated_file_is_refused(tmp_path, admire, config_dir):
     p = tmp_path / 'cut.json'
     p.write_text((config_dir / 'gains' / 'pftc_theorem1.json').read_text()[:500])

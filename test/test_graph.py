@@ -92,20 +92,22 @@ def test_lockstep_graph_matches_the_batch_simulator(ctx, config_dir, tmp_path, a
     assert np.isfinite(rec['delta']).all() and np.isfinite(rec['u_cmd']).all()
 
 
-def test_lockstep_6dof_pftc_matches_the_batch_simulator(ctx, config_dir, tmp_path):
+@pytest.mark.parametrize('gains', ['sixdof_theorem1.json', 'sixdof_theorem2.json'])
+def test_lockstep_6dof_pftc_matches_the_batch_simulator(ctx, config_dir, tmp_path, gains):
     """./launch.sh --plant sixdof's loop: the 6-DOF with the autothrottle, the 6-DOF PFTC
-    measuring the wing-line bank from the state's pitch and roll; equal to the batch run."""
+    computing the bank it holds (sixdof.loop_bank) from the state's pitch and roll and its
+    set-point trim from the gains file (the two designs' differ); equal to the batch run."""
     from admire_sim_ros.sixdof import SixDofAdmire
     from pftc_ros.sixdof_loop import load_design_model, sixdof_plant, sixdof_runs
     plant, rec, _ = run_graph(ctx, config_dir, tmp_path, duration=3.0,
-                              gains='sixdof_theorem1.json', plant='sixdof',
+                              gains=gains, plant='sixdof',
                               plant_params={'autothrottle': True},
                               controller_model='admire_sixdof_design.json')
     assert plant.done and plant.k == 300 and plant.plant.autothrottle is not None
     dm = load_design_model(config_dir)
     s1 = load_scenario(config_dir / 'scenarios' / 'scenario1.yaml').with_changes(duration=3.0)
     six = SixDofAdmire(config_dir / 'admire' / 'aero_schedule.json')
-    g = load_gains(config_dir / 'gains' / 'sixdof_theorem1.json', dm)
+    g = load_gains(config_dir / 'gains' / gains, dm)
     batch = simulate(sixdof_plant(six, six.trim()), sixdof_runs(s1, g, dm))[0]
     # the bank from Euler angles against the quaternion's: equal to rounding
     np.testing.assert_allclose(rec['y'], batch.y[:, :5], rtol=0, atol=1e-9)

@@ -7,9 +7,9 @@ import pytest
 
 from admire_sim_ros.linear_model import load_model
 from admire_sim_ros.scenario import Step, load_scenario
-from admire_sim_ros.sixdof import (BANK_FADE_DEG, EULER_STATE_NAMES, altitude, design_model,
-                                   euler_angles, loop_bank, loop_bank_from_euler,
-                                   to_quaternion_state, wing_bank)
+from admire_sim_ros.sixdof import (BANK_EULER_DEG, BANK_FADE_DEG, EULER_STATE_NAMES, altitude,
+                                   design_model, euler_angles, loop_bank,
+                                   loop_bank_from_euler, to_quaternion_state, wing_bank)
 from pftc_ros.control_law import ControlLaw, LoopStructure
 from pftc_ros.design import ConfigError, load_config, run_design
 from pftc_ros.faults import load_fault_set
@@ -77,9 +77,9 @@ def _attitudes(theta, phi, psi=0.0):
 def test_the_held_bank_goes_through_zero_where_the_wing_line_bank_flips():
     """Over the top of a loop 3 deg off the vertical plane the belly passes the horizontal
     with the wing 3 deg up: the wing-line bank jumps from -3 to +3 deg there (its sign is the
-    belly's); loop_bank, what the PFTC holds, fades it through 0 instead. Elsewhere (belly
-    more than BANK_FADE_DEG from the horizontal) the two are equal, and the controller node's
-    version from Euler angles is the same."""
+    belly's); loop_bank, what the PFTC holds, passes continuously through 0 instead. Up to
+    BANK_EULER_DEG of pitch it is the Euler roll angle; beyond, the wing line's tilt with a
+    bounded gain. The controller node's version from Euler angles is the same."""
     # the nose pitched up and over (60 ... 120 deg) about a wing axis that stays tilted 3 deg
     # in the earth frame (the loop's plane 3 deg off the vertical)
     tilt = math.radians(-3.0)
@@ -97,20 +97,29 @@ def test_the_held_bank_goes_through_zero_where_the_wing_line_bank_flips():
     x = _attitudes(theta, phi, psi)
     wb, lb = np.degrees(wing_bank(x)), np.degrees(loop_bank(x))
     assert np.max(np.abs(np.diff(wb))) > 5.0                 # the flip: -3 to +3 deg at once
-    assert np.max(np.abs(np.diff(lb))) < 0.1                 # continuous
+    assert np.max(np.abs(np.diff(lb))) < 0.25                # continuous (0.1 deg of path a step)
     belly = np.cos(theta) * np.cos(phi)
     k = int(np.argmin(np.abs(belly)))
     assert abs(lb[k]) < 0.2 and abs(abs(wb[k]) - 3.0) < 0.1
-    far = np.abs(belly) >= math.sin(math.radians(BANK_FADE_DEG))
-    assert far.any() and not far.all()
-    np.testing.assert_allclose(lb[far], wb[far], atol=1e-12)
-    assert np.max(np.abs(wb[far])) == pytest.approx(3.0, abs=0.01)
+    # the gain near the vertical is bounded: at most 1 / cos(BANK_EULER_DEG) times the tilt
+    bound = math.degrees(math.asin(math.sin(math.radians(3.0))
+                                   / math.cos(math.radians(BANK_EULER_DEG))))
+    assert 0.9 * bound < np.max(np.abs(lb)) <= bound + 1e-9
+    assert np.all(np.sign(lb[:k - 5]) == -1) and np.all(np.sign(lb[k + 5:]) == 1)
     np.testing.assert_allclose(loop_bank_from_euler(theta, phi), np.radians(lb), atol=1e-12)
-    # in ordinary flight (|theta| < 80 deg, |phi| < 35 deg) the held bank is the wing-line bank
+    # up to BANK_EULER_DEG of pitch, upright, it is Euler phi; inverted, phi - 180 deg
     rng = np.random.default_rng(0)
-    th, ph = np.radians(rng.uniform(-80, 80, 50)), np.radians(rng.uniform(-35, 35, 50))
+    th = np.radians(rng.uniform(-BANK_EULER_DEG, BANK_EULER_DEG, 50))
+    ph = np.radians(rng.uniform(-80, 80, 50))
     ordinary = _attitudes(th, ph, rng.uniform(-3, 3, 50))
-    np.testing.assert_allclose(loop_bank(ordinary), wing_bank(ordinary), atol=1e-12)
+    fade = np.minimum(1.0, np.abs(np.cos(th) * np.cos(ph)) / math.sin(math.radians(BANK_FADE_DEG)))
+    np.testing.assert_allclose(loop_bank(ordinary), ph * fade, atol=1e-12)
+    inverted = _attitudes(th, ph + math.pi)
+    np.testing.assert_allclose(loop_bank(inverted), ph * fade, atol=1e-12)
+    np.testing.assert_allclose(loop_bank_from_euler(th, ph), ph * fade, atol=1e-12)
+    # and in level flight it is phi itself
+    level = _attitudes(np.full(5, 0.065), np.radians([-30, -5, 0, 5, 30]))
+    np.testing.assert_allclose(loop_bank(level), np.radians([-30, -5, 0, 5, 30]), atol=1e-12)
 
 
 def test_the_setpoint_trim_stops_outside_its_band():
@@ -136,12 +145,21 @@ def test_setpoint_trim_settings_are_checked(tmp_path, config_dir):
     assert setpoint_trim({'limit': 0.3, 'band': 0.5})['rate_per_s'] == TRIM['rate_per_s']
     for bad, word in (({'limit': -0.1}, 'limit'), ({'rate_per_s': float('nan')}, 'rate_per_s'),
                       ({'band': 'wide'}, 'band'), ({'limits': 0.3}, 'mapping'),
-                      ({'limit': True}, 'limit')):
+                      ({'limit': True}, 'limit'),
+                      # 1 + tau must stay > 0: the set-point never vanishes or reverses
+                      ({'limit': 1.0}, 'limit.*< 1'), ({'band': 0.0}, 'band.*> 0')):
         with pytest.raises(ValueError, match=word):
             setpoint_trim(bad)
+    # refused before the solve, naming the field
     cfg = load_config(config_dir / 'design' / 'sixdof' / 'theorem2.yaml')
     cfg['loop'] = dict(cfg['loop'], trim={'limit': float('inf')})
     with pytest.raises(ConfigError, match='loop.trim.*limit'):
+        run_design(cfg, output=tmp_path / 'g.json')
+    assert not (tmp_path / 'g.json').exists()
+    # a loop section on the paper's 5-state model is refused, not ignored
+    cfg = load_config(config_dir / 'design' / 'theorem1.yaml')
+    cfg['loop'] = {'trim': {'limit': 0.3}}
+    with pytest.raises(ConfigError, match='loop: only a 6-DOF design model'):
         run_design(cfg, output=tmp_path / 'g.json')
 
 
@@ -205,11 +223,12 @@ def test_scenario1_on_the_6dof_meets_the_criteria(config_dir, sixdof, trim, dmod
 
 
 def test_scenario2_constant_F_on_the_6dof_theorem2(config_dir, sixdof, trim, dmodel):
-    """Scenario 2 with a constant F, the Theorem 2 6-DOF PFTC (100 Hz, as the report): alpha
-    within 3 s of the step and of the failure, no working surface saturated and in the data's
-    domain for every constant F; beta within 3 s of the step for F = I, -I and the F of seed 3
-    (the F of seed 4 takes 4.3 s). Not met: |phi| <= 10 deg under F = I and seed 3's F,
-    whose pull reaches theta 80 deg just after the failure (docs/results.md)."""
+    """Scenario 2 with a constant F, the Theorem 2 6-DOF PFTC (100 Hz, as the report): every
+    criterion of acceptance() (alpha and beta within 3 s of the step, alpha within 3 s of the
+    failure, |phi| <= 10 deg while theta < 80 deg, the wing-line bank within 10 deg, no working
+    surface saturated, in the data's domain) for F = I, -I and the F of seed 3; the F of seed
+    4 meets all but beta's 3 s (4.3 s: a set-point cannot hold beta exactly against an unknown
+    F)."""
     s2 = load_scenario(config_dir / 'scenarios' / 'scenario2.yaml')
     s2 = s2.with_changes(realisations=s2.realisations[:4])
     g = load_gains(config_dir / 'gains' / 'sixdof_theorem2.json', dmodel)
@@ -217,11 +236,13 @@ def test_scenario2_constant_F_on_the_6dof_theorem2(config_dir, sixdof, trim, dmo
     res = simulate(sixdof_plant(sixdof, trim, s2.uncertainty), sixdof_runs(s2, g, dmodel))
     assert len(res) == 4
     acc = [acceptance(r) for r in res]
-    for r, a in zip(res, acc):
-        assert a['in_domain'] and not a['saturated_working'], (r.name, a)
-        assert a['alpha_step_s'] <= 3.0 and a['alpha_failure_s'] <= 3.0, (r.name, a)
-    assert [a['beta_step_s'] <= 3.0 for a in acc] == [True, True, True, False]
-    assert acc[3]['beta_step_s'] < 5.0
+    for r, a in zip(res[:3], acc[:3]):
+        assert a['passed'], (r.name, a)
+    a4 = acc[3]
+    assert not a4['passed'] and 3.0 < a4['beta_step_s'] < 5.0
+    assert a4['alpha_step_s'] <= 3.0 and a4['alpha_failure_s'] <= 3.0
+    assert a4['max_phi_deg'] <= 10.0 and a4['max_wing_bank_deg'] <= 10.0
+    assert a4['in_domain'] and not a4['saturated_working']
 
 
 def test_a_loop_through_the_vertical_is_flown(config_dir, sixdof, trim, dmodel):

@@ -426,40 +426,64 @@ def wing_bank(x):
     In level flight it is the Euler roll angle phi; unlike phi it stays meaningful through a
     loop: wings kept level in a pull through the vertical keep it at 0 (phi jumps by 180 deg
     over the top). Where the belly passes the horizontal with the wings not level (a loop a
-    few degrees off the vertical plane) the sign changes and the value jumps to minus itself:
-    a measurement for reports; the loop holds loop_bank."""
+    few degrees off the vertical plane) the sign changes and the value jumps to minus itself.
+    A measurement for reports; the loop holds loop_bank."""
     return _signed_bank(*_wing_and_belly_down(x))
 
 
-#: loop_bank fades the wing-line bank out while the belly is within this angle of the
-#: horizontal (deg): there a roll hardly moves the wing line, and the sign flips. Measured on
-#: Scenario 2 (Theorem 2, F = I / the F of seed 3): largest wing-line bank 7.9 / 9.2 deg with
-#: 8 deg, 8.9 / 13.6 deg with 15 deg (fading from theta 75 deg lets the bank drift as the
-#: nose nears the vertical), 9.9 / 9.9 deg with 5 deg; no working surface saturated in any.
+#: loop_bank is the Euler roll angle up to this pitch (deg); nearer the vertical, the wing
+#: line's tilt with its gain held at 1 / cos(BANK_EULER_DEG).
+BANK_EULER_DEG = 70.0
+#: loop_bank fades to 0 while the belly is within this angle of the horizontal (deg): there a
+#: roll hardly moves the wing line, and the sign (upright or inverted) flips.
 BANK_FADE_DEG = 8.0
+_COS_EULER = math.cos(math.radians(BANK_EULER_DEG))
 _FADE = math.sin(math.radians(BANK_FADE_DEG))
 
 
-def _faded(wing_down, belly_down):
-    return _signed_bank(wing_down, belly_down) * np.minimum(1.0, np.abs(belly_down) / _FADE)
+def _held(wing_down, belly_down):
+    cos_theta = np.hypot(wing_down, belly_down)
+    sin_bank = np.clip(wing_down / np.maximum(cos_theta, _COS_EULER), -1.0, 1.0)
+    bank = np.arcsin(np.where(belly_down < 0, -sin_bank, sin_bank))
+    return bank * np.minimum(1.0, np.abs(belly_down) / _FADE)
 
 
 def loop_bank(x):
-    """(N,) the bank the 6-DOF PFTC holds (rad): wing_bank scaled by |belly's downward
-    component| / sin(BANK_FADE_DEG) where that is below 1, so it goes continuously through 0
-    where the belly passes the horizontal (nose near the vertical in a loop, or a bank near
-    90 deg) instead of jumping to minus itself. wing_bank itself wherever
-    |cos theta cos phi| >= sin(BANK_FADE_DEG) (for example |theta| < 80 deg with |phi| < 35
-    deg). Measured on Scenario 2 with F = I and a random F: the jump (-3.1 to +3.3 deg at
-    theta 87 deg) saturated a canard; faded, none saturates."""
-    return _faded(*_wing_and_belly_down(x))
+    """(N,) the bank the 6-DOF PFTC holds (rad), signed as a right roll moves it:
+
+    - |theta| <= BANK_EULER_DEG: the Euler roll angle phi (upright; inverted, phi - 180 deg
+      folded to +-90), the quantity the design model's phi is and the criteria measure;
+    - nearer the vertical: asin(cos theta sin phi / cos BANK_EULER_DEG), the wing line's tilt
+      with the gain 1 / cos theta held at its value at BANK_EULER_DEG (Euler phi's own gain
+      grows without bound there);
+    - within BANK_FADE_DEG of the belly horizontal: scaled by |cos theta cos phi| /
+      sin(BANK_FADE_DEG), so it passes continuously through 0 where the sign flips, instead
+      of jumping to minus itself as wing_bank does.
+
+    Why Euler phi up to 70 deg, not the wing line: near the vertical a yaw rate tilts the wing
+    line (its downward component changes at r sin theta + p cos theta cos phi), which a hold of
+    the wing line alone meets with a roll of vanishing effect; Euler phi's rate holds the yaw
+    term amplified by tan theta, so holding it rolls against the yaw (p = -r tan theta).
+    Measured on Scenario 2, Theorem 2 6-DOF PFTC, F = I / the F of seed 3 (largest |Euler phi|
+    while theta < 80 deg; largest wing-line bank; a working surface saturated?):
+
+    | bank held | phi | wing-line bank | saturated |
+    |---|---|---|---|
+    | wing_bank | 11.8 / 21.4 deg | 8.8 / 11.4 deg | yes / yes (the sign flip at theta 87 deg) |
+    | wing_bank faded (8 deg) | 11.8 / 21.4 deg | 7.9 / 9.2 deg | no / no |
+    | this, Euler to 65 deg | 8.0 / 8.1 deg | 4.2 / 9.9 deg | no / no |
+    | this, Euler to 70 deg | 6.9 / 5.8 deg | 5.1 / 8.7 deg | no / no |
+    | this, Euler to 75 deg | 5.7 / 5.8 deg | 7.9 / 7.4 deg | no / no, alpha lost after the failure (F = I) |
+    | this, Euler to 80 deg | 5.0 / 5.8 deg | 14.8 / 6.3 deg | yes / no |
+    """
+    return _held(*_wing_and_belly_down(x))
 
 
 def loop_bank_from_euler(theta, phi):
     """loop_bank from Euler angles (rad): what a controller computes from a message that
     carries pitch and roll."""
     theta, phi = np.asarray(theta, dtype=float), np.asarray(phi, dtype=float)
-    return _faded(np.cos(theta) * np.sin(phi), np.cos(theta) * np.cos(phi))
+    return _held(np.cos(theta) * np.sin(phi), np.cos(theta) * np.cos(phi))
 
 
 def altitude(x):

@@ -286,6 +286,7 @@ def run_design(cfg: dict, output=None, log=None) -> tuple:
         return _run_schedule_design(cfg, output, log)
     t0 = time.perf_counter()
     model, fault_set, plant, kwargs = build(cfg)
+    _check_loop_section(cfg, model)
     result = design(cfg['method'], plant, fault_set, **kwargs)
     cert_cfg = cfg.get('certificate', {}) or {}
     cert = certify(plant, fault_set, result.K, result.gamma, method=result.method,
@@ -336,25 +337,41 @@ def run_design(cfg: dict, output=None, log=None) -> tuple:
 
 
 
-def _loop_certificate(cfg, model, fault_set, K, cert_cfg):
-    """For a 6-DOF design model (pftc_ros.sixdof_loop): the certificate of the loop as flown
-    (autothrottle and set-point included), which needs `loop: {aero_schedule: file}`."""
-    from .sixdof_loop import certify_loop, is_sixdof_design, loop_structure
-    if not is_sixdof_design(model):
-        return None
+def _check_loop_section(cfg, model):
+    """`loop` is for a 6-DOF design model only; checked before the solve."""
+    from .sixdof_loop import is_sixdof_design
+    if 'loop' in cfg and not is_sixdof_design(model):
+        raise ConfigError(f'{cfg["_file"]}: loop: only a 6-DOF design model (one with a phi '
+                          f'state, config/admire/admire_sixdof_design.json) has a loop as '
+                          f'flown; remove it for this model')
+    if is_sixdof_design(model):
+        _loop_settings(cfg)
+
+
+def _loop_settings(cfg):
     loop = cfg.get('loop')
     if not isinstance(loop, dict) or 'aero_schedule' not in loop or \
             set(loop) - {'aero_schedule', 'trim'}:
         raise ConfigError(f'{cfg["_file"]}: a 6-DOF design model needs loop: {{aero_schedule: '
                           f'file}} (the 6-DOF the loop is certified on) and may give trim: '
                           f'{{rate_per_s, limit, band}} (the set-point trim), got {loop!r}')
+    return loop, _trim_settings(cfg)
+
+
+def _loop_certificate(cfg, model, fault_set, K, cert_cfg):
+    """For a 6-DOF design model (pftc_ros.sixdof_loop): the certificate of the loop as flown
+    (autothrottle and set-point included), which needs `loop: {aero_schedule: file}`."""
+    from .sixdof_loop import certify_loop, is_sixdof_design, loop_structure
+    if not is_sixdof_design(model):
+        return None
+    loop, trim = _loop_settings(cfg)
     from admire_sim_ros.sixdof import SixDofAdmire
     try:
         sixdof = SixDofAdmire(loop['aero_schedule'])
     except (OSError, KeyError, ValueError) as exc:
         raise ConfigError(f'{cfg["_file"]}: loop.aero_schedule: {exc}') from None
     out = certify_loop(sixdof, sixdof.trim(), model, K, fault_set,
-                       structure=loop_structure(model, K, trim=_trim_settings(cfg)),
+                       structure=loop_structure(model, K, trim=trim),
                        hull_samples=int(cert_cfg.get('hull_samples', 200)),
                        seed=int(cert_cfg.get('seed', 0)))
     return out

@@ -117,7 +117,12 @@ def _read_verified(path: Path, formats) -> dict:
     if not isinstance(payload, dict) or payload.get('format') not in formats:
         raise GainsFileError(f'{path}: not a gains file (expected "format": one of '
                              f'{", ".join(repr(f) for f in formats)})')
-    if payload.get('payload_sha256') != payload_hash(payload):
+    try:
+        digest = payload_hash(payload)
+    except ValueError:          # NaN or Infinity somewhere: write_gains never writes them
+        raise GainsFileError(f'{path}: holds NaN or Infinity, which no gains file written by '
+                             f'pftc-design contains; regenerate it with pftc-design') from None
+    if payload.get('payload_sha256') != digest:
         raise GainsFileError(f'{path}: payload checksum mismatch: the file was edited or '
                              f'corrupted after it was written; regenerate it with pftc-design')
     return payload

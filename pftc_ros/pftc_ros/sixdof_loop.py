@@ -20,9 +20,10 @@ on the 6-DOF the roll rolls the aircraft over. The loop here:
                    lets beta go.
     speed          the Autothrottle (admire_sim_ros.sixdof), a PI on airspeed, part of the
                    plant the PFTC sees
-    bank measured  as the wing-line bank (sixdof.wing_bank), not Euler phi, so that a pull
-                   through the vertical asks for no roll; faded through 0 where the belly
-                   passes the horizontal, where its sign flips (sixdof.loop_bank)
+    bank measured  as sixdof.loop_bank: Euler phi up to 70 deg of pitch, the wing line's
+                   tilt with a bounded gain nearer the vertical (so that a pull through the
+                   vertical asks for no roll), faded through 0 where the belly passes the
+                   horizontal, where the sign flips
 
 Certificate of the loop as flown (certify_loop): the linearisation of the 6-DOF in [V, alpha,
 beta, p, q, r, phi] plus the autothrottle integrator and the PFTC's integrators, closed with
@@ -69,12 +70,13 @@ SETPOINT_TIME = 0.3
 
 #: The set-point trim (LoopStructure), the default of a 6-DOF design (its config's
 #: loop.trim, kept in the gains file as setpoint_trim): rate (1/s), authority (fraction of the
-#: set-point) and band (the trim integrates only while beta is within band x its set-point of
-#: it, null: always: it trims the model's error, and stops, not winds up, where the set-point
-#: is out of reach, as beta with the elevons out). The design model's set-point leaves beta about 6 %
-#: short on the 6-DOF (at alpha 8.7 deg its lateral derivatives are not those at trim); the
-#: default trim removes that within 3 s. Theorem 2's design gives it the authority the
-#: paper's uncertainty needs (config/design/sixdof/theorem2.yaml).
+#: set-point, below 1 so the set-point never vanishes or reverses) and band (the trim
+#: integrates only while beta is within band x its reference of it; null: always). So it trims
+#: the model's error and stops, not winds up, where the reference is out of reach, as beta
+#: with the elevons out. The design model's set-point leaves beta about 6 % short on the 6-DOF
+#: (at alpha 8.7 deg its lateral derivatives are not those at trim); the default trim removes
+#: that within 3 s. Theorem 2's design gives it the authority the paper's uncertainty needs
+#: (config/design/sixdof/theorem2.yaml).
 TRIM = {'rate_per_s': 1.0, 'limit': 0.1, 'band': None}
 
 
@@ -88,13 +90,18 @@ def setpoint_trim(settings=None) -> dict:
         raise ValueError(f'the set-point trim must be a mapping of {sorted(TRIM)}, got '
                          f'{settings!r}')
     out = dict(TRIM, **settings)
+    accepted = {'rate_per_s': ('a finite number >= 0 (1/s)', lambda v: v >= 0),
+                'limit': ('a number >= 0 and < 1 (a fraction of the set-point)',
+                          lambda v: 0 <= v < 1),
+                'band': ('a number > 0 (a fraction of the reference) or null (no band)',
+                         lambda v: v > 0)}
     for k, v in out.items():
         if k == 'band' and v is None:
             continue
+        what, ok = accepted[k]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
-                or v < 0:
-            raise ValueError(f'set-point trim {k}: expected a finite number >= 0'
-                             f'{" or null (no band)" if k == "band" else ""}, got {v!r}')
+                or not ok(v):
+            raise ValueError(f'set-point trim {k}: expected {what}, got {v!r}')
         out[k] = float(v)
     return out
 

@@ -6,9 +6,10 @@ description: 6-DOF PFTC, Theorem 2 on [alpha, beta, p, q, r, phi], alpha and ban
 method: theorem2
 output: ../../gains/sixdof_theorem2.json
 # The set-point trim (pftc_ros.sixdof_loop.TRIM) with the authority the uncertainty needs: under
-# a constant F beta's set-point falls up to 37 % short (measured, F of seed 4), so the trim may
-# scale it by up to 30 % more, at the default rate; it integrates only while beta is within 50 %
-# of its set-point, so with the elevons out (beta out of reach) it stops instead of winding up.
+# a constant F beta falls short of its reference by up to a third without a trim (measured, F of
+# seed 4: 0.67 deg at 10 s for 1 deg), so the trim may scale the set-point by up to 30 % more, at
+# the default rate; it integrates only while beta is within 50 % of its reference, so with the
+# elevons out (beta out of reach) it stops instead of winding up (docs/results.md).
 loop:
   aero_schedule: ../../admire/aero_schedule.json
   trim: {rate_per_s: 1.0, limit: 0.3, band: 0.5}

@@ -23,6 +23,7 @@ outside the grid is refused (logged) and the gain in use kept.
 """
 from __future__ import annotations
 
+import math
 import time
 from pathlib import Path
 
@@ -155,6 +156,15 @@ class ControllerNode(Node):
         if proof.vertices_skipped:
             self.get_logger().warning(f'{proof.vertices_skipped} vertices of the proof not '
                                       f'checked: grid_file {grid_file!r} not found')
+        if self.sixdof:
+            st = self.law.structure
+            band = 'always' if math.isinf(st.trim_band) else \
+                f'while beta is within {st.trim_band:.0%} of its reference'
+            where = ('its setpoint_trim' if 'setpoint_trim' in self.gains.payload else
+                     'the defaults (the gains file has no setpoint_trim)')
+            self.get_logger().info(f'6-DOF PFTC: bank and alpha integrated, beta by set-point; '
+                                   f'set-point trim from {where}: rate {st.trim_rate:g} 1/s, '
+                                   f'authority +-{st.trim_limit:.0%}, integrating {band}')
 
     def on_measurement(self, raw):
         self.last_wall = time.monotonic()
