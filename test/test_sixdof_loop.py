@@ -156,11 +156,18 @@ def test_setpoint_trim_settings_are_checked(tmp_path, config_dir):
     with pytest.raises(ConfigError, match='loop.trim.*limit'):
         run_design(cfg, output=tmp_path / 'g.json')
     assert not (tmp_path / 'g.json').exists()
-    # a loop section on the paper's 5-state model is refused, not ignored
+    # a loop section on the paper's 5-state model is refused, not ignored, and so it is on an
+    # envelope or schedule design (refused before their solves)
     cfg = load_config(config_dir / 'design' / 'theorem1.yaml')
     cfg['loop'] = {'trim': {'limit': 0.3}}
     with pytest.raises(ConfigError, match='loop: only a 6-DOF design model'):
         run_design(cfg, output=tmp_path / 'g.json')
+    for name in ('pftc_envelope.yaml', 'pftc_schedule.yaml'):
+        cfg = load_config(config_dir / 'design' / 'envelope' / name)
+        cfg['loop'] = {'trim': {'limit': 0.3}}
+        with pytest.raises(ConfigError, match='loop: an envelope or schedule design'):
+            run_design(cfg, output=tmp_path / 'g.json')
+    assert not (tmp_path / 'g.json').exists()
 
 
 def test_sideslip_with_the_elevons_out_is_out_of_reach(sixdof, trim):

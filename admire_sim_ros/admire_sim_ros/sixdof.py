@@ -451,14 +451,21 @@ def _held(wing_down, belly_down):
 def loop_bank(x):
     """(N,) the bank the 6-DOF PFTC holds (rad), signed as a right roll moves it:
 
-    - |theta| <= BANK_EULER_DEG: the Euler roll angle phi (upright; inverted, phi - 180 deg
-      folded to +-90), the quantity the design model's phi is and the criteria measure;
+    - |theta| <= BANK_EULER_DEG and outside the fade below: the Euler roll angle phi
+      (upright; inverted, phi - 180 deg folded to +-90), the quantity the design model's phi
+      is and the criteria measure;
     - nearer the vertical: asin(cos theta sin phi / cos BANK_EULER_DEG), the wing line's tilt
       with the gain 1 / cos theta held at its value at BANK_EULER_DEG (Euler phi's own gain
       grows without bound there);
     - within BANK_FADE_DEG of the belly horizontal: scaled by |cos theta cos phi| /
       sin(BANK_FADE_DEG), so it passes continuously through 0 where the sign flips, instead
-      of jumping to minus itself as wing_bank does.
+      of jumping to minus itself as wing_bank does. That band is the nose near the vertical
+      and also a bank near 90 deg (|phi| > 82 deg in level flight, > 66 deg at theta 70 deg):
+      there the fade's own rate outweighs the bank's, so the value falls as the bank grows
+      (0 at knife-edge) and the hold does not bring the wings back from beyond it. The flown
+      scenarios touch the band only for tenths of a second near theta 90 deg, and at banks of
+      60 deg and more this aircraft leaves the aerodynamic data's domain within 1-3 s anyway
+      (measured from trim with the Theorem 2 PFTC).
 
     Why Euler phi up to 70 deg, not the wing line: near the vertical a yaw rate tilts the wing
     line (its downward component changes at r sin theta + p cos theta cos phi), which a hold of

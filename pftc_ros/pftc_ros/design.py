@@ -280,6 +280,10 @@ def run_design(cfg: dict, output=None, log=None) -> tuple:
 
     Returns (payload, path). Raises DesignError for a failed solve or certificate.
     """
+    if ('envelope' in cfg or 'schedule' in cfg) and 'loop' in cfg:
+        raise ConfigError(f'{cfg["_file"]}: loop: an envelope or schedule design (the paper\'s '
+                          f'5-state model over the flight grid) has no loop as flown; only a '
+                          f'6-DOF design model has; remove it')
     if 'envelope' in cfg:
         return _run_envelope_design(cfg, output, log)
     if 'schedule' in cfg:
