@@ -840,14 +840,13 @@ def test_bytes_that_are_no_message_or_of_other_sizes_are_refused_and_the_node_go
         node.destroy_node()
 
 
-def test_reach_refuses_periods_the_aircraft_cannot_have_reached(monkeypatch):
+def test_reach_refuses_periods_the_aircraft_cannot_have_reached():
     """topics.Reach: the first period may be any (joining a flight); then at most AHEAD past
     the latest, plus one per control period of wall time since it came; older periods and
     repeats are within reach and leave the latest alone."""
     from admire_sim_ros.ros import topics
     now = [100.0]
-    reach = topics.Reach(0.01)
-    monkeypatch.setattr(reach, '_time', type('T', (), {'monotonic': staticmethod(lambda: now[0])}))
+    reach = topics.Reach(0.01, clock=lambda: now[0])
     assert reach.beyond(7_000) == 0 and reach.k == 7_000           # a node joining at 70 s
     assert reach.beyond(7_000 + topics.AHEAD + 1) == topics.AHEAD + 1
     assert reach.beyond(7_000 + topics.AHEAD) == 0 and reach.k == 7_002

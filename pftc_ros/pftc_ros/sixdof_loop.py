@@ -135,6 +135,12 @@ def loop_structure(model: LinearModel, K, setpoint_time: float = SETPOINT_TIME,
                          t['limit'], math.inf if t['band'] is None else t['band'])
 
 
+def gains_structure(model: LinearModel, gains) -> LoopStructure:
+    """The loop structure of a 6-DOF PFTC gains file: its K and its setpoint_trim (TRIM for a
+    file written before the field). ValueError if the trim is not one setpoint_trim accepts."""
+    return loop_structure(model, gains.K, trim=gains.payload.get('setpoint_trim'))
+
+
 def sixdof_plant(sixdof: SixDofAdmire, trim=None, uncertainty=None,
                  autothrottle: Autothrottle = AUTOTHROTTLE) -> SixDofAircraft:
     """The 6-DOF with the autothrottle, measuring the design model's states."""
@@ -239,7 +245,7 @@ def sixdof_runs(scenario, gains, model: LinearModel, name=None, labels=None):
     """Runs (pftc_ros.simulate.Run) of a 6-DOF PFTC gains file on a scenario: one per F
     realisation (or one without uncertainty), with the loop structure and ANTI_WINDUP."""
     from .simulate import Run
-    structure = loop_structure(model, gains.K, trim=gains.payload.get('setpoint_trim'))
+    structure = gains_structure(model, gains)
     scenario = scenario.with_changes(anti_windup=ANTI_WINDUP)
     reals = scenario.realisations or (None,)
     runs = []

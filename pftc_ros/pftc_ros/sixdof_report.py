@@ -11,8 +11,8 @@ import numpy as np
 
 from admire_sim_ros.linear_model import LinearAircraft, Uncertainty
 from admire_sim_ros.scenario import load_scenario
-from admire_sim_ros.sixdof import (SixDofAdmire, altitude, euler_angles, flight_path_angle,
-                                   wing_bank)
+from admire_sim_ros.sixdof import (BANK_EULER_DEG, SixDofAdmire, altitude, euler_angles,
+                                   flight_path_angle, wing_bank)
 
 from .gains import load_gains
 from .simulate import simulate
@@ -79,7 +79,8 @@ def section(config_dir: Path, out_dir: Path) -> list:
              'designed with the same Theorem 1 / Theorem 2 LMIs on a model linearised from the '
              '6-DOF, x = [alpha, beta, p, q, r, phi], the six surfaces, faults on them (the '
              'paper\'s fault set), with integral action on alpha and on the bank (reference 0, '
-             'wings level; the bank held is Euler phi up to 70 deg of pitch and the wing line\'s '
+             f'wings level; the bank held is Euler phi up to {BANK_EULER_DEG:g} deg of pitch and '
+             'the wing line\'s '
              'tilt with a bounded gain nearer the vertical, faded to 0 where the belly passes the '
              'horizontal, where its sign flips: `sixdof.loop_bank`). '
              'Sideslip is a set-point (its normal-case steady-state gain, through a '
@@ -87,7 +88,8 @@ def section(config_dir: Path, out_dir: Path) -> list:
              + '; '.join(f'{CONTROLLERS[k].split(" PFTC")[0]} rate {t["rate_per_s"]:g} 1/s, '
                          f'authority +-{t["limit"]:.0%}, '
                          + ('always integrating' if t['band'] is None else
-                            f'integrating only while beta is within {t["band"]:.0%} of it')
+                            f'integrating only while beta is within {t["band"]:.0%} of its '
+                            'reference')
                          for k, t in ((k, setpoint_trim(g.payload.get('setpoint_trim')))
                                       for k, g in data['gains'].items()))
              + '), not an integrator: with the elevons out no canard '

@@ -4,6 +4,7 @@ start-up, so that a bad value stops the node with one line naming it (exit 2, ro
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 class ParameterError(ValueError):
     """A node parameter outside what is accepted, naming it."""
@@ -45,6 +46,19 @@ def declare(node, name, default, description, *, low=None, high=None, choices=No
         from .share import resolve
         value = resolve(value)
     return value
+
+
+def declare_scenario(node, description: str):
+    """The node's scenario_file parameter (default the paper's Scenario 1) and its Scenario;
+    a missing or bad file is a ParameterError naming the parameter."""
+    from ..scenario import ScenarioError, load_scenario
+    path = declare(node, 'scenario_file', 'config/scenarios/scenario1.yaml', description)
+    if not Path(path).is_file():
+        raise ParameterError(f'parameter scenario_file: file {path!r} not found')
+    try:
+        return path, load_scenario(path)
+    except ScenarioError as exc:
+        raise ParameterError(f'parameter scenario_file: {exc}') from None
 
 
 def declare_timing(node, scenario):

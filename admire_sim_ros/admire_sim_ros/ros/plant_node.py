@@ -32,12 +32,11 @@ from rclpy.node import Node
 from ..actuators import stage_bound
 from ..flight_envelope import load_flight_grid, speed_of_sound
 from ..linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
-from ..scenario import ScenarioError, load_scenario
 from .cdr import set_stamp
 from .messages import (aero_layout, clock_layout, fill_aero_state, fill_telemetry_bytes, joint_state,
                        period_index, record_period, stages_layout, take_raw,
                        telemetry_layout)
-from .params import ParameterError, checking, declare, declare_timing
+from .params import ParameterError, checking, declare, declare_scenario, declare_timing
 from .runner import run
 from .topics import PeersReady, flight_qos, latched_qos
 
@@ -58,14 +57,8 @@ class PlantNode(Node):
                                   'linear model JSON (also gives the trim for the 6-DOF check)')
         self.schedule_file = declare(self, 'aero_schedule_file', 'config/admire/aero_schedule.json',
                                      '6-DOF aerodynamic schedule JSON')
-        scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
-                                'scenario YAML: its timing (control_rate, integration_substeps)')
-        if not Path(scenario_file).is_file():
-            raise ParameterError(f'parameter scenario_file: file {scenario_file!r} not found')
-        try:
-            scenario = load_scenario(scenario_file)
-        except ScenarioError as exc:
-            raise ParameterError(f'parameter scenario_file: {exc}') from None
+        _, scenario = declare_scenario(self, 'scenario YAML: its timing (control_rate, '
+                                       'integration_substeps)')
         self.rate, self.substeps = declare_timing(self, scenario)
         # rad: no surface, and no RK4 stage of the actuators' lag, deflects further
         self.limit = stage_bound(scenario.actuators, 1.0 / (self.rate * self.substeps),

@@ -11,10 +11,9 @@ import numpy as np
 from rclpy.node import Node
 
 from .messages import aero_array, aero_layout, record_period, take
-from .params import ParameterError, declare, declare_timing
+from .params import ParameterError, declare, declare_scenario, declare_timing
 from .runner import run
 from .topics import Answers, flight_qos
-from ..scenario import ScenarioError, load_scenario
 from ..sensors import SensorParams, Sensors
 
 
@@ -31,12 +30,7 @@ class SensorsNode(Node):
                                low=0.0, high=1.0)
         # the control period (the scenario's timing, as the other nodes of the loop): a state
         # stamped beyond the periods the aircraft can have reached is refused (topics.Reach)
-        scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
-                                'scenario YAML: its timing (control_rate)')
-        try:
-            scenario = load_scenario(scenario_file)
-        except ScenarioError as exc:
-            raise ParameterError(f'parameter scenario_file: {exc}') from None
+        _, scenario = declare_scenario(self, 'scenario YAML: its timing (control_rate)')
         rate, _ = declare_timing(self, scenario)
         self.period = 1.0 / rate
         try:

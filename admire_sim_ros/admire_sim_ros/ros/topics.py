@@ -25,6 +25,8 @@ Topics (all SI units and radians, REP 103; relative to the namespace unless abso
 
 from __future__ import annotations
 
+import time
+
 from .messages import frame_of, set_time
 
 
@@ -52,8 +54,7 @@ class PeersReady:
     only to start from: the actuators wait for the recorder and the bridge, not for it)."""
 
     def __init__(self, publisher, count: int, settle: float = 0.3, node=None, ignore=()):
-        import time
-        self.publisher, self.count, self.settle, self._time = publisher, count, settle, time
+        self.publisher, self.count, self.settle = publisher, count, settle
         self.node, self.ignore = node, tuple(ignore)
         self.since = None
 
@@ -68,8 +69,8 @@ class PeersReady:
             self.since = None
             return False
         if self.since is None:
-            self.since = self._time.monotonic()
-        return self._time.monotonic() - self.since >= self.settle
+            self.since = time.monotonic()
+        return time.monotonic() - self.since >= self.settle
 
 
 #: every this many telemetry messages a listener reports how far it has taken them
@@ -136,16 +137,15 @@ class Reach:
     make every real period after it look old and stall the loop, or size a record by it. The
     first message may be of any period (a node joining a flight in progress)."""
 
-    def __init__(self, period: float):
-        import time
-        self.period, self._time = period, time
+    def __init__(self, period: float, clock=time.monotonic):
+        self.period, self.clock = period, clock
         self.k = None                    # the latest period taken
-        self.wall = 0.0                  # when it came (monotonic s)
+        self.wall = 0.0                  # when it came (clock s)
 
     def beyond(self, k: int) -> int:
         """0 if period k is within reach (taken as the latest if later than it), else how
         many periods past the latest one it lies."""
-        now = self._time.monotonic()
+        now = self.clock()
         if self.k is not None and k > self.k + AHEAD + (now - self.wall) / self.period:
             return k - self.k
         if self.k is None or k > self.k:

@@ -44,7 +44,7 @@ from admire_sim_ros.sixdof import loop_bank_from_euler
 
 from ..control_law import ControlLaw
 from ..gains import SCHEDULE_FORMAT, GainsFileError, load_gain_schedule, load_gains
-from ..sixdof_loop import ANTI_WINDUP, is_sixdof_design, loop_structure
+from ..sixdof_loop import ANTI_WINDUP, gains_structure, is_sixdof_design
 
 
 class ControllerNode(Node):
@@ -107,8 +107,7 @@ class ControllerNode(Node):
         structure = None
         if self.sixdof:
             try:
-                structure = loop_structure(model, K0,
-                                           trim=self.gains.payload.get('setpoint_trim'))
+                structure = gains_structure(model, self.gains)
             except ValueError as exc:
                 raise ParameterError(f'gains file {gains_file!r}: {exc}') from None
         self.law = ControlLaw(np.asarray(K0)[None], self.period, s.actuators.limit, 1,

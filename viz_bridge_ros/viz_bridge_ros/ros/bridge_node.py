@@ -12,10 +12,9 @@ import math
 
 from rclpy.node import Node
 
-from admire_sim_ros.ros.params import ParameterError, checking, declare, declare_timing
+from admire_sim_ros.ros.params import checking, declare, declare_scenario, declare_timing
 from admire_sim_ros.ros.runner import run
 from admire_sim_ros.ros.topics import subscribe_telemetry
-from admire_sim_ros.scenario import ScenarioError, load_scenario
 
 from ..flight_log import FlightLog
 
@@ -29,12 +28,8 @@ class BridgeNode(Node):
         limit = declare(self, 'limit', math.radians(25.0), 'surface limit drawn, rad', low=0.001,
                         high=math.pi / 2)
         # the control period (the scenario's timing): telemetry beyond reach is refused
-        scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
-                                'scenario YAML: its timing (control_rate)')
-        try:
-            rate, _ = declare_timing(self, load_scenario(scenario_file))
-        except ScenarioError as exc:
-            raise ParameterError(f'parameter scenario_file: {exc}') from None
+        _, scenario = declare_scenario(self, 'scenario YAML: its timing (control_rate)')
+        rate, _ = declare_timing(self, scenario)
         self.log = None
         if checking():                   # only checking the parameters: no recording
             return
