@@ -12,24 +12,27 @@
 #     ADMIRE, scored against their certificates, on a local Dask cluster;
 #     reports/campaign_faults/summary.md;
 #  4. every committed design across the flight envelope (pftc-envelope: 28 flight conditions x
-#     22 fault cases, reports/envelope/envelope.md with the maps; about 4 minutes);
+#     22 fault cases, reports/envelope/envelope.md with the maps);
 #  5. the paper's Scenario 1 through the ROS 2 node graph on the nonlinear 6-DOF with the
 #     6-DOF PFTC (launch.sh --plant sixdof: plant, actuators,
 #     sensors, PFTC controller, recorder as separate processes, lockstep sim time), ending with
 #     the recordings (reports/runs/<run>/run.rrd for rerun, run.npz; reports/run.rrd and
 #     reports/run.npz point at the latest) and its metrics table.
-# Usage: ./run.sh [-q] [design config ...]   (default: every config/design/*.yaml)
+# Usage: ./run.sh [-q] [design config ...]   (default: every config/design/*.yaml and the two
+# 6-DOF PFTCs, config/design/sixdof/theorem{1,2}.yaml: seven designs)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 "$root/scripts/bootstrap.sh"
 source "$root/scripts/env.sh"
 cd "$root"
 with_design_configs "$@"
-"$PFTC_VENV/bin/pftc-design" --output-dir reports/gains "${PFTC_ARGS[@]}"
-"$PFTC_VENV/bin/pftc-report" --output-dir reports
-"$PFTC_VENV/bin/pftc-campaign" config/campaigns/faults.yaml --output-dir reports
+# each step says how long it took (wall s), so that the README's times can be checked
+step() { local name="$1" t0=$SECONDS; shift; "$@"; echo "run.sh: $name took $((SECONDS - t0)) s" >&2; }
+step 'the design step' "$PFTC_VENV/bin/pftc-design" --output-dir reports/gains "${PFTC_ARGS[@]}"
+step 'the report' "$PFTC_VENV/bin/pftc-report" --output-dir reports
+step 'the fault campaign' "$PFTC_VENV/bin/pftc-campaign" config/campaigns/faults.yaml --output-dir reports
 # the designs on the 5-state model (the 6-DOF PFTCs' design model is no point of the grid)
 paper_gains=()
 for f in config/gains/*.json; do case "$f" in */sixdof_*) ;; *) paper_gains+=("$f") ;; esac; done
-"$PFTC_VENV/bin/pftc-envelope" -q --output-dir reports/envelope "${paper_gains[@]}"
+step 'the envelope' "$PFTC_VENV/bin/pftc-envelope" -q --output-dir reports/envelope "${paper_gains[@]}"
 exec "$root/launch.sh" --scenario config/scenarios/scenario1.yaml --plant sixdof --gains config/gains/sixdof_theorem1.json

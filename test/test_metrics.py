@@ -74,3 +74,36 @@ def test_stopped_run_is_diverged():
 def test_zero_reference_is_refused():
     with pytest.raises(ValueError, match='nonzero reference'):
         output_metrics(T, first_order(0.2), 0.0, TS, TF)
+
+
+
+def _result(s, y, delta, effectiveness):
+    from pftc_ros.simulate import Result, Run
+    t = np.arange(y.shape[0]) * s.period
+    return Result(run=Run('synthetic', s, np.zeros((6, 7))), t=t, x=y, y=y, y_ref=s.reference(t),
+                  u_cmd=delta, delta=delta, u_eff=effectiveness * delta,
+                  effectiveness=effectiveness, saturated=np.abs(delta) > s.actuators.limit,
+                  diverged=None)
+
+
+def test_saturation_counts_working_surfaces_and_the_status_names_each_output(config_dir):
+    from admire_sim_ros.scenario import load_scenario
+    from pftc_ros.metrics import run_metrics, status_line
+    s = load_scenario(config_dir / 'scenarios' / 'scenario1.yaml')
+    t = np.arange(2001) * s.period                 # Scenario 1's 20 s
+    after = t >= s.failure_time
+    y = np.zeros((t.size, 5))
+    y[:, :2] = s.reference(t)                      # alpha and beta on their references
+    eff = np.ones((t.size, 6))
+    eff[after, 2:] = 0.0                           # the elevon outage
+    delta = np.zeros((t.size, 6))
+    delta[t >= s.failure_time + 1.0, 3] = 2 * s.actuators.limit   # a dead elevon's command
+    m = run_metrics(_result(s, y, delta, eff))
+    assert not m.saturated_failure and not m.saturated_normal
+    assert status_line(m) == 'status after the failure: ok'
+    y[after, 1] = 0.0                              # beta falls to 0 at the failure
+    m = run_metrics(_result(s, y, delta, eff))
+    assert m.outputs['alpha'].status == 'ok' and m.outputs['beta'].status == 'not returned'
+    assert status_line(m) == 'status after the failure: not returned (alpha ok, beta not returned)'
+    delta[t >= s.failure_time + 1.0, 0] = -s.actuators.limit      # a working canard at its limit
+    assert run_metrics(_result(s, y, delta, eff)).saturated_failure

@@ -144,7 +144,12 @@ def test_nominal_controller_diverges_after_the_elevon_outage(admire, s1, gains):
     k = int(round(t / s1.period))
     assert np.all(np.isnan(res.x[k + 1:])) and np.all(np.isfinite(res.x[:k]))
     m = run_metrics(res)
-    assert m.status == 'diverged' and m.saturated_failure
+    assert m.status == 'diverged'
+    # its commands to the dead elevons run to their limits, which the metrics do not count as
+    # saturation (they move nothing); the canards stay inside theirs up to the divergence
+    after = res.t >= s1.failure_time
+    assert np.any(res.saturated[after][:, 2:]) and not np.any(res.saturated[after][:, :2])
+    assert not m.saturated_failure
     # before the failure it flew like the others
     assert m.outputs['alpha'].settling_time < 3.0
 

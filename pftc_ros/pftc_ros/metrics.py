@@ -12,7 +12,9 @@ the step) and the 5 % band |y - r| <= 0.05 |r|:
   "overshoot" after the failure is the peak deviation from the reference);
 - peak deflection of each surface (normal / failure): the signed position of largest
   magnitude, rad (the paper's "peak RC/LC" are these, in degrees);
-- saturated: a command beyond the limit or a surface at it, in the window;
+- saturated: a working surface (effectiveness > 0 at that sample) commanded beyond the limit or
+  at it, in the window; a failed surface's command is not counted (with its effectiveness 0 it
+  moves nothing, and where the loop runs without anti-windup its command may run past the limit);
 - status after the failure: 'ok'; 'diverged' (the run left the model's domain: when and why);
   'oscillatory' (never back in the band, and the error changes sign at least 3 times);
   'not returned' (never back in the band, without oscillating).
@@ -132,7 +134,8 @@ def run_metrics(result) -> RunMetrics:
         outputs[name] = output_metrics(t, result.y[:, j], float(r_final[j]), t_step, t_fail)
     normal = t < (t_fail if t_fail is not None else math.inf)
     limit = s.actuators.limit
-    at_limit = result.saturated | (np.abs(result.delta) >= limit * (1 - 1e-9))
+    at_limit = (result.saturated | (np.abs(result.delta) >= limit * (1 - 1e-9))) \
+        & ~(np.asarray(result.effectiveness) <= 0)
     peak_n = {a: _signed_peak(result.delta[normal, i]) for i, a in enumerate(INPUT_NAMES)}
     if t_fail is None:
         peak_f, sat_f = {a: None for a in INPUT_NAMES}, False
@@ -144,6 +147,15 @@ def run_metrics(result) -> RunMetrics:
         status = 'diverged'
     return RunMetrics(outputs, peak_n, peak_f, bool(np.any(at_limit[normal])), sat_f, status,
                       result.diverged)
+
+
+def status_line(m: RunMetrics) -> str:
+    """'status after the failure: ...' with each output's status where they differ."""
+    line = f'status after the failure: {m.status}'
+    each = {name: o.status for name, o in m.outputs.items()}
+    if m.status != 'diverged' and len(set(each.values())) > 1:
+        line += ' (' + ', '.join(f'{name} {st}' for name, st in each.items()) + ')'
+    return line
 
 
 def worst(metrics_list) -> RunMetrics:

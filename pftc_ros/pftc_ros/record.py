@@ -220,7 +220,7 @@ def finish(stream_file, record_file, scenario=None, label='ROS graph') -> int:
 
 
 def metrics_table(rec, s, label) -> str:
-    from .metrics import run_metrics
+    from .metrics import run_metrics, status_line
     from .report import ROWS, format_cell, table_values
     from .simulate import Result, Run
     n = len(rec['t'])
@@ -241,6 +241,6 @@ def metrics_table(rec, s, label) -> str:
     for row, row_label in ROWS:
         lines.append(f'| {row_label} | ' + ' / '.join(format_cell(row, x, m.status if i else None)
                                                 for i, x in enumerate(v[row])) + ' |')
-    lines.append(f'status after the failure: {m.status}; saturated: '
+    lines.append(f'{status_line(m)}; saturated: '
                  f'{"yes" if m.saturated_normal or m.saturated_failure else "no"}')
     return '\n'.join(lines)

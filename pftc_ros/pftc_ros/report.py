@@ -23,7 +23,7 @@ from admire_sim_ros.linear_model import LinearAircraft, load_linear_model
 from admire_sim_ros.sixdof import SixDofAdmire, SixDofAircraft, altitude, euler_angles
 
 from .gains import GainsFileError, load_gains
-from .metrics import run_metrics, worst
+from .metrics import run_metrics, status_line, worst
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 from .simulate import Run, simulate
 from .sixdof_report import section as sixdof_section
@@ -357,7 +357,7 @@ def write_report(out_dir: Path, runs: dict, elapsed: float, nonlinear: dict | No
         lines.append('')
         for k in keys:
             m = runs[(scen, k)].metrics
-            extra = [f'status after the failure: {m.status}']
+            extra = [status_line(m)]
             if m.diverged:
                 extra.append(f'diverged at {m.diverged[0]:.2f} s ({m.diverged[1]})')
             extra.append('saturated: ' + ('yes' if m.saturated_normal or m.saturated_failure
