@@ -1,12 +1,14 @@
-"""pftc-report: the paper's scenarios on its controllers, Tables 2 and 3 and Figs. 4-7 again.
+"""pftc-report: the paper's scenarios on its controllers, Tables 2 and 3 and Figs. 4-9 again.
 
-    pftc-report [--output-dir reports] [--config-dir config]
+    pftc-report [--output-dir reports] [--config-dir config] [--linear-only] [--skip-sixdof-pftc]
 
 Runs Scenario 1 with the Theorem 1 PFTC, the LQ/H-infinity PFTC and the nominal controller,
 and Scenario 2 with those and the Theorem 2 PFTC (every uncertainty realisation of the scenario
-file; the table shows the worst per metric), on the linear ADMIRE. Writes report.md (tables
-with the paper's figures beside ours, the rows won/tied/lost against the paper's proposed
-PFTC) and PNG figures, and prints where. Degrees and seconds in the tables and plots only.
+file; the table shows the worst per metric), on the linear ADMIRE; then the same on the
+nonlinear 6-DOF (Figs. 8-9; --linear-only skips it) and the 6-DOF PFTC's section
+(sixdof_report; --skip-sixdof-pftc skips it). Writes report.md (tables with the paper's figures
+beside ours, the rows won/tied/lost against the paper's proposed PFTC) and PNG figures, and
+prints where. Degrees and seconds in the tables and plots only.
 """
 from __future__ import annotations
 
@@ -94,7 +96,10 @@ def table_values(m) -> dict:
         return None if v is None or math.isnan(v) else deg(v)
 
     a, b = m.outputs['alpha'], m.outputs['beta']
-    failed = m.status != 'ok'
+    # the paper's cells after the failure say "oscillatory" / "saturated" instead of a number;
+    # so do ours when the run oscillates or diverged. 'not returned' keeps the numbers: the
+    # output that missed its band says so in its returning time, the others are as measured
+    failed = m.status in ('oscillatory', 'diverged')
     return {
         'alpha_range': (rng(a.range_normal), None if failed else rng(a.range_failure)),
         'beta_range': (rng(b.range_normal), None if failed else rng(b.range_failure)),
