@@ -221,7 +221,23 @@ def _grid_point_of_plant(node, grid):
     return _grid_point_of(node.plant.model, grid)
 
 
-def _graph(ctx, config_dir, tmp_path, ns, duration):
+#: The controller's gains and model, and the plant's parameters, per plant kind.
+GRAPHS = {
+    'linear': ('pftc_theorem1.json', 'admire_linear.json', {}),
+    'sixdof': ('sixdof_theorem2.json', 'admire_sixdof_design.json',
+               {'plant': 'sixdof', 'autothrottle': True}),
+}
+
+
+def controller_params(config_dir, plant='linear'):
+    gains, model, _ = GRAPHS[plant]
+    return _params(gains_file=str(config_dir / 'gains' / gains),
+                   model_file=str(config_dir / 'admire' / model),
+                   scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml'),
+                   watchdog_timeout=0.3)
+
+
+def _graph(ctx, config_dir, tmp_path, ns, duration, plant='linear'):
     from admire_sim_ros.ros.actuators_node import ActuatorsNode
     from admire_sim_ros.ros.plant_node import PlantNode
     from admire_sim_ros.ros.sensors_node import SensorsNode
@@ -233,15 +249,16 @@ def _graph(ctx, config_dir, tmp_path, ns, duration):
     return {
         'recorder': RecorderNode(**kw, parameter_overrides=_params(
             record_file=str(tmp_path / f'{ns}.npz'), scenario_file=scenario)),
-        'controller': ControllerNode(**kw, parameter_overrides=_params(
-            gains_file=str(config_dir / 'gains' / 'pftc_theorem1.json'), model_file=model,
-            scenario_file=scenario, watchdog_timeout=0.3)),
+        'controller': ControllerNode(**kw, parameter_overrides=controller_params(config_dir,
+                                                                                 plant)),
         'sensors': SensorsNode(**kw),
         # runs shorter than the scenario's failure at 10 s: no fault injector, no faults
         'actuators': ActuatorsNode(**kw, parameter_overrides=_params(
             scenario_file=scenario, wait_for_fault_list=False, allow_unauthenticated=True)),
-        'plant': PlantNode(**kw, parameter_overrides=_params(model_file=model, duration=duration,
-                                                             linger=0.0, listeners=1)),
+        'plant': PlantNode(**kw, parameter_overrides=_params(
+            model_file=model, duration=duration, linger=0.0, listeners=1,
+            aero_schedule_file=str(config_dir / 'admire' / 'aero_schedule.json'),
+            **GRAPHS[plant][2])),
     }
 
 
@@ -465,18 +482,21 @@ def test_the_recorder_files_the_state_under_its_own_stamp(ctx, config_dir, tmp_p
 # Lockstep only in the suite: in realtime the aircraft (open-loop unstable, +1.76 1/s) must be
 # caught within about a wall second of the kill, so the outcome depends on how fast the machine
 # restarts a node; it failed 2 of 4 suite runs here (lost at 2.5-3.2 s) and passed when run alone.
-@pytest.mark.parametrize('mode', ['lockstep'])
-def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, tmp_path, mode):
+@pytest.mark.parametrize('mode,plant_kind', [('lockstep', 'linear'), ('lockstep', 'sixdof')])
+def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, tmp_path, mode,
+                                                               plant_kind):
     """The controller dies 1 s after the reference steps (its integrator far from zero): the
     actuators' watchdog trips (ERROR on /diagnostics; realtime: the surfaces hold), a new
     controller starts from the surface positions, and its first command continues them; a
-    controller started from xi = 0 would have jumped by several degrees."""
+    controller started from xi = 0 would have jumped by several degrees. On the 6-DOF too (the
+    design model's state there has the bank; its set-point starts at the references in
+    force)."""
     import time
     from diagnostic_msgs.msg import DiagnosticArray
     from pftc_ros.ros.controller_node import ControllerNode
     from admire_sim_ros.ros.plant_node import PlantNode
-    ns = f'restart_{mode}'
-    g = _graph(ctx, config_dir, tmp_path, ns, 4.0)
+    ns = f'restart_{mode}_{plant_kind}'
+    g = _graph(ctx, config_dir, tmp_path, ns, 4.0, plant_kind)
     if mode == 'realtime':
         g['plant'].destroy_node()
         g['plant'] = PlantNode(context=ctx, namespace=ns, parameter_overrides=_params(
@@ -496,7 +516,7 @@ def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, 
         diags.extend(s.message for s in m.status)
         stamped.extend((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, s.message)
                        for s in m.status)
-    listener = rclpy.create_node('diag_listener_' + mode, context=ctx)
+    listener = rclpy.create_node(f'diag_listener_{mode}_{plant_kind}', context=ctx)
     listener.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
     executor.add_node(listener)
     plant, old = g['plant'], g['controller']
@@ -506,16 +526,15 @@ def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, 
         while not cond() and time.monotonic() - t0 < limit:
             executor.spin_once(timeout_sec=0.01)
     spin_until(lambda: plant.k >= 200, 30)
-    K_x = old.law.K_x[0].copy()
     executor.remove_node(old)
     old.destroy_node()
     k_kill = plant.k
     spin_until(lambda: False, 1.0)                        # the watchdog's 0.5 s, and more
     assert any('actuator watchdog: no surface command' in d for d in diags), diags
-    new = ControllerNode(context=ctx, namespace=ns, parameter_overrides=_params(
-        gains_file=str(config_dir / 'gains' / 'pftc_theorem1.json'),
-        model_file=str(config_dir / 'admire' / 'admire_linear.json'),
-        scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml'), watchdog_timeout=0.3))
+    # what the integrator added to the command when the controller died: xi = 0 loses it
+    naive = np.abs(old.law._times(0, old.law.xi)).max()
+    new = ControllerNode(context=ctx, namespace=ns,
+                         parameter_overrides=controller_params(config_dir, plant_kind))
     executor.add_node(new)
     spin_until(lambda: plant.done, 60)
     assert plant.done and plant.k == 400
@@ -530,9 +549,7 @@ def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, 
     assert joined and abs(joined[0] - first * T) <= 2 * T + 1e-9, (joined, first * T)
     tripped = [t for t, d in stamped if 'actuator watchdog: no surface command' in d]
     assert tripped and abs(tripped[0] - k_kill * T) <= 2 * T + 1e-9, (tripped, k_kill * T)
-    delta, x = rec['delta'][first], rec['y'][first]
-    jump = np.abs(rec['u_cmd'][first] - delta).max()
-    naive = np.abs(K_x @ x - delta).max()
+    jump = np.abs(rec['u_cmd'][first] - rec['delta'][first]).max()
     assert np.degrees(naive) > 3.0, np.degrees(naive)        # there was a bump to avoid
     assert jump < naive / 5, (np.degrees(jump), np.degrees(naive))
     if mode == 'realtime':

@@ -175,13 +175,25 @@ class ControlLaw:
                 out[rows] = v[rows] @ M_T[which]
         return out
 
-    def initialise(self, u, x_meas):
-        """Set the integrator so that the next command K_e xi + K_x x is as near the deflections
-        `u` (N, m) as K_e allows: xi = K_e^+ (u - K_x x), the least-squares fit (K_e has rank h
-        < m, so in general the command matches u only in K_e's range). A controller restarted in
-        flight takes over from where the surfaces are instead of from xi = 0 (bumpless)."""
+    def initialise(self, u, x_meas, y_ref=None):
+        """Set the integrator so that the next command K_e xi + K_x x_fb is as near the
+        deflections `u` (N, m) as K_e allows: xi = K_e^+ (u - K_x x_fb), the least-squares fit
+        (K_e has rank h < m, so in general the command matches u only in K_e's range). A
+        controller restarted in flight takes over from where the surfaces are instead of from
+        xi = 0 (bumpless). With a loop structure, x_fb = x - set-point: the set-point starts at
+        the references `y_ref` (N, r) in force, as in a flight that has held them (not from 0
+        through its lag), and the trim from 0."""
         u = np.asarray(u, dtype=float).reshape(self.xi.shape[0], -1)
-        rest = u - self._times(1, x_meas)
+        x_fb = np.asarray(x_meas, dtype=float)
+        st = self.structure
+        if st is not None:
+            if y_ref is None:
+                raise ValueError('initialise: a loop structure needs the references in force '
+                                 '(y_ref)')
+            self.r_f = np.array(y_ref, dtype=float).reshape(self.xi.shape[0], -1)
+            self.tau = None
+            x_fb = x_fb - st.setpoint(self.r_f)
+        rest = u - self._times(1, x_fb)
         self.xi = self._times(2, rest)
 
     def step(self, y_ref, x_meas):

@@ -191,20 +191,10 @@ class ControllerNode(Node):
             return           # a restart waiting for the surface positions
         if self.answers.repeat(k):
             return
-        y = aero_array(msg)
-        if self.sixdof:
-            if not msg['full_state']:
-                self.get_logger().error('the 6-DOF PFTC needs the full state (pitch, roll): '
-                                        'measurement ignored')
-                return
-            y = np.append(y, loop_bank_from_euler(msg['pitch'], msg['roll']))
-        if not np.isfinite(y).all():
-            self.get_logger().error('non-finite measurement ignored',
-                                    throttle_duration_sec=1.0)     # a burst: one a second
+        y = self.measurement(msg)
+        if y is None:
             return
-        t = stamp_s(msg)
-        r = self.scenario.reference([t]) if self.reference_source == 'scenario' \
-            else self.commanded[None].copy()
+        r = self.reference(msg)
         u, _ = self.law.step(r, y[None])
         if self.last_k < 0:
             self.first_k = k
@@ -230,6 +220,29 @@ class ControllerNode(Node):
             self.get_logger().error(f'surface positions refused: {exc}',
                                     throttle_duration_sec=1.0)
 
+    def measurement(self, msg):
+        """The design model's state from a measured_state message: [alpha, beta, p, q, r] and,
+        for a 6-DOF PFTC, the bank it holds (sixdof.loop_bank from pitch and roll); None (and
+        an error logged) when it cannot be used."""
+        y = aero_array(msg)
+        if self.sixdof:
+            if not msg['full_state']:
+                self.get_logger().error('the 6-DOF PFTC needs the full state (pitch, roll): '
+                                        'measurement ignored', throttle_duration_sec=1.0)
+                return None
+            y = np.append(y, loop_bank_from_euler(msg['pitch'], msg['roll']))
+        if not np.isfinite(y).all():
+            self.get_logger().error('non-finite measurement ignored',
+                                    throttle_duration_sec=1.0)     # a burst: one a second
+            return None
+        return y
+
+    def reference(self, msg):
+        """(1, 2) references [alpha, beta] (rad) at the message's time."""
+        if self.reference_source == 'scenario':
+            return self.scenario.reference([stamp_s(msg)])
+        return self.commanded[None].copy()
+
     def take_over(self, k, msg) -> bool:
         """A controller joining a flight in progress at period k: initialise the integrator from
         the surface positions (True), or wait for them (False) up to restart_wait, then start
@@ -239,12 +252,12 @@ class ControllerNode(Node):
             self.joined = now
         if self.position is None and now - self.joined < self.restart_wait:
             return False
-        y = aero_array(msg)
+        y = self.measurement(msg)
         if self.position is None:
             self.diagnose(1, f'joined the flight at period {k} without surface positions after '
                              f'{self.restart_wait:g} s: integrator from zero')
-        elif np.all(np.isfinite(y)):
-            self.law.initialise(self.position[None], y[None])
+        elif y is not None:
+            self.law.initialise(self.position[None], y[None], self.reference(msg))
             self.diagnose(0, f'joined the flight at period {k}: integrator initialised from the '
                              f'surface positions (bumpless)')
         return True
