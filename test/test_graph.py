@@ -872,3 +872,57 @@ def test_reach_refuses_periods_the_aircraft_cannot_have_reached():
     assert reach.beyond(7_002 + 53) == 53
     assert reach.beyond(7_002 + 52) == 0 and reach.k == 7_054
     assert reach.beyond(2**31) == 2**31 - 7_054
+
+
+def test_lockstep_reach_is_the_next_period_and_a_run_beyond_it_is_followed():
+    """In lockstep nothing past the next period can be real (simulated time waits for the
+    loop); RESYNC consecutive periods beyond reach are a flight going on (a node told lockstep
+    in a realtime graph) and are followed from the last of them."""
+    from admire_sim_ros.ros import topics
+    reach = topics.Reach(0.01, clock=lambda: 0.0, lockstep=True)
+    assert reach.beyond(50) == 0 and reach.beyond(52) == 2 and reach.k == 50
+    assert reach.beyond(51) == 0 and reach.beyond(52) == 0 and reach.k == 52
+    assert reach.beyond(40) == 0 and reach.k == 52                 # older: not the latest
+    assert [reach.beyond(k) for k in range(60, 60 + topics.RESYNC)] == \
+        [8, 9] + [0] * (topics.RESYNC - 2) and reach.k == 60 + topics.RESYNC - 1
+    assert reach.beyond(90) == 28 and reach.beyond(92) == 30 and reach.k == 62   # not a run
+
+
+def test_a_message_stamped_for_the_period_after_the_next_does_not_stall_lockstep(
+        ctx, config_dir, tmp_path, admire, capfd):
+    """A well-formed command or measurement stamped ahead of the period the plant waits at
+    made the node answer it, the real period look old, and the plant wait for good
+    (helper-16's probe: one command stamped k + 1 while the actuators were at k - 1). In
+    lockstep a node takes at most the next period: published as soon as aero_state k is seen
+    (no node can be past k then), messages for k + 2 are refused, and the flight is the batch
+    simulator's to rounding. (One for k + 1 may be taken as that period's, if the node is at k
+    already: the loop's topics carry no authentication; docs/node_graph.md.)"""
+    from rclpy.node import Node
+    from admire_sim_ros.ros.cdr import stamp_ns
+    from admire_sim_ros.ros.messages import (aero_layout, aero_state_msg, surface_commands_msg,
+                                             take)
+    from admire_sim_ros.ros.topics import flight_qos
+    from pftc_interfaces.msg import AeroState, SurfaceCommands
+    hostile = Node('forger', context=ctx)
+    qos = flight_qos()
+    cmd = hostile.create_publisher(SurfaceCommands, 'surface_commands', qos)
+    meas = hostile.create_publisher(AeroState, 'measured_state', qos)
+    fired = []
+
+    def on_state(raw):
+        k = int(round(stamp_ns(take(raw, aero_layout())) * 1e-9 / 0.01))
+        if k in (50, 120) and k not in fired:
+            fired.append(k)
+            t = (k + 2) * 0.01
+            cmd.publish(surface_commands_msg([0.05] * 6, [0.0, 0.0], t))
+            meas.publish(aero_state_msg(np.array([0.02, 0, 0, 0, 0]), 0.06, t))
+    hostile.create_subscription(AeroState, 'aero_state', on_state, qos, raw=True)
+    plant, rec, _ = run_graph(ctx, config_dir, tmp_path, 2.0, extra_nodes=(hostile,), timeout=60)
+    assert fired == [50, 120] and plant.k == 200
+    err = capfd.readouterr().err
+    assert 'surface command for period 52, ' in err, err[-2000:]
+    assert 'measured_state for period 52, ' in err, err[-2000:]
+    s1 = load_scenario(config_dir / 'scenarios' / 'scenario1.yaml').with_changes(duration=2.0)
+    K = load_gains(config_dir / 'gains' / 'pftc_theorem1.json', admire).K
+    batch = simulate(LinearAircraft(admire), [Run('batch', s1, K)])[0]
+    np.testing.assert_allclose(rec['u_cmd'][:-1], batch.u_cmd[:-1], rtol=0, atol=1e-9)

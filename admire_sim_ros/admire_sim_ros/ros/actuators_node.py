@@ -58,7 +58,7 @@ from .messages import (active_tail, commands_layout, commands_of, fault_state_ms
                        faults_from_fault_list, period_index, record_period, set_time,
                        stages_layout,
                        surfaces_from_joint_state, take)
-from .params import ParameterError, declare, declare_key, declare_timing
+from .params import ParameterError, declare, declare_key, declare_mode, declare_timing
 from .runner import run
 from .topics import Answers, PeersReady, flight_qos, latched_qos
 
@@ -84,9 +84,7 @@ class ActuatorsNode(Node):
             raise ParameterError(f'parameter scenario_file: {exc}') from None
         self.params = scenario.actuators
         self.rate, self.substeps = declare_timing(self, scenario)
-        self.mode = declare(self, 'mode', 'lockstep', 'the plant\'s mode: lockstep (simulated '
-                            'time waits for the stages) or realtime', choices=('lockstep',
-                                                                                'realtime'))
+        self.mode = declare_mode(self)
         self.command_timeout = declare(self, 'command_timeout', 0.5, 'wall s without a '
                                        'surface command before the watchdog trips (the '
                                        'surfaces hold the last command)', low=0.001, high=3600.0)
@@ -110,7 +108,8 @@ class ActuatorsNode(Node):
         self.commands_layout = commands_layout()
         self.peers_stages = PeersReady(self.pub_stages, 1)
         # a repeated command: the same stages
-        self.answers = Answers(self.pub_stages.publish, self, self.period, 'surface command')
+        self.answers = Answers(self.pub_stages.publish, self, self.period, 'surface command',
+                               lockstep=self.mode == 'lockstep')
         from pftc_interfaces.msg import FaultList
         self.sub_faults = self.create_subscription(FaultList, 'fault_commands',
                                                    self.on_fault_list, latched_qos())

@@ -61,6 +61,18 @@ def declare_scenario(node, description: str):
         raise ParameterError(f'parameter scenario_file: {exc}') from None
 
 
+MODES = ('lockstep', 'realtime')
+
+
+def declare_mode(node) -> str:
+    """The graph's mode, parameter `mode` (every node of the loop has it; launch.sh gives it
+    to all): lockstep (the plant owns simulated time, which waits for the loop) or realtime
+    (the plant steps on the wall clock)."""
+    return declare(node, 'mode', 'lockstep', 'the graph\'s mode: lockstep (simulated time '
+                   'waits for the loop) or realtime (the plant steps on the wall clock)',
+                   choices=MODES)
+
+
 def declare_timing(node, scenario):
     """(control_rate Hz, substeps) of a node: the scenario's timing (control_rate,
     integration_substeps), which parameters control_rate and substeps may repeat (0, the

@@ -36,7 +36,8 @@ from .cdr import set_stamp
 from .messages import (aero_layout, clock_layout, fill_aero_state, fill_telemetry_bytes, joint_state,
                        period_index, record_period, stages_layout, take_raw,
                        telemetry_layout)
-from .params import ParameterError, checking, declare, declare_scenario, declare_timing
+from .params import (ParameterError, checking, declare, declare_mode, declare_scenario,
+                     declare_timing)
 from .runner import run
 from .topics import PeersReady, flight_qos, latched_qos
 
@@ -67,8 +68,7 @@ class PlantNode(Node):
                                      'written to twice a wall second ("" for none)')
         self.duration = declare(self, 'duration', 20.0, 'stop after this simulated time, s '
                                 '(0: run until shut down)', low=0.0, high=1e6)
-        self.mode = declare(self, 'mode', 'lockstep', 'lockstep (owns /clock) or realtime',
-                            choices=('lockstep', 'realtime'))
+        self.mode = declare_mode(self)
         self.kick = declare(self, 'kick_period', 0.2, 'wall s between re-publications while '
                             'waiting in lockstep', low=0.001, high=60.0)
         self.linger = declare(self, 'linger', 0.3, 'wall s the node stays up after the run, '

@@ -11,7 +11,7 @@ import numpy as np
 from rclpy.node import Node
 
 from .messages import aero_array, aero_layout, record_period, take
-from .params import ParameterError, declare, declare_scenario, declare_timing
+from .params import ParameterError, declare, declare_mode, declare_scenario, declare_timing
 from .runner import run
 from .topics import Answers, flight_qos
 from ..sensors import SensorParams, Sensors
@@ -45,7 +45,8 @@ class SensorsNode(Node):
         self.layout = aero_layout()
         self.out = self.layout.buffer()
         # a re-publication: the same measurement
-        self.answers = Answers(self.pub.publish, self, self.period, 'aero_state')
+        self.answers = Answers(self.pub.publish, self, self.period, 'aero_state',
+                               lockstep=declare_mode(self) == 'lockstep')
 
     def on_state(self, raw):
         state = take(raw, self.layout)

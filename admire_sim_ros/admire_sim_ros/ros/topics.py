@@ -125,31 +125,44 @@ def subscribe_telemetry(node, handler, period: float | None = None):
 
 
 #: periods a flight message may lie past the latest one taken, besides one per period of wall
-#: time since then
+#: time since then (realtime)
 AHEAD = 2
+#: consecutive periods beyond reach after which the last one is taken (Reach)
+RESYNC = 3
 
 
 class Reach:
-    """The periods the aircraft can have reached: at most AHEAD past the latest one taken,
-    plus one for each control period of wall time since it came (a realtime flight's pace; in
-    lockstep every period follows the one before). A message stamped further ahead is no
-    message of this flight (a stray or hostile publisher's, a corrupted stamp): taken, it would
-    make every real period after it look old and stall the loop, or size a record by it. The
-    first message may be of any period (a node joining a flight in progress)."""
+    """The periods the aircraft can have reached. In realtime: at most AHEAD past the latest
+    one taken, plus one for each control period of wall time since it came (the flight's pace;
+    a message lost on the way makes the next one skip). In lockstep (`lockstep` True) only the
+    next period: simulated time waits for the loop, so no node of it sees period k + 2 before
+    it has taken k + 1. A message stamped further ahead is no message of this flight (a stray
+    or hostile publisher's, a corrupted stamp): taken, it would make every real period after
+    it look old and stall the loop (in lockstep one stamped for the period after the next one
+    did: the plant waits at the next one and drops what is ahead of it), or size a record by
+    it. The first message may be of any period (a node joining a flight in progress), and so
+    may one that follows RESYNC consecutive periods beyond reach (a flight going on there: a
+    node told lockstep in a realtime graph, whose lost messages skip periods, catches up)."""
 
-    def __init__(self, period: float, clock=time.monotonic):
-        self.period, self.clock = period, clock
+    def __init__(self, period: float, clock=time.monotonic, lockstep: bool = False):
+        self.period, self.clock, self.lockstep = period, clock, bool(lockstep)
         self.k = None                    # the latest period taken
         self.wall = 0.0                  # when it came (clock s)
+        self.run = (None, 0)             # (last, length) of consecutive periods beyond reach
 
     def beyond(self, k: int) -> int:
         """0 if period k is within reach (taken as the latest if later than it), else how
         many periods past the latest one it lies."""
         now = self.clock()
-        if self.k is not None and k > self.k + AHEAD + (now - self.wall) / self.period:
-            return k - self.k
+        reach = 1 if self.lockstep else AHEAD + (now - self.wall) / self.period
+        if self.k is not None and k > self.k + reach:
+            last, length = self.run
+            self.run = (k, length + 1 if last is not None and k == last + 1 else 1)
+            if self.run[1] < RESYNC:
+                return k - self.k
         if self.k is None or k > self.k:
             self.k, self.wall = k, now
+        self.run = (None, 0)
         return 0
 
     def refuse(self, k: int, node, what: str) -> bool:
@@ -172,13 +185,13 @@ class Answers:
     good), an older period is ignored, and a period beyond reach (Reach) is refused, so that
     one message from elsewhere cannot make the real ones look old. `k` is the last period
     answered (-1: none yet), `message` its answer (None: withheld, e.g. a sensor dropout:
-    withheld again when repeated)."""
+    withheld again when repeated). `lockstep`: the node's mode is lockstep (Reach)."""
 
-    def __init__(self, publish, node, period: float, what: str):
+    def __init__(self, publish, node, period: float, what: str, lockstep: bool = False):
         self.publish = publish
         self.k = -1
         self.message = None
-        self.reach = Reach(period)
+        self.reach = Reach(period, lockstep=lockstep)
         self._node, self._what = node, what
 
     def repeat(self, k: int) -> bool:

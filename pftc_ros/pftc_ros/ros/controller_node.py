@@ -36,7 +36,7 @@ from admire_sim_ros.ros.cdr import stamp_ns, stamp_s
 from admire_sim_ros.ros.messages import (aero_array, aero_layout, commands_layout, fill_commands,
                                          period_index, record_period, set_time,
                                          surfaces_from_joint_state, take)
-from admire_sim_ros.ros.params import ParameterError, declare, declare_timing
+from admire_sim_ros.ros.params import ParameterError, declare, declare_mode, declare_timing
 from admire_sim_ros.ros.runner import run
 from admire_sim_ros.ros.topics import Answers, PeersReady, flight_qos, latched_qos
 from admire_sim_ros.scenario import ScenarioError, load_scenario
@@ -142,7 +142,8 @@ class ControllerNode(Node):
         self.create_timer(min(self.timeout / 2, 0.1), self.on_watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         # a re-publication: the same command
-        self.answers = Answers(self.pub_cmd.publish, self, self.period, 'measured_state')
+        self.answers = Answers(self.pub_cmd.publish, self, self.period, 'measured_state',
+                               lockstep=declare_mode(self) == 'lockstep')
         self.first_k = None            # the first period this controller answered
         self.last_cmd = None
         self.last_wall = time.monotonic()
