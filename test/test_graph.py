@@ -657,26 +657,61 @@ def test_surface_positions_beyond_the_limits_are_refused_by_a_joining_node(ctx, 
         con.destroy_node()
 
 
-def test_the_recorder_reports_a_foreign_publisher(ctx, config_dir, tmp_path):
-    """Two publishers on telemetry in one namespace (another plant, or a hand-made one): the
-    recorder says so and ends with exit status 1."""
+@pytest.mark.parametrize('topic', ['telemetry', 'surface_commands'])
+def test_the_recorder_reports_a_foreign_publisher(ctx, config_dir, tmp_path, topic):
+    """Two publishers on a flight topic in one namespace (another plant; a second controller,
+    whose commands the actuators flew mixed with the real ones unnoticed: helper-16): the
+    recorder names them and ends with exit status 1."""
     import time
-    from pftc_interfaces.msg import Telemetry
+    from pftc_interfaces.msg import SurfaceCommands, Telemetry
     from pftc_ros.ros.recorder_node import RecorderNode
-    rec = RecorderNode(context=ctx, namespace='foreign', parameter_overrides=_params(
+    ns = f'foreign_{topic}'
+    rec = RecorderNode(context=ctx, namespace=ns, parameter_overrides=_params(
         record_file=str(tmp_path / 'f.npz'),
         scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml')))
-    others = [rclpy.create_node(f'pub{i}', namespace='foreign', context=ctx) for i in range(2)]
-    pubs = [n.create_publisher(Telemetry, 'telemetry', 10) for n in others]
+    kind = {'telemetry': Telemetry, 'surface_commands': SurfaceCommands}[topic]
+    others = [rclpy.create_node(f'pub{i}', namespace=ns, context=ctx) for i in range(2)]
+    pubs = [n.create_publisher(kind, topic, 10) for n in others]
     t0 = time.monotonic()
     while rec.foreign is None and time.monotonic() - t0 < 20:
         time.sleep(0.1)
         rec.check_publishers()
-    assert rec.foreign == ('telemetry', 2)
+    assert rec.foreign == (topic, 2)
     rec.close()
     assert rec.exit_status == 1
     del pubs
     for n in others + [rec]:
+        n.destroy_node()
+
+
+def test_two_endpoints_of_one_node_name_count_once_they_stay(ctx, config_dir, tmp_path,
+                                                             monkeypatch):
+    """A node killed and started again leaves its old endpoint until DDS sees it gone: two
+    endpoints of one name are no rival at first, but are reported once both have stayed
+    STALE_ENDPOINT_S (a second node started under the same name)."""
+    import time
+    from pftc_interfaces.msg import SurfaceCommands
+    from pftc_ros.ros import recorder_node
+    monkeypatch.setattr(recorder_node, 'STALE_ENDPOINT_S', 1.0)
+    rec = recorder_node.RecorderNode(context=ctx, namespace='twins', parameter_overrides=_params(
+        record_file=str(tmp_path / 't.npz'),
+        scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml')))
+    twins = [rclpy.create_node('controller', namespace='twins', context=ctx) for _ in range(2)]
+    pubs = [n.create_publisher(SurfaceCommands, 'surface_commands', 10) for n in twins]
+    t0 = time.monotonic()
+    while len(rec.get_publishers_info_by_topic('surface_commands')) < 2 and \
+            time.monotonic() - t0 < 20:
+        time.sleep(0.05)
+    rec.check_publishers()
+    seen = time.monotonic()
+    assert rec.foreign is None                    # not yet: it may be a respawn's old endpoint
+    while rec.foreign is None and time.monotonic() - t0 < 30:
+        time.sleep(0.1)
+        rec.check_publishers()
+    assert rec.foreign == ('surface_commands', 2) and time.monotonic() - seen >= 0.9
+    rec.close()
+    del pubs
+    for n in twins + [rec]:
         n.destroy_node()
 
 

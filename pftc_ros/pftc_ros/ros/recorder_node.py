@@ -28,7 +28,15 @@ from ..record import (RecordError, StreamWriter, finish, load_stream, missing, s
                       to_record)
 
 #: what the recorder listens to; one publisher (the plant) in a graph
-FLIGHT_TOPICS = ('telemetry',)
+#: The flight's topics, each published by one node of the graph (plant, sensors, controller,
+#: actuators, plant); the recorder reports another publisher on any of them
+FLIGHT_TOPICS = ('telemetry', 'aero_state', 'measured_state', 'surface_commands',
+                 'surface_stages')
+#: wall s a second endpoint of the same node name may stay before it counts as a rival: a
+#: node killed and started again (launch.sh --respawn) leaves its old endpoint in the graph
+#: until DDS sees it gone (here a SIGKILLed node's endpoint left the graph 20.0 s after the kill,
+#: Fast DDS's lease, measured 2026-12-18)
+STALE_ENDPOINT_S = 30.0
 
 
 class RecorderNode(Node):
@@ -59,23 +67,34 @@ class RecorderNode(Node):
         self.closed = False
         self.exit_status = 0
         self.foreign = None            # (topic, publishers) of a topic more than one publishes
+        self.doubled = {}              # topic -> wall s since which a node name publishes twice
         from rclpy.clock import Clock, ClockType
         self.create_timer(1.0, self.check_publishers,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def check_publishers(self):
-        """Each flight topic has one publisher in a graph; a second one (another aircraft in
-        this namespace, a hand-made publisher) mixes samples into the record: reported, and the
-        recorder then exits with status 1 (launch.sh fails the run)."""
+        """Each flight topic has one publisher in a graph; a second one (another controller or
+        aircraft in this namespace, a hand-made publisher) mixes its messages into the flight
+        and the record: reported, and the recorder then exits with status 1 (launch.sh fails
+        the run). Two endpoints of one node name count once they have both been there for
+        STALE_ENDPOINT_S (a respawned node's old one goes within that)."""
+        import time
         if self.foreign is not None:
             return
+        now = time.monotonic()
         for topic in FLIGHT_TOPICS:
-            n = self.count_publishers(topic)
-            if n > 1:
-                self.foreign = (topic, n)
-                self.get_logger().error(f'{n} publishers on {topic}: samples from another '
-                                        f'publisher may be mixed into the record')
-                return
+            infos = self.get_publishers_info_by_topic(topic)
+            if len(infos) < 2:
+                self.doubled.pop(topic, None)
+                continue
+            names = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos})
+            if len(names) == 1 and now - self.doubled.setdefault(topic, now) < STALE_ENDPOINT_S:
+                continue
+            self.foreign = (topic, len(infos))
+            self.get_logger().error(f'{len(infos)} publishers on {topic} ({", ".join(names)}): '
+                                    f'another publisher\'s messages may be mixed into the '
+                                    f'flight and the record')
+            return
 
     def on_telemetry(self, f):
         """One period's Frame (messages.frame_of of the telemetry)."""
@@ -105,7 +124,7 @@ class RecorderNode(Node):
         finish(self.stream_file, self.record_file, self.scenario, self.label)
         if self.foreign is not None:
             print(f'pftc-recorder: WARNING: {self.foreign[1]} publishers on {self.foreign[0]}: '
-                  f'the record may mix their samples', flush=True)
+                  f'the flight and its record may mix their messages', flush=True)
             self.exit_status = 1
 
 
