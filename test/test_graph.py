@@ -961,3 +961,28 @@ def test_a_message_stamped_for_the_period_after_the_next_does_not_stall_lockstep
     K = load_gains(config_dir / 'gains' / 'pftc_theorem1.json', admire).K
     batch = simulate(LinearAircraft(admire), [Run('batch', s1, K)])[0]
     np.testing.assert_allclose(rec['u_cmd'][:-1], batch.u_cmd[:-1], rtol=0, atol=1e-9)
+
+
+def test_the_viz_bridge_does_not_overwrite_a_recording(ctx, config_dir, tmp_path):
+    """viz-bridge run by hand with record_file naming a finished run's recording (the default,
+    reports/run.rrd, is launch.sh's link to the latest run's) replaced it with an empty one
+    (helper-16): refused, naming the file and overwrite:=true."""
+    from admire_sim_ros.ros.params import ParameterError
+    from viz_bridge_ros.ros.bridge_node import BridgeNode
+    old = tmp_path / 'run.rrd'
+    old.write_bytes(b'a finished run')
+    link = tmp_path / 'latest.rrd'
+    link.symlink_to(old)
+    for path in (old, link):
+        with pytest.raises(ParameterError, match="exists .a recording is not overwritten.; "
+                                                 "give a new file, or overwrite:=true"):
+            BridgeNode(context=ctx, namespace='viz_exists', parameter_overrides=_params(
+                record_file=str(path),
+                scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml')))
+    assert old.read_bytes() == b'a finished run'
+    node = BridgeNode(context=ctx, namespace='viz_exists', parameter_overrides=_params(
+        record_file=str(old), overwrite=True,
+        scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml')))
+    node.log.close()
+    node.destroy_node()
+    assert old.read_bytes() != b'a finished run'

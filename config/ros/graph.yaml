@@ -8,7 +8,8 @@
     # scenario's)
     control_rate: 0.0            # Hz (plant, actuators, sensors, controller, recorder, viz bridge)
     substeps: 0                  # RK4 steps per control period
-    mode: lockstep               # lockstep (the plant owns /clock) | realtime (plant, actuators)
+    mode: lockstep               # lockstep (the plant owns /clock) | realtime (plant, actuators,
+                                 # sensors, controller)
     scenario_file: config/scenarios/scenario1.yaml
     model_file: config/admire/admire_linear.json
     grid_file: config/admire/admire_linear_grid.json   # the 28 flight conditions (plant, controller)
@@ -76,6 +77,7 @@
 /**/viz_bridge:
   ros__parameters:
     record_file: reports/run.rrd
+    overwrite: false             # replace an existing record_file (refused otherwise)
     spawn: false                 # open a rerun viewer too
     serve: false                 # serve gRPC for a viewer to connect to
     limit: 0.4363323129985824    # rad (25 deg): the surface limit drawn
