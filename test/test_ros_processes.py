@@ -98,6 +98,10 @@ def test_launch_refuses_to_overwrite_another_runs_files(root, tmp_path):
     ('/**:\n  ros__parameters:\n    use_sim_time: "yes"\n', 'a parameter was refused'),
     ('/**:\n  ros__parameters:\n    control_rate: 50.0\n', "parameter 'control_rate' = 50 "
      "contradicts the scenario 'scenario1' (control_rate: 100)"),
+    # a misspelt key in the node's own section ran the node on its default without a word
+    ('/**/plant:\n  ros__parameters:\n    durration: 5.0\n', "parameter(s) 'durration' given "
+     "to node '/plant', which declares no such parameter (a misspelling?); it declares: "
+     "aero_schedule_file, autothrottle, control_rate, duration,"),
 ])
 def test_a_broken_params_file_is_a_parameter_error(root, tmp_path, text, message):
     params = tmp_path / 'params.yaml'
@@ -113,6 +117,7 @@ def test_a_broken_params_file_is_a_parameter_error(root, tmp_path, text, message
     ('admire-plant', ['-p', 'control_rate:=-5.0'], "control_rate"),
     ('admire-plant', ['-p', 'plant:=jet'], "parameter 'plant' = 'jet'; accepted: linear, sixdof"),
     ('admire-plant', ['-p', 'model_file:=/nonexistent.json'], "parameter 'model_file': file"),
+    ('admire-plant', ['-p', 'no_such_param:=1'], "parameter(s) 'no_such_param' given to node"),
     ('admire-sensors', ['-p', 'noise_std:=[0.1, 0.1]'], 'sensor noise_std needs 5 finite values'),
     ('admire-actuators', ['-p', 'scenario_file:=config/design/theorem1.yaml'], 'parameter scenario_file'),
     ('pftc-controller', ['-p', 'gains_file:=config/scenarios/scenario1.yaml'], 'not valid JSON'),
@@ -133,12 +138,19 @@ def test_container_refuses_unknown_or_repeated_nodes_and_bad_parameters(root, tm
                           (['plant', 'plant'], 'node(s) named twice: plant'),
                           ([], 'no node named'),
                           (['plant', 'sensors', '--ros-args', '-p', 'plant:=jet'],
-                           "parameter 'plant' = 'jet'; accepted: linear, sixdof")):
+                           "parameter 'plant' = 'jet'; accepted: linear, sixdof"),
+                          # -p reaches every node of the process: refused when none declares it
+                          (['--check', 'plant', 'sensors', '--ros-args', '-p', 'durration:=5'],
+                           "parameter(s) 'durration' given to node '/plant'")):
         out = subprocess.run([exe, *args], cwd=root, capture_output=True, text=True, timeout=60,
                              env=_env(tmp_path))
         assert out.returncode == 2 and message in out.stderr, (args, out.stderr)
         if 'unknown' in message:
             assert 'NODE: one of plant, actuators, sensors, controller' in out.stderr
+    # a key one node of the process declares (duration: the plant's) is no error
+    out = subprocess.run([exe, '--check', 'plant', 'sensors', '--ros-args', '-p', 'duration:=5'],
+                         cwd=root, capture_output=True, text=True, timeout=60, env=_env(tmp_path))
+    assert out.returncode == 0, out.stderr
 
 
 def test_colcon_build_puts_executables_where_ros2_run_looks(root, tmp_path):

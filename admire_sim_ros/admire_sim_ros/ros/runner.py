@@ -85,6 +85,10 @@ def run(node_factory, args=None, drain=False, check=False):
             return 2
         finally:
             _CHECKING.clear()
+        unknown = undeclared(nodes, sys.argv if args is None else args)
+        if unknown:
+            print(f'{prog}: {unknown}', file=sys.stderr)
+            return 2
         if check:
             return 0
         if os.environ.get('PFTC_EXECUTOR', 'events') == 'single':
@@ -245,6 +249,50 @@ def _die_with_parent():
         return
     if os.getppid() == 1:               # the parent died before the call: nobody to wait for
         os.kill(os.getpid(), signal.SIGTERM)
+
+
+def wildcard_keys(argv) -> set:
+    """The parameter names the params files of `argv` (--params-file) set under `/**`, for
+    every node: a node need not declare them (model_file is the plant's and the controller's,
+    scenario_file not the sensors', ...)."""
+    import yaml
+    keys = set()
+    for i, a in enumerate(argv[:-1]):
+        if a == '--params-file':
+            try:
+                with open(argv[i + 1]) as f:
+                    data = yaml.safe_load(f) or {}
+            except (OSError, yaml.YAMLError):
+                continue                  # rclpy.init has said what is wrong with it already
+            section = data.get('/**', {}) if isinstance(data, dict) else {}
+            params = section.get('ros__parameters', {}) if isinstance(section, dict) else {}
+            if isinstance(params, dict):
+                keys |= set(params)
+    return keys
+
+
+def undeclared(nodes, argv) -> str:
+    """'' or what is wrong: a parameter given to the nodes of this process (a section of a
+    params file naming a node, or -p on the command line, which reaches every node of the
+    process) that none of those given it declares - a misspelt key would otherwise be
+    ignored and the node run on its default without a word. Keys under /** are for every node
+    of a graph and may be any node's."""
+    wild = wildcard_keys(argv) | {'use_sim_time'}
+    given = {}
+    for node in nodes:
+        for name in getattr(node, '_parameter_overrides', {}):
+            if name not in wild:
+                given.setdefault(name, []).append(node)
+    bad = sorted(name for name, ns in given.items()
+                 if not any(n.has_parameter(name) for n in ns))
+    if not bad:
+        return ''
+    node = given[bad[0]][0]
+    known = ', '.join(sorted(p for p in node._parameters
+                             if p not in ('use_sim_time', 'start_type_description_service')))
+    return (f'parameter(s) {", ".join(map(repr, bad))} given to node '
+            f'{node.get_fully_qualified_name()!r}, which declares no such parameter (a '
+            f'misspelling?); it declares: {known}')
 
 
 def _one_line(exc) -> str:
