@@ -688,9 +688,10 @@ def test_two_endpoints_of_one_node_name_count_once_they_stay(ctx, config_dir, tm
                                                              monkeypatch):
     """A node killed and started again leaves its old endpoint until DDS sees it gone: two
     endpoints of one name are no rival at first, but are reported once both have stayed
-    STALE_ENDPOINT_S (a second node started under the same name)."""
+    STALE_ENDPOINT_S (a second node started under the same name); on the plant's topics at
+    once (the plant is never respawned)."""
     import time
-    from pftc_interfaces.msg import SurfaceCommands
+    from pftc_interfaces.msg import SurfaceCommands, Telemetry
     from pftc_ros.ros import recorder_node
     monkeypatch.setattr(recorder_node, 'STALE_ENDPOINT_S', 1.0)
     rec = recorder_node.RecorderNode(context=ctx, namespace='twins', parameter_overrides=_params(
@@ -710,8 +711,23 @@ def test_two_endpoints_of_one_node_name_count_once_they_stay(ctx, config_dir, tm
         rec.check_publishers()
     assert rec.foreign == ('surface_commands', 2) and time.monotonic() - seen >= 0.9
     rec.close()
-    del pubs
-    for n in twins + [rec]:
+    # the plant is never respawned: two plants of one name are two graphs in this namespace
+    # (two launch.sh on one domain: the second run's record held the first one's flight)
+    plants = [rclpy.create_node('plant', namespace='twins', context=ctx) for _ in range(2)]
+    tele = [n.create_publisher(Telemetry, 'telemetry', 10) for n in plants]
+    rec2 = recorder_node.RecorderNode(context=ctx, namespace='twins',
+                                      parameter_overrides=_params(
+                                          record_file=str(tmp_path / 't2.npz'),
+                                          scenario_file=str(config_dir / 'scenarios' /
+                                                            'scenario1.yaml')))
+    t0 = time.monotonic()
+    while rec2.foreign is None and time.monotonic() - t0 < 0.9:
+        time.sleep(0.05)
+        rec2.check_publishers()
+    assert rec2.foreign == ('telemetry', 2)
+    rec2.close()
+    del pubs, tele
+    for n in twins + plants + [rec, rec2]:
         n.destroy_node()
 
 

@@ -32,8 +32,11 @@ from ..record import (RecordError, StreamWriter, finish, load_stream, missing, s
 #: actuators, plant); the recorder reports another publisher on any of them
 FLIGHT_TOPICS = ('telemetry', 'aero_state', 'measured_state', 'surface_commands',
                  'surface_stages')
-#: wall s a second endpoint of the same node name may stay before it counts as a rival: a
-#: node killed and started again (launch.sh --respawn) leaves its old endpoint in the graph
+#: the topics of the nodes launch.sh may respawn (sensors, controller, actuators; never the
+#: plant, which is the flight)
+RESPAWNED_TOPICS = ('measured_state', 'surface_commands', 'surface_stages')
+#: wall s a second endpoint of the same node name on one of those may stay before it counts as
+#: a rival: a node killed and started again (--respawn) leaves its old endpoint in the graph
 #: until DDS sees it gone (here a SIGKILLed node's endpoint left the graph 20.0 s after the kill,
 #: Fast DDS's lease, measured 2026-12-18)
 STALE_ENDPOINT_S = 30.0
@@ -76,8 +79,10 @@ class RecorderNode(Node):
         """Each flight topic has one publisher in a graph; a second one (another controller or
         aircraft in this namespace, a hand-made publisher) mixes its messages into the flight
         and the record: reported, and the recorder then exits with status 1 (launch.sh fails
-        the run). Two endpoints of one node name count once they have both been there for
-        STALE_ENDPOINT_S (a respawned node's old one goes within that)."""
+        the run). Two endpoints of one node name on a topic of a node that may be respawned
+        count once they have both been there for STALE_ENDPOINT_S (a respawned node's old one
+        goes within that); on the plant's topics at once (a second graph started in the same
+        domain and namespace)."""
         import time
         if self.foreign is not None:
             return
@@ -88,7 +93,8 @@ class RecorderNode(Node):
                 self.doubled.pop(topic, None)
                 continue
             names = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos})
-            if len(names) == 1 and now - self.doubled.setdefault(topic, now) < STALE_ENDPOINT_S:
+            if len(names) == 1 and topic in RESPAWNED_TOPICS and \
+                    now - self.doubled.setdefault(topic, now) < STALE_ENDPOINT_S:
                 continue
             self.foreign = (topic, len(infos))
             self.get_logger().error(f'{len(infos)} publishers on {topic} ({", ".join(names)}): '
