@@ -18,6 +18,17 @@ LIM = math.radians(25)
 INF = math.inf
 
 
+def test_an_overlap_with_the_scenarios_own_fault_does_not_ask_to_clear_it():
+    """The scenario's faults cannot be cleared; the refusal said 'clear #0 first'."""
+    from admire_sim_ros.actuators import validate_fault
+    reg = FaultRegistry(LIM)
+    ids = reg.load(list(validate_fault(['rc'], 'outage', 10.0)))
+    r = reg.inject(['rc'], 'stuck', 0.0, False, 12.0, INF, now=1.0)
+    assert not r.ok and f"RC holds #{ids[0]}, the scenario's outage" in r.message
+    assert "the scenario's faults cannot be cleared: choose another time or surface" in r.message
+    assert 'clear #' not in r.message
+
+
 def test_registry_accepts_a_valid_request_and_refuses_bad_ones_naming_the_field():
     reg = FaultRegistry(LIM)
     r = reg.inject(['elevons'], 'outage', 0.0, False, 10.0, INF, now=1.0)
@@ -28,7 +39,7 @@ def test_registry_accepts_a_valid_request_and_refuses_bad_ones_naming_the_field(
         ((['rc'], 'loss_of_effectiveness', 1.2, False, 5.0, INF), 'value', 'remaining effectiveness'),
         ((['rc'], 'loss_of_effectiveness', float('nan'), False, 5.0, INF), 'value', 'a finite value'),
         ((['rc'], 'hardover', 0.6, False, 5.0, INF), 'value', 'hardover value must be'),
-        ((['rc'], 'outage', 0.3, False, 5.0, INF), 'value', 'a outage fault takes no value'),
+        ((['rc'], 'outage', 0.3, False, 5.0, INF), 'value', 'an outage fault takes no value'),
         ((['rc'], 'outage', 0.0, False, 0.5, INF), 'start_time', '0.5 s is in the past'),
         ((['rc'], 'outage', 0.0, False, 5.0, -1.0), 'duration', 'outside [1e-06, 1e+06] s'),
         ((['rc'], 'outage', 0.0, False, 5.0, 0.0), 'duration', 'a permanent fault has duration inf'),
@@ -44,6 +55,7 @@ def test_registry_accepts_a_valid_request_and_refuses_bad_ones_naming_the_field(
         assert not r.ok and r.field == field and r.message.startswith(field + ':'), (args, r)
         assert message in r.message and r.ids == (), (args, r.message)
         assert reg.faults == before                      # nothing half-applied
+    assert 'clear #2 first' in reg.inject(['rie'], 'stuck', 0.0, False, 12.0, INF, now=1.0).message
     r = reg.clear([99], now=2.0)
     assert not r.ok and 'unknown [99]' in r.message
     r = reg.clear([], all=True, now=2.0)

@@ -161,6 +161,11 @@ def _number(value) -> bool:
     return not isinstance(value, bool) and isinstance(value, (int, float))
 
 
+def _a(word: str) -> str:
+    """The indefinite article before `word` (an outage, a hardover)."""
+    return 'an' if word[:1] in 'aeiou' else 'a'
+
+
 def validate_fault(actuators, type, start, duration=PERMANENT, value=None, *,
                    limit=math.radians(25.0), now=None) -> tuple:
     """The one validator of a fault request: the CLI, the injection service, the scenario loader
@@ -195,7 +200,7 @@ def validate_fault(actuators, type, start, duration=PERMANENT, value=None, *,
                                          f'duration inf')
     if type in VALUED_TYPES:
         if not _number(value) or not math.isfinite(value):
-            raise FaultSpecError('value', f'a {type} fault needs a finite value, got '
+            raise FaultSpecError('value', f'{_a(type)} {type} fault needs a finite value, got '
                                           f'{shorten(value)}')
         if type == 'loss_of_effectiveness' and not 0 <= value < 1:
             raise FaultSpecError('value', f'loss_of_effectiveness value is the remaining '
@@ -209,7 +214,7 @@ def validate_fault(actuators, type, start, duration=PERMANENT, value=None, *,
     elif value is None or (_number(value) and value == 0):
         value = None
     else:
-        raise FaultSpecError('value', f'a {type} fault takes no value (give 0), got '
+        raise FaultSpecError('value', f'{_a(type)} {type} fault takes no value (give 0), got '
                                       f'{shorten(value)}')
     return tuple(ActuatorFault(i, type, float(start), float(duration), value) for i in idx)
 

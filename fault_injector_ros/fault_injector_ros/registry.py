@@ -148,8 +148,11 @@ class FaultRegistry:
                 end = 'for good' if held.end == PERMANENT else f'to {held.end:g} s'
                 return _refuse('actuators', f'{f.actuator_name} holds #{i}, {self.origin(i)} '
                                             f'{held.type} from {held.start:g} s {end}, '
-                                            f'overlapping this {f.type}; refused (clear #{i} '
-                                            f'first, or choose another time)')
+                                            f'overlapping this {f.type}; refused ' + (
+                                                '(the scenario\'s faults cannot be cleared: '
+                                                'choose another time or surface)'
+                                                if i in self.scheduled else
+                                                f'(clear #{i} first, or choose another time)'))
         ids = tuple(self._add(f) for f in new)
         names = ', '.join(f.actuator_name for f in new)
         d = new[0].duration

@@ -112,6 +112,8 @@ def _read_verified(path: Path, formats) -> dict:
         payload = json.loads(path.read_text())
     except FileNotFoundError:
         raise GainsFileError(f'{path}: gains file not found') from None
+    except IsADirectoryError:
+        raise GainsFileError(f'{path}: a folder, not a gains file') from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise GainsFileError(f'{path}: not valid JSON ({exc})') from None
     if not isinstance(payload, dict) or payload.get('format') not in formats:
