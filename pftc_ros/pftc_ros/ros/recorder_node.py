@@ -27,9 +27,9 @@ from admire_sim_ros.scenario import ScenarioError, load_scenario
 from ..record import (RecordError, StreamWriter, finish, load_stream, missing, stream_path,
                       to_record)
 
-#: what the recorder listens to; one publisher (the plant) in a graph
-#: The flight's topics, each published by one node of the graph (plant, sensors, controller,
-#: actuators, plant); the recorder reports another publisher on any of them
+#: The flight's topics, each published by one node of a graph (telemetry, which the recorder
+#: listens to, and aero_state: the plant; then the sensors, controller and actuators); the
+#: recorder reports another publisher on any of them
 FLIGHT_TOPICS = ('telemetry', 'aero_state', 'measured_state', 'surface_commands',
                  'surface_stages')
 #: the topics of the nodes launch.sh may respawn (sensors, controller, actuators; never the
