@@ -40,6 +40,9 @@ RESPAWNED_TOPICS = ('measured_state', 'surface_commands', 'surface_stages')
 #: until DDS sees it gone (here a SIGKILLed node's endpoint left the graph 20.0 s after the kill,
 #: Fast DDS's lease, measured 2026-12-18)
 STALE_ENDPOINT_S = 30.0
+#: the node name the graph gives an endpoint whose node it no longer knows (seen for the old
+#: endpoint of a SIGKILLed, respawned actuators node)
+UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
 
 class RecorderNode(Node):
@@ -93,7 +96,9 @@ class RecorderNode(Node):
                 self.doubled.pop(topic, None)
                 continue
             names = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos})
-            if len(names) == 1 and topic in RESPAWNED_TOPICS and \
+            # a dead node's endpoint may also lose its node's name before it goes
+            named = [n for n in names if not n.endswith(UNKNOWN_NODE)]
+            if len(named) <= 1 and topic in RESPAWNED_TOPICS and \
                     now - self.doubled.setdefault(topic, now) < STALE_ENDPOINT_S:
                 continue
             self.foreign = (topic, len(infos))
