@@ -925,18 +925,17 @@ def test_reach_refuses_periods_the_aircraft_cannot_have_reached():
     assert reach.beyond(2**31) == 2**31 - 7_054
 
 
-def test_lockstep_reach_is_the_next_period_and_a_run_beyond_it_is_followed():
+def test_lockstep_reach_is_the_next_period_and_nothing_resynchronises_beyond_it():
     """In lockstep nothing past the next period can be real (simulated time waits for the
-    loop); RESYNC consecutive periods beyond reach are a flight going on (a node told lockstep
-    in a realtime graph) and are followed from the last of them."""
+    loop), however many such messages come in a row (three forged aero_state messages k + 5,
+    k + 6, k + 7 stalled the sensors when a run of three was followed: helper-18)."""
     from admire_sim_ros.ros import topics
     reach = topics.Reach(0.01, clock=lambda: 0.0, lockstep=True)
     assert reach.beyond(50) == 0 and reach.beyond(52) == 2 and reach.k == 50
     assert reach.beyond(51) == 0 and reach.beyond(52) == 0 and reach.k == 52
     assert reach.beyond(40) == 0 and reach.k == 52                 # older: not the latest
-    assert [reach.beyond(k) for k in range(60, 60 + topics.RESYNC)] == \
-        [8, 9] + [0] * (topics.RESYNC - 2) and reach.k == 60 + topics.RESYNC - 1
-    assert reach.beyond(90) == 28 and reach.beyond(92) == 30 and reach.k == 62   # not a run
+    assert [reach.beyond(k) for k in range(57, 67)] == list(range(5, 15)) and reach.k == 52
+    assert reach.beyond(53) == 0 and reach.k == 53                  # the real next period
 
 
 def test_a_message_stamped_for_the_period_after_the_next_does_not_stall_lockstep(

@@ -127,8 +127,6 @@ def subscribe_telemetry(node, handler, period: float | None = None):
 #: periods a flight message may lie past the latest one taken, besides one per period of wall
 #: time since then (realtime)
 AHEAD = 2
-#: consecutive periods beyond reach after which the last one is taken (Reach)
-RESYNC = 3
 
 
 class Reach:
@@ -140,15 +138,16 @@ class Reach:
     or hostile publisher's, a corrupted stamp): taken, it would make every real period after
     it look old and stall the loop (in lockstep one stamped for the period after the next one
     did: the plant waits at the next one and drops what is ahead of it), or size a record by
-    it. The first message may be of any period (a node joining a flight in progress), and so
-    may one that follows RESYNC consecutive periods beyond reach (a flight going on there: a
-    node told lockstep in a realtime graph, whose lost messages skip periods, catches up)."""
+    it. The first message may be of any period (a node joining a flight in progress). A node
+    told lockstep in a realtime graph refuses everything after the first lost message (it
+    says so each second): every node of a graph needs the graph's mode (launch.sh gives it to
+    all). Nothing re-synchronises on a run of periods beyond reach: three forged aero_state
+    messages in a row then stalled the sensors for good (helper-18)."""
 
     def __init__(self, period: float, clock=time.monotonic, lockstep: bool = False):
         self.period, self.clock, self.lockstep = period, clock, bool(lockstep)
         self.k = None                    # the latest period taken
         self.wall = 0.0                  # when it came (clock s)
-        self.run = (None, 0)             # (last, length) of consecutive periods beyond reach
 
     def beyond(self, k: int) -> int:
         """0 if period k is within reach (taken as the latest if later than it), else how
@@ -156,13 +155,9 @@ class Reach:
         now = self.clock()
         reach = 1 if self.lockstep else AHEAD + (now - self.wall) / self.period
         if self.k is not None and k > self.k + reach:
-            last, length = self.run
-            self.run = (k, length + 1 if last is not None and k == last + 1 else 1)
-            if self.run[1] < RESYNC:
-                return k - self.k
+            return k - self.k
         if self.k is None or k > self.k:
             self.k, self.wall = k, now
-        self.run = (None, 0)
         return 0
 
     def refuse(self, k: int, node, what: str) -> bool:
