@@ -166,6 +166,9 @@ waitfor "$PFTC_VENV/bin/python" -c 'import sys; from admire_sim_ros.fault_auth i
 
 # What the command line sets goes into a second params file, with node-specific sections: in a
 # params file those take precedence over plain -p overrides, and a later file over an earlier.
+# the recorder's respawn_grace: a node killed and respawned leaves its old endpoint in the graph
+# until DDS sees it gone (a SIGKILLed node's left 20.0 s after the kill here, Fast DDS's lease)
+grace=0.0; [ "$respawn" -gt 0 ] && grace=30.0
 overrides="$logdir/overrides.yaml"
 cat > "$overrides" <<YAML
 /**:
@@ -193,6 +196,7 @@ cat > "$overrides" <<YAML
 /**/recorder:
   ros__parameters:
     record_file: "$record"
+    respawn_grace: $grace        # a respawned node's old endpoint stays until DDS's lease ends
 /**/viz_bridge:
   ros__parameters:
     record_file: "$rrd"

@@ -684,50 +684,52 @@ def test_the_recorder_reports_a_foreign_publisher(ctx, config_dir, tmp_path, top
         n.destroy_node()
 
 
-def test_two_endpoints_of_one_node_name_count_once_they_stay(ctx, config_dir, tmp_path,
-                                                             monkeypatch):
-    """A node killed and started again leaves its old endpoint until DDS sees it gone: two
-    endpoints of one name are no rival at first, but are reported once both have stayed
-    STALE_ENDPOINT_S (a second node started under the same name); on the plant's topics at
-    once (the plant is never respawned)."""
+def test_two_endpoints_of_one_node_name_count_once_they_stay(ctx, config_dir, tmp_path):
+    """A node killed and respawned (launch.sh --respawn: respawn_grace 30 s) leaves its old
+    endpoint until DDS sees it gone: two endpoints of one name are no rival at first, but are
+    reported once both have stayed respawn_grace (a second node started under the same name).
+    Without respawns (respawn_grace 0) they count at once (a same-name rival flew a 10 s run
+    unflagged: helper-18), and on the plant's topics always (the plant is never respawned)."""
     import time
     from pftc_interfaces.msg import SurfaceCommands, Telemetry
-    from pftc_ros.ros import recorder_node
-    monkeypatch.setattr(recorder_node, 'STALE_ENDPOINT_S', 1.0)
-    rec = recorder_node.RecorderNode(context=ctx, namespace='twins', parameter_overrides=_params(
-        record_file=str(tmp_path / 't.npz'),
-        scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml')))
+    from pftc_ros.ros.recorder_node import RecorderNode
+
+    def recorder(name, grace):
+        return RecorderNode(context=ctx, namespace='twins', parameter_overrides=_params(
+            record_file=str(tmp_path / f'{name}.npz'), respawn_grace=grace,
+            scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml')))
+
+    def flagged_within(rec, limit):
+        t0 = time.monotonic()
+        while rec.foreign is None and time.monotonic() - t0 < limit:
+            time.sleep(0.05)
+            rec.check_publishers()
+        return rec.foreign
     twins = [rclpy.create_node('controller', namespace='twins', context=ctx) for _ in range(2)]
     pubs = [n.create_publisher(SurfaceCommands, 'surface_commands', 10) for n in twins]
     t0 = time.monotonic()
-    while len(rec.get_publishers_info_by_topic('surface_commands')) < 2 and \
+    lenient = recorder('lenient', 1.0)
+    while len(lenient.get_publishers_info_by_topic('surface_commands')) < 2 and \
             time.monotonic() - t0 < 20:
         time.sleep(0.05)
-    rec.check_publishers()
+    lenient.check_publishers()
     seen = time.monotonic()
-    assert rec.foreign is None                    # not yet: it may be a respawn's old endpoint
-    while rec.foreign is None and time.monotonic() - t0 < 30:
-        time.sleep(0.1)
-        rec.check_publishers()
-    assert rec.foreign == ('surface_commands', 2) and time.monotonic() - seen >= 0.9
-    rec.close()
-    # the plant is never respawned: two plants of one name are two graphs in this namespace
-    # (two launch.sh on one domain: the second run's record held the first one's flight)
+    assert lenient.foreign is None                # not yet: it may be a respawn's old endpoint
+    assert flagged_within(lenient, 20) == ('surface_commands', 2)
+    assert time.monotonic() - seen >= 0.9
+    strict = recorder('strict', 0.0)
+    assert flagged_within(strict, 5) == ('surface_commands', 2)
     plants = [rclpy.create_node('plant', namespace='twins', context=ctx) for _ in range(2)]
     tele = [n.create_publisher(Telemetry, 'telemetry', 10) for n in plants]
-    rec2 = recorder_node.RecorderNode(context=ctx, namespace='twins',
-                                      parameter_overrides=_params(
-                                          record_file=str(tmp_path / 't2.npz'),
-                                          scenario_file=str(config_dir / 'scenarios' /
-                                                            'scenario1.yaml')))
-    t0 = time.monotonic()
-    while rec2.foreign is None and time.monotonic() - t0 < 0.9:
-        time.sleep(0.05)
-        rec2.check_publishers()
-    assert rec2.foreign == ('telemetry', 2)
-    rec2.close()
-    del pubs, tele
-    for n in twins + plants + [rec, rec2]:
+    del pubs
+    for n in twins:
+        n.destroy_node()
+    plant_side = recorder('plants', 30.0)
+    assert flagged_within(plant_side, 5) == ('telemetry', 2)
+    del tele
+    for n in plants + [lenient, strict, plant_side]:
+        if hasattr(n, 'close'):
+            n.close()
         n.destroy_node()
 
 

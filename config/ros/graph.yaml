@@ -62,6 +62,8 @@
   ros__parameters:
     record_file: reports/run.npz
     label: ROS graph
+    respawn_grace: 0.0           # wall s a respawned node's old endpoint may stay (launch.sh
+                                 # --respawn: 30); 0: a second publisher counts at once
 /**/fault_injector:
   ros__parameters:
     injection_enabled: true      # false: every request is refused

@@ -35,11 +35,6 @@ FLIGHT_TOPICS = ('telemetry', 'aero_state', 'measured_state', 'surface_commands'
 #: the topics of the nodes launch.sh may respawn (sensors, controller, actuators; never the
 #: plant, which is the flight)
 RESPAWNED_TOPICS = ('measured_state', 'surface_commands', 'surface_stages')
-#: wall s a second endpoint of the same node name on one of those may stay before it counts as
-#: a rival: a node killed and started again (--respawn) leaves its old endpoint in the graph
-#: until DDS sees it gone (here a SIGKILLed node's endpoint left the graph 20.0 s after the kill,
-#: Fast DDS's lease, measured 2026-12-18)
-STALE_ENDPOINT_S = 30.0
 #: the node name the graph gives an endpoint whose node it no longer knows (seen for the old
 #: endpoint of a SIGKILLed, respawned actuators node)
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
@@ -53,6 +48,11 @@ class RecorderNode(Node):
         scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
                                 'scenario YAML for the metrics ("" for none)')
         self.label = declare(self, 'label', 'ROS graph', 'name of the run in the metrics table')
+        self.grace = declare(self, 'respawn_grace', 0.0, 'wall s a second endpoint of one node '
+                             'name (or of a node the graph no longer names) may stay on the '
+                             'topic of a node that may be respawned before it counts as a '
+                             'rival publisher (launch.sh --respawn: 30; 0: at once)',
+                             low=0.0, high=3600.0)
         self.scenario = None
         if scenario_file:
             try:
@@ -82,10 +82,10 @@ class RecorderNode(Node):
         """Each flight topic has one publisher in a graph; a second one (another controller or
         aircraft in this namespace, a hand-made publisher) mixes its messages into the flight
         and the record: reported, and the recorder then exits with status 1 (launch.sh fails
-        the run). Two endpoints of one node name on a topic of a node that may be respawned
-        count once they have both been there for STALE_ENDPOINT_S (a respawned node's old one
-        goes within that); on the plant's topics at once (a second graph started in the same
-        domain and namespace)."""
+        the run). With respawn_grace (launch.sh --respawn), two endpoints of one node name on a
+        topic of a node that may be respawned count once they have both been there that long
+        (a respawned node's old one goes within it); otherwise, and on the plant's topics
+        always (a second graph in the same domain and namespace), at once."""
         import time
         if self.foreign is not None:
             return
@@ -99,7 +99,7 @@ class RecorderNode(Node):
             # a dead node's endpoint may also lose its node's name before it goes
             named = [n for n in names if not n.endswith(UNKNOWN_NODE)]
             if len(named) <= 1 and topic in RESPAWNED_TOPICS and \
-                    now - self.doubled.setdefault(topic, now) < STALE_ENDPOINT_S:
+                    now - self.doubled.setdefault(topic, now) < self.grace:
                 continue
             self.foreign = (topic, len(infos))
             self.get_logger().error(f'{len(infos)} publishers on {topic} ({", ".join(names)}): '
