@@ -200,7 +200,6 @@ cat > "$overrides" <<YAML
 /**/viz_bridge:
   ros__parameters:
     record_file: "$rrd"
-    overwrite: true              # the empty file launch.sh claimed for this run
     spawn: $spawn
 /**/fault_injector:
   ros__parameters:

@@ -980,7 +980,7 @@ def test_a_message_stamped_for_the_period_after_the_next_does_not_stall_lockstep
     np.testing.assert_allclose(rec['u_cmd'][:-1], batch.u_cmd[:-1], rtol=0, atol=1e-9)
 
 
-def test_the_viz_bridge_does_not_overwrite_a_recording(ctx, config_dir, tmp_path):
+def test_the_viz_bridge_and_the_recorder_do_not_overwrite_a_recording(ctx, config_dir, tmp_path):
     """viz-bridge run by hand with record_file naming a finished run's recording (the default,
     reports/run.rrd, is launch.sh's link to the latest run's) replaced it with an empty one
     (helper-16): refused, naming the file and overwrite:=true."""
@@ -991,7 +991,7 @@ def test_the_viz_bridge_does_not_overwrite_a_recording(ctx, config_dir, tmp_path
     link = tmp_path / 'latest.rrd'
     link.symlink_to(old)
     for path in (old, link):
-        with pytest.raises(ParameterError, match="exists .a recording is not overwritten.; "
+        with pytest.raises(ParameterError, match="holds a recording .it is not overwritten.; "
                                                  "give a new file, or overwrite:=true"):
             BridgeNode(context=ctx, namespace='viz_exists', parameter_overrides=_params(
                 record_file=str(path),
@@ -1003,3 +1003,18 @@ def test_the_viz_bridge_does_not_overwrite_a_recording(ctx, config_dir, tmp_path
     node.log.close()
     node.destroy_node()
     assert old.read_bytes() != b'a finished run'
+    # the recorder likewise (it rewrote a finished run's run.npz); an empty file, as launch.sh
+    # claims each run's, is taken
+    from pftc_ros.ros.recorder_node import RecorderNode
+    npz = tmp_path / 'run.npz'
+    npz.write_bytes(b'a finished record')
+    with pytest.raises(ParameterError, match='holds a recording'):
+        RecorderNode(context=ctx, namespace='rec_exists', parameter_overrides=_params(
+            record_file=str(npz), scenario_file=''))
+    assert npz.read_bytes() == b'a finished record'
+    claimed = tmp_path / 'claimed.npz'
+    claimed.touch()
+    rec = RecorderNode(context=ctx, namespace='rec_exists', parameter_overrides=_params(
+        record_file=str(claimed), scenario_file=''))
+    rec.close()
+    rec.destroy_node()

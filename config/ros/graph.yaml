@@ -61,6 +61,7 @@
 /**/recorder:
   ros__parameters:
     record_file: reports/run.npz
+    overwrite: false             # replace a record_file that holds a recording (refused otherwise)
     label: ROS graph
     respawn_grace: 0.0           # wall s a respawned node's old endpoint may stay (launch.sh
                                  # --respawn: 30); 0: a second publisher counts at once
@@ -79,7 +80,7 @@
 /**/viz_bridge:
   ros__parameters:
     record_file: reports/run.rrd
-    overwrite: false             # replace an existing record_file (refused otherwise)
+    overwrite: false             # replace a record_file that holds a recording (refused otherwise)
     spawn: false                 # open a rerun viewer too
     serve: false                 # serve gRPC for a viewer to connect to
     limit: 0.4363323129985824    # rad (25 deg): the surface limit drawn

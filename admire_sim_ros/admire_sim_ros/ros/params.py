@@ -73,6 +73,20 @@ def declare_mode(node) -> str:
                    choices=MODES)
 
 
+def check_output(node, name: str, path: str) -> str:
+    """The file parameter `name` a node writes (a recording), with the parameter `overwrite`:
+    a file there already with something in it (a finished run's; reports/run.*, the defaults,
+    are launch.sh's links to the latest run's) is refused unless overwrite is true. An empty
+    one is taken: launch.sh claims each run's files, empty, before the nodes start."""
+    import os
+    overwrite = declare(node, 'overwrite', False, 'replace a record_file that holds a '
+                        'recording')
+    if path and not overwrite and os.path.exists(path) and os.path.getsize(path) > 0:
+        raise ParameterError(f'parameter {name}: {path!r} holds a recording (it is not '
+                             f'overwritten); give a new file, or overwrite:=true')
+    return path
+
+
 def declare_timing(node, scenario):
     """(control_rate Hz, substeps) of a node: the scenario's timing (control_rate,
     integration_substeps), which parameters control_rate and substeps may repeat (0, the

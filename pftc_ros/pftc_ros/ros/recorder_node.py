@@ -19,7 +19,8 @@ import sys
 
 from rclpy.node import Node
 
-from admire_sim_ros.ros.params import ParameterError, checking, declare, declare_timing
+from admire_sim_ros.ros.params import (ParameterError, checking, declare, check_output,
+                                       declare_timing)
 from admire_sim_ros.ros.runner import run
 from admire_sim_ros.ros.topics import subscribe_telemetry
 from admire_sim_ros.scenario import ScenarioError, load_scenario
@@ -43,8 +44,9 @@ UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 class RecorderNode(Node):
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
-        self.record_file = declare(self, 'record_file', 'reports/run.npz', 'where the record goes '
-                                   '(.npz; the sample stream beside it, .samples)')
+        self.record_file = check_output(self, 'record_file', declare(
+            self, 'record_file', 'reports/run.npz', 'where the record goes (.npz; the sample '
+            'stream beside it, .samples)'))
         scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
                                 'scenario YAML for the metrics ("" for none)')
         self.label = declare(self, 'label', 'ROS graph', 'name of the run in the metrics table')

@@ -2,20 +2,19 @@
 
 Subscribes to `telemetry` (pftc_interfaces/Telemetry: one message per control period with the
 state, reference, commands, surface positions and faults) and logs each on the simulated-time
-timeline as it arrives. Records to `record_file` (.rrd, default reports/run.rrd; an existing
-file is refused unless overwrite:=true, reports/run.rrd being launch.sh's link to the latest
-run's recording); `spawn:=true`
+timeline as it arrives. Records to `record_file` (.rrd, default reports/run.rrd; a file that
+holds a recording is refused unless overwrite:=true, reports/run.rrd being launch.sh's link to
+the latest run's: ros.params.check_output); `spawn:=true`
 also opens a viewer, `serve:=true` serves gRPC for one to connect to. The recording is flushed
 and closed on a normal end, Ctrl-C and SIGTERM.
 """
 from __future__ import annotations
 
 import math
-import os
 
 from rclpy.node import Node
 
-from admire_sim_ros.ros.params import (ParameterError, checking, declare, declare_scenario,
+from admire_sim_ros.ros.params import (checking, declare, check_output, declare_scenario,
                                        declare_timing)
 from admire_sim_ros.ros.runner import run
 from admire_sim_ros.ros.topics import subscribe_telemetry
@@ -26,12 +25,8 @@ from ..flight_log import FlightLog
 class BridgeNode(Node):
     def __init__(self, **kwargs):
         super().__init__('viz_bridge', **kwargs)
-        record = declare(self, 'record_file', 'reports/run.rrd', '.rrd recording ("" for none)')
-        overwrite = declare(self, 'overwrite', False, 'replace an existing record_file')
-        if record and not overwrite and os.path.lexists(record):
-            # reports/run.rrd, the default, is launch.sh's link to the latest run's recording
-            raise ParameterError(f'parameter record_file: {record!r} exists (a recording is '
-                                 f'not overwritten); give a new file, or overwrite:=true')
+        record = check_output(self, 'record_file', declare(
+            self, 'record_file', 'reports/run.rrd', '.rrd recording ("" for none)'))
         spawn = declare(self, 'spawn', False, 'also open a rerun viewer')
         serve = declare(self, 'serve', False, 'also serve gRPC for a viewer to connect to')
         limit = declare(self, 'limit', math.radians(25.0), 'surface limit drawn, rad', low=0.001,
