@@ -482,20 +482,23 @@ def test_the_recorder_files_the_state_under_its_own_stamp(ctx, config_dir, tmp_p
 # Lockstep only in the suite: in realtime the aircraft (open-loop unstable, +1.76 1/s) must be
 # caught within about a wall second of the kill, so the outcome depends on how fast the machine
 # restarts a node; it failed 2 of 4 suite runs here (lost at 2.5-3.2 s) and passed when run alone.
-@pytest.mark.parametrize('mode,plant_kind', [('lockstep', 'linear'), ('lockstep', 'sixdof')])
+@pytest.mark.parametrize('mode,plant_kind,kill_k', [('lockstep', 'linear', 200),
+                                                   ('lockstep', 'sixdof', 200),
+                                                   ('lockstep', 'sixdof', 105)])
 def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, tmp_path, mode,
-                                                               plant_kind):
+                                                               plant_kind, kill_k):
     """The controller dies 1 s after the reference steps (its integrator far from zero): the
     actuators' watchdog trips (ERROR on /diagnostics; realtime: the surfaces hold), a new
     controller starts from the surface positions, and its first command continues them; a
     controller started from xi = 0 would have jumped by several degrees. On the 6-DOF too (the
-    design model's state there has the bank; its set-point starts at the references in
-    force)."""
+    design model's state there has the bank), also killed 0.05 s after the reference step,
+    where the sideslip set-point's lag is far from its reference: fitted with the integrator
+    (from the reference in force it jumped 14.0 deg; now 0.03 deg, measured 2026-12-18)."""
     import time
     from diagnostic_msgs.msg import DiagnosticArray
     from pftc_ros.ros.controller_node import ControllerNode
     from admire_sim_ros.ros.plant_node import PlantNode
-    ns = f'restart_{mode}_{plant_kind}'
+    ns = f'restart_{mode}_{plant_kind}_{kill_k}'
     g = _graph(ctx, config_dir, tmp_path, ns, 4.0, plant_kind)
     if mode == 'realtime':
         g['plant'].destroy_node()
@@ -516,7 +519,7 @@ def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, 
         diags.extend(s.message for s in m.status)
         stamped.extend((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec, s.message)
                        for s in m.status)
-    listener = rclpy.create_node(f'diag_listener_{mode}_{plant_kind}', context=ctx)
+    listener = rclpy.create_node(f'diag_listener_{mode}_{plant_kind}_{kill_k}', context=ctx)
     listener.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
     executor.add_node(listener)
     plant, old = g['plant'], g['controller']
@@ -525,7 +528,7 @@ def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, 
         t0 = time.monotonic()
         while not cond() and time.monotonic() - t0 < limit:
             executor.spin_once(timeout_sec=0.01)
-    spin_until(lambda: plant.k >= 200, 30)
+    spin_until(lambda: plant.k >= kill_k, 30)
     executor.remove_node(old)
     old.destroy_node()
     k_kill = plant.k

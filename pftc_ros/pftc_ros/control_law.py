@@ -180,21 +180,33 @@ class ControlLaw:
         deflections `u` (N, m) as K_e allows: xi = K_e^+ (u - K_x x_fb), the least-squares fit
         (K_e has rank h < m, so in general the command matches u only in K_e's range). A
         controller restarted in flight takes over from where the surfaces are instead of from
-        xi = 0 (bumpless). With a loop structure, x_fb = x - set-point: the set-point starts at
-        the references `y_ref` (N, r) in force, as in a flight that has held them (not from 0
-        through its lag), and the trim from 0."""
+        xi = 0 (bumpless). With a loop structure, x_fb = x - set-point: the set-point's lag
+        state is fitted with xi (between trim and the references `y_ref` (N, r) in force; it
+        then runs on towards them), and the trim starts from 0."""
         u = np.asarray(u, dtype=float).reshape(self.xi.shape[0], -1)
         x_fb = np.asarray(x_meas, dtype=float)
         st = self.structure
-        if st is not None:
-            if y_ref is None:
-                raise ValueError('initialise: a loop structure needs the references in force '
-                                 '(y_ref)')
-            self.r_f = np.array(y_ref, dtype=float).reshape(self.xi.shape[0], -1)
-            self.tau = None
-            x_fb = x_fb - st.setpoint(self.r_f)
-        rest = u - self._times(1, x_fb)
-        self.xi = self._times(2, rest)
+        if st is None:
+            self.xi = self._times(2, u - self._times(1, x_fb))
+            return
+        if y_ref is None:
+            raise ValueError('initialise: a loop structure needs the references in force '
+                             '(y_ref)')
+        ref = np.array(y_ref, dtype=float).reshape(self.xi.shape[0], -1)
+        self.r_f = ref.copy()
+        # the set-point's lag state is unknown too: fit it with xi, u - K_x x = K_e xi - K_x R_x
+        # r_f (one more column per reference with a set-point), each kept between 0 and the
+        # reference in force (the lag runs from trim towards it)
+        for i in range(ref.shape[0]):
+            K_e, K_x = (M[i] if M.ndim == 3 else M for M in (self.K_e, self.K_x))
+            R_x = st.R_x[i] if st.R_x.ndim == 3 else st.R_x
+            J = np.flatnonzero(np.any(R_x != 0, axis=0))
+            A = np.hstack((K_e, -K_x @ R_x[:, J]))
+            fit = np.linalg.lstsq(A, u[i] - K_x @ x_fb[i], rcond=None)[0]
+            self.r_f[i, J] = np.clip(fit[self.h:], np.minimum(0.0, ref[i, J]),
+                                     np.maximum(0.0, ref[i, J]))
+        self.tau = None
+        self.xi = self._times(2, u - self._times(1, x_fb - st.setpoint(self.r_f)))
 
     def step(self, y_ref, x_meas):
         """One sample: returns (u_cmd (N, m), saturated (N, m) bool) and advances xi."""
