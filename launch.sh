@@ -12,6 +12,8 @@
 #               [--flight-condition M0.6_h5000] [--mode lockstep|realtime] [--ns /name]
 #               [--domain ID] [--out DIR] [--record FILE] [--rrd FILE] [--params FILE]
 #               [--stall S] [--timeout S] [--respawn N] [--spawn] [--compose]
+# --params FILE: the params file given instead of config/ros/graph.yaml; launch.sh's own options
+# (and their defaults: --duration 20, --scenario, --mode, ...) are written after it and win.
 # Outputs: a folder per run, reports/runs/<run>/ (run.npz, its sample stream run.samples,
 # run.rrd); reports/run.npz and reports/run.rrd point at the latest run's. --out DIR: that
 # folder instead (must not exist); --record / --rrd: those files (must not exist).

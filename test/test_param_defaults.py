@@ -81,3 +81,11 @@ def test_params_file_and_declared_parameters_agree(node_name):
 def test_the_scan_sees_a_helper_declared_parameter():
     # the actuators' key_file comes from ros.params.declare_key, not a declare() of their own
     assert 'key_file' in declared('actuators') and 'allow_unauthenticated' in declared('actuators')
+
+
+def test_graph_parameters_are_every_parameter_the_nodes_declare():
+    """params.GRAPH_PARAMETERS (what a key under /** may be) is the union of the nodes'."""
+    from admire_sim_ros.ros.params import GRAPH_PARAMETERS
+    union = set().union(*(declared(n) for n in NODES))
+    assert set(GRAPH_PARAMETERS) == union, (sorted(union - GRAPH_PARAMETERS),
+                                            sorted(GRAPH_PARAMETERS - union))

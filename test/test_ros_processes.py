@@ -102,6 +102,8 @@ def test_launch_refuses_to_overwrite_another_runs_files(root, tmp_path):
     ('/**/plant:\n  ros__parameters:\n    durration: 5.0\n', "parameter(s) 'durration' given "
      "to node '/plant', which declares no such parameter (a misspelling?); it declares: "
      "aero_schedule_file, autothrottle, control_rate, duration,"),
+    ('/**:\n  ros__parameters:\n    durration: 5.0\n', "parameter(s) 'durration' under /** of a "
+     "params file, for every node: no node of the graph declares such a parameter"),
 ])
 def test_a_broken_params_file_is_a_parameter_error(root, tmp_path, text, message):
     params = tmp_path / 'params.yaml'

@@ -6,6 +6,19 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+#: Every parameter a node of the graph declares (plant, actuators, sensors, controller,
+#: recorder, fault injector, viz bridge; test_param_defaults checks it against their code): a
+#: key under /** of a params file, for every node, must be one of them
+GRAPH_PARAMETERS = frozenset((
+    'aero_schedule_file', 'allow_unauthenticated', 'audit_file', 'autothrottle', 'bias',
+    'book_file', 'claim_wait', 'command_timeout', 'control_rate', 'delay_steps', 'dropout',
+    'duration', 'flight_condition', 'gains_file', 'grid_file', 'injection_enabled', 'key_file',
+    'kick_period', 'label', 'limit', 'linger', 'listeners', 'mode', 'model_file', 'noise_std',
+    'overwrite', 'pace_window', 'plant', 'progress_file', 'publish_gap', 'record_file',
+    'reference_source', 'respawn_grace', 'restart_wait', 'scenario_file', 'seed', 'serve',
+    'spawn', 'substeps', 'wait_for_fault_list', 'wait_for_subscribers', 'watchdog_timeout'))
+
+
 class ParameterError(ValueError):
     """A node parameter outside what is accepted, naming it."""
 

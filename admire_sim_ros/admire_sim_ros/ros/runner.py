@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from .params import _CHECKING, ParameterError
+from .params import _CHECKING, GRAPH_PARAMETERS, ParameterError
 
 def _program(args):
     import os
@@ -276,8 +276,14 @@ def undeclared(nodes, argv) -> str:
     params file naming a node, or -p on the command line, which reaches every node of the
     process) that none of those given it declares - a misspelt key would otherwise be
     ignored and the node run on its default without a word. Keys under /** are for every node
-    of a graph and may be any node's."""
-    wild = wildcard_keys(argv) | {'use_sim_time'}
+    of a graph and may be any node's (params.GRAPH_PARAMETERS)."""
+    wild = wildcard_keys(argv)
+    stray = sorted(wild - GRAPH_PARAMETERS - {'use_sim_time'})
+    if stray:
+        return (f'parameter(s) {", ".join(map(repr, stray))} under /** of a params file, for '
+                f'every node: no node of the graph declares such a parameter (a misspelling?); '
+                f'they declare: {", ".join(sorted(GRAPH_PARAMETERS))}')
+    wild |= {'use_sim_time'}
     given = {}
     for node in nodes:
         for name in getattr(node, '_parameter_overrides', {}):
