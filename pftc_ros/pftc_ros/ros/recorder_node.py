@@ -104,7 +104,9 @@ class RecorderNode(Node):
                     now - self.doubled.setdefault(topic, now) < self.grace:
                 continue
             self.foreign = (topic, len(infos))
-            self.get_logger().error(f'{len(infos)} publishers on {topic} ({", ".join(names)}): '
+            each = [f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos]
+            who = ', '.join(n + (f' x{each.count(n)}' if each.count(n) > 1 else '') for n in names)
+            self.get_logger().error(f'{len(infos)} publishers on {topic} ({who}): '
                                     f'another publisher\'s messages may be mixed into the '
                                     f'flight and the record')
             return
