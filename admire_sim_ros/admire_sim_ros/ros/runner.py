@@ -251,23 +251,33 @@ def _die_with_parent():
         os.kill(os.getpid(), signal.SIGTERM)
 
 
+#: parameters rclpy declares on every node itself
+RCLPY_PARAMETERS = frozenset(('use_sim_time', 'start_type_description_service'))
+
+
 def wildcard_keys(argv) -> set:
-    """The parameter names the params files of `argv` (--params-file) set under `/**`, for
-    every node: a node need not declare them (model_file is the plant's and the controller's,
-    scenario_file not the sensors', ...)."""
+    """The parameter names the params files of `argv` (--params-file) set in sections for
+    many nodes - a name ending in a wildcard: `/**`, `/*`, `/**/*`, `/uav1/**` - which a node
+    need not declare (model_file is the plant's and the controller's, scenario_file not the
+    sensors', ...). Read as strings, as rcl reads them (PyYAML's YAML 1.1 would make `on` a
+    bool)."""
     import yaml
     keys = set()
     for i, a in enumerate(argv[:-1]):
         if a == '--params-file':
             try:
                 with open(argv[i + 1]) as f:
-                    data = yaml.safe_load(f) or {}
+                    data = yaml.load(f, Loader=yaml.BaseLoader) or {}
             except (OSError, yaml.YAMLError):
                 continue                  # rclpy.init has said what is wrong with it already
-            section = data.get('/**', {}) if isinstance(data, dict) else {}
-            params = section.get('ros__parameters', {}) if isinstance(section, dict) else {}
-            if isinstance(params, dict):
-                keys |= set(params)
+            if not isinstance(data, dict):
+                continue
+            for name, section in data.items():
+                if str(name).rstrip('/').rsplit('/', 1)[-1] not in ('*', '**'):
+                    continue
+                params = section.get('ros__parameters', {}) if isinstance(section, dict) else {}
+                if isinstance(params, dict):
+                    keys |= {str(k) for k in params}
     return keys
 
 
@@ -278,12 +288,12 @@ def undeclared(nodes, argv) -> str:
     ignored and the node run on its default without a word. Keys under /** are for every node
     of a graph and may be any node's (params.GRAPH_PARAMETERS)."""
     wild = wildcard_keys(argv)
-    stray = sorted(wild - GRAPH_PARAMETERS - {'use_sim_time'})
+    stray = sorted(wild - GRAPH_PARAMETERS - RCLPY_PARAMETERS)
     if stray:
         return (f'parameter(s) {", ".join(map(repr, stray))} under /** of a params file, for '
                 f'every node: no node of the graph declares such a parameter (a misspelling?); '
                 f'they declare: {", ".join(sorted(GRAPH_PARAMETERS))}')
-    wild |= {'use_sim_time'}
+    wild |= RCLPY_PARAMETERS
     given = {}
     for node in nodes:
         for name in getattr(node, '_parameter_overrides', {}):
@@ -294,8 +304,7 @@ def undeclared(nodes, argv) -> str:
     if not bad:
         return ''
     node = given[bad[0]][0]
-    known = ', '.join(sorted(p for p in node._parameters
-                             if p not in ('use_sim_time', 'start_type_description_service')))
+    known = ', '.join(sorted(p for p in node._parameters if p not in RCLPY_PARAMETERS))
     return (f'parameter(s) {", ".join(map(repr, bad))} given to node '
             f'{node.get_fully_qualified_name()!r}, which declares no such parameter (a '
             f'misspelling?); it declares: {known}')
