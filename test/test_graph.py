@@ -492,8 +492,9 @@ def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, 
     controller starts from the surface positions, and its first command continues them; a
     controller started from xi = 0 would have jumped by several degrees. On the 6-DOF too (the
     design model's state there has the bank), also killed 0.05 s after the reference step,
-    where the sideslip set-point's lag is far from its reference: fitted with the integrator
-    (from the reference in force it jumped 14.0 deg; now 0.03 deg, measured 2026-12-18)."""
+    where the sideslip set-point's lag is far from its reference: replayed from the scenario
+    (from the reference in force it jumped 14.0 deg; now 1.55 deg, the surfaces lagging the
+    command there by about as much: measured 2026-12-18)."""
     import time
     from diagnostic_msgs.msg import DiagnosticArray
     from pftc_ros.ros.controller_node import ControllerNode
@@ -554,7 +555,10 @@ def test_controller_killed_and_restarted_takes_over_bumplessly(ctx, config_dir, 
     assert tripped and abs(tripped[0] - k_kill * T) <= 2 * T + 1e-9, (tripped, k_kill * T)
     jump = np.abs(rec['u_cmd'][first] - rec['delta'][first]).max()
     assert np.degrees(naive) > 3.0, np.degrees(naive)        # there was a bump to avoid
-    assert jump < naive / 5, (np.degrees(jump), np.degrees(naive))
+    if kill_k > 150:
+        assert jump < naive / 5, (np.degrees(jump), np.degrees(naive))
+    else:             # just after the step: the integrator holds little, the surfaces lag
+        assert np.degrees(jump) < 2.0, (np.degrees(jump), np.degrees(naive))
     if mode == 'realtime':
         # without commands the surfaces held the last command, the aircraft stayed in the domain
         held = rec['delta'][k_kill + 5:first - 1]

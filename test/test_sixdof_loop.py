@@ -297,3 +297,34 @@ def test_pilot_scenario_ends_in_controlled_level_flight(config_dir, sixdof, trim
     assert 2.0 < theta.min() and theta.max() < 9.0
     assert np.max(np.abs(np.degrees(wing_bank(x)))) < 8.0
     assert not (res.saturated & (res.effectiveness > 0)).any()
+
+
+@pytest.mark.parametrize('t_join', [11.05, 14.05, 17.05, 17.3])
+def test_a_law_joining_takes_over_the_command_from_the_replayed_setpoint(config_dir, dmodel,
+                                                                         t_join):
+    """A controller joining a 6-DOF flight (ControlLaw.initialise) with the scenario's set-point
+    lag replayed (replay_setpoint) and the surfaces at the last command issues that command
+    again, to rounding, also after the pilot scenario's beta reversal (+1 deg at 11 s, -1 at
+    14 s, 0 at 17 s), where a lag fitted between trim and the reference in force jumped 13.8
+    and 16.2 deg (helper-19). The trim is off here (it is not recovered: it starts from 0)."""
+    from pftc_ros.sixdof_loop import SETPOINT_TIME, loop_structure
+    g = load_gains(config_dir / 'gains' / 'sixdof_theorem1.json', dmodel)
+    st = loop_structure(dmodel, g.K, trim={'rate_per_s': 0.0, 'limit': 0.0, 'band': None})
+    s = load_scenario(config_dir / 'scenarios' / 'pilot_sixdof.yaml')
+    T = s.period
+    k = int(round(t_join / T))
+    refs = s.reference(np.arange(k + 1) * T)
+    rng = np.random.default_rng(0)
+    xs = rng.normal(scale=0.01, size=(k + 1, 1, dmodel.n_states))   # any measurements
+    old = ControlLaw(g.K, T, math.radians(25.0), 1, anti_windup='none', structure=st)
+    for j in range(k):
+        old.step(refs[j][None], xs[j])
+    r_f = old.r_f.copy()
+    u_old, _ = old.step(refs[k][None], xs[k])
+    new = ControlLaw(g.K, T, math.radians(25.0), 1, anti_windup='none', structure=st)
+    replayed = new.replay_setpoint(refs[:k])
+    np.testing.assert_allclose(replayed, r_f[0], rtol=0, atol=1e-15)
+    new.initialise(u_old, xs[k], refs[k][None], replayed[None])
+    u_new, _ = new.step(refs[k][None], xs[k])
+    assert SETPOINT_TIME > 0 and np.abs(refs[:k, 1]).max() > 0
+    np.testing.assert_allclose(u_new, u_old, rtol=0, atol=1e-9)

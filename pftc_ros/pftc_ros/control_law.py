@@ -175,14 +175,16 @@ class ControlLaw:
                 out[rows] = v[rows] @ M_T[which]
         return out
 
-    def initialise(self, u, x_meas, y_ref=None):
+    def initialise(self, u, x_meas, y_ref=None, r_f=None):
         """Set the integrator so that the next command K_e xi + K_x x_fb is as near the
         deflections `u` (N, m) as K_e allows: xi = K_e^+ (u - K_x x_fb), the least-squares fit
         (K_e has rank h < m, so in general the command matches u only in K_e's range). A
         controller restarted in flight takes over from where the surfaces are instead of from
-        xi = 0 (bumpless). With a loop structure, x_fb = x - set-point: the set-point's lag
-        state is fitted with xi (between trim and the references `y_ref` (N, r) in force; it
-        then runs on towards them), and the trim starts from 0."""
+        xi = 0 (bumpless). With a loop structure, x_fb = x - set-point, from the set-point's
+        lag state `r_f` (N, r) where it is known (replay_setpoint: the scenario's references
+        through the lag), else fitted with xi and kept between trim and the references `y_ref`
+        (N, r) in force (a guess: after a reversal the lag lies outside that span); the trim
+        starts from 0."""
         u = np.asarray(u, dtype=float).reshape(self.xi.shape[0], -1)
         x_fb = np.asarray(x_meas, dtype=float)
         st = self.structure
@@ -194,6 +196,12 @@ class ControlLaw:
                              '(y_ref)')
         ref = np.array(y_ref, dtype=float).reshape(self.xi.shape[0], -1)
         self.r_f = ref.copy()
+        self.tau = None
+        if r_f is not None or st.setpoint_time == 0:
+            if r_f is not None:
+                self.r_f = np.array(r_f, dtype=float).reshape(ref.shape)
+            self.xi = self._times(2, u - self._times(1, x_fb - st.setpoint(self.r_f)))
+            return
         # the set-point's lag state is unknown too: fit it with xi, u - K_x x = K_e xi - K_x R_x
         # r_f (one more column per reference with a set-point), each kept between 0 and the
         # reference in force (the lag runs from trim towards it)
@@ -207,6 +215,18 @@ class ControlLaw:
                                      np.maximum(0.0, ref[i, J]))
         self.tau = None
         self.xi = self._times(2, u - self._times(1, x_fb - st.setpoint(self.r_f)))
+
+    def replay_setpoint(self, references):
+        """The set-point's lag state after the references `references` (k, r), one per period
+        from the first: what a law that flew them from period 0 holds at period k."""
+        st = self.structure
+        r_f = np.zeros(np.shape(references)[1])
+        if st is None or st.setpoint_time == 0:
+            return np.asarray(references, dtype=float)[-1] if len(references) else r_f
+        a = min(1.0, self.period / st.setpoint_time)
+        for r in np.asarray(references, dtype=float):
+            r_f += a * (r - r_f)
+        return r_f
 
     def step(self, y_ref, x_meas):
         """One sample: returns (u_cmd (N, m), saturated (N, m) bool) and advances xi."""

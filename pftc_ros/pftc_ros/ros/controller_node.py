@@ -258,7 +258,11 @@ class ControllerNode(Node):
             self.diagnose(1, f'joined the flight at period {k} without surface positions after '
                              f'{self.restart_wait:g} s: integrator from zero')
         elif y is not None:
-            self.law.initialise(self.position[None], y[None], self.reference(msg))
+            r_f = None
+            if self.reference_source == 'scenario':      # the lag is the scenario's: replay it
+                r_f = self.law.replay_setpoint(self.scenario.reference(
+                    np.arange(k) * self.period))[None]
+            self.law.initialise(self.position[None], y[None], self.reference(msg), r_f)
             self.diagnose(0, f'joined the flight at period {k}: integrator initialised from the '
                              f'surface positions (bumpless)')
         return True
