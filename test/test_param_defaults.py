@@ -84,8 +84,9 @@ def test_the_scan_sees_a_helper_declared_parameter():
 
 
 def test_graph_parameters_are_every_parameter_the_nodes_declare():
-    """params.GRAPH_PARAMETERS (what a key under /** may be) is the union of the nodes'."""
-    from admire_sim_ros.ros.params import GRAPH_PARAMETERS
+    """params.graph_parameters (what a key under /** may be, read from graph.yaml) is the
+    union of the nodes' declared parameters."""
+    from admire_sim_ros.ros.params import graph_parameters
     union = set().union(*(declared(n) for n in NODES))
-    assert set(GRAPH_PARAMETERS) == union, (sorted(union - GRAPH_PARAMETERS),
-                                            sorted(GRAPH_PARAMETERS - union))
+    known = graph_parameters() - BUILT_IN
+    assert known == union, (sorted(union - known), sorted(known - union))

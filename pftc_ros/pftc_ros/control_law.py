@@ -182,9 +182,8 @@ class ControlLaw:
         controller restarted in flight takes over from where the surfaces are instead of from
         xi = 0 (bumpless). With a loop structure, x_fb = x - set-point, from the set-point's
         lag state `r_f` (N, r) where it is known (replay_setpoint: the scenario's references
-        through the lag), else fitted with xi and kept between trim and the references `y_ref`
-        (N, r) in force (a guess: after a reversal the lag lies outside that span); the trim
-        starts from 0."""
+        through the lag), else at the references `y_ref` (N, r) in force, as in a flight that
+        has held them; the trim starts from 0."""
         u = np.asarray(u, dtype=float).reshape(self.xi.shape[0], -1)
         x_fb = np.asarray(x_meas, dtype=float)
         st = self.structure
@@ -195,24 +194,7 @@ class ControlLaw:
             raise ValueError('initialise: a loop structure needs the references in force '
                              '(y_ref)')
         ref = np.array(y_ref, dtype=float).reshape(self.xi.shape[0], -1)
-        self.r_f = ref.copy()
-        self.tau = None
-        if r_f is not None or st.setpoint_time == 0:
-            if r_f is not None:
-                self.r_f = np.array(r_f, dtype=float).reshape(ref.shape)
-            self.xi = self._times(2, u - self._times(1, x_fb - st.setpoint(self.r_f)))
-            return
-        # the set-point's lag state is unknown too: fit it with xi, u - K_x x = K_e xi - K_x R_x
-        # r_f (one more column per reference with a set-point), each kept between 0 and the
-        # reference in force (the lag runs from trim towards it)
-        for i in range(ref.shape[0]):
-            K_e, K_x = (M[i] if M.ndim == 3 else M for M in (self.K_e, self.K_x))
-            R_x = st.R_x[i] if st.R_x.ndim == 3 else st.R_x
-            J = np.flatnonzero(np.any(R_x != 0, axis=0))
-            A = np.hstack((K_e, -K_x @ R_x[:, J]))
-            fit = np.linalg.lstsq(A, u[i] - K_x @ x_fb[i], rcond=None)[0]
-            self.r_f[i, J] = np.clip(fit[self.h:], np.minimum(0.0, ref[i, J]),
-                                     np.maximum(0.0, ref[i, J]))
+        self.r_f = ref if r_f is None else np.array(r_f, dtype=float).reshape(ref.shape)
         self.tau = None
         self.xi = self._times(2, u - self._times(1, x_fb - st.setpoint(self.r_f)))
 

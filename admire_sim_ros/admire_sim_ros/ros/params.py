@@ -6,17 +6,23 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-#: Every parameter a node of the graph declares (plant, actuators, sensors, controller,
-#: recorder, fault injector, viz bridge; test_param_defaults checks it against their code): a
-#: key under /** of a params file, for every node, must be one of them
-GRAPH_PARAMETERS = frozenset((
-    'aero_schedule_file', 'allow_unauthenticated', 'audit_file', 'autothrottle', 'bias',
-    'book_file', 'claim_wait', 'command_timeout', 'control_rate', 'delay_steps', 'dropout',
-    'duration', 'flight_condition', 'gains_file', 'grid_file', 'injection_enabled', 'key_file',
-    'kick_period', 'label', 'limit', 'linger', 'listeners', 'mode', 'model_file', 'noise_std',
-    'overwrite', 'pace_window', 'plant', 'progress_file', 'publish_gap', 'record_file',
-    'reference_source', 'respawn_grace', 'restart_wait', 'scenario_file', 'seed', 'serve',
-    'spawn', 'substeps', 'wait_for_fault_list', 'wait_for_subscribers', 'watchdog_timeout'))
+#: The graph's params file: every parameter a node of the graph declares is listed there with
+#: its default (test_param_defaults checks both ways)
+GRAPH_FILE = 'config/ros/graph.yaml'
+
+
+def graph_parameters() -> frozenset:
+    """Every parameter a node of the graph declares: the keys of GRAPH_FILE (found through the
+    share folders); empty when it cannot be read."""
+    import yaml
+    from .share import resolve
+    try:
+        with open(resolve(GRAPH_FILE)) as f:
+            data = yaml.load(f, Loader=yaml.BaseLoader) or {}
+    except (OSError, yaml.YAMLError):
+        return frozenset()
+    return frozenset(str(k) for section in data.values() if isinstance(section, dict)
+                     for k in (section.get('ros__parameters') or {}))
 
 
 class ParameterError(ValueError):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from .params import _CHECKING, GRAPH_PARAMETERS, ParameterError
+from .params import _CHECKING, ParameterError, graph_parameters
 
 def _program(args):
     import os
@@ -286,13 +286,14 @@ def undeclared(nodes, argv) -> str:
     params file naming a node, or -p on the command line, which reaches every node of the
     process) that none of those given it declares - a misspelt key would otherwise be
     ignored and the node run on its default without a word. Keys under /** are for every node
-    of a graph and may be any node's (params.GRAPH_PARAMETERS)."""
+    of a graph and may be any node's (params.graph_parameters)."""
     wild = wildcard_keys(argv)
-    stray = sorted(wild - GRAPH_PARAMETERS - RCLPY_PARAMETERS)
+    known = graph_parameters()
+    stray = sorted(wild - known - RCLPY_PARAMETERS) if known else []
     if stray:
         return (f'parameter(s) {", ".join(map(repr, stray))} under /** of a params file, for '
                 f'every node: no node of the graph declares such a parameter (a misspelling?); '
-                f'they declare: {", ".join(sorted(GRAPH_PARAMETERS))}')
+                f'they declare: {", ".join(sorted(known - RCLPY_PARAMETERS))}')
     wild |= RCLPY_PARAMETERS
     given = {}
     for node in nodes:

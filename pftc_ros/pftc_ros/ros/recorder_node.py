@@ -97,14 +97,14 @@ class RecorderNode(Node):
             if len(infos) < 2:
                 self.doubled.pop(topic, None)
                 continue
-            names = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos})
+            each = [f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos]
+            names = sorted(set(each))
             # a dead node's endpoint may also lose its node's name before it goes
             named = [n for n in names if not n.endswith(UNKNOWN_NODE)]
             if len(named) <= 1 and topic in RESPAWNED_TOPICS and \
                     now - self.doubled.setdefault(topic, now) < self.grace:
                 continue
             self.foreign = (topic, len(infos))
-            each = [f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos]
             who = ', '.join(n + (f' x{each.count(n)}' if each.count(n) > 1 else '') for n in names)
             self.get_logger().error(f'{len(infos)} publishers on {topic} ({who}): '
                                     f'another publisher\'s messages may be mixed into the '
