@@ -234,6 +234,37 @@ def test_step_and_sample_fly_the_same_gusts():
     assert np.max(np.abs(long_a - long_b)) < 1e-12
 
 
+def test_streams_sampled_together_fly_their_own_gusts():
+    # streams of one intensity advance side by side, others apart, each its own generator;
+    # what each gives is what its own sample() gives, and the streams go on from there alike
+    def streams():
+        return [Dryden(TurbulenceSpec('moderate', seed=3), H, V, B_SPAN, DT),
+                Dryden(TurbulenceSpec('severe', seed=4, gusts=(Gust(0.2, 60.0, 4.0, 'v'),)),
+                       H, V, B_SPAN, DT, n_runs=2),
+                Dryden(TurbulenceSpec('moderate', seed=5), H, V, B_SPAN, DT),
+                Dryden(TurbulenceSpec('none'), H, V, B_SPAN, DT),
+                Dryden(TurbulenceSpec('moderate', seed=3), H, V, B_SPAN, DT)]
+    alone = [d.sample(300) for d in streams()]
+    joint = streams()
+    together = Dryden.sample_together(joint, 300)
+    assert [g.shape for g in together] == [(300, 1, 6), (300, 2, 6), (300, 1, 6), (300, 1, 6),
+                                           (300, 1, 6)]
+    for a, b in zip(alone, together):
+        assert np.max(np.abs(a - b)) < 1e-12
+    assert not together[3].any() and np.all(together[0] != together[2])
+    assert np.max(np.abs(together[0] - together[4])) < 1e-12          # one seed, one stream
+    later = [d.sample(50) for d in joint]
+    again = streams()
+    for d, b in zip(again, later):
+        d.sample(300)
+        assert np.max(np.abs(d.sample(50) - b)) < 1e-12
+    assert all(d.time_s == pytest.approx(3.5) for d in joint)
+    with pytest.raises(TurbulenceError, match='n_steps'):
+        Dryden.sample_together(joint, -1)
+    with pytest.raises(TurbulenceError, match='Dryden streams'):
+        Dryden.sample_together([joint[0], 'moderate'], 10)
+
+
 def test_same_seed_same_stream_other_seed_other_stream():
     def draw(seed, **kw):
         return Dryden(TurbulenceSpec('moderate', seed=seed), H, V, B_SPAN, DT, **kw).sample(400)

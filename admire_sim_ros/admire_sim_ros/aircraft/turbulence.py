@@ -882,24 +882,73 @@ class Dryden:
         TurbulenceError
             n_steps not an integer >= 0.
         """
+        return Dryden.sample_together([self], n_steps)[0]
+
+    def _filters(self):
+        """What fixes the recurrence: streams with equal filters can advance together."""
+        return (self.params, self.V, self.b, self.dt, self._on)
+
+    @staticmethod
+    def sample_together(drydens, n_steps: int) -> list:
+        """[d.sample(n_steps) for d in drydens] with one matrix product per period for all the
+        streams of equal filters (intensity, altitude, airspeed, span and dt): the same gusts
+        as separate sample() calls to rounding (matrix products of other shapes, ~1e-15), each
+        stream from its own generator.
+
+        Parameters
+        ----------
+        drydens : sequence of Dryden
+        n_steps : int
+            Periods to draw, >= 0.
+
+        Returns
+        -------
+        list of numpy.ndarray
+            Each Dryden's (n_steps, n_runs, 6) gusts (m/s, rad/s, body axes).
+
+        Raises
+        ------
+        TurbulenceError
+            n_steps not an integer >= 0, or an element not a Dryden.
+        """
         n = _number(n_steps, 'n_steps', low=0, integer=True)
-        t = (self._k + np.arange(n)) * self.dt
-        self._k += n
-        if not self._on:
-            out = np.zeros((n, self.n_runs, 6))
-        else:
-            X = np.empty((n, self.n_runs, 8))
-            x, PhiT = self._x, self._PhiT
-            for k0 in range(0, n, 4096):          # noise drawn in blocks: bounded memory
-                E = self._noise(min(4096, n - k0)) @ self._GT
-                for j in range(E.shape[0]):
-                    X[k0 + j] = x
-                    x = x @ PhiT + E[j]
-            self._x = x
-            out = X @ self._CT
-        if self.spec.gusts:
-            out += gust_at(t, self.spec.gusts, self.V)[:, None, :]
+        drydens = list(drydens)
+        if not all(isinstance(d, Dryden) for d in drydens):
+            raise TurbulenceError('sample_together: Dryden streams are expected')
+        groups = {}
+        for i, d in enumerate(drydens):
+            groups.setdefault(d._filters(), []).append(i)
+        out = [None] * len(drydens)
+        for members in groups.values():
+            for i, gusts in zip(members, Dryden._advance([drydens[i] for i in members], n)):
+                out[i] = gusts
+        for d, gusts in zip(drydens, out):
+            t = (d._k + np.arange(n)) * d.dt
+            d._k += n
+            if d.spec.gusts:
+                gusts += gust_at(t, d.spec.gusts, d.V)[:, None, :]
         return out
+
+    @staticmethod
+    def _advance(group, n: int) -> list:
+        """The Dryden output of n periods of streams with equal filters, advancing their states:
+        x_k+1 = Phi x_k + G w_k (rows: x Phi^T + w G^T), output C x_k, every stream's x side by
+        side."""
+        first = group[0]
+        if not first._on:
+            return [np.zeros((n, d.n_runs, 6)) for d in group]
+        sizes = np.cumsum([0] + [d.n_runs for d in group])
+        X = np.empty((n, sizes[-1], 8))
+        x, PhiT = np.concatenate([d._x for d in group]), first._PhiT
+        for k0 in range(0, n, 4096):          # noise drawn in blocks: bounded memory
+            E = np.concatenate([d._noise(min(4096, n - k0)) for d in group], axis=1) @ first._GT
+            for j in range(E.shape[0]):
+                X[k0 + j] = x
+                x = x @ PhiT + E[j]
+        Y = X @ first._CT
+        for d, a, b in zip(group, sizes[:-1], sizes[1:]):
+            d._x = x[a:b]
+        return [Y[:, a:b] for a, b in zip(sizes[:-1], sizes[1:])]
 
 
 def schedule_span_m(path) -> float:
@@ -933,7 +982,14 @@ def flight_gusts(spec: TurbulenceSpec, plant, dt: float, n_steps: int) -> np.nda
     altitude and airspeed, with the plant's wing span, plus the discrete gusts. Every run of a
     scenario meets the same air: the batch simulator and the plant node both take it from here
     (the node one period at a time, FlightGusts)."""
-    return FlightGusts(spec, plant, dt).dryden.sample(n_steps)[:, 0, :]
+    return flights_gusts([spec], plant, dt, n_steps)[0]
+
+
+def flights_gusts(specs, plant, dt: float, n_steps: int) -> list:
+    """flight_gusts of several specs, [(n_steps, 6)] in their order: the streams of one
+    intensity advance together (Dryden.sample_together)."""
+    streams = [FlightGusts(sp, plant, dt).dryden for sp in specs]
+    return [g[:, 0, :] for g in Dryden.sample_together(streams, n_steps)]
 
 
 class FlightGusts:

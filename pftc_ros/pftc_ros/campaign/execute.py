@@ -843,24 +843,17 @@ class Scorer:
         order = list(dict.fromkeys(names))
         first = [names.index(name) for name in order]
         self.z_group = np.array([order.index(name) for name in names], dtype=np.int64)
-        # a 6-DOF PFTC's z_a (x_a = [int e; 6 design states]) in numpy, its batch its own
-        self.z_dense = None
-        if any(self.claims[j].sixdof for j in first):
-            if len(first) > 1:
-                raise ValueError('Scorer: a 6-DOF PFTC flies in a batch of its own')
-            cl = self.claims[0]
-            self.z_dense = np.hstack([cl.C_z, cl.D_z]).T.copy()
-            first = []
-            self.z_group[:] = 0
-        h = self.claims[0].C_z.shape[1] - 5               # x_a = [int e (h); x (5)]
+        # a 6-DOF PFTC (x_a = [int e; 6 design states]) flies a batch of its own
+        if any(self.claims[j].sixdof for j in first) and len(first) > 1:
+            raise ValueError('Scorer: a 6-DOF PFTC flies in a batch of its own')
+        widths = {self.claims[j].C_z.shape[1] + self.claims[j].D_z.shape[1] for j in first}
+        if len(widths) > 1:
+            raise ValueError('Scorer: the controllers batched together must share their '
+                             f'performance output\'s inputs, got widths {sorted(widths)}')
+        self.z_width = widths.pop()                     # [xi; y; l delta]
         ptr, rows, cols, vals = [0], [], [], []
-        if not first:
-            ptr.append(0)
         for j in first:
             cl = self.claims[j]
-            if cl.C_z.shape[1] != h + 5:
-                raise ValueError('Scorer: the controllers batched together must share their '
-                                 f'integrator size, got {cl.C_z.shape[1] - 5} and {h}')
             M = np.hstack([cl.C_z, cl.D_z])
             r, col = np.nonzero(M)
             rows += r.tolist()
@@ -869,7 +862,7 @@ class Scorer:
             ptr.append(len(rows))
         self.z_sparse = (np.array(ptr, dtype=np.int64), np.array(rows, dtype=np.int64),
                          np.array(cols, dtype=np.int64), np.array(vals, dtype=float),
-                         max([self.claims[j].C_z.shape[0] for j in first] + [1]))
+                         max(self.claims[j].C_z.shape[0] for j in first))
         if self.sixdof:
             # per output: its own band (the campaign's where its reference is 0)
             amp = np.max(np.abs(Y), axis=1)[refs.index]                         # (N, 2)
@@ -882,42 +875,28 @@ class Scorer:
             self.sat_work = np.zeros(N, dtype=bool)
             self.eff_end = np.ones((N, 6))
             self.beta_ref_end = Y[:, -1, 1][refs.index]
+            from pftc_ros.synthesis.sixdof_loop import THETA_VERTICAL_DEG
+            self.theta_vertical = math.radians(THETA_VERTICAL_DEG)
 
     def sample(self, k, s):
         started = self.window_starts.get(k)
         if started:
             self.window[started] += 1
+        if k == 0 and s.xi.shape[1] + s.y.shape[1] + s.delta.shape[1] != self.z_width:
+            raise ValueError(f'Scorer: the performance output takes {self.z_width} inputs '
+                             f'[xi; y; l delta], the batch gives {s.xi.shape[1]} + '
+                             f'{s.y.shape[1]} + {s.delta.shape[1]}')
         kernels.score_sample(k, s.y_ref, s.y, s.xi, s.delta, s.effectiveness, s.saturated,
                              s.alive, self.z_group, *self.z_sparse, self.window, self.band,
                              self.peak_defl, self.peak_z, self.sat_count, self.peak_dev,
                              self.last_out)
-        if self.z_dense is not None:
-            v = np.hstack([s.xi, s.y, s.effectiveness * s.delta])
-            z2 = np.einsum('ni,ni->n', *(2 * [v @ self.z_dense]))
-            np.maximum(self.peak_z, np.where(s.alive, z2, 0.0), out=self.peak_z)
         if self.sixdof:
-            self._criteria_sample(k, s)
-
-    def _criteria_sample(self, k, s):
-        from admire_sim_ros.aircraft.sixdof import euler_angles
-        from pftc_ros.synthesis.sixdof_loop import THETA_VERTICAL_DEG
-        alive, w = s.alive, self.window
-        live = np.flatnonzero(alive & (w > 0))
-        if live.size:
-            wi = w[live] - 1
-            out = np.abs(s.y_ref[live] - s.y[live, :2]) > self.band2[live]
-            for c in range(2):
-                o = out[:, c]
-                self.last_ab[live[o], wi[o], c] = k
-            self.peak_beta[live] = np.maximum(self.peak_beta[live], np.abs(s.y[live, 1]))
-        e = euler_angles(s.x)
-        with np.errstate(invalid='ignore'):
-            self.vertical |= alive & (np.abs(e[:, 1]) >= math.radians(THETA_VERTICAL_DEG))
-            level = alive & ~self.vertical
-            self.peak_phi[level] = np.maximum(self.peak_phi[level], np.abs(e[level, 2]))
-        self.sat_work |= alive & np.any(s.saturated & (s.effectiveness > 0), axis=1)
-        if k == len(self.t) - 1:
-            self.eff_end = np.array(s.effectiveness, dtype=float)
+            kernels.criteria_sample(k, s.y_ref, s.y, s.x, s.effectiveness, s.saturated,
+                                    s.alive, self.window, self.band2, self.last_ab,
+                                    self.peak_beta, self.peak_phi, self.vertical,
+                                    self.sat_work, self.theta_vertical)
+            if k == len(self.t) - 1:
+                self.eff_end = np.array(s.effectiveness, dtype=float)
 
     def _holdable(self, j) -> bool:
         from pftc_ros.synthesis.sixdof_loop import sideslip_requirement
@@ -1084,26 +1063,24 @@ def run_samples(ctx: Context, draws, scenarios, controllers=None) -> list:
     # constant one the exact path), every controller's runs in it, each controller's together
     # (the control law then takes one matrix product per controller)
     # a 6-DOF PFTC flies its own batch (its loop structure, no anti-windup, the plant measuring
-    # its design model's states); runs with sensor errors fly apart from the ideal ones (the
-    # compiled 6-DOF path is for ideal sensors)
+    # its design model's states); the batches of a chunk draw each sample's gusts once
     batches = {}
     for d, scen in zip(draws, scenarios):
         tv = d.uncertainty == 'time_varying'
         for ci in chosen:
             six = ctx.claims[ci].sixdof
-            key = ('sixdof_pftc' if six else d.plant, tv, ci if six else -1,
-                   scen.sensors.ideal)
+            key = ('sixdof_pftc' if six else d.plant, tv, ci if six else -1)
             batches.setdefault(key, []).append((ci, d, scen))
     by_run, hull = {}, {}
-    holdable = {}
-    for (plant, _, _, _), members in batches.items():
+    holdable, gusts = {}, {}
+    for (plant, _, _), members in batches.items():
         members.sort(key=lambda m: (m[0], m[2].realisations[0].name if m[2].realisations else ''))
         claims = [ctx.claims[ci] for ci, _, _ in members]
         runs = [_run(cl, d, scen) for cl, (_, d, scen) in zip(claims, members)]
         scorer = Scorer(claims, c.band, c.return_within, ctx.linearisation, holdable)
         with threadpool_limits(limits=1, user_api='blas'):
             method = run_batch(ctx.plants[plant], runs, scorer, method='auto',
-                               engine=ctx.engine)
+                               engine=ctx.engine, gust_cache=gusts)
         engine = _engine_used(ctx, plant, runs, method)
         for cl, (ci, d, scen), score in zip(claims, members, scorer.rows()):
             by_run[ci, d.index] = _row(cl, d, scen, score, method, hull, engine,

@@ -69,7 +69,7 @@ def score_sample(k, y_ref, y, xi, delta, effectiveness, saturated, alive, group,
                  last_out):
     """One sample k of Scorer for every run j still alive:
 
-        peak_z    = max(peak_z, |z_a|^2),  z_a = M_g v,  v = [xi, y[:5], l * delta]
+        peak_z    = max(peak_z, |z_a|^2),  z_a = M_g v,  v = [xi, y, l * delta]
         peak_defl = max(peak_defl, |delta|),  sat_count += any(saturated)
         and once a fault has begun (window > 0): peak_dev[:, 0/1] = max of |alpha_ref - alpha|,
         |beta_ref - beta|; last_out[j, window - 1] = k where either is outside the band.
@@ -78,10 +78,10 @@ def score_sample(k, y_ref, y, xi, delta, effectiveness, saturated, alive, group,
     (z_row, z_col, z_val)[z_ptr[g]:z_ptr[g + 1]] (the performance output is sparse: a
     weighted selection of errors and inputs), n_z its rows. Updates the peak and count arrays
     in place."""
-    N = y.shape[0]
+    N, n_y = y.shape
     h = xi.shape[1]
     m = delta.shape[1]
-    v = np.empty(h + 5 + m)
+    v = np.empty(h + n_y + m)
     z = np.empty(n_z)
     for j in range(N):
         if not alive[j]:
@@ -89,11 +89,11 @@ def score_sample(k, y_ref, y, xi, delta, effectiveness, saturated, alive, group,
         g = group[j]
         for i in range(h):
             v[i] = xi[j, i]
-        for i in range(5):
+        for i in range(n_y):
             v[h + i] = y[j, i]
         sat = False
         for i in range(m):
-            v[h + 5 + i] = effectiveness[j, i] * delta[j, i]
+            v[h + n_y + i] = effectiveness[j, i] * delta[j, i]
             d = abs(delta[j, i])
             if d > peak_defl[j, i]:
                 peak_defl[j, i] = d
@@ -118,3 +118,47 @@ def score_sample(k, y_ref, y, xi, delta, effectiveness, saturated, alive, group,
                 peak_dev[j, 1] = e1
             if max(e0, e1) > band[j]:
                 last_out[j, w - 1] = k
+
+
+@_compiled
+def criteria_sample(k, y_ref, y, x, effectiveness, saturated, alive, window, band2, last_ab,
+                    peak_beta, peak_phi, vertical, sat_work, theta_vertical):
+    """One sample k of Scorer's 6-DOF criteria for every run j still alive (x (N, >= 10)
+    quaternion states, y[:, :2] alpha and beta):
+
+        once a fault has begun (window > 0): last_ab[j, window - 1, c] = k where output c
+        (alpha, beta) is outside its own band band2[j, c]; peak_beta = max(peak_beta, |beta|)
+        vertical  |= |theta| >= theta_vertical (rad), Euler theta of the quaternion
+        peak_phi  = max(peak_phi, |phi|) while not vertical (Euler phi)
+        sat_work  |= any(saturated and effectiveness > 0)
+
+    with theta = asin(clip(2 (e0 e2 - e1 e3) / |e|^2, +-1)) and phi = atan2(2 (e2 e3 + e0 e1),
+    e0^2 - e1^2 - e2^2 + e3^2), as admire_sim_ros.aircraft.sixdof.euler_angles. Updates the
+    arrays in place."""
+    N = y.shape[0]
+    m = saturated.shape[1]
+    for j in range(N):
+        if not alive[j]:
+            continue
+        w = window[j]
+        if w > 0:
+            for c in range(2):
+                if abs(y_ref[j, c] - y[j, c]) > band2[j, c]:
+                    last_ab[j, w - 1, c] = k
+            b = abs(y[j, 1])
+            if b > peak_beta[j]:
+                peak_beta[j] = b
+        e0, e1, e2, e3 = x[j, 6], x[j, 7], x[j, 8], x[j, 9]
+        n2 = e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3
+        st = min(max(2 * (e0 * e2 - e1 * e3) / n2, -1.0), 1.0)
+        if abs(np.arcsin(st)) >= theta_vertical:
+            vertical[j] = True
+        if not vertical[j]:
+            phi = abs(np.arctan2(2 * (e2 * e3 + e0 * e1), e0 * e0 - e1 * e1 - e2 * e2 + e3 * e3))
+            if phi > peak_phi[j]:
+                peak_phi[j] = phi
+        if not sat_work[j]:
+            for i in range(m):
+                if saturated[j, i] and effectiveness[j, i] > 0:
+                    sat_work[j] = True
+                    break

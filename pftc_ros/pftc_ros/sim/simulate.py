@@ -48,7 +48,7 @@ import scipy.linalg
 from admire_sim_ros.actuators import FaultSchedule, FaultState, actuator_stages, lag_matrices
 from admire_sim_ros.aircraft.linear_model import LinearAircraft, plant_rk4, rk4_step_problem
 from admire_sim_ros.aircraft.sixdof import SixDofAircraft
-from admire_sim_ros.aircraft.turbulence import flight_gusts
+from admire_sim_ros.aircraft.turbulence import flights_gusts
 from admire_sim_ros.scenario import FRealisation, Scenario
 from admire_sim_ros.sensors import Sensors
 from pftc_ros.control_law import ControlLaw, LoopStructure
@@ -310,10 +310,12 @@ def _constant_Fs(runs):
     return Fs, index
 
 
-def flight_gusts_of(plant, runs, T: float, n_steps: int):
+def flight_gusts_of(plant, runs, T: float, n_steps: int, cache: dict | None = None):
     """The air each run flies through, (n_steps, N, 6) (aircraft.turbulence.flight_gusts: runs of
     one scenario's turbulence meet the same air), or None when every run flies still air.
-    Turbulence is a 6-DOF input: a scenario with turbulence on another plant is refused."""
+    Turbulence is a 6-DOF input: a scenario with turbulence on another plant is refused.
+    cache: a dict kept by the caller across batches of one plant and timing (a campaign's
+    chunk flies each sample once per controller), the series of each spec drawn once."""
     specs = [r.scenario.turbulence for r in runs]
     if all(sp.quiet for sp in specs):
         return None
@@ -321,13 +323,15 @@ def flight_gusts_of(plant, runs, T: float, n_steps: int):
         raise ValueError('turbulence and gusts are flown on the 6-DOF; the linear plant flies '
                          'still air (remove the scenario\'s turbulence section or fly --plant '
                          'sixdof)')
+    series = {} if cache is None else cache
+    key = (T, n_steps, float(plant.trim.x[0]), float(plant.trim.x[11]), float(plant.model.b))
+    new = list(dict.fromkeys(sp for sp in specs if not sp.quiet and (key, sp) not in series))
+    for sp, gusts in zip(new, flights_gusts(new, plant, T, n_steps)):
+        series[key, sp] = gusts
     out = np.zeros((n_steps, len(runs), 6))
-    series = {}
     for j, sp in enumerate(specs):
         if not sp.quiet:
-            if sp not in series:
-                series[sp] = flight_gusts(sp, plant, T, n_steps)
-            out[:, j] = series[sp]
+            out[:, j] = series[key, sp]
     return out
 
 
@@ -390,16 +394,17 @@ def _control_law(runs, T: float, limit: float) -> ControlLaw:
 
 
 def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4',
-              engine: str = 'numpy'):
+              engine: str = 'numpy', gust_cache: dict | None = None):
     """The closed loop of a batch of runs sharing timing and actuators; every sample goes to
     observer.sample(k, Sample), a run that leaves the domain to observer.stopped(j, t, why),
     after observer.start(runs, t, References, n_states). Returns the method used. engine
-    (ENGINES) picks numpy or the compiled kernels for the 6-DOF's RK4 (module docstring)."""
+    (ENGINES) picks numpy or the compiled kernels for the 6-DOF's RK4 (module docstring);
+    gust_cache: flight_gusts_of's."""
     N = len(runs)
     s0 = runs[0].scenario
     T, n_steps, n_sub, act = s0.period, s0.n_steps, s0.integration_substeps, s0.actuators
     method = _checked_method(plant, runs, method, engine)
-    gust = flight_gusts_of(plant, runs, T, n_steps)
+    gust = flight_gusts_of(plant, runs, T, n_steps, gust_cache)
     if engine != 'numpy' and method == 'rk4':
         from pftc_ros.sim import sixdof_kernels
         why = sixdof_kernels.applies(plant, runs)

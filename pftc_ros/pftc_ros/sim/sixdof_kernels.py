@@ -726,8 +726,8 @@ def sensor_errors(runs, n_steps: int, n_y: int):
         err[:, j, :c] = p.bias
         if any(p.noise_std):
             rng = np.random.default_rng(p.seed)
-            err[:, j, :c] += np.stack([rng.standard_normal((1, c))[0]
-                                       for _ in range(n_steps + 1)]) * np.asarray(p.noise_std)
+            # one draw of all samples: the same stream as one (1, c) draw per sample
+            err[:, j, :c] += rng.standard_normal((n_steps + 1, c)) * np.asarray(p.noise_std)
         delay[j] = p.delay_steps
     return err, delay, np.zeros((max(1, int(delay.max())), N, n_y))
 
