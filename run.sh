@@ -11,6 +11,10 @@
 #     designs against 2,000 sampled fault/uncertainty/manoeuvre scenarios each on the linear
 #     ADMIRE, scored against their certificates, on a local Dask cluster;
 #     reports/campaign_faults/summary.md;
+#     then the nonlinear campaign (config/campaigns/sixdof.yaml): the three 6-DOF PFTCs and the
+#     paper's Theorem 1 and 2 designs on the 6-DOF under sampled faults, turbulence, gusts,
+#     sensor errors and manoeuvres, 2,000 samples each, scored by the 6-DOF criteria;
+#     reports/campaign_sixdof/summary.md;
 #  4. every committed design across the flight envelope (pftc-envelope: 28 flight conditions x
 #     22 fault cases, reports/envelope/envelope.md with the maps);
 #  5. the paper's Scenario 1 through the ROS 2 node graph on the nonlinear 6-DOF with the
@@ -31,6 +35,7 @@ step() { local name="$1" t0=$SECONDS; shift; "$@"; echo "run.sh: $name took $((S
 step 'the design step' "$PFTC_VENV/bin/pftc-design" --output-dir reports/gains "${PFTC_ARGS[@]}"
 step 'the report' "$PFTC_VENV/bin/pftc-report" --output-dir reports
 step 'the fault campaign' "$PFTC_VENV/bin/pftc-campaign" config/campaigns/faults.yaml --output-dir reports
+step 'the nonlinear campaign' "$PFTC_VENV/bin/pftc-campaign" config/campaigns/sixdof.yaml --output-dir reports
 # the designs on the 5-state model (the 6-DOF PFTCs' design model is no point of the grid)
 paper_gains=()
 for f in config/gains/*.json; do case "$f" in */sixdof_*) ;; *) paper_gains+=("$f") ;; esac; done
