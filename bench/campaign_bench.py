@@ -22,6 +22,7 @@ Prints:
                                              [--sixdof-only]
 """
 import argparse
+import dataclasses
 import sys
 import tempfile
 import time
@@ -32,6 +33,7 @@ sys.path[:0] = [str(ROOT / 'admire_sim_ros'), str(ROOT / 'pftc_ros')]
 
 from admire_sim_ros.aircraft.linear_model import load_linear_model  # noqa: E402
 from pftc_ros.campaign import execute as cp  # noqa: E402
+from pftc_ros.campaign.spec import Spec, load_campaign  # noqa: E402
 
 
 def direct(c):
@@ -108,8 +110,8 @@ def main():
     parser.add_argument('--sixdof-direct-samples', type=int, default=200)
     parser.add_argument('--sixdof-only', action='store_true', help='line (d) alone')
     args = parser.parse_args()
-    base = cp.load_campaign(args.config)
-    c = cp._replace(base, samples=args.samples)
+    base = load_campaign(args.config)
+    c = dataclasses.replace(base, samples=args.samples)
     n = len(c.controllers)
     print(f'campaign {args.config.name}: {args.samples} samples x {n} controllers, '
           f'{c.run["duration"]:g} s each, chunks of {c.chunk_size} samples')
@@ -119,8 +121,8 @@ def main():
                          *on_cluster(c, args.workers))
         print(f'    campaign / direct = {b / a:.2f} ({b / a / args.workers:.2f} per worker)')
 
-        kind = cp.Spec('choice', ('none', 'constant'), (2, 1))
-        exact = cp._replace(c, uncertainty=dict(c.uncertainty, kind=kind))
+        kind = Spec('choice', ('none', 'constant'), (2, 1))
+        exact = dataclasses.replace(c, uncertainty=dict(c.uncertainty, kind=kind))
         line('(c) exact path only, simulator alone (no scoring), one batch, one process',
              *simulator_alone(exact))
         line('(c) exact path only, direct, one process', *direct(exact))
@@ -128,7 +130,7 @@ def main():
                      *on_cluster(exact, args.workers))
 
     def sixdof(samples):
-        return cp._replace(c, samples=samples, plant=cp.Spec('const', ('sixdof',)),
+        return dataclasses.replace(c, samples=samples, plant=Spec('const', ('sixdof',)),
                            chunk_size=max(1, -(-samples // args.workers)))
     if args.sixdof_samples:
         cluster_line(f'(d) 6-DOF (RK4), compiled kernels, local cluster of {args.workers}',
@@ -138,7 +140,7 @@ def main():
                      *on_cluster(sixdof(args.sixdof_numpy_samples), args.workers, 'numpy'))
     if args.sixdof_direct_samples:
         line('(d) 6-DOF (RK4), compiled kernels, direct, one process',
-             *direct(cp._replace(sixdof(args.sixdof_direct_samples),
+             *direct(dataclasses.replace(sixdof(args.sixdof_direct_samples),
                                  chunk_size=args.sixdof_direct_samples)))
 
 

@@ -18,6 +18,7 @@ from admire_sim_ros.aircraft.linear_model import LinearAircraft
 from admire_sim_ros.scenario import load_scenario, parse_scenario
 from pftc_ros.campaign import chunks
 from pftc_ros.campaign import execute as cp
+from pftc_ros.campaign.spec import CampaignError, load_campaign
 from pftc_ros.sim.simulate import Run, simulate
 from pftc_ros.synthesis.gains import load_gains
 
@@ -118,8 +119,8 @@ def test_campaign_file_errors_name_the_field(tmp_path, config_dir, change, field
             data[k].update(v)
         else:
             data[k] = v
-    with pytest.raises(cp.CampaignError, match=field.replace('[', r'\[').replace(']', r'\]')):
-        cp.load_campaign(_write(tmp_path, yaml.safe_dump(data)))
+    with pytest.raises(CampaignError, match=field.replace('[', r'\[').replace(']', r'\]')):
+        load_campaign(_write(tmp_path, yaml.safe_dump(data)))
 
 
 def _claim(method, vertices, kind='peak_to_peak', robust=False):
@@ -202,7 +203,7 @@ def test_scorer_equals_the_scores_recomputed_from_the_recorded_runs(tmp_path, co
     on the same batch's recorded samples: every controller of the default campaign in one
     batch, runs lost, saturated and with two fault windows among them."""
     from pftc_ros.sim.simulate import run_batch
-    c = cp.load_campaign(_write(tmp_path, yaml.safe_dump(_tiny(config_dir, samples=30))))
+    c = load_campaign(_write(tmp_path, yaml.safe_dump(_tiny(config_dir, samples=30))))
     ctx = cp.make_context(c, admire)
     draws = [cp.draw_sample(c, i, ctx.sets) for i in range(c.samples)]
     draws = [d for d in draws if d.uncertainty != 'time_varying']
@@ -248,7 +249,7 @@ def test_scorer_equals_the_scores_recomputed_from_the_recorded_runs(tmp_path, co
 
 
 def test_draws_reproducible_and_replayable(tmp_path, config_dir, admire):
-    c = cp.load_campaign(_write(tmp_path, yaml.safe_dump(_tiny(config_dir))))
+    c = load_campaign(_write(tmp_path, yaml.safe_dump(_tiny(config_dir))))
     sets = cp.actuator_sets(admire, 2)
     a = [cp.draw_sample(c, i, sets) for i in range(12)]
     assert cp.draw_sample(c, 11, sets) == a[11]                     # alone: the same
@@ -334,7 +335,7 @@ def test_campaign_rows_and_report(tiny, tmp_path):
     assert (~lost.survived).all() and (lost.lost_reason != '').all()
     # a replay alone gives the campaign's row
     pick = rows[~rows.saturated & rows.in_domain].sort_values('peak_ratio').iloc[-1]
-    c = cp.load_campaign(cfg)
+    c = load_campaign(cfg)
     result, row, draw, claim = cp.replay(c, pick.controller, int(pick['sample']))
     for k in ('peak_z', 'peak_dev_alpha', 'survived', 'in_domain', 'covered'):
         assert row[k] == pytest.approx(pick[k], rel=1e-9, abs=1e-12), k

@@ -18,6 +18,7 @@ from admire_sim_ros.aircraft.linear_model import load_linear_model
 from admire_sim_ros.scenario import parse_scenario
 from pftc_ros.campaign import chunks
 from pftc_ros.campaign import execute as cp
+from pftc_ros.campaign.spec import CampaignError, load_campaign
 from pftc_ros.sim.simulate import References, Sample
 
 CRITERIA_COLUMNS = ('alpha_return_s', 'beta_return_s', 'beta_holdable', 'peak_beta_after_fault',
@@ -100,7 +101,7 @@ def test_small_campaign_rows_criteria_and_marks(small):
 
 def test_new_axes_are_drawn_recorded_and_flown(tmp_path, config_dir):
     cfg = _config(tmp_path, config_dir, samples=40)
-    c = cp.load_campaign(cfg)
+    c = load_campaign(cfg)
     model = load_linear_model(c.model_path)
     sets = cp.actuator_sets(model, c.faults['max_failed'])
     draws = [cp.draw_sample(c, i, sets) for i in range(40)]
@@ -144,8 +145,8 @@ def test_campaign_file_errors_name_the_field(tmp_path, config_dir, where, value,
     data = yaml.safe_load(cfg.read_text())
     _set(data, where, value)
     cfg.write_text(yaml.safe_dump(data))
-    with pytest.raises(cp.CampaignError) as e:
-        cp.load_campaign(cfg)
+    with pytest.raises(CampaignError) as e:
+        load_campaign(cfg)
     assert f': {field}:' in str(e.value), str(e.value)
 
 
@@ -154,17 +155,17 @@ def test_a_sixdof_pftc_flies_the_sixdof_only(tmp_path, config_dir):
     data = yaml.safe_load(cfg.read_text())
     del data['turbulence']
     cfg.write_text(yaml.safe_dump(data))
-    with pytest.raises(cp.CampaignError, match=r'controllers\[0\]: sixdof_theorem1 is a 6-DOF '
+    with pytest.raises(CampaignError, match=r'controllers\[0\]: sixdof_theorem1 is a 6-DOF '
                                                r'PFTC .*: it flies plant sixdof only'):
-        cp.load_campaign(cfg)
+        load_campaign(cfg)
 
 
 def test_turbulence_needs_the_sixdof(tmp_path, config_dir):
     cfg = _config(tmp_path, config_dir, controllers=[
         os.path.join(str(config_dir / 'campaigns'), '../gains/pftc_theorem1.json')],
         plant=['linear', 'sixdof'])
-    with pytest.raises(cp.CampaignError, match='turbulence: .*6-DOF only'):
-        cp.load_campaign(cfg)
+    with pytest.raises(CampaignError, match='turbulence: .*6-DOF only'):
+        load_campaign(cfg)
 
 
 # --- the scorer on hand-made time histories ------------------------------------------------
@@ -256,7 +257,7 @@ def test_compiled_path_equals_numpy_on_a_few_runs(tmp_path, config_dir):
     del data['manoeuvre']['pilot']
     data['controllers'] = data['controllers'][:1] + data['controllers'][3:4]
     cfg.write_text(yaml.safe_dump(data))
-    c = cp.load_campaign(cfg)
+    c = load_campaign(cfg)
     model = load_linear_model(c.model_path)
     ctx = cp.make_context(c, model)
     draws = [cp.draw_sample(c, i, ctx.sets) for i in range(40)]
@@ -297,7 +298,7 @@ def test_a_killed_worker_costs_nothing_but_time(tmp_path, config_dir):
     del data['manoeuvre']['pilot']
     data['controllers'] = data['controllers'][:2]
     cfg.write_text(yaml.safe_dump(data))
-    c = cp.load_campaign(cfg)
+    c = load_campaign(cfg)
     ref = tmp_path / 'ref'
     cp.execute(c, ref, progress=False, direct=True)
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,

@@ -3,6 +3,7 @@
 Equality is |compiled - numpy| <= 1e-9 + 1e-9 |numpy| element by element (absolute for the
 angles, rates and deflections, relative for positions in m and speeds): the kernels reorder
 sums and fuse multiply-adds, so they differ from numpy by rounding, not by model."""
+import dataclasses
 import math
 
 import numpy as np
@@ -13,6 +14,7 @@ from admire_sim_ros.aircraft.linear_model import load_linear_model
 from admire_sim_ros.aircraft.sixdof import SixDofAircraft, to_quaternion_state
 from admire_sim_ros.scenario import load_scenario
 from pftc_ros.campaign import execute as cp
+from pftc_ros.campaign.spec import Spec, load_campaign
 from pftc_ros.sim import sixdof_kernels as sk
 from pftc_ros.sim.simulate import Run, simulate
 from pftc_ros.synthesis.gains import load_gains
@@ -136,9 +138,9 @@ def test_campaign_rows_equal_numpy_and_runs_leave_the_domain_at_the_same_period(
     leave the data's domain. Every row field equal (floats to TOL), the losses at the same
     time and for the same reason."""
     from pathlib import Path
-    c = cp.load_campaign(Path(__file__).resolve().parents[1] / 'config' / 'campaigns' /
+    c = load_campaign(Path(__file__).resolve().parents[1] / 'config' / 'campaigns' /
                          'faults.yaml')
-    six = cp._replace(c, samples=11, plant=cp.Spec('const', ('sixdof',)))
+    six = dataclasses.replace(c, samples=11, plant=Spec('const', ('sixdof',)))
     model = load_linear_model(six.model_path)
     rows = {}
     for engine in ('numpy', 'auto'):
