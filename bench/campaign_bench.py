@@ -131,7 +131,7 @@ def main():
 
     def sixdof(samples):
         return dataclasses.replace(c, samples=samples, plant=Spec('const', ('sixdof',)),
-                           chunk_size=max(1, -(-samples // args.workers)))
+                                   chunk_size=max(1, -(-samples // args.workers)))
     if args.sixdof_samples:
         cluster_line(f'(d) 6-DOF (RK4), compiled kernels, local cluster of {args.workers}',
                      *on_cluster(sixdof(args.sixdof_samples), args.workers))
@@ -141,7 +141,7 @@ def main():
     if args.sixdof_direct_samples:
         line('(d) 6-DOF (RK4), compiled kernels, direct, one process',
              *direct(dataclasses.replace(sixdof(args.sixdof_direct_samples),
-                                 chunk_size=args.sixdof_direct_samples)))
+                                         chunk_size=args.sixdof_direct_samples)))
 
 
 if __name__ == '__main__':

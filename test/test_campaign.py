@@ -18,6 +18,7 @@ from admire_sim_ros.aircraft.linear_model import LinearAircraft
 from admire_sim_ros.scenario import load_scenario, parse_scenario
 from pftc_ros.campaign import chunks
 from pftc_ros.campaign import execute as cp
+from pftc_ros.campaign.coverage import LYAPUNOV, Claim, coverage, in_hull, lp_in_hull
 from pftc_ros.campaign.spec import CampaignError, load_campaign
 from pftc_ros.sim.simulate import Run, simulate
 from pftc_ros.synthesis.gains import load_gains
@@ -124,9 +125,9 @@ def test_campaign_file_errors_name_the_field(tmp_path, config_dir, change, field
 
 
 def _claim(method, vertices, kind='peak_to_peak', robust=False):
-    return cp.Claim(name=method, path='', K=np.zeros((6, 7)), method=method, gamma=1.0,
-                    gamma_kind=kind, lyapunov=cp.LYAPUNOV[method], vertices=np.array(vertices),
-                    robust=robust, C_z=np.eye(7), D_z=np.zeros((7, 6)))
+    return Claim(name=method, path='', K=np.zeros((6, 7)), method=method, gamma=1.0,
+                 gamma_kind=kind, lyapunov=LYAPUNOV[method], vertices=np.array(vertices),
+                 robust=robust, C_z=np.eye(7), D_z=np.zeros((7, 6)))
 
 
 def test_coverage_rules():
@@ -136,28 +137,28 @@ def test_coverage_rules():
     at_start = validate_fault('elevons', 'outage', 0.0)
     later = validate_fault('elevons', 'loss_of_effectiveness', 5.0, value=0.3)
     one = validate_fault('rie', 'outage', 0.0)
-    assert cp.coverage(t1, 'linear', at_start, 'none', False)[0]
-    assert cp.coverage(t1, 'linear', (), 'none', False)[0]
-    covered, why = cp.coverage(t1, 'linear', later, 'none', False)
+    assert coverage(t1, 'linear', at_start, 'none', False)[0]
+    assert coverage(t1, 'linear', (), 'none', False)[0]
+    covered, why = coverage(t1, 'linear', later, 'none', False)
     assert not covered and 'switches' in why
-    covered, why = cp.coverage(p2p, 'linear', later, 'none', False)
+    covered, why = coverage(p2p, 'linear', later, 'none', False)
     assert covered and 'common Lyapunov' in why
-    assert 'hull' in cp.coverage(p2p, 'linear', one, 'none', False)[1]
-    assert not cp.coverage(t1, 'linear', one, 'none', False)[0]
-    assert 'no uncertainty' in cp.coverage(t1, 'linear', at_start, 'constant', False)[1]
-    assert cp.coverage(t2, 'linear', at_start, 'time_varying', False)[0]
-    assert 'stuck' in cp.coverage(p2p, 'linear', validate_fault('roe', 'stuck', 0.0), 'none',
-                                  False)[1]
-    assert '6-DOF' in cp.coverage(t1, 'sixdof', at_start, 'none', False)[1]
-    assert 'saturated' in cp.coverage(t1, 'linear', at_start, 'none', True)[1]
-    assert 'hinf' in cp.coverage(_claim('lq_hinf', paper, 'hinf'), 'linear', (), 'none',
-                                 False)[1]
+    assert 'hull' in coverage(p2p, 'linear', one, 'none', False)[1]
+    assert not coverage(t1, 'linear', one, 'none', False)[0]
+    assert 'no uncertainty' in coverage(t1, 'linear', at_start, 'constant', False)[1]
+    assert coverage(t2, 'linear', at_start, 'time_varying', False)[0]
+    assert 'stuck' in coverage(p2p, 'linear', validate_fault('roe', 'stuck', 0.0), 'none',
+                               False)[1]
+    assert '6-DOF' in coverage(t1, 'sixdof', at_start, 'none', False)[1]
+    assert 'saturated' in coverage(t1, 'linear', at_start, 'none', True)[1]
+    assert 'hinf' in coverage(_claim('lq_hinf', paper, 'hinf'), 'linear', (), 'none',
+                              False)[1]
     # an intermittent elevon fault leaves the hull never but switches twice
     brief = validate_fault('elevons', 'outage', 0.0, duration=1.0)
-    assert not cp.coverage(t1, 'linear', brief, 'none', False)[0]
-    assert cp.coverage(p2p, 'linear', brief, 'none', False)[0]
-    assert cp.in_hull(np.array(paper), np.array([1, 1, 0.5, 0.5, 0.5, 0.5]))
-    assert not cp.in_hull(np.array(paper), np.array([1, 1, 0.5, 0.5, 0.5, 0.4]))
+    assert not coverage(t1, 'linear', brief, 'none', False)[0]
+    assert coverage(p2p, 'linear', brief, 'none', False)[0]
+    assert in_hull(np.array(paper), np.array([1, 1, 0.5, 0.5, 0.5, 0.5]))
+    assert not in_hull(np.array(paper), np.array([1, 1, 0.5, 0.5, 0.5, 0.4]))
 
 
 def test_in_hull_shortcuts_agree_with_the_lp():
@@ -173,8 +174,8 @@ def test_in_hull_shortcuts_agree_with_the_lp():
             l = w @ V
             for point in (l, l + rng.normal(scale=1e-3, size=6), l + 1e-9,
                           np.clip(l + rng.normal(scale=0.2, size=6), 0, 1)):
-                got = cp.in_hull(V, point)
-                assert got == cp.lp_in_hull(V, point), (V, point)
+                got = in_hull(V, point)
+                assert got == lp_in_hull(V, point), (V, point)
                 decided[got] += 1
     assert min(decided.values()) > 20           # both answers exercised
 

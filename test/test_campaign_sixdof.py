@@ -18,6 +18,7 @@ from admire_sim_ros.aircraft.linear_model import load_linear_model
 from admire_sim_ros.scenario import parse_scenario
 from pftc_ros.campaign import chunks
 from pftc_ros.campaign import execute as cp
+from pftc_ros.campaign.coverage import Claim
 from pftc_ros.campaign.spec import CampaignError, load_campaign
 from pftc_ros.sim.simulate import References, Sample
 
@@ -202,8 +203,8 @@ def test_criteria_from_hand_made_histories(config_dir):
     model = load_linear_model(config_dir / 'admire' / 'admire_linear.json')
     from pftc_ros.synthesis.augmented import AugmentedPlant, PerformanceWeights
     aug = AugmentedPlant(model, PerformanceWeights((1, 1), (1, 1), (1,) * 6))
-    claim = cp.Claim('hand', '', np.zeros((6, 7)), 'theorem1', 1.0, 'peak_to_peak',
-                     'parameter-dependent', np.ones((1, 6)), False, aug.C_z, aug.D_z)
+    claim = Claim('hand', '', np.zeros((6, 7)), 'theorem1', 1.0, 'peak_to_peak',
+                  'parameter-dependent', np.ones((1, 6)), False, aug.C_z, aug.D_z)
     scorer = cp.Scorer([claim] * 3, 0.05, 5.0, lin)
     t = np.arange(41) * 0.1
     ref = np.radians([2.0, 1.0])

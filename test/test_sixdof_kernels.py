@@ -139,7 +139,7 @@ def test_campaign_rows_equal_numpy_and_runs_leave_the_domain_at_the_same_period(
     time and for the same reason."""
     from pathlib import Path
     c = load_campaign(Path(__file__).resolve().parents[1] / 'config' / 'campaigns' /
-                         'faults.yaml')
+                      'faults.yaml')
     six = dataclasses.replace(c, samples=11, plant=Spec('const', ('sixdof',)))
     model = load_linear_model(six.model_path)
     rows = {}
