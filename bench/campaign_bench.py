@@ -33,6 +33,7 @@ sys.path[:0] = [str(ROOT / 'admire_sim_ros'), str(ROOT / 'pftc_ros')]
 
 from admire_sim_ros.aircraft.linear_model import load_linear_model  # noqa: E402
 from pftc_ros.campaign import execute as cp  # noqa: E402
+from pftc_ros.campaign.sampling import draw_sample, parse_draw  # noqa: E402
 from pftc_ros.campaign.spec import Spec, load_campaign  # noqa: E402
 
 
@@ -64,10 +65,10 @@ def simulator_alone(c):
     from pftc_ros.sim.simulate import Run, run_batch
     ctx = cp.make_context(c, load_linear_model(c.model_path))
     claim = ctx.claims[0]
-    draws = [cp.draw_sample(c, i, ctx.sets) for i in range(c.samples)]
+    draws = [draw_sample(c, i, ctx.sets) for i in range(c.samples)]
     runs = []
     for d in draws:
-        scen = cp._parse(c, d)
+        scen = parse_draw(c, d)
         runs.append(Run(str(d.index), scen, claim.K,
                         scen.realisations[0] if scen.realisations else None))
     runs.sort(key=lambda r: r.realisation.name if r.realisation else '')

@@ -19,6 +19,7 @@ from admire_sim_ros.scenario import load_scenario, parse_scenario
 from pftc_ros.campaign import chunks
 from pftc_ros.campaign import execute as cp
 from pftc_ros.campaign.coverage import LYAPUNOV, Claim, coverage, in_hull, lp_in_hull
+from pftc_ros.campaign.sampling import actuator_sets, draw_sample, parse_draw
 from pftc_ros.campaign.spec import CampaignError, load_campaign
 from pftc_ros.sim.simulate import Run, simulate
 from pftc_ros.synthesis.gains import load_gains
@@ -206,9 +207,9 @@ def test_scorer_equals_the_scores_recomputed_from_the_recorded_runs(tmp_path, co
     from pftc_ros.sim.simulate import run_batch
     c = load_campaign(_write(tmp_path, yaml.safe_dump(_tiny(config_dir, samples=30))))
     ctx = cp.make_context(c, admire)
-    draws = [cp.draw_sample(c, i, ctx.sets) for i in range(c.samples)]
+    draws = [draw_sample(c, i, ctx.sets) for i in range(c.samples)]
     draws = [d for d in draws if d.uncertainty != 'time_varying']
-    scens = [cp._parse(c, d) for d in draws]
+    scens = [parse_draw(c, d) for d in draws]
     claims, runs = [], []
     for cl in ctx.claims:
         for d, sc in zip(draws, scens):
@@ -251,9 +252,9 @@ def test_scorer_equals_the_scores_recomputed_from_the_recorded_runs(tmp_path, co
 
 def test_draws_reproducible_and_replayable(tmp_path, config_dir, admire):
     c = load_campaign(_write(tmp_path, yaml.safe_dump(_tiny(config_dir))))
-    sets = cp.actuator_sets(admire, 2)
-    a = [cp.draw_sample(c, i, sets) for i in range(12)]
-    assert cp.draw_sample(c, 11, sets) == a[11]                     # alone: the same
+    sets = actuator_sets(admire, 2)
+    a = [draw_sample(c, i, sets) for i in range(12)]
+    assert draw_sample(c, 11, sets) == a[11]                     # alone: the same
     for d in a:
         # what the replay file holds is what was flown
         text = yaml.safe_dump(d.scenario)

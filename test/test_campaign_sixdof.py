@@ -19,6 +19,7 @@ from admire_sim_ros.scenario import parse_scenario
 from pftc_ros.campaign import chunks
 from pftc_ros.campaign import execute as cp
 from pftc_ros.campaign.coverage import Claim
+from pftc_ros.campaign.sampling import actuator_sets, draw_sample, parse_draw
 from pftc_ros.campaign.spec import CampaignError, load_campaign
 from pftc_ros.sim.simulate import References, Sample
 
@@ -104,8 +105,8 @@ def test_new_axes_are_drawn_recorded_and_flown(tmp_path, config_dir):
     cfg = _config(tmp_path, config_dir, samples=40)
     c = load_campaign(cfg)
     model = load_linear_model(c.model_path)
-    sets = cp.actuator_sets(model, c.faults['max_failed'])
-    draws = [cp.draw_sample(c, i, sets) for i in range(40)]
+    sets = actuator_sets(model, c.faults['max_failed'])
+    draws = [draw_sample(c, i, sets) for i in range(40)]
     assert {d.turbulence for d in draws} == {'none', 'light', 'moderate', 'severe'}
     assert any(d.gust != 'none' for d in draws) and any(d.delay_steps for d in draws)
     assert any(d.noise_scale for d in draws) and {d.manoeuvre for d in draws} == {
@@ -118,7 +119,7 @@ def test_new_axes_are_drawn_recorded_and_flown(tmp_path, config_dir):
             assert d.scenario['references'][0] == {'output': 'alpha', 'start': 3.0,
                                                    'value_deg': 2.0}
     # reproducible: sample i from [seed, i] alone
-    again = cp.draw_sample(c, 17, sets)
+    again = draw_sample(c, 17, sets)
     assert again == draws[17]
 
 
@@ -261,12 +262,12 @@ def test_compiled_path_equals_numpy_on_a_few_runs(tmp_path, config_dir):
     c = load_campaign(cfg)
     model = load_linear_model(c.model_path)
     ctx = cp.make_context(c, model)
-    draws = [cp.draw_sample(c, i, ctx.sets) for i in range(40)]
+    draws = [draw_sample(c, i, ctx.sets) for i in range(40)]
     pick = [d for d in draws if d.delay_steps and d.turbulence != 'none'][:1] + \
         [d for d in draws if d.noise_scale and d.gust != 'none'][:1] + \
         [d for d in draws if d.bias_scale][:1]
     assert len(pick) == 3
-    scen = [cp._parse(c, d) for d in pick]
+    scen = [parse_draw(c, d) for d in pick]
     fast = cp.run_samples(ctx, pick, scen)
     ctx.engine = 'numpy'
     slow = cp.run_samples(ctx, pick, scen)

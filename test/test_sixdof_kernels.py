@@ -14,6 +14,7 @@ from admire_sim_ros.aircraft.linear_model import load_linear_model
 from admire_sim_ros.aircraft.sixdof import SixDofAircraft, to_quaternion_state
 from admire_sim_ros.scenario import load_scenario
 from pftc_ros.campaign import execute as cp
+from pftc_ros.campaign.sampling import draw_sample, parse_draw
 from pftc_ros.campaign.spec import Spec, load_campaign
 from pftc_ros.sim import sixdof_kernels as sk
 from pftc_ros.sim.simulate import Run, simulate
@@ -145,8 +146,8 @@ def test_campaign_rows_equal_numpy_and_runs_leave_the_domain_at_the_same_period(
     rows = {}
     for engine in ('numpy', 'auto'):
         ctx = cp.make_context(six, model, engine=engine)
-        draws = [cp.draw_sample(six, i, ctx.sets) for i in (8, 10)]
-        rows[engine] = cp.run_samples(ctx, draws, [cp._parse(six, d) for d in draws])
+        draws = [draw_sample(six, i, ctx.sets) for i in (8, 10)]
+        rows[engine] = cp.run_samples(ctx, draws, [parse_draw(six, d) for d in draws])
     lost = 0
     for a, b in zip(rows['numpy'], rows['auto']):
         assert a.keys() == b.keys()

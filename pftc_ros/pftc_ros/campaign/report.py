@@ -11,6 +11,7 @@ import yaml
 
 from admire_sim_ros.aircraft.linear_model import INPUT_NAMES
 from pftc_ros.campaign.chunks import read_results
+from pftc_ros.campaign.sampling import draw_sample
 
 OUTCOMES = ('survived', 'returned late', 'not returned', 'lost')
 
@@ -358,7 +359,7 @@ def _sixdof_lines(df, c) -> list:
 def write_report(c, out_dir: Path, stats: dict) -> Path:
     """summary.md, figures and the worst cases' replay files; returns the summary path."""
     from admire_sim_ros.aircraft.linear_model import load_linear_model
-    from pftc_ros.campaign.execute import draw_sample, make_context, replay
+    from pftc_ros.campaign.execute import make_context, replay
     df = read_results(out_dir)
     ctx = make_context(c, load_linear_model(c.model_path))
     claims = {cl.name: cl for cl in ctx.claims}
