@@ -20,6 +20,7 @@ from pftc_ros.campaign import chunks
 from pftc_ros.campaign import execute as cp
 from pftc_ros.campaign.coverage import LYAPUNOV, Claim, coverage, in_hull, lp_in_hull
 from pftc_ros.campaign.sampling import actuator_sets, draw_sample, parse_draw
+from pftc_ros.campaign.scoring import Scorer
 from pftc_ros.campaign.spec import CampaignError, load_campaign
 from pftc_ros.sim.simulate import Run, simulate
 from pftc_ros.synthesis.gains import load_gains
@@ -216,7 +217,7 @@ def test_scorer_equals_the_scores_recomputed_from_the_recorded_runs(tmp_path, co
             claims.append(cl)
             runs.append(Run(f'{cl.name}:{d.index}', sc, cl.K,
                             sc.realisations[0] if sc.realisations else None))
-    tee = _Tee(cp.Scorer(claims, c.band, c.return_within))
+    tee = _Tee(Scorer(claims, c.band, c.return_within))
     assert run_batch(ctx.plants['linear'], runs, tee, method='auto') == 'exact'
     rows = tee.scorer.rows()
     seen = {f: np.stack([s[f] for s in tee.seen], axis=1) for f in tee.seen[0]}   # (N, k, .)

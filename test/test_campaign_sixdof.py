@@ -20,6 +20,7 @@ from pftc_ros.campaign import chunks
 from pftc_ros.campaign import execute as cp
 from pftc_ros.campaign.coverage import Claim
 from pftc_ros.campaign.sampling import actuator_sets, draw_sample, parse_draw
+from pftc_ros.campaign.scoring import Scorer
 from pftc_ros.campaign.spec import CampaignError, load_campaign
 from pftc_ros.sim.simulate import References, Sample
 
@@ -206,7 +207,7 @@ def test_criteria_from_hand_made_histories(config_dir):
     aug = AugmentedPlant(model, PerformanceWeights((1, 1), (1, 1), (1,) * 6))
     claim = Claim('hand', '', np.zeros((6, 7)), 'theorem1', 1.0, 'peak_to_peak',
                   'parameter-dependent', np.ones((1, 6)), False, aug.C_z, aug.D_z)
-    scorer = cp.Scorer([claim] * 3, 0.05, 5.0, lin)
+    scorer = Scorer([claim] * 3, 0.05, 5.0, lin)
     t = np.arange(41) * 0.1
     ref = np.radians([2.0, 1.0])
     refs = References(np.tile(ref, (1, 41, 1)), np.zeros(3, dtype=int))
