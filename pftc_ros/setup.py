@@ -40,7 +40,7 @@ setup(
             'pftc-report = pftc_ros.cli.report:main',
             'pftc-sweep = pftc_ros.cli.sweep:main',
             'pftc-envelope = pftc_ros.cli.envelope:main',
-            'pftc-campaign = pftc_ros.campaign.execute:main',
+            'pftc-campaign = pftc_ros.cli.campaign:main',
             'pftc-controller = pftc_ros.ros.controller_node:main',
             'pftc-recorder = pftc_ros.ros.recorder_node:main',
             'pftc-container = pftc_ros.ros.container:main',

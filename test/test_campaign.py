@@ -22,6 +22,7 @@ from pftc_ros.campaign.coverage import LYAPUNOV, Claim, coverage, in_hull, lp_in
 from pftc_ros.campaign.sampling import actuator_sets, draw_sample, parse_draw
 from pftc_ros.campaign.scoring import Scorer
 from pftc_ros.campaign.spec import CampaignError, load_campaign
+from pftc_ros.cli.campaign import main
 from pftc_ros.sim.simulate import Run, simulate
 from pftc_ros.synthesis.gains import load_gains
 
@@ -273,7 +274,7 @@ def _env():
 
 
 def _cli(*args, **kw):
-    return subprocess.run([sys.executable, '-m', 'pftc_ros.campaign.execute', *map(str, args)],
+    return subprocess.run([sys.executable, '-m', 'pftc_ros.cli.campaign', *map(str, args)],
                           env=_env(), capture_output=True, text=True, timeout=240, **kw)
 
 
@@ -286,7 +287,7 @@ def tiny(tmp_path_factory, config_dir):
                                    'weights': [1, 1, 2]}
     cfg = _write(tmp, yaml.safe_dump(data))
     ref = tmp / 'ref'
-    assert cp.main([str(cfg), '--direct', '--no-report', '-q', '--output-dir', str(ref)]) == 0
+    assert main([str(cfg), '--direct', '--no-report', '-q', '--output-dir', str(ref)]) == 0
     return cfg, tmp, chunks.read_results(ref / 'campaign_tiny')
 
 
@@ -294,7 +295,7 @@ def test_campaign_killed_midway_resumes_to_the_same_rows(tiny, capsys):
     cfg, tmp, reference = tiny
     out = tmp / 'killed'
     chunk_dir = out / 'campaign_tiny' / 'chunks'
-    proc = subprocess.Popen([sys.executable, '-m', 'pftc_ros.campaign.execute', str(cfg), '--workers',
+    proc = subprocess.Popen([sys.executable, '-m', 'pftc_ros.cli.campaign', str(cfg), '--workers',
                              '2', '--no-report', '-q', '--output-dir', str(out)], env=_env(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
@@ -315,12 +316,12 @@ def test_campaign_killed_midway_resumes_to_the_same_rows(tiny, capsys):
     assert len(rows) == len(reference) == 60
     pd.testing.assert_frame_equal(rows, reference, check_exact=True)
     # a resume with nothing missing runs nothing; a changed campaign is refused
-    assert cp.main([str(cfg), '--resume', '--no-report', '-q', '--output-dir', str(out)]) == 0
+    assert main([str(cfg), '--resume', '--no-report', '-q', '--output-dir', str(out)]) == 0
     assert ' ran 0 ' in capsys.readouterr().out
     changed = cfg.with_name('changed.yaml')
     changed.write_text(cfg.read_text().replace('seed: 1', 'seed: 2'))
-    assert cp.main([str(changed), '--resume', '--no-report', '-q', '--output-dir',
-                    str(out)]) == 2
+    assert main([str(changed), '--resume', '--no-report', '-q', '--output-dir',
+                 str(out)]) == 2
     assert 'another campaign' in capsys.readouterr().err
 
 
@@ -368,16 +369,16 @@ def _int_e(result):
 
 def test_cli_errors(tmp_path, config_dir, capsys):
     bad = _write(tmp_path, yaml.safe_dump(_tiny(config_dir, samples=-1)))
-    assert cp.main([str(bad)]) == 2 and 'samples' in capsys.readouterr().err
+    assert main([str(bad)]) == 2 and 'samples' in capsys.readouterr().err
     good = _write(tmp_path, yaml.safe_dump(_tiny(config_dir)), 'good.yaml')
-    assert cp.main([str(good), '--replay', 'nobody:1']) == 2
+    assert main([str(good), '--replay', 'nobody:1']) == 2
     assert 'no controller' in capsys.readouterr().err
-    assert cp.main([str(good), '--replay', 'pftc_theorem1:99']) == 2
+    assert main([str(good), '--replay', 'pftc_theorem1:99']) == 2
     assert 'sample must be' in capsys.readouterr().err
-    assert cp.main([str(good), '--replay', 'pftc_theorem1']) == 2
+    assert main([str(good), '--replay', 'pftc_theorem1']) == 2
     assert 'CONTROLLER:SAMPLE' in capsys.readouterr().err
     with pytest.raises(SystemExit):
-        cp.main([str(good), '--workers', '0'])
+        main([str(good), '--workers', '0'])
 
 
 def test_local_workers_keep_the_allocator_adaptive():

@@ -15,6 +15,7 @@ import yaml
 
 from pftc_ros.campaign import chunks
 from pftc_ros.campaign import execute as cp
+from pftc_ros.cli.campaign import main
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,7 +40,7 @@ def _config(tmp_path, config_dir, seed=1) -> Path:
 
 
 def _run(cfg, out, *extra) -> int:
-    return cp.main([str(cfg), '--direct', '--no-report', '-q', '--output-dir', str(out), *extra])
+    return main([str(cfg), '--direct', '--no-report', '-q', '--output-dir', str(out), *extra])
 
 
 @pytest.fixture(scope='module')
@@ -123,7 +124,7 @@ def test_an_unreachable_scheduler_leaves_the_previous_results(reference):
     env = dict(os.environ, DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT='2s',
                PYTHONPATH=os.pathsep.join([str(ROOT / 'admire_sim_ros'), str(ROOT / 'pftc_ros'),
                                            os.environ.get('PYTHONPATH', '')]))
-    proc = subprocess.run([sys.executable, '-m', 'pftc_ros.campaign.execute', str(cfg),
+    proc = subprocess.run([sys.executable, '-m', 'pftc_ros.cli.campaign', str(cfg),
                            '--scheduler', 'tcp://127.0.0.1:9', '--no-report', '-q',
                            '--output-dir', str(out)], env=env, capture_output=True, text=True,
                           timeout=120)

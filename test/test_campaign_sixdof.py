@@ -22,6 +22,7 @@ from pftc_ros.campaign.coverage import Claim
 from pftc_ros.campaign.sampling import actuator_sets, draw_sample, parse_draw
 from pftc_ros.campaign.scoring import Scorer
 from pftc_ros.campaign.spec import CampaignError, load_campaign
+from pftc_ros.cli.campaign import main
 from pftc_ros.sim.simulate import References, Sample
 
 CRITERIA_COLUMNS = ('alpha_return_s', 'beta_return_s', 'beta_holdable', 'peak_beta_after_fault',
@@ -60,7 +61,7 @@ def small(tmp_path_factory, config_dir):
     data['faults'].update(extra_weight=0.6, type={'choice': ['outage', 'loss_of_effectiveness'],
                                                   'weights': [3, 1]}, count=[1])
     cfg.write_text(yaml.safe_dump(data))
-    assert cp.main([str(cfg), '--direct', '-q', '--output-dir', str(tmp)]) == 0
+    assert main([str(cfg), '--direct', '-q', '--output-dir', str(tmp)]) == 0
     out = tmp / 'campaign_six'
     return cfg, out, chunks.read_results(out)
 

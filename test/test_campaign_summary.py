@@ -6,8 +6,8 @@ import os
 import pandas as pd
 import yaml
 
-from pftc_ros.campaign import execute as cp
 from pftc_ros.campaign.report import OUTCOMES, outcomes, worst_cases
+from pftc_ros.cli.campaign import main
 
 
 def _row(ctl, sample, cls, *, in_domain=True, returned=True, survived=True, ratio=0.5,
@@ -60,7 +60,7 @@ def test_a_small_campaigns_summary(tmp_path, config_dir):
     cfg = tmp_path / 'c.yaml'
     cfg.write_text(yaml.safe_dump(data))
     out = tmp_path / 'out'
-    assert cp.main([str(cfg), '--direct', '-q', '--output-dir', str(out)]) == 0
+    assert main([str(cfg), '--direct', '-q', '--output-dir', str(out)]) == 0
     text = (out / 'campaign_summary' / 'summary.md').read_text()
     assert 'nan' not in text.lower().replace('nanoseconds', '')
     assert '## Outcomes per controller' in text

@@ -1,7 +1,7 @@
 # The default fault campaign (pftc-campaign, run by ./run.sh): the paper's five committed designs
 # on the linear ADMIRE, 2,000 sampled scenarios each (10,000 runs). Paths are relative to this
 # file; value specs: a value, a list (one of them), {choice: [...], weights: [...]} or
-# {uniform: [low, high]}. See pftc_ros/campaign/execute.py.
+# {uniform: [low, high]}. See pftc_ros/campaign/spec.py.
 name: faults
 description: >-
   The five committed designs against sampled actuator faults (outage, loss of effectiveness,

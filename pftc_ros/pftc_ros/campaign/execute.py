@@ -1,32 +1,23 @@
-"""pftc-campaign: fault campaigns scored against each design's certificate, on Dask.
+"""The execution of a fault campaign: its runs in chunks, each a task on Dask, each finished
+chunk one Parquet file.
 
-    pftc-campaign CONFIG.yaml [--scheduler ADDRESS] [--workers N] [--resume] [--output-dir DIR]
-    pftc-campaign CONFIG.yaml --replay CONTROLLER:SAMPLE      one run again, alone
-
-The campaign file (pftc_ros.campaign.spec) names the controllers and the space to sample;
-pftc_ros.campaign.sampling draws each sample from it, independently of the others.
-
-Each run is scored while it flies (pftc_ros.campaign.scoring).
-
-What the certificate covers: pftc_ros.campaign.coverage.
-
-Execution: the runs are cut into chunks of `chunk_size` (per controller, plant and integration
-path; fixed by the file, not by the workers), each a task on a Dask cluster (a local one with
---workers processes by default, or the scheduler at --scheduler) that simulates its runs as one
-vectorised batch (pftc_ros.sim.simulate: the exact discrete-time path on the linear plant with
-constant F, RK4 on the 6-DOF (a compiled call per period, pftc_ros.sim.sixdof_kernels; engine)
-and for time-varying F) and returns its rows; the client writes each
-finished chunk as one Parquet file (atomically), so an interrupted campaign loses only the chunks
-in flight and --resume runs only the missing ones. Output in reports/campaign_<name>/: chunks/,
-summary.md, figures and replay/ scenario files of the worst cases.
+The runs are cut into chunks of `chunk_size` samples (`plan`: fixed by the campaign file, not by
+the workers), each a task on a Dask cluster (a local one with `workers` processes by default,
+or the one at `scheduler`) that draws its samples (pftc_ros.campaign.sampling), flies every
+controller on them as one vectorised batch per plant and integration path (pftc_ros.sim.simulate:
+the exact discrete-time path on the linear plant with constant F, RK4 on the 6-DOF (a compiled
+call per period, pftc_ros.sim.sixdof_kernels; engine) and for time-varying F), scores them while
+they fly (pftc_ros.campaign.scoring), judges them against the certificates
+(pftc_ros.campaign.coverage) and returns its rows; the client writes each finished chunk as one
+Parquet file (atomically, pftc_ros.campaign.chunks), so an interrupted campaign loses only the
+chunks in flight and a resume runs only the missing ones. `replay` flies one run again, alone,
+with its full time history. The command line is pftc_ros.cli.campaign.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,12 +25,11 @@ from pathlib import Path
 import numpy as np
 
 from admire_sim_ros.aircraft.linear_model import LinearAircraft, Uncertainty, load_linear_model
-from admire_sim_ros.scenario import ScenarioError
-from pftc_ros.campaign.chunks import ChunkError, audit, write_chunk
+from pftc_ros.campaign.chunks import audit, write_chunk
 from pftc_ros.campaign.coverage import Claim, coverage, linear_certificate, load_claims, uncertified_axes
 from pftc_ros.campaign.sampling import Draw, actuator_sets, draw_sample, parse_draw
 from pftc_ros.campaign.scoring import Scorer
-from pftc_ros.campaign.spec import Campaign, CampaignError, load_campaign
+from pftc_ros.campaign.spec import Campaign, CampaignError
 from pftc_ros.sim.simulate import Run, run_batch
 
 # --- chunks and tasks -----------------------------------------------------------------------
@@ -404,80 +394,3 @@ def replay(c: Campaign, controller: str, sample: int, ctx: Context | None = None
     run_batch(ctx.plants['sixdof_pftc' if claim.sixdof else d.plant], [_run(claim, d, scen)],
               rec, method='auto', engine=ctx.engine)
     return rec.results[0], row, d, claim
-
-
-# --- the command ----------------------------------------------------------------------------
-
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog='pftc-campaign', description=__doc__.split('\n')[0])
-    parser.add_argument('config', type=Path, help='campaign file (config/campaigns/faults.yaml)')
-    parser.add_argument('--scheduler', help='address of a Dask scheduler (default: a local '
-                                            'cluster on this machine)')
-    parser.add_argument('--workers', type=int, default=None,
-                        help='worker processes of the local cluster (default: one per core)')
-    parser.add_argument('--resume', action='store_true',
-                        help='run only the chunks not yet in the output folder')
-    parser.add_argument('--output-dir', type=Path, default=Path('reports'),
-                        help='results go to OUTPUT_DIR/campaign_<name>/ (default reports)')
-    parser.add_argument('--direct', action='store_true',
-                        help='run the chunks in this process, without Dask')
-    parser.add_argument('--replay', metavar='CONTROLLER:SAMPLE',
-                        help='run one sample of one controller again and print its row')
-    parser.add_argument('--no-report', action='store_true', help='skip summary.md and figures')
-    parser.add_argument('-q', '--quiet', action='store_true', help='no progress bar')
-    args = parser.parse_args(argv)
-    if args.workers is not None and args.workers < 1:
-        parser.error('--workers must be >= 1')
-    if args.scheduler and args.workers:
-        parser.error('--workers is for the local cluster; a scheduler brings its own workers')
-    try:
-        c = load_campaign(args.config)
-        out_dir = args.output_dir / f'campaign_{c.name}'
-        if args.replay:
-            ctl, _, idx = args.replay.rpartition(':')
-            if not ctl or not idx.isdigit():
-                raise CampaignError(f'--replay: expected CONTROLLER:SAMPLE, got {args.replay!r}')
-            result, row, s, claim = replay(c, ctl, int(idx))
-            from pftc_ros.campaign.report import replay_files
-            files = replay_files(out_dir, c, s, claim, result, row)
-            for k, v in row.items():
-                if not k.startswith('_'):
-                    print(f'{k:>16}: {v}')
-            print('wrote ' + ', '.join(str(f) for f in files))
-            return 0
-        stats = execute(c, out_dir, scheduler=args.scheduler, workers=args.workers,
-                        resume=args.resume, progress=not args.quiet, direct=args.direct)
-    except (CampaignError, ScenarioError) as exc:
-        print(f'pftc-campaign: {exc}', file=sys.stderr)
-        return 2
-    except ChunkError as exc:
-        print(f'pftc-campaign: {exc}', file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print('pftc-campaign: interrupted; finished chunks are kept, continue with --resume',
-              file=sys.stderr)
-        return 130
-    except OSError as exc:        # an unreachable scheduler, an output folder not writable
-        print(f'pftc-campaign: {exc}', file=sys.stderr)
-        return 1
-    for a in stats['set_aside']:
-        print(f'pftc-campaign: {a.path.name}: {a.reason}; set aside as {a.moved_to} and its '
-              f'chunk run again', file=sys.stderr)
-    rate = stats['ran'] / stats['wall_s'] * 60 if stats['ran'] else 0.0
-    print(f'pftc-campaign: {stats["runs"]} runs in {stats["tasks"]} chunks; ran {stats["ran"]} '
-          f'in {stats["wall_s"]:.1f} s ({rate:,.0f} runs/min'
-          + (f'; {stats["start_s"]:.1f} s of it bringing the cluster up' if stats['start_s']
-             else '') + ')')
-    if not args.no_report:
-        from pftc_ros.campaign.report import write_report
-        try:
-            summary = write_report(c, out_dir, stats)
-        except ChunkError as exc:
-            print(f'pftc-campaign: {exc}', file=sys.stderr)
-            return 1
-        print(f'pftc-campaign: wrote {summary}')
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

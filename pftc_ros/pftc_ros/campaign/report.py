@@ -1,4 +1,5 @@
-"""The report of a fault campaign (pftc_ros.campaign.execute): summary.md, figures and replay files.
+"""The report of a fault campaign (pftc_ros.campaign.execute): summary.md, figures and replay
+files.
 
 Degrees in the tables and plots (labelled); the Parquet rows keep SI units and radians.
 """
@@ -9,8 +10,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from admire_sim_ros.aircraft.linear_model import INPUT_NAMES
+from admire_sim_ros.aircraft.linear_model import INPUT_NAMES, load_linear_model
 from pftc_ros.campaign.chunks import read_results
+from pftc_ros.campaign.execute import make_context, replay
 from pftc_ros.campaign.sampling import draw_sample
 
 OUTCOMES = ('survived', 'returned late', 'not returned', 'lost')
@@ -254,7 +256,7 @@ def _outcome_lines(df, c) -> list:
     return lines + ['']
 
 
-#: the 6-DOF criteria's verdict columns (execute.Scorer) and their names in the tables
+#: the 6-DOF criteria's verdict columns (scoring.Scorer) and their names in the tables
 CRITERIA = (('crit_alpha', 'alpha back'), ('crit_beta', 'beta back / bounded'),
             ('crit_phi', 'wings level'), ('crit_no_saturation', 'no working surface saturated'),
             ('crit_in_domain', 'in the domain'))
@@ -358,8 +360,6 @@ def _sixdof_lines(df, c) -> list:
 
 def write_report(c, out_dir: Path, stats: dict) -> Path:
     """summary.md, figures and the worst cases' replay files; returns the summary path."""
-    from admire_sim_ros.aircraft.linear_model import load_linear_model
-    from pftc_ros.campaign.execute import make_context, replay
     df = read_results(out_dir)
     ctx = make_context(c, load_linear_model(c.model_path))
     claims = {cl.name: cl for cl in ctx.claims}
@@ -408,7 +408,7 @@ def write_report(c, out_dir: Path, stats: dict) -> Path:
                      f'{g.saturated.sum()} |')
     lines += ['', '## Against the certificate', '',
               'Covered: the run is one the design\'s certificate speaks for (see '
-              '`pftc_ros/campaign/execute.py`, coverage): the linear plant, effectiveness faults in the '
+              '`pftc_ros/campaign/coverage.py`): the linear plant, effectiveness faults in the '
               'convex hull of the design\'s vertices, constant from the start for Theorem 1/2 '
               '(parameter-dependent Lyapunov function) or switching at will for the classical '
               'peak-to-peak design (common Lyapunov matrix), F = 0 (||F|| <= 1, also '

@@ -6,7 +6,7 @@ the arithmetic, bounded a campaign (bench/campaign_bench.py). These kernels do o
 runs per period instead, compiled by numba (once per machine, cached into __pycache__ beside
 this file or numba's user cache: _compiled). They hold no model of their own: the
 matrices and weights come from pftc_ros.sim.simulate.ExactLinearStep and the definitions of every
-score from pftc_ros.campaign.execute.Scorer, whose docstrings state the math; this module only runs it.
+score from pftc_ros.campaign.scoring.Scorer, whose docstrings state the math; this module only runs it.
 
 Imported only by the batch simulator's exact path and the campaign, never by a ROS node (numba
 and llvmlite cost about 50 MB in a process).
