@@ -229,7 +229,7 @@ class Scenario:
 class FieldReader:
     """Validation of one file: every error (of class `error`) names the file and the field.
 
-    The scenario loader's, and the base of the campaign file's reader (pftc_ros.campaign),
+    The scenario loader's, and the base of the campaign file's reader (pftc_ros.campaign.spec),
     which sets its own `error` class.
 
     Parameters
@@ -290,9 +290,6 @@ class FieldReader:
             self.fail(where, problem)
         return arr
 
-
-#: The name the campaign's reader (pftc_ros.campaign.execute) imports FieldReader by.
-_Reader = FieldReader
 
 TOP = {'name', 'description', 'duration', 'control_rate', 'integration_substeps', 'references',
        'faults', 'actuators', 'sensors', 'controller', 'uncertainty', 'turbulence'}

@@ -20,7 +20,7 @@ import numpy as np
 from admire_sim_ros.actuators import FAULT_TYPES, FaultSpecError, resolve_actuators
 from admire_sim_ros.aircraft.linear_model import INPUT_NAMES, Uncertainty, load_linear_model
 from admire_sim_ros.files import read_document
-from admire_sim_ros.scenario import ScenarioError, _Reader, parse_scenario
+from admire_sim_ros.scenario import FieldReader, ScenarioError, parse_scenario
 
 PLANTS = ('linear', 'sixdof')
 UNCERTAINTY_KINDS = ('none', 'constant', 'time_varying')
@@ -55,22 +55,11 @@ class Spec:
         return self.values[int(rng.choice(len(self.values), p=p))]
 
 
-class _Fields(_Reader):
-    """Validation of one campaign file (the scenario reader's mapping checks, and the campaign's
-    value specs): every error names the file and the field."""
+class _Fields(FieldReader):
+    """Validation of one campaign file (the scenario reader's mapping and number checks, and the
+    campaign's value specs): every error names the file and the field."""
 
     error = CampaignError
-
-    def number(self, value, where, low=None, high=None, integer=False):
-        ok = not isinstance(value, bool) and isinstance(value, (int, float)) and \
-            math.isfinite(value) and (not integer or float(value).is_integer())
-        ok = ok and (low is None or value >= low) and (high is None or value <= high)
-        if not ok:
-            rng = f' in [{low}, {high}]' if low is not None and high is not None else \
-                (f' >= {low}' if low is not None else '')
-            self.fail(where, f'must be a finite {"integer" if integer else "number"}{rng}, '
-                             f'got {value!r}')
-        return int(value) if integer else float(value)
 
     def spec(self, data, where, *, words=None, low=None, high=None, integer=False):
         """A value spec of numbers in [low, high] or of the given words."""
@@ -79,7 +68,7 @@ class _Fields(_Reader):
                 if v not in words:
                     self.fail(w, f'{v!r} unknown; accepted: {", ".join(map(str, words))}')
                 return v
-            return self.number(v, w, low, high, integer)
+            return self.number(v, w, low, high, integer=integer)
 
         if isinstance(data, dict):
             if set(data) == {'uniform'}:
