@@ -14,6 +14,7 @@ from admire_sim_ros.aircraft.linear_model import INPUT_NAMES, load_linear_model
 from pftc_ros.campaign.chunks import read_results
 from pftc_ros.campaign.execute import make_context, replay
 from pftc_ros.campaign.sampling import draw_sample
+from pftc_ros.reports.figures import pyplot
 
 OUTCOMES = ('survived', 'returned late', 'not returned', 'lost')
 
@@ -87,9 +88,7 @@ def replay_files(out_dir: Path, c, draw, claim, result, row) -> list:
 
 
 def _history_figure(items, path: Path):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig, axes = plt.subplots(len(items), 3, figsize=(13, 2.6 * len(items)), squeeze=False)
     for ax, (name, draw, res, row) in zip(axes, items):
         t = res.t
@@ -116,9 +115,7 @@ def _history_figure(items, path: Path):
 
 
 def _figures(df, fig_dir: Path) -> list:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     fig_dir.mkdir(parents=True, exist_ok=True)
     out = []
     ctls = list(dict.fromkeys(df['controller']))
@@ -186,7 +183,7 @@ TURBULENCE_ORDER = ('none', 'light', 'moderate', 'severe')
 def _turbulence_figure(df, ctls, classes, path: Path) -> Path:
     """Survival (%) against the turbulence intensity, one panel per controller, a line per
     fault class, each point labelled with survived/runs."""
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     levels = [k for k in TURBULENCE_ORDER if k in set(df.turbulence)] + sorted(
         set(df.turbulence) - set(TURBULENCE_ORDER))
     fig, axes = plt.subplots(1, len(ctls), figsize=(3.2 * len(ctls), 3.2), squeeze=False,
