@@ -24,7 +24,6 @@ ALLOWED = {
     # writing the summary, each a sequence of checked sections read in the order of the file.
     'pftc_ros/pftc_ros/campaign/sampling.py::draw_sample': 93,
     'pftc_ros/pftc_ros/campaign/scoring.py::Scorer.start': 69,
-    'pftc_ros/pftc_ros/campaign/spec.py::load_campaign': 165,
     'pftc_ros/pftc_ros/campaign/report.py::_figures': 63,
     'pftc_ros/pftc_ros/campaign/report.py::_sixdof_lines': 73,
     'pftc_ros/pftc_ros/campaign/report.py::write_report': 125,

@@ -61,6 +61,15 @@ class _Fields(FieldReader):
 
     error = CampaignError
 
+    def file(self, value, where) -> Path:
+        """`value`, a path relative to the campaign file, resolved: a file that exists."""
+        if not isinstance(value, str) or not value:
+            self.fail(where, f'must be a file path (relative to the campaign file), got {value!r}')
+        p = (Path(self.path).parent / value).resolve()
+        if not p.is_file():
+            self.fail(where, f'no such file: {p}')
+        return p
+
     def spec(self, data, where, *, words=None, low=None, high=None, integer=False):
         """A value spec of numbers in [low, high] or of the given words."""
         def one(v, w):
@@ -142,47 +151,97 @@ class Campaign:
     design_model_path: Path | None = None
 
 
+#: where the campaign file's model, aero schedule and pilot scenario are by default (relative
+#: to the campaign file)
+DEFAULT_MODEL = '../admire/admire_linear.json'
+DEFAULT_AERO = '../admire/aero_schedule.json'
+DEFAULT_PILOT = '../scenarios/pilot_sixdof.yaml'
+
+
 def load_campaign(path) -> Campaign:
-    """Read and validate a campaign file (see the module docstring and faults.yaml)."""
+    """Read and validate a campaign file (see the module docstring and faults.yaml).
+
+    Each section is read and checked in the order of the file's fields; the first error raises
+    CampaignError naming the file and the field.
+    """
     path = Path(path)
     f = _Fields(path)
     data = read_document(path, CampaignError, 'campaign file')
     f.mapping(data, 'campaign', TOP, required=('name', 'samples', 'controllers'))
-    name = data['name']
+    name = _name(f, data['name'])
+    controllers = _controllers(f, data['controllers'])
+    run = _run_section(f, data.get('run', {}) or {})
+    duration = run['duration']
+    faults = _faults_section(f, data.get('faults', {}) or {}, duration)
+    uncertainty = _uncertainty_section(f, data, duration)
+    manoeuvre, pilot = _manoeuvre_section(f, data.get('manoeuvre', {}) or {}, duration)
+    turbulence = _turbulence_section(f, data.get('turbulence'), duration)
+    sensors = _sensors_section(f, data.get('sensors'))
+    _check_hardover(f, run, faults)
+    _check_amplitudes(f, manoeuvre)
+    sd = f.mapping(data.get('score', {}) or {}, 'score', {'band', 'return_within'})
+    seed = f.number(data.get('seed', 0), 'seed', 0, 2**63 - 1, integer=True)
+    plant = f.spec(data.get('plant', 'linear'), 'plant', words=PLANTS)
+    if turbulence is not None and plant.values != ('sixdof',):
+        f.fail('turbulence', f'turbulence and gusts are flown on the 6-DOF only; plant draws '
+                             f'{list(plant.values)} (set plant: sixdof)')
+    campaign = Campaign(
+        name=name, description=str(data.get('description', '')), seed=seed,
+        samples=f.number(data['samples'], 'samples', 1, 10**7, integer=True),
+        chunk_size=f.number(data.get('chunk_size', 500), 'chunk_size', 1, 10**6, integer=True),
+        model_path=f.file(data.get('model', DEFAULT_MODEL), 'model'),
+        aero_path=f.file(data.get('aero_schedule', DEFAULT_AERO), 'aero_schedule'),
+        controllers=controllers, run=run, plant=plant,
+        faults=faults, uncertainty=uncertainty, manoeuvre=manoeuvre,
+        turbulence=turbulence, sensors=sensors,
+        design_model_path=_design_model(f, data),
+        band=f.number(sd.get('band', 0.05), 'score.band', 1e-4, 1),
+        return_within=f.number(sd.get('return_within', min(5.0, duration / 2)),
+                               'score.return_within', 0, duration),
+        path=path)
+    _check_sixdof_pftcs(f, campaign)
+    _check_run(campaign)
+    return dataclasses.replace(campaign, fingerprint=_fingerprint(campaign, pilot))
+
+
+def _name(f: _Fields, name) -> str:
+    """The campaign's name, which names its output folder."""
     if not isinstance(name, str) or not name or not all(c.isalnum() or c in '_-' for c in name):
         f.fail('name', f'must be a non-empty name of letters, digits, _ and - (it names the '
                        f'output folder), got {name!r}')
-    base = path.parent
+    return name
 
-    def file(value, where):
-        if not isinstance(value, str) or not value:
-            f.fail(where, f'must be a file path (relative to the campaign file), got {value!r}')
-        p = (base / value).resolve()
-        if not p.is_file():
-            f.fail(where, f'no such file: {p}')
-        return p
 
-    ctl = data['controllers']
+def _controllers(f: _Fields, ctl) -> tuple:
+    """The gains files, resolved, each once."""
     if not isinstance(ctl, list) or not ctl:
         f.fail('controllers', 'must be a non-empty list of gains files')
-    controllers = tuple(file(c, f'controllers[{i}]') for i, c in enumerate(ctl))
+    controllers = tuple(f.file(c, f'controllers[{i}]') for i, c in enumerate(ctl))
     if len(set(controllers)) != len(controllers):
         f.fail('controllers', 'lists a gains file twice')
+    return controllers
 
-    run = f.mapping(data.get('run', {}) or {}, 'run',
-                    {'duration', 'control_rate', 'integration_substeps', 'actuators',
-                     'controller'})
-    run = {'duration': f.number(run.get('duration', 20.0), 'run.duration', 0.01, 3600),
-           'control_rate': f.number(run.get('control_rate', 100.0), 'run.control_rate', 1,
-                                    10000),
-           'integration_substeps': f.number(run.get('integration_substeps', 2),
-                                            'run.integration_substeps', 1, 1000, integer=True),
-           'actuators': run.get('actuators', {}) or {},
-           'controller': run.get('controller', {}) or {}}
-    duration = run['duration']
 
-    fd = f.mapping(data.get('faults', {}) or {}, 'faults', FAULT_FIELDS)
-    faults = {
+def _run_section(f: _Fields, data) -> dict:
+    """The run settings every sample shares: duration (s), control_rate (Hz),
+    integration_substeps, and the scenario's actuators and controller mappings (checked by the
+    scenario loader, _check_run)."""
+    run = f.mapping(data, 'run', {'duration', 'control_rate', 'integration_substeps',
+                                  'actuators', 'controller'})
+    return {'duration': f.number(run.get('duration', 20.0), 'run.duration', 0.01, 3600),
+            'control_rate': f.number(run.get('control_rate', 100.0), 'run.control_rate', 1,
+                                     10000),
+            'integration_substeps': f.number(run.get('integration_substeps', 2),
+                                             'run.integration_substeps', 1, 1000, integer=True),
+            'actuators': run.get('actuators', {}) or {},
+            'controller': run.get('controller', {}) or {}}
+
+
+def _faults_section(f: _Fields, data, duration: float) -> dict:
+    """The faults drawn per run: how many (in sequence), their types, the actuator sets they
+    fall on, their levels, onsets and (intermittent ones) durations."""
+    fd = f.mapping(data, 'faults', FAULT_FIELDS)
+    return {
         'count': f.spec(fd.get('count', 1), 'faults.count', low=0, high=4, integer=True),
         'type': f.spec(fd.get('type', list(FAULT_TYPES)), 'faults.type', words=FAULT_TYPES),
         'max_failed': f.number(fd.get('max_failed', 2), 'faults.max_failed', 1, 5, integer=True),
@@ -202,6 +261,11 @@ def load_campaign(path) -> Campaign:
                            low=1e-3, high=duration),
     }
 
+
+def _uncertainty_section(f: _Fields, data, duration: float) -> dict:
+    """The uncertainty drawn per run (kind none, constant or time_varying; the pool of constant
+    F and the hold of a time-varying one) and its matrices D, E1, E2 ([dA, dB] = D F [E1, E2]),
+    checked against the campaign's linear model."""
     ud = f.mapping(data.get('uncertainty', {}) or {}, 'uncertainty',
                    {'kind', 'D', 'E1', 'E2', 'pool', 'hold'})
     kind = f.spec(ud.get('kind', 'none'), 'uncertainty.kind', words=UNCERTAINTY_KINDS)
@@ -217,14 +281,19 @@ def load_campaign(path) -> Campaign:
                                   f'D F [E1, E2]); missing {missing}')
         try:
             U = Uncertainty(*(np.array(ud[k], dtype=float) for k in ('D', 'E1', 'E2')))
-            U.check(load_linear_model(file(data.get('model', '../admire/admire_linear.json'),
-                                           'model')))
+            U.check(load_linear_model(f.file(data.get('model', DEFAULT_MODEL), 'model')))
         except (TypeError, ValueError) as exc:
             f.fail('uncertainty', str(exc))
         uncertainty['matrices'] = {k: np.array(ud[k], dtype=float).tolist()
                                    for k in ('D', 'E1', 'E2')}
+    return uncertainty
 
-    md = f.mapping(data.get('manoeuvre', {}) or {}, 'manoeuvre',
+
+def _manoeuvre_section(f: _Fields, data, duration: float) -> tuple:
+    """(the manoeuvre drawn per run, the pilot scenario's path or None): its kind (step,
+    doublet, pilot), start, signed alpha and beta amplitudes, sign and doublet width; with kind
+    pilot also pilot_refs, the pilot scenario's references."""
+    md = f.mapping(data, 'manoeuvre',
                    {'kind', 'start', 'alpha_deg', 'beta_deg', 'sign', 'width', 'pilot'})
     manoeuvre = {
         'kind': f.spec(md.get('kind', list(MANOEUVRES)), 'manoeuvre.kind', words=MANOEUVRES),
@@ -240,15 +309,18 @@ def load_campaign(path) -> Campaign:
                                                      min(3.0, duration / 2)]}),
                         'manoeuvre.width', low=0.01, high=duration),
     }
+    pilot = None
     if 'pilot' in manoeuvre['kind'].values:
-        manoeuvre['pilot_refs'] = _pilot_references(
-            f, file(md.get('pilot', '../scenarios/pilot_sixdof.yaml'), 'manoeuvre.pilot'),
-            duration)
+        pilot = f.file(md.get('pilot', DEFAULT_PILOT), 'manoeuvre.pilot')
+        manoeuvre['pilot_refs'] = _pilot_references(f, pilot, duration)
     elif 'pilot' in md:
         f.fail('manoeuvre.pilot', 'names the pilot scenario of manoeuvre kind pilot, which '
                                   'manoeuvre.kind does not draw')
-    turbulence = _turbulence_section(f, data.get('turbulence'), duration)
-    sensors = _sensors_section(f, data.get('sensors'))
+    return manoeuvre, pilot
+
+
+def _check_hardover(f: _Fields, run: dict, faults: dict):
+    """Hardover positions within the actuators' limit (the run's, 25 deg by default)."""
     act = run['actuators'] if isinstance(run['actuators'], dict) else {}
     limit_deg = act.get('limit_deg', math.degrees(act['limit']) if isinstance(
         act.get('limit'), (int, float)) else 25.0)
@@ -256,65 +328,62 @@ def load_campaign(path) -> Campaign:
     if isinstance(limit_deg, (int, float)) and max(abs(v) for v in hv) > limit_deg:
         f.fail('faults.hardover_deg', f'hardover positions must be within the actuator limit '
                                       f'+-{limit_deg} deg, got {list(hv)}')
+
+
+def _check_amplitudes(f: _Fields, manoeuvre: dict):
+    """A manoeuvre other than the pilot's moves alpha or beta: the band and the bound are
+    relative to the reference."""
     if manoeuvre['kind'].values != ('pilot',) and all(
             manoeuvre[k].values == (0,) or manoeuvre[k].values == (0.0,)
             for k in ('alpha_deg', 'beta_deg')):
         f.fail('manoeuvre', 'alpha_deg and beta_deg are both 0: the band and the bound are '
                             'relative to the reference, a campaign needs a manoeuvre')
-    sd = f.mapping(data.get('score', {}) or {}, 'score', {'band', 'return_within'})
-    seed = f.number(data.get('seed', 0), 'seed', 0, 2**63 - 1, integer=True)
-    plant = f.spec(data.get('plant', 'linear'), 'plant', words=PLANTS)
-    if turbulence is not None and plant.values != ('sixdof',):
-        f.fail('turbulence', f'turbulence and gusts are flown on the 6-DOF only; plant draws '
-                             f'{list(plant.values)} (set plant: sixdof)')
-    campaign = Campaign(
-        name=name, description=str(data.get('description', '')), seed=seed,
-        samples=f.number(data['samples'], 'samples', 1, 10**7, integer=True),
-        chunk_size=f.number(data.get('chunk_size', 500), 'chunk_size', 1, 10**6, integer=True),
-        model_path=file(data.get('model', '../admire/admire_linear.json'), 'model'),
-        aero_path=file(data.get('aero_schedule', '../admire/aero_schedule.json'),
-                       'aero_schedule'),
-        controllers=controllers, run=run, plant=plant,
-        faults=faults, uncertainty=uncertainty, manoeuvre=manoeuvre,
-        turbulence=turbulence, sensors=sensors,
-        design_model_path=_design_model(file, data),
-        band=f.number(sd.get('band', 0.05), 'score.band', 1e-4, 1),
-        return_within=f.number(sd.get('return_within', min(5.0, duration / 2)),
-                               'score.return_within', 0, duration),
-        path=path)
-    if plant.values != ('sixdof',) and campaign.design_model_path is not None:
-        from admire_sim_ros.aircraft.linear_model import load_model
-        design = load_model(campaign.design_model_path).checksum()
-        for i, p in enumerate(controllers):
-            try:
-                designed_for = json.loads(p.read_text()).get('model', {}).get('checksum')
-            except (ValueError, AttributeError):
-                continue                       # load_claims names what is wrong with it
-            if designed_for == design:
-                f.fail(f'controllers[{i}]', f'{p.stem} is a 6-DOF PFTC (designed on '
-                                            f'{campaign.design_model_path.name}): it flies plant '
-                                            f'sixdof only, but plant draws {list(plant.values)} '
-                                            f'(set plant: sixdof)')
-    # the run settings are checked by the scenario loader on a sample scenario
+
+
+def _check_sixdof_pftcs(f: _Fields, campaign: Campaign):
+    """No 6-DOF PFTC (a gains file designed on the design model) where the plant drawn is not
+    the 6-DOF alone."""
+    plant = campaign.plant
+    if plant.values == ('sixdof',) or campaign.design_model_path is None:
+        return
+    from admire_sim_ros.aircraft.linear_model import load_model
+    design = load_model(campaign.design_model_path).checksum()
+    for i, p in enumerate(campaign.controllers):
+        try:
+            designed_for = json.loads(p.read_text()).get('model', {}).get('checksum')
+        except (ValueError, AttributeError):
+            continue                       # load_claims names what is wrong with it
+        if designed_for == design:
+            f.fail(f'controllers[{i}]', f'{p.stem} is a 6-DOF PFTC (designed on '
+                                        f'{campaign.design_model_path.name}): it flies plant '
+                                        f'sixdof only, but plant draws {list(plant.values)} '
+                                        f'(set plant: sixdof)')
+
+
+def _check_run(campaign: Campaign):
+    """The run settings, checked by the scenario loader on a sample scenario."""
     try:
-        parse_scenario(base_scenario(campaign), f'{path}: run')
+        parse_scenario(base_scenario(campaign), f'{campaign.path}: run')
     except ScenarioError as exc:
         raise CampaignError(str(exc)) from None
-    digest = hashlib.sha256(path.read_bytes())
-    extra_files = tuple(p for p in (campaign.design_model_path,) if p is not None) + (
-        (file(md.get('pilot', '../scenarios/pilot_sixdof.yaml'), 'manoeuvre.pilot'),)
-        if 'pilot_refs' in manoeuvre else ())
-    for p in (campaign.model_path, campaign.aero_path) + controllers + extra_files:
+
+
+def _fingerprint(campaign: Campaign, pilot: Path | None) -> str:
+    """'sha256:' and the digest of the campaign file and every file it reads (model, aero
+    schedule, gains files, design model, pilot scenario): what a resume checks."""
+    digest = hashlib.sha256(campaign.path.read_bytes())
+    extra_files = tuple(p for p in (campaign.design_model_path, pilot) if p is not None)
+    for p in (campaign.model_path, campaign.aero_path) + campaign.controllers + extra_files:
         digest.update(p.read_bytes())
-    return dataclasses.replace(campaign, fingerprint='sha256:' + digest.hexdigest())
+    return 'sha256:' + digest.hexdigest()
 
 
-def _design_model(file, data) -> Path | None:
+def _design_model(f: _Fields, data) -> Path | None:
     """The 6-DOF PFTCs' design model: the file's design_model, else admire_sixdof_design.json
     beside the campaign's linear model where there is one (None: no 6-DOF PFTC can be loaded)."""
     if 'design_model' in data:
-        return file(data['design_model'], 'design_model')
-    beside = file(data.get('model', '../admire/admire_linear.json'), 'model').parent / \
+        return f.file(data['design_model'], 'design_model')
+    beside = f.file(data.get('model', DEFAULT_MODEL), 'model').parent / \
         'admire_sixdof_design.json'
     return beside if beside.is_file() else None
 
