@@ -22,7 +22,6 @@ MAX_NODE_INIT = 30
 ALLOWED = {
     # The campaign (pftc_ros/campaign/): loading the file, drawing a sample, starting the scorer and
     # writing the summary, each a sequence of checked sections read in the order of the file.
-    'pftc_ros/pftc_ros/campaign/scoring.py::Scorer.start': 69,
     'pftc_ros/pftc_ros/campaign/report.py::_figures': 63,
     'pftc_ros/pftc_ros/campaign/report.py::_sixdof_lines': 73,
     'pftc_ros/pftc_ros/campaign/report.py::write_report': 125,

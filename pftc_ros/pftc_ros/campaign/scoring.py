@@ -56,6 +56,8 @@ class Scorer:
         self.holdable_cache = {} if holdable_cache is None else holdable_cache
 
     def start(self, runs, t, refs, n_states):
+        """A batch begins (the observer protocol of pftc_ros.sim.simulate.run_batch): the
+        bands, the reference peaks, the fault windows and the running scores, zero."""
         N = len(runs)
         self.sixdof = n_states >= 13
         self.runs, self.t, self.T = runs, t, t[1] - t[0]
@@ -64,14 +66,7 @@ class Scorer:
         Y = refs.distinct
         self.band = self.band_fraction * np.max(np.abs(Y), axis=(1, 2))[refs.index]
         self.ref_peak = np.sqrt(np.max(np.einsum('nki,nki->nk', Y, Y), axis=1))[refs.index]
-        # fault windows: from each onset (the period it takes effect) to the next
-        self.onset_k, self.window_starts = [], {}
-        for j, r in enumerate(runs):
-            ks = sorted({int(math.ceil(f.start / self.T - 1e-9)) for f in r.scenario.faults})
-            self.onset_k.append(ks)
-            for k in ks:
-                self.window_starts.setdefault(k, []).append(j)
-        n_f = max([len(o) for o in self.onset_k] + [1])
+        n_f = self._fault_windows(runs)
         self.window = np.zeros(N, dtype=np.int64)              # faults begun so far
         self.last_out = np.full((N, n_f), -1, dtype=np.int64)   # last sample out of band
         self.peak_dev = np.zeros((N, 2))                   # |alpha, beta - reference|
@@ -79,8 +74,24 @@ class Scorer:
         self.peak_z = np.zeros(N)                          # of |z_a|^2
         self.sat_count = np.zeros(N, dtype=np.int64)
         self.lost = [None] * N
-        # z_a = [C_z, D_z] [xi; y; l delta] per controller, each by its nonzero entries (a
-        # weighted selection of errors and inputs), each run's controller as an index
+        self._performance_output()
+        if self.sixdof:
+            self._start_criteria(Y, refs.index, n_f)
+
+    def _fault_windows(self, runs) -> int:
+        """Each run's fault windows, from each onset (the period it takes effect) to the next;
+        returns the most windows of a run (at least 1)."""
+        self.onset_k, self.window_starts = [], {}
+        for j, r in enumerate(runs):
+            ks = sorted({int(math.ceil(f.start / self.T - 1e-9)) for f in r.scenario.faults})
+            self.onset_k.append(ks)
+            for k in ks:
+                self.window_starts.setdefault(k, []).append(j)
+        return max([len(o) for o in self.onset_k] + [1])
+
+    def _performance_output(self):
+        """z_a = [C_z, D_z] [xi; y; l delta] per controller, each by its nonzero entries (a
+        weighted selection of errors and inputs), each run's controller as an index."""
         names = [cl.name for cl in self.claims]
         order = list(dict.fromkeys(names))
         first = [names.index(name) for name in order]
@@ -105,22 +116,28 @@ class Scorer:
         self.z_sparse = (np.array(ptr, dtype=np.int64), np.array(rows, dtype=np.int64),
                          np.array(cols, dtype=np.int64), np.array(vals, dtype=float),
                          max(self.claims[j].C_z.shape[0] for j in first))
-        if self.sixdof:
-            # per output: its own band (the campaign's where its reference is 0)
-            amp = np.max(np.abs(Y), axis=1)[refs.index]                         # (N, 2)
-            self.band2 = self.band_fraction * np.where(amp > 0, amp, np.max(amp, axis=1,
-                                                                          keepdims=True))
-            self.last_ab = np.full((N, n_f, 2), -1, dtype=np.int64)
-            self.peak_beta = np.zeros(N)
-            self.peak_phi = np.zeros(N)
-            self.vertical = np.zeros(N, dtype=bool)
-            self.sat_work = np.zeros(N, dtype=bool)
-            self.eff_end = np.ones((N, 6))
-            self.beta_ref_end = Y[:, -1, 1][refs.index]
-            from pftc_ros.synthesis.sixdof_loop import THETA_VERTICAL_DEG
-            self.theta_vertical = math.radians(THETA_VERTICAL_DEG)
+
+    def _start_criteria(self, Y, index, n_f: int):
+        """The 6-DOF criteria's running values, zero; Y the distinct references, index each
+        run's."""
+        N = len(self.runs)
+        # per output: its own band (the campaign's where its reference is 0)
+        amp = np.max(np.abs(Y), axis=1)[index]                              # (N, 2)
+        self.band2 = self.band_fraction * np.where(amp > 0, amp, np.max(amp, axis=1,
+                                                                      keepdims=True))
+        self.last_ab = np.full((N, n_f, 2), -1, dtype=np.int64)
+        self.peak_beta = np.zeros(N)
+        self.peak_phi = np.zeros(N)
+        self.vertical = np.zeros(N, dtype=bool)
+        self.sat_work = np.zeros(N, dtype=bool)
+        self.eff_end = np.ones((N, 6))
+        self.beta_ref_end = Y[:, -1, 1][index]
+        from pftc_ros.synthesis.sixdof_loop import THETA_VERTICAL_DEG
+        self.theta_vertical = math.radians(THETA_VERTICAL_DEG)
 
     def sample(self, k, s):
+        """Sample k of the batch (a pftc_ros.sim.simulate.Sample): the running scores advanced by
+        the compiled passes (pftc_ros.sim.kernels)."""
         started = self.window_starts.get(k)
         if started:
             self.window[started] += 1
@@ -186,9 +203,11 @@ class Scorer:
         return row
 
     def stopped(self, j, t, reason):
+        """Run j left the model's domain at time t, for `reason`: lost."""
         self.lost[j] = (t, reason)
 
     def rows(self):
+        """One dict of scores per run, in the batch's order (the columns of the class docstring)."""
         out = []
         n_end = len(self.t)
         peak_z = np.sqrt(self.peak_z)
