@@ -45,6 +45,7 @@ class Task:
 
     @property
     def samples(self) -> int:
+        """How many samples the chunk holds."""
         return self.last - self.first
 
 
@@ -71,6 +72,8 @@ class Context:
 
 def make_context(c: Campaign, model, need_sixdof: bool | None = None,
                  engine: str = 'auto') -> Context:
+    """The Context of a campaign: its claims, its plants (the 6-DOF's where it is drawn, or
+    need_sixdof) and the actuator sets of the linear model `model`; engine: Context.engine."""
     from admire_sim_ros.aircraft.linear_model import load_model
     design = load_model(c.design_model_path) if c.design_model_path else None
     claims = load_claims(c, model, design)
@@ -202,6 +205,8 @@ def run_chunk(task: Task, ctx: Context) -> list:
 
 
 def describe_faults(faults) -> str:
+    """A drawn sample's fault specs as the rows print them, e.g. 'RC+LOE outage at 10.45 s;
+    RC stuck at 7.55 s for 1.62 s' ('none' without faults)."""
     parts = []
     for f in faults:
         acts = f['actuators'] if isinstance(f['actuators'], str) else '+'.join(f['actuators'])
@@ -232,6 +237,7 @@ class AllocatorSettings:
     name = 'pftc-allocator'
 
     def setup(self, worker=None):
+        """The allocator settings, in the worker's process (Dask's WorkerPlugin.setup)."""
         import ctypes
         try:
             libc = ctypes.CDLL('libc.so.6')

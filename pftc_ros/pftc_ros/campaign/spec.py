@@ -47,6 +47,7 @@ class Spec:
     weights: tuple | None = None
 
     def draw(self, rng):
+        """One value, drawn with numpy's generator `rng` (a const draws nothing)."""
         if self.kind == 'const':
             return self.values[0]
         if self.kind == 'uniform':
@@ -123,6 +124,8 @@ FAULT_FIELDS = {'count', 'type', 'max_failed', 'extra_sets', 'extra_weight', 'ef
 
 @dataclass(frozen=True)
 class Campaign:
+    """A campaign file, read and checked (load_campaign): paths resolved, every axis a Spec."""
+
     name: str
     description: str
     seed: int
