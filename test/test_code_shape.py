@@ -20,11 +20,6 @@ MAX_NODE_INIT = 30
 #: Every entry is in a module its owner has not split yet; the length is today's, so that none
 #: grows while it waits.
 ALLOWED = {
-    # The campaign (pftc_ros/campaign/): loading the file, drawing a sample, starting the scorer and
-    # writing the summary, each a sequence of checked sections read in the order of the file.
-    'pftc_ros/pftc_ros/campaign/report.py::_figures': 63,
-    'pftc_ros/pftc_ros/campaign/report.py::_sixdof_lines': 73,
-    'pftc_ros/pftc_ros/campaign/report.py::write_report': 125,
     # The batch simulator: the closed loop's period in the order the nodes take its steps
     # (measure, control, actuate, integrate, check the domain), in one place.
     'pftc_ros/pftc_ros/sim/simulate.py::run_batch': 80,

@@ -115,11 +115,22 @@ def _history_figure(items, path: Path):
 
 
 def _figures(df, fig_dir: Path) -> list:
-    plt = pyplot()
+    """The summary's figures: survival per controller and fault class (and against the
+    turbulence intensity where it varies), the distributions of returning times and ratios."""
     fig_dir.mkdir(parents=True, exist_ok=True)
-    out = []
     ctls = list(dict.fromkeys(df['controller']))
     classes = sorted(df['fault_class'].unique())
+    out = [_survival_figure(df, ctls, classes, fig_dir / 'survival_matrix.png')]
+    if 'turbulence' in df.columns and df['turbulence'].nunique() > 1:
+        out.append(_turbulence_figure(df, ctls, classes, fig_dir / 'survival_turbulence.png'))
+    out.append(_distributions_figure(df, ctls, fig_dir / 'distributions.png'))
+    return out
+
+
+def _survival_figure(df, ctls, classes, path: Path) -> Path:
+    """Survival (%) per controller and fault class as a coloured matrix, each cell labelled
+    with survived/runs."""
+    plt = pyplot()
     cells = [[df.loc[(df.controller == c) & (df.fault_class == k), 'survived'] for k in classes]
              for c in ctls]
     M = np.array([[g.mean() if len(g) else np.nan for g in row] for row in cells])
@@ -136,12 +147,15 @@ def _figures(df, fig_dir: Path) -> list:
     fig.colorbar(im, label='survived (%)')
     ax.set_title('survival per controller and fault class (%, survived/runs)', fontsize=9)
     fig.tight_layout()
-    fig.savefig(fig_dir / 'survival_matrix.png', dpi=100)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
-    out.append(fig_dir / 'survival_matrix.png')
-    if 'turbulence' in df.columns and df['turbulence'].nunique() > 1:
-        out.append(_turbulence_figure(df, ctls, classes, fig_dir / 'survival_turbulence.png'))
+    return path
 
+
+def _distributions_figure(df, ctls, path: Path) -> Path:
+    """Per controller the returning times after the faults, and the peak ratios of the covered
+    runs and of the others (log scale, the bound 1 marked)."""
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(12, 3.8))
     ratio_all = df['peak_ratio'].to_numpy(dtype=float)
     ratio_all = ratio_all[np.isfinite(ratio_all) & (ratio_all > 0)]
@@ -171,10 +185,9 @@ def _figures(df, fig_dir: Path) -> list:
     for a in axes:
         a.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(fig_dir / 'distributions.png', dpi=100)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
-    out.append(fig_dir / 'distributions.png')
-    return out
+    return path
 
 
 TURBULENCE_ORDER = ('none', 'light', 'moderate', 'severe')
@@ -286,6 +299,13 @@ def _sixdof_lines(df, c) -> list:
     six = df[df.plant == 'sixdof']
     if six.empty or 'criteria_met' not in six.columns:
         return []
+    return (_disagreement_lines(six, c) + _criteria_lines(six) + _criteria_matrices(six)
+            + [''])
+
+
+def _disagreement_lines(six, c) -> list:
+    """The 6-DOF runs whose fault case the linear certificate covers that fail the 6-DOF
+    criteria (fewest other axes first), and per controller how many of the covered ones fail."""
     dis = six[six.disagreement]
     lines = ['## Where the linear certificate and the nonlinear flight disagree', '',
              'Runs whose fault case the design\'s linear certificate covers (`linear_certificate` '
@@ -319,14 +339,20 @@ def _sixdof_lines(df, c) -> list:
         bare = g[g.uncertified_axes == '6-DOF']
         lines.append(f'| {ctl} | {len(g)} | {len(bad)} ({100 * len(bad) / len(g):.1f} %) | '
                      f'{int((~bare.criteria_met).sum())} of {len(bare)} |')
-    lines += ['', '## The 6-DOF criteria per controller', '',
-              'sixdof_loop.criteria after every fault: alpha back in its 5 % band within 3 s, '
-              'beta too where the surfaces left can hold the sideslip with level wings '
-              '(otherwise |beta| <= 1.5 deg), |phi| <= 10 deg while |theta| < 80 deg, no '
-              'working surface saturated, in the domain. Runs meeting each (%).', '',
-              '| controller | design | ' + ' | '.join(n for _, n in CRITERIA) +
-              ' | all criteria | survived (campaign score) | runs |',
-              '|---|---|' + '---|' * (len(CRITERIA) + 3)]
+    return lines
+
+
+def _criteria_lines(six) -> list:
+    """Per controller the share of 6-DOF runs meeting each criterion, and what the linear
+    certificate says of the fault cases flown."""
+    lines = ['', '## The 6-DOF criteria per controller', '',
+             'sixdof_loop.criteria after every fault: alpha back in its 5 % band within 3 s, '
+             'beta too where the surfaces left can hold the sideslip with level wings '
+             '(otherwise |beta| <= 1.5 deg), |phi| <= 10 deg while |theta| < 80 deg, no '
+             'working surface saturated, in the domain. Runs meeting each (%).', '',
+             '| controller | design | ' + ' | '.join(n for _, n in CRITERIA) +
+             ' | all criteria | survived (campaign score) | runs |',
+             '|---|---|' + '---|' * (len(CRITERIA) + 3)]
     for ctl, g in six.groupby('controller', sort=False):
         cells = [f'{100 * g[k].mean():.1f} %' for k, _ in CRITERIA]
         lines.append(f'| {ctl} | {g.design.iloc[0]} | ' + ' | '.join(cells) +
@@ -339,7 +365,13 @@ def _sixdof_lines(df, c) -> list:
             h = g[g.linear_certificate == k]
             cells.append(f'{len(h)}; {_pct(h.criteria_met)}' if len(h) else '-')
         lines.append(f'| {ctl} | ' + ' | '.join(cells) + ' |')
-    lines += ['', '## The 6-DOF criteria per controller and turbulence intensity', '']
+    return lines
+
+
+def _criteria_matrices(six) -> list:
+    """The 6-DOF criteria met per controller against the turbulence intensity, the manoeuvre,
+    the fault class, the sensors, a discrete gust and the sensor delay."""
+    lines = ['', '## The 6-DOF criteria per controller and turbulence intensity', '']
     lines += _matrix(six, 'turbulence', [k for k in TURBULENCE_ORDER if k in set(six.turbulence)],
                      value='criteria_met')
     for col, title in (('manoeuvre', 'manoeuvre'), ('fault_class', 'fault class')):
@@ -352,7 +384,7 @@ def _sixdof_lines(df, c) -> list:
                        ('delay_steps', 'sensor delay (samples)')):
         lines += ['', f'## The 6-DOF criteria per controller and {title}', '']
         lines += _matrix(sens, col, value='criteria_met')
-    return lines + ['']
+    return lines
 
 
 def write_report(c, out_dir: Path, stats: dict) -> Path:
@@ -360,41 +392,71 @@ def write_report(c, out_dir: Path, stats: dict) -> Path:
     df = read_results(out_dir)
     ctx = make_context(c, load_linear_model(c.model_path))
     claims = {cl.name: cl for cl in ctx.claims}
+    lines = _head_lines(c, df, stats, len(claims))
+    path = out_dir / 'summary.md'
+    if df.empty:
+        path.write_text('\n'.join(lines + ['', 'No results yet.']) + '\n')
+        return path
+    lines += _scoring_lines(df, c) + _sixdof_lines(df, c) + _outcome_lines(df, c)
+    lines += _survival_lines(df) + _peak_lines(df)
+    lines += _certificate_lines(df, claims) + _defect_lines(df, c)
+    worst, items = _worst_lines(c, out_dir, df, ctx, claims)
+    lines += worst
+    figs = _figures(df, out_dir / 'figures')
+    if items:
+        _history_figure(items, out_dir / 'figures' / 'worst_cases.png')
+        figs.append(out_dir / 'figures' / 'worst_cases.png')
+    lines += ['', '## Figures', ''] + [f'![{p.stem}](figures/{p.name})' for p in figs]
+    path.write_text('\n'.join(lines) + '\n')
+    return path
+
+
+def _head_lines(c, df, stats: dict, n_controllers: int) -> list:
+    """The title, the description, the campaign's size and this invocation's speed."""
     lines = [f'# Campaign {c.name}', '', c.description, '',
              f'Campaign file `{c.path}`, seed {c.seed}: {c.samples} samples x '
-             f'{len(claims)} controllers = {stats["runs"]} runs in {stats["tasks"]} chunks of '
+             f'{n_controllers} controllers = {stats["runs"]} runs in {stats["tasks"]} chunks of '
              f'up to {c.chunk_size}; {len(df)} rows on disk.']
     if stats.get('ran'):
         lines.append(f'This invocation ran {stats["ran"]} runs in {stats["wall_s"]:.1f} s '
                      f'({stats["ran"] / stats["wall_s"] * 60:,.0f} runs per minute, Dask '
                      f'scheduling and Parquet included).')
-    if df.empty:
-        path = out_dir / 'summary.md'
-        path.write_text('\n'.join(lines + ['', 'No results yet.']) + '\n')
-        return path
+    return lines
+
+
+def _scoring_lines(df, c) -> list:
+    """The integration paths the runs took, and what surviving means."""
     paths = df.groupby('method').size().to_dict()
-    lines += [f'Integration paths: {", ".join(f"{k} {v}" for k, v in paths.items())} runs '
-              f'(exact: the discrete-time ZOH path; rk4: the 6-DOF and time-varying F).', '',
-              f'A run **survives** when it stays in the model\'s domain and, after each fault, '
-              f'both outputs are back for good within {c.return_within:g} s in the '
-              f'{100 * c.band:g} % band (|y - r| within {100 * c.band:g} % of the manoeuvre\'s '
-              f'largest amplitude) before the next fault. Lost = left the domain.', '',
-              ]
-    lines[-1:] = [''] + _sixdof_lines(df, c)
-    lines += _outcome_lines(df, c)
-    lines += ['## Survival per controller and fault class', '']
+    return [f'Integration paths: {", ".join(f"{k} {v}" for k, v in paths.items())} runs '
+            f'(exact: the discrete-time ZOH path; rk4: the 6-DOF and time-varying F).', '',
+            f'A run **survives** when it stays in the model\'s domain and, after each fault, '
+            f'both outputs are back for good within {c.return_within:g} s in the '
+            f'{100 * c.band:g} % band (|y - r| within {100 * c.band:g} % of the manoeuvre\'s '
+            f'largest amplitude) before the next fault. Lost = left the domain.', '']
+
+
+def _survival_lines(df) -> list:
+    """Survival per controller against the fault class, the plant, the uncertainty, the
+    manoeuvre and the turbulence intensity."""
+    lines = ['## Survival per controller and fault class', '']
     lines += _matrix(df, 'fault_class')
     for col, title in (('plant', 'plant'), ('uncertainty', 'uncertainty'),
                        ('manoeuvre', 'manoeuvre'), ('turbulence', 'turbulence intensity')):
         if col in df.columns and df[col].nunique() >= 1:
             lines += ['', f'## Survival per controller and {title}', '']
             lines += _matrix(df, col)
-    lines += ['', '## Returning times and peaks', '',
-              'Over the runs that stayed in the domain (lost runs are counted, not pooled: '
-              'their histories stop at the loss): median / 95th percentile / largest (runs); '
-              'deviations and deflections in deg.', '',
-              '| controller | lost | not returned | returning time (s) | peak alpha dev | '
-              'peak beta dev | largest surface | saturated runs |', '|---|---|---|---|---|---|---|---|']
+    return lines
+
+
+def _peak_lines(df) -> list:
+    """Per controller the runs lost and not returned, and the returning times, peak deviations
+    and deflections of the runs in the domain."""
+    lines = ['', '## Returning times and peaks', '',
+             'Over the runs that stayed in the domain (lost runs are counted, not pooled: '
+             'their histories stop at the loss): median / 95th percentile / largest (runs); '
+             'deviations and deflections in deg.', '',
+             '| controller | lost | not returned | returning time (s) | peak alpha dev | '
+             'peak beta dev | largest surface | saturated runs |', '|---|---|---|---|---|---|---|---|']
     for ctl, g_all in df.groupby('controller', sort=False):
         g = g_all[g_all.in_domain]
         times = np.concatenate([np.asarray(r, dtype=float) for r in g['return_times']] or [[]])
@@ -403,20 +465,26 @@ def write_report(c, out_dir: Path, stats: dict) -> Path:
                      f'{_stats(times)} | {_stats(np.degrees(g.peak_dev_alpha))} | '
                      f'{_stats(np.degrees(g.peak_dev_beta))} | {_stats(surf)} | '
                      f'{g.saturated.sum()} |')
-    lines += ['', '## Against the certificate', '',
-              'Covered: the run is one the design\'s certificate speaks for (see '
-              '`pftc_ros/campaign/coverage.py`): the linear plant, effectiveness faults in the '
-              'convex hull of the design\'s vertices, constant from the start for Theorem 1/2 '
-              '(parameter-dependent Lyapunov function) or switching at will for the classical '
-              'peak-to-peak design (common Lyapunov matrix), F = 0 (||F|| <= 1, also '
-              'time-varying, for Theorem 2), no saturation. The ratio is peak ||z_a|| / '
-              '(gamma peak ||y_r||): above 1 on a covered run is a **defect**. The simulation '
-              'has what the design leaves out (100 Hz sampling, the 0.05 s actuator lag), so a '
-              'defect may come from those.', '',
-              '| controller | method | gamma | Lyapunov | covered | largest ratio (covered) | '
-              'defects | ratio, not covered and in the domain (median / 95 % / max) | lost, '
-              'not covered |',
-              '|---|---|---|---|---|---|---|---|---|']
+    return lines
+
+
+def _certificate_lines(df, claims: dict) -> list:
+    """What covered means, and per controller its certificate, its covered runs, the largest
+    ratio among them, its defects and the ratios of the runs not covered."""
+    lines = ['', '## Against the certificate', '',
+             'Covered: the run is one the design\'s certificate speaks for (see '
+             '`pftc_ros/campaign/coverage.py`): the linear plant, effectiveness faults in the '
+             'convex hull of the design\'s vertices, constant from the start for Theorem 1/2 '
+             '(parameter-dependent Lyapunov function) or switching at will for the classical '
+             'peak-to-peak design (common Lyapunov matrix), F = 0 (||F|| <= 1, also '
+             'time-varying, for Theorem 2), no saturation. The ratio is peak ||z_a|| / '
+             '(gamma peak ||y_r||): above 1 on a covered run is a **defect**. The simulation '
+             'has what the design leaves out (100 Hz sampling, the 0.05 s actuator lag), so a '
+             'defect may come from those.', '',
+             '| controller | method | gamma | Lyapunov | covered | largest ratio (covered) | '
+             'defects | ratio, not covered and in the domain (median / 95 % / max) | lost, '
+             'not covered |',
+             '|---|---|---|---|---|---|---|---|---|']
     for ctl, g in df.groupby('controller', sort=False):
         cl = claims.get(ctl)
         cov = g[g.covered]
@@ -426,8 +494,14 @@ def write_report(c, out_dir: Path, stats: dict) -> Path:
                      f'{len(cov)} | {_num(cov.peak_ratio.max()) if len(cov) else "-"} | '
                      f'{int(g.defect.sum())} | {_stats(free[free.in_domain].peak_ratio)} | '
                      f'{int((~free.in_domain).sum())} |')
+    return lines
+
+
+def _defect_lines(df, c) -> list:
+    """The defects (covered runs above the bound or lost), worst first, and why the other runs
+    are not covered."""
     defects = df[df.defect]
-    lines += ['']
+    lines = ['']
     if len(defects):
         lines += [f'**{len(defects)} defects** (covered runs above the bound or lost), the first '
                   f'{min(len(defects), 30)}:', '',
@@ -445,36 +519,38 @@ def write_report(c, out_dir: Path, stats: dict) -> Path:
     for (ctl, why), g in df[~df.covered].groupby(['controller', 'coverage'], sort=False):
         lines.append(f'| {ctl} | {why} | {len(g)} | {int((~g.in_domain).sum())} | '
                      f'{_stats(g[g.in_domain].peak_ratio)} |')
+    return lines
 
-    lines += ['', '## Worst cases', '',
-              'Each replays with the batch simulator (`--replay`, writes its time history), and '
-              'through the ROS 2 node graph with launch.sh (without F: the graph has none).', '']
-    sets = ctx.sets
+
+def _worst_lines(c, out_dir: Path, df, ctx, claims: dict) -> tuple:
+    """(lines, replayed): the worst cases (worst_cases), each with its two replay commands,
+    its scenario file written and its run flown again; replayed: (controller, draw, result,
+    row) of each replay that flew, for the worst cases' figure."""
+    lines = ['', '## Worst cases', '',
+             'Each replays with the batch simulator (`--replay`, writes its time history), and '
+             'through the ROS 2 node graph with launch.sh (without F: the graph has none).', '']
     items = []
     for row, why in worst_cases(df):
-        draw = draw_sample(c, int(row['sample']), sets)
+        draw = draw_sample(c, int(row['sample']), ctx.sets)
         _scenario_file(out_dir, draw)
-        cl = claims[row.controller]
-        batch, graph = commands(c, out_dir, row.controller, int(row['sample']), row.plant,
-                                cl.path if not Path(cl.path).is_relative_to(Path.cwd()) else
-                                str(Path(cl.path).relative_to(Path.cwd())))
-        status = (f'lost at {row.lost_at:.2f} s ({row.lost_reason})' if not row.in_domain else
-                  f'max returning time {_num(row.max_return_time, ".2f")} s, peak alpha deviation '
-                  f'{np.degrees(row.peak_dev_alpha):.2f} deg, ratio {_num(row.peak_ratio)}')
-        unc = row.F or row.uncertainty
-        lines += [f'- **{row.controller}**, sample {row["sample"]} ({why}): {row.plant}, '
-                  f'{row.faults}; {unc}; {row.manoeuvre}; {status}',
-                  f'  - `{batch}`', f'  - `{graph}`']
+        lines += _worst_case_lines(c, out_dir, row, why, claims[row.controller])
         try:
             result, rrow, d, _ = replay(c, row.controller, int(row['sample']), ctx)
             items.append((row.controller, d, result, rrow))
         except Exception as exc:             # the report must not hide the rest
             lines.append(f'  - (replay failed: {exc})')
-    figs = _figures(df, out_dir / 'figures')
-    if items:
-        _history_figure(items, out_dir / 'figures' / 'worst_cases.png')
-        figs.append(out_dir / 'figures' / 'worst_cases.png')
-    lines += ['', '## Figures', ''] + [f'![{p.stem}](figures/{p.name})' for p in figs]
-    path = out_dir / 'summary.md'
-    path.write_text('\n'.join(lines) + '\n')
-    return path
+    return lines, items
+
+
+def _worst_case_lines(c, out_dir: Path, row, why: str, claim) -> list:
+    """One worst case: what it flew, how it ended, and the commands replaying it."""
+    gains = claim.path if not Path(claim.path).is_relative_to(Path.cwd()) else \
+        str(Path(claim.path).relative_to(Path.cwd()))
+    batch, graph = commands(c, out_dir, row.controller, int(row['sample']), row.plant, gains)
+    status = (f'lost at {row.lost_at:.2f} s ({row.lost_reason})' if not row.in_domain else
+              f'max returning time {_num(row.max_return_time, ".2f")} s, peak alpha deviation '
+              f'{np.degrees(row.peak_dev_alpha):.2f} deg, ratio {_num(row.peak_ratio)}')
+    unc = row.F or row.uncertainty
+    return [f'- **{row.controller}**, sample {row["sample"]} ({why}): {row.plant}, '
+            f'{row.faults}; {unc}; {row.manoeuvre}; {status}',
+            f'  - `{batch}`', f'  - `{graph}`']
