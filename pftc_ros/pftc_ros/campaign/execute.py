@@ -24,13 +24,13 @@ from pathlib import Path
 
 import numpy as np
 
-from admire_sim_ros.aircraft.linear_model import LinearAircraft, Uncertainty, load_linear_model
+from admire_sim_ros.aircraft.linear_model import LinearAircraft, Uncertainty, load_linear_model, load_model
 from pftc_ros.campaign.chunks import audit, write_chunk
 from pftc_ros.campaign.coverage import Claim, coverage, linear_certificate, load_claims, uncertified_axes
 from pftc_ros.campaign.sampling import Draw, actuator_sets, draw_sample, parse_draw
 from pftc_ros.campaign.scoring import Scorer
 from pftc_ros.campaign.spec import Campaign, CampaignError
-from pftc_ros.sim.simulate import Run, run_batch
+from pftc_ros.sim.simulate import Recorder, Run, run_batch
 
 # --- chunks and tasks -----------------------------------------------------------------------
 
@@ -74,7 +74,6 @@ def make_context(c: Campaign, model, need_sixdof: bool | None = None,
                  engine: str = 'auto') -> Context:
     """The Context of a campaign: its claims, its plants (the 6-DOF's where it is drawn, or
     need_sixdof) and the actuator sets of the linear model `model`; engine: Context.engine."""
-    from admire_sim_ros.aircraft.linear_model import load_model
     design = load_model(c.design_model_path) if c.design_model_path else None
     claims = load_claims(c, model, design)
     U = None
@@ -383,7 +382,6 @@ def _run_tasks(c, ctx, todo, chunk_dir, client, total, per_sample, progress, t0)
 def replay(c: Campaign, controller: str, sample: int, ctx: Context | None = None):
     """One run of the campaign again, alone, with its full time history:
     (Result, row, draw, claim)."""
-    from pftc_ros.sim.simulate import Recorder
     ctx = ctx or make_context(c, load_linear_model(c.model_path))
     names = [cl.name for cl in ctx.claims]
     if controller not in names:

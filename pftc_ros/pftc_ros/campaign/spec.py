@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from admire_sim_ros.actuators import FAULT_TYPES, FaultSpecError, resolve_actuators
-from admire_sim_ros.aircraft.linear_model import INPUT_NAMES, Uncertainty, load_linear_model
+from admire_sim_ros.aircraft.linear_model import INPUT_NAMES, Uncertainty, load_linear_model, load_model
 from admire_sim_ros.files import read_document
 from admire_sim_ros.scenario import FieldReader, ScenarioError, parse_scenario
 
@@ -349,7 +349,6 @@ def _check_sixdof_pftcs(f: _Fields, campaign: Campaign):
     plant = campaign.plant
     if plant.values == ('sixdof',) or campaign.design_model_path is None:
         return
-    from admire_sim_ros.aircraft.linear_model import load_model
     design = load_model(campaign.design_model_path).checksum()
     for i, p in enumerate(campaign.controllers):
         try:
