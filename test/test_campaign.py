@@ -18,6 +18,11 @@ from admire_sim_ros.aircraft.linear_model import LinearAircraft
 from admire_sim_ros.scenario import load_scenario, parse_scenario
 from pftc_ros.campaign import chunks
 from pftc_ros.campaign import execute as cp
+from pftc_ros.campaign.coverage import LYAPUNOV, Claim, coverage, in_hull, lp_in_hull
+from pftc_ros.campaign.sampling import actuator_sets, draw_sample, parse_draw
+from pftc_ros.campaign.scoring import Scorer
+from pftc_ros.campaign.spec import CampaignError, load_campaign
+from pftc_ros.cli.campaign import main
 from pftc_ros.sim.simulate import Run, simulate
 from pftc_ros.synthesis.gains import load_gains
 
@@ -118,14 +123,14 @@ def test_campaign_file_errors_name_the_field(tmp_path, config_dir, change, field
             data[k].update(v)
         else:
             data[k] = v
-    with pytest.raises(cp.CampaignError, match=field.replace('[', r'\[').replace(']', r'\]')):
-        cp.load_campaign(_write(tmp_path, yaml.safe_dump(data)))
+    with pytest.raises(CampaignError, match=field.replace('[', r'\[').replace(']', r'\]')):
+        load_campaign(_write(tmp_path, yaml.safe_dump(data)))
 
 
 def _claim(method, vertices, kind='peak_to_peak', robust=False):
-    return cp.Claim(name=method, path='', K=np.zeros((6, 7)), method=method, gamma=1.0,
-                    gamma_kind=kind, lyapunov=cp.LYAPUNOV[method], vertices=np.array(vertices),
-                    robust=robust, C_z=np.eye(7), D_z=np.zeros((7, 6)))
+    return Claim(name=method, path='', K=np.zeros((6, 7)), method=method, gamma=1.0,
+                 gamma_kind=kind, lyapunov=LYAPUNOV[method], vertices=np.array(vertices),
+                 robust=robust, C_z=np.eye(7), D_z=np.zeros((7, 6)))
 
 
 def test_coverage_rules():
@@ -135,28 +140,28 @@ def test_coverage_rules():
     at_start = validate_fault('elevons', 'outage', 0.0)
     later = validate_fault('elevons', 'loss_of_effectiveness', 5.0, value=0.3)
     one = validate_fault('rie', 'outage', 0.0)
-    assert cp.coverage(t1, 'linear', at_start, 'none', False)[0]
-    assert cp.coverage(t1, 'linear', (), 'none', False)[0]
-    covered, why = cp.coverage(t1, 'linear', later, 'none', False)
+    assert coverage(t1, 'linear', at_start, 'none', False)[0]
+    assert coverage(t1, 'linear', (), 'none', False)[0]
+    covered, why = coverage(t1, 'linear', later, 'none', False)
     assert not covered and 'switches' in why
-    covered, why = cp.coverage(p2p, 'linear', later, 'none', False)
+    covered, why = coverage(p2p, 'linear', later, 'none', False)
     assert covered and 'common Lyapunov' in why
-    assert 'hull' in cp.coverage(p2p, 'linear', one, 'none', False)[1]
-    assert not cp.coverage(t1, 'linear', one, 'none', False)[0]
-    assert 'no uncertainty' in cp.coverage(t1, 'linear', at_start, 'constant', False)[1]
-    assert cp.coverage(t2, 'linear', at_start, 'time_varying', False)[0]
-    assert 'stuck' in cp.coverage(p2p, 'linear', validate_fault('roe', 'stuck', 0.0), 'none',
-                                  False)[1]
-    assert '6-DOF' in cp.coverage(t1, 'sixdof', at_start, 'none', False)[1]
-    assert 'saturated' in cp.coverage(t1, 'linear', at_start, 'none', True)[1]
-    assert 'hinf' in cp.coverage(_claim('lq_hinf', paper, 'hinf'), 'linear', (), 'none',
-                                 False)[1]
+    assert 'hull' in coverage(p2p, 'linear', one, 'none', False)[1]
+    assert not coverage(t1, 'linear', one, 'none', False)[0]
+    assert 'no uncertainty' in coverage(t1, 'linear', at_start, 'constant', False)[1]
+    assert coverage(t2, 'linear', at_start, 'time_varying', False)[0]
+    assert 'stuck' in coverage(p2p, 'linear', validate_fault('roe', 'stuck', 0.0), 'none',
+                               False)[1]
+    assert '6-DOF' in coverage(t1, 'sixdof', at_start, 'none', False)[1]
+    assert 'saturated' in coverage(t1, 'linear', at_start, 'none', True)[1]
+    assert 'hinf' in coverage(_claim('lq_hinf', paper, 'hinf'), 'linear', (), 'none',
+                              False)[1]
     # an intermittent elevon fault leaves the hull never but switches twice
     brief = validate_fault('elevons', 'outage', 0.0, duration=1.0)
-    assert not cp.coverage(t1, 'linear', brief, 'none', False)[0]
-    assert cp.coverage(p2p, 'linear', brief, 'none', False)[0]
-    assert cp.in_hull(np.array(paper), np.array([1, 1, 0.5, 0.5, 0.5, 0.5]))
-    assert not cp.in_hull(np.array(paper), np.array([1, 1, 0.5, 0.5, 0.5, 0.4]))
+    assert not coverage(t1, 'linear', brief, 'none', False)[0]
+    assert coverage(p2p, 'linear', brief, 'none', False)[0]
+    assert in_hull(np.array(paper), np.array([1, 1, 0.5, 0.5, 0.5, 0.5]))
+    assert not in_hull(np.array(paper), np.array([1, 1, 0.5, 0.5, 0.5, 0.4]))
 
 
 def test_in_hull_shortcuts_agree_with_the_lp():
@@ -172,8 +177,8 @@ def test_in_hull_shortcuts_agree_with_the_lp():
             l = w @ V
             for point in (l, l + rng.normal(scale=1e-3, size=6), l + 1e-9,
                           np.clip(l + rng.normal(scale=0.2, size=6), 0, 1)):
-                got = cp.in_hull(V, point)
-                assert got == cp.lp_in_hull(V, point), (V, point)
+                got = in_hull(V, point)
+                assert got == lp_in_hull(V, point), (V, point)
                 decided[got] += 1
     assert min(decided.values()) > 20           # both answers exercised
 
@@ -202,18 +207,18 @@ def test_scorer_equals_the_scores_recomputed_from_the_recorded_runs(tmp_path, co
     on the same batch's recorded samples: every controller of the default campaign in one
     batch, runs lost, saturated and with two fault windows among them."""
     from pftc_ros.sim.simulate import run_batch
-    c = cp.load_campaign(_write(tmp_path, yaml.safe_dump(_tiny(config_dir, samples=30))))
+    c = load_campaign(_write(tmp_path, yaml.safe_dump(_tiny(config_dir, samples=30))))
     ctx = cp.make_context(c, admire)
-    draws = [cp.draw_sample(c, i, ctx.sets) for i in range(c.samples)]
+    draws = [draw_sample(c, i, ctx.sets) for i in range(c.samples)]
     draws = [d for d in draws if d.uncertainty != 'time_varying']
-    scens = [cp._parse(c, d) for d in draws]
+    scens = [parse_draw(c, d) for d in draws]
     claims, runs = [], []
     for cl in ctx.claims:
         for d, sc in zip(draws, scens):
             claims.append(cl)
             runs.append(Run(f'{cl.name}:{d.index}', sc, cl.K,
                             sc.realisations[0] if sc.realisations else None))
-    tee = _Tee(cp.Scorer(claims, c.band, c.return_within))
+    tee = _Tee(Scorer(claims, c.band, c.return_within))
     assert run_batch(ctx.plants['linear'], runs, tee, method='auto') == 'exact'
     rows = tee.scorer.rows()
     seen = {f: np.stack([s[f] for s in tee.seen], axis=1) for f in tee.seen[0]}   # (N, k, .)
@@ -248,10 +253,10 @@ def test_scorer_equals_the_scores_recomputed_from_the_recorded_runs(tmp_path, co
 
 
 def test_draws_reproducible_and_replayable(tmp_path, config_dir, admire):
-    c = cp.load_campaign(_write(tmp_path, yaml.safe_dump(_tiny(config_dir))))
-    sets = cp.actuator_sets(admire, 2)
-    a = [cp.draw_sample(c, i, sets) for i in range(12)]
-    assert cp.draw_sample(c, 11, sets) == a[11]                     # alone: the same
+    c = load_campaign(_write(tmp_path, yaml.safe_dump(_tiny(config_dir))))
+    sets = actuator_sets(admire, 2)
+    a = [draw_sample(c, i, sets) for i in range(12)]
+    assert draw_sample(c, 11, sets) == a[11]                     # alone: the same
     for d in a:
         # what the replay file holds is what was flown
         text = yaml.safe_dump(d.scenario)
@@ -269,7 +274,7 @@ def _env():
 
 
 def _cli(*args, **kw):
-    return subprocess.run([sys.executable, '-m', 'pftc_ros.campaign.execute', *map(str, args)],
+    return subprocess.run([sys.executable, '-m', 'pftc_ros.cli.campaign', *map(str, args)],
                           env=_env(), capture_output=True, text=True, timeout=240, **kw)
 
 
@@ -282,7 +287,7 @@ def tiny(tmp_path_factory, config_dir):
                                    'weights': [1, 1, 2]}
     cfg = _write(tmp, yaml.safe_dump(data))
     ref = tmp / 'ref'
-    assert cp.main([str(cfg), '--direct', '--no-report', '-q', '--output-dir', str(ref)]) == 0
+    assert main([str(cfg), '--direct', '--no-report', '-q', '--output-dir', str(ref)]) == 0
     return cfg, tmp, chunks.read_results(ref / 'campaign_tiny')
 
 
@@ -290,7 +295,7 @@ def test_campaign_killed_midway_resumes_to_the_same_rows(tiny, capsys):
     cfg, tmp, reference = tiny
     out = tmp / 'killed'
     chunk_dir = out / 'campaign_tiny' / 'chunks'
-    proc = subprocess.Popen([sys.executable, '-m', 'pftc_ros.campaign.execute', str(cfg), '--workers',
+    proc = subprocess.Popen([sys.executable, '-m', 'pftc_ros.cli.campaign', str(cfg), '--workers',
                              '2', '--no-report', '-q', '--output-dir', str(out)], env=_env(),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
@@ -311,12 +316,12 @@ def test_campaign_killed_midway_resumes_to_the_same_rows(tiny, capsys):
     assert len(rows) == len(reference) == 60
     pd.testing.assert_frame_equal(rows, reference, check_exact=True)
     # a resume with nothing missing runs nothing; a changed campaign is refused
-    assert cp.main([str(cfg), '--resume', '--no-report', '-q', '--output-dir', str(out)]) == 0
+    assert main([str(cfg), '--resume', '--no-report', '-q', '--output-dir', str(out)]) == 0
     assert ' ran 0 ' in capsys.readouterr().out
     changed = cfg.with_name('changed.yaml')
     changed.write_text(cfg.read_text().replace('seed: 1', 'seed: 2'))
-    assert cp.main([str(changed), '--resume', '--no-report', '-q', '--output-dir',
-                    str(out)]) == 2
+    assert main([str(changed), '--resume', '--no-report', '-q', '--output-dir',
+                 str(out)]) == 2
     assert 'another campaign' in capsys.readouterr().err
 
 
@@ -334,7 +339,7 @@ def test_campaign_rows_and_report(tiny, tmp_path):
     assert (~lost.survived).all() and (lost.lost_reason != '').all()
     # a replay alone gives the campaign's row
     pick = rows[~rows.saturated & rows.in_domain].sort_values('peak_ratio').iloc[-1]
-    c = cp.load_campaign(cfg)
+    c = load_campaign(cfg)
     result, row, draw, claim = cp.replay(c, pick.controller, int(pick['sample']))
     for k in ('peak_z', 'peak_dev_alpha', 'survived', 'in_domain', 'covered'):
         assert row[k] == pytest.approx(pick[k], rel=1e-9, abs=1e-12), k
@@ -364,16 +369,16 @@ def _int_e(result):
 
 def test_cli_errors(tmp_path, config_dir, capsys):
     bad = _write(tmp_path, yaml.safe_dump(_tiny(config_dir, samples=-1)))
-    assert cp.main([str(bad)]) == 2 and 'samples' in capsys.readouterr().err
+    assert main([str(bad)]) == 2 and 'samples' in capsys.readouterr().err
     good = _write(tmp_path, yaml.safe_dump(_tiny(config_dir)), 'good.yaml')
-    assert cp.main([str(good), '--replay', 'nobody:1']) == 2
+    assert main([str(good), '--replay', 'nobody:1']) == 2
     assert 'no controller' in capsys.readouterr().err
-    assert cp.main([str(good), '--replay', 'pftc_theorem1:99']) == 2
+    assert main([str(good), '--replay', 'pftc_theorem1:99']) == 2
     assert 'sample must be' in capsys.readouterr().err
-    assert cp.main([str(good), '--replay', 'pftc_theorem1']) == 2
+    assert main([str(good), '--replay', 'pftc_theorem1']) == 2
     assert 'CONTROLLER:SAMPLE' in capsys.readouterr().err
     with pytest.raises(SystemExit):
-        cp.main([str(good), '--workers', '0'])
+        main([str(good), '--workers', '0'])
 
 
 def test_local_workers_keep_the_allocator_adaptive():

@@ -18,6 +18,11 @@ from admire_sim_ros.aircraft.linear_model import load_linear_model
 from admire_sim_ros.scenario import parse_scenario
 from pftc_ros.campaign import chunks
 from pftc_ros.campaign import execute as cp
+from pftc_ros.campaign.coverage import Claim
+from pftc_ros.campaign.sampling import actuator_sets, draw_sample, parse_draw
+from pftc_ros.campaign.scoring import Scorer
+from pftc_ros.campaign.spec import CampaignError, load_campaign
+from pftc_ros.cli.campaign import main
 from pftc_ros.sim.simulate import References, Sample
 
 CRITERIA_COLUMNS = ('alpha_return_s', 'beta_return_s', 'beta_holdable', 'peak_beta_after_fault',
@@ -56,7 +61,7 @@ def small(tmp_path_factory, config_dir):
     data['faults'].update(extra_weight=0.6, type={'choice': ['outage', 'loss_of_effectiveness'],
                                                   'weights': [3, 1]}, count=[1])
     cfg.write_text(yaml.safe_dump(data))
-    assert cp.main([str(cfg), '--direct', '-q', '--output-dir', str(tmp)]) == 0
+    assert main([str(cfg), '--direct', '-q', '--output-dir', str(tmp)]) == 0
     out = tmp / 'campaign_six'
     return cfg, out, chunks.read_results(out)
 
@@ -100,10 +105,10 @@ def test_small_campaign_rows_criteria_and_marks(small):
 
 def test_new_axes_are_drawn_recorded_and_flown(tmp_path, config_dir):
     cfg = _config(tmp_path, config_dir, samples=40)
-    c = cp.load_campaign(cfg)
+    c = load_campaign(cfg)
     model = load_linear_model(c.model_path)
-    sets = cp.actuator_sets(model, c.faults['max_failed'])
-    draws = [cp.draw_sample(c, i, sets) for i in range(40)]
+    sets = actuator_sets(model, c.faults['max_failed'])
+    draws = [draw_sample(c, i, sets) for i in range(40)]
     assert {d.turbulence for d in draws} == {'none', 'light', 'moderate', 'severe'}
     assert any(d.gust != 'none' for d in draws) and any(d.delay_steps for d in draws)
     assert any(d.noise_scale for d in draws) and {d.manoeuvre for d in draws} == {
@@ -116,7 +121,7 @@ def test_new_axes_are_drawn_recorded_and_flown(tmp_path, config_dir):
             assert d.scenario['references'][0] == {'output': 'alpha', 'start': 3.0,
                                                    'value_deg': 2.0}
     # reproducible: sample i from [seed, i] alone
-    again = cp.draw_sample(c, 17, sets)
+    again = draw_sample(c, 17, sets)
     assert again == draws[17]
 
 
@@ -144,8 +149,8 @@ def test_campaign_file_errors_name_the_field(tmp_path, config_dir, where, value,
     data = yaml.safe_load(cfg.read_text())
     _set(data, where, value)
     cfg.write_text(yaml.safe_dump(data))
-    with pytest.raises(cp.CampaignError) as e:
-        cp.load_campaign(cfg)
+    with pytest.raises(CampaignError) as e:
+        load_campaign(cfg)
     assert f': {field}:' in str(e.value), str(e.value)
 
 
@@ -154,17 +159,17 @@ def test_a_sixdof_pftc_flies_the_sixdof_only(tmp_path, config_dir):
     data = yaml.safe_load(cfg.read_text())
     del data['turbulence']
     cfg.write_text(yaml.safe_dump(data))
-    with pytest.raises(cp.CampaignError, match=r'controllers\[0\]: sixdof_theorem1 is a 6-DOF '
+    with pytest.raises(CampaignError, match=r'controllers\[0\]: sixdof_theorem1 is a 6-DOF '
                                                r'PFTC .*: it flies plant sixdof only'):
-        cp.load_campaign(cfg)
+        load_campaign(cfg)
 
 
 def test_turbulence_needs_the_sixdof(tmp_path, config_dir):
     cfg = _config(tmp_path, config_dir, controllers=[
         os.path.join(str(config_dir / 'campaigns'), '../gains/pftc_theorem1.json')],
         plant=['linear', 'sixdof'])
-    with pytest.raises(cp.CampaignError, match='turbulence: .*6-DOF only'):
-        cp.load_campaign(cfg)
+    with pytest.raises(CampaignError, match='turbulence: .*6-DOF only'):
+        load_campaign(cfg)
 
 
 # --- the scorer on hand-made time histories ------------------------------------------------
@@ -201,9 +206,9 @@ def test_criteria_from_hand_made_histories(config_dir):
     model = load_linear_model(config_dir / 'admire' / 'admire_linear.json')
     from pftc_ros.synthesis.augmented import AugmentedPlant, PerformanceWeights
     aug = AugmentedPlant(model, PerformanceWeights((1, 1), (1, 1), (1,) * 6))
-    claim = cp.Claim('hand', '', np.zeros((6, 7)), 'theorem1', 1.0, 'peak_to_peak',
-                     'parameter-dependent', np.ones((1, 6)), False, aug.C_z, aug.D_z)
-    scorer = cp.Scorer([claim] * 3, 0.05, 5.0, lin)
+    claim = Claim('hand', '', np.zeros((6, 7)), 'theorem1', 1.0, 'peak_to_peak',
+                  'parameter-dependent', np.ones((1, 6)), False, aug.C_z, aug.D_z)
+    scorer = Scorer([claim] * 3, 0.05, 5.0, lin)
     t = np.arange(41) * 0.1
     ref = np.radians([2.0, 1.0])
     refs = References(np.tile(ref, (1, 41, 1)), np.zeros(3, dtype=int))
@@ -256,15 +261,15 @@ def test_compiled_path_equals_numpy_on_a_few_runs(tmp_path, config_dir):
     del data['manoeuvre']['pilot']
     data['controllers'] = data['controllers'][:1] + data['controllers'][3:4]
     cfg.write_text(yaml.safe_dump(data))
-    c = cp.load_campaign(cfg)
+    c = load_campaign(cfg)
     model = load_linear_model(c.model_path)
     ctx = cp.make_context(c, model)
-    draws = [cp.draw_sample(c, i, ctx.sets) for i in range(40)]
+    draws = [draw_sample(c, i, ctx.sets) for i in range(40)]
     pick = [d for d in draws if d.delay_steps and d.turbulence != 'none'][:1] + \
         [d for d in draws if d.noise_scale and d.gust != 'none'][:1] + \
         [d for d in draws if d.bias_scale][:1]
     assert len(pick) == 3
-    scen = [cp._parse(c, d) for d in pick]
+    scen = [parse_draw(c, d) for d in pick]
     fast = cp.run_samples(ctx, pick, scen)
     ctx.engine = 'numpy'
     slow = cp.run_samples(ctx, pick, scen)
@@ -297,7 +302,7 @@ def test_a_killed_worker_costs_nothing_but_time(tmp_path, config_dir):
     del data['manoeuvre']['pilot']
     data['controllers'] = data['controllers'][:2]
     cfg.write_text(yaml.safe_dump(data))
-    c = cp.load_campaign(cfg)
+    c = load_campaign(cfg)
     ref = tmp_path / 'ref'
     cp.execute(c, ref, progress=False, direct=True)
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,

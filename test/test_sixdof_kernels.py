@@ -3,6 +3,7 @@
 Equality is |compiled - numpy| <= 1e-9 + 1e-9 |numpy| element by element (absolute for the
 angles, rates and deflections, relative for positions in m and speeds): the kernels reorder
 sums and fuse multiply-adds, so they differ from numpy by rounding, not by model."""
+import dataclasses
 import math
 
 import numpy as np
@@ -13,6 +14,8 @@ from admire_sim_ros.aircraft.linear_model import load_linear_model
 from admire_sim_ros.aircraft.sixdof import SixDofAircraft, to_quaternion_state
 from admire_sim_ros.scenario import load_scenario
 from pftc_ros.campaign import execute as cp
+from pftc_ros.campaign.sampling import draw_sample, parse_draw
+from pftc_ros.campaign.spec import Spec, load_campaign
 from pftc_ros.sim import sixdof_kernels as sk
 from pftc_ros.sim.simulate import Run, simulate
 from pftc_ros.synthesis.gains import load_gains
@@ -136,15 +139,15 @@ def test_campaign_rows_equal_numpy_and_runs_leave_the_domain_at_the_same_period(
     leave the data's domain. Every row field equal (floats to TOL), the losses at the same
     time and for the same reason."""
     from pathlib import Path
-    c = cp.load_campaign(Path(__file__).resolve().parents[1] / 'config' / 'campaigns' /
-                         'faults.yaml')
-    six = cp._replace(c, samples=11, plant=cp.Spec('const', ('sixdof',)))
+    c = load_campaign(Path(__file__).resolve().parents[1] / 'config' / 'campaigns' /
+                      'faults.yaml')
+    six = dataclasses.replace(c, samples=11, plant=Spec('const', ('sixdof',)))
     model = load_linear_model(six.model_path)
     rows = {}
     for engine in ('numpy', 'auto'):
         ctx = cp.make_context(six, model, engine=engine)
-        draws = [cp.draw_sample(six, i, ctx.sets) for i in (8, 10)]
-        rows[engine] = cp.run_samples(ctx, draws, [cp._parse(six, d) for d in draws])
+        draws = [draw_sample(six, i, ctx.sets) for i in (8, 10)]
+        rows[engine] = cp.run_samples(ctx, draws, [parse_draw(six, d) for d in draws])
     lost = 0
     for a, b in zip(rows['numpy'], rows['auto']):
         assert a.keys() == b.keys()
