@@ -22,7 +22,7 @@ MAX_NODE_INIT = 30
 ALLOWED = {
     # The batch simulator: the closed loop's period in the order the nodes take its steps
     # (measure, control, actuate, integrate, check the domain), in one place.
-    'pftc_ros/pftc_ros/sim/simulate.py::run_batch': 80,
+    'pftc_ros/pftc_ros/sim/simulate.py::run_batch': 75,
     # The compiled 6-DOF period: numba compiles one loop nest over the runs; split into calls,
     # the per-run state would cross function boundaries in the innermost loop.
     'pftc_ros/pftc_ros/sim/sixdof_kernels.py::_rigid_body': 63,

@@ -393,6 +393,15 @@ def _control_law(runs, T: float, limit: float) -> ControlLaw:
                       LoopStructure.stacked([r.structure for r in runs]))
 
 
+def _sensed(y_true, sensors):
+    """What each run's sensors give of its true measured signals: their five channels (a 6-DOF
+    PFTC's bank after them is measured ideal)."""
+    y = y_true.copy()
+    for j, s in enumerate(sensors):
+        y[j:j + 1, :5] = s.measure(y_true[j:j + 1, :5])
+    return y
+
+
 def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4',
               engine: str = 'numpy', gust_cache: dict | None = None):
     """The closed loop of a batch of runs sharing timing and actuators; every sample goes to
@@ -438,13 +447,7 @@ def run_batch(plant, runs, observer, *, check_every: int = 1, method: str = 'rk4
         if exact is not None and switched:
             exact.refresh(faults.effectiveness, faults.stuck, switched)
         y_true = plant.measure(x)
-        if ideal:
-            y = y_true
-        else:
-            # the sensors' five channels; a 6-DOF PFTC's bank after them is measured ideal
-            y = y_true.copy()
-            for j, s in enumerate(sensors):
-                y[j:j + 1, :5] = s.measure(y_true[j:j + 1, :5])
+        y = y_true if ideal else _sensed(y_true, sensors)
         xi = law.xi
         y_ref = y_ref_k[k] if one_each else y_ref_k[k][refs.index]
         u, sat = law.step(y_ref, y)
