@@ -187,3 +187,107 @@ def test_a_plant_stopped_by_a_signal_before_its_flight_ends_says_so_and_exits_1(
     text = err_path.read_text()
     assert status == 1, text
     assert 'stopped by a signal at 0.00 s of 100 s simulated: the flight is incomplete' in text
+
+
+HOLDS_THE_GIL_IN_TEARDOWN = """
+import re
+import sys
+from rclpy.node import Node
+from admire_sim_ros.ros.graph.runner import run
+
+
+class Holds(Node):
+    def __init__(self):
+        super().__init__('holds')
+        self.exit_status = 4
+        self.said = False
+        self.create_timer(0.05, self.tick)
+
+    def tick(self):
+        if not self.said:
+            self.said = True
+            print('spinning', flush=True)
+
+    def close(self):
+        with open(sys.argv[1], 'w') as f:
+            f.write('closed')
+
+    def destroy_node(self):
+        print('destroying', flush=True)
+        re.match(r'(a+)+$', 'a' * 64 + 'b')    # hours in C with the GIL held, as rcl_node_fini
+
+
+raise SystemExit(run(Holds, ['holds']))
+"""
+
+
+def test_a_teardown_stuck_with_the_gil_held_still_ends_with_the_nodes_exit_status(tmp_path):
+    """destroy_node stays in C with the GIL held (rclpy's rcl_node_fini was seen to, for more
+    than 10 s): no Python thread can run, yet the process ends TEARDOWN_GRACE s into its
+    teardown with the node's own exit status (4, not a failure's), its node closed first and
+    every thread's traceback in its stderr."""
+    from admire_sim_ros.ros.graph.runner import TEARDOWN_GRACE
+    script, closed = tmp_path / 'node.py', tmp_path / 'closed'
+    script.write_text(HOLDS_THE_GIL_IN_TEARDOWN)
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / 'log'))
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    proc = subprocess.Popen([sys.executable, str(script), str(closed)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        assert proc.stdout.readline().strip() == 'spinning'
+        proc.send_signal(signal.SIGTERM)
+        assert proc.stdout.readline().strip() == 'destroying'
+        t0 = time.monotonic()
+        status = proc.wait(timeout=TEARDOWN_GRACE + 20)
+        took = time.monotonic() - t0
+    finally:
+        proc.kill()
+    err = proc.stderr.read()
+    assert status == 4, err
+    assert closed.read_text() == 'closed'
+    assert 'in destroy_node' in err and 'Timeout' in err, err
+    assert took < TEARDOWN_GRACE + 10
+
+
+CLOSES = """
+import sys
+from rclpy.node import Node
+from admire_sim_ros.ros.graph.runner import run
+
+
+class Closes(Node):
+    def __init__(self):
+        super().__init__('closes')
+        self.timer = self.create_timer(0.05, self.tick)
+
+    def tick(self):
+        print('spinning', flush=True)
+        self.timer.cancel()
+
+    def close(self):
+        with open(sys.argv[1], 'w') as f:
+            f.write('closed')
+
+
+raise SystemExit(run(Closes, ['closes']))
+"""
+
+
+def test_a_hang_up_ends_a_node_as_sigterm_does(tmp_path):
+    """SIGHUP (a terminal closed under launch.sh: the whole process group gets it) ends the
+    spin loop like SIGTERM: the node is closed (a recorder writes its record) and the process
+    exits with its status, not killed by the signal."""
+    script, closed = tmp_path / 'node.py', tmp_path / 'closed'
+    script.write_text(CLOSES)
+    env = dict(os.environ, ROS_LOG_DIR=str(tmp_path / 'log'))
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    proc = subprocess.Popen([sys.executable, str(script), str(closed)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        assert proc.stdout.readline().strip() == 'spinning'
+        proc.send_signal(signal.SIGHUP)
+        status = proc.wait(timeout=30)
+    finally:
+        proc.kill()
+    assert status == 0, proc.stderr.read()
+    assert closed.read_text() == 'closed'

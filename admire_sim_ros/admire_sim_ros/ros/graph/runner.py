@@ -27,9 +27,10 @@ def run(node_factory, args=None, drain=False, check=False):
     process and spun on one executor (manual composition; they still talk over topics), and the
     process ends when any of them is done.
 
-    Signals: SIGTERM, and SIGINT unless the process started with SIGINT ignored (a background
-    job of a script, as launch.sh starts the nodes: launch.sh then stops each with SIGTERM, in
-    order), end the spin loop; the nodes are closed, taken off the executor and destroyed
+    Signals: SIGTERM, SIGHUP (a terminal's hang-up, taken as SIGTERM) and SIGINT, these two
+    unless the process started with them ignored (nohup; a background job of a script, as
+    launch.sh starts the nodes: launch.sh then stops each with SIGTERM, in order), end the
+    spin loop; the nodes are closed, taken off the executor and destroyed
     before the context is shut down, so no callback runs on a dead context.
     drain=True (the recording nodes): keep taking the messages already on their way until none
     has come for 0.5 s (at most 3 s), then close.
@@ -55,8 +56,8 @@ def run(node_factory, args=None, drain=False, check=False):
     if os.environ.get('PFTC_DIE_WITH_PARENT') == '1':
         _die_with_parent()
     _dump_on_sigusr1()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        if sig == signal.SIGINT and signal.getsignal(sig) == signal.SIG_IGN:
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):     # a hang-up as SIGTERM
+        if sig != signal.SIGTERM and signal.getsignal(sig) == signal.SIG_IGN:
             continue
         signal.signal(sig, lambda *_: stop.append(time.monotonic()))
     try:
@@ -116,11 +117,40 @@ def run(node_factory, args=None, drain=False, check=False):
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        # record first (nothing recorded is lost), then take the nodes off the executor before
-        # destroying either: destroying a node an executor still holds can spin forever. The
-        # watchdog keeps watching until all of it is done: a respawned actuators node once hung
-        # here, after its spin loop had ended, deaf to SIGTERM until launch.sh killed it
-        watchdog.close_nodes()
+        _teardown(nodes, executor, watchdog)
+    return _exit_status(nodes)
+
+
+#: wall s the teardown (executor, nodes, context) may take once the nodes are closed; then the
+#: process ends with its exit status, from a thread of the C library (_exit_later)
+TEARDOWN_GRACE = 4.0
+
+
+def _teardown(nodes, executor, watchdog):
+    """Record first (the nodes closed: nothing recorded is lost), then take the nodes off the
+    executor before destroying either (destroying a node an executor still holds can spin
+    forever), destroy them and shut the context down.
+
+    Bounded: rclpy's destroy_node has been seen to stay in the middleware (rcl_node_fini
+    under Node.destroy_when_not_in_use) for more than 10 s with the GIL held, where no Python
+    thread - neither a signal handler nor the _Watchdog - can run. So before it starts, a
+    timer of the C library is armed (_exit_later) that ends the process with the nodes' exit
+    status TEARDOWN_GRACE s later, their files long closed, after faulthandler has written
+    every thread's traceback to stderr (the node's log) half a second before. The watchdog
+    keeps watching until all of it is done: a respawned actuators node once hung here, after
+    its spin loop had ended, deaf to SIGTERM until launch.sh killed it."""
+    import faulthandler
+
+    import rclpy
+    watchdog.close_nodes()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    disarm = _exit_later(TEARDOWN_GRACE, _exit_status(nodes))
+    try:
+        faulthandler.dump_traceback_later(TEARDOWN_GRACE - 0.5, file=sys.stderr)
+    except (ValueError, OSError, RuntimeError):
+        pass                           # stderr without a file descriptor: no dump
+    try:
         if executor is not None:
             for node in nodes:
                 executor.remove_node(node)
@@ -128,9 +158,11 @@ def run(node_factory, args=None, drain=False, check=False):
         for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+        disarm()
         watchdog.spun()
         watchdog.stop()
-    return _exit_status(nodes)
 
 
 def _exit_status(nodes) -> int:
@@ -223,6 +255,42 @@ class _Watchdog:
         os.close(self.read_fd)
         os.close(self.write_fd)
         self.thread = None
+
+
+def _exit_later(seconds: float, status: int):
+    """Arm a one-shot timer of the C library (POSIX timer_create with SIGEV_THREAD) whose
+    thread calls _exit(status) after `seconds`: it runs whether or not the main thread holds
+    the GIL, which a Python thread's timer does not. Returns the function that disarms it (a
+    no-op where the C library lacks such timers). The status travels as the timer's sigval,
+    which _exit takes as its int argument (an integer register on the 64-bit Linux ABIs)."""
+    import ctypes
+
+    class SigEvent(ctypes.Structure):          # struct sigevent (64 bytes)
+        _fields_ = [('value', ctypes.c_void_p), ('signo', ctypes.c_int),
+                    ('notify', ctypes.c_int), ('function', ctypes.c_void_p),
+                    ('attributes', ctypes.c_void_p), ('pad', ctypes.c_int * 8)]
+
+    class TimeSpec(ctypes.Structure):
+        _fields_ = [('sec', ctypes.c_long), ('nsec', ctypes.c_long)]
+
+    class ITimerSpec(ctypes.Structure):
+        _fields_ = [('interval', TimeSpec), ('value', TimeSpec)]
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        create, settime, delete = libc.timer_create, libc.timer_settime, libc.timer_delete
+        event = SigEvent(value=int(status) & 0xFF, notify=2,     # SIGEV_THREAD
+                         function=ctypes.cast(libc._exit, ctypes.c_void_p).value)
+    except (OSError, AttributeError):
+        return lambda: None
+    timer = ctypes.c_void_p()
+    if create(1, ctypes.byref(event), ctypes.byref(timer)) != 0:          # CLOCK_MONOTONIC
+        return lambda: None
+    whole = int(seconds)
+    spec = ITimerSpec(value=TimeSpec(whole, int((seconds - whole) * 1e9)))
+    if settime(timer, 0, ctypes.byref(spec), None) != 0:
+        delete(timer)
+        return lambda: None
+    return lambda: delete(timer)
 
 
 def _dump_on_sigusr1():
