@@ -265,6 +265,57 @@ def test_key_files_that_others_could_read_or_that_are_missing_are_refused(ctx, t
     assert out.returncode == 2 and 'no key file' in out.stderr, out.stderr
 
 
+def _opens_within(path, seconds=5.0):
+    """The KeyFileError load_key(path) raises, taken in a thread that must end within
+    `seconds` (an open() blocking on a FIFO would wait for a writer for ever)."""
+    import threading
+    out = []
+
+    def load():
+        try:
+            load_key(path)
+        except KeyFileError as exc:
+            out.append(exc)
+    thread = threading.Thread(target=load, daemon=True)
+    thread.start()
+    thread.join(seconds)
+    if thread.is_alive():                    # unblock it (a writer opens the FIFO), then fail
+        os.close(os.open(path, os.O_WRONLY | os.O_NONBLOCK))
+        pytest.fail(f'load_key({path}) still blocked in open() after {seconds} s')
+    assert out, f'load_key({path}) accepted it'
+    return out[0]
+
+
+def test_a_fifo_device_or_socket_as_key_file_is_refused_without_blocking(ctx, tmp_path):
+    """A key file must be a regular file: a FIFO (which open() would wait on for a writer for
+    ever), a character device and a socket are refused at once, by load_key, by a node's
+    key_file parameter and by fault-inject (--key-file and $PFTC_FAULT_KEY_FILE), naming what
+    the file is."""
+    import socket
+
+    from admire_sim_ros.ros.graph.params import ParameterError
+    fifo, sock_path = tmp_path / 'fifo.key', tmp_path / 'sock.key'
+    os.mkfifo(fifo, 0o600)
+    sock = socket.socket(socket.AF_UNIX)
+    sock.bind(str(sock_path))
+    try:
+        assert 'is a FIFO, not a regular file' in str(_opens_within(fifo))
+        assert 'is a character device, not a regular file' in str(_opens_within('/dev/zero'))
+        assert 'a key file must be a regular file' in str(_opens_within(sock_path))
+        with pytest.raises(ParameterError, match='FIFO'):
+            _injector(ctx, fifo, tmp_path)
+        for args, env in ((['--key-file', str(fifo)], {}),
+                          ([], {'PFTC_FAULT_KEY_FILE': str(fifo)})):
+            t0 = time.monotonic()
+            out = subprocess.run([str(VENV_BIN / 'fault-inject'), 'rc', 'outage', '--now',
+                                  '--timeout', '0.5', *args], capture_output=True, text=True,
+                                 timeout=60, env=dict(os.environ, **env))
+            assert out.returncode == 2 and 'is a FIFO' in out.stderr, out.stderr
+            assert time.monotonic() - t0 < 30
+    finally:
+        sock.close()
+
+
 def test_malformed_tags_are_refused_before_the_content_is_read():
     from admire_sim_ros.fault_auth import check_tag
     key = bytes(range(32))

@@ -46,19 +46,24 @@ def write_key(path) -> bytes:
 
 
 def load_key(path) -> bytes:
-    """The key in `path`, refused (KeyFileError) when the file is missing, not a regular file,
-    readable or writable by group or others, owned by another user, or not 64 hex digits."""
+    """The key in `path`, refused (KeyFileError) when the file is missing, not a regular file
+    (a symlink, FIFO, device, socket or folder), readable or writable by group or others,
+    owned by another user, or not 64 hex digits. Opened without blocking (O_NONBLOCK: a FIFO
+    would otherwise wait in open() for a writer for ever) and checked before it is read."""
     path = os.fspath(path)
     try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, 'O_NOFOLLOW', 0))
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, 'O_NOFOLLOW', 0))
     except FileNotFoundError:
         raise KeyFileError(f'key file {path!r} not found') from None
-    except OSError as exc:
-        raise KeyFileError(f'key file {path!r}: {exc.strerror or exc}') from None
+    except OSError as exc:            # ELOOP: a symlink; ENXIO: a socket
+        raise KeyFileError(f'key file {path!r}: {exc.strerror or exc}; a key file must be a '
+                           f'regular file') from None
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
-            raise KeyFileError(f'key file {path!r} is not a regular file')
+            from admire_sim_ros.files import file_kind
+            raise KeyFileError(f'key file {path!r} is a {file_kind(st.st_mode)}, not a regular '
+                               f'file (a FIFO, device, socket or folder is refused)')
         if st.st_mode & 0o077:
             raise KeyFileError(f'key file {path!r} has mode {stat.S_IMODE(st.st_mode):04o}; '
                                f'others could read it: chmod 600 it (or use a new run\'s key)')
