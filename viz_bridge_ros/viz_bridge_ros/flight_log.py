@@ -38,7 +38,9 @@ whole for any rerun tool.
 """
 from __future__ import annotations
 
+import errno
 import math
+import os
 import struct
 import sys
 import tempfile
@@ -416,17 +418,33 @@ class FlightLog:
                                                           else y_alpha_deg))
             self.last_faults = state
 
-    def close(self):
-        """Flush, log the path to the end and the closed mark, and close the sinks (once)."""
-        if not self.closed:
-            self.closed = True
-            self.flush_buffers()
-            if self.last_path < self.t_end:
-                self._log_path(self.t_end)           # the path up to the end
-            self._time(self.t_end)
-            self.rec.log(CLOSED, self.rr.Scalars(1.0))
-            self.rec.flush(timeout_sec=10.0)
-            self.rec.disconnect()
+    def sink_failure(self, timeout=0.5) -> str:
+        """'' while the recording's sinks take what is logged, else what rerun said: its file
+        writer stops for good at a write that fails (a full disk, a device error), and logging
+        goes on into nothing, so a writer asks now and then (a flush that waits at most
+        `timeout` s; one that only took longer is no failure)."""
+        try:
+            self.rec.flush(timeout_sec=timeout)
+        except RuntimeError as exc:
+            text = str(exc)
+            return '' if 'timed out' in text.lower() else text      # slow, not stopped
+        return ''
+
+    def close(self) -> str:
+        """Flush, log the path to the end and the closed mark, and close the sinks (once).
+        Returns '' when the recording was written whole, else what failed (sink_failure: the
+        file then holds what was written before, without the closed mark)."""
+        if self.closed:
+            return ''
+        self.closed = True
+        self.flush_buffers()
+        if self.last_path < self.t_end:
+            self._log_path(self.t_end)           # the path up to the end
+        self._time(self.t_end)
+        self.rec.log(CLOSED, self.rr.Scalars(1.0))
+        failure = self.sink_failure(timeout=10.0)
+        self.rec.disconnect()
+        return failure
 
 
 RRD_HEADER = 12          # "RRF2", version, options; then frames: kind u64, length u64, payload
@@ -476,18 +494,20 @@ def open_recording(path):
 
 def repair_recording(path) -> str:
     """Make an .rrd left by a dead writer readable by any rerun tool, in place: its last frame
-    cut short is dropped; a file with no recording at all becomes an empty recording (the
-    layout and no samples). Returns what was done ('' when it was whole)."""
+    cut short is dropped (the file truncated, which needs no room on a full disk); a file with
+    no recording at all becomes an empty recording (the layout and no samples). Returns what
+    was done ('' when it was whole). OSError when the file cannot be changed (an empty
+    recording cannot be written to a full disk)."""
     path = Path(path)
     data = path.read_bytes() if path.is_file() else b''
     n = complete_frames(data)
     if n <= RRD_HEADER:
-        FlightLog(path).close()
+        failure = FlightLog(path).close()
+        if failure:
+            raise OSError(errno.EIO, f'an empty recording could not be written ({failure})')
         return f'no recording in it ({len(data)} bytes): an empty one written'
     if n < len(data):
-        tmp = path.with_name(f'.{path.name}.repair')
-        tmp.write_bytes(data[:n])
-        tmp.replace(path)
+        os.truncate(path, n)
         return f'the last {len(data) - n} bytes (a frame cut short) dropped'
     return ''
 

@@ -22,13 +22,16 @@ from pathlib import Path
 
 import numpy as np
 
+from admire_sim_ros.files import write_failure
 from admire_sim_ros.scenario import load_scenario
 from pftc_ros.sim.record import (
     ROW,
     RecordError,
     finish,
     load_record,
+    load_stream,
     missing,
+    recover_hint,
     save_record,
     stream_path,
     to_record,
@@ -50,20 +53,27 @@ def check_record(record, scenario_file='') -> tuple[dict | None, list[str]]:
         pass
     stream = stream_path(record)
     if stream.is_file() and stream.stat().st_size > 0:
-        problems.append(f'{record}: not written by the recorder (did it die?); made from its '
-                        f'sample stream {stream}')
+        problems.append(f'{record}: not written by the recorder (did it die, or was the disk '
+                        f'full?); made from its sample stream {stream}')
         try:
             scenario = load_scenario(scenario_file) if scenario_file else None
             finish(stream, record, scenario)
             rec = load_record(record)
             return rec, problems
+        except OSError as exc:           # a full disk: the stream stays the record
+            problems.append(f'the record was not written: {write_failure(record, exc)}; '
+                            f'{recover_hint(stream, record)}')
+            return to_record(*load_stream(stream)), problems
         except (RecordError, ValueError) as exc:
             problems.append(f'{stream}: {exc}')
     else:
         problems.append(f'{record}: no record and no sample stream (the recorder never '
                         f'started?); an empty record written')
     rec = to_record(0.01, np.zeros(0, dtype=ROW))
-    save_record(record, rec)
+    try:
+        save_record(record, rec)
+    except OSError as exc:
+        problems.append(f'the empty record was not written: {write_failure(record, exc)}')
     return rec, problems
 
 
@@ -76,9 +86,12 @@ def check_rrd(rrd, n_record) -> list[str]:
     except (ValueError, RuntimeError, OSError):
         series, closed = None, False             # no recording in it at all
     if not closed:
-        done = repair_recording(rrd)
-        problems.append(f'{rrd}: not closed by the viz bridge (did it die?)' +
-                        (f'; {done}' if done else '; readable as it is'))
+        try:
+            done = repair_recording(rrd)
+        except OSError as exc:           # a full disk: an empty recording cannot be written
+            done = f'not repaired: {write_failure(rrd, exc)}'
+        problems.append(f'{rrd}: not closed by the viz bridge (did it die, or was the disk '
+                        f'full?)' + (f'; {done}' if done else '; readable as it is'))
     if series is None:
         try:
             series = read_scalars(rrd)

@@ -21,6 +21,7 @@ import numpy as np
 from rclpy.node import Node
 
 from admire_sim_ros.aircraft.sixdof import SixDofAdmire
+from admire_sim_ros.files import write_failure
 from admire_sim_ros.ros.graph.flight_auth import FlightAuth, refusals_of
 from admire_sim_ros.ros.graph.params import (
     ParameterError,
@@ -39,6 +40,8 @@ from pftc_ros.sim.record import (
     finish,
     load_stream,
     missing,
+    recover_hint,
+    stream_held,
     stream_path,
     to_record,
 )
@@ -60,6 +63,9 @@ UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
 
 class RecorderNode(Node):
+    #: the recorder ends the process itself when its stream cannot be written (a full disk)
+    done = False
+
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
         self.record_file = check_output(self, 'record_file', declare(
@@ -202,7 +208,27 @@ class RecorderNode(Node):
         return text, events, marked
 
     def on_telemetry(self, f):
-        """One period's Frame (messages.frame_of of the telemetry)."""
+        """One period's Frame (messages.frame_of of the telemetry), appended to the stream; a
+        write that fails (a full disk, a device error) ends the recorder (stream_failed)."""
+        if self.done:
+            return
+        try:
+            self.append(f)
+        except OSError as exc:
+            self.stream_failed(exc)
+
+    def stream_failed(self, exc):
+        """The stream cannot be written: say which file, what it keeps and how to go on, and
+        end with exit status 1 (launch.sh then stops the graph: a flight nobody records is no
+        run). The rows written before stay, whole (StreamWriter)."""
+        why = write_failure(self.stream_file, exc)
+        self.get_logger().error(f'the sample stream cannot be written: {why}; '
+                                f'{stream_held(self.stream_file)} kept in it; the recorder '
+                                f'stops (exit status 1)')
+        self.exit_status, self.done = 1, True
+
+    def append(self, f):
+        """The rows of one period's Frame, to the stream."""
         k = int(round(f.t / self.period))
         w = self.stream.write
         w('state', int(round(f.state_t / self.period)), (*f.y, *f.attitude, f.airspeed))
@@ -249,13 +275,19 @@ class RecorderNode(Node):
                                       dtype=str)}
         lanes_text, lane_events, marked = self.lane_summary()
         extra['lane_events'] = np.array(lane_events, dtype=str)
-        finish(self.stream_file, self.record_file, self.scenario, self.label, extra=extra,
-               linearisation=self.sixdof_linearisation())
+        try:
+            finish(self.stream_file, self.record_file, self.scenario, self.label, extra=extra,
+                   linearisation=self.sixdof_linearisation())
+        except OSError as exc:           # a full disk: the record cannot be written
+            why = write_failure(self.record_file, exc)
+            print(f'pftc-recorder: the record was not written: {why}; '
+                  f'{recover_hint(self.stream_file, self.record_file)}', flush=True)
+            self.exit_status = 1
         if lanes_text:
             print(f'pftc-recorder: {lanes_text}', flush=True)
         if marked:
             print(f'pftc-recorder: WARNING: {marked}', flush=True)
-            self.exit_status = MARKED_RUN
+            self.exit_status = self.exit_status or MARKED_RUN
         if refused:
             per_topic = {}
             for (topic, reason), n in sorted(refused.items()):
@@ -275,7 +307,8 @@ class RecorderNode(Node):
 
 def recover(argv) -> int:
     """pftc-recorder --recover STREAM RECORD [--scenario FILE]: exit 0 complete, 1 periods
-    missing, 2 a usage error or a stream that cannot be read."""
+    missing or the record could not be written (a full disk: the message says so), 2 a usage
+    error or a stream that cannot be read."""
     import argparse
     parser = argparse.ArgumentParser(prog='pftc-recorder --recover',
                                      description='the record (.npz) of a sample stream')
@@ -287,9 +320,13 @@ def recover(argv) -> int:
     try:
         scenario = load_scenario(a.scenario) if a.scenario else None
         return finish(a.stream, a.record, scenario, a.label)
-    except (RecordError, ScenarioError, OSError) as exc:
+    except (RecordError, ScenarioError) as exc:
         print(f'pftc-recorder: {exc}', file=sys.stderr)
         return 2
+    except OSError as exc:               # the record cannot be written (a full disk)
+        print(f'pftc-recorder: the record was not written: {write_failure(a.record, exc)}; '
+              f'{recover_hint(a.stream, a.record)}', file=sys.stderr)
+        return 1
 
 
 def main(args=None):

@@ -15,6 +15,7 @@ a file), `pftc-recorder --recover STREAM` after a death.
 """
 from __future__ import annotations
 
+import errno
 import os
 import struct
 import zipfile
@@ -75,8 +76,25 @@ class StreamWriter:
         v = row['v'][0]
         v[:] = np.nan
         v[:len(values)] = values
-        os.write(self.fd, row.tobytes())
+        data = row.tobytes()
+        try:
+            if os.write(self.fd, data) != len(data):        # a short write: the disk is full
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        except OSError:
+            self._drop_partial_row()
+            raise
         self.rows += 1
+
+    def _drop_partial_row(self):
+        """Cut the stream back to its last whole row (a write that failed half-way leaves part
+        of one; shrinking a file needs no room on the disk)."""
+        try:
+            size = os.fstat(self.fd).st_size
+            rest = (size - HEADER.size) % ROW.itemsize if size > HEADER.size else 0
+            if rest:
+                os.ftruncate(self.fd, size - rest)
+        except OSError:
+            pass                          # load_stream ignores a partial last row anyway
 
     def close(self):
         """Close the file (the rows are on disk already)."""
@@ -161,9 +179,13 @@ def save_record(path, rec: dict):
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f'.{path.name}.{os.getpid()}.tmp')
-    with open(tmp, 'wb') as f:
-        np.savez(f, **rec)
-    os.replace(tmp, path)
+    try:
+        with open(tmp, 'wb') as f:
+            np.savez(f, **rec)
+        os.replace(tmp, path)
+    except BaseException:                 # a full disk, an interruption: no half file left
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def load_record(path) -> dict:
@@ -177,11 +199,35 @@ def load_record(path) -> dict:
         raise RecordError(f'{path}: {exc.strerror}') from None
     if head == MAGIC:
         return to_record(*load_stream(path))
+    if head == b'' and path.suffix == '.npz' and stream_path(path).is_file():
+        # an empty record (claimed by launch.sh, never written: its recorder died, or the disk
+        # was full when it closed): the samples are in the stream beside it
+        return to_record(*load_stream(stream_path(path)))
     try:
         with np.load(path) as z:
             return {k: z[k] for k in z.files}
     except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
         raise RecordError(f'{path}: not a record ({exc})') from None
+
+
+def stream_held(stream_file) -> str:
+    """What a sample stream holds, in words ('1397 samples, 0.00 ... 13.96 s'), for a message
+    after a write failed; '' when it cannot be read."""
+    try:
+        rec = to_record(*load_stream(stream_file))
+    except RecordError:
+        return ''
+    n = len(rec['t'])
+    return f'{n} samples, 0.00 ... {rec["t"][-1]:.2f} s' if n else 'no sample'
+
+
+def recover_hint(stream_file, record_file) -> str:
+    """How to make the record of a stream once a write failed: the command, and what the
+    stream holds."""
+    held = stream_held(stream_file)
+    return (f'the sample stream {stream_file} keeps ' + (f'{held}' if held else 'what was '
+            'written') + f'; once there is room, `pftc-recorder --recover {stream_file} '
+            f'{record_file}` writes the record (or give a RECORD on a disk with room)')
 
 
 def stream_path(record_file) -> Path:

@@ -11,12 +11,14 @@ and closed on a normal end, Ctrl-C and SIGTERM.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 from rclpy.node import Node
 
 from admire_sim_ros.ros.graph.flight_auth import FlightAuth
 from admire_sim_ros.ros.graph.params import (
+    ParameterError,
     check_output,
     checking,
     declare,
@@ -55,21 +57,61 @@ def read_config(node) -> BridgeConfig:
     return BridgeConfig(record, spawn, serve, limit, 1.0 / rate, declare_key(node))
 
 
+#: wall s between the bridge's checks that its recording's file still takes what it logs
+SINK_CHECK = 2.0
+
+
+def open_log(c: BridgeConfig) -> FlightLog:
+    """The bridge's FlightLog; a recording that cannot even be started (its first bytes refused:
+    a full disk, a device) is a ParameterError naming record_file."""
+    try:
+        return FlightLog(c.record_file or None, spawn=c.spawn, serve=c.serve, limit=c.limit)
+    except (RuntimeError, OSError) as exc:
+        raise ParameterError(f'parameter record_file: {c.record_file!r} cannot be written '
+                             f'({exc})') from None
+
+
 class BridgeNode(Node):
+    #: the bridge ends the process itself when its recording cannot be written (a full disk)
+    done = False
+    exit_status = 0
+    sink_checked = 0.0
+
     def __init__(self, **kwargs):
         super().__init__('viz_bridge', **kwargs)
         self.config = c = read_config(self)
         self.log = None
         if checking():                   # only checking the parameters: no recording
             return
-        self.log = FlightLog(c.record_file or None, spawn=c.spawn, serve=c.serve, limit=c.limit)
+        self.log = open_log(c)
         self.last_state_t = None
         self.auth = FlightAuth(self, c.key)
         subscribe_telemetry(self, self.on_telemetry, c.period, self.auth)
         self.get_logger().info(f'recording to {c.record_file or "(no file)"}')
 
     def on_telemetry(self, f):
-        """One period's Frame (messages.frame_of of the telemetry)."""
+        """One period's Frame (messages.frame_of of the telemetry), logged; every SINK_CHECK s
+        the recording's sink is asked whether it still writes (sink_failed)."""
+        if self.done:
+            return
+        self.log_frame(f)
+        now = time.monotonic()
+        if self.config.record_file and now - self.sink_checked >= SINK_CHECK:
+            self.sink_checked = now
+            failure = self.log.sink_failure()
+            if failure:
+                self.sink_failed(failure)
+
+    def sink_failed(self, failure):
+        """The .rrd cannot be written (rerun's file writer has stopped): say so and end with
+        exit status 1; what was written before stays in the file."""
+        self.get_logger().error(f'the rerun recording {self.log.path} cannot be written '
+                                f'(rerun: {failure}; a full disk or a device error: rerun\'s '
+                                f'message above); {KEPT}; the bridge stops (exit status 1)')
+        self.exit_status, self.done = 1, True
+
+    def log_frame(self, f):
+        """One period's Frame, to rerun."""
         log = self.log
         if f.state_t != self.last_state_t:          # (realtime: a state may come twice)
             self.last_state_t = f.state_t
@@ -89,8 +131,19 @@ class BridgeNode(Node):
     def close(self):
         if self.log is None:
             return
-        self.log.close()
+        failure = self.log.close()
+        if failure:
+            print(f'viz-bridge: the rerun recording {self.log.path} is incomplete (rerun: '
+                  f'{failure}; a full disk or a device error?); {KEPT}', flush=True)
+            self.exit_status = 1
+            return
         print(f'viz-bridge: recording closed ({self.log.path})', flush=True)
+
+
+#: what a recording whose writes failed keeps, and how it is made whole
+KEPT = ('it keeps what was written before the failure, readable as it is; '
+        'viz_bridge_ros.flight_log.repair_recording (launch.sh does it at the end) drops a '
+        'last frame cut short')
 
 
 def main(args=None):
