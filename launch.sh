@@ -32,9 +32,11 @@
 # node that dies stops the run. A run whose dead nodes all came back and that otherwise
 # completed exits 0 and says which nodes were respawned; none is once the flight is over.
 # Exit status: 0 a complete run; 1 a node failed or did not stop, the graph stalled or timed
-# out, the actuators' watchdog tripped (realtime), or a recording is incomplete; 2 a usage or parameter
-# error (nothing started); 3 the aircraft was lost (left the model's domain); 4 a complete run
-# whose record marks periods flown on held or late stages (realtime); 130 interrupted.
+# out, the actuators' watchdog tripped (realtime), or a recording is incomplete (a full disk
+# included); 2 a usage or parameter error, or an output that cannot be written (nothing
+# started); 3 the aircraft was lost (left the model's domain); 4 a complete run whose record
+# marks periods flown on held or late stages (realtime); 130 interrupted (Ctrl-C, SIGTERM),
+# 129 hung up (SIGHUP), the recordings complete up to the signal.
 set -euo pipefail
 # A script's background job starts with SIGINT ignored, and bash cannot trap a signal ignored
 # on entry: start again with SIGINT at its default, so that Ctrl-C / kill -INT stop the graph.
@@ -66,7 +68,7 @@ spawn=false
 compose=false
 respawn=0
 lanes=1
-usage() { sed -n '2,34p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,39p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "launch.sh: $*" >&2; exit 2; }
 value() { [ $# -ge 2 ] && [ -n "$2" ] || die "$1 needs a value (launch.sh --help)"; }
 while [ $# -gt 0 ]; do
@@ -138,8 +140,11 @@ source "$root/scripts/env.sh"
 cd "$root"
 # From here a Ctrl-C / SIGTERM is noted and the run wound up in order; the commands that take a
 # while run in the background (a script's background job ignores SIGINT), waited for.
-interrupted=0
+interrupted=0 hangup=0
 trap 'interrupted=1' INT TERM
+# a terminal's hang-up (SIGHUP to the process group): wound up as SIGTERM, exit status 129; the
+# terminal is gone, so what launch.sh says from here goes to the run's log folder (launch.log)
+trap 'interrupted=1 hangup=1; exec >> "${logdir:-/dev/null}/launch.log" 2>&1' HUP
 waitfor() {   # command...: run it to its end whatever signal comes meanwhile; its exit status
   "$@" &
   local pid=$! rc=0
@@ -165,6 +170,9 @@ samples="${record%.npz}.samples"
 for f in "$record" "$samples" "$rrd"; do
   [ ! -e "$f" ] || die "$f exists; a run does not overwrite another's files (give another --record / --rrd / --out, or remove it)"
 done
+# ... and each can be created and written (not under a device or a file, not on a read-only
+# mount): refused before anything is written, log/launch/latest left where it was
+"$PFTC_VENV/bin/python" -m pftc_ros.cli.run_outputs --check --record "$record" --rrd "$rrd" ${out:+--out "$out"} || exit 2
 
 logdir="$root/log/launch/$run_id"
 mkdir -p "$logdir"
@@ -230,7 +238,7 @@ ROS_AUTOMATIC_DISCOVERY_RANGE=OFF waitfor "$PFTC_VENV/bin/pftc-container" --chec
 if [ "$interrupted" -eq 1 ]; then
   echo "launch.sh: interrupted before the start; nothing started" >&2
   rm -rf "$logdir"
-  exit 130
+  exit $(( 130 - hangup ))
 fi
 if [ "$checked" -ne 0 ]; then
   echo "launch.sh: refused, nothing started:" >&2
@@ -344,7 +352,7 @@ failed=()
 t0=$EPOCHSECONDS
 last_sim=""; last_advance=$t0; trips=0; flight_end=""
 while :; do
-  if [ "$interrupted" -eq 1 ]; then echo "launch.sh: interrupted; stopping the graph" >&2; status=130; break; fi
+  if [ "$interrupted" -eq 1 ]; then echo "launch.sh: interrupted; stopping the graph" >&2; status=$(( 130 - hangup )); break; fi
   now=$EPOCHSECONDS          # builtins only in this loop: a Ctrl-C kills child commands
   if ! kill -0 "${pids[$main]}" 2>/dev/null; then
     wait "${pids[$main]}" && rc=0 || rc=$?
@@ -405,7 +413,7 @@ while :; do
   sleep 0.05 || true      # a Ctrl-C kills the sleep; the trap then stops the graph
 done
 # winding up: a second Ctrl-C changes nothing (the stop below ends in 10 s per group at most)
-trap '' INT
+trap '' INT HUP
 # the actuators' watchdog while the aircraft flew (a trip after its end is no matter)
 flight_end="${flight_end:-$EPOCHREALTIME}"
 trips=$(awk -v end="$flight_end" '/actuator watchdog: no surface command/ {
@@ -415,7 +423,7 @@ trips=$(awk -v end="$flight_end" '/actuator watchdog: no surface command/ {
 # see everything that was sent
 stop "$main" "${others[@]}"
 stop "${listeners[@]}"
-if [ "$status" -ne 130 ]; then
+if [ "$status" -ne 130 ] && [ "$status" -ne 129 ]; then
   for name in "$main" "${listeners[@]}" "${others[@]}"; do
     rc="${rcs[$name]:-0}"
     if [ "$rc" -eq 4 ] && [ "$name" = "$recorder_log" ]; then

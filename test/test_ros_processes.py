@@ -490,3 +490,119 @@ def test_respawned_injector_and_actuators_continue_the_flight(root, tmp_path):
     step = np.abs(np.diff(delta, axis=0)).max(axis=1)
     around = step[k_restart - 3:k_restart + 3]
     assert around.max() < 1.0, (k_restart, around)
+
+
+def _mount_tmpfs(where, *options):
+    """Mount a tmpfs at `where` (options such as size=600k, ro); False where this user may
+    not (mounting needs root): the test is then skipped."""
+    if os.geteuid() != 0 or shutil.which('mount') is None:
+        return False
+    where.mkdir(exist_ok=True)
+    return subprocess.run(['mount', '-t', 'tmpfs', '-o', ','.join(options), 'tmpfs',
+                           str(where)], capture_output=True).returncode == 0
+
+
+def _launch_logs_naming(root, text):
+    """The launch log folders whose overrides name `text` (a path of one test's launch)."""
+    return [d for d in (root / 'log' / 'launch').glob('*/')
+            if text in ((d / 'overrides.yaml').read_text()
+                        if (d / 'overrides.yaml').is_file() else '')]
+
+
+def test_outputs_that_cannot_be_written_are_refused_before_anything_starts(root, tmp_path):
+    """An output under a device (/dev/full/x, /dev/null/x), in /proc, under a regular file, a
+    device itself, or on a read-only mount: exit status 2 naming the path and what is wrong,
+    and nothing written - no record, sample stream or log folder with a key, and
+    log/launch/latest not moved to the refused launch."""
+    import uuid
+    tag = uuid.uuid4().hex[:8]
+    plain = tmp_path / 'plain'
+    plain.write_text('a file')
+    cases = [(['--record', f'/dev/full/{tag}.npz'], '/dev/full is a character device'),
+             (['--rrd', f'/dev/full/{tag}.rrd'], '/dev/full is a character device'),
+             (['--record', f'/dev/null/{tag}.npz'], '/dev/null is a character device'),
+             (['--out', f'/proc/self/{tag}'], '/proc/self does not take new files'),
+             (['--record', str(plain / f'{tag}.npz')], f'{plain} is a regular file, not a '
+                                                        f'folder')]
+    ro = tmp_path / 'ro'
+    if _mount_tmpfs(ro, 'ro', 'size=64k'):
+        cases.append((['--out', str(ro / tag)], 'does not take new files (Read-only file '
+                                                  'system)'))
+    latest = root / 'log' / 'launch' / 'latest'
+    try:
+        for args, message in cases:
+            before = os.readlink(latest) if latest.is_symlink() else None
+            out = subprocess.run(['bash', str(root / 'launch.sh'), *args], cwd=root,
+                                 capture_output=True, text=True, timeout=120,
+                                 env=_env(tmp_path))
+            assert out.returncode == 2, (args, out.stderr[-2000:])
+            assert 'refused, nothing started' in out.stderr and message in out.stderr, \
+                (args, out.stderr)
+            assert 'Traceback' not in out.stderr
+            assert _launch_logs_naming(root, tag) == []
+            after = os.readlink(latest) if latest.is_symlink() else None
+            if after != before:         # another launch of the suite may have moved it since
+                assert tag not in ((Path(after) / 'overrides.yaml').read_text()
+                                   if (Path(after) / 'overrides.yaml').is_file() else ''), after
+        assert sorted(p.name for p in tmp_path.iterdir() if p.name != 'ros-log') == \
+            ['plain'] + (['ro'] if len(cases) > 5 else [])
+    finally:
+        if len(cases) > 5:
+            subprocess.run(['umount', str(ro)], capture_output=True)
+
+
+def test_a_hang_up_winds_the_run_up_as_sigterm_and_exits_129(root, tmp_path):
+    """SIGHUP to the launch's process group, as a terminal that closes sends it: every node
+    takes it as SIGTERM, launch.sh winds the run up (its words from then on in the run's
+    launch.log, the terminal being gone), the record and the rerun recording are complete up
+    to the hang-up, and the exit status is 129."""
+    import signal
+
+    from viz_bridge_ros.flight_log import read_recording
+    record, rrd = tmp_path / 'hup.npz', tmp_path / 'hup.rrd'
+    p, logdir, _ = _start(root, tmp_path, '--duration', '500', '--record', str(record), '--rrd',
+                          str(rrd), '--timeout', '120', '--compose')
+    _wait_flying(logdir, 2.0)
+    os.killpg(p.pid, signal.SIGHUP)
+    out, err = p.communicate(timeout=90)
+    text = (logdir / 'launch.log').read_text()
+    assert p.returncode == 129, err[-2000:] + text[-2000:]
+    assert 'interrupted; stopping the graph' in text and 'exit status 129' in text, text
+    assert 'recording incomplete' not in text, text
+    rec = np.load(record)
+    n = rec['y'].shape[0]
+    assert n > 100
+    series, closed = read_recording(rrd)
+    assert closed and abs(len(series['outputs/alpha'][0]) - n) <= 2
+
+
+def test_a_launch_that_fills_its_disk_ends_with_exit_1_and_keeps_what_was_recorded(root,
+                                                                                   tmp_path):
+    """--out on a 600 kB tmpfs (root only: mounted for the test): the disk fills in flight.
+    No traceback in any log or message; the run ends with exit status 1; the messages name the
+    files, what they keep and how to make the record (pftc-recorder --recover); no temporary
+    file is left; the sample stream and the .rrd are readable up to the failure."""
+    from pftc_ros.sim.record import load_record
+    from viz_bridge_ros.flight_log import read_scalars
+    disk = tmp_path / 'disk'
+    if not _mount_tmpfs(disk, 'size=600k'):
+        pytest.skip('mounting a tmpfs needs root')
+    try:
+        out = subprocess.run(['bash', str(root / 'launch.sh'), '--out', str(disk / 'run'),
+                              '--timeout', '150', '--compose'], cwd=root, capture_output=True,
+                             text=True, timeout=300, env=_env(tmp_path))
+        text = out.stdout + out.stderr
+        logdir = Path(out.stdout.split('logs in ')[1].split()[0].rstrip(';'))
+        assert out.returncode == 1, text[-3000:]
+        assert 'Traceback' not in text, text[-3000:]
+        for log in logdir.glob('*.log'):
+            assert 'Traceback' not in log.read_text(), log
+        assert 'No space left on device (ENOSPC)' in text, text[-3000:]
+        assert f'pftc-recorder --recover {disk / "run" / "run.samples"}' in text, text[-3000:]
+        files = sorted(p.name for p in (disk / 'run').iterdir())
+        assert [f for f in files if f.endswith('.tmp') or f.endswith('.repair')] == [], files
+        rec = load_record(disk / 'run' / 'run.samples')
+        assert len(rec['t']) > 100
+        assert len(read_scalars(disk / 'run' / 'run.rrd').get('outputs/alpha', ((),))[0]) > 0
+    finally:
+        subprocess.run(['umount', str(disk)], capture_output=True)

@@ -13,6 +13,11 @@ happened to the nodes that wrote them, and say whether they are complete.
   stop a period apart).
 
 Exit status 0 complete, 1 incomplete (each reason printed), 2 a usage error.
+
+    python -m pftc_ros.cli.run_outputs --check --record RUN.npz --rrd RUN.rrd [--out DIR]
+
+before a launch: exit 2, each reason printed, when an output could not be created and written
+(under a device or a file, on a read-only mount, a device itself); nothing is written.
 """
 from __future__ import annotations
 
@@ -22,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from admire_sim_ros.files import write_failure
+from admire_sim_ros.files import output_problem, write_failure
 from admire_sim_ros.scenario import load_scenario
 from pftc_ros.sim.record import (
     ROW,
@@ -103,14 +108,38 @@ def check_rrd(rrd, n_record) -> list[str]:
     return problems
 
 
+def output_problems(record, rrd, out=None) -> list[str]:
+    """Before a launch starts: why the first of its outputs (the folder `out`, the record,
+    its sample stream, the rerun recording) that could not be created and written could not
+    (admire_sim_ros.files.output_problem: under a device or a file, on a read-only mount,
+    ...); [] when all can."""
+    items = [('--out', out, True)] if out else []
+    items += [('--record', record, False), ('the sample stream', stream_path(record), False),
+              ('--rrd', rrd, False)]
+    for what, path, folder in items:
+        problem = output_problem(path, folder=folder)
+        if problem:
+            return [f'{what}: {problem}']
+    return []
+
+
 def main(argv=None) -> int:
-    """Check (and complete) both recordings of a run; the exit status (module docstring)."""
+    """Check (and complete) both recordings of a run; the exit status (module docstring).
+    --check: before the launch, whether its outputs can be written (exit 2 if not)."""
     parser = argparse.ArgumentParser(prog='python -m pftc_ros.cli.run_outputs',
                                      description=__doc__.splitlines()[0])
     parser.add_argument('--record', required=True)
     parser.add_argument('--rrd', required=True)
     parser.add_argument('--scenario', default='')
+    parser.add_argument('--check', action='store_true', help='before a launch: can each '
+                        'output be written? (nothing is written)')
+    parser.add_argument('--out', default='', help='with --check: the run\'s folder')
     a = parser.parse_args(argv)
+    if a.check:
+        problems = output_problems(a.record, a.rrd, a.out or None)
+        for p in problems:
+            print(f'launch.sh: refused, nothing started: {p}', file=sys.stderr)
+        return 2 if problems else 0
     rec, problems = check_record(a.record, a.scenario)
     problems += check_rrd(a.rrd, None if rec is None else len(rec['t']))
     for p in problems:
