@@ -125,3 +125,94 @@ def test_cli_refuses_a_bad_config_naming_the_field(tmp_path, config_dir, capsys,
     import re
     assert re.search(message, err), err
     assert not (tmp_path / 'out.json').exists()
+
+
+@pytest.mark.parametrize('overrides, message', [
+    ({'certificate': '{hull_samples: 1000000000}'},
+     r'certificate.hull_samples must be an integer in \[1, 100,000\], got 1000000000 \(about '
+     r'466 GiB of memory'),
+    ({'certificate': '{hull_samples: 1.0e9}'}, r'certificate.hull_samples must be an integer'),
+    ({'certificate': '{uncertainty_samples: 5000}'},
+     r'certificate.uncertainty_samples must be an integer in \[0, 1,000\]'),
+    ({'certificate': '{hull_samples: 100000, uncertainty_samples: 20}'},
+     r'2,300,000 closed loops, more than 1,000,000'),
+    ({'certificate': '{seed: -1}'}, r'certificate.seed must be an integer'),
+    ({'certificate': '{hull: 10}'}, r'certificate must be a mapping of hull_samples, seed, '
+                                    r'uncertainty_samples'),
+    ({'lambda': '{search: [1.8, 10.0], grid: 51}'},
+     r'lambda.grid must be an integer in \[2, 50\] \(each point an LMI solve\), got 51'),
+])
+def test_cli_refuses_sample_counts_beyond_the_stated_limits_before_any_solve(
+        tmp_path, config_dir, capsys, overrides, message):
+    """Sample counts and grid sizes have upper limits (synthesis.design.LIMITS), refused with
+    exit 2 before the design starts: a billion hull samples would need hundreds of GiB, a
+    lambda grid of 1e8 points as many LMI solves."""
+    import re
+    import time
+    cfg = _config(tmp_path, config_dir, **{'lambda': '{value: 1.4}', **overrides})
+    t0 = time.monotonic()
+    assert main([str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert 'config refused' in err and re.search(message, err), err
+    assert time.monotonic() - t0 < 30 and not (tmp_path / 'out.json').exists()
+
+
+def test_cli_refuses_an_extends_cycle_or_chain_too_deep_naming_the_files(tmp_path, capsys):
+    from pftc_ros.synthesis.design import LIMITS
+    (tmp_path / 'a.yaml').write_text('extends: b.yaml\nname: a\n')
+    (tmp_path / 'b.yaml').write_text('extends: a.yaml\n')
+    (tmp_path / 'self.yaml').write_text('extends: self.yaml\n')
+    for i in range(LIMITS['extends'] + 1):
+        (tmp_path / f'd{i}.yaml').write_text(f'extends: d{i + 1}.yaml\n')
+    (tmp_path / f'd{LIMITS["extends"] + 1}.yaml').write_text('name: deep\n')
+    assert main([str(tmp_path / 'a.yaml')]) == 2
+    err = capsys.readouterr().err
+    assert (f'extends cycle: {tmp_path / "a.yaml"} -> {tmp_path / "b.yaml"} -> '
+            f'{tmp_path / "a.yaml"}') in err, err
+    assert main([str(tmp_path / 'self.yaml')]) == 2
+    assert f'extends cycle: {tmp_path / "self.yaml"} -> {tmp_path / "self.yaml"}' in \
+        capsys.readouterr().err
+    assert main([str(tmp_path / 'd0.yaml')]) == 2
+    assert f'extends chain deeper than {LIMITS["extends"]} files' in capsys.readouterr().err
+
+
+def test_cli_checks_its_output_first_and_replaces_only_a_gains_file(tmp_path, config_dir,
+                                                                    admire, capsys):
+    """An output under a device or a file is refused before the design (exit 2); an existing
+    file that is no gains file is not replaced (exit 2, unchanged) unless --overwrite; a gains
+    file there (the design run again) is replaced."""
+    cfg = _config(tmp_path, config_dir, **{'lambda': '{value: 1.4}'})
+    plain = tmp_path / 'notes.txt'
+    plain.write_text('my notes')
+    for output, said in (('/dev/full/g.json', '/dev/full is a character device'),
+                         (str(plain / 'g.json'), 'is a regular file, not a folder'),
+                         (str(plain), 'exists and is not a gains file')):
+        assert main([str(cfg), '-o', output]) == 2
+        err = capsys.readouterr().err
+        assert 'config refused' in err and said in err, err
+    assert plain.read_text() == 'my notes'
+    assert main([str(cfg), '-o', str(plain), '--overwrite']) == 0
+    assert load_gains(plain, admire).method == 'theorem1'
+    assert main([str(cfg), '-o', str(plain)]) == 0          # a gains file: replaced
+
+
+def test_cli_on_a_full_disk_exits_1_leaving_the_old_file_and_no_temporary(tmp_path, config_dir,
+                                                                          monkeypatch, capsys):
+    import errno
+    import os
+
+    from pftc_ros.synthesis import gains as gains_module
+    cfg = _config(tmp_path, config_dir, **{'lambda': '{value: 1.4}'})
+    assert main([str(cfg)]) == 0
+    before = (tmp_path / 'out.json').read_bytes()
+
+    def full(*_a, **_k):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    monkeypatch.setattr(gains_module.json, 'dump', full)
+    capsys.readouterr()
+    assert main([str(cfg)]) == 1
+    err = capsys.readouterr().err
+    assert 'the gains file was not written' in err and 'No space left on device (ENOSPC)' in err
+    assert str(tmp_path / 'out.json') in err and 'Traceback' not in err, err
+    assert (tmp_path / 'out.json').read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['design.yaml', 'out.json']

@@ -6,8 +6,11 @@
 The design config's fields are those of pftc_ros.synthesis.design (its module docstring), which
 does the work; this module parses the command line and reports.
 
-Exit status: 0 all designs written; 1 a design failed (no file written for it); 2 a config
-was refused.
+Exit status: 0 all designs written; 1 a design failed, or its gains file could not be written
+(a full disk: no file written for it); 2 a config was refused (pftc_ros.synthesis.design's
+LIMITS included), or its output cannot be written (under a device or a file, a read-only
+mount) or is an existing file that is not a gains file (replaced only with --overwrite),
+checked before the design starts.
 """
 from __future__ import annotations
 
@@ -15,7 +18,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from admire_sim_ros.files import write_failure
 from pftc_ros.synthesis.design import ConfigError, load_config, run_design, summary
+from pftc_ros.synthesis.gains import output_refusal
 from pftc_ros.synthesis.lmi import DesignError
 
 
@@ -31,6 +36,9 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument('--output-dir', type=Path,
                         help="write each gains file into this folder (under the config's output "
                              'file name) instead of where the config says')
+    parser.add_argument('--overwrite', action='store_true',
+                        help='replace an existing output that is not a gains file (refused '
+                             'otherwise; a gains file there is replaced)')
     parser.add_argument('-q', '--quiet', action='store_true', help='print one line per design')
     return parser
 
@@ -42,6 +50,9 @@ def _design_one(cfg_path: Path, args) -> int:
         output = args.output
         if args.output_dir and 'output' in cfg:
             output = args.output_dir / Path(cfg['output']).name
+        refusal = output_refusal(output or cfg.get('output', ''), args.overwrite)
+        if refusal:
+            raise ConfigError(f'{cfg_path}: output: {refusal}')
         log = None if args.quiet else (lambda line: print('  ' + line, flush=True))
         payload, path = run_design(cfg, output, log)
     except ConfigError as exc:
@@ -49,6 +60,12 @@ def _design_one(cfg_path: Path, args) -> int:
         return 2
     except DesignError as exc:
         print(f'pftc-design: design failed, no gains file written: {exc}', file=sys.stderr)
+        return 1
+    except OSError as exc:               # a full disk, a failing device: nothing half-written
+        where = write_failure(exc.filename or cfg_path, exc)
+        print(f'pftc-design: {cfg_path}: the gains file was not written: {where} (no file '
+              f'left half-written); free room or give another --output, and run the design '
+              f'again', file=sys.stderr)
         return 1
     text = summary(payload, path)
     print(text.splitlines()[0] if args.quiet else text)

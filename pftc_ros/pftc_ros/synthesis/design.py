@@ -81,13 +81,26 @@ def _read_yaml(path: Path) -> dict:
     return data
 
 
-def load_config(path) -> dict:
+#: stated upper limits of a design config (refused beyond them before any work starts):
+#: `extends` files deep; lambda grid points (an LMI solve each, about 0.5-5 s here);
+#: certificate hull samples and uncertainty realisations, and the closed loops they make
+#: (hull_samples x (uncertainty_samples + 3): about 0.15 ms each here, and about 0.5 kB of
+#: memory per hull sample); an envelope or schedule design's rounds, pairs added per round and
+#: hull samples per grid point (28 points)
+LIMITS = {'extends': 16, 'lambda.grid': 50, 'hull_samples': 100_000,
+          'uncertainty_samples': 1_000, 'closed_loops': 1_000_000, 'max_rounds': 100,
+          'add_per_round': 1_000, 'envelope_hull_samples': 10_000}
+
+
+def load_config(path, _chain=()) -> dict:
     """Read a design config, resolve `extends` and make every path absolute.
 
     Parameters
     ----------
     path : str or Path
-        A design config (YAML; the module docstring lists its fields).
+        A design config (YAML; the module docstring lists its fields). An `extends` chain
+        that comes back to a file of its own (a cycle) or is more than LIMITS['extends']
+        files deep is refused, naming the files.
 
     Returns
     -------
@@ -101,6 +114,7 @@ def load_config(path) -> dict:
         For a file that is missing, not YAML, not a mapping, or has an unknown field.
     """
     path = Path(path).resolve()
+    _check_chain(path, _chain)
     data = _read_yaml(path)
     unknown = set(data) - KNOWN_KEYS
     if unknown:
@@ -116,11 +130,23 @@ def load_config(path) -> dict:
         if isinstance(data.get(key), dict) and 'grid' in data[key]:
             data[key] = dict(data[key], grid=str((path.parent / str(data[key]['grid'])).resolve()))
     if 'extends' in data:
-        base = load_config(path.parent / str(data.pop('extends')))
+        base = load_config(path.parent / str(data.pop('extends')), _chain + (path,))
         base.update(data)
         data = base
     data['_file'] = str(path)
     return data
+
+
+def _check_chain(path: Path, chain: tuple):
+    """ConfigError when `path`, reached through the `extends` of `chain`, closes a cycle or
+    makes the chain deeper than LIMITS['extends']."""
+    if path in chain:
+        names = ' -> '.join(str(p) for p in chain[chain.index(path):] + (path,))
+        raise ConfigError(f'{chain[-1]}: extends cycle: {names}; a base must not extend '
+                          f'the files that extend it')
+    if len(chain) >= LIMITS['extends']:
+        raise ConfigError(f'{chain[0]}: extends chain deeper than {LIMITS["extends"]} files '
+                          f'(at {path})')
 
 
 def _config_matrix(cfg, where, value):
@@ -171,12 +197,43 @@ def build(cfg: dict) -> tuple:
     except (ModelError, FaultSetError) as exc:
         raise ConfigError(f'{f}: {exc}') from None
     plant = _plant(cfg, model)
+    certificate_settings(cfg)                  # checked before any solve
     kwargs = {'margin': _config_number(cfg, 'margin', cfg.get('margin', 1e-6), 0, 1)}
     if cfg['method'] != 'lq_hinf':
         kwargs.update(_lambda_settings(cfg))
     else:
         kwargs.update(_lq_hinf_settings(cfg, plant))
     return model, fault_set, plant, kwargs
+
+
+def certificate_settings(cfg: dict) -> dict:
+    """The config's `certificate` section, checked: {hull_samples, uncertainty_samples, seed}
+    (defaults 200, 20, 0), each an integer within LIMITS, and the closed loops they make at
+    most LIMITS['closed_loops']; ConfigError otherwise, with what the value would cost."""
+    f = cfg['_file']
+    c = cfg.get('certificate') or {}
+    accepted = {'hull_samples', 'uncertainty_samples', 'seed'}
+    if not isinstance(c, dict) or set(c) - accepted:
+        raise ConfigError(f'{f}: certificate must be a mapping of {", ".join(sorted(accepted))}, '
+                          f'got {c!r}')
+    out = {}
+    for name, default, high in (('hull_samples', 200, LIMITS['hull_samples']),
+                                ('uncertainty_samples', 20, LIMITS['uncertainty_samples']),
+                                ('seed', 0, 2**32 - 1)):
+        v = c.get(name, default)
+        low = 1 if name == 'hull_samples' else 0
+        if isinstance(v, bool) or not isinstance(v, int) or not low <= v <= high:
+            cost = (f' (about {v * 500 / 2**30:.3g} GiB of memory for the hull alone)'
+                    if name == 'hull_samples' and isinstance(v, (int, float)) else '')
+            raise ConfigError(f'{f}: certificate.{name} must be an integer in [{low}, '
+                              f'{high:,}], got {v!r}{cost}')
+        out[name] = v
+    loops = out['hull_samples'] * (out['uncertainty_samples'] + 3)
+    if loops > LIMITS['closed_loops']:
+        raise ConfigError(f'{f}: certificate: hull_samples x (uncertainty_samples + 3) = '
+                          f'{loops:,} closed loops, more than {LIMITS["closed_loops"]:,} (about '
+                          f'0.15 ms each here: {loops * 0.15e-3 / 60:.0f} min); sample less')
+    return out
 
 
 def _plant(cfg: dict, model) -> AugmentedPlant:
@@ -221,8 +278,9 @@ def _lambda_settings(cfg: dict) -> dict:
     lo = _config_number(cfg, 'lambda.search[0]', s[0], 0)
     hi = _config_number(cfg, 'lambda.search[1]', s[1], lo)
     grid = lam.get('grid', 6)
-    if isinstance(grid, bool) or not isinstance(grid, int) or grid < 2:
-        raise ConfigError(f'{f}: lambda.grid must be an integer >= 2, got {grid!r}')
+    if isinstance(grid, bool) or not isinstance(grid, int) or not 2 <= grid <= LIMITS['lambda.grid']:
+        raise ConfigError(f'{f}: lambda.grid must be an integer in [2, {LIMITS["lambda.grid"]}] '
+                          f'(each point an LMI solve), got {grid!r}')
     return {'lam_range': (lo, hi), 'lam_grid': grid,
             'lam_rtol': _config_number(cfg, 'lambda.rtol', lam.get('rtol', 0.05), 0, 1)}
 
@@ -295,10 +353,13 @@ def _envelope_settings(cfg: dict, model, key: str, accepted: set) -> tuple:
         raise ConfigError(f'{f}: "model" must be the grid\'s model at {point.name} (checksum '
                           f'{point.model.checksum()}), got {model.checksum()}')
     ints = {}
-    for name, default in (('add_per_round', 16), ('max_rounds', 12), ('hull_samples', 50)):
+    for name, default, high in (('add_per_round', 16, LIMITS['add_per_round']),
+                                ('max_rounds', 12, LIMITS['max_rounds']),
+                                ('hull_samples', 50, LIMITS['envelope_hull_samples'])):
         v = sec.get(name, default)
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-            raise ConfigError(f'{f}: {key}.{name} must be an integer >= 1, got {v!r}')
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= high:
+            raise ConfigError(f'{f}: {key}.{name} must be an integer in [1, {high:,}], got '
+                              f'{v!r}')
         ints[name] = v
     return grid, point, ints
 
@@ -364,7 +425,7 @@ def run_design(cfg: dict, output=None, log=None) -> tuple:
     model, fault_set, plant, kwargs = build(cfg)
     _check_loop_section(cfg, model)
     result = design(cfg['method'], plant, fault_set, **kwargs)
-    cert_cfg = cfg.get('certificate', {}) or {}
+    cert_cfg = certificate_settings(cfg)
     cert = certify(plant, fault_set, result.K, result.gamma, method=result.method,
                    lmis=result.lmis, margin=kwargs['margin'],
                    hull_samples=int(cert_cfg.get('hull_samples', 200)),

@@ -56,6 +56,29 @@ def payload_hash(payload: dict) -> str:
     return 'sha256:' + hashlib.sha256(_canonical(body)).hexdigest()
 
 
+def output_refusal(path, overwrite=False) -> str | None:
+    """Why a gains file may not be written to `path`, or None: a path that cannot be created
+    and written (admire_sim_ros.files.output_problem: under a device or a file, a read-only
+    mount, ...), or an existing file that is no gains file (it would be replaced without a
+    word; overwrite=True allows it). A gains file there (a design run again) is replaced."""
+    from admire_sim_ros.files import output_problem
+    problem = output_problem(path)
+    if problem is not None:
+        return problem
+    path = Path(path)
+    if overwrite or not path.exists():
+        return None
+    try:
+        with open(path, 'rb') as f:
+            head = json.loads(f.read(16 * 1024 * 1024)).get('format')
+    except (OSError, ValueError, AttributeError):
+        head = None
+    if head in (FORMAT, SCHEDULE_FORMAT):
+        return None
+    return (f'{path} exists and is not a gains file (format {FORMAT!r} or '
+            f'{SCHEDULE_FORMAT!r}): it is not replaced; give another output, or --overwrite')
+
+
 def write_gains(path, payload: dict) -> Path:
     """Write a gains file atomically (temporary file, then rename) with its payload hash.
 
@@ -90,8 +113,10 @@ def write_gains(path, payload: dict) -> Path:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)       # mkstemp makes it 0600; a gains file is for all
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename is None:
+            exc.filename = str(path)          # a write that failed (a full disk) names it
         raise
     return path
 
