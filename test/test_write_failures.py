@@ -239,3 +239,131 @@ def _can_mount_tmpfs() -> bool:
         subprocess.run(['umount', str(probe)], capture_output=True)
     probe.rmdir()
     return ok
+
+
+# --- the offline commands: the output folder checked first, a write failure said -----------
+
+def _tiny_campaign(tmp_path, config_dir):
+    """A campaign of 6 samples in 2 chunks, 2 s runs (the default campaign's draws)."""
+    import yaml
+    data = yaml.safe_load((config_dir / 'campaigns' / 'faults.yaml').read_text())
+    base = config_dir / 'campaigns'
+    data['model'] = str(base / data['model'])
+    data['aero_schedule'] = str(base / data['aero_schedule'])
+    data['controllers'] = [str(base / c) for c in data['controllers']][:1]
+    data.update(name='tiny', samples=6, chunk_size=3)
+    data['run']['duration'] = 2.0
+    data['faults']['onset'] = {'uniform': [0.5, 1.0]}
+    data['faults']['duration'] = {'uniform': [0.2, 0.5]}
+    data['manoeuvre']['start'] = {'uniform': [0.2, 0.5]}
+    data['manoeuvre']['width'] = {'uniform': [0.3, 1.0]}
+    data['score']['return_within'] = 0.5
+    path = tmp_path / 'tiny.yaml'
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_a_campaign_into_a_folder_it_cannot_write_is_refused_before_any_run(tmp_path,
+                                                                           config_dir,
+                                                                           capsys):
+    from pftc_ros.campaign import execute
+    cfg = _tiny_campaign(tmp_path, config_dir)
+    assert execute.main([str(cfg), '--direct', '-q', '--output-dir', '/dev/full/out']) == 2
+    err = capsys.readouterr().err
+    assert '--output-dir: /dev/full/out/campaign_tiny: /dev/full is a character device' in err
+
+
+def test_a_campaign_on_a_full_disk_keeps_its_chunks_and_says_resume(tmp_path, config_dir,
+                                                                    monkeypatch, capsys):
+    """The second chunk's file cannot be written (ENOSPC): exit 1, the first chunk kept whole,
+    no temporary file, the message names the file and --resume; a resume then completes."""
+    import pyarrow.parquet as pq
+
+    from pftc_ros.campaign import chunks, execute
+    cfg = _tiny_campaign(tmp_path, config_dir)
+    real, calls = pq.write_table, []
+
+    def fills_up(table, where, *a, **k):
+        calls.append(where)
+        if len(calls) == 2:
+            Path(where).write_bytes(b'PAR1 half')          # what fitted
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(table, where, *a, **k)
+    monkeypatch.setattr(pq, 'write_table', fills_up)
+    out = tmp_path / 'out'
+    assert execute.main([str(cfg), '--direct', '-q', '--no-report', '--output-dir',
+                         str(out)]) == 1
+    err = capsys.readouterr().err
+    chunk_dir = out / 'campaign_tiny' / 'chunks'
+    assert 'No space left on device (ENOSPC)' in err and '--resume' in err, err
+    assert str(chunk_dir / 'samples_00000003.parquet') in err and 'Traceback' not in err, err
+    assert sorted(p.name for p in chunk_dir.iterdir()) == ['samples_00000000.parquet']
+    monkeypatch.undo()
+    assert execute.main([str(cfg), '--direct', '-q', '--no-report', '--resume',
+                         '--output-dir', str(out)]) == 0
+    assert len(chunks.read_results(out / 'campaign_tiny')) == 6
+
+
+def test_the_report_refuses_an_unwritable_folder_before_its_runs(tmp_path, monkeypatch,
+                                                                 capsys):
+    from pftc_ros.cli import report
+    ran = []
+    monkeypatch.setattr(report, 'run_scenarios', lambda *a, **k: ran.append(a))
+    assert report.main(['--output-dir', '/dev/null/reports', '--linear-only']) == 2
+    assert '--output-dir: /dev/null/reports: /dev/null is a character device' in \
+        capsys.readouterr().err
+    assert ran == []
+
+
+def test_the_report_on_a_full_disk_exits_1_naming_the_file(tmp_path, monkeypatch, capsys):
+    """A figure's write fails with ENOSPC: exit 1, no traceback, the file and what stays
+    named."""
+    import matplotlib.figure
+
+    from pftc_ros.cli import report
+    monkeypatch.chdir(ROOT)
+
+    def full(self, fname, *a, **k):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(fname))
+    monkeypatch.setattr(matplotlib.figure.Figure, 'savefig', full)
+    out = tmp_path / 'reports'
+    assert report.main(['--output-dir', str(out), '--linear-only', '--skip-sixdof-pftc']) == 1
+    err = capsys.readouterr().err
+    assert 'the report is incomplete' in err and 'No space left on device (ENOSPC)' in err
+    assert str(out) in err and 'run pftc-report again' in err, err
+
+
+def test_the_envelope_refuses_an_unwritable_folder_and_says_a_write_failure(tmp_path,
+                                                                            monkeypatch,
+                                                                            capsys):
+    """--output-dir under a device: exit 2 before any evaluation; a .csv that cannot be
+    written (ENOSPC) on a 2 x 2 flight grid: exit 1 naming the file, envelope.md not written,
+    no traceback."""
+    import builtins
+    import json
+
+    from pftc_ros.cli import envelope
+    from pftc_ros.reports import envelope as report_envelope
+    monkeypatch.chdir(ROOT)
+    gains = 'config/gains/nominal_p2p.json'
+    assert envelope.main([gains, '--output-dir', '/dev/full/env', '-q']) == 2
+    assert '--output-dir: /dev/full/env: /dev/full is a character device' in \
+        capsys.readouterr().err
+    grid = json.loads((ROOT / 'config/admire/admire_linear_grid.json').read_text())
+    keep = [(0.4, 1000.0), (0.4, 3000.0), (0.45, 1000.0), (0.45, 3000.0)]
+    grid['points'] = [p for p in grid['points'] if (p['mach'], p['altitude_m']) in keep]
+    grid['grid'] = dict(grid['grid'], mach=[0.4, 0.45], altitude_m=[1000.0, 3000.0], n_points=4)
+    small = tmp_path / 'grid.json'
+    small.write_text(json.dumps(grid))
+
+    def full_for_csv(file, mode='r', *a, **k):
+        if str(file).endswith('.csv') and 'w' in mode:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(file))
+        return builtins.open(file, mode, *a, **k)
+    monkeypatch.setattr(report_envelope, 'open', full_for_csv, raising=False)
+    out = tmp_path / 'env'
+    assert envelope.main([gains, '--grid', str(small), '--output-dir', str(out), '--jobs', '1',
+                          '-q']) == 1
+    err = capsys.readouterr().err
+    assert f'{out / "nominal_p2p.csv"}: No space left on device (ENOSPC)' in err, err
+    assert 'envelope.md is not written' in err and not (out / 'envelope.md').exists()

@@ -63,8 +63,14 @@ def write_chunk(path: Path, table, fingerprint: str, chunk_id: str, first: int, 
             CHECKSUM: rows_checksum(table).encode()}
     table = table.replace_schema_metadata(meta)
     tmp = path.with_suffix('.parquet.tmp')
-    pq.write_table(table, tmp)
-    os.replace(tmp, path)
+    try:
+        pq.write_table(table, tmp)
+        os.replace(tmp, path)
+    except BaseException as exc:          # a full disk: no half chunk left beside the others
+        tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename is None:
+            exc.filename = str(path)
+        raise
 
 
 def _problem(path: Path, fingerprint: str, tasks: dict, per_sample: int) -> str | None:

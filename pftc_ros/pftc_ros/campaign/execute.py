@@ -52,7 +52,7 @@ import numpy as np
 
 from admire_sim_ros.actuators import FAULT_TYPES, FaultSpecError, resolve_actuators
 from admire_sim_ros.aircraft.linear_model import INPUT_NAMES, LinearAircraft, Uncertainty, load_linear_model
-from admire_sim_ros.files import read_document
+from admire_sim_ros.files import is_write_failure, output_problem, read_document, write_failure
 from admire_sim_ros.scenario import ScenarioError, _Reader, parse_scenario
 from pftc_ros.campaign.chunks import ChunkError, audit, write_chunk
 from pftc_ros.sim import kernels
@@ -1287,6 +1287,9 @@ def execute(c: Campaign, out_dir: Path, *, scheduler=None, workers=None, resume=
     set_aside: the chunk files a resume moved out of the way, chunks.SetAside).
     direct=True runs the chunks in this process (no Dask): the batch simulator alone.
     engine: the 6-DOF's (Context.engine)."""
+    problem = output_problem(out_dir, folder=True)
+    if problem:                           # before any run: a folder that cannot be written
+        raise CampaignError(f'--output-dir: {problem}')
     model = load_linear_model(c.model_path)
     tasks = plan(c)
     ctx = make_context(c, model, engine=engine)
@@ -1379,6 +1382,16 @@ def replay(c: Campaign, controller: str, sample: int, ctx: Context | None = None
 
 # --- the command ----------------------------------------------------------------------------
 
+def os_failure(exc, what='the campaign') -> str:
+    """What to say about an error that ended the command: for a write that failed (a full
+    disk, a device error), the file, that the finished chunks stay, and how to go on."""
+    if not is_write_failure(exc):
+        return str(exc)
+    return (f'{what} stopped: {write_failure(exc.filename or "a file of the output", exc)}; '
+            f'every chunk finished before stays; once there is room, --resume runs only the '
+            f'missing chunks and writes the summary')
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='pftc-campaign', description=__doc__.split('\n')[0])
     parser.add_argument('config', type=Path, help='campaign file (config/campaigns/faults.yaml)')
@@ -1429,7 +1442,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 130
     except OSError as exc:        # an unreachable scheduler, an output folder not writable
-        print(f'pftc-campaign: {exc}', file=sys.stderr)
+        print(f'pftc-campaign: {os_failure(exc)}', file=sys.stderr)
         return 1
     for a in stats['set_aside']:
         print(f'pftc-campaign: {a.path.name}: {a.reason}; set aside as {a.moved_to} and its '
@@ -1443,8 +1456,8 @@ def main(argv=None) -> int:
         from pftc_ros.campaign.report import write_report
         try:
             summary = write_report(c, out_dir, stats)
-        except ChunkError as exc:
-            print(f'pftc-campaign: {exc}', file=sys.stderr)
+        except (ChunkError, OSError) as exc:
+            print(f'pftc-campaign: {os_failure(exc, "the summary")}', file=sys.stderr)
             return 1
         print(f'pftc-campaign: wrote {summary}')
     return 0

@@ -11,7 +11,9 @@ own measure; no uncertainty, F = 0). Writes, per design, <name>.csv (every pair)
 <name>.png (the envelope map: a cell per grid point, coloured by the number of fault cases that
 stay stable and by the worst gain), and envelope.md with every design's table and map.
 
-Exit status: 0 written; 2 an input was refused (the message names the file and why).
+Exit status: 0 written; 1 a write failed (a full disk, a device error: the message names
+the file and what stays); 2 an input or the output folder was refused (the message names the
+file and why; the folder is checked before any evaluation).
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ from pathlib import Path
 
 from admire_sim_ros.aircraft.flight_envelope import load_flight_grid
 from admire_sim_ros.aircraft.linear_model import ModelError
+from admire_sim_ros.files import is_write_failure, output_problem, write_failure
 from admire_sim_ros.scenario import ScenarioError, load_scenario
 from pftc_ros.reports.envelope import (
     comparison,
@@ -78,7 +81,7 @@ def main(argv=None) -> int:
     Returns
     -------
     int
-        The exit status: 0 written, 2 an input was refused.
+        The exit status: 0 written, 1 a write failed, 2 an input was refused.
     """
     parser = _parser()
     args = parser.parse_args(argv)
@@ -95,6 +98,25 @@ def main(argv=None) -> int:
         print(f'pftc-envelope: refused: two gains files share the name {dupes}; their outputs '
               f'would overwrite each other', file=sys.stderr)
         return 2
+    problem = output_problem(args.output_dir, folder=True)
+    if problem:                          # before any evaluation
+        print(f'pftc-envelope: refused: --output-dir: {problem}', file=sys.stderr)
+        return 2
+    try:
+        _evaluate(args, scenario, grid, loaded, fault_sets)
+    except OSError as exc:
+        if not is_write_failure(exc):
+            raise
+        where = write_failure(exc.filename or args.output_dir, exc)
+        print(f'pftc-envelope: stopped: {where}; the designs\' .csv and .png written before '
+              f'stay in {args.output_dir}, envelope.md is not written; once there is room, '
+              f'run it again', file=sys.stderr)
+        return 1
+    return 0
+
+
+def _evaluate(args, scenario, grid, loaded, fault_sets):
+    """Every design at every pair, its files and envelope.md written to args.output_dir."""
     out = args.output_dir
     out.mkdir(parents=True, exist_ok=True)
     md = introduction(args.grid.name, grid)
@@ -109,7 +131,6 @@ def main(argv=None) -> int:
     md += comparison(compared, grid, scenario)
     (out / 'envelope.md').write_text('\n'.join(md) + '\n')
     print(f'pftc-envelope: wrote {out / "envelope.md"}')
-    return 0
 
 
 if __name__ == '__main__':

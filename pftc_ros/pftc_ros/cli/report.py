@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+from admire_sim_ros.files import is_write_failure, output_problem, write_failure
 from admire_sim_ros.scenario import ScenarioError
 from pftc_ros.reports.paper import run_scenarios, write_report
 from pftc_ros.reports.sixdof import section as sixdof_section
@@ -43,20 +44,36 @@ def main(argv=None) -> int:
     Returns
     -------
     int
-        The exit status: 0 written, 2 a gains file, scenario or folder could not be used.
+        The exit status: 0 written; 1 a write failed (a full disk, a device error: the
+        message names the file); 2 a gains file, scenario or output folder could not be used
+        (the folder checked before the runs).
     """
     args = _parser().parse_args(argv)
     t0 = time.perf_counter()
+    problem = output_problem(args.output_dir, folder=True)
+    if problem:                          # before the runs: a folder that cannot be written
+        print(f'pftc-report: --output-dir: {problem}', file=sys.stderr)
+        return 2
     try:
         runs = run_scenarios(args.config_dir)
         nonlinear = None if args.linear_only else run_scenarios(args.config_dir, 'sixdof')
         args.output_dir.mkdir(parents=True, exist_ok=True)
         sixdof_lines = None if args.linear_only or args.skip_sixdof_pftc else \
             sixdof_section(args.config_dir, args.output_dir)
-    except (GainsFileError, ScenarioError, OSError) as exc:
+        path = write_report(args.output_dir, runs, time.perf_counter() - t0, nonlinear,
+                            sixdof_lines)
+    except OSError as exc:
+        if not is_write_failure(exc):
+            print(f'pftc-report: {exc}', file=sys.stderr)
+            return 2
+        where = write_failure(exc.filename or args.output_dir, exc)
+        print(f'pftc-report: the report is incomplete: {where}; the figures written before '
+              f'stay in {args.output_dir}; once there is room, run pftc-report again',
+              file=sys.stderr)
+        return 1
+    except (GainsFileError, ScenarioError) as exc:
         print(f'pftc-report: {exc}', file=sys.stderr)
         return 2
-    path = write_report(args.output_dir, runs, time.perf_counter() - t0, nonlinear, sixdof_lines)
     n_fig = len(SCENARIOS) * 2 * (1 if nonlinear is None else 2)
     print(f'pftc-report: wrote {path} and {n_fig} figures in {args.output_dir} '
           f'({time.perf_counter() - t0:.1f} s)')
