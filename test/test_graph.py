@@ -40,7 +40,7 @@ def _params(**values):
 def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', plant='linear',
               timeout=120.0, extra_nodes=(), plant_params=None,
               controller_model='admire_linear.json', unauthenticated=False, on_end=None,
-              scenario=None):
+              scenario=None, every_node=None):
     from admire_sim_ros.ros.actuators_node import ActuatorsNode
     from admire_sim_ros.ros.plant_node import PlantNode
     from admire_sim_ros.ros.sensors_node import SensorsNode
@@ -59,6 +59,9 @@ def run_graph(ctx, config_dir, tmp_path, duration, gains='pftc_theorem1.json', p
                     .items()]
     else:
         _params = globals()['_params']
+    if every_node:                # parameters for every node of the graph
+        def _params(own=_params, **values):
+            return own(**every_node, **values)
     nodes = [
         RecorderNode(context=ctx, parameter_overrides=_params(
             record_file=str(tmp_path / 'run.npz'), scenario_file=scenario)),
@@ -465,13 +468,29 @@ def test_reference_from_a_topic(ctx, config_dir, tmp_path):
     executor.shutdown()
 
 
+def test_a_lockstep_graph_with_every_node_on_sim_time_flies(ctx, config_dir, tmp_path, admire):
+    """use_sim_time: true on every node (a user's params file may turn it on): the plant's
+    timers run on wall time, so the lockstep flight goes on as without it, equal to the
+    batch run."""
+    plant, rec, _ = run_graph(ctx, config_dir, tmp_path, duration=2.0, timeout=90.0,
+                              every_node={'use_sim_time': True})
+    assert plant.done and plant.k == 200
+    s1 = load_scenario(config_dir / 'scenarios' / 'scenario1.yaml').with_changes(duration=2.0)
+    K = load_gains(config_dir / 'gains' / 'pftc_theorem1.json', admire).K
+    batch = simulate(LinearAircraft(admire), [Run('batch', s1, K)])[0]
+    np.testing.assert_allclose(rec['y'], batch.y, rtol=0, atol=1e-9)
+
+
 def test_sensor_dropout_withholds_a_sample_and_its_re_publications(ctx):
-    """A dropped sample stays dropped when the plant re-publishes it (the first one included);
-    the next sample goes out, and its re-publication repeats it."""
+    """A dropped sample stays dropped when the plant re-publishes it; the next sample goes
+    out, and its re-publication repeats it. The first period a node answers is never dropped
+    (a realtime plant re-publishes period 0 until the loop answers it: dropped for good, the
+    flight would never start)."""
     from admire_sim_ros.ros.graph.messages import aero_state_msg
     from admire_sim_ros.ros.sensors_node import SensorsNode
-    node = SensorsNode(context=ctx, parameter_overrides=_params(dropout=1.0,
-                                                                allow_unauthenticated=True))
+    node = SensorsNode(context=ctx, parameter_overrides=_params(
+        dropout=0.5, mode='realtime', allow_unauthenticated=True))
+    node.dropout = 1.0                      # every sample it may withhold, withheld
     sent = []
     from rclpy.serialization import deserialize_message
 
@@ -481,16 +500,42 @@ def test_sensor_dropout_withholds_a_sample_and_its_re_publications(ctx):
         msg = deserialize_message(raw, AeroState)
         sent.append((msg.header.stamp.nanosec, msg.alpha))
     node.answers.publish = publish
-    state = aero_state_msg(np.array([0.01, 0, 0, 0, 0]), 0.06, 0.0)
+    first = aero_state_msg(np.array([0.01, 0, 0, 0, 0]), 0.06, 0.0)
+    node.on_state(first)
+    assert sent == [(0, pytest.approx(0.07))]
+    sent.clear()
+    state = aero_state_msg(np.array([0.01, 0, 0, 0, 0]), 0.06, 0.01)
     node.on_state(state)
-    node.on_state(state)                    # the plant's re-publication of period 0
+    node.on_state(state)                    # the plant's re-publication of period 1
     assert sent == []
     node.dropout = 0.0
-    later = aero_state_msg(np.array([0.02, 0, 0, 0, 0]), 0.06, 0.01)
+    later = aero_state_msg(np.array([0.02, 0, 0, 0, 0]), 0.06, 0.02)
     node.on_state(later)
     node.on_state(later)
-    assert sent == [(10_000_000, 0.08), (10_000_000, 0.08)]
+    assert sent == [(20_000_000, 0.08), (20_000_000, 0.08)]
     node.destroy_node()
+
+
+@pytest.mark.parametrize('params, message', [
+    ({'noise_std': [1e308, 0.0, 0.0, 0.0, 0.0]}, r"'noise_std' = \[1e\+308, .*\]: 5 finite "
+                                                 r"values \(alpha, beta, p, q, r\) in \[0, 1\]"),
+    ({'noise_std': [float('nan')] * 5}, "'noise_std'"),
+    ({'noise_std': [-0.1, 0.0, 0.0, 0.0, 0.0]}, "'noise_std'"),
+    ({'bias': [0.0, 0.0, 5.0, 0.0, 0.0]}, r"'bias' = .*in \[-1, 1\]"),
+    ({'noise_std': [0.0] * 4}, "'noise_std'"),
+    ({'dropout': 1.0}, r"'dropout' = 1 in lockstep: simulated time waits"),
+    ({'dropout': 0.01}, r"'dropout' = 0.01 in lockstep"),
+    ({'dropout': 0.9, 'mode': 'realtime'}, r"'dropout' = 0.9: at most 0.5"),
+])
+def test_sensor_errors_that_cannot_fly_are_refused(ctx, params, message):
+    """Values that pass their types but cannot be flown: noise or bias beyond 1 rad (or
+    rad/s) per channel or not finite (1e308: the controller's command overflows), dropout in
+    lockstep (the first sample withheld stops simulated time) or above 0.5 in realtime."""
+    from admire_sim_ros.ros.graph.params import ParameterError
+    from admire_sim_ros.ros.sensors_node import SensorsNode
+    with pytest.raises(ParameterError, match=message):
+        SensorsNode(context=ctx, parameter_overrides=_params(allow_unauthenticated=True,
+                                                             **params))
 
 
 def frame_of(msg):

@@ -50,10 +50,11 @@
                                  # command (0: lockstep 1.0, realtime 0.005)
 /**/sensors:
   ros__parameters:
-    noise_std: [0.0, 0.0, 0.0, 0.0, 0.0]   # rad, rad, rad/s, rad/s, rad/s
-    bias: [0.0, 0.0, 0.0, 0.0, 0.0]
+    noise_std: [0.0, 0.0, 0.0, 0.0, 0.0]   # rad, rad, rad/s, rad/s, rad/s; each in [0, 1]
+    bias: [0.0, 0.0, 0.0, 0.0, 0.0]        # each in [-1, 1]
     delay_steps: 0
-    dropout: 0.0
+    dropout: 0.0                 # 0 in lockstep (simulated time waits for every sample); at
+                                 # most 0.5 in realtime
     seed: 0
     lane: 0                      # the lane measured for (launch.sh --lanes; 0: one lane); lane
                                  # i > 1 draws from seed + i - 1

@@ -69,6 +69,14 @@ LOST_AIRCRAFT = 3
 CUT_SHORT = 1            # exit status: stopped by a signal before the flight's duration
 
 
+def wall_clock():
+    """The clock of the plant's timers: steady wall time, whatever use_sim_time says. The
+    plant owns simulated time (its /clock follows the flight), so a timer on /clock would wait
+    for a clock that only its own steps advance."""
+    from rclpy.clock import Clock, ClockType
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
 class PlantNode(Node):
     def __init__(self, **kwargs):
         super().__init__('plant', **kwargs)
@@ -207,7 +215,7 @@ class PlantNode(Node):
         self.cycle_edges = np.logspace(-6, 1, 1621)
         self.cycle_counts = np.zeros(self.cycle_edges.size + 1, dtype=np.int64)
         self.started = None
-        self.create_timer(min(self.kick, 0.05), self.on_kick)
+        self.create_timer(min(self.kick, 0.05), self.on_kick, clock=wall_clock())
         self.waiting = True            # for the subscribers, before period 0
         # the injector listens for its clock only: not counted (else the bridge, slow to start,
         # could miss the first states)
@@ -216,7 +224,7 @@ class PlantNode(Node):
         self.peers_telemetry = PeersReady(self.pub_telemetry, self.pace)
         self.loop_closed = self.mode == 'lockstep'    # realtime: once period 0 is answered
         if self.mode == 'realtime':
-            self.create_timer(self.period, self.on_wall_step)
+            self.create_timer(self.period, self.on_wall_step, clock=wall_clock())
         self.get_logger().info(f'{self.kind} plant, {self.mode}, {self.rate:g} Hz, '
                                f'{self.substeps} RK4 substeps')
 

@@ -57,8 +57,40 @@ def read_config(node) -> SensorsConfig:
     # stamped beyond the periods the aircraft can have reached is refused (topics.Reach)
     _, scenario = declare_scenario(node, 'scenario YAML: its timing (control_rate)')
     rate, _ = declare_timing(node, scenario)
+    lockstep = declare_mode(node) == 'lockstep'
+    check_flyable(noise, bias, dropout, lockstep)
     return SensorsConfig(tuple(noise), tuple(bias), delay, seed + max(lane - 1, 0), dropout,
-                         1.0 / rate, declare_mode(node) == 'lockstep', declare_key(node))
+                         1.0 / rate, lockstep, declare_key(node))
+
+
+#: the largest noise standard deviation and bias a channel may have, rad (alpha, beta) and
+#: rad/s (p, q, r): beyond 1 rad (57 deg) the measurement says nothing of the attitude, and
+#: far beyond it the controller's command overflows (noise_std 1e308: -inf)
+CHANNEL_LIMIT = 1.0
+#: the largest dropout in realtime mode (in lockstep: 0, since simulated time waits for
+#: every measurement, so the first one withheld would stop the flight for good)
+MAX_DROPOUT = 0.5
+
+
+def check_flyable(noise, bias, dropout, lockstep):
+    """ParameterError for sensor errors a flight cannot be flown with: noise_std and bias
+    with 5 finite values within +-CHANNEL_LIMIT (noise_std >= 0), dropout above 0 in lockstep
+    or above MAX_DROPOUT in realtime."""
+    for name, values, low in (('noise_std', noise, 0.0), ('bias', bias, -CHANNEL_LIMIT)):
+        v = np.asarray(values, dtype=float)
+        if v.shape != (5,) or not np.all(np.isfinite(v)) or \
+                np.any(v < low) or np.any(v > CHANNEL_LIMIT):
+            raise ParameterError(f'parameter {name!r} = {list(values)}: 5 finite values '
+                                 f'(alpha, beta, p, q, r) in [{low:g}, {CHANNEL_LIMIT:g}] rad or '
+                                 f'rad/s accepted')
+    if lockstep and dropout > 0:
+        raise ParameterError(f'parameter \'dropout\' = {dropout:g} in lockstep: simulated time '
+                             f'waits for every measurement, so the first sample withheld would '
+                             f'stop the flight; 0 in lockstep, up to {MAX_DROPOUT:g} with mode '
+                             f'realtime (where the controller\'s watchdog holds the command)')
+    if dropout > MAX_DROPOUT:
+        raise ParameterError(f'parameter \'dropout\' = {dropout:g}: at most {MAX_DROPOUT:g} (the '
+                             f'controller is then without a measurement half of the time)')
 
 
 class SensorsNode(Node):
@@ -103,7 +135,9 @@ class SensorsNode(Node):
                                     throttle_duration_sec=1.0)
             return
         y = self.sensors.measure(x[None])[0]
-        if self.dropout and self.rng.random() < self.dropout:
+        # never the first period answered: a realtime plant re-publishes period 0 until the
+        # loop answers it, and a period withheld is withheld again when repeated
+        if self.dropout and self.answers.k >= 0 and self.rng.random() < self.dropout:
             self.answers.answer(k, None)         # withheld, and withheld again if re-published
             return
         self.out[0] = state           # the state as it came (stamp, full state), measured
