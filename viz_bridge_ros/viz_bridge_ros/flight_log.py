@@ -433,7 +433,7 @@ class FlightLog:
     def close(self) -> str:
         """Flush, log the path to the end and the closed mark, and close the sinks (once).
         Returns '' when the recording was written whole, else what failed (sink_failure: the
-        file then holds what was written before, without the closed mark)."""
+        file then holds what was written until then, without the closed mark)."""
         if self.closed:
             return ''
         self.closed = True

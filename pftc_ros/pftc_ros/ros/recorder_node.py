@@ -9,7 +9,9 @@ stream), and one restarted on the same record_file goes on appending. On shutdow
 Ctrl-C, SIGTERM) it writes the record, `record_file` (.npz: t, y, y_ref, u_cmd, delta,
 effectiveness, attitude; empty when nothing came), and, with a scenario file, prints the
 metrics table (pftc_ros.sim.metrics, as pftc-report). Periods a topic did not deliver stay NaN in
-the record, and a warning counts them and says when.
+the record, and a warning counts them and says when. A write the disk refuses (full, failing)
+ends the recorder with exit status 1: the stream keeps every whole row up to it, and the
+message names the file and the command that makes the record once there is room.
 
     pftc-recorder --recover STREAM RECORD [--scenario FILE]   the record of a stream, after a death
 """

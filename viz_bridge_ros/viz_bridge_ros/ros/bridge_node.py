@@ -6,7 +6,9 @@ timeline as it arrives. Records to `record_file` (.rrd, default reports/run.rrd;
 holds a recording is refused unless overwrite:=true, reports/run.rrd being launch.sh's link to
 the latest run's: ros.params.check_output); `spawn:=true`
 also opens a viewer, `serve:=true` serves gRPC for one to connect to. The recording is flushed
-and closed on a normal end, Ctrl-C and SIGTERM.
+and closed on a normal end, Ctrl-C and SIGTERM. A recording the disk stops taking (full,
+failing: rerun's file writer then stops) is noticed within SINK_CHECK s and ends the bridge
+with exit status 1, the file keeping what was written until then.
 """
 from __future__ import annotations
 
