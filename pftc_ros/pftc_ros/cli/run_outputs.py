@@ -58,16 +58,15 @@ def check_record(record, scenario_file='') -> tuple[dict | None, list[str]]:
         pass
     stream = stream_path(record)
     if stream.is_file() and stream.stat().st_size > 0:
-        problems.append(f'{record}: not written by the recorder (did it die, or was the disk '
-                        f'full?); made from its sample stream {stream}')
+        unwritten = f'{record}: not written by the recorder (did it die, or was the disk full?)'
         try:
             scenario = load_scenario(scenario_file) if scenario_file else None
             finish(stream, record, scenario)
             rec = load_record(record)
-            return rec, problems
+            return rec, problems + [f'{unwritten}; made from its sample stream {stream}']
         except OSError as exc:           # a full disk: the stream stays the record
-            problems.append(f'the record was not written: {write_failure(record, exc)}; '
-                            f'{recover_hint(stream, record)}')
+            problems.append(f'{unwritten}, and cannot be made now: {write_failure(record, exc)}'
+                            f'; {recover_hint(stream, record)}')
             return to_record(*load_stream(stream)), problems
         except (RecordError, ValueError) as exc:
             problems.append(f'{stream}: {exc}')
