@@ -47,7 +47,7 @@ ALLOWED = {
     # The ROS nodes' set-up (__init__, limit MAX_NODE_INIT): their parameters are declared inline,
     # one after another with their descriptions; the graph's runner and the injector's CLI.
     'admire_sim_ros/admire_sim_ros/ros/actuators_node.py::ActuatorsNode.__init__': 85,
-    'admire_sim_ros/admire_sim_ros/ros/graph/runner.py::run': 118,
+    'admire_sim_ros/admire_sim_ros/ros/graph/runner.py::run': 106,
     'admire_sim_ros/admire_sim_ros/ros/plant_node.py::PlantNode.__init__': 149,
     'fault_injector_ros/fault_injector_ros/ros/cli.py::main': 92,
     'fault_injector_ros/fault_injector_ros/ros/injector_node.py::InjectorNode.__init__': 73,
