@@ -367,3 +367,39 @@ def test_the_envelope_refuses_an_unwritable_folder_and_says_a_write_failure(tmp_
     err = capsys.readouterr().err
     assert f'{out / "nominal_p2p.csv"}: No space left on device (ENOSPC)' in err, err
     assert 'envelope.md is not written' in err and not (out / 'envelope.md').exists()
+
+
+def test_the_fault_audit_on_a_full_disk_goes_on_in_the_nodes_log():
+    """The audit log's file refuses a line (/dev/full: ENOSPC): the line and every later one
+    go to the node's log instead, said once; no request goes unaudited, nothing is raised."""
+    from fault_injector_ros.registry import AuditLog, Outcome
+    said = []
+    audit = AuditLog('/dev/full', sink=said.append)
+    for i in range(3):
+        audit.record(0.1 * i, 'inject', {'actuators': ['rc']}, Outcome(True, 'ok', (i + 1,), ''))
+    audit.close()
+    assert 'audit file not written from here on (/dev/full: No space left on device)' in said[0]
+    assert len(said) == 4 and all('"op": "inject"' in line for line in said[1:])
+
+
+def test_output_problem_names_what_is_wrong_and_leaves_nothing(tmp_path):
+    """The one check of an output path every writer uses (admire_sim_ros.files): a device, a
+    path under a device or a regular file, /proc, a folder where a file is wanted (and the
+    reverse) are refused naming the path; a new path in a writable folder passes, and the
+    probe file the check creates is gone."""
+    from admire_sim_ros.files import OUTPUT_RULE, output_problem
+    plain = tmp_path / 'plain'
+    plain.write_text('x')
+    refused = {'/dev/full/x.npz': '/dev/full is a character device, not a folder',
+               '/dev/null': '/dev/null is a character device',
+               str(plain / 'x.npz'): f'{plain} is a regular file, not a folder',
+               '/proc/self/x.npz': '/proc/self does not take new files',
+               str(tmp_path): f'{tmp_path} is a folder'}
+    for path, said in refused.items():
+        problem = output_problem(path)
+        assert problem and said in problem and OUTPUT_RULE in problem, (path, problem)
+    assert 'is a regular file' in output_problem(plain, folder=True)
+    assert output_problem(tmp_path / 'new' / 'deeper' / 'run.npz') is None
+    assert output_problem(tmp_path / 'new', folder=True) is None
+    assert output_problem(plain) is None                   # an existing file may be replaced
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['plain']

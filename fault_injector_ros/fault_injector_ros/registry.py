@@ -294,10 +294,28 @@ class AuditLog:
             line = json.dumps(entry, ensure_ascii=False)
         self.lines += 1
         if self.file is not None:
-            self.file.write(line + '\n')
+            self._write(line)
         elif self.sink is not None:
             self.sink(line)
         return line
+
+    def _write(self, line: str):
+        """One line to the file; a write the disk refuses (full, failing) sends this line and
+        every later one to `sink` instead, saying so once: the injector goes on serving, and
+        no request goes unaudited."""
+        try:
+            self.file.write(line + '\n')
+            return
+        except OSError as exc:
+            file, self.file = self.file, None
+            try:
+                file.close()
+            except OSError:
+                pass
+            why = f'{self.path}: {exc.strerror or exc}'
+        if self.sink is not None:
+            self.sink(f'audit file not written from here on ({why}); its lines follow here')
+            self.sink(line)
 
     def close(self):
         """Close the log's file (if it writes to one)."""
