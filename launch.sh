@@ -246,13 +246,15 @@ if [ "$checked" -ne 0 ]; then
   rm -rf "$logdir"
   exit 2
 fi
+# claim the outputs: created here exclusively (noclobber), so two runs never share a file; a
+# claim that fails takes back the ones made before it
+claimed=()
+for f in "$record" "$samples" "$rrd"; do
+  { mkdir -p "$(dirname "$f")" && ( set -o noclobber; : > "$f" ); } 2> /dev/null || { echo "launch.sh: $f was taken by another run meanwhile, or cannot be made" >&2; rm -f "${claimed[@]}"; rm -rf "$logdir"; exit 2; }
+  claimed+=("$f")
+done
 ln -sfn "$logdir" "$root/log/launch/latest"
 export PFTC_FAULT_KEY_FILE="$keyfile"
-# claim the outputs: created here exclusively (noclobber), so two runs never share a file
-for f in "$record" "$samples" "$rrd"; do
-  mkdir -p "$(dirname "$f")"
-  ( set -o noclobber; : > "$f" ) 2> /dev/null || { echo "launch.sh: $f was taken by another run meanwhile" >&2; rm -rf "$logdir"; exit 2; }
-done
 
 declare -A pids
 export PFTC_DIE_WITH_PARENT=1     # a node ends when launch.sh does, even when it is killed
