@@ -517,12 +517,13 @@ def test_sensor_dropout_withholds_a_sample_and_its_re_publications(ctx):
 
 
 @pytest.mark.parametrize('params, message', [
-    ({'noise_std': [1e308, 0.0, 0.0, 0.0, 0.0]}, r"'noise_std' = \[1e\+308, .*\]: 5 finite "
-                                                 r"values \(alpha, beta, p, q, r\) in \[0, 1\]"),
-    ({'noise_std': [float('nan')] * 5}, "'noise_std'"),
-    ({'noise_std': [-0.1, 0.0, 0.0, 0.0, 0.0]}, "'noise_std'"),
-    ({'bias': [0.0, 0.0, 5.0, 0.0, 0.0]}, r"'bias' = .*in \[-1, 1\]"),
-    ({'noise_std': [0.0] * 4}, "'noise_std'"),
+    ({'noise_std': [1e308, 0.0, 0.0, 0.0, 0.0]},
+     r"sensor noise_std needs 5 finite values for alpha, beta, p, q, r, each in \[0, 1\] rad "
+     r"or rad/s, got \[1e\+308, "),
+    ({'noise_std': [float('nan')] * 5}, 'sensor noise_std needs 5 finite values'),
+    ({'noise_std': [-0.1, 0.0, 0.0, 0.0, 0.0]}, 'sensor noise_std needs'),
+    ({'bias': [0.0, 0.0, 5.0, 0.0, 0.0]}, r"sensor bias needs .* each in \[-1, 1\]"),
+    ({'noise_std': [0.0] * 4}, 'sensor noise_std needs 5 finite values'),
     ({'dropout': 1.0}, r"'dropout' = 1 in lockstep: simulated time waits"),
     ({'dropout': 0.01}, r"'dropout' = 0.01 in lockstep"),
     ({'dropout': 0.9, 'mode': 'realtime'}, r"'dropout' = 0.9: at most 0.5"),

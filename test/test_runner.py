@@ -34,10 +34,13 @@ STUCK = textwrap.dedent("""
 """)
 
 
-def _sigterm_ends_it(tmp_path, script_text, ready, after_signal=None, **environ):
+def _sigterm_ends_it(tmp_path, script_text, ready, after_signal=None, teardown=False,
+                     **environ):
     """Run the script, SIGTERM it once it has printed `ready` (and `after_signal` after the
     signal, if given): it must end with status 0 STOP_GRACE s later, the watchdog saying so,
-    its node closed first."""
+    its node closed first. teardown=True (the hang is in the teardown, after the nodes are
+    closed): the teardown's own bound may end it first (TEARDOWN_GRACE s into it, every
+    thread's traceback written), else the watchdog does."""
     from admire_sim_ros.ros.graph.runner import STOP_GRACE
     script, closed = tmp_path / 'node.py', tmp_path / 'closed'
     script.write_text(script_text)
@@ -57,9 +60,11 @@ def _sigterm_ends_it(tmp_path, script_text, ready, after_signal=None, **environ)
         proc.kill()
     err = proc.stderr.read()
     assert status == 0, err
-    assert 'not shut down within 5 s of the signal' in err and 'closing the nodes' in err, err
+    watchdog = 'not shut down within 5 s of the signal' in err and 'closing the nodes' in err
+    bound = teardown and 'Timeout (' in err and 'in destroy_node' in err
+    assert watchdog or bound, err
     assert closed.read_text() == 'closed'
-    assert STOP_GRACE - 0.5 <= took < STOP_GRACE + 15
+    assert (STOP_GRACE if watchdog else 3.0) - 0.5 <= took < STOP_GRACE + 15
 
 
 @pytest.mark.parametrize('executor', ['events', 'single'])
@@ -101,9 +106,11 @@ raise SystemExit(run(Hangs, ['hangs']))
 
 
 def test_a_process_whose_teardown_hangs_still_ends_on_sigterm(tmp_path):
-    """The spin loop ends on SIGTERM, then destroying the node never returns: the watchdog
-    still ends the process STOP_GRACE s after the signal, the node closed first."""
-    _sigterm_ends_it(tmp_path, HANGS_IN_TEARDOWN, 'spinning', after_signal='destroying')
+    """The spin loop ends on SIGTERM, then destroying the node never returns: the process
+    still ends with its status, the node closed first - TEARDOWN_GRACE s into the teardown
+    (its bound), or STOP_GRACE s after the signal (the watchdog), whichever comes first."""
+    _sigterm_ends_it(tmp_path, HANGS_IN_TEARDOWN, 'spinning', after_signal='destroying',
+                     teardown=True)
 
 
 HOLDS_THE_GIL = """

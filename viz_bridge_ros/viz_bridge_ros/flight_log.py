@@ -418,7 +418,7 @@ class FlightLog:
                                                           else y_alpha_deg))
             self.last_faults = state
 
-    def sink_failure(self, timeout=0.5) -> str:
+    def sink_failure(self, timeout=0.1) -> str:
         """'' while the recording's sinks take what is logged, else what rerun said: its file
         writer stops for good at a write that fails (a full disk, a device error), and logging
         goes on into nothing, so a writer asks now and then (a flush that waits at most

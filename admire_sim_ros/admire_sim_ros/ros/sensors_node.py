@@ -80,9 +80,9 @@ def check_flyable(noise, bias, dropout, lockstep):
         v = np.asarray(values, dtype=float)
         if v.shape != (5,) or not np.all(np.isfinite(v)) or \
                 np.any(v < low) or np.any(v > CHANNEL_LIMIT):
-            raise ParameterError(f'parameter {name!r} = {list(values)}: 5 finite values '
-                                 f'(alpha, beta, p, q, r) in [{low:g}, {CHANNEL_LIMIT:g}] rad or '
-                                 f'rad/s accepted')
+            raise ParameterError(f'sensor {name} needs 5 finite values for alpha, beta, p, q, '
+                                 f'r, each in [{low:g}, {CHANNEL_LIMIT:g}] rad or rad/s, got '
+                                 f'{list(values)}')
     if lockstep and dropout > 0:
         raise ParameterError(f'parameter \'dropout\' = {dropout:g} in lockstep: simulated time '
                              f'waits for every measurement, so the first sample withheld would '
