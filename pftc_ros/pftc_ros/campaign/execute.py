@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from admire_sim_ros.aircraft.linear_model import LinearAircraft, Uncertainty, load_linear_model, load_model
+from admire_sim_ros.files import output_problem
 from pftc_ros.campaign.chunks import audit, write_chunk
 from pftc_ros.campaign.coverage import Claim, coverage, linear_certificate, load_claims, uncertified_axes
 from pftc_ros.campaign.sampling import Draw, actuator_sets, draw_sample, parse_draw
@@ -311,6 +312,9 @@ def execute(c: Campaign, out_dir: Path, *, scheduler=None, workers=None, resume=
     set_aside: the chunk files a resume moved out of the way, chunks.SetAside).
     direct=True runs the chunks in this process (no Dask): the batch simulator alone.
     engine: the 6-DOF's (Context.engine)."""
+    problem = output_problem(out_dir, folder=True)
+    if problem:                           # before any run: a folder that cannot be written
+        raise CampaignError(f'--output-dir: {problem}')
     model = load_linear_model(c.model_path)
     tasks = plan(c)
     ctx = make_context(c, model, engine=engine)

@@ -20,6 +20,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from admire_sim_ros.files import is_write_failure, write_failure
 from admire_sim_ros.scenario import ScenarioError
 from pftc_ros.campaign.chunks import ChunkError
 from pftc_ros.campaign.execute import execute, replay
@@ -73,12 +74,22 @@ def _print_stats(stats: dict):
              else '') + ')')
 
 
+def os_failure(exc, what='the campaign') -> str:
+    """What to say about an error that ended the command: for a write that failed (a full
+    disk, a device error), the file, that the finished chunks stay, and how to go on."""
+    if not is_write_failure(exc):
+        return str(exc)
+    return (f'{what} stopped: {write_failure(exc.filename or "a file of the output", exc)}; '
+            f'every chunk finished before stays; once there is room, --resume runs only the '
+            f'missing chunks and writes the summary')
+
+
 def _report(c, out_dir: Path, stats: dict) -> int:
     """summary.md and the figures; the exit status."""
     try:
         summary = write_report(c, out_dir, stats)
-    except ChunkError as exc:
-        print(f'pftc-campaign: {exc}', file=sys.stderr)
+    except (ChunkError, OSError) as exc:
+        print(f'pftc-campaign: {os_failure(exc, "the summary")}', file=sys.stderr)
         return 1
     print(f'pftc-campaign: wrote {summary}')
     return 0
@@ -117,7 +128,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 130
     except OSError as exc:        # an unreachable scheduler, an output folder not writable
-        print(f'pftc-campaign: {exc}', file=sys.stderr)
+        print(f'pftc-campaign: {os_failure(exc)}', file=sys.stderr)
         return 1
     _print_stats(stats)
     return 0 if args.no_report else _report(c, out_dir, stats)

@@ -13,6 +13,11 @@ happened to the nodes that wrote them, and say whether they are complete.
   stop a period apart).
 
 Exit status 0 complete, 1 incomplete (each reason printed), 2 a usage error.
+
+    python -m pftc_ros.cli.run_outputs --check --record RUN.npz --rrd RUN.rrd [--out DIR]
+
+before a launch: exit 2, each reason printed, when an output could not be created and written
+(under a device or a file, on a read-only mount, a device itself); nothing is written.
 """
 from __future__ import annotations
 
@@ -22,13 +27,16 @@ from pathlib import Path
 
 import numpy as np
 
+from admire_sim_ros.files import output_problem, write_failure
 from admire_sim_ros.scenario import load_scenario
 from pftc_ros.sim.record import (
     ROW,
     RecordError,
     finish,
     load_record,
+    load_stream,
     missing,
+    recover_hint,
     save_record,
     stream_path,
     to_record,
@@ -50,20 +58,26 @@ def check_record(record, scenario_file='') -> tuple[dict | None, list[str]]:
         pass
     stream = stream_path(record)
     if stream.is_file() and stream.stat().st_size > 0:
-        problems.append(f'{record}: not written by the recorder (did it die?); made from its '
-                        f'sample stream {stream}')
+        unwritten = f'{record}: not written by the recorder (did it die, or was the disk full?)'
         try:
             scenario = load_scenario(scenario_file) if scenario_file else None
             finish(stream, record, scenario)
             rec = load_record(record)
-            return rec, problems
+            return rec, problems + [f'{unwritten}; made from its sample stream {stream}']
+        except OSError as exc:           # a full disk: the stream stays the record
+            problems.append(f'{unwritten}, and cannot be made now: {write_failure(record, exc)}'
+                            f'; {recover_hint(stream, record)}')
+            return to_record(*load_stream(stream)), problems
         except (RecordError, ValueError) as exc:
             problems.append(f'{stream}: {exc}')
     else:
         problems.append(f'{record}: no record and no sample stream (the recorder never '
                         f'started?); an empty record written')
     rec = to_record(0.01, np.zeros(0, dtype=ROW))
-    save_record(record, rec)
+    try:
+        save_record(record, rec)
+    except OSError as exc:
+        problems.append(f'the empty record was not written: {write_failure(record, exc)}')
     return rec, problems
 
 
@@ -76,9 +90,12 @@ def check_rrd(rrd, n_record) -> list[str]:
     except (ValueError, RuntimeError, OSError):
         series, closed = None, False             # no recording in it at all
     if not closed:
-        done = repair_recording(rrd)
-        problems.append(f'{rrd}: not closed by the viz bridge (did it die?)' +
-                        (f'; {done}' if done else '; readable as it is'))
+        try:
+            done = repair_recording(rrd)
+        except OSError as exc:           # a full disk: an empty recording cannot be written
+            done = f'not repaired: {write_failure(rrd, exc)}'
+        problems.append(f'{rrd}: not closed by the viz bridge (did it die, or was the disk '
+                        f'full?)' + (f'; {done}' if done else '; readable as it is'))
     if series is None:
         try:
             series = read_scalars(rrd)
@@ -90,14 +107,38 @@ def check_rrd(rrd, n_record) -> list[str]:
     return problems
 
 
+def output_problems(record, rrd, out=None) -> list[str]:
+    """Before a launch starts: why the first of its outputs (the folder `out`, the record,
+    its sample stream, the rerun recording) that could not be created and written could not
+    (admire_sim_ros.files.output_problem: under a device or a file, on a read-only mount,
+    ...); [] when all can."""
+    items = [('--out', out, True)] if out else []
+    items += [('--record', record, False), ('the sample stream', stream_path(record), False),
+              ('--rrd', rrd, False)]
+    for what, path, folder in items:
+        problem = output_problem(path, folder=folder)
+        if problem:
+            return [f'{what}: {problem}']
+    return []
+
+
 def main(argv=None) -> int:
-    """Check (and complete) both recordings of a run; the exit status (module docstring)."""
+    """Check (and complete) both recordings of a run; the exit status (module docstring).
+    --check: before the launch, whether its outputs can be written (exit 2 if not)."""
     parser = argparse.ArgumentParser(prog='python -m pftc_ros.cli.run_outputs',
                                      description=__doc__.splitlines()[0])
     parser.add_argument('--record', required=True)
     parser.add_argument('--rrd', required=True)
     parser.add_argument('--scenario', default='')
+    parser.add_argument('--check', action='store_true', help='before a launch: can each '
+                        'output be written? (nothing is written)')
+    parser.add_argument('--out', default='', help='with --check: the run\'s folder')
     a = parser.parse_args(argv)
+    if a.check:
+        problems = output_problems(a.record, a.rrd, a.out or None)
+        for p in problems:
+            print(f'launch.sh: refused, nothing started: {p}', file=sys.stderr)
+        return 2 if problems else 0
     rec, problems = check_record(a.record, a.scenario)
     problems += check_rrd(a.rrd, None if rec is None else len(rec['t']))
     for p in problems:
