@@ -399,7 +399,7 @@ while :; do
         continue
       fi
       if [[ "$name" == lane* ]] && [[ " $lanes_lost " != *" $name "* ]]; then
-        # a lane's process: the vote flies on without it (the run fails at its end)
+        # a lane's process: the vote flies on without it (the run's end says so)
         lanes_lost+=" $name"
         echo "launch.sh: lane process '$name' died (exit status ${rcs[$name]}) at ${last_sim:-0} s simulated; the vote flies on without it" >&2
         failed+=("$name")
@@ -447,9 +447,17 @@ if [ "${trips:-0}" -gt 0 ]; then
   grep -h 'actuator watchdog' "$logdir/$actuators_log.log" | head -n 6 | cut -c1-250 >&2
   [ "$mode" = realtime ] && [ "$status" -eq 0 ] && status=1
 fi
-if [ -n "$lanes_lost" ] && [ "$status" -eq 0 ]; then
-  echo "launch.sh: lane process(es) died in flight:$lanes_lost; the flight went on on the vote of the others (exit status 1)" >&2
-  status=1
+if [ -n "$lanes_lost" ]; then
+  # a lane is lost with any of its processes; the flight stands while one lane is left, as
+  # redundant lanes are meant to make it (all lost: the surfaces held, a failed run)
+  lost_lanes="$(for n in $lanes_lost; do echo "${n%%_*}"; done | sort -u | tr '\n' ' ')"
+  n_lost="$(echo $lost_lanes | wc -w)"
+  if [ "$n_lost" -lt "$lanes" ]; then
+    echo "launch.sh: lane(s) lost in flight: ${lost_lanes% } (process(es)$lanes_lost died); the flight went on on the vote of the $((lanes - n_lost)) left" >&2
+  else
+    echo "launch.sh: every lane lost in flight ($lanes_lost died): no command after that, the surfaces held (exit status 1)" >&2
+    [ "$status" -eq 0 ] && status=1
+  fi
 fi
 if [ "${marked:-0}" -eq 1 ] && [ "$status" -eq 0 ]; then
   echo "launch.sh: the record marks periods flown on held or late stages (realtime): a complete flight, not a clean one (exit status 4)" >&2
