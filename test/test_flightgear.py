@@ -372,3 +372,191 @@ def test_a_burst_to_a_receiver_that_does_not_read_never_blocks():
     assert sender.sent + sender.dropped_total == 20000
     assert received < 20000              # the receiver's buffer overflowed: the kernel dropped
     assert elapsed < 10.0, f'20,000 sends took {elapsed:.1f} s'
+
+
+# --- the node -----------------------------------------------------------------------------------
+
+def _node_params(**values):
+    from rclpy.parameter import Parameter
+    values.setdefault('allow_unauthenticated', True)
+    return [Parameter(k, value=v) for k, v in values.items()]
+
+
+@pytest.mark.parametrize('params, message', [
+    ({'port': 0}, "parameter 'port'"),
+    ({'port': 70000}, "parameter 'port'"),
+    ({'host': 'fg host'}, "parameter host/port: host 'fg host': an IPv4 or IPv6 address"),
+    ({'host': 'nosuch.invalid'}, "host 'nosuch.invalid' does not resolve"),
+    ({'rate': 200.0}, "parameter 'rate'"),
+    ({'rate': 10.0}, "parameter 'rate'"),
+    ({'latitude': 1.5}, "parameter 'latitude'"),
+    ({'limit': 0.0}, "parameter 'limit'"),
+    ({'packet_log': 'EXISTS'}, r'exists \(it is not overwritten\)'),
+])
+def test_the_bridge_refuses_bad_parameters_naming_them(ctx, tmp_path, params, message):
+    from admire_sim_ros.ros.graph.params import ParameterError
+    from viz_bridge_ros.ros.flightgear_node import FlightGearBridgeNode
+    if params.get('packet_log') == 'EXISTS':
+        (tmp_path / 'packets.csv').write_text('a run\'s\n')
+        params = {'packet_log': str(tmp_path / 'packets.csv')}
+    with pytest.raises(ParameterError, match=message):
+        FlightGearBridgeNode(context=ctx, parameter_overrides=_node_params(**params))
+    if 'packet_log' in params:
+        assert (tmp_path / 'packets.csv').read_text() == 'a run\'s\n'
+
+
+class _Collector:
+    """A UDP receiver on 127.0.0.1 reading in a thread of its own: every datagram, in order."""
+
+    def __init__(self):
+        import threading
+        self.sock = _receiver()
+        self.sock.settimeout(0.05)
+        self.port = self.sock.getsockname()[1]
+        self.packets, self.stopped = [], False
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        while not self.stopped:
+            try:
+                self.packets.append(self.sock.recv(4096))
+            except socket.timeout:
+                continue
+
+    def close(self):
+        self.stopped = True
+        self.thread.join()
+        self.sock.close()
+
+
+def _spin(executor, cond, limit=20.0):
+    t0 = time.monotonic()
+    while not cond() and time.monotonic() - t0 < limit:
+        executor.spin_once(timeout_sec=0.02)
+    return cond()
+
+
+def test_a_keyed_bridge_refuses_untagged_telemetry_and_goes_on(ctx, tmp_path):
+    """Untagged telemetry (anyone in the domain) is refused and counted, nothing is sent of it;
+    the run's tagged telemetry that follows is streamed, at the bridge's rate."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.serialization import serialize_message
+
+    from admire_sim_ros.fault_auth import write_key
+    from admire_sim_ros.flight_tags import TopicTagger
+    from admire_sim_ros.ros.graph.messages import aero_state_msg, fill_telemetry_bytes, telemetry_layout
+    from pftc_interfaces.msg import Telemetry
+    from viz_bridge_ros.ros.flightgear_node import FlightGearBridgeNode
+    key_file = tmp_path / 'fault.key'
+    key = write_key(key_file)
+    rx = _Collector()
+    bridge = FlightGearBridgeNode(context=ctx, parameter_overrides=_node_params(
+        allow_unauthenticated=False, key_file=str(key_file), port=rx.port))
+    pub_node = rclpy_node(ctx, 'forger')
+    pub = pub_node.create_publisher(Telemetry, 'telemetry', 10)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(bridge)
+    executor.add_node(pub_node)
+
+    def telemetry(t, down):
+        x = np.zeros(12)
+        x[0], x[7], x[11] = 150.0, 0.07, down
+        return fill_telemetry_bytes(telemetry_layout().buffer(), serialize_message(
+            aero_state_msg(np.array([0.01, 0, 0, 0, 0]), 0.06, t, x_full=x)))
+    try:
+        assert _spin(executor, lambda: pub.get_subscription_count() > 0)
+        pub.publish(telemetry(0.0, -1234.0))                      # untagged
+        assert _spin(executor, lambda: bridge.auth.counts['/telemetry']['untagged'] == 1)
+        _spin(executor, lambda: False, 0.3)
+        assert bridge.latest is None and rx.packets == []
+        pub.publish(TopicTagger(key, '/telemetry').seal_cdr(1, telemetry(0.01, -2500.0)))
+        assert _spin(executor, lambda: len(rx.packets) >= 1)
+        # the latest state again and again, at the bridge's 60 Hz of wall time
+        n0, t0 = len(rx.packets), time.monotonic()
+        _spin(executor, lambda: time.monotonic() - t0 > 2.0, 3.0)
+        rate = (len(rx.packets) - n0) / (time.monotonic() - t0)
+        assert 45.0 < rate < 62.0, rate
+        assert {decode(p)['altitude'] for p in rx.packets} == {2500.0}
+        assert bridge.auth.counts['/telemetry']['untagged'] == 1
+    finally:
+        rx.close()
+        bridge.close()
+
+
+def rclpy_node(ctx, name):
+    from rclpy.node import Node
+    return Node(name, context=ctx)
+
+
+def test_the_plant_does_not_wait_for_the_flightgear_bridge(ctx, config_dir):
+    """A plant told to wait for one listener on the telemetry does not take the bridge for it
+    (it would then start before the recorder and lose its first samples); a viz bridge counts."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    from admire_sim_ros.ros.plant_node import PlantNode
+    from pftc_interfaces.msg import Telemetry
+    from viz_bridge_ros.ros.flightgear_node import FlightGearBridgeNode
+    plant = PlantNode(context=ctx, parameter_overrides=_node_params(
+        model_file=str(config_dir / 'admire' / 'admire_linear.json'), listeners=1))
+    bridge = FlightGearBridgeNode(context=ctx, parameter_overrides=_node_params(port=5500))
+    executor = SingleThreadedExecutor(context=ctx)
+    for n in (plant, bridge):
+        executor.add_node(n)
+    try:
+        assert _spin(executor, lambda: plant.pub_telemetry.get_subscription_count() >= 1)
+        _spin(executor, lambda: False, 1.0)                  # PeersReady's settle time, and more
+        assert not plant.peers_telemetry()
+        viz = rclpy_node(ctx, 'viz_bridge')
+        viz.create_subscription(Telemetry, 'telemetry', lambda m: None, 10)
+        executor.add_node(viz)
+        assert _spin(executor, plant.peers_telemetry)
+    finally:
+        bridge.close()
+
+
+def test_the_bridge_streams_a_6dof_flight_of_the_graph(ctx, config_dir, tmp_path):
+    """Plant, actuators, sensors, controller, injector and recorder in one process with the
+    bridge: every packet is one of the flight's states (the recorder's, to float32)."""
+    from rclpy.parameter import Parameter
+    from test_graph import KEY_FILE, run_graph
+
+    from viz_bridge_ros.flightgear import KNOT
+    from viz_bridge_ros.ros.flightgear_node import FlightGearBridgeNode
+    rx = _Collector()
+    log = tmp_path / 'packets.csv'
+    bridge = FlightGearBridgeNode(context=ctx, parameter_overrides=[
+        Parameter('key_file', value=KEY_FILE), Parameter('port', value=rx.port),
+        Parameter('packet_log', value=str(log))])
+    try:
+        plant, rec, _ = run_graph(ctx, config_dir, tmp_path, duration=3.0,
+                                  gains='sixdof_theorem1.json', plant='sixdof',
+                                  plant_params={'autothrottle': True},
+                                  controller_model='admire_sixdof_design.json',
+                                  extra_nodes=(bridge,))
+        dropped = bridge.sender.dropped_total
+    finally:
+        time.sleep(0.1)
+        rx.close()
+        bridge.close()
+    assert plant.done and plant.k == 300
+    rows = np.loadtxt(log, delimiter=',', skiprows=1, ndmin=2)
+    assert len(rx.packets) == len(rows) > 10, (len(rx.packets), len(rows))
+    assert dropped == 0
+    # the bridge shares this process's executor with the whole loop here: at most its rate
+    assert np.median(np.diff(rows[:, 0])) > 1 / 60 * 0.9
+    for packet, (_, t) in zip(rx.packets, rows):
+        f = decode(packet)
+        k = int(round(t / 0.01))
+        roll, pitch, yaw, V = rec['attitude'][k]
+        assert f['version'] == 24
+        assert f['phi'] == pytest.approx(roll, abs=1e-6) and f['theta'] == pytest.approx(
+            pitch, abs=1e-6)
+        assert f['psi'] == pytest.approx(yaw % (2 * math.pi), abs=1e-5)
+        assert f['beta'] == pytest.approx(rec['y'][k, 1], abs=1e-7)
+        assert f['vcas'] == pytest.approx(calibrated_airspeed(V, f['altitude']) / KNOT, rel=1e-6)
+        assert 2900.0 < f['altitude'] < 3300.0              # the trim's 3000 m, 3 s on
+        assert f['elevator'] == pytest.approx(surface_fields(rec['delta'][k], LIMIT)['elevator'],
+                                              abs=1e-6)
+    # the flight went by: the packets are of many states, the last ones near its end
+    assert len(set(rows[:, 1])) > 5 and rows[-1, 1] > 2.5

@@ -18,6 +18,7 @@ NODES = {
     'recorder': 'pftc_ros/pftc_ros/ros/recorder_node.py',
     'fault_injector': 'fault_injector_ros/fault_injector_ros/ros/injector_node.py',
     'viz_bridge': 'viz_bridge_ros/viz_bridge_ros/ros/bridge_node.py',
+    'flightgear_bridge': 'viz_bridge_ros/viz_bridge_ros/ros/flightgear_node.py',
 }
 HELPERS = ROOT / 'admire_sim_ros/admire_sim_ros/ros/graph/params.py'
 BUILT_IN = {'use_sim_time'}         # declared by rclpy itself

@@ -15,11 +15,12 @@ setup(
     maintainer='PFTC project',
     maintainer_email='pftc@example.org',
     description=('Streams attitude and control surfaces of the simulated aircraft to rerun (Unit 2 '
-                 'of the paper).'),
+                 'of the paper) and to FlightGear (its native FDM packets).'),
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'viz-bridge = viz_bridge_ros.ros.bridge_node:main',
+            'flightgear-bridge = viz_bridge_ros.ros.flightgear_node:main',
         ],
     },
 )

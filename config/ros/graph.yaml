@@ -94,3 +94,13 @@
     spawn: false                 # open a rerun viewer too
     serve: false                 # serve gRPC for a viewer to connect to
     limit: 0.4363323129985824    # rad (25 deg): the surface limit drawn
+/**/flightgear_bridge:
+  ros__parameters:
+    host: 127.0.0.1              # FlightGear's (fgfs --fdm=external --native-fdm=socket,in,60,,5500,udp)
+    port: 5500                   # its UDP port
+    rate: 60.0                   # packets per second of wall time (30 ... 120)
+    latitude: 0.6565736659784948     # rad (37.6189 deg N): the NED origin, at sea level (San
+    longitude: -2.1358466721280607   # rad (122.375 deg W)  Francisco airport, in FlightGear's scenery)
+    linear_altitude: 3000.0      # m: where the linear plant is shown (its model's trim)
+    limit: 0.4363323129985824    # rad (25 deg): the deflection sent as +-1
+    packet_log: ""               # a new file of the packets sent (wall and simulated time), "" none

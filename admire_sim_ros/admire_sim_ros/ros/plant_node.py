@@ -62,7 +62,7 @@ from admire_sim_ros.ros.graph.params import (
     declare_timing,
 )
 from admire_sim_ros.ros.graph.runner import run
-from admire_sim_ros.ros.graph.topics import PeersReady, flight_qos, latched_qos
+from admire_sim_ros.ros.graph.topics import VIEWERS, PeersReady, flight_qos, latched_qos
 
 #: exit status of a run whose aircraft left the model's domain
 LOST_AIRCRAFT = 3
@@ -213,7 +213,7 @@ class PlantNode(Node):
         # could miss the first states)
         self.peers = PeersReady(self.pub_state, self.wait_for, node=self,
                                 ignore=('fault_injector',))
-        self.peers_telemetry = PeersReady(self.pub_telemetry, self.pace)
+        self.peers_telemetry = PeersReady(self.pub_telemetry, self.pace, node=self, ignore=VIEWERS)
         self.loop_closed = self.mode == 'lockstep'    # realtime: once period 0 is answered
         if self.mode == 'realtime':
             self.create_timer(self.period, self.on_wall_step)

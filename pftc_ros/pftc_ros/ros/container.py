@@ -35,6 +35,7 @@ NODES = {
     'recorder': ('pftc_ros.ros.recorder_node', 'RecorderNode'),
     'fault_injector': ('fault_injector_ros.ros.injector_node', 'InjectorNode'),
     'viz_bridge': ('viz_bridge_ros.ros.bridge_node', 'BridgeNode'),
+    'flightgear_bridge': ('viz_bridge_ros.ros.flightgear_node', 'FlightGearBridgeNode'),
 }
 LISTENERS = ('recorder', 'viz_bridge')       # they drain what is on its way when stopped
 USAGE = ('usage: pftc-container [--check] NODE [NODE ...] [--ros-args ...]\n'

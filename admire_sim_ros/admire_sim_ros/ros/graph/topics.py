@@ -79,43 +79,63 @@ class PeersReady:
 
 #: every this many telemetry messages a listener reports how far it has taken them
 PROGRESS_EVERY = 50
+#: the nodes that take the telemetry only to show it and never hold the flight back: they report
+#: no progress (subscribe_telemetry(report_progress=False)), and the plant does not count them
+#: among the `listeners` it waits for at the start
+VIEWERS = ('flightgear_bridge',)
 
 
-def subscribe_telemetry(node, handler, period: float | None = None, auth=None):
+class ProgressReports:
+    """A listener's reports on `listener_progress` (ListenerProgress: its name, and stamped with
+    the simulated time up to which it has taken the telemetry): `send()` publishes the latest
+    time taken (`latest`, s) when it has changed, and a timer sends it every 0.1 s of wall time
+    (a plant waiting for it sends no more). With `auth` (flight_auth.FlightAuth) the reports
+    are sealed with the run's key."""
+
+    def __init__(self, node, auth, period: float | None):
+        from rclpy.clock import Clock, ClockType
+
+        from pftc_interfaces.msg import ListenerProgress
+        self.pub = node.create_publisher(ListenerProgress, 'listener_progress', 10)
+        self.sealer = None if auth is None else auth.sealer(self.pub)
+        self.report = ListenerProgress()
+        self.report.listener = node.get_fully_qualified_name()
+        self.period, self.latest, self.reported = period, 0.0, -1.0
+        node.create_timer(0.1, self.send, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def send(self):
+        """The report, if the time taken has changed since the last one."""
+        from rclpy.serialization import serialize_message
+        if self.latest == self.reported:
+            return
+        self.reported = self.latest
+        set_time(self.report.header.stamp, self.latest)
+        if self.sealer is None:
+            self.pub.publish(self.report)
+        else:
+            k = int(round(self.latest / self.period)) if self.period else 0
+            self.pub.publish(self.sealer.seal(k, serialize_message(self.report)))
+
+
+def subscribe_telemetry(node, handler, period: float | None = None, auth=None,
+                        report_progress: bool = True):
     """Subscribe a listening node (recorder, viz bridge) to the flight's `telemetry` with
     `handler` (called with each period's Frame); with the control `period` (s), telemetry
     beyond reach (Reach) is refused.
 
-    The listener also reports on `listener_progress` (std_msgs/Header: frame_id its name, stamp
-    the simulated time up to which it has taken the telemetry) every PROGRESS_EVERY messages
-    and every 0.1 s of wall time when it has changed: a lockstep plant with `listeners` waits
-    for them instead of running more than pace_window periods ahead (a listener further behind
-    than the topic's depth of 1,000 samples would lose the oldest). node.flight_messages counts
-    the messages taken (ros.runner.run's drain waits for them to stop coming). With `auth`
-    (flight_auth.FlightAuth) the telemetry's tags are checked and the progress reports
-    sealed."""
-    from rclpy.clock import Clock, ClockType
-    from rclpy.serialization import serialize_message
-
-    from pftc_interfaces.msg import ListenerProgress, Telemetry
+    The listener also reports on `listener_progress` (ProgressReports) every PROGRESS_EVERY
+    messages and every 0.1 s of wall time when it has changed: a lockstep plant with
+    `listeners` waits for them instead of running more than pace_window periods ahead (a
+    listener further behind than the topic's depth of 1,000 samples would lose the oldest);
+    report_progress=False: no reports (one of the VIEWERS, which the plant does not wait for).
+    node.flight_messages counts the messages taken (ros.runner.run's drain waits for them to
+    stop coming). With `auth` (flight_auth.FlightAuth) the telemetry's tags are checked and the
+    progress reports sealed."""
+    from pftc_interfaces.msg import Telemetry
     node.flight_messages = 0
-    progress = node.create_publisher(ListenerProgress, 'listener_progress', 10)
-    sealer = None if auth is None else auth.sealer(progress)
-    report = ListenerProgress()
-    report.listener = node.get_fully_qualified_name()
-    latest, reported = [0.0], [-1.0]
+    progress = ProgressReports(node, auth, period) if report_progress else None
     reach = None if period is None else Reach(period)
     inbox = []
-
-    def send_progress():
-        if latest[0] != reported[0]:
-            reported[0] = latest[0]
-            set_time(report.header.stamp, latest[0])
-            if sealer is None:
-                progress.publish(report)
-            else:
-                k = int(round(latest[0] / period)) if period else 0
-                progress.publish(sealer.seal(k, serialize_message(report)))
 
     def receive(raw):
         frame = frame_of(raw)
@@ -129,12 +149,11 @@ def subscribe_telemetry(node, handler, period: float | None = None, auth=None):
                                               node, 'telemetry'):
             return
         node.flight_messages += 1
-        latest[0] = frame.t
+        if progress is not None:
+            progress.latest = frame.t
         handler(frame)
-        if node.flight_messages % PROGRESS_EVERY == 0:
-            send_progress()
-    # and every 0.1 s of wall time (a plant waiting for it sends no more)
-    node.create_timer(0.1, send_progress, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        if progress is not None and node.flight_messages % PROGRESS_EVERY == 0:
+            progress.send()
     # as bytes (ros.cdr): one Frame from one np.frombuffer, no message objects
     sub = node.create_subscription(Telemetry, 'telemetry', receive, flight_qos(), raw=True)
     if auth is not None:
