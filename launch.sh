@@ -12,6 +12,11 @@
 #               [--flight-condition M0.6_h5000] [--mode lockstep|realtime] [--ns /name]
 #               [--domain ID] [--out DIR] [--record FILE] [--rrd FILE] [--params FILE]
 #               [--stall S] [--timeout S] [--respawn N] [--spawn] [--compose] [--lanes N]
+#               [--flightgear [HOST:]PORT]
+# --flightgear [HOST:]PORT: also stream the flight to FlightGear (flightgear-bridge: its native
+# FDM packets over UDP at 60 Hz of wall time to HOST, default 127.0.0.1; [::1]:PORT for IPv6),
+# flown by: fgfs --fdm=external --native-fdm=socket,in,60,,PORT,udp. The bridge never holds the
+# flight back (the plant does not wait for it; a packet that cannot go at once is dropped).
 # --lanes N (1 default, 2, 3): N sensing-and-control lanes, each its own sensors and controller
 # process (lane<i>/sensors, lane<i>/controller; with --compose each lane one process), fed by
 # the one plant and voted per surface and period by the one actuators node (voting.Voter).
@@ -66,7 +71,8 @@ spawn=false
 compose=false
 respawn=0
 lanes=1
-usage() { sed -n '2,34p' "$0" | sed 's/^# \{0,1\}//'; }
+flightgear=
+usage() { sed -n '2,39p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "launch.sh: $*" >&2; exit 2; }
 value() { [ $# -ge 2 ] && [ -n "$2" ] || die "$1 needs a value (launch.sh --help)"; }
 while [ $# -gt 0 ]; do
@@ -74,7 +80,7 @@ while [ $# -gt 0 ]; do
     --spawn) spawn=true; shift; continue ;;
     --compose) compose=true; shift; continue ;;
     -h|--help) usage; exit 0 ;;
-    --scenario|--gains|--plant|--flight-condition|--mode|--duration|--ns|--domain|--out|--record|--params|--stall|--timeout|--rrd|--respawn|--lanes)
+    --scenario|--gains|--plant|--flight-condition|--mode|--duration|--ns|--domain|--out|--record|--params|--stall|--timeout|--rrd|--respawn|--lanes|--flightgear)
       value "$@" ;;
     *) echo "launch.sh: unknown argument $1" >&2; usage >&2; exit 2 ;;
   esac
@@ -95,6 +101,7 @@ while [ $# -gt 0 ]; do
     --rrd) rrd="$2" ;;
     --respawn) respawn="$2" ;;
     --lanes) lanes="$2" ;;
+    --flightgear) flightgear="$2" ;;
   esac
   shift 2
 done
@@ -114,6 +121,14 @@ fi
 [[ "$timeout" =~ ^[0-9]+$ ]] || die "--timeout must be a whole number of seconds (0: none), got '$timeout'"
 [ -z "$domain" ] || { [[ "$domain" =~ ^[0-9]+$ ]] && [ "$domain" -le 232 ]; } || die "--domain must be a ROS domain id 0 ... 232, got '$domain'"
 [[ "$ns" =~ ^/([A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*)?$ ]] || die "--ns must be a namespace such as /uav1, got '$ns'"
+# --flightgear [HOST:]PORT: the port checked here, the host by the bridge (it must resolve)
+fg_host=127.0.0.1; fg_port="$flightgear"
+if [[ "$flightgear" =~ ^(\[([0-9A-Fa-f:.]+)\]|([A-Za-z0-9._-]+)):([0-9]+)$ ]]; then
+  fg_host="${BASH_REMATCH[2]}${BASH_REMATCH[3]}"; fg_port="${BASH_REMATCH[4]}"
+fi
+if [ -n "$flightgear" ]; then
+  [[ "$fg_port" =~ ^[0-9]{1,5}$ ]] && [ "$fg_port" -ge 1 ] && [ "$fg_port" -le 65535 ] || die "--flightgear must be [HOST:]PORT with a UDP port 1 ... 65535 (IPv6: [ADDRESS]:PORT), got '$flightgear'"
+fi
 for f in "$scenario" "$gains" "$params"; do
   [ -f "$root/$f" ] || [ -f "$f" ] || die "file not found: $f"
 done
@@ -216,6 +231,10 @@ cat > "$overrides" <<YAML
   ros__parameters:
     record_file: "$rrd"
     spawn: $spawn
+/**/flightgear_bridge:
+  ros__parameters:
+    host: "$fg_host"
+    port: ${fg_port:-5500}
 /**/fault_injector:
   ros__parameters:
     scenario_file: "$scenario"   # the injector owns the scenario's faults
@@ -225,8 +244,9 @@ YAML
 common=(--ros-args --params-file "$params" --params-file "$overrides" -r "__ns:=$ns")
 # Every node's parameters, checked before anything starts (no discovery: it meets nobody).
 checked=0
+fg_node=(); if [ -n "$flightgear" ]; then fg_node=(flightgear_bridge); fi
 ROS_AUTOMATIC_DISCOVERY_RANGE=OFF waitfor "$PFTC_VENV/bin/pftc-container" --check plant actuators \
-  sensors controller recorder fault_injector viz_bridge "${common[@]}" > "$logdir/check.log" 2>&1 || checked=$?
+  sensors controller recorder fault_injector viz_bridge "${fg_node[@]}" "${common[@]}" > "$logdir/check.log" 2>&1 || checked=$?
 if [ "$interrupted" -eq 1 ]; then
   echo "launch.sh: interrupted before the start; nothing started" >&2
   rm -rf "$logdir"
@@ -303,6 +323,9 @@ stop() {   # name...: SIGTERM each, wait up to 10 s, then SIGKILL (and say so)
 }
 echo "launch.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, namespace $ns, $plant plant, $mode, $scenario, $gains; logs in $logdir"
 echo "launch.sh: fault key $keyfile (fault-inject finds it from here; elsewhere: export PFTC_FAULT_KEY_FILE=$keyfile, or --key-file)"
+if [ -n "$flightgear" ]; then   # a listener of its own process (composed or not), never waited for
+  echo "launch.sh: FlightGear packets to $fg_host:$fg_port at 60 Hz (fgfs --fdm=external --native-fdm=socket,in,60,,$fg_port,udp)"
+fi
 if [ "$compose" = true ]; then
   main=unit1; listeners=(unit2); others=(fault_injector)
   actuators_log=unit1; recorder_log=unit2
@@ -317,11 +340,13 @@ if [ "$compose" = true ]; then
     done
     start unit1 pftc-container plant actuators
   fi
+  if [ -n "$flightgear" ]; then listeners+=(flightgear_bridge); start flightgear_bridge flightgear-bridge; fi
 else
   main=plant; listeners=(viz_bridge recorder); others=(fault_injector actuators)
   actuators_log=actuators; recorder_log=recorder
   start viz_bridge viz-bridge
   start recorder pftc-recorder
+  if [ -n "$flightgear" ]; then listeners+=(flightgear_bridge); start flightgear_bridge flightgear-bridge; fi
   start fault_injector fault-injector
   if [ "$lanes" -eq 1 ]; then
     others+=(controller sensors)
