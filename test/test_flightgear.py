@@ -6,14 +6,14 @@ compiled): the decoder's own offsets, counted from its field list, must meet the
 
 Also: the units of every field, the surfaces' mapping, a UDP round trip, refused hosts and
 ports, drops counted instead of blocking (a full buffer, no route, a burst), and the node
-itself in a graph (packets of the flight, the plant not waiting for it)."""
+itself in a graph (packets of the flight, the plant not waiting for it). launch.sh
+--flightgear is tested in test_ros_processes.py (every launch.sh run is there)."""
 import errno
 import math
 import os
 import socket
 import struct
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -562,63 +562,3 @@ def test_the_bridge_streams_a_6dof_flight_of_the_graph(ctx, config_dir, tmp_path
     # the flight went by: the packets are of many states, the last ones near its end
     assert len(set(rows[:, 1])) > 5 and rows[-1, 1] > 2.5
 
-
-# --- launch.sh --flightgear -------------------------------------------------------------------------
-
-def _launch_env(tmp_path):
-    import sys
-    env = dict(os.environ)
-    env['ROS_LOG_DIR'] = str(tmp_path / 'ros-log')
-    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
-    return env
-
-
-@pytest.mark.parametrize('value, message', [
-    ('fg', "--flightgear must be [HOST:]PORT with a UDP port 1 ... 65535 (IPv6: [ADDRESS]:PORT), "
-           "got 'fg'"),
-    ('0', "got '0'"), ('65536', "got '65536'"), ('host:', "got 'host:'"),
-    ('fg host:5500', "got 'fg host:5500'"), ('[::1]:99999', "got '[::1]:99999'"),
-])
-def test_launch_refuses_a_bad_flightgear_address_before_anything_starts(root, tmp_path, value,
-                                                                       message):
-    import subprocess
-    out = subprocess.run(['bash', str(root / 'launch.sh'), '--flightgear', value, '--out',
-                          str(tmp_path / 'run')], cwd=root, capture_output=True, text=True,
-                         timeout=60, env=_launch_env(tmp_path))
-    assert out.returncode == 2 and message in out.stderr, out.stderr
-    assert not (tmp_path / 'run').exists()
-
-
-def test_launch_streams_the_6dof_flight_to_flightgears_port(root, tmp_path):
-    """./launch.sh --plant sixdof --flightgear 127.0.0.1:PORT: the flight completes as without
-    the bridge, and FlightGear's port gets packets of 408 bytes, version 24, of the flight; the
-    bridge says how many went. A host that does not resolve is refused by the parameter check:
-    nothing starts."""
-    import re
-    import subprocess
-    rx = _Collector()
-    try:
-        out = subprocess.run(['bash', str(root / 'launch.sh'), '--plant', 'sixdof', '--duration',
-                              '1', '--flightgear', f'127.0.0.1:{rx.port}', '--out',
-                              str(tmp_path / 'run'), '--timeout', '200'], cwd=root,
-                             capture_output=True, text=True, timeout=300,
-                             env=_launch_env(tmp_path))
-    finally:
-        rx.close()
-    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
-    assert f'FlightGear packets to 127.0.0.1:{rx.port} at 60 Hz' in out.stdout
-    assert 'pftc-recorder: 101 samples (1.00 s) written to' in out.stdout
-    logdir = Path(re.search(r'logs: (\S+)', out.stdout).group(1))
-    said = re.search(r'packets to 127\.0\.0\.1:\d+: (\d+) sent, 0 dropped',
-                     (logdir / 'flightgear_bridge.log').read_text())
-    assert said and int(said.group(1)) == len(rx.packets) > 10
-    fields = [decode(p) for p in rx.packets]
-    assert {f['version'] for f in fields} == {24}
-    assert all(2900.0 < f['altitude'] < 3100.0 for f in fields)
-    refused = subprocess.run(['bash', str(root / 'launch.sh'), '--flightgear',
-                              'nosuch.invalid:5500', '--out', str(tmp_path / 'refused')],
-                             cwd=root, capture_output=True, text=True, timeout=200,
-                             env=_launch_env(tmp_path))
-    assert refused.returncode == 2 and 'refused, nothing started' in refused.stderr
-    assert "host 'nosuch.invalid' does not resolve" in refused.stderr
-    assert not (tmp_path / 'refused').exists()

@@ -490,3 +490,56 @@ def test_respawned_injector_and_actuators_continue_the_flight(root, tmp_path):
     step = np.abs(np.diff(delta, axis=0)).max(axis=1)
     around = step[k_restart - 3:k_restart + 3]
     assert around.max() < 1.0, (k_restart, around)
+
+
+# --- launch.sh --flightgear -------------------------------------------------------------------------
+
+@pytest.mark.parametrize('value, message', [
+    ('fg', "--flightgear must be [HOST:]PORT with a UDP port 1 ... 65535 (IPv6: [ADDRESS]:PORT), "
+           "got 'fg'"),
+    ('0', "got '0'"), ('65536', "got '65536'"), ('host:', "got 'host:'"),
+    ('fg host:5500', "got 'fg host:5500'"), ('[::1]:99999', "got '[::1]:99999'"),
+])
+def test_launch_refuses_a_bad_flightgear_address_before_anything_starts(root, tmp_path, value,
+                                                                       message):
+    out = subprocess.run(['bash', str(root / 'launch.sh'), '--flightgear', value, '--out',
+                          str(tmp_path / 'run')], cwd=root, capture_output=True, text=True,
+                         timeout=60, env=_env(tmp_path))
+    assert out.returncode == 2 and message in out.stderr, out.stderr
+    assert not (tmp_path / 'run').exists()
+
+
+def test_launch_streams_the_6dof_flight_to_flightgears_port(root, tmp_path):
+    """./launch.sh --plant sixdof --flightgear 127.0.0.1:PORT: the flight completes as without
+    the bridge, and FlightGear's port gets packets of 408 bytes, version 24, of the flight; the
+    bridge says how many went. A host that does not resolve is refused by the parameter check:
+    nothing starts."""
+    import re
+
+    from test_flightgear import _Collector, decode
+    rx = _Collector()
+    try:
+        out = subprocess.run(['bash', str(root / 'launch.sh'), '--plant', 'sixdof', '--duration',
+                              '1', '--flightgear', f'127.0.0.1:{rx.port}', '--out',
+                              str(tmp_path / 'run'), '--timeout', '200'], cwd=root,
+                             capture_output=True, text=True, timeout=300,
+                             env=_env(tmp_path))
+    finally:
+        rx.close()
+    assert out.returncode == 0, out.stdout[-2000:] + out.stderr[-2000:]
+    assert f'FlightGear packets to 127.0.0.1:{rx.port} at 60 Hz' in out.stdout
+    assert 'pftc-recorder: 101 samples (1.00 s) written to' in out.stdout
+    logdir = Path(re.search(r'logs: (\S+)', out.stdout).group(1))
+    said = re.search(r'packets to 127\.0\.0\.1:\d+: (\d+) sent, 0 dropped',
+                     (logdir / 'flightgear_bridge.log').read_text())
+    assert said and int(said.group(1)) == len(rx.packets) > 10
+    fields = [decode(p) for p in rx.packets]
+    assert {f['version'] for f in fields} == {24}
+    assert all(2900.0 < f['altitude'] < 3100.0 for f in fields)
+    refused = subprocess.run(['bash', str(root / 'launch.sh'), '--flightgear',
+                              'nosuch.invalid:5500', '--out', str(tmp_path / 'refused')],
+                             cwd=root, capture_output=True, text=True, timeout=200,
+                             env=_env(tmp_path))
+    assert refused.returncode == 2 and 'refused, nothing started' in refused.stderr
+    assert "host 'nosuch.invalid' does not resolve" in refused.stderr
+    assert not (tmp_path / 'refused').exists()
