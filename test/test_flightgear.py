@@ -349,6 +349,17 @@ def test_a_packet_the_system_cannot_take_is_dropped_and_counted_never_raised():
         '2 sent, 4 dropped (EAGAIN: 2, ENETUNREACH: 1, ENOBUFS: 1)'
 
 
+def test_an_address_the_system_refuses_costs_a_count_not_an_error():
+    """The broadcast address without SO_BROADCAST: sendto fails at once (EACCES); a real
+    socket, no fake."""
+    sender = UdpSender('255.255.255.255', 5500)
+    try:
+        assert [sender.send(b'p' * 408) for _ in range(3)] == [False] * 3
+    finally:
+        sender.close()
+    assert sender.sent == 0 and sender.dropped == {'EACCES': 3}
+
+
 def test_a_burst_to_a_receiver_that_does_not_read_never_blocks():
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
