@@ -471,9 +471,9 @@ def test_a_keyed_bridge_refuses_untagged_telemetry_and_goes_on(ctx, tmp_path):
     executor.add_node(bridge)
     executor.add_node(pub_node)
 
-    def telemetry(t, down):
+    def telemetry(t, down, pitch=0.07):
         x = np.zeros(12)
-        x[0], x[7], x[11] = 150.0, 0.07, down
+        x[0], x[7], x[11] = 150.0, pitch, down
         return fill_telemetry_bytes(telemetry_layout().buffer(), serialize_message(
             aero_state_msg(np.array([0.01, 0, 0, 0, 0]), 0.06, t, x_full=x)))
     try:
@@ -491,6 +491,15 @@ def test_a_keyed_bridge_refuses_untagged_telemetry_and_goes_on(ctx, tmp_path):
         assert 45.0 < rate < 62.0, rate
         assert {decode(p)['altitude'] for p in rx.packets} == {2500.0}
         assert bridge.auth.counts['/telemetry']['untagged'] == 1
+        # a tagged state that is not finite (an infinite pitch) is not streamed: the one
+        # before goes on, the node with it
+        pub.publish(TopicTagger(key, '/telemetry').seal_cdr(2, telemetry(0.02, -2600.0,
+                                                                         math.inf)))
+        _spin(executor, lambda: bridge.flight_messages == 2)
+        n0 = len(rx.packets)
+        assert _spin(executor, lambda: len(rx.packets) >= n0 + 5)
+        assert bridge.flight_messages == 2
+        assert {decode(p)['altitude'] for p in rx.packets} == {2500.0}
     finally:
         rx.close()
         bridge.close()

@@ -107,7 +107,14 @@ class FlightGearBridgeNode(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def on_telemetry(self, f):
-        """The latest state (a messages.Frame) and the latest surface positions known."""
+        """The latest state (a messages.Frame) and the latest surface positions known; a state
+        that is not finite is refused (logged) and the one before is streamed on."""
+        state = [f.alpha, *f.y] + ([*f.attitude, *f.position_ned, f.airspeed] if f.full_state
+                                   else [])
+        if not all(math.isfinite(v) for v in state):
+            self.get_logger().error(f'telemetry of {f.state_t:.2f} s with a state that is not '
+                                    f'finite: not streamed', throttle_duration_sec=1.0)
+            return
         if self.latest is None or f.state_t >= self.latest.state_t:
             self.latest = f
         if f.frame and all(math.isfinite(v) for v in f.position):
