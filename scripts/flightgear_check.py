@@ -11,8 +11,9 @@ FlightGear's property server (`fgfs --telnet=PORT`) answers `get /path` lines wi
 `/path = 'value' (type)`; all the gets of one sample go in one write, so FlightGear answers
 them in one frame, from one state. `poll` reads the properties of PROPS again and again while
 the launch runs, with the wall time before and after each read; `compare` matches each read
-with the packet FlightGear showed - of the packets the bridge sent in the WINDOW s before the
-read, the one whose recorded state fits best (FlightGear takes packets once per frame, and a
+asked after the first packet (an earlier one may show FlightGear's own start) with the packet
+FlightGear showed - of the packets the bridge sent in the WINDOW s before the read, the one
+whose recorded state fits best (FlightGear takes packets once per frame, and a
 software-rendered frame here takes seconds) - and prints, per quantity, the largest
 difference between FlightGear's value and the recording's at that packet's simulated time, and
 how old that packet was. Exit status 1 when a difference exceeds its tolerance (the float32
@@ -216,6 +217,8 @@ def compare(args):
     fits = []
     for row in rows:
         t0, t1 = float(row['wall_sent_s']), float(row['wall_received_s'])
+        if t0 < packets[0, 0]:
+            continue                # it may show FlightGear's own start: not compared
         fit = _best_fit(shown(row), packets, rec, t0, t1)
         if fit is not None:
             d, wall, sim = fit
@@ -225,12 +228,12 @@ def compare(args):
         print('flightgear_check: no read of FlightGear came while packets were sent',
               file=sys.stderr)
         return 1
-    answered = np.array([float(r['wall_received_s']) for r in rows])
-    before, after = int(np.sum(answered < packets[0, 0])), int(np.sum(answered > packets[-1, 0]))
-    print(f'flightgear_check: {len(rows)} reads of FlightGear: {before} before the first packet '
-          f'(its own start), {len(rows) - before - after} while the bridge sent packets, '
-          f'{after} after the last one; {len(fits)} compared (a packet sent within {WINDOW:g} s '
-          f'before the read)')
+    sent = np.array([float(r['wall_sent_s']) for r in rows])
+    before, after = int(np.sum(sent < packets[0, 0])), int(np.sum(sent > packets[-1, 0]))
+    print(f'flightgear_check: {len(rows)} reads of FlightGear: {before} asked before the first '
+          f'packet (they may show its own start: not compared), {len(rows) - before - after} '
+          f'while the bridge sent packets, {after} after the last one; {len(fits)} compared (a '
+          f'packet sent within {WINDOW:g} s before the read)')
     return _report(fits, len(packets))
 
 

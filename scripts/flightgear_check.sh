@@ -8,7 +8,7 @@
 # 2. Starts fgfs headless: Xvfb, software GL (Mesa llvmpipe), a D-Bus session (fgfs 2020.3
 #    aborts without one), --fdm=external --native-fdm=socket,in,60,,FG_PORT,udp and its
 #    telnet property server on FG_TELNET, near San Francisco airport (the bridge's reference
-#    point), the chase view; waits until its scenery has loaded (the first start also builds
+#    point), the helicopter view; waits until its scenery has loaded (the first start also builds
 #    its navigation cache in OUT_DIR/../home: minutes).
 # 3. Flies Scenario 1 on the 6-DOF through the graph: launch.sh --plant sixdof --flightgear
 #    FG_PORT, the bridge logging every packet it sends (packet_log).
@@ -70,8 +70,8 @@ cleanup() {
 trap cleanup EXIT
 echo "flightgear_check: fgfs started (process group $fg_pid; its log $out/fgfs.log); waiting for it"
 "$py" "$check" wait --telnet "$fg_telnet" --timeout 1200
-# the chase view: the aircraft from behind
-"$py" "$check" command --telnet "$fg_telnet" 'set /sim/current-view/view-number 2' > /dev/null
+# the helicopter view: the aircraft from behind and above, the horizon level (its attitude shows)
+"$py" "$check" command --telnet "$fg_telnet" 'set /sim/current-view/view-number 1' > /dev/null
 
 # the flight, with the bridge's packet log
 "$py" "$check" params --out "$out/params.yaml" --packet-log "$out/packets.csv"
