@@ -229,10 +229,10 @@ def compare(args):
               file=sys.stderr)
         return 1
     sent = np.array([float(r['wall_sent_s']) for r in rows])
-    before, after = int(np.sum(sent < packets[0, 0])), int(np.sum(sent > packets[-1, 0]))
-    print(f'flightgear_check: {len(rows)} reads of FlightGear: {before} asked before the first '
-          f'packet (they may show its own start: not compared), {len(rows) - before - after} '
-          f'while the bridge sent packets, {after} after the last one; {len(fits)} compared (a '
+    early, late = int(np.sum(sent < packets[0, 0])), int(np.sum(sent > packets[-1, 0]))
+    print(f'flightgear_check: {len(rows)} reads of FlightGear: {early} asked before the first '
+          f'packet (they may show its own start: not compared), {len(rows) - early - late} '
+          f'while the bridge sent packets, {late} after the last one; {len(fits)} compared (a '
           f'packet sent within {WINDOW:g} s before the read)')
     return _report(fits, len(packets))
 

@@ -5,11 +5,11 @@
 #
 # 1. Installs FlightGear from the distribution's packages if fgfs is missing (Debian 12:
 #    flightgear 2020.3, with flightgear-data-base, about 1.8 GB; xvfb, xauth, dbus; as root).
-# 2. Starts fgfs headless: Xvfb, software GL (Mesa llvmpipe), a D-Bus session (fgfs 2020.3
-#    aborts without one), --fdm=external --native-fdm=socket,in,60,,FG_PORT,udp and its
-#    telnet property server on FG_TELNET, near San Francisco airport (the bridge's reference
-#    point), the helicopter view; waits until its scenery has loaded (the first start also builds
-#    its navigation cache in OUT_DIR/../home: minutes).
+# 2. Starts fgfs headless: Xvfb, software GL (Mesa llvmpipe), a D-Bus message bus of its own
+#    (fgfs 2020.3 aborts without one), --fdm=external --native-fdm=socket,in,60,,FG_PORT,udp
+#    and its telnet property server on FG_TELNET, near San Francisco airport (the bridge's
+#    reference point), the helicopter view; waits until its scenery has loaded (the first start
+#    also builds its navigation cache in OUT_DIR/../home: minutes).
 # 3. Flies Scenario 1 on the 6-DOF through the graph: launch.sh --plant sixdof --flightgear
 #    FG_PORT, the bridge logging every packet it sends (packet_log).
 # 4. While it flies, reads FlightGear's own properties (altitude, pitch, roll, heading,
@@ -34,7 +34,7 @@ out="${1:-$root/log/flightgear/$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$out"
 out="$(cd "$out" && pwd)"
 fgfs=/usr/games/fgfs
-if [ ! -x "$fgfs" ] || ! command -v xvfb-run > /dev/null || ! command -v dbus-run-session > /dev/null; then
+if [ ! -x "$fgfs" ] || ! command -v xvfb-run > /dev/null || ! command -v dbus-daemon > /dev/null; then
   if [ "$(id -u)" -ne 0 ] || ! command -v apt-get > /dev/null; then
     echo "flightgear_check: FlightGear is not installed; as root: apt-get install flightgear xvfb xauth dbus" >&2
     exit 2
@@ -48,10 +48,27 @@ source "$root/scripts/env.sh"
 py="$PFTC_VENV/bin/python"
 check="$root/scripts/flightgear_check.py"
 
+# FlightGear's message bus: a D-Bus daemon of this check's own (any client may connect)
+cat > "$out/bus.conf" <<'XML'
+<!DOCTYPE busconfig PUBLIC "-//freedesktop//DTD D-Bus Bus Configuration 1.0//EN"
+ "http://www.freedesktop.org/standards/dbus/1.0/busconfig.dtd">
+<busconfig>
+  <listen>unix:tmpdir=/tmp</listen>
+  <policy context="default">
+    <allow send_destination="*" eavesdrop="true"/>
+    <allow eavesdrop="true"/>
+    <allow own="*"/>
+  </policy>
+</busconfig>
+XML
+dbus-daemon --config-file="$out/bus.conf" --fork --print-address=3 --print-pid=4 \
+  3> "$out/bus.address" 4> "$out/bus.pid"
+bus_pid="$(cat "$out/bus.pid")"
 # FlightGear, in a process group of its own (stopped as a whole at the end)
 home="$(dirname "$out")/home"          # its settings and caches, kept between checks
 mkdir -p "$home" "$out/screenshots"
-HOME="$home" setsid dbus-run-session -- xvfb-run -a -s "-screen 0 800x600x24" \
+DBUS_SESSION_BUS_ADDRESS="$(cat "$out/bus.address")" HOME="$home" \
+  setsid xvfb-run -a -s "-screen 0 800x600x24" \
   env LIBGL_ALWAYS_SOFTWARE=1 "$fgfs" --fg-root=/usr/share/games/flightgear \
   --aircraft=c172p --fdm=external --native-fdm="socket,in,60,,$fg_port,udp" \
   --telnet="$fg_telnet" --lat=37.6189 --lon=-122.375 --altitude=9843 --heading=0 \
@@ -66,6 +83,7 @@ cleanup() {
   kill -TERM -- "-$fg_pid" 2>/dev/null || true
   sleep 2
   kill -KILL -- "-$fg_pid" 2>/dev/null || true
+  kill -TERM "$bus_pid" 2>/dev/null || true
 }
 trap cleanup EXIT
 echo "flightgear_check: fgfs started (process group $fg_pid; its log $out/fgfs.log); waiting for it"
