@@ -18,8 +18,9 @@
 # --params FILE: the params file given instead of config/ros/graph.yaml; launch.sh's own options
 # (and their defaults: --duration 20, --scenario, --mode, ...) are written after it and win.
 # Outputs: a folder per run, reports/runs/<run>/ (run.npz, its sample stream run.samples,
-# run.rrd); reports/run.npz and reports/run.rrd point at the latest run's. --out DIR: that
-# folder instead (must not exist); --record / --rrd: those files (must not exist).
+# run.rrd, and the rosbag2 bag run_bag/); reports/run.npz, reports/run.rrd and reports/run_bag
+# point at the latest run's. --out DIR: that folder instead (must not exist); --record / --rrd:
+# those files (must not exist; the bag goes beside the record: <record>_bag/).
 # --duration: simulated s (default 20; 0: until stopped with Ctrl-C or SIGTERM).
 # --flight-condition: fly the linear plant at that grid point (a gain schedule follows it).
 # --spawn: also open a rerun viewer. --stall (wall s, default 30): stop a graph whose simulated
@@ -66,7 +67,7 @@ spawn=false
 compose=false
 respawn=0
 lanes=1
-usage() { sed -n '2,34p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,38p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "launch.sh: $*" >&2; exit 2; }
 value() { [ $# -ge 2 ] && [ -n "$2" ] || die "$1 needs a value (launch.sh --help)"; }
 while [ $# -gt 0 ]; do
@@ -162,7 +163,8 @@ record="${record:-reports/runs/$run_id/run.npz}"; rrd="${rrd:-reports/runs/$run_
 case "$record" in *.npz) ;; *) die "--record must name an .npz file, got '$record'" ;; esac
 case "$rrd" in *.rrd) ;; *) die "--rrd must name an .rrd file, got '$rrd'" ;; esac
 samples="${record%.npz}.samples"
-for f in "$record" "$samples" "$rrd"; do
+bag="${record%.npz}_bag"           # the recorder's rosbag2 bag (a folder), beside the record
+for f in "$record" "$samples" "$rrd" "$bag"; do
   [ ! -e "$f" ] || die "$f exists; a run does not overwrite another's files (give another --record / --rrd / --out, or remove it)"
 done
 
@@ -245,6 +247,7 @@ for f in "$record" "$samples" "$rrd"; do
   mkdir -p "$(dirname "$f")"
   ( set -o noclobber; : > "$f" ) 2> /dev/null || { echo "launch.sh: $f was taken by another run meanwhile" >&2; rm -rf "$logdir"; exit 2; }
 done
+mkdir "$bag" 2> /dev/null || { echo "launch.sh: $bag was taken by another run meanwhile" >&2; rm -rf "$logdir"; exit 2; }
 
 declare -A pids
 export PFTC_DIE_WITH_PARENT=1     # a node ends when launch.sh does, even when it is killed
@@ -448,17 +451,18 @@ fi
 if [ -s "$logdir/$recorder_log.log" ]; then grep -v '^\[\|^viz-bridge:' "$logdir/$recorder_log.log" || true; fi
 # The recordings: each must be readable whatever happened; what a dead node left is recovered
 # (the record from its sample stream, the rerun recording re-encoded) and the run is failed.
-if ! waitfor "$PFTC_VENV/bin/python" -m pftc_ros.cli.run_outputs --record "$record" --rrd "$rrd" --scenario "$scenario"; then
+if ! waitfor "$PFTC_VENV/bin/python" -m pftc_ros.cli.run_outputs --record "$record" --rrd "$rrd" --bag "$bag" --scenario "$scenario"; then
   [ "$status" -eq 0 ] && status=1
 fi
 if [ "$default_out" = true ]; then
   ln -sfn "runs/$run_id" reports/latest
   [ -s "$record" ] && ln -sfn "runs/$run_id/run.npz" reports/run.npz
   [ -s "$rrd" ] && ln -sfn "runs/$run_id/run.rrd" reports/run.rrd
+  [ -s "$bag/metadata.yaml" ] && ln -sfn "runs/$run_id/run_bag" reports/run_bag
 fi
 speed="$(grep -ho 'run: .* periods' "$logdir/$main.log" || true)"
 if [ -n "$speed" ]; then echo "launch.sh: plant $speed"; fi
-echo "launch.sh: run took $(( EPOCHSECONDS - t0 )) s wall; record: $record; rerun recording: $rrd (open it with: .venv/bin/rerun $rrd); logs: $logdir"
+echo "launch.sh: run took $(( EPOCHSECONDS - t0 )) s wall; record: $record; rerun recording: $rrd (open it with: .venv/bin/rerun $rrd); rosbag2 bag: $bag; logs: $logdir"
 ns_hint=""; [ "$ns" != "/" ] && ns_hint=" --ns $ns"
 echo "launch.sh: inject a fault while it runs with: ROS_DOMAIN_ID=$ROS_DOMAIN_ID .venv/bin/fault-inject elevons outage --now$ns_hint (signed with $keyfile); audit log: $logdir/fault_audit.log"
 if [ -n "$respawn_summary" ]; then

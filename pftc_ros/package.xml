@@ -7,6 +7,7 @@
   <maintainer email="pftc@example.org">PFTC project</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>admire_sim_ros</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>pftc_interfaces</exec_depend>
@@ -16,6 +17,7 @@
   <exec_depend>python3-dask</exec_depend>
   <exec_depend>python3-distributed</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-numba</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-pandas</exec_depend>

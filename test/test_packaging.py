@@ -19,7 +19,7 @@ PYPI_KEYS = {'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'yaml': 'python
              'threadpoolctl': 'python3-threadpoolctl', 'rerun': 'python3-rerun-sdk-pip',
              'dask': 'python3-dask', 'distributed': 'python3-distributed',
              'pyarrow': 'python3-pyarrow', 'pandas': 'python3-pandas', 'tqdm': 'python3-tqdm',
-             'numba': 'python3-numba'}
+             'numba': 'python3-numba', 'mcap': 'python3-mcap-pip'}
 
 #: Needed at run time without an import of their own: clarabel is the solver cvxpy calls by
 #: name (cp.CLARABEL) in the design step.

@@ -1,16 +1,19 @@
 """The end of a launch: make sure both recordings of a run are there and readable, whatever
 happened to the nodes that wrote them, and say whether they are complete.
 
-    python -m pftc_ros.cli.run_outputs --record RUN.npz --rrd RUN.rrd [--scenario FILE]
+    python -m pftc_ros.cli.run_outputs --record RUN.npz --rrd RUN.rrd [--bag RUN_bag]
+                                       [--scenario FILE]
 
 - the record: if the recorder did not write it (killed, or never started), it is made from
   the recorder's sample stream (every sample it received up to its death), or written empty
   when there is no stream;
 - the rerun recording: if the viz bridge did not close it (killed), it is repaired in place
   (a last frame cut short dropped; an empty recording when there is nothing in it);
-- complete means: both were closed by their writers, no period is missing from the record, and
-  the rerun recording holds as many samples of alpha as the record (+-2: the listeners may
-  stop a period apart).
+- the bag (--bag, the recorder's rosbag2 bag): a file the recorder did not close is completed
+  (its whole messages kept, summary and footer added) and metadata.yaml rewritten from it;
+- complete means: all were closed by their writers, no period is missing from the record, the
+  rerun recording holds as many samples of alpha as the record (+-2: the listeners may stop a
+  period apart) and the bag as many telemetry messages as the record has periods.
 
 Exit status 0 complete, 1 incomplete (each reason printed), 2 a usage error.
 """
@@ -23,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from admire_sim_ros.scenario import load_scenario
+from pftc_ros.sim.bag import BagError, bag_files, file_summary, finish_bag
 from pftc_ros.sim.record import (
     ROW,
     RecordError,
@@ -90,16 +94,39 @@ def check_rrd(rrd, n_record) -> list[str]:
     return problems
 
 
+def check_bag(bag, n_record) -> list[str]:
+    """The problems of the bag (completed in place when the recorder did not close it), and
+    whether it holds a telemetry message for each of the record's n_record periods."""
+    bag = Path(bag)
+    try:
+        done = finish_bag(bag)
+    except (BagError, OSError) as exc:
+        return [f'{bag}: {exc}']
+    problems = [f'{bag}: not closed by the recorder (did it die?); {done}'] if done else []
+    n = 0
+    for path in bag_files(bag):
+        summary = file_summary(path)
+        n += sum(c for topic, (msgtype, c, _, _) in summary['topics'].items()
+                 if msgtype.endswith('/Telemetry'))
+    # a recorder killed between its record's write and its bag's leaves the bag one short
+    if n_record is not None and abs(n - n_record) > 1:
+        problems.append(f'{bag}: {n} telemetry messages, the record {n_record} periods')
+    return problems
+
+
 def main(argv=None) -> int:
     """Check (and complete) both recordings of a run; the exit status (module docstring)."""
     parser = argparse.ArgumentParser(prog='python -m pftc_ros.cli.run_outputs',
                                      description=__doc__.splitlines()[0])
     parser.add_argument('--record', required=True)
     parser.add_argument('--rrd', required=True)
+    parser.add_argument('--bag', default='')
     parser.add_argument('--scenario', default='')
     a = parser.parse_args(argv)
     rec, problems = check_record(a.record, a.scenario)
     problems += check_rrd(a.rrd, None if rec is None else len(rec['t']))
+    if a.bag:
+        problems += check_bag(a.bag, None if rec is None else len(rec['t']))
     for p in problems:
         print(f'launch.sh: recording incomplete: {p}', file=sys.stderr)
     return 1 if problems else 0

@@ -10,8 +10,11 @@ Ctrl-C, SIGTERM) it writes the record, `record_file` (.npz: t, y, y_ref, u_cmd, 
 effectiveness, attitude; empty when nothing came), and, with a scenario file, prints the
 metrics table (pftc_ros.sim.metrics, as pftc-report). Periods a topic did not deliver stay NaN in
 the record, and a warning counts them and says when.
+It also writes the flight as a rosbag2 bag (MCAP) beside the record, as the messages come
+(run.npz -> run_bag/: pftc_ros.ros.flight_bag).
 
     pftc-recorder --recover STREAM RECORD [--scenario FILE]   the record of a stream, after a death
+                                                              (and its bag completed, if there)
 """
 from __future__ import annotations
 
@@ -33,6 +36,8 @@ from admire_sim_ros.ros.graph.params import (
 from admire_sim_ros.ros.graph.runner import run
 from admire_sim_ros.ros.graph.topics import subscribe_telemetry
 from admire_sim_ros.scenario import ScenarioError, load_scenario
+from pftc_ros.ros.flight_bag import attach_bag
+from pftc_ros.sim.bag import BagError, bag_path, finish_bag
 from pftc_ros.sim.record import (
     RecordError,
     StreamWriter,
@@ -94,7 +99,7 @@ class RecorderNode(Node):
         except (OSError, RecordError) as exc:
             raise ParameterError(f'parameter record_file: {exc}') from None
         self.auth = FlightAuth(self, key)
-        subscribe_telemetry(self, self.on_telemetry, self.period, self.auth)
+        subscribe_telemetry(self, self.on_telemetry, self.period, self.auth, attach_bag(self))
         # every node's refusal counts (flight_auth), for the run's summary
         from diagnostic_msgs.msg import DiagnosticArray
         self.refusals = {}             # (node, topic, reason) -> count
@@ -243,6 +248,7 @@ class RecorderNode(Node):
             return
         self.closed = True
         self.stream.close()
+        self.flight_bag.close()
         refused = self.refusal_summary()
         import numpy as np
         extra = {'refusals': np.array([f'{t}|{r}|{n}' for (t, r), n in sorted(refused.items())],
@@ -286,8 +292,11 @@ def recover(argv) -> int:
     a = parser.parse_args(argv)
     try:
         scenario = load_scenario(a.scenario) if a.scenario else None
+        if bag_path(a.record).is_dir():
+            print(f'pftc-recorder: bag {bag_path(a.record)}: '
+                  f'{finish_bag(bag_path(a.record)) or "complete"}', flush=True)
         return finish(a.stream, a.record, scenario, a.label)
-    except (RecordError, ScenarioError, OSError) as exc:
+    except (RecordError, ScenarioError, OSError, BagError) as exc:
         print(f'pftc-recorder: {exc}', file=sys.stderr)
         return 2
 

@@ -81,7 +81,7 @@ class PeersReady:
 PROGRESS_EVERY = 50
 
 
-def subscribe_telemetry(node, handler, period: float | None = None, auth=None):
+def subscribe_telemetry(node, handler, period: float | None = None, auth=None, taken=None):
     """Subscribe a listening node (recorder, viz bridge) to the flight's `telemetry` with
     `handler` (called with each period's Frame); with the control `period` (s), telemetry
     beyond reach (Reach) is refused.
@@ -93,7 +93,7 @@ def subscribe_telemetry(node, handler, period: float | None = None, auth=None):
     than the topic's depth of 1,000 samples would lose the oldest). node.flight_messages counts
     the messages taken (ros.runner.run's drain waits for them to stop coming). With `auth`
     (flight_auth.FlightAuth) the telemetry's tags are checked and the progress reports
-    sealed."""
+    sealed. `taken(raw, t)` is given each message taken, its bytes (the recorder's bag)."""
     from rclpy.clock import Clock, ClockType
     from rclpy.serialization import serialize_message
 
@@ -131,6 +131,8 @@ def subscribe_telemetry(node, handler, period: float | None = None, auth=None):
         node.flight_messages += 1
         latest[0] = frame.t
         handler(frame)
+        if taken is not None:
+            taken(raw, frame.t)
         if node.flight_messages % PROGRESS_EVERY == 0:
             send_progress()
     # and every 0.1 s of wall time (a plant waiting for it sends no more)
