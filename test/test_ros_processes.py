@@ -51,6 +51,9 @@ def test_launch_runs_the_full_scenario_as_processes_with_both_recordings(root, t
         assert len(t) == 2001 and t[0] == 0.0 and abs(t[-1] - 20.0) < 1e-9, name
     np.testing.assert_allclose(series['outputs/alpha'][1], np.degrees(rec['y'][:, 0]), atol=1e-9)
     assert list(series['events/markers'][0]) == [10.0]         # the elevon outage
+    # the rosbag2 bag beside the record, read back with rosbags: every period, equal to it
+    from test_bag import assert_bag_matches_record
+    assert_bag_matches_record(tmp_path / 'run_bag', rec, telemetry='/uav1/telemetry')
     # which reached the actuators from the injector, the one owner of the scenario's faults
     import re
     logdir = Path(re.search(r'logs: (\S+)', out.stdout).group(1))
@@ -302,8 +305,8 @@ def _pid(pattern):
 def test_killed_listeners_leave_readable_recordings_and_a_failed_run(root, tmp_path, layout):
     """SIGKILL to the recorder and the viz bridge (Unit 2 when composed) in flight: launch.sh
     says so and exits 1; the record is made from the recorder's sample stream, every period
-    up to its death there without a gap, and the .rrd the bridge left is read by the project's
-    reader (flight_log.read_scalars), also without a gap."""
+    up to its death there without a gap, the .rrd the bridge left is read by the project's
+    reader (flight_log.read_scalars), also without a gap, and the bag, completed, by rosbags."""
     import signal
 
     from pftc_ros.sim.record import load_record
@@ -326,6 +329,10 @@ def test_killed_listeners_leave_readable_recordings_and_a_failed_run(root, tmp_p
     series = read_scalars(rrd)
     t = series['outputs/alpha'][0]
     assert len(t) > 200 and t[0] == 0.0 and np.allclose(np.diff(t), 0.01)
+    # the bag the recorder left is completed at the end and holds every period it had taken
+    from test_bag import assert_bag_matches_record
+    assert 'killed_bag: not closed by the recorder' in err, err[-2000:]
+    assert_bag_matches_record(tmp_path / 'killed_bag', rec, short=1)
 
 
 def test_a_stalled_graph_is_stopped_by_the_stall_watchdog(root, tmp_path):
