@@ -87,6 +87,46 @@ def test_aircraft_is_a_mesh_that_flies_its_path(flight):
                                3000.0 + 10.0 * series['flight/altitude'][0], atol=1e-9)
 
 
+def test_the_followed_frame_is_the_aircrafts_position_without_its_attitude(flight):
+    """`follow`, the frame of the view that follows the aircraft: at each 3-D sample the
+    aircraft's translation, and no rotation (the camera does not roll or pitch with it)."""
+    _, df = flight
+    at = df['/aircraft:Transform3D:translation']
+    follow = df['/follow:Transform3D:translation']
+    m = at.notna().to_numpy()
+    assert m.sum() == 60 and (follow.notna().to_numpy() == m).all()
+    for a, f in zip(at[m], follow[m]):
+        assert list(a[0]) == list(f[0])
+    for q in df['/follow:Transform3D:quaternion'][m]:
+        assert list(q[0]) == [0.0, 0.0, 0.0, 1.0]
+
+
+def test_the_bank_panel_passes_the_vertical_without_euler_phis_jump(tmp_path):
+    """A pull-up through the vertical: Euler phi jumps from 3 to 183 deg where theta passes
+    90 deg (yaw-pitch-roll angles flip there), the bank the PFTC holds
+    (sixdof.loop_bank_from_euler, what flight/bank shows) moves by less than a degree a
+    sample."""
+    from admire_sim_ros.aircraft.sixdof import loop_bank_from_euler
+    from viz_bridge_ros.flight_log import FlightLog, read_scalars
+    path = tmp_path / 'loop.rrd'
+    log = FlightLog(path)
+    for k in range(200):
+        t = k * 0.01
+        climb = math.radians(60.0 + 0.3 * k)              # the nose through 90 deg at k = 100
+        theta, phi = (climb, math.radians(3.0)) if climb <= math.pi / 2 else \
+            (math.pi - climb, math.radians(183.0))
+        log.outputs(t, np.zeros(5), (phi, theta, 0.0), alpha_abs=0.1,
+                    position=(0.0, 0.0, -3000.0), airspeed=100.0)
+    log.close()
+    series = read_scalars(path)
+    phi, bank = series['flight/phi'][1], series['flight/bank'][1]
+    assert np.max(np.abs(np.diff(phi))) == pytest.approx(180.0, abs=1e-6)
+    assert np.max(np.abs(np.diff(bank))) < 1.0
+    theta = np.radians(series['flight/theta'][1])
+    np.testing.assert_allclose(bank, np.degrees(loop_bank_from_euler(theta, np.radians(phi))),
+                               atol=1e-9)
+
+
 def test_a_long_flight_keeps_its_whole_path_in_bounded_blocks(tmp_path, monkeypatch):
     """What the log holds stays bounded however long the flight (the path behind the aircraft
     in blocks of PATH_BLOCK s, here 1 s: 20 points; the send buffers), and the blocks together

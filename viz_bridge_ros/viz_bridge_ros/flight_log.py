@@ -7,6 +7,9 @@ Timeline `sim_time` (s). Entities (degrees in the views, labelled; radians on th
     effectiveness/<RC..LOE>                                                 0 ... 1
     events/faults                                                           text log + markers
     flight/V, flight/phi, flight/theta, flight/altitude                     m/s, deg, m (the 6-DOF)
+    flight/bank                                                             deg: the bank the
+                                                                            6-DOF PFTC holds
+                                                                            (sixdof.loop_bank)
     aircraft                                                                3-D: a delta-wing
                                                                             canard mesh at its
                                                                             attitude and position,
@@ -15,6 +18,9 @@ Timeline `sim_time` (s). Entities (degrees in the views, labelled; radians on th
                                                                             red when failed
     path/<k>                                                                the flight path behind,
                                                                             PATH_BLOCK s of it each
+    follow                                                                  the aircraft's position
+                                                                            alone: the frame of the
+                                                                            view that follows it
     recording/closed                                                        one point: the writer
                                                                             closed the recording
 
@@ -48,6 +54,8 @@ from pathlib import Path
 
 import numpy as np
 
+from admire_sim_ros.aircraft.sixdof import loop_bank_from_euler
+
 SURFACES = ('RC', 'LC', 'ROE', 'RIE', 'LIE', 'LOE')
 # Geometry (m, body axes x forward, y right, z down; drawn with z up, y left): a delta-wing
 # canard aircraft of ADMIRE's size (15 m long, 8.4 m span; illustrative, not a CAD model),
@@ -57,6 +65,10 @@ SCALE = 8.0
 _HINGES = {'RC': (3.3, 1.7), 'LC': (3.3, -1.7), 'ROE': (-5.3, 3.3), 'RIE': (-5.6, 1.6),
            'LIE': (-5.6, -1.6), 'LOE': (-5.3, -3.3)}
 _PLATE = {'C': (1.4, 0.8), 'E': (0.9, 0.8)}      # canards all-moving (hinge mid-chord); elevons
+#: where the view that follows the aircraft looks from (m from the aircraft, north, west, up):
+#: behind it, to its left and above, so that the aircraft (drawn SCALE times) is about a quarter
+#: of the view and its path trails away behind it
+FOLLOW_EYE = [-220.0, 140.0, 85.0]
 PATH_PERIOD = 0.5       # s of simulated time between re-logs of the path
 PATH_BLOCK = 60.0       # s of simulated time of path per entity (path/0, path/1, ...)
 CLOSED = 'recording/closed'     # a point logged by close(): the writer closed the recording
@@ -195,29 +207,50 @@ class FlightLog:
         self.closed = False
 
     def _send_blueprint(self):
+        """The layout: alpha and beta, the 3-D views (one following the aircraft, one of the
+        whole path), the fault log; each surface with its effectiveness below it (0 ... 1,
+        fixed), and V, altitude, theta and the bank the PFTC holds (flight/bank: Euler phi
+        jumps by 180 deg where theta passes the vertical; this bank does not). Colours are
+        named in the titles and the legends are off (in these small panels a legend covered a
+        third of the traces and was cut off)."""
         import rerun.blueprint as rrb  # as rerun in __init__: only where a recording goes
-        surfaces = [rrb.TimeSeriesView(origin=f'surfaces/{s}', name=f'{s} (deg)',
-                                       contents=[f'surfaces/{s}/**', 'surfaces/limits/**'])
-                    for s in SURFACES]
+        off = rrb.PlotLegend(visible=False)
+        # each surface: its position and command (deg), its effectiveness (0 ... 1) below it
+        surfaces = [rrb.Vertical(
+            rrb.TimeSeriesView(origin=f'surfaces/{s}', name=f'{s} (deg): position blue, '
+                               'command grey', plot_legend=off,
+                               contents=[f'surfaces/{s}/**', 'surfaces/limits/**']),
+            rrb.TimeSeriesView(origin=f'effectiveness/{s}', name=f'{s} effectiveness',
+                               plot_legend=off,
+                               axis_y=rrb.ScalarAxis(range=(-0.1, 1.1), zoom_lock=True)),
+            row_shares=[3, 1]) for s in SURFACES]
+        flight = [rrb.TimeSeriesView(origin=f'flight/{n}', name=title, plot_legend=off)
+                  for n, title in (('V', 'V (m/s)'), ('altitude', 'altitude (m)'),
+                                   ('theta', 'theta (deg)'),
+                                   ('bank', 'bank held (deg)'))]
         bp = rrb.Blueprint(
             rrb.Horizontal(
                 rrb.Vertical(
-                    rrb.TimeSeriesView(origin='/', name='alpha, beta and references (deg); '
-                                       'fault events as red points',
-                                       contents=['outputs/**', 'events/markers']),
-                    rrb.Spatial3DView(origin='/', name='aircraft (drawn 8x) and flight path',
-                                      contents=['aircraft/**', 'path/**']),
+                    rrb.TimeSeriesView(origin='/', name='alpha blue, beta orange, their '
+                                       'references grey (deg); fault events red points',
+                                       contents=['outputs/**', 'events/markers'],
+                                       plot_legend=off),
+                    rrb.Horizontal(
+                        rrb.Spatial3DView(origin='follow', name='following the aircraft (drawn '
+                                          f'{SCALE:g}x), its path behind it',
+                                          contents=['/aircraft/**', '/path/**'],
+                                          eye_controls=rrb.EyeControls3D(
+                                              kind=rrb.Eye3DKind.Orbital, position=FOLLOW_EYE,
+                                              look_target=[0.0, 0.0, 0.0], eye_up=[0.0, 0.0, 1.0])),
+                        rrb.Spatial3DView(origin='/', name='the whole path',
+                                          contents=['aircraft/**', 'path/**']),
+                        column_shares=[2, 1]),
                     rrb.TextLogView(origin='events', name='faults'),
-                    row_shares=[2, 2, 1]),
+                    row_shares=[2, 3, 1]),
                 rrb.Vertical(
                     rrb.Grid(*surfaces, grid_columns=2),
-                    rrb.TimeSeriesView(origin='effectiveness', name='effectiveness (0 ... 1)'),
-                    rrb.Grid(rrb.TimeSeriesView(origin='flight/V', name='V (m/s)'),
-                             rrb.TimeSeriesView(origin='flight/altitude', name='altitude (m)'),
-                             rrb.TimeSeriesView(origin='flight/theta', name='theta (deg)'),
-                             rrb.TimeSeriesView(origin='flight/phi', name='phi (deg)'),
-                             grid_columns=2),
-                    row_shares=[3, 1, 2]),
+                    rrb.Grid(*flight, grid_columns=4),
+                    row_shares=[4, 1]),
                 column_shares=[1, 1]),
             collapse_panels=True)
         self.rec.send_blueprint(bp)
@@ -244,7 +277,8 @@ class FlightLog:
                                                              names=['-limit']), static=True)
         self.rec.log('events/markers', rr.SeriesPoints(colors=[[230, 40, 40]], names=['fault'],
                                                        marker_sizes=[6.0]), static=True)
-        for name, unit in (('V', 'm/s'), ('altitude', 'm'), ('theta', 'deg'), ('phi', 'deg')):
+        for name, unit in (('V', 'm/s'), ('altitude', 'm'), ('theta', 'deg'), ('phi', 'deg'),
+                           ('bank', 'deg')):
             self.rec.log(f'flight/{name}', rr.SeriesLines(names=[f'{name} ({unit})'],
                                                           widths=[2.0]), static=True)
         verts, tris = aircraft_mesh()
@@ -318,6 +352,8 @@ class FlightLog:
         if attitude is not None:
             self._scalar('flight/phi', t, math.degrees(attitude[0]))
             self._scalar('flight/theta', t, math.degrees(attitude[1]))
+            self._scalar('flight/bank', t, math.degrees(float(
+                loop_bank_from_euler(attitude[1], attitude[0]))))
         at = [0.0, 0.0, 0.0]
         if position is not None:
             n, e, d = (float(v) for v in position)
@@ -331,6 +367,7 @@ class FlightLog:
             # NED body attitude shown in a z-up frame: flip y and z
             q = quaternion_from_euler(roll, pitch, yaw)
             self._buffer('aircraft', 'transform', t, (at, [q[0], -q[1], -q[2], q[3]]))
+            self._buffer('follow', 'transform', t, (at, [0.0, 0.0, 0.0, 1.0]))
             if position is not None:
                 self._path(t, at)
         self._maybe_send()
