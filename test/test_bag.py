@@ -138,6 +138,32 @@ def test_a_bag_reads_back_field_for_field_with_an_independent_reader(tmp_path):
             (r.name, r.message, r.values[0].key, r.values[0].value)
 
 
+def test_a_message_record_is_the_mcap_librarys_and_the_file_passes_its_checks(tmp_path):
+    """The message record packed by the writer is byte for byte the mcap library's own, and
+    the library's reader takes the file, its summary CRC checked."""
+    from mcap.reader import make_reader
+    from mcap.records import Message
+
+    from pftc_ros.sim.bag import _record
+    folder = tmp_path / 'b_bag'
+    w = BagWriter(folder)
+    c = w.add_topic('/t', 'std_msgs/msg/UInt32', 'uint32 data\n')
+    before = w.pos
+    w.write(c, 123_456_789, b'\x00\x01\x00\x00\x07\x00\x00\x00')
+    w.close()
+    data = bag_files(folder)[0].read_bytes()
+    ours = data[before:before + 9 + 22 + 8]
+    assert ours == _record(Message(channel_id=c, sequence=0, log_time=123_456_789,
+                                   publish_time=123_456_789,
+                                   data=b'\x00\x01\x00\x00\x07\x00\x00\x00'))
+    with open(bag_files(folder)[0], 'rb') as f:
+        reader = make_reader(f, validate_crcs=True)
+        summary = reader.get_summary()
+        assert summary.statistics.message_count == 1
+        assert summary.statistics.channel_message_counts == {c: 1}
+        assert [m.log_time for _, _, m in reader.iter_messages()] == [123_456_789]
+
+
 def test_a_definition_is_the_types_text_then_each_dependency_once():
     """As rosbag2 stores it: the root .msg, then behind a delimiter each type it uses, depth
     first and once (Header's Time after Header; FaultState, which Telemetry uses, once)."""

@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import os
 import re
+import struct
+import zlib
 from pathlib import Path
 
 #: the line rosbag2 puts before each dependency of a message definition
@@ -108,80 +110,128 @@ def qos_yaml(profiles) -> str:
     return yaml.safe_dump(out, sort_keys=False).strip() if out else ''
 
 
-class _Appender:
-    """The file the MCAP writer writes to: every write() goes to the operating system at once
-    (os.write; the writer hands over one whole record per call), so it outlives the process."""
+#: MCAP's magic, at the start and the end of a file
+MAGIC = b'\x89MCAP0\r\n'
+#: a Message record's opcode, length, channel, sequence, log time, publish time (the data after)
+_MESSAGE = struct.Struct('<BQHIQQ')
 
-    def __init__(self, fd: int):
-        self.fd, self.pos = fd, 0
 
-    def write(self, data) -> int:
-        view = memoryview(data)
-        while view:
-            n = os.write(self.fd, view)
-            view = view[n:]
-        self.pos += len(data)
-        return len(data)
-
-    def tell(self) -> int:
-        return self.pos
-
-    def flush(self):
-        pass
+def _record(record) -> bytes:
+    """The bytes of one MCAP record (the mcap library's serialisation)."""
+    from mcap.data_stream import RecordBuilder
+    builder = RecordBuilder()
+    record.write(builder)
+    return builder.end()
 
 
 class BagWriter:
     """A bag being recorded: `add_topic` once per topic, then `write` each message; `close`
-    completes the file and metadata.yaml. A folder that holds a bag already gets the next file
-    of it (a recorder restarted on the same record). Raises OSError as the file system does
-    (the caller decides what becomes of the recording)."""
+    completes the file and metadata.yaml. Each record goes to the operating system as it is
+    made, with one write (module docstring). A folder that holds a bag already gets the next
+    file of it (a recorder restarted on the same record). Raises OSError as the file system
+    does (the caller decides what becomes of the recording).
+
+    The records are the mcap library's (mcap.records: header, schemas, channels, metadata, the
+    summary and the footer, as its Writer lays out an unchunked file), except a message's,
+    packed here in one struct (its Writer spends about 35 us of Python on each; the test
+    compares the bytes with the library's)."""
 
     def __init__(self, folder, library: str = 'pftc-recorder'):
-        from mcap.writer import CompressionType, Writer
+        from mcap.records import Header, Metadata
         self.folder = Path(folder)
         self.folder.mkdir(parents=True, exist_ok=True)
         i = 0
         while True:
             self.path = self.folder / f'{self.folder.name}_{i}.mcap'
             try:
-                fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_APPEND, 0o644)
+                self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_APPEND,
+                                   0o644)
                 break
             except FileExistsError:
                 i += 1
-        self._fd = fd
-        # unchunked: each message is in the file as soon as written (module docstring)
-        self._writer = Writer(_Appender(fd), use_chunking=False,
-                              compression=CompressionType.NONE)
-        self._writer.start(profile='ros2', library=library)
-        self._writer.add_metadata('rosbag2', {'ROS_DISTRO': ROS_DISTRO})
-        self.schemas = {}               # message type -> schema id
-        self.topics = {}                # topic -> (channel id, message type)
+        self.pos = 0
+        self.schemas = {}               # message type -> Schema record
+        self.channels = {}              # channel id -> Channel record
+        self.topics = {}                # topic -> channel id
+        self.counts = {}                # channel id -> messages written
+        self.start = self.end = None    # log times (ns) of the first and the last message
         self._entries = {}              # topic -> its metadata.yaml entry, until close
+        self._write(MAGIC + _record(Header(profile='ros2', library=library)))
+        metadata = Metadata(name='rosbag2', metadata={'ROS_DISTRO': ROS_DISTRO})
+        self._metadata = (self.pos, metadata)
+        self._write(_record(metadata))
         self.closed = False
         write_metadata(self.folder, extra=self._entries.values())
+
+    def _write(self, data: bytes, tail: bytes = b''):
+        os.writev(self._fd, [data, tail] if tail else [data])
+        self.pos += len(data) + len(tail)
 
     def add_topic(self, topic: str, msgtype: str, definition: str, qos: str = '',
                   type_hash: str = '') -> int:
         """Register `topic` (its fully qualified name) of `msgtype` ('pkg/msg/Type') with its
         message definition text (message_definition), offered QoS (qos_yaml) and type hash
         (RIHS01_...); the channel id to write its messages with."""
+        from mcap.records import Channel, Schema
         if topic in self.topics:
-            return self.topics[topic][0]
+            return self.topics[topic]
         if msgtype not in self.schemas:
-            self.schemas[msgtype] = self._writer.register_schema(
-                name=msgtype, encoding='ros2msg', data=definition.encode())
-        channel = self._writer.register_channel(
-            topic=topic, message_encoding='cdr', schema_id=self.schemas[msgtype],
-            metadata={'offered_qos_profiles': qos, 'topic_type_hash': type_hash})
-        self.topics[topic] = (channel, msgtype)
+            schema = Schema(id=len(self.schemas) + 1, name=msgtype, encoding='ros2msg',
+                            data=definition.encode())
+            self._write(_record(schema))
+            self.schemas[msgtype] = schema
+        channel = Channel(id=len(self.channels) + 1, topic=topic, message_encoding='cdr',
+                          schema_id=self.schemas[msgtype].id,
+                          metadata={'offered_qos_profiles': qos, 'topic_type_hash': type_hash})
+        self._write(_record(channel))
+        self.channels[channel.id] = channel
+        self.topics[topic] = channel.id
+        self.counts[channel.id] = 0
         self._entries[topic] = _topic_entry(topic, msgtype, qos, type_hash, 0)
         write_metadata(self.folder, extra=self._entries.values())
-        return channel
+        return channel.id
 
     def write(self, channel: int, t_ns: int, data: bytes):
         """Append one message of `channel` (add_topic's) at simulated time t_ns."""
-        self._writer.add_message(channel_id=channel, log_time=int(t_ns), data=data,
-                                 publish_time=int(t_ns))
+        t_ns = int(t_ns)
+        self._write(_MESSAGE.pack(0x05, 22 + len(data), channel, 0, t_ns, t_ns), data)
+        self.counts[channel] += 1
+        if self.start is None:
+            self.start = t_ns
+        self.end = t_ns if self.end is None else max(self.end, t_ns)
+
+    def _summary(self) -> bytes:
+        """DataEnd, the summary section (schemas, channels, statistics, metadata index, their
+        offsets) and the footer, as the mcap library's Writer ends an unchunked file."""
+        from mcap.opcode import Opcode
+        from mcap.records import DataEnd, Footer, MetadataIndex, Statistics, SummaryOffset
+        data_end = _record(DataEnd(data_section_crc=0))
+        summary_start = self.pos + len(data_end)
+        offset, metadata = self._metadata
+        groups = [(Opcode.SCHEMA, list(self.schemas.values())),
+                  (Opcode.CHANNEL, list(self.channels.values())),
+                  (Opcode.STATISTICS, [Statistics(
+                      message_count=sum(self.counts.values()), schema_count=len(self.schemas),
+                      channel_count=len(self.channels), attachment_count=0, metadata_count=1,
+                      chunk_count=0, message_start_time=self.start or 0,
+                      message_end_time=self.end or 0,
+                      channel_message_counts=dict(self.counts))]),
+                  (Opcode.METADATA_INDEX, [MetadataIndex(
+                      offset=offset, length=len(_record(metadata)), name=metadata.name)])]
+        summary, offsets = b'', b''
+        for opcode, records in groups:
+            block = b''.join(_record(r) for r in records)
+            offsets += _record(SummaryOffset(group_opcode=opcode,
+                                             group_start=summary_start + len(summary),
+                                             group_length=len(block)))
+            summary += block
+        summary += offsets
+        offsets_start = summary_start + len(summary) - len(offsets)
+        crc = zlib.crc32(struct.pack('<BQQQ', Opcode.FOOTER, 20, summary_start, offsets_start),
+                         zlib.crc32(summary))
+        footer = Footer(summary_start=summary_start, summary_offset_start=offsets_start,
+                        summary_crc=crc)
+        return data_end + summary + _record(footer) + MAGIC
 
     def close(self):
         """Append the summary and the footer, close the file, write metadata.yaml (once)."""
@@ -189,7 +239,7 @@ class BagWriter:
             return
         self.closed = True
         try:
-            self._writer.finish()
+            self._write(self._summary())
         finally:
             os.close(self._fd)
         write_metadata(self.folder)
