@@ -226,6 +226,23 @@ def test_a_record_cut_short_is_dropped_and_the_rest_kept(tmp_path):
     assert [m.data for _, m in read_bag(folder)['/t']] == list(range(99))
 
 
+def test_a_bag_left_empty_or_never_started_becomes_an_empty_bag(tmp_path):
+    """A recorder killed before its file's first record (an empty file), or one that never
+    started (no file): launch.sh's check makes each an empty bag that readers open, and says
+    so."""
+    from pftc_ros.cli.run_outputs import check_bag
+    empty = tmp_path / 'empty_bag'
+    empty.mkdir()
+    (empty / 'empty_bag_0.mcap').write_bytes(b'')
+    assert 'not closed by the recorder' in check_bag(empty, None)[0]
+    none = tmp_path / 'none_bag'
+    none.mkdir()
+    assert 'no bag' in check_bag(none, None)[0]
+    for folder in (empty, none):
+        assert {t: v for t, v in read_bag(folder).items() if not t.startswith('_')} == {}
+        check_metadata(folder, {})
+
+
 def test_a_second_writer_on_a_bag_adds_the_next_file(tmp_path):
     """A recorder restarted on the same record: the bag goes on in <bag>_1.mcap, and
     metadata.yaml lists both files, counting both."""

@@ -227,7 +227,7 @@ class FlightLog:
         flight = [rrb.TimeSeriesView(origin=f'flight/{n}', name=title, plot_legend=off)
                   for n, title in (('V', 'V (m/s)'), ('altitude', 'altitude (m)'),
                                    ('theta', 'theta (deg)'),
-                                   ('bank', 'bank held (deg)'))]
+                                   ('bank', 'bank the PFTC holds (deg), not Euler phi'))]
         bp = rrb.Blueprint(
             rrb.Horizontal(
                 rrb.Vertical(
@@ -249,8 +249,8 @@ class FlightLog:
                     row_shares=[2, 3, 1]),
                 rrb.Vertical(
                     rrb.Grid(*surfaces, grid_columns=2),
-                    rrb.Grid(*flight, grid_columns=4),
-                    row_shares=[4.2, 1]),
+                    rrb.Grid(*flight, grid_columns=2),
+                    row_shares=[3.6, 1.6]),
                 column_shares=[1, 1]),
             # a recording opened afterwards shows the flight at its end, a live one follows it
             rrb.TimePanel(state='collapsed', timeline='sim_time', play_state='following'),

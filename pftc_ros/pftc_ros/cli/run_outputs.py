@@ -10,7 +10,8 @@ happened to the nodes that wrote them, and say whether they are complete.
 - the rerun recording: if the viz bridge did not close it (killed), it is repaired in place
   (a last frame cut short dropped; an empty recording when there is nothing in it);
 - the bag (--bag, the recorder's rosbag2 bag): a file the recorder did not close is completed
-  (its whole messages kept, summary and footer added) and metadata.yaml rewritten from it;
+  (its whole messages kept, summary and footer added) and metadata.yaml rewritten from it; an
+  empty bag is written when there is none;
 - complete means: all were closed by their writers, no period is missing from the record, the
   rerun recording holds as many samples of alpha as the record (+-2: the listeners may stop a
   period apart) and the bag as many telemetry messages as the record has periods.
@@ -26,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from admire_sim_ros.scenario import load_scenario
-from pftc_ros.sim.bag import BagError, bag_files, file_summary, finish_bag
+from pftc_ros.sim.bag import BagError, BagWriter, bag_files, file_summary, finish_bag
 from pftc_ros.sim.record import (
     ROW,
     RecordError,
@@ -98,6 +99,9 @@ def check_bag(bag, n_record) -> list[str]:
     """The problems of the bag (completed in place when the recorder did not close it), and
     whether it holds a telemetry message for each of the record's n_record periods."""
     bag = Path(bag)
+    if not bag_files(bag):
+        BagWriter(bag).close()
+        return [f'{bag}: no bag (the recorder never started?); an empty one written']
     try:
         done = finish_bag(bag)
     except (BagError, OSError) as exc:

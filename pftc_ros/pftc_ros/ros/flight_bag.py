@@ -65,6 +65,7 @@ class FlightBag:
         self.node = node
         self.writer = BagWriter(folder, library='pftc-recorder (mcap-python)')
         self.channels = {}             # resolved topic -> channel id
+        self.telemetry_topic = node.resolve_topic_name('telemetry')
         self.clock_ns = 0              # the flight's time: the latest telemetry's stamp
         self.failed = ''               # why the bag stopped ('' while it goes on)
         self.count = 0
@@ -72,7 +73,7 @@ class FlightBag:
     def telemetry(self, raw: bytes, t: float):
         """A telemetry message taken by the recorder (its bytes; t its period's start, s)."""
         self.clock_ns = max(self.clock_ns, int(round(t * 1e9)))
-        self._write(self.node.resolve_topic_name('telemetry'), TELEMETRY, raw)
+        self._write(self.telemetry_topic, TELEMETRY, raw)
 
     def subscribe_events(self):
         """Raw subscriptions to EVENT_TOPICS (latched ones transient local, as published)."""

@@ -358,14 +358,18 @@ def whole_records(path):
 
 def complete_file(path) -> int:
     """Make the MCAP file at `path` whole when its writer did not close it: its whole records
-    copied into a complete file (summary and footer), which replaces it. Returns the messages
+    copied into a complete file (summary and footer), which replaces it (a file with no MCAP
+    header in it, its writer killed at once, becomes an empty bag file). Returns the messages
     it holds; -1 when it was complete already."""
-    from mcap.records import Channel, Message, Metadata, Schema
+    from mcap.records import Channel, Header, Message, Metadata, Schema
     from mcap.writer import CompressionType, Writer
     path = Path(path)
     if file_summary(path) is not None:
         return -1
-    header, records = whole_records(path)
+    try:
+        header, records = whole_records(path)
+    except BagError:                  # killed before its header was written: an empty file
+        header, records = Header(profile='ros2', library='pftc-recorder'), []
     tmp = path.with_name(f'.{path.name}.repair')
     with open(tmp, 'wb') as f:
         w = Writer(f, use_chunking=False, compression=CompressionType.NONE)
