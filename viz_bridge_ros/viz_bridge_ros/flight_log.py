@@ -207,8 +207,8 @@ class FlightLog:
         self.closed = False
 
     def _send_blueprint(self):
-        """The layout: alpha and beta, the 3-D views (one following the aircraft, one of the
-        whole path), the fault log; each surface with its effectiveness below it (0 ... 1,
+        """The layout: alpha and beta, the 3-D view that follows the aircraft, the whole path
+        and the fault log; each surface with its effectiveness below it (0 ... 1,
         fixed), and V, altitude, theta and the bank the PFTC holds (flight/bank: Euler phi
         jumps by 180 deg where theta passes the vertical; this bank does not). Colours are
         named in the titles and the legends are off (in these small panels a legend covered a
@@ -235,18 +235,19 @@ class FlightLog:
                                        'references grey (deg); fault events red points',
                                        contents=['outputs/**', 'events/markers'],
                                        plot_legend=off),
+                    rrb.Spatial3DView(origin='follow', name='following the aircraft (drawn '
+                                      f'{SCALE:g}x), its path behind it',
+                                      contents=['/aircraft/**', '/path/**'],
+                                      eye_controls=rrb.EyeControls3D(
+                                          kind=rrb.Eye3DKind.Orbital, position=FOLLOW_EYE,
+                                          look_target=[0.0, 0.0, 0.0], eye_up=[0.0, 0.0, 1.0])),
+                    # the overview wider than tall: rerun fits the scene to the view's height
                     rrb.Horizontal(
-                        rrb.Spatial3DView(origin='follow', name='following the aircraft (drawn '
-                                          f'{SCALE:g}x), its path behind it',
-                                          contents=['/aircraft/**', '/path/**'],
-                                          eye_controls=rrb.EyeControls3D(
-                                              kind=rrb.Eye3DKind.Orbital, position=FOLLOW_EYE,
-                                              look_target=[0.0, 0.0, 0.0], eye_up=[0.0, 0.0, 1.0])),
                         rrb.Spatial3DView(origin='/', name='the whole path',
                                           contents=['aircraft/**', 'path/**']),
-                        column_shares=[2, 1]),
-                    rrb.TextLogView(origin='events', name='faults'),
-                    row_shares=[2, 3, 1]),
+                        rrb.TextLogView(origin='events', name='faults'),
+                        column_shares=[1, 2]),
+                    row_shares=[2, 3, 1.4]),
                 rrb.Vertical(
                     rrb.Grid(*surfaces, grid_columns=2),
                     rrb.Grid(*flight, grid_columns=2),
