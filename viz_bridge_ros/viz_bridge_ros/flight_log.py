@@ -223,7 +223,7 @@ class FlightLog:
             rrb.TimeSeriesView(origin=f'effectiveness/{s}', name=f'{s} effectiveness',
                                plot_legend=off,
                                axis_y=rrb.ScalarAxis(range=(-0.1, 1.1), zoom_lock=True)),
-            row_shares=[2, 1]) for s in SURFACES]
+            row_shares=[2.5, 1]) for s in SURFACES]
         flight = [rrb.TimeSeriesView(origin=f'flight/{n}', name=title, plot_legend=off)
                   for n, title in (('V', 'V (m/s)'), ('altitude', 'altitude (m)'),
                                    ('theta', 'theta (deg)'),
@@ -251,7 +251,7 @@ class FlightLog:
                 rrb.Vertical(
                     rrb.Grid(*surfaces, grid_columns=2),
                     rrb.Grid(*flight, grid_columns=2),
-                    row_shares=[3.6, 1.6]),
+                    row_shares=[4.0, 1.6]),
                 column_shares=[1, 1]),
             # a recording opened afterwards shows the flight at its end, a live one follows it
             rrb.TimePanel(state='collapsed', timeline='sim_time', play_state='following'),
