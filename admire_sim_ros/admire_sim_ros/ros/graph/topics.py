@@ -118,7 +118,7 @@ class ProgressReports:
 
 
 def subscribe_telemetry(node, handler, period: float | None = None, auth=None,
-                        report_progress: bool = True):
+                        report_progress: bool = True, taken=None):
     """Subscribe a listening node (recorder, viz bridge) to the flight's `telemetry` with
     `handler` (called with each period's Frame); with the control `period` (s), telemetry
     beyond reach (Reach) is refused.
@@ -130,7 +130,8 @@ def subscribe_telemetry(node, handler, period: float | None = None, auth=None,
     report_progress=False: no reports (one of the VIEWERS, which the plant does not wait for).
     node.flight_messages counts the messages taken (ros.runner.run's drain waits for them to
     stop coming). With `auth` (flight_auth.FlightAuth) the telemetry's tags are checked and the
-    progress reports sealed."""
+    progress reports sealed. `taken(raw, t)` is given each message taken, its bytes (the
+    recorder's bag)."""
     from pftc_interfaces.msg import Telemetry
     node.flight_messages = 0
     progress = ProgressReports(node, auth, period) if report_progress else None
@@ -152,6 +153,8 @@ def subscribe_telemetry(node, handler, period: float | None = None, auth=None,
         if progress is not None:
             progress.latest = frame.t
         handler(frame)
+        if taken is not None:
+            taken(raw, frame.t)
         if progress is not None and node.flight_messages % PROGRESS_EVERY == 0:
             progress.send()
     # as bytes (ros.cdr): one Frame from one np.frombuffer, no message objects
