@@ -107,7 +107,7 @@ class RecorderNode(Node):
         except (OSError, RecordError) as exc:
             raise ParameterError(f'parameter record_file: {exc}') from None
         self.auth = FlightAuth(self, key)
-        subscribe_telemetry(self, self.on_telemetry, self.period, self.auth, attach_bag(self))
+        subscribe_telemetry(self, self.on_telemetry, self.period, self.auth, taken=attach_bag(self))
         # every node's refusal counts (flight_auth), for the run's summary
         from diagnostic_msgs.msg import DiagnosticArray
         self.refusals = {}             # (node, topic, reason) -> count

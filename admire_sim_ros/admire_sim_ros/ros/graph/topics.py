@@ -117,7 +117,7 @@ class ProgressReports:
             self.pub.publish(self.sealer.seal(k, serialize_message(self.report)))
 
 
-def subscribe_telemetry(node, handler, period: float | None = None, auth=None,
+def subscribe_telemetry(node, handler, period: float | None = None, auth=None, *,
                         report_progress: bool = True, taken=None):
     """Subscribe a listening node (recorder, viz bridge) to the flight's `telemetry` with
     `handler` (called with each period's Frame); with the control `period` (s), telemetry
