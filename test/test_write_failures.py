@@ -113,7 +113,8 @@ def test_a_recorder_on_a_full_disk_stops_with_exit_1_and_says_how_to_recover(ctx
     assert f'pftc-recorder --recover {tmp_path / "run.samples"} {record}' in out, out
     assert '120 samples, 0.00 ... 1.19 s' in out, out
     assert node.exit_status == 1
-    assert sorted(p.name for p in tmp_path.iterdir()) == ['run.samples']
+    # no half record and no temporary file: the stream, and the bag written beside it
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['run.samples', 'run_bag']
     rec = load_record(tmp_path / 'run.samples')
     assert len(rec['t']) == 120 and not np.isnan(rec['u_cmd']).any()
 
