@@ -16,13 +16,18 @@ of each layout, taking turns:
   untagged   the same loop with allow_unauthenticated: nothing tagged, nothing checked (the
              cost of the tags is loop - untagged)
 From the plant node's own measurement: simulated s per wall s from the first control period to
-the last (start-up and discovery excluded), and the cycle latency (wall time from the plant
+the last (start-up and discovery excluded), the cycle latency (wall time from the plant
 publishing a state to the actuators' stages for that period coming back through sensors,
-controller and actuators), median and p99. Target: >= 20x real time.
+controller and actuators), median and p99, and the CPU time of the plant's process per period
+(its threads', from the first period to the last: in processes the plant alone; in composed
+and the loop layouts the plant, actuators, sensors and controller together (and the injector);
+in composed3 the plant and the actuators), a figure other jobs on the machine change far less
+than the wall time. The last line compares loop and untagged (the tags' cost).
 
     .venv/bin/python bench/graph_bench.py [--repeats 3] [--duration 20] [--layout all]
 """
 import argparse
+import os
 import re
 import statistics
 import subprocess
@@ -34,7 +39,8 @@ from ros_env import ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
 PATTERN = re.compile(r'run: ([\d.]+) s simulated in ([\d.]+) s wall \(real-time factor ([\d.]+)\); '
-                     r'cycle latency median ([\d.]+) ms, p99 ([\d.]+) ms')
+                     r'cycle latency median ([\d.]+) ms, p99 ([\d.]+) ms over \d+ periods; '
+                     r"this process's CPU ([\d.]+) ms per period")
 LAYOUTS = ('processes', 'composed', 'composed3', 'loop', 'untagged')
 LOOP_ONLY = """/**:
   ros__parameters:
@@ -112,17 +118,27 @@ def main():
             if not m:
                 print(f'{layout} run {i + 1}: no timing line in the plant log')
                 sys.exit(1)
-            sim, wall, rtf, med, p99 = (float(g) for g in m.groups())
-            results.setdefault(layout, []).append((rtf, med, p99))
+            sim, wall, rtf, med, p99, cpu = (float(g) for g in m.groups())
+            results.setdefault(layout, []).append((rtf, med, p99, cpu))
             print(f'{layout} run {i + 1}: {sim:.0f} s simulated in {wall:.2f} s wall = '
-                  f'{rtf:.1f}x real time; cycle latency median {med:.3f} ms, p99 {p99:.3f} ms',
+                  f'{rtf:.1f}x real time; cycle latency median {med:.3f} ms, p99 {p99:.3f} ms; '
+                  f'CPU {cpu:.3f} ms per period (load average {os.getloadavg()[0]:.1f})',
                   flush=True)
-    print('\n| layout | real-time factor, median (min-max) | cycle median (ms) | cycle p99 (ms) |')
-    print('|---|---|---|---|')
+    print('\n| layout | real-time factor, median (min-max) | cycle median (ms) | cycle p99 (ms) '
+          '| CPU of the plant\'s process per period (ms), median (min-max) |')
+    print('|---|---|---|---|---|')
     for layout, rows in results.items():
-        rtf, med, p99 = zip(*rows)
+        rtf, med, p99, cpu = zip(*rows)
         print(f'| {layout} | {statistics.median(rtf):.1f}x ({min(rtf):.1f}-{max(rtf):.1f}) | '
-              f'{statistics.median(med):.3f} | {statistics.median(p99):.3f} |')
+              f'{statistics.median(med):.3f} | {statistics.median(p99):.3f} | '
+              f'{statistics.median(cpu):.3f} ({min(cpu):.3f}-{max(cpu):.3f}) |')
+    if 'loop' in results and 'untagged' in results:
+        tagged, untagged = (statistics.median(r[3] for r in results[k])
+                            for k in ('loop', 'untagged'))
+        rtf_t, rtf_u = (statistics.median(r[0] for r in results[k]) for k in ('loop', 'untagged'))
+        print(f'\nthe tags\' cost, loop against untagged: CPU per period {tagged:.3f} / '
+              f'{untagged:.3f} ms (+{(tagged / untagged - 1) * 100:.0f} %); real-time factor '
+              f'{rtf_t:.1f}x / {rtf_u:.1f}x ({(rtf_t / rtf_u - 1) * 100:+.0f} %)')
 
 
 if __name__ == '__main__':

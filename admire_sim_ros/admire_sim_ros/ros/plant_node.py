@@ -380,7 +380,9 @@ class PlantNode(Node):
             self.get_logger().info(
                 f'run: {self.k * self.period:.2f} s simulated in {wall:.2f} s wall '
                 f'(real-time factor {self.k * self.period / wall:.1f}); cycle latency median '
-                f'{quantile(0.5):.3f} ms, p99 {quantile(0.99):.3f} ms over {n} periods'
+                f'{quantile(0.5):.3f} ms, p99 {quantile(0.99):.3f} ms over {n} periods; '
+                f'this process\'s CPU {(time.process_time() - self.started_cpu) / n * 1e3:.3f} '
+                f'ms per period'
                 + (f'; waited {self.paused} time(s) for a listener' if self.paused else '')
                 + (f'; {self.marked["held"]} period(s) flown on held stages, '
                    f'{self.marked["late"]} with stages that came late (marked in the '
@@ -500,7 +502,7 @@ class PlantNode(Node):
             return              # a repeat of an earlier period, or ahead of us: not ours
         now = time.monotonic()
         if self.started is None:
-            self.started = self.last_publish
+            self.started, self.started_cpu = self.last_publish, time.process_time()
         self.cycle_counts[np.searchsorted(self.cycle_edges, now - self.last_publish)] += 1
         if self.ahead():
             if self.pending is None:
