@@ -262,6 +262,41 @@ def test_the_tagger_on_bytes_in_place_agrees_with_the_functions():
     assert tagger.check_cdr(-1, seal_cdr(key, TOPIC, 0, PAYLOAD)) == BAD_TAG
 
 
+def test_the_tagger_gives_the_hmac_of_the_signed_bytes_on_every_path():
+    """TopicTagger's prepared SHA-256 states (RFC 2104 by hand) against hmac.new over
+    signed_bytes: bytes and bytearrays with the field zeroed (the nodes' path), the field
+    holding something, other offsets, memoryviews, numpy periods, every length from 16."""
+    import random
+
+    import numpy as np
+    rnd = random.Random(7)
+    for topic in (TOPIC, '/aero_state', '/' + 'x' * 200, '/t\u00e9l\u00e9m\u00e9trie'):
+        tagger = TopicTagger(RUN_KEY, topic)
+        key = topic_key(RUN_KEY, topic)
+        for n in list(range(16, 90)) + [rnd.randrange(90, 2000) for _ in range(20)]:
+            body = bytes(rnd.randrange(256) for _ in range(n - 16))
+            period = rnd.choice([0, 1, rnd.randrange(2 ** 64), 2 ** 64 - 1])
+            expect = hmac.new(key, signed_bytes(topic, period, body + bytes(16)),
+                              hashlib.sha256).digest()[:16]
+            for form in (body + bytes(16), bytearray(body + bytes(16)),
+                         body + bytes(rnd.randrange(256) for _ in range(16)),
+                         memoryview(body + bytes(16))):
+                raw = tagger.seal_cdr(period, form)
+                assert type(raw) is bytes and raw == body + expect
+                assert tagger.seal_cdr(np.uint64(period), form) == raw
+            for form in (raw, bytearray(raw), memoryview(raw)):
+                assert tagger.check_cdr(period, form) is None
+                assert tagger.check_cdr(np.uint64(period), form) is None
+                assert tagger.check_cdr((period + 1) % 2 ** 64, form) == BAD_TAG
+            assert tagger.check_cdr(period, body + bytes(16)) == UNTAGGED
+            assert tagger.check_cdr(-1, raw) == tagger.check_cdr(2 ** 64, raw) == BAD_TAG
+            assert tagger.tag(period, body + bytes(16)) == expect
+    with pytest.raises(ValueError, match='^period:'):
+        TopicTagger(RUN_KEY, TOPIC).seal_cdr(-1, PAYLOAD)
+    with pytest.raises(ValueError, match='hold no tag field'):
+        TopicTagger(RUN_KEY, TOPIC).seal_cdr(0, bytes(15))
+
+
 def test_the_tag_field_is_the_last_16_bytes_of_the_rclpy_serialisation():
     """A message whose last field is uint8[16] (unique_identifier_msgs/UUID) serialised by
     rclpy: the field is the last 16 bytes, the payload with it zeroed is the serialisation of

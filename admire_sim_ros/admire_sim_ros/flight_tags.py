@@ -73,6 +73,8 @@ TOPIC_KEY_LABEL = 'pftc/flight_topic_key/1'
 TAG_LABEL = 'pftc/flight_tag/1'
 MAX_PERIOD = 2 ** 64 - 1
 ZERO_TAG = bytes(TAG_BYTES)
+_BLOCK = hashlib.sha256().block_size          # 64 bytes
+_U64 = struct.Struct('<Q').pack
 
 UNTAGGED, BAD_TAG, REPLAY, WRONG_PERIOD = 'untagged', 'bad tag', 'replay', 'wrong period'
 REASONS = (UNTAGGED, BAD_TAG, REPLAY, WRONG_PERIOD)
@@ -261,6 +263,12 @@ class TopicTagger:
     encoded once: what a node keeps per topic it publishes or takes. Works on the received
     bytes in place (no copy with the tag zeroed).
 
+    The HMAC is computed as RFC 2104 defines it, H((K ^ opad) || H((K ^ ipad) || m)) with the
+    32-byte key K padded with zeros to SHA-256's 64-byte block, from two SHA-256 states
+    prepared once: the inner one with K ^ ipad and the fixed part taken in, the outer one with
+    K ^ opad. A tag copies both (C calls of hashlib), the same bytes hmac.new(key, m, sha256)
+    gives (the tests compare them) for a fraction of its cost.
+
     Parameters
     ----------
     run_key : bytes
@@ -275,19 +283,21 @@ class TopicTagger:
         self.topic = _topic(topic)
         self.key = _key(run_key) if derived else topic_key(run_key, topic)
         self._fixed = _s(TAG_LABEL) + _s(self.topic)
-        # the HMAC with the key and the fixed part taken in, copied for each tag: a copy costs
-        # a fraction of hmac.new (which pads the key and starts both hashes again)
-        self._base = hmac.new(self.key, self._fixed, hashlib.sha256)
+        block = self.key.ljust(_BLOCK, b'\x00')          # KEY_BYTES <= the block: no hashing
+        self._inner = hashlib.sha256(bytes(b ^ 0x36 for b in block) + self._fixed)
+        self._outer = hashlib.sha256(bytes(b ^ 0x5c for b in block))
 
     def _mac(self, period, *parts) -> bytes:
-        if not _period(period):
+        if not (type(period) is int and 0 <= period <= MAX_PERIOD) and not _period(period):
             raise ValueError(f'period: an integer in [0, 2^64) is expected, got '
                              f'{period!r:.40}')
-        h = self._base.copy()
-        h.update(struct.pack('<Q', int(period)))
+        h = self._inner.copy()
+        h.update(_U64(int(period)))
         for part in parts:
             h.update(part)
-        return h.digest()[:TAG_BYTES]
+        outer = self._outer.copy()
+        outer.update(h.digest())
+        return outer.digest()[:TAG_BYTES]
 
     def tag(self, period: int, payload) -> bytes:
         """As the module's `tag` (ValueError for a period outside [0, 2^64))."""
@@ -305,6 +315,15 @@ class TopicTagger:
 
     def seal_cdr(self, period: int, raw, offset: int | None = None) -> bytes:
         """As the module's `seal_cdr` (on the bytes in place, without a zeroed copy)."""
+        if offset is None and type(raw) in (bytes, bytearray) and type(period) is int and \
+                0 <= period <= MAX_PERIOD and raw[-TAG_BYTES:] == ZERO_TAG:
+            # what the nodes publish: bytes whose last TAG_BYTES, the field, are zeroed
+            h = self._inner.copy()
+            h.update(_U64(period))
+            h.update(raw)
+            outer = self._outer.copy()
+            outer.update(h.digest())
+            return bytes(raw[:-TAG_BYTES]) + outer.digest()[:TAG_BYTES]
         view = memoryview(raw).cast('B')
         if offset is None:
             offset = len(view) - TAG_BYTES
@@ -316,19 +335,33 @@ class TopicTagger:
 
     def check_cdr(self, period, raw, offset: int | None = None) -> str | None:
         """As the module's `check_cdr`."""
+        if offset is None and type(raw) is bytes and type(period) is int and \
+                0 <= period <= MAX_PERIOD and len(raw) >= TAG_BYTES:
+            # what a raw subscription hands a node: the tag the last TAG_BYTES of bytes
+            given = raw[-TAG_BYTES:]
+            if given == ZERO_TAG:
+                return UNTAGGED
+            h = self._inner.copy()
+            h.update(_U64(period))
+            h.update(memoryview(raw)[:-TAG_BYTES])
+            h.update(ZERO_TAG)
+            outer = self._outer.copy()
+            outer.update(h.digest())
+            return None if hmac.compare_digest(outer.digest()[:TAG_BYTES], given) else BAD_TAG
         view = memoryview(raw).cast('B')
+        n = len(view) - TAG_BYTES
         if offset is None:
-            offset = len(view) - TAG_BYTES
-        if not 0 <= offset <= len(view) - TAG_BYTES:
+            offset = n
+        if not 0 <= offset <= n:
             return BAD_TAG
-        given = view[offset:offset + TAG_BYTES]
-        reason = tag_form(given)
-        if reason is not None:
-            return reason
-        if not _period(period):
+        given = bytes(view[offset:offset + TAG_BYTES])
+        if given == ZERO_TAG:
+            return UNTAGGED
+        if not (type(period) is int and 0 <= period <= MAX_PERIOD) and not _period(period):
             return BAD_TAG
-        mac = self._mac(period, view[:offset], ZERO_TAG, view[offset + TAG_BYTES:])
-        return None if hmac.compare_digest(mac, bytes(given)) else BAD_TAG
+        mac = self._mac(period, view[:offset], ZERO_TAG, view[offset + TAG_BYTES:]) \
+            if offset < n else self._mac(period, view[:offset], ZERO_TAG)
+        return None if hmac.compare_digest(mac, given) else BAD_TAG
 
 
 class ReplayGuard:

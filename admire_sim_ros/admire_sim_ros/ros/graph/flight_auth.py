@@ -35,6 +35,8 @@ class Sealer:
     def __init__(self, publisher, key):
         self.topic = publisher.topic_name
         self.tagger = None if key is None else TopicTagger(key, self.topic)
+        if self.tagger is not None:
+            self.seal = self.tagger.seal_cdr         # one call less per message
 
     def seal(self, period: int, raw) -> bytes:
         if self.tagger is None:
@@ -54,19 +56,20 @@ class Inbox:
         auth.counts.setdefault(topic, dict.fromkeys(REASONS, 0))
 
     def admit(self, raw, period: int) -> bool:
-        if self.tagger is None:
+        tagger = self.tagger
+        if tagger is None:
             return True
-        if not isinstance(raw, (bytes, bytearray, memoryview)):
+        if type(raw) is not bytes and not isinstance(raw, (bytearray, memoryview)):
             from rclpy.serialization import serialize_message
             raw = serialize_message(raw)         # a message object, as a test may hand it
-        reason = self.tagger.check_cdr(period, raw)
+        reason = tagger.check_cdr(period, raw)
         if reason == BAD_TAG and len(raw) % 4 == 0:
             # a message whose size is no multiple of 4 (strings) arrives from another process
             # padded with up to 3 zero bytes (Fast DDS): its tag ends before them
             for pad in (1, 2, 3):
                 if bytes(raw[-pad:]) != bytes(pad):
                     break
-                if self.tagger.check_cdr(period, memoryview(raw)[:-pad]) is None:
+                if tagger.check_cdr(period, memoryview(raw)[:-pad]) is None:
                     reason = None
                     break
         if reason is None:
