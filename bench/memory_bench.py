@@ -1,11 +1,14 @@
 #!/usr/bin/env python3
 """Memory of every process of the node graph over a long run: the resident set size (VmRSS,
-/proc/<pid>/status) of each process launch.sh starts, at 60 s and at the end of a --duration
-s run of simulated time (default 600 s, Scenario 1, Theorem 1 PFTC), and its growth between
-the two. Targets (issue #14): growth < 5 % for every process; the seven processes together
-<= 600 MB.
+/proc/<pid>/status) of each process launch.sh starts, at --first s (60) and at the end of a
+--duration s run of simulated time (default 600 s, Scenario 1, Theorem 1 PFTC), and its
+growth between the two. With --lanes N (launch.sh --lanes: N sensing-and-control lanes, each
+lane's sensors and controller processes of their own in the processes layout, one container
+per lane composed) every lane's processes are listed by their namespace. Targets: growth < 5 %
+for every process; the seven processes of one lane together <= 600 MB.
 
     .venv/bin/python bench/memory_bench.py [--duration 600] [--layout processes|composed]
+                                           [--lanes 1|2|3]
 """
 import argparse
 import os
@@ -52,6 +55,9 @@ def processes(logdir):
                            + 1:]
             exe = 'container ' + ' '.join(w for w in hosted if not w.startswith('-'))[:40]
             exe = exe.split(' config/')[0]
+        ns = next((w.split(':=', 1)[1] for w in words if w.startswith('__ns:=')), '')
+        if ns.rstrip('/'):
+            exe += f' ({ns})'                   # a lane's process: lane<i> in its namespace
         out[exe] = int(proc.name)
     return out
 
@@ -74,10 +80,11 @@ def main():
     parser.add_argument('--duration', type=float, default=600.0)
     parser.add_argument('--first', type=float, default=60.0)
     parser.add_argument('--layout', choices=('processes', 'composed'), default='processes')
+    parser.add_argument('--lanes', type=int, choices=(1, 2, 3), default=1)
     a = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         p = subprocess.Popen(['bash', str(ROOT / 'launch.sh'), '--duration', str(a.duration),
-                              '--out', str(Path(tmp) / 'run')]
+                              '--out', str(Path(tmp) / 'run'), '--lanes', str(a.lanes)]
                              + (['--compose'] if a.layout == 'composed' else []),
                              cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True, start_new_session=True)
@@ -91,7 +98,8 @@ def main():
             os.killpg(p.pid, signal.SIGINT)
             raise
         out, err = p.communicate(timeout=600)
-    print(f'{a.layout}, {a.duration:g} s simulated; launch.sh exit status {p.returncode}')
+    print(f'{a.layout}, {a.lanes} lane(s), {a.duration:g} s simulated; launch.sh exit status '
+          f'{p.returncode}; load average at the end {os.getloadavg()[0]:.1f}')
     print(f'\n| process | RSS at {t1:.0f} s (MB) | RSS at {t2:.0f} s (MB) | growth |')
     print('|---|---|---|---|')
     ok = True
@@ -105,9 +113,11 @@ def main():
     total2 = sum(v for v in last.values() if v)
     print(f'| all {len(first)} | {total1:.1f} | {total2:.1f} | '
           f'{(total2 - total1) / total1 * 100:+.1f} % |')
+    within = total2 <= 600 or a.lanes > 1          # the 600 MB target is one lane's graph
     print(f'\ngrowth < 5 % for every process: {"yes" if ok else "NO"}; total at the end '
-          f'{total2:.0f} MB (target <= 600 MB: {"yes" if total2 <= 600 else "NO"})')
-    sys.exit(0 if ok and total2 <= 600 and p.returncode == 0 else 1)
+          f'{total2:.0f} MB' + (f' (target <= 600 MB: {"yes" if total2 <= 600 else "NO"})'
+                                if a.lanes == 1 else ' (no target for more lanes)'))
+    sys.exit(0 if ok and within and p.returncode == 0 else 1)
 
 
 if __name__ == '__main__':
