@@ -155,3 +155,113 @@ def test_the_plants_telemetry_bytes_are_its_state_and_the_stages():
                                 Telemetry)
     assert not alone.frame and alone.header.stamp == s.header.stamp
     assert np.isnan(alone.command).all() and np.isnan(alone.faults.effectiveness).all()
+
+
+def test_the_struct_fills_write_what_the_records_fields_would():
+    """fill_aero_state, fill_commands and a frame of fill_telemetry_bytes (struct and byte
+    ranges) give byte for byte what setting each field of the layout's record gives, for
+    random values, stamps, substeps and faults' active lines."""
+    from rclpy.serialization import serialize_message
+
+    from admire_sim_ros.ros.graph.cdr import set_stamp
+    from admire_sim_ros.ros.graph.messages import (
+        aero_layout,
+        commands_layout,
+        fill_aero_state,
+        fill_commands,
+        fill_telemetry_bytes,
+        stages_layout,
+        telemetry_layout,
+    )
+    from pftc_interfaces.msg import SurfaceStages
+
+    def same(a, b, layout):
+        """Equal in every field of the layout (its alignment padding is undefined, as in
+        rclpy's serialisation) and in the bytes after it."""
+        n = layout.itemsize
+        return len(a) == len(b) and a[n:] == b[n:] and \
+            np.frombuffer(a, layout.dtype, 1) == np.frombuffer(b, layout.dtype, 1)
+    rng = np.random.default_rng(11)
+    for _ in range(50):
+        ns = int(rng.integers(0, 2 ** 40))
+        y, trim, full = rng.normal(size=5), float(rng.normal()), rng.normal(size=12)
+        for x_full in (None, full):
+            ref = aero_layout().buffer()
+            r = ref[0]
+            set_stamp(r, 'header.stamp', ns)
+            r['alpha'], r['alpha_trim'] = y[0] + trim, trim
+            r['beta'], r['p'], r['q'], r['r'] = y[1], y[2], y[3], y[4]
+            if x_full is not None:
+                r['full_state'], r['airspeed'] = True, x_full[0]
+                r['yaw'], r['pitch'], r['roll'] = x_full[6], x_full[7], x_full[8]
+                r['north'], r['east'], r['down'] = x_full[9], x_full[10], x_full[11]
+            state = fill_aero_state(aero_layout().buffer(), y, trim, ns, x_full)
+            assert same(state, ref.tobytes(), aero_layout())
+        command, reference = rng.normal(size=6), rng.normal(size=2)
+        ref = commands_layout().buffer()
+        set_stamp(ref[0], 'header.stamp', ns)
+        ref[0]['command'], ref[0]['reference'] = command, reference
+        assert same(fill_commands(commands_layout().buffer(), command, reference, ns),
+                    ref.tobytes(), commands_layout())
+        substeps = int(rng.integers(1, 4))
+        stages = _random_message(SurfaceStages, rng)
+        stages.substeps = substeps
+        stages.stage_effective = rng.normal(size=24 * substeps)
+        stages.faults.active = ['stuck RC'] * int(rng.integers(0, 3))
+        raw = serialize_message(stages)
+        record = stages_layout(substeps).decode(raw)
+        ref = telemetry_layout().buffer()
+        t = ref[0]
+        lo, hi = telemetry_layout().spans['state']
+        a0 = aero_layout().spans['header'][0]
+        ref.view(np.uint8)[lo:hi] = np.frombuffer(state, np.uint8, hi - lo, a0)
+        t['header.stamp.sec'] = record['header.stamp.sec']
+        t['header.stamp.nanosec'] = record['header.stamp.nanosec']
+        t['frame'], t['reference'], t['command'] = True, record['reference'], record['command']
+        t['position'] = record['position_start']
+        start = record.dtype.fields['faults.header.stamp.sec'][1]
+        buf = telemetry_layout().buffer()
+        expect = ref.tobytes() + raw[start:]
+        assert same(fill_telemetry_bytes(buf, state, record, raw), expect, telemetry_layout())
+        fill_telemetry_bytes(buf, state)            # a state-only one in between
+        assert same(fill_telemetry_bytes(buf, state, record, raw), expect, telemetry_layout())
+
+
+def test_the_actuators_stages_out_are_the_records_fields():
+    """StagesOut.fill (views of one buffer) gives the SurfaceStages that setting each field of
+    the layout's record gives, for 1 to 3 substeps and random faults; fault_bytes changes with
+    the faults."""
+    from admire_sim_ros.actuators import FaultState
+    from admire_sim_ros.ros.graph.cdr import set_stamp
+    from admire_sim_ros.ros.graph.messages import StagesOut, stages_layout, stages_tail
+    rng = np.random.default_rng(3)
+    for substeps in (1, 2, 3):
+        layout = stages_layout(substeps)
+        out = StagesOut(layout, 0.01)
+        seen = set()
+        for _ in range(20):
+            f = FaultState(1)
+            f.effectiveness[:], f.hardover_position[:] = rng.random((1, 6)), rng.normal(size=(1, 6))
+            f.stuck[:], f.hardover[:] = rng.random((1, 6)) < 0.5, rng.random((1, 6)) < 0.5
+            stages = rng.normal(size=(substeps, 4, 6))
+            end, command, reference, start = (rng.normal(size=n) for n in (6, 6, 2, 6))
+            ns = int(rng.integers(0, 2 ** 40))
+            tail = stages_tail(2, (1, 1, 0), (0, 3, 0), 1)
+            got = out.fill(ns, f.effectiveness[0], stages, end, command, reference, start, f,
+                           tail)
+            seen.add(out.fault_bytes())
+            ref = layout.buffer()
+            r = ref[0]
+            set_stamp(r, 'header.stamp', ns)
+            set_stamp(r, 'faults.header.stamp', ns)
+            r['period'], r['substeps'] = 0.01, substeps
+            r['stage_effective'] = (f.effectiveness[0] * stages).ravel()
+            r['position_end'], r['command'], r['reference'] = end, command, reference
+            r['position_start'], r['faults.effectiveness'] = start, f.effectiveness[0]
+            r['faults.stuck'], r['faults.hardover'] = f.stuck[0], f.hardover[0]
+            r['faults.hardover_position'] = f.hardover_position[0]
+            expect = ref.tobytes() + tail
+            n = layout.itemsize
+            assert got[n:] == expect[n:]
+            assert np.frombuffer(got, layout.dtype, 1) == np.frombuffer(expect, layout.dtype, 1)
+        assert len(seen) == 20

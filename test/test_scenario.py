@@ -109,3 +109,18 @@ def test_a_step_beyond_the_plants_fastest_mode_is_refused(admire):
     fastest = max(abs(np.linalg.eigvals(admire.A)))
     assert rk4_step_problem(2.4 / fastest, plant) is None
     assert 'fastest mode' in rk4_step_problem(2.6 / fastest, plant)
+
+
+def test_the_reference_at_one_time_is_the_arrays(config_dir):
+    """Scenario.reference([t]) for one float (the controller's call each period, summed
+    without arrays) equals the array path, bit for bit, at the steps' edges too."""
+    import numpy as np
+    for name in ('scenario1.yaml', 'scenario2.yaml'):
+        s = load_scenario(config_dir / 'scenarios' / name)
+        edges = [st.start + d for st in s.references for d in (-2e-9, -1e-9, 0.0, 1e-9)]
+        times = np.concatenate((np.arange(0.0, 20.0, 0.01), edges)).tolist()
+        batch = s.reference(np.array(times))
+        for i, t in enumerate(times):
+            one = s.reference([t])
+            assert one.shape == (1, batch.shape[1]) and one.dtype == batch.dtype
+            assert one.tobytes() == batch[i:i + 1].tobytes(), t

@@ -211,6 +211,12 @@ class Scenario:
         >>> Scenario('s', 2.0, 100.0, (Step(0, 1.0, 0.1),)).reference([0.5, 1.5])[:, 0]
         array([0. , 0.1])
         """
+        if type(t) is list and len(t) == 1 and type(t[0]) is float:
+            # one time (the controller's, each period): the same sums, without the arrays
+            row = [0.0] * len(OUTPUT_NAMES)
+            for s in self.references:
+                row[s.output] += float(s.value) if t[0] >= s.start - 1e-9 else 0.0
+            return np.array([row])
         t = np.atleast_1d(np.asarray(t, dtype=float))
         out = np.zeros((t.size, len(OUTPUT_NAMES)))
         for s in self.references:

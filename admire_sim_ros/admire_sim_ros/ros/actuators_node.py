@@ -52,9 +52,9 @@ from rclpy.node import Node
 
 from admire_sim_ros.actuators import FaultSchedule, FaultSpecError, FaultState, actuator_stages
 from admire_sim_ros.fault_auth import check_tag, fault_list_bytes
-from admire_sim_ros.ros.graph.cdr import set_stamp
 from admire_sim_ros.ros.graph.flight_auth import FlightAuth
 from admire_sim_ros.ros.graph.messages import (
+    StagesOut,
     commands_layout,
     commands_of,
     fault_state_msg,
@@ -140,7 +140,7 @@ class ActuatorsNode(Node):
                                                    self.on_fault_list, latched_qos())
         from diagnostic_msgs.msg import DiagnosticArray
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.stages_buffer = stages_layout(self.substeps).buffer()
+        self.stages_out = StagesOut(stages_layout(self.substeps), self.period)
         from pftc_interfaces.msg import SurfacePositions
         # where the surfaces are (the plant's), for joining a flight in progress; dropped once
         # this node follows commands (one message less per period)
@@ -380,25 +380,11 @@ class ActuatorsNode(Node):
                                              self.params, self.faults.stuck,
                                              self.period / self.substeps, self.substeps)
         # the stages as bytes (ros.cdr), one buffer refilled each period
-        out = self.stages_buffer[0]
-        ns = int(round(t * 1e9))
-        set_stamp(out, 'header.stamp', ns)
-        out['period'] = self.period
-        out['substeps'] = self.substeps
         f = self.faults
-        out['stage_effective'] = (f.effectiveness[0] * stages[0]).ravel()
-        out['position_end'] = self.delta[0]
-        out['command'] = command
-        out['reference'] = reference
-        out['position_start'] = position
-        set_stamp(out, 'faults.header.stamp', ns)
-        out['faults.effectiveness'] = f.effectiveness[0]
-        out['faults.stuck'], out['faults.hardover'] = f.stuck[0], f.hardover[0]
-        out['faults.hardover_position'] = f.hardover_position[0]
-        self.answers.answer(k, self.seal(k, self.stages_buffer.tobytes() +
-                                         stages_tail(*self.lane_block)))
-        state = (tuple(out['faults.effectiveness']), tuple(out['faults.stuck']),
-                 tuple(out['faults.hardover']), tuple(out['faults.hardover_position']))
+        self.answers.answer(k, self.seal(k, self.stages_out.fill(
+            int(round(t * 1e9)), f.effectiveness[0], stages[0], self.delta[0], command,
+            reference, position, f, stages_tail(*self.lane_block))))
+        state = self.stages_out.fault_bytes()
         if state != self.published_faults:
             self.published_faults = state
             self.pub_faults.publish(fault_state_msg(self.faults, t))   # stamped this period

@@ -24,6 +24,7 @@ Parameters: see `declare` calls below and config/ros/graph.yaml.
 from __future__ import annotations
 
 import time
+from bisect import bisect_left
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +41,7 @@ from admire_sim_ros.ros.graph.messages import (
     MARK_HELD,
     MARK_STAGES_LATE,
     TAG,
+    StageValues,
     aero_layout,
     clock_layout,
     fill_aero_state,
@@ -173,7 +175,7 @@ class PlantNode(Node):
         # the loop's topics as bytes (ros.cdr): aero_state and telemetry out, stages in
         self.aero_buffer = aero_layout().buffer()
         self.telemetry_buffer = telemetry_layout().buffer()
-        self.stages_layout = stages_layout(self.substeps)
+        self.stage_values = StageValues(stages_layout(self.substeps), self.limit + 1e-9)
         self.state_bytes = self.aero_buffer.tobytes()   # the AeroState of the plant's period
         self.telemetry_k = -1          # the last period whose telemetry went out
         self.recent = {}               # realtime: period -> the AeroState published (bytes)
@@ -204,8 +206,8 @@ class PlantNode(Node):
         self.last_publish = 0.0
         # wall time from publishing a state to its stages: a histogram (bounded memory however
         # long the run), log-spaced bins 1 us ... 10 s at 1 % resolution
-        self.cycle_edges = np.logspace(-6, 1, 1621)
-        self.cycle_counts = np.zeros(self.cycle_edges.size + 1, dtype=np.int64)
+        self.cycle_edges = np.logspace(-6, 1, 1621).tolist()       # a list, for bisect
+        self.cycle_counts = np.zeros(len(self.cycle_edges) + 1, dtype=np.int64)
         self.started = None
         self.create_timer(min(self.kick, 0.05), self.on_kick)
         self.waiting = True            # for the subscribers, before period 0
@@ -307,8 +309,10 @@ class PlantNode(Node):
                 self.send_state_only(next(iter(self.recent)))   # their stages will not come
             state = self.recent.pop(k)
         self.telemetry_k = k
-        out = bytearray(fill_telemetry_bytes(self.telemetry_buffer, state, stages, raw))
-        out[-TAG - 1] = self.marks_of(k, out[-TAG - 1], framed=True)
+        out = fill_telemetry_bytes(self.telemetry_buffer, state, stages, raw)
+        if self.mode == 'realtime':              # the marks (lockstep has none)
+            out = bytearray(out)
+            out[-TAG - 1] = self.marks_of(k, out[-TAG - 1], framed=True)
         self.pub_telemetry.publish(self.seal_telemetry.seal(k, out))
 
     def write_progress(self):
@@ -371,9 +375,9 @@ class PlantNode(Node):
             wall = self.finished - self.started
             n = int(self.cycle_counts.sum())
             cumulative = np.cumsum(self.cycle_counts)
-            mids = np.concatenate(([self.cycle_edges[0]], np.sqrt(self.cycle_edges[1:] *
-                                                                  self.cycle_edges[:-1]),
-                                   [self.cycle_edges[-1]])) * 1e3
+            edges = np.array(self.cycle_edges)
+            mids = np.concatenate(([edges[0]], np.sqrt(edges[1:] * edges[:-1]),
+                                   [edges[-1]])) * 1e3
 
             def quantile(q):
                 return mids[int(np.searchsorted(cumulative, q * n))]
@@ -388,13 +392,19 @@ class PlantNode(Node):
                    f'{self.marked["late"]} with stages that came late (marked in the '
                    f'telemetry)' if self.mode == 'realtime' else ''))
 
-    def _check(self, msg):
-        """(stages (1, substeps, 4, 6), the positions at their end) of a SurfaceStages record,
-        or None (logged, once a second: a burst) if it is not for this plant's period and
-        substeps or not finite."""
-        log = self.get_logger()
-        if self._other_timing(float(msg['period']), int(msg['substeps'])):
+    def _check(self, msg, raw):
+        """(stages (1, substeps, 4, 6), the positions at their end) of a SurfaceStages record
+        (`raw` its bytes), or None (logged, once a second: a burst) if it is not for this
+        plant's period and substeps or not finite."""
+        values = self.stage_values
+        if self._other_timing(*values.timing(raw)):
             return None
+        checked = values.check(raw)
+        return self._refused(msg) if checked is None else checked
+
+    def _refused(self, msg):
+        """Why stages that did not pass _check are refused: logged (once a second); None."""
+        log = self.get_logger()
         stages = msg['stage_effective']
         if not np.isfinite(stages).all():
             log.error(f'surface stages with {stages.size} values (expected '
@@ -408,11 +418,9 @@ class PlantNode(Node):
             return None
         reach = max(np.abs(stages).max(), np.abs(msg['position_start']).max(),
                     np.abs(msg['position_end']).max())
-        if reach > self.limit + 1e-9:
-            log.error(f'surface stages deflecting {reach:.4g} rad, beyond the +-{self.limit:.4f} '
-                      f'rad the surfaces can reach: ignored', throttle_duration_sec=1.0)
-            return None
-        return stages.reshape(1, self.substeps, 4, 6), np.array(msg['position_end'])
+        log.error(f'surface stages deflecting {reach:.4g} rad, beyond the +-{self.limit:.4f} '
+                  f'rad the surfaces can reach: ignored', throttle_duration_sec=1.0)
+        return None
 
     def _other_timing(self, period: float, substeps: int) -> bool:
         """True (logged, once a second) if stages are for another period or substeps."""
@@ -477,8 +485,8 @@ class PlantNode(Node):
         if self.waiting:
             return
         received = raw
-        msg, raw = take_raw(raw, self.stages_layout)
-        if msg is not None and not tail_whole(raw, self.stages_layout):
+        msg, raw = take_raw(raw, self.stage_values.layout)
+        if msg is not None and not tail_whole(raw, self.stage_values.layout):
             msg = None
         if msg is None:
             self._stages_of_other_sizes(raw)
@@ -486,7 +494,7 @@ class PlantNode(Node):
         k = record_period(msg, self.period)
         if not self.in_stages.admit(received, k):
             return
-        checked = self._check(msg)         # (stages, the positions at their end)
+        checked = self._check(msg, raw)    # (stages, the positions at their end)
         if checked is None:
             return
         self.send_telemetry(k, msg, raw)  # also of the last period, after the run's end
@@ -503,7 +511,7 @@ class PlantNode(Node):
         now = time.monotonic()
         if self.started is None:
             self.started, self.started_cpu = self.last_publish, time.process_time()
-        self.cycle_counts[np.searchsorted(self.cycle_edges, now - self.last_publish)] += 1
+        self.cycle_counts[bisect_left(self.cycle_edges, now - self.last_publish)] += 1
         if self.ahead():
             if self.pending is None:
                 self.paused += 1

@@ -13,7 +13,13 @@ import numpy as np
 from rclpy.node import Node
 
 from admire_sim_ros.ros.graph.flight_auth import FlightAuth
-from admire_sim_ros.ros.graph.messages import aero_array, aero_layout, record_period, take
+from admire_sim_ros.ros.graph.messages import (
+    aero_array,
+    aero_layout,
+    measured_bytes,
+    record_period,
+    take_raw,
+)
 from admire_sim_ros.ros.graph.params import (
     ParameterError,
     declare,
@@ -80,13 +86,12 @@ class SensorsNode(Node):
         sub = self.create_subscription(AeroState, 'aero_state', self.on_state, qos, raw=True)
         self.inbox = self.auth.inbox(sub.topic_name)
         self.layout = aero_layout()
-        self.out = self.layout.buffer()
         # a re-publication: the same measurement
         self.answers = Answers(self.pub.publish, self, self.period, 'aero_state',
                                lockstep=c.lockstep)
 
     def on_state(self, raw):
-        state = take(raw, self.layout)
+        state, data = take_raw(raw, self.layout)
         if state is None:
             self.get_logger().error('aero_state of an unexpected layout: ignored',
                                     throttle_duration_sec=1.0)
@@ -106,11 +111,8 @@ class SensorsNode(Node):
         if self.dropout and self.rng.random() < self.dropout:
             self.answers.answer(k, None)         # withheld, and withheld again if re-published
             return
-        self.out[0] = state           # the state as it came (stamp, full state), measured
-        out = self.out[0]
-        out['alpha'] = y[0] + state['alpha_trim']
-        out['beta'], out['p'], out['q'], out['r'] = y[1], y[2], y[3], y[4]
-        self.answers.answer(k, self.seal(k, self.out.tobytes()))
+        # the state as it came (stamp, full state), measured
+        self.answers.answer(k, self.seal(k, measured_bytes(data, y, state['alpha_trim'])))
 
 
 def main(args=None):

@@ -24,6 +24,7 @@ leaves alone and `encode` appends.
 from __future__ import annotations
 
 import importlib
+import struct
 
 import numpy as np
 
@@ -190,10 +191,26 @@ def set_stamp(record, field: str, ns: int):
     record[field + '.sec'], record[field + '.nanosec'] = divmod(ns, 1_000_000_000)
 
 
+#: a builtin_interfaces/Time in CDR: sec (int32), then nanosec (uint32)
+_TIME = struct.Struct('<iI')
+
+
+def _time_of(record, field: str) -> tuple:
+    """(sec, nanosec) of a record's builtin_interfaces/Time `field`, read from the record's
+    bytes with struct (a record's fields by name cost several times as much)."""
+    fields = record.dtype.fields
+    at = fields[field + '.sec'][1]
+    if fields[field + '.nanosec'][1] != at + 4:
+        raise ValueError(f'{field}: not a builtin_interfaces/Time')        # unreachable
+    return _TIME.unpack_from(record, at)
+
+
 def stamp_ns(record, field: str = 'header.stamp') -> int:
-    return int(record[field + '.sec']) * 1_000_000_000 + int(record[field + '.nanosec'])
+    sec, nanosec = _time_of(record, field)
+    return sec * 1_000_000_000 + nanosec
 
 
 def stamp_s(record, field: str = 'header.stamp') -> float:
     """The builtin_interfaces/Time `field` of a record in seconds (as from_time)."""
-    return int(record[field + '.sec']) + int(record[field + '.nanosec']) * 1e-9
+    sec, nanosec = _time_of(record, field)
+    return sec + nanosec * 1e-9

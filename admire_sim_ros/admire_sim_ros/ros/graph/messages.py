@@ -4,12 +4,13 @@ and radians, REP 103; surfaces in the order RC, LC, ROE, RIE, LIE, LOE)."""
 from __future__ import annotations
 
 import functools
+import struct
 from dataclasses import dataclass
 
 import numpy as np
 
 from admire_sim_ros.aircraft.linear_model import INPUT_NAMES
-from admire_sim_ros.ros.graph.cdr import Layout, set_stamp, stamp_s
+from admire_sim_ros.ros.graph.cdr import Layout, stamp_s
 
 SURFACE_JOINTS = tuple(n.lower() for n in INPUT_NAMES)    # rc, lc, roe, rie, lie, loe
 
@@ -36,6 +37,13 @@ def period_index(stamp, period: float) -> int:
 def record_period(record, period: float) -> int:
     """period_index of a record's (ros.cdr) header stamp."""
     return int(round(stamp_s(record) / period))
+
+
+#: a builtin_interfaces/Time in CDR: sec (int32), nanosec (uint32)
+_TIME = struct.Struct('<iI')
+#: where the header's stamp lies in the bytes of a message whose first field is a
+#: std_msgs/Header: right after the 4-byte encapsulation header
+HEADER_STAMP = 4
 
 
 def aero_state_msg(y, alpha_trim, t, x_full=None, out=None):
@@ -343,6 +351,94 @@ def telemetry_read_layout():
     return Layout(Telemetry, stop='faults.active')
 
 
+class StageValues:
+    """The values of a SurfaceStages of `layout` (stages_layout) the plant checks, read from
+    its bytes as two arrays: stage_effective, position_end, command, reference and
+    position_start lie in one run of doubles, each checked against its bound (the stages and
+    the positions against `reach`, rad, the command and the reference finite: NaN is within
+    no bound), and the effectiveness, after the faults' header, finite."""
+
+    def __init__(self, layout, reach: float):
+        run = ('stage_effective', 'position_end', 'command', 'reference', 'position_start')
+        self.layout, fields = layout, layout.dtype.fields
+        self.at = layout.offset(run[0])
+        sizes = [fields[name][0].itemsize for name in run]
+        if [layout.offset(name) - self.at for name in run] != \
+                [sum(sizes[:i]) for i in range(5)] or layout.offset('substeps') != \
+                layout.offset('period') + 8:
+            raise RuntimeError('SurfaceStages: not the layout StageValues reads')  # unreachable
+        self.count, self.size = sum(sizes) // 8, sizes[0] // 8
+        self.substeps = self.size // 24
+        self.effectiveness, self.timing_at = (layout.offset('faults.effectiveness'),
+                                              layout.offset('period'))
+        finite = float(np.finfo(float).max)
+        self.bounds = np.array([reach] * (self.size + 6) + [finite] * 8 + [reach] * 6)
+
+    def timing(self, raw) -> tuple:
+        """(period s, substeps) the stages are for."""
+        return _PERIOD_SUBSTEPS.unpack_from(raw, self.timing_at)
+
+    def check(self, raw):
+        """(stages (1, substeps, 4, 6), positions at their end (6,)) when every value is
+        within its bound, else None."""
+        values = np.frombuffer(raw, np.float64, self.count, self.at)
+        if (np.abs(values) <= self.bounds).all() and \
+                np.isfinite(np.frombuffer(raw, np.float64, 6, self.effectiveness)).all():
+            size = self.size
+            return (values[:size].reshape(1, self.substeps, 4, 6),
+                    values[size:size + 6].copy())
+        return None
+
+
+class StagesOut:
+    """The actuators' SurfaceStages as bytes: one buffer of `layout` (stages_layout) refilled
+    each period, its period and substeps set once, the run of doubles (StageValues) and the
+    faults' arrays written through views of it."""
+
+    def __init__(self, layout, period: float):
+        self.layout, self.buffer = layout, layout.buffer()
+        values = StageValues(layout, 0.0)
+        self.size, self.substeps = values.size, values.substeps
+        record = self.buffer[0]
+        record['period'], record['substeps'] = period, self.substeps
+        self.values = self.buffer.view(np.uint8)[values.at:values.at + 8 * values.count] \
+            .view(np.float64)
+        self.stages = self.values[:self.size].reshape(self.substeps, 4, 6)
+        self.faults = tuple(self.buffer['faults.' + name][0] for name in (
+            'effectiveness', 'stuck', 'hardover', 'hardover_position'))
+        start = layout.offset('faults.effectiveness')
+        self.fault_span = (start, layout.offset('faults.hardover_position') + 48)
+        self.stamps = (layout.offset('header.stamp.sec'), layout.offset('faults.header.stamp.sec'))
+
+    def fill(self, ns: int, effectiveness, stages, position_end, command, reference,
+             position_start, faults, tail: bytes) -> bytes:
+        """The stages' bytes: stamped `ns` (and the faults' stamp), the effective deflections
+        (effectiveness (6,) x stages (substeps, 4, 6)), the positions, command and reference,
+        the faults (FaultState of one run: its effectiveness, stuck, hardover and hardover
+        positions) and `tail` (stages_tail)."""
+        at, faults_at = self.stamps
+        _TIME.pack_into(self.buffer, at, *divmod(ns, 1_000_000_000))
+        _TIME.pack_into(self.buffer, faults_at, *divmod(ns, 1_000_000_000))
+        np.multiply(effectiveness, stages, out=self.stages)
+        v, size = self.values, self.size
+        v[size:size + 6], v[size + 6:size + 12] = position_end, command
+        v[size + 12:size + 14], v[size + 14:size + 20] = reference, position_start
+        eff, stuck, hardover, hardover_position = self.faults
+        eff[:], stuck[:], hardover[:] = faults.effectiveness[0], faults.stuck[0], \
+            faults.hardover[0]
+        hardover_position[:] = faults.hardover_position[0]
+        return self.buffer.tobytes() + tail
+
+    def fault_bytes(self) -> bytes:
+        """The faults' arrays as last filled (to tell when they change)."""
+        start, end = self.fault_span
+        return self.buffer.view(np.uint8)[start:end].tobytes()
+
+
+#: a SurfaceStages' period (float64) and substeps (uint32), as they lie in its bytes
+_PERIOD_SUBSTEPS = struct.Struct('<dI')
+
+
 def take(raw, layout):
     """The record of a message taken raw on a topic of `layout`'s type (a message object, as a
     test hands a callback, is serialised first), or None if it has not the layout's sizes even
@@ -368,25 +464,55 @@ def take_raw(raw, layout):
 
 
 def aero_array(record) -> np.ndarray:
-    """[alpha - alpha_trim, beta, p, q, r] of an AeroState record."""
-    return np.array([record['alpha'] - record['alpha_trim'], record['beta'], record['p'],
-                     record['q'], record['r']])
+    """[alpha - alpha_trim, beta, p, q, r] of an AeroState record (read with struct from the
+    record's bytes: alpha to alpha_trim are one run of doubles, _aero_fields)."""
+    alpha, beta, p, q, r, trim = _SIX.unpack_from(record, _aero_fields()[0])
+    return np.array([alpha - trim, beta, p, q, r])
+
+
+@functools.cache
+def _aero_fields():
+    """(offset of alpha, of airspeed) in an AeroState's bytes, the six doubles from alpha to
+    alpha_trim and the seven from airspeed to down each one run (checked here)."""
+    layout = aero_layout()
+    names = ('alpha', 'beta', 'p', 'q', 'r', 'alpha_trim')
+    full = ('airspeed', 'roll', 'pitch', 'yaw', 'north', 'east', 'down')
+    for run in (names, full):
+        if [layout.offset(n) - layout.offset(run[0]) for n in run] != list(range(0, 8 * len(run), 8)):
+            raise RuntimeError('AeroState: its doubles are not where fill_aero_state writes them')
+    if layout.offset('header.stamp.sec') != HEADER_STAMP:
+        raise RuntimeError('AeroState: the stamp is not at HEADER_STAMP')
+    return layout.offset('alpha'), layout.offset('airspeed')
+
+
+_SIX, _SEVEN = struct.Struct('<6d'), struct.Struct('<7d')
 
 
 def fill_aero_state(buf, y, alpha_trim, ns, x_full=None):
     """An AeroState buffer (aero_layout().buffer()) from [alpha - alpha_trim, beta, p, q, r]
-    stamped `ns` (and the 6-DOF state if given, as aero_state_msg); its bytes."""
-    r = buf[0]
-    set_stamp(r, 'header.stamp', ns)
-    r['alpha'] = y[0] + alpha_trim
-    r['beta'], r['p'], r['q'], r['r'] = y[1], y[2], y[3], y[4]
-    r['alpha_trim'] = alpha_trim
+    stamped `ns` (and the 6-DOF state if given, as aero_state_msg); its bytes. Written with
+    struct into the buffer's bytes (a record's fields one by one cost five times as much)."""
+    alpha, airspeed = _aero_fields()
+    _TIME.pack_into(buf, HEADER_STAMP, *divmod(ns, 1_000_000_000))
+    _SIX.pack_into(buf, alpha, y[0] + alpha_trim, y[1], y[2], y[3], y[4], alpha_trim)
     if x_full is not None:
-        r['full_state'] = True
-        r['airspeed'] = x_full[0]
-        r['yaw'], r['pitch'], r['roll'] = x_full[6], x_full[7], x_full[8]
-        r['north'], r['east'], r['down'] = x_full[9], x_full[10], x_full[11]
+        buf[0]['full_state'] = True
+        _SEVEN.pack_into(buf, airspeed, x_full[0], x_full[8], x_full[7], x_full[6], x_full[9],
+                         x_full[10], x_full[11])
     return buf.tobytes()
+
+
+_FIVE = struct.Struct('<5d')
+
+
+def measured_bytes(raw, y, alpha_trim) -> bytearray:
+    """The bytes `raw` of an AeroState (its stamp and full state kept) with the measurement
+    `y` = [alpha - alpha_trim, beta, p, q, r] in place of its own, and its tag zeroed: what
+    the sensors seal and send."""
+    out = bytearray(raw)
+    _FIVE.pack_into(out, _aero_fields()[0], y[0] + alpha_trim, y[1], y[2], y[3], y[4])
+    out[-TAG:] = bytes(TAG)
+    return out
 
 
 def commands_of(record) -> tuple[np.ndarray, np.ndarray]:
@@ -399,11 +525,23 @@ def commands_of(record) -> tuple[np.ndarray, np.ndarray]:
     return command, reference
 
 
+@functools.cache
+def _commands_at() -> int:
+    """The offset of a SurfaceCommands' command, its reference right after it (checked)."""
+    layout = commands_layout()
+    if layout.offset('reference') != layout.offset('command') + 48 or \
+            layout.offset('header.stamp.sec') != HEADER_STAMP:
+        raise RuntimeError('SurfaceCommands: the fields are not where fill_commands writes them')
+    return layout.offset('command')
+
+
+_EIGHT = struct.Struct('<8d')
+
+
 def fill_commands(buf, command, reference, ns) -> bytes:
     """A SurfaceCommands buffer (commands_layout().buffer()) stamped `ns`; its bytes."""
-    r = buf[0]
-    set_stamp(r, 'header.stamp', ns)
-    r['command'], r['reference'] = command, reference
+    _TIME.pack_into(buf, HEADER_STAMP, *divmod(ns, 1_000_000_000))
+    _EIGHT.pack_into(buf, _commands_at(), *command, *reference)
     return buf.tobytes()
 
 
@@ -417,6 +555,7 @@ def active_tail(active: tuple = ()) -> bytes:
     return serialize_message(FaultState(active=list(active)))[fixed:]
 
 
+@functools.cache
 def stages_tail(lanes: int = 1, lane_in=(1, 0, 0), lane_check=(0, 0, 0), marks: int = 0,
                 active: tuple = ()) -> bytes:
     """The bytes that end a SurfaceStages after its layout's fixed part: the faults' `active`
@@ -463,17 +602,67 @@ def fill_telemetry_bytes(buf, state: bytes, stages=None, stages_raw=b'') -> byte
     r = buf[0]
     s0, s1 = layout.spans['state']
     a0 = aero_layout().spans['header'][0]
-    buf.view(np.uint8)[s0:s1] = np.frombuffer(state, np.uint8, s1 - s0, a0)
     if stages is None:
+        buf.view(np.uint8)[s0:s1] = np.frombuffer(state, np.uint8, s1 - s0, a0)
         r['header.stamp.sec'], r['header.stamp.nanosec'] = (r['state.header.stamp.sec'],
                                                             r['state.header.stamp.nanosec'])
         r['frame'] = False
         r['reference'], r['command'], r['position'] = np.nan, np.nan, np.nan
         return buf.tobytes() + nan_faults()
-    r['header.stamp.sec'] = stages['header.stamp.sec']
-    r['header.stamp.nanosec'] = stages['header.stamp.nanosec']
-    r['frame'] = True
-    r['reference'], r['command'] = stages['reference'], stages['command']
-    r['position'] = stages['position_start']
-    start = stages.dtype.fields['faults.header.stamp.sec'][1]
-    return buf.tobytes() + stages_raw[start:]
+    # a frame: byte ranges of the telemetry's template, the state and the stages, joined
+    parts = []
+    for source, start, end in _telemetry_recipe(stages.dtype):
+        parts.append((_telemetry_frame_template() if source == 0 else state if source == 1
+                      else stages_raw)[start:end])
+    return b''.join(parts)
+
+
+@functools.cache
+def _telemetry_frame_template() -> bytes:
+    """A Telemetry frame's constant bytes (its layout's template with frame true)."""
+    buf = telemetry_layout().buffer()
+    buf[0]['frame'] = True
+    return buf.tobytes()
+
+
+@functools.cache
+def _telemetry_recipe(stages_dtype) -> tuple:
+    """How a frame's bytes are made of (source, start, end) ranges - source 0 the frame's
+    template, 1 the state's bytes, 2 the stages' - for stages of `stages_dtype`: the header's
+    stamp, the reference, the command and the positions at the period's start from the
+    stages, the state from the state, the faults, lane block and tag after the stages' fixed
+    part, the rest (lengths, padding, frame) the template's. Each field is copied whole from a
+    field of the same type; adjacent ranges of one source are merged."""
+    layout = telemetry_layout()
+    fields = layout.dtype.fields
+    stage_fields = stages_dtype.fields
+    s0, s1 = layout.spans['state']
+    a0 = aero_layout().spans['header'][0]
+    ranges = []                       # (telemetry offset, source, start, end)
+    for name, field in (('header.stamp.sec', 'header.stamp.sec'),
+                        ('header.stamp.nanosec', 'header.stamp.nanosec'),
+                        ('reference', 'reference'), ('command', 'command'),
+                        ('position', 'position_start')):
+        dtype, offset = fields[name][:2]
+        if stage_fields[field][0] != dtype:
+            raise RuntimeError(f'Telemetry {name} and SurfaceStages {field} differ in type')
+        ranges.append((offset, 2, stage_fields[field][1], stage_fields[field][1] + dtype.itemsize))
+    ranges.append((s0, 1, a0, a0 + s1 - s0))
+    ranges.sort()
+    recipe, at = [], 0
+    for offset, source, start, end in ranges:
+        if offset > at:
+            recipe.append((0, at, offset))
+        recipe.append((source, start, end))
+        at = offset + end - start
+    if at != layout.itemsize:
+        recipe.append((0, at, layout.itemsize))
+    recipe.append((2, stage_fields['faults.header.stamp.sec'][1], None))
+    merged = [recipe[0]]
+    for source, start, end in recipe[1:]:
+        last = merged[-1]
+        if source == last[0] and start == last[2]:
+            merged[-1] = (source, last[1], end)
+        else:
+            merged.append((source, start, end))
+    return tuple(merged)
