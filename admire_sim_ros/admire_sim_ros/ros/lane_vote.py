@@ -9,9 +9,12 @@ have passed since the first lane's command of the period (a lane that never answ
 stall the loop). In lockstep the deadline is 1.0 s: simulated time waits, so it costs only
 wall time, P = 5 of them to vote a silent lane out; it is long beside a lane's answer (the
 in-process cycle of four nodes takes about 1.4 ms here, separate processes a few ms), so a
-healthy lane on a busy machine is not taken for a silent one. In realtime 5 ms, half the
-control period: the plant steps on the wall clock every 10 ms, and stages later than that fly
-the period on the stages before (docs/node_graph.md, "Lanes"). A command of a later period
+healthy lane on a busy machine is not taken for a silent one. In realtime 5 ms: the plant steps
+on the wall clock every 10 ms, and stages later than that fly the period on the stages before;
+a deadline is seen at the timer, every half deadline, so a vote by deadline goes at most 7.5 ms
+after the first lane's command, which with the lanes' way up and the stages' way down (about
+1.5 ms on a quiet machine) stays within the period, and 6 ms would not (docs/node_graph.md,
+"Lanes", has the measured parts). A command of a later period
 than one waiting votes the waiting one at once (realtime: its lanes are late).
 
 A lane's command that comes after its period was voted is counted as late (`late`, per lane)
