@@ -68,7 +68,7 @@ _PLATE = {'C': (1.4, 0.8), 'E': (0.9, 0.8)}      # canards all-moving (hinge mid
 #: where the view that follows the aircraft looks from (m from the aircraft, north, west, up):
 #: behind it, to its left and above, so that the aircraft (drawn SCALE times) is about a quarter
 #: of the view and its path trails away behind it
-FOLLOW_EYE = [-220.0, 140.0, 85.0]
+FOLLOW_EYE = [-155.0, 100.0, 60.0]
 PATH_PERIOD = 0.5       # s of simulated time between re-logs of the path
 PATH_BLOCK = 60.0       # s of simulated time of path per entity (path/0, path/1, ...)
 CLOSED = 'recording/closed'     # a point logged by close(): the writer closed the recording
