@@ -79,15 +79,23 @@ def one_run(case, mode, at, duration, domain):
             while time.monotonic() < deadline and p.poll() is None:
                 found = glob.glob(str(ROOT / 'log' / 'launch' / f'*-{p.pid}' / 'progress'))
                 progress = progress or (found[0] if found else None)
-                if progress and sim_time(progress) >= (at - 1.0 if case in FAULTS else at):
+                # a lane fault is asked for as soon as the run's folder is there (its --at is
+                # in the future): fault-inject's start-up takes seconds of wall time, in which
+                # a lockstep flight can pass the fault's time; a kill waits for its time
+                if progress and (case in FAULTS or sim_time(progress) >= at):
                     break
                 time.sleep(0.02)
             logdir = Path(progress).parent if progress else None
             if case in FAULTS and logdir is not None:
                 args = f'all lane2:{case} {FAULTS[case]} --at {at}'.split()
-                subprocess.run([str(VENV_BIN / 'fault-inject'), *args], cwd=ROOT, timeout=60,
-                               env=dict(env, PFTC_FAULT_KEY_FILE=str(logdir / 'fault.key')),
-                               capture_output=True)
+                inject = subprocess.run([str(VENV_BIN / 'fault-inject'), *args], cwd=ROOT,
+                                        timeout=60, capture_output=True, text=True,
+                                        env=dict(env, PFTC_FAULT_KEY_FILE=str(logdir /
+                                                                              'fault.key')))
+                if inject.returncode != 0:      # no fault flown: the run says nothing of the vote
+                    print(f'{mode} {case}: fault-inject exit {inject.returncode}: '
+                          f'{((inject.stderr + inject.stdout).strip().splitlines() or [""])[-1][:200]}',
+                          file=sys.stderr, flush=True)
             elif logdir is not None:
                 for exe, lane in KILLS[case]:
                     pid = lane_pid(exe, lane, p.pid)
