@@ -288,6 +288,46 @@ def test_compiled_path_equals_numpy_on_a_few_runs(tmp_path, config_dir):
                 assert va == vb, (k, va, vb)
 
 
+def test_a_large_sixdof_batch_flies_in_parts_with_the_same_rows(tmp_path, config_dir,
+                                                                  monkeypatch):
+    """A 6-DOF batch larger than SIXDOF_BATCH flies in parts of at most that many runs (its runs
+    then stay in a core's caches); the rows equal the uncut batch's to rounding."""
+    cfg = _config(tmp_path, config_dir, samples=4)
+    data = yaml.safe_load(cfg.read_text())
+    data['run']['duration'] = 2.0
+    data['manoeuvre']['kind'] = ['step', 'doublet']
+    del data['manoeuvre']['pilot']
+    data['controllers'] = data['controllers'][:2]
+    cfg.write_text(yaml.safe_dump(data))
+    c = load_campaign(cfg)
+    ctx = cp.make_context(c, load_linear_model(c.model_path))
+    draws = [draw_sample(c, i, ctx.sets) for i in range(4)]
+    scen = [parse_draw(c, d) for d in draws]
+    whole = cp.run_samples(ctx, draws, scen)
+    sizes = []
+    flown = cp.run_batch
+
+    def counting(plant, runs, *args, **kwargs):
+        sizes.append(len(runs))
+        return flown(plant, runs, *args, **kwargs)
+    monkeypatch.setattr(cp, 'run_batch', counting)
+    monkeypatch.setattr(cp, 'SIXDOF_BATCH', 3)
+    cut = cp.run_samples(ctx, draws, scen)
+    assert sum(sizes) == 8 and max(sizes) == 3 and len(sizes) >= 3, sizes
+    assert [(r['controller'], r['sample']) for r in cut] == \
+        [(r['controller'], r['sample']) for r in whole]
+    for a, b in zip(whole, cut):
+        for k, va in a.items():
+            vb = b[k]
+            if isinstance(va, float):
+                assert (math.isnan(va) and math.isnan(vb)) or va == vb or \
+                    abs(va - vb) <= 1e-9 * (1 + abs(va)), (k, va, vb)
+            elif isinstance(va, list):
+                np.testing.assert_allclose(va, vb, rtol=1e-9, atol=1e-12)
+            else:
+                assert va == vb, (k, va, vb)
+
+
 # --- a worker killed mid-campaign --------------------------------------------------------------
 
 def test_a_killed_worker_costs_nothing_but_time(tmp_path, config_dir):

@@ -118,8 +118,7 @@ def run_samples(ctx: Context, draws, scenarios, controllers=None) -> list:
             batches.setdefault(key, []).append((ci, d, scen))
     by_run, hull = {}, {}
     holdable, gusts = {}, {}
-    for (plant, _, _), members in batches.items():
-        members.sort(key=lambda m: (m[0], m[2].realisations[0].name if m[2].realisations else ''))
+    for (plant, _, _), members in _parts(batches):
         claims = [ctx.claims[ci] for ci, _, _ in members]
         runs = [_run(cl, d, scen) for cl, (_, d, scen) in zip(claims, members)]
         scorer = Scorer(claims, c.band, c.return_within, ctx.linearisation, holdable)
@@ -131,6 +130,26 @@ def run_samples(ctx: Context, draws, scenarios, controllers=None) -> list:
             by_run[ci, d.index] = _row(cl, d, scen, score, method, hull, engine,
                                        'sixdof' in c.plant.values)
     return [by_run[ci, d.index] for ci in chosen for d in draws]
+
+
+#: the most runs a 6-DOF batch flies at once. A run's state and its per-period inputs (gusts,
+#: sensor errors) in the compiled kernel take a few kB; in batches of 500 they stay in a
+#: core's caches, in batches of 5,000 two workers side by side contend for the shared cache
+#: and memory and each runs at about half its speed (bench/campaign_bench.py line (d): 11,400
+#: runs/min after the cluster's start-up with chunks of 5,000 runs, 21,900 with 500).
+SIXDOF_BATCH = 500
+
+
+def _parts(batches: dict):
+    """(key, members) of each batch to fly, its members in controller order; a 6-DOF batch
+    cut into parts of at most SIXDOF_BATCH runs. Each run flies on its own in a batch, so a
+    cut changes a row by rounding only (the compiled kernels' vectorised sums depend on where
+    a run sits in its batch: 1e-11 relative at most on sixdof.yaml's figures)."""
+    for key, members in batches.items():
+        members.sort(key=lambda m: (m[0], m[2].realisations[0].name if m[2].realisations else ''))
+        size = SIXDOF_BATCH if key[0] != 'linear' else len(members)
+        for i in range(0, len(members), size):
+            yield key, members[i:i + size]
 
 
 def _run(claim: Claim, d: Draw, scen) -> Run:
