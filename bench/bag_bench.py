@@ -9,10 +9,13 @@ A Telemetry message as the plant sends it (pftc_interfaces, rclpy's serialisatio
     .venv/bin/python bench/bag_bench.py [--messages 20000] [--repeats 5]
 """
 import argparse
+import os
 import statistics
 import tempfile
 import time
 from pathlib import Path
+
+from ros_env import ros_env
 
 
 def main():
@@ -20,6 +23,8 @@ def main():
     parser.add_argument('--messages', type=int, default=20000)
     parser.add_argument('--repeats', type=int, default=5)
     args = parser.parse_args()
+    # the message definitions are found through the ament index (the venv's prefix)
+    os.environ.update(ros_env('/tmp/pftc-bag-bench-log'))
     from rclpy.serialization import serialize_message
 
     from pftc_interfaces.msg import Telemetry
