@@ -109,7 +109,11 @@ def _history_figure(items, path: Path):
         for a in ax:
             a.set_xlabel('t (s)')
             a.grid(alpha=0.3)
-    fig.tight_layout()
+    # fixed margins (in inches: the figure is 2.6 in per run) rather than tight_layout, which
+    # measures every tick label of the 3 x runs panels again (5 s of the summary's 18 for 25 runs)
+    height = fig.get_figheight()
+    fig.subplots_adjust(left=0.05, right=0.99, wspace=0.25, bottom=0.5 / height,
+                        top=1 - 0.25 / height, hspace=0.75)
     fig.savefig(path, dpi=90)
     plt.close(fig)
 
