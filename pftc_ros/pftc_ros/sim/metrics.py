@@ -19,7 +19,22 @@ the step) and the 5 % band |y - r| <= 0.05 |r|:
   'oscillatory' (never back in the band, and the error changes sign at least 3 times);
   'not returned' (never back in the band, without oscillating).
 
-Band crossing times are interpolated linearly between samples.
+Band crossing times are interpolated linearly between samples. Times are in s, outputs and
+deflections in rad (perturbations from trim, as simulate.Result records them), overshoots in %.
+
+Examples
+--------
+A first-order response to a 0.1 rad step at 1 s enters the 5 % band after ln 20 s; a
+disturbance of 0.02 rad at 6 s decays back into it after ln 4 s:
+
+>>> t = np.arange(0.0, 10.001, 0.01)
+>>> y = np.where(t < 1.0, 0.0, 0.1 * (1.0 - np.exp(-(t - 1.0))))
+>>> y[t >= 6.0] = 0.1 + 0.02 * np.exp(-(t[t >= 6.0] - 6.0))
+>>> m = output_metrics(t, y, 0.1, 1.0, 6.0)
+>>> round(m.settling_time, 3), round(m.returning_time, 3), round(m.overshoot_failure, 1)
+(2.996, 1.386, 20.0)
+>>> m.status
+'ok'
 """
 from __future__ import annotations
 
@@ -30,11 +45,37 @@ import numpy as np
 
 from admire_sim_ros.aircraft.linear_model import INPUT_NAMES, OUTPUT_NAMES
 
+#: The settling and returning band, a fraction of the reference step |r|.
 BAND = 0.05
 
 
 @dataclass
 class OutputMetrics:
+    """The metrics of one output (alpha or beta) of one run (module docstring).
+
+    Attributes
+    ----------
+    range_normal : tuple of float
+        (min y, max y) over the normal window (rad).
+    range_failure : tuple of float or None
+        (min y, max y) over the failure window (rad), of its finite samples for a run that
+        diverged ((nan, nan) when it has none); None without a failure.
+    settling_time : float or None
+        Seconds from the step time t_s until y is in the band for good within the normal
+        window; None when it is not in the band at the window's end.
+    overshoot_normal : float
+        The overshoot past r in the normal window after the step (%, >= 0).
+    returning_time : float or None
+        Seconds from the failure time t_f until y is back in the band for good (0 if it never
+        leaves); None without a failure, or when it is not back by the end or diverged.
+    overshoot_failure : float or None
+        max |y - r| / |r| over the failure window (%; over its finite samples for a run that
+        diverged, nan when it has none); None without a failure.
+    status : str
+        'ok', 'not returned', 'oscillatory' or 'diverged' (module docstring); 'ok' without a
+        failure.
+    """
+
     range_normal: tuple
     range_failure: tuple | None
     settling_time: float | None
@@ -46,6 +87,25 @@ class OutputMetrics:
 
 @dataclass
 class RunMetrics:
+    """The metrics of one run (or the worst case over several, `worst`).
+
+    Attributes
+    ----------
+    outputs : dict
+        Output name ('alpha', 'beta') -> its OutputMetrics.
+    peak_normal, peak_failure : dict
+        Surface name (INPUT_NAMES) -> the signed position of largest magnitude over the normal
+        and the failure window (rad); nan for a window with no finite sample, None in
+        peak_failure without a failure.
+    saturated_normal, saturated_failure : bool
+        Whether a working surface (effectiveness > 0) was commanded beyond the limit or was
+        at it in the window (run_metrics); saturated_failure is False without a failure.
+    status : str
+        The worst output status after the failure ('diverged' for a run that left the domain).
+    diverged : tuple or None
+        (time s, reason) of a run that left the model's domain, else None.
+    """
+
     outputs: dict          # output name -> OutputMetrics
     peak_normal: dict      # actuator name -> rad
     peak_failure: dict     # actuator name -> rad (None without failure)
@@ -81,7 +141,31 @@ def _interpolated_entry(t, err, bound):
 
 
 def output_metrics(t, y, r, t_step, t_fail):
-    """Metrics of one output y(t) against its post-step reference value r (rad)."""
+    """Metrics of one output y(t) against its post-step reference value r (module docstring).
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Sample times (s), increasing.
+    y : array_like, shape (n,)
+        The output at those times (rad); NaN from where a run stopped out of the domain.
+    r : float
+        The reference's value after the step (rad), nonzero: the band is BAND |r|.
+    t_step : float
+        The reference step time t_s (s).
+    t_fail : float or None
+        The failure time t_f (s), None for a run without failure (the normal window is then
+        the whole run).
+
+    Returns
+    -------
+    OutputMetrics
+
+    Raises
+    ------
+    ValueError
+        When r is 0.
+    """
     t, y = np.asarray(t, dtype=float), np.asarray(y, dtype=float)
     if r == 0:
         raise ValueError('metrics need a nonzero reference step (the band is 5 % of it)')
@@ -125,7 +209,28 @@ _STATUS_ORDER = ('ok', 'not returned', 'oscillatory', 'diverged')
 
 
 def run_metrics(result) -> RunMetrics:
-    """All the metrics of one simulate.Result."""
+    """All the metrics of one recorded run.
+
+    The outputs are result.y's first two columns (alpha, beta) against the last sample of the
+    reference; the windows split at the scenario's failure_time; a surface counts as saturated
+    where its command was beyond the limit or its position at it (to 1e-9 relative) while its
+    effectiveness is > 0.
+
+    Parameters
+    ----------
+    result : pftc_ros.sim.simulate.Result
+        The run's record (its run's scenario gives step_time, failure_time and the actuators'
+        limit).
+
+    Returns
+    -------
+    RunMetrics
+
+    Raises
+    ------
+    ValueError
+        When an output's final reference is 0 (output_metrics).
+    """
     s = result.run.scenario
     t, t_step, t_fail = result.t, s.step_time, s.failure_time
     r_final = result.y_ref[-1]
@@ -150,7 +255,18 @@ def run_metrics(result) -> RunMetrics:
 
 
 def status_line(m: RunMetrics) -> str:
-    """'status after the failure: ...' with each output's status where they differ."""
+    """The run's status as one line of text, each output's status added where they differ.
+
+    Parameters
+    ----------
+    m : RunMetrics
+
+    Returns
+    -------
+    str
+        'status after the failure: <status>', followed by ' (alpha <status>, beta <status>)'
+        when the outputs' statuses differ and the run did not diverge.
+    """
     line = f'status after the failure: {m.status}'
     each = {name: o.status for name, o in m.outputs.items()}
     if m.status != 'diverged' and len(set(each.values())) > 1:
@@ -159,8 +275,23 @@ def status_line(m: RunMetrics) -> str:
 
 
 def worst(metrics_list) -> RunMetrics:
-    """Per-metric worst case over several runs (uncertainty realisations) of one controller:
-    widest ranges, longest times, largest overshoots and peak magnitudes, worst status."""
+    """Per-metric worst case over several runs (uncertainty realisations) of one controller.
+
+    Widest ranges, longest times, largest overshoots, the peaks of largest magnitude (signed),
+    the worst status (ok < not returned < oscillatory < diverged), saturated where any run
+    saturated, the earliest divergence. A time or range that is None in any run (never settled,
+    not returned) is None in the worst case.
+
+    Parameters
+    ----------
+    metrics_list : sequence of RunMetrics
+        At least one.
+
+    Returns
+    -------
+    RunMetrics
+        The worst case; its peaks are None for a surface with no finite peak in any run.
+    """
     def longest(values):
         return None if any(v is None for v in values) else max(values)
 

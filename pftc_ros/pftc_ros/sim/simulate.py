@@ -37,6 +37,28 @@ numpy model as above, 'compiled' one pftc_ros.sim.sixdof_kernels call per period
 Both share the fault schedule, the sensors and the control law; what a run sees at each sample
 goes to an observer (`Recorder` keeps the time histories as Results; a campaign scores on the
 fly, pftc_ros.campaign.execute.execute).
+
+Examples
+--------
+A toy plant whose alpha follows the right canard through a lag of 1 s, flown with an
+integral gain on the alpha error for a 0.1 rad step at 1 s:
+
+>>> from admire_sim_ros.aircraft.linear_model import LinearAircraft, LinearModel
+>>> from admire_sim_ros.scenario import Scenario, Step
+>>> B = np.zeros((5, 6))
+>>> B[0, 0] = 1.0
+>>> plant = LinearAircraft(LinearModel(A=-np.eye(5), B=B, C=np.eye(2, 5)))
+>>> K = np.zeros((6, 7))
+>>> K[0, 0] = 1.0
+>>> run = Run('toy', Scenario('step', 15.0, 100.0, (Step(0, 1.0, 0.1),)), K)
+>>> [rk4] = simulate(plant, [run])
+>>> rk4.t.shape, rk4.x.shape, rk4.u_cmd.shape
+((1501,), (1501, 5), (1501, 6))
+>>> round(float(rk4.y[-1, 0]), 3)
+0.1
+>>> [exact] = simulate(plant, [run], method='exact')
+>>> bool(np.max(np.abs(exact.x - rk4.x)) < 1e-6)
+True
 """
 from __future__ import annotations
 
@@ -56,7 +78,27 @@ from pftc_ros.control_law import ControlLaw, LoopStructure
 
 @dataclass
 class Run:
-    """One closed-loop run: a scenario, a gain and (for an uncertain scenario) an F."""
+    """One closed-loop run: a scenario, a gain and (for an uncertain scenario) an F.
+
+    Parameters
+    ----------
+    name : str
+        The run's name, in its Result and in messages.
+    scenario : admire_sim_ros.scenario.Scenario
+        What is flown: duration, control rate, references, faults, actuators, sensors,
+        anti-windup, uncertainty and turbulence.
+    K : numpy.ndarray
+        The gain, u = K x_a (perturbations from trim): (6, 7) for the paper's loop (rows RC,
+        LC, ROE, RIE, LIE, LOE; columns the integrated alpha and beta errors, then alpha, beta,
+        p, q, r), (6, 8) for a 6-DOF PFTC (design.md, gains files).
+    realisation : admire_sim_ros.scenario.FRealisation, optional
+        The uncertainty's F the run is flown with; None flies the nominal plant.
+    labels : dict
+        Free-form tags (controller, scenario, ...), carried with the run.
+    structure : pftc_ros.control_law.LoopStructure, optional
+        The loop's structure (a 6-DOF PFTC's, pftc_ros.synthesis.sixdof_loop); None is the
+        paper's loop, tracking the first two measured signals.
+    """
 
     name: str
     scenario: Scenario
@@ -68,15 +110,39 @@ class Run:
 
 @dataclass
 class Result:
-    """Recorded signals of one run, at every control sample t_k = k T, k = 0..n_steps.
+    """Recorded signals of one run, at every control sample t_k = k T, k = 0 .. n (n_steps).
 
-    x (n+1, n_states) true plant state; y (n+1, n_measured) what the controller measures
-    without sensor errors, [alpha, beta, p, q, r] (perturbations from trim; equal to x for the
-    linear plant) and, for the 6-DOF PFTC, the bank after them;
-    y_ref (n+1, 2), u_cmd (n+1, 6) commands, delta (n+1, 6) surface
-    positions, u_eff (n+1, 6) effective deflections l * delta, effectiveness (n+1, 6),
-    saturated (n+1, 6) command beyond the limit; all rad, rad/s. The command at t_k is the one
-    held over [t_k, t_k+1) (the last one is repeated).
+    The command at t_k is the one held over [t_k, t_k+1) (the last one is repeated). A run that
+    left the model's domain has NaN in its arrays (saturated False) from the sample at its
+    `diverged` time on. Surfaces are in INPUT_NAMES order (RC, LC, ROE, RIE, LIE, LOE).
+
+    Attributes
+    ----------
+    run : Run
+        The run recorded.
+    t : numpy.ndarray, shape (n+1,)
+        The sample times (s).
+    x : numpy.ndarray, shape (n+1, n_states)
+        The true plant state: the linear plant's [alpha, beta, p, q, r] perturbations from
+        trim, or the 6-DOF's absolute quaternion state (SixDofAircraft; SI, rad).
+    y : numpy.ndarray, shape (n+1, n_measured)
+        What the controller measures, without sensor errors: [alpha, beta, p, q, r]
+        (perturbations from trim, rad and rad/s; equal to x for the linear plant) and, for the
+        6-DOF PFTC, the bank after them (rad).
+    y_ref : numpy.ndarray, shape (n+1, 2)
+        The references [alpha_ref, beta_ref] (rad, perturbations from trim).
+    u_cmd : numpy.ndarray, shape (n+1, 6)
+        The control law's commands (rad, before saturation).
+    delta : numpy.ndarray, shape (n+1, 6)
+        The surface positions (rad, perturbations from trim).
+    u_eff : numpy.ndarray, shape (n+1, 6)
+        The effective deflections l * delta (rad).
+    effectiveness : numpy.ndarray, shape (n+1, 6)
+        Each surface's effectiveness l in [0, 1] (0: an outage).
+    saturated : numpy.ndarray of bool, shape (n+1, 6)
+        Where the command is beyond the actuators' limit.
+    diverged : tuple or None
+        (time s, reason) when the run left the model's domain, else None.
     """
 
     run: Run
@@ -93,10 +159,13 @@ class Result:
 
     @property
     def name(self) -> str:
+        """The run's name."""
         return self.run.name
 
 
+#: The ways to advance a period (module docstring), the `method` of simulate and run_batch.
 METHODS = ('rk4', 'exact', 'auto')
+#: Who runs the 6-DOF's RK4 period (module docstring), the `engine` of simulate and run_batch.
 ENGINES = ('numpy', 'compiled', 'auto')
 
 
@@ -107,7 +176,22 @@ def _group_key(run: Run):
 
 
 def exact_applies(plant, runs) -> str | None:
-    """Why the exact discrete-time path cannot run these runs, or None if it can."""
+    """Why the exact discrete-time path cannot fly these runs, or None if it can.
+
+    It flies the linear aircraft with actuators without a rate limit and a constant F (or
+    none): the conditions under which a period is linear (module docstring).
+
+    Parameters
+    ----------
+    plant : object
+        The plant (LinearAircraft or SixDofAircraft).
+    runs : iterable of Run
+
+    Returns
+    -------
+    str or None
+        The first reason found (the plant, or the run with a rate limit or a time-varying F).
+    """
     if not isinstance(plant, LinearAircraft):
         return f'the plant is {type(plant).__name__}, not the linear aircraft'
     for r in runs:
@@ -119,6 +203,27 @@ def exact_applies(plant, runs) -> str | None:
 
 
 def resolve_method(plant, runs, method: str) -> str:
+    """The method a batch is flown with: 'auto' resolved to 'exact' where it applies.
+
+    Parameters
+    ----------
+    plant : object
+        The plant (LinearAircraft or SixDofAircraft).
+    runs : sequence of Run
+    method : str
+        One of METHODS.
+
+    Returns
+    -------
+    str
+        'rk4' or 'exact'.
+
+    Raises
+    ------
+    ValueError
+        For a method not in METHODS, or 'exact' where it does not apply (exact_applies's
+        reason in the message).
+    """
     if method not in METHODS:
         raise ValueError(f'method must be one of {", ".join(METHODS)}, got {method!r}')
     why = exact_applies(plant, runs) if method != 'rk4' else None
@@ -129,7 +234,39 @@ def resolve_method(plant, runs, method: str) -> str:
 
 def simulate(plant, runs, *, check_every: int = 1, method: str = 'rk4',
              engine: str = 'numpy') -> list:
-    """Simulate every run (batched where their timing and actuators agree); results in order."""
+    """Simulate every run, batched where their timing and actuators agree.
+
+    Runs with the same duration, control rate, integration substeps, actuators and loop
+    structure fly as one vectorised batch (run_batch, observed by a Recorder); each run keeps
+    its own gain, faults, sensors and F.
+
+    Parameters
+    ----------
+    plant : LinearAircraft or SixDofAircraft
+        The aircraft every run flies (admire_sim_ros.aircraft.linear_model,
+        admire_sim_ros.aircraft.sixdof).
+    runs : iterable of Run
+    check_every : int
+        The domain is checked every `check_every` control periods (and at the last one); a run
+        that left it stops there.
+    method : str
+        One of METHODS (module docstring): 'rk4', 'exact' or 'auto'.
+    engine : str
+        One of ENGINES: who runs the 6-DOF's RK4 period.
+
+    Returns
+    -------
+    list of Result
+        One per run, in the order of `runs`.
+
+    Raises
+    ------
+    ValueError
+        For a method or engine not accepted, or not applicable ('exact' beyond the linear
+        plant with constant F and no rate limit, 'compiled' beyond the 6-DOF); an RK4 substep
+        beyond RK4's stability for the linear plant's fastest mode; runs batched together with
+        different anti-windup settings; turbulence on the linear plant.
+    """
     runs = list(runs)
     groups = {}
     for i, run in enumerate(runs):
@@ -147,21 +284,48 @@ def simulate(plant, runs, *, check_every: int = 1, method: str = 'rk4',
 
 @dataclass(frozen=True)
 class References:
-    """The reference time histories of a batch's runs, each distinct scenario's once (runs of
-    one campaign sample share theirs): distinct (G, k, 2) rad, index (N,) each run's row."""
+    """The reference time histories of a batch's runs, each distinct scenario's once.
+
+    Runs of one campaign sample share their scenario, so their references are kept once.
+
+    Attributes
+    ----------
+    distinct : numpy.ndarray, shape (G, k, 2)
+        The references [alpha_ref, beta_ref] (rad) of the G distinct scenarios at the k
+        sample times.
+    index : numpy.ndarray, shape (N,)
+        Each run's row of `distinct`.
+    """
 
     distinct: np.ndarray
     index: np.ndarray
 
     def of(self, j: int) -> np.ndarray:
-        """Run j's (k, 2)."""
+        """Run j's references, (k, 2) rad (a view of `distinct`)."""
         return self.distinct[self.index[j]]
 
 
 class Recorder:
-    """Observer keeping every signal at every sample: the Results of simulate()."""
+    """Observer keeping every signal at every sample: the Results of simulate().
+
+    It implements run_batch's observer protocol: start, then sample at every sample and
+    stopped for a run that leaves the model's domain; `results` then holds the records.
+    """
 
     def start(self, runs, t, refs: References, n_states):
+        """A batch begins: arrays for every signal, NaN until sampled.
+
+        Parameters
+        ----------
+        runs : sequence of Run
+            The batch's N runs.
+        t : numpy.ndarray, shape (k,)
+            The sample times (s).
+        refs : References
+            The runs' references.
+        n_states : int
+            The plant's state size.
+        """
         N, k, m = len(runs), len(t), 6
         self.runs, self.t, self.refs = runs, t, refs
         # y: what the controller measures, [alpha, beta, p, q, r] and for the 6-DOF PFTC the
@@ -173,6 +337,15 @@ class Recorder:
         self.diverged = [None] * N
 
     def sample(self, k, s):
+        """Record sample k; the runs out of the domain get NaN (saturated False).
+
+        Parameters
+        ----------
+        k : int
+            The sample's index, 0 .. n_steps.
+        s : Sample
+            What the batch gives at it (copied here: its arrays are views).
+        """
         rec = self.rec
         if 'y' not in rec:
             rec['y'] = np.full(rec['x'].shape[:2] + s.y.shape[1:], np.nan)
@@ -189,10 +362,12 @@ class Recorder:
             self.saturated[~s.alive, k] = False
 
     def stopped(self, j, t, reason):
+        """Run j left the model's domain at time t (s), for `reason` (Result.diverged)."""
         self.diverged[j] = (t, reason)
 
     @property
     def results(self):
+        """The batch's Results, one per run in the order of start's `runs`."""
         rec = self.rec
         return [Result(run=self.runs[j], t=self.t, x=rec['x'][j], y=rec['y'][j],
                        y_ref=self.refs.of(j), u_cmd=rec['u_cmd'][j], delta=rec['delta'][j],
@@ -203,10 +378,33 @@ class Recorder:
 
 @dataclass
 class Sample:
-    """What the observer sees at sample k (arrays over the batch; views, valid during the call):
-    x the plant state, y its [alpha, beta, p, q, r] without sensor errors, y_ref, xi the
-    controller's integrator state the command u was computed from, saturated (command beyond
-    the limit), delta surface positions, effectiveness, alive (still in the domain)."""
+    """What the observer sees at sample k, arrays over the batch of N runs.
+
+    The arrays are views of the simulator's state, valid during the observer's call only.
+
+    Attributes
+    ----------
+    t : float
+        The sample time t_k (s).
+    x : numpy.ndarray, shape (N, n_states)
+        The plant state (as Result.x).
+    y : numpy.ndarray, shape (N, n_measured)
+        Its measured signals without sensor errors (as Result.y).
+    y_ref : numpy.ndarray, shape (N, 2)
+        The references (rad).
+    xi : numpy.ndarray, shape (N, h)
+        The control law's integrator state the command u was computed from (rad s).
+    u : numpy.ndarray, shape (N, 6)
+        The command (rad, before saturation).
+    saturated : numpy.ndarray of bool, shape (N, 6)
+        Where the command is beyond the actuators' limit.
+    delta : numpy.ndarray, shape (N, 6)
+        The surface positions (rad).
+    effectiveness : numpy.ndarray, shape (N, 6)
+        The surfaces' effectiveness l.
+    alive : numpy.ndarray of bool, shape (N,)
+        Whether each run is still in the model's domain.
+    """
 
     t: float
     x: np.ndarray
@@ -222,8 +420,7 @@ class Sample:
 
 class ExactLinearStep:
     """One control period of the linear aircraft and its actuators, exactly (zero-order hold
-    on the saturated command c), batched. F_index (N,) names each run's constant F in `Fs`
-    (-1: none).
+    on the saturated command c), batched over N runs.
 
     The actuators are decoupled first-order lags, so the ZOH discretisation of a mode (see the
     module docstring) has the structure
@@ -233,7 +430,43 @@ class ExactLinearStep:
 
     with Phi_xx = expm(A_F T) and the columns P, Q (all surfaces free) and R (all stuck) read
     off the expm of the full mode at l = 1, once per distinct F, the fault state entering as
-    per-run weights: one compiled pass over the batch per period (pftc_ros.sim.kernels)."""
+    per-run weights: one compiled pass over the batch per period (pftc_ros.sim.kernels).
+
+    Until `refresh`, every run has every surface free and fully effective.
+
+    Parameters
+    ----------
+    plant : LinearAircraft
+        The linear aircraft (its matrices(F) give A_F, B_F).
+    act : admire_sim_ros.actuators.ActuatorParams
+        The actuators: time constant (s) and deflection limit (rad), without a rate limit.
+    period : float
+        The control period T (s).
+    Fs : sequence of numpy.ndarray
+        The distinct constant F of the runs, each (p, q).
+    F_index : array_like of int, shape (N,)
+        Each run's F as an index into `Fs` (-1: none, the nominal plant).
+    n : int
+        N, the runs in the batch.
+
+    Attributes
+    ----------
+    Phi, P, Q, R : numpy.ndarray, shape (G, n_states, n_states) and (G, n_states, 6)
+        The blocks above, one per distinct F.
+    group : numpy.ndarray of int64, shape (N,)
+        Each run's row of the blocks.
+    w_free, w_stuck : numpy.ndarray, shape (N, 6)
+        The per-run weights l * free and l * stuck.
+    a, b : numpy.ndarray, shape (N, 6)
+        The lag's coefficients per run and surface.
+    any_stuck : bool
+        Whether any run has a stuck surface (the R term is skipped without one).
+
+    Raises
+    ------
+    ValueError
+        For actuators with a rate limit (not linear).
+    """
 
     def __init__(self, plant: LinearAircraft, act, period: float, Fs, F_index, n: int):
         from pftc_ros.sim import kernels  # numba: only where the exact path runs
@@ -273,7 +506,17 @@ class ExactLinearStep:
         return free[:n, :n], free[:n, n:n + m], free[:n, n + m:], stuck[:n, n:n + m]
 
     def refresh(self, effectiveness, stuck, runs):
-        """Re-derive the weights of `runs` (their faults switched)."""
+        """Re-derive the weights of `runs`, whose faults switched.
+
+        Parameters
+        ----------
+        effectiveness : numpy.ndarray, shape (N, 6)
+            Every run's effectiveness l.
+        stuck : numpy.ndarray of bool, shape (N, 6)
+            Every run's stuck surfaces.
+        runs : array_like of int
+            The runs to update.
+        """
         runs = np.asarray(runs)
         l, s = effectiveness[runs], stuck[runs]
         self.w_free[runs] = np.where(s, 0.0, l)
@@ -286,7 +529,22 @@ class ExactLinearStep:
     any_stuck = False
 
     def advance(self, x, delta, command):
-        """[x, delta] one period on, following `command` (N, m) (saturated here)."""
+        """[x, delta] one period on, following `command` (saturated here to the limit).
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (N, n_states)
+            The plant state at the period's start.
+        delta : numpy.ndarray, shape (N, 6)
+            The surface positions at the period's start (rad).
+        command : numpy.ndarray, shape (N, 6)
+            What the actuators follow over the period (rad), held.
+
+        Returns
+        -------
+        x, delta : numpy.ndarray
+            The state and positions at the period's end, new arrays.
+        """
         x_new, delta_new = np.empty_like(x), np.empty_like(delta)
         self._kernel(x, delta, command, float(self.act.limit),
                      self.group, self.Phi, self.P, self.Q, self.R, self.w_free, self.w_stuck,
@@ -311,11 +569,36 @@ def _constant_Fs(runs):
 
 
 def flight_gusts_of(plant, runs, T: float, n_steps: int, cache: dict | None = None):
-    """The air each run flies through, (n_steps, N, 6) (aircraft.turbulence.flight_gusts: runs of
-    one scenario's turbulence meet the same air), or None when every run flies still air.
-    Turbulence is a 6-DOF input: a scenario with turbulence on another plant is refused.
-    cache: a dict kept by the caller across batches of one plant and timing (a campaign's
-    chunk flies each sample once per controller), the series of each spec drawn once."""
+    """The air each run flies through, or None when every run flies still air.
+
+    The series come from admire_sim_ros.aircraft.turbulence.flights_gusts: runs of one
+    scenario's turbulence meet the same air. Turbulence is a 6-DOF input: a scenario with
+    turbulence on another plant is refused.
+
+    Parameters
+    ----------
+    plant : SixDofAircraft
+        The plant (its trim's altitude and airspeed and its wing span set the filters).
+    runs : sequence of Run
+    T : float
+        The control period (s); the gusts are held over each period.
+    n_steps : int
+        The periods to fly.
+    cache : dict, optional
+        Kept by the caller across batches of one plant and timing (a campaign's chunk flies
+        each sample once per controller): the series of each spec is drawn once.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        (n_steps, N, 6) gust vectors [u_g, v_g, w_g, p_g, q_g, r_g] per period and run (m/s,
+        rad/s, body axes; zeros for a run in still air), or None.
+
+    Raises
+    ------
+    ValueError
+        For turbulence or gusts on a plant other than the 6-DOF.
+    """
     specs = [r.scenario.turbulence for r in runs]
     if all(sp.quiet for sp in specs):
         return None
