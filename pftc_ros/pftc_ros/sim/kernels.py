@@ -2,7 +2,7 @@
 
 A period of a batch of N runs is a few hundred flops per run; written as numpy operations on
 (N, 6) arrays it is some forty calls, each paying numpy's fixed cost, and that fixed cost, not
-the arithmetic, bounded a campaign (bench/campaign_bench.py). These kernels do one pass over the
+the arithmetic, would bound a campaign (bench/campaign_bench.py). These kernels do one pass over the
 runs per period instead, compiled by numba (once per machine, cached into __pycache__ beside
 this file or numba's user cache: _compiled). They hold no model of their own: the
 matrices and weights come from pftc_ros.sim.simulate.ExactLinearStep and the definitions of every
@@ -31,15 +31,35 @@ def _compiled(fn):
 @_compiled
 def exact_step(x, delta, command, limit, group, Phi, P, Q, R, w_free, w_stuck, any_stuck, a,
                b, x_out, delta_out):
-    """One period of ExactLinearStep for every run j, its F's matrices Phi[g], P[g], Q[g],
-    R[g] (g = group[j]; not transposed: x+ = Phi x + ...):
+    """One period of ExactLinearStep for every run j, written into x_out and delta_out.
+
+    With run j's F's matrices Phi[g], P[g], Q[g], R[g] (g = group[j]; not transposed:
+    x+ = Phi x + ...):
 
         c      = clip(command, -limit, limit)
         x+     = Phi x + P (w_free delta) + Q (w_free c) + R (w_stuck delta)
         delta+ = a delta + b c
 
-    (the R term skipped unless any_stuck: w_stuck is then zero). Writes x_out (N, n) and
-    delta_out (N, m); x and delta are read only."""
+    (the R term skipped unless any_stuck: w_stuck is then zero).
+
+    Parameters
+    ----------
+    x, delta, command : numpy.ndarray, shapes (N, n), (N, m), (N, m)
+        The plant states, the surface positions (rad) and the held commands (rad) at the
+        period's start; read only.
+    limit : float
+        The deflection limit (rad).
+    group : numpy.ndarray of int64, shape (N,)
+        Each run's row of the matrix stacks.
+    Phi, P, Q, R : numpy.ndarray, shapes (G, n, n), (G, n, m), (G, n, m), (G, n, m)
+        Per distinct F: the state transition and the input columns (ExactLinearStep).
+    w_free, w_stuck, a, b : numpy.ndarray, shape (N, m)
+        Per run and surface: l * free, l * stuck and the lag's coefficients.
+    any_stuck : bool
+        Whether any entry of w_stuck is nonzero.
+    x_out, delta_out : numpy.ndarray, shapes (N, n), (N, m)
+        Written with the states and positions at the period's end.
+    """
     N, n = x.shape
     m = delta.shape[1]
     d_free, c_free, d_stuck = np.empty(m), np.empty(m), np.empty(m)
@@ -67,17 +87,22 @@ def exact_step(x, delta, command, limit, group, Phi, P, Q, R, w_free, w_stuck, a
 def score_sample(k, y_ref, y, xi, delta, effectiveness, saturated, alive, group, z_ptr, z_row,
                  z_col, z_val, n_z, window, band, peak_defl, peak_z, sat_count, peak_dev,
                  last_out):
-    """One sample k of Scorer for every run j still alive:
+    """One sample k of Scorer for every run j still alive, updating its arrays in place.
 
-        peak_z    = max(peak_z, |z_a|^2),  z_a = M_g v,  v = [xi, y, l * delta]
-        peak_defl = max(peak_defl, |delta|),  sat_count += any(saturated)
-        and once a fault has begun (window > 0): peak_dev[:, 0/1] = max of |alpha_ref - alpha|,
-        |beta_ref - beta|; last_out[j, window - 1] = k where either is outside the band.
+    peak_z = max(peak_z, |z_a|^2), z_a = M_g [xi, y, l * delta], M_g run j's [C_z, D_z] (g = group[j])
+    by its nonzero entries (z_row, z_col, z_val)[z_ptr[g]:z_ptr[g + 1]], n_z rows;
+    peak_defl = max(peak_defl, |delta|); sat_count += any(saturated); once a fault has begun (window > 0):
+    peak_dev = max |alpha_ref - alpha|, |beta_ref - beta|; last_out[j, window - 1] = k where either > band.
 
-    M_g, run j's controller's [C_z, D_z] (g = group[j]), is given by its nonzero entries
-    (z_row, z_col, z_val)[z_ptr[g]:z_ptr[g + 1]] (the performance output is sparse: a
-    weighted selection of errors and inputs), n_z its rows. Updates the peak and count arrays
-    in place."""
+    Parameters
+    ----------
+    k, y_ref, y, xi, delta, effectiveness, saturated, alive : int, numpy.ndarray
+        Sample k's Sample fields: (N, 2) rad, (N, n_y), (N, h), (N, m) rad, (N, m), (N, m), (N,).
+    group, z_ptr, z_row, z_col, z_val, n_z, window, band : numpy.ndarray, int
+        Each run's controller (N,), the sparse M_g as above; the fault windows begun, the band (rad).
+    peak_defl, peak_z, sat_count, peak_dev, last_out : numpy.ndarray
+        (N, m) rad, (N,) |z_a|^2, (N,) samples, (N, 2) rad, (N, windows) sample indices.
+    """
     N, n_y = y.shape
     h = xi.shape[1]
     m = delta.shape[1]
@@ -134,7 +159,25 @@ def criteria_sample(k, y_ref, y, x, effectiveness, saturated, alive, window, ban
 
     with theta = asin(clip(2 (e0 e2 - e1 e3) / |e|^2, +-1)) and phi = atan2(2 (e2 e3 + e0 e1),
     e0^2 - e1^2 - e2^2 + e3^2), as admire_sim_ros.aircraft.sixdof.euler_angles. Updates the
-    arrays in place."""
+    arrays in place.
+
+    Parameters
+    ----------
+    k, y_ref, y, x : int, numpy.ndarray
+        The sample; its references (N, 2) and measured signals (N, n_y) (rad), states (N, >= 10).
+    effectiveness, saturated, alive : numpy.ndarray, shapes (N, m), (N, m) bool, (N,) bool
+        Sample k's surface effectiveness, saturation and whether each run is in the domain.
+    window, band2 : numpy.ndarray, shapes (N,) int64, (N, 2)
+        The fault windows begun so far; each run's band for alpha and for beta (rad).
+    last_ab : numpy.ndarray of int64, shape (N, windows, 2)
+        Per fault window and output, the last sample outside the band (-1: none yet).
+    peak_beta, peak_phi : numpy.ndarray, shape (N,)
+        max |beta| since the first fault and max |phi| while not vertical (rad).
+    vertical, sat_work : numpy.ndarray of bool, shape (N,)
+        Whether the pitch has reached theta_vertical, and whether a working surface saturated.
+    theta_vertical : float
+        The pitch (rad) from which phi is not followed.
+    """
     N = y.shape[0]
     m = saturated.shape[1]
     for j in range(N):
