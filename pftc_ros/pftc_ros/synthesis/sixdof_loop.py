@@ -53,6 +53,7 @@ from admire_sim_ros.aircraft.sixdof import (
 from pftc_ros.control_law import LoopStructure
 from pftc_ros.synthesis.augmented import augment
 
+#: The 6-DOF PFTC's design model, relative to the config folder.
 DESIGN_MODEL_FILE = Path('admire') / 'admire_sixdof_design.json'
 #: The autothrottle flown with the 6-DOF PFTC, Autothrottle's defaults (the plant node's too):
 #: k_p 0.05 per m/s, k_i 0.01 per m (throttle fraction); with dT/dtss = 55.4 kN and m = 9100 kg
@@ -64,10 +65,37 @@ REFERENCE_MATRIX = np.array([[1.0, 0.0], [0.0, 0.0]])
 
 
 def is_sixdof_design(model: LinearModel) -> bool:
+    """Whether a design model is the 6-DOF PFTC's: its states include the bank phi.
+
+    Parameters
+    ----------
+    model : LinearModel
+
+    Returns
+    -------
+    bool
+    """
     return 'phi' in model.state_names
 
 
 def load_design_model(config_dir) -> LinearModel:
+    """The 6-DOF PFTC's design model, DESIGN_MODEL_FILE under the config folder.
+
+    Parameters
+    ----------
+    config_dir : str or pathlib.Path
+        The config folder (the repository's config/).
+
+    Returns
+    -------
+    LinearModel
+        x = [alpha, beta, p, q, r, phi], u the six surfaces, y = [alpha, phi].
+
+    Raises
+    ------
+    admire_sim_ros.aircraft.linear_model.ModelError
+        For a missing or malformed file, naming it.
+    """
     return load_model(Path(config_dir) / DESIGN_MODEL_FILE)
 
 
@@ -89,9 +117,38 @@ TRIM = {'rate_per_s': 1.0, 'limit': 0.1, 'band': None}
 
 
 def setpoint_trim(settings=None) -> dict:
-    """The trim settings of a design config's loop.trim or a gains file's setpoint_trim,
-    checked; TRIM where none (gains files written before the field). Raises ValueError naming
-    what is wrong."""
+    """The set-point trim settings of a design config's loop.trim or a gains file's
+    setpoint_trim, checked, with TRIM's values for the keys not given.
+
+    Parameters
+    ----------
+    settings : dict, optional
+        Any of rate_per_s (1/s, finite, >= 0), limit (a fraction of the set-point, in [0, 1))
+        and band (a fraction of the reference, > 0, or None for no band); None (a gains file
+        without the field) gives TRIM.
+
+    Returns
+    -------
+    dict
+        rate_per_s, limit and band, as floats (band None for no band).
+
+    Raises
+    ------
+    ValueError
+        For settings that are not a mapping of those keys, or a value outside what is
+        accepted; the message names the key, what is expected and what was given.
+
+    Examples
+    --------
+    >>> setpoint_trim()
+    {'rate_per_s': 1.0, 'limit': 0.1, 'band': None}
+    >>> setpoint_trim({'rate_per_s': 2})
+    {'rate_per_s': 2.0, 'limit': 0.1, 'band': None}
+    >>> setpoint_trim({'limit': 1.5})
+    Traceback (most recent call last):
+    ...
+    ValueError: set-point trim limit: expected a number >= 0 and < 1 (a fraction of the set-point), got 1.5
+    """
     if settings is None:
         return dict(TRIM)
     if not isinstance(settings, dict) or set(settings) - set(TRIM):
@@ -123,8 +180,34 @@ ANTI_WINDUP = 'none'
 
 def loop_structure(model: LinearModel, K, setpoint_time: float = SETPOINT_TIME,
                    trim: dict | None = None) -> LoopStructure:
-    """C, R_e, R_x of the 6-DOF PFTC (module docstring); R_x's beta entry from the normal
-    vertex's steady state of the design model; the set-point trim `trim` (setpoint_trim)."""
+    """The loop structure of a 6-DOF PFTC (module docstring): C, R_e, R_x and its set-point.
+
+    C is the design model's output matrix (alpha and phi integrated), R_e = REFERENCE_MATRIX
+    (alpha_ref to alpha's integrator, nothing to phi's), R_x the beta set-point c beta_ref on
+    the beta entry, c = 1 / (the normal vertex's steady-state beta per unit set-point, closed
+    with K on the design model).
+
+    Parameters
+    ----------
+    model : LinearModel
+        The design model (states include beta; outputs alpha, phi).
+    K : array_like, shape (6, h + n)
+        The gain on [xi; x] (h integrated outputs, n design states).
+    setpoint_time : float
+        The time constant of the set-point's lag (s).
+    trim : dict, optional
+        The set-point trim settings (setpoint_trim; None: TRIM).
+
+    Returns
+    -------
+    pftc_ros.control_law.LoopStructure
+
+    Raises
+    ------
+    ValueError
+        When K cannot steer beta in the normal case (its steady-state beta per unit set-point
+        within 1e-3 of 0), or for trim settings setpoint_trim refuses.
+    """
     K = np.asarray(K, dtype=float)
     A_ao, B_ao, _ = augment(model)
     h = model.n_outputs
@@ -144,14 +227,45 @@ def loop_structure(model: LinearModel, K, setpoint_time: float = SETPOINT_TIME,
 
 
 def gains_structure(model: LinearModel, gains) -> LoopStructure:
-    """The loop structure of a 6-DOF PFTC gains file: its K and its setpoint_trim (TRIM for a
-    file written before the field). ValueError if the trim is not one setpoint_trim accepts."""
+    """The loop structure of a 6-DOF PFTC gains file: loop_structure of its K and setpoint_trim.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The design model.
+    gains : pftc_ros.synthesis.gains.Gains
+        A 6-DOF PFTC's gains file, loaded; a file without setpoint_trim flies TRIM.
+
+    Returns
+    -------
+    pftc_ros.control_law.LoopStructure
+
+    Raises
+    ------
+    ValueError
+        For a setpoint_trim that setpoint_trim refuses, or a K that cannot steer beta.
+    """
     return loop_structure(model, gains.K, trim=gains.payload.get('setpoint_trim'))
 
 
 def sixdof_plant(sixdof: SixDofAdmire, trim=None, uncertainty=None,
                  autothrottle: Autothrottle = AUTOTHROTTLE) -> SixDofAircraft:
-    """The 6-DOF with the autothrottle, measuring the design model's states."""
+    """The 6-DOF as the 6-DOF PFTC's plant: with the autothrottle, measuring the design states.
+
+    Parameters
+    ----------
+    sixdof : SixDofAdmire
+    trim : Trim, optional
+        The trim flown about (None: sixdof.trim()).
+    uncertainty : admire_sim_ros.scenario.Uncertainty, optional
+        For runs with an F (the paper's D F (E1 y + E2 u)).
+    autothrottle : Autothrottle
+
+    Returns
+    -------
+    SixDofAircraft
+        Measuring [alpha - alpha_trim, beta, p, q, r, phi] (phi: loop_bank).
+    """
     return SixDofAircraft(sixdof, trim, uncertainty, autothrottle=autothrottle,
                           measured=('alpha', 'beta', 'p', 'q', 'r', 'phi'))
 
@@ -159,14 +273,32 @@ def sixdof_plant(sixdof: SixDofAdmire, trim=None, uncertainty=None,
 def sideslip_requirement(A_12, B_12, effectiveness, beta=math.radians(1.0), rudder=False,
                          turning=False):
     """The largest surface deflection (rad) a steady sideslip `beta` needs, balancing its roll
-    and yaw moments with the surfaces of effectiveness > 0 (and the rudder if `rudder`),
+    and yaw moments with the surfaces of effectiveness > 0 (and the rudder if `rudder`), on the
     linearised 6-DOF in Euler coordinates (the min-norm deflections); inf when none does.
 
     Straight flight (turning False): wings level and p = q = r = 0; the canards alone cannot
     (differential canard gives roll and yaw in one fixed ratio). turning True also lets the
     aircraft turn steadily: p, r and the bank are free, beta_dot, p_dot, r_dot and phi_dot
     held at 0 (the yaw-rate damping then adds a second ratio; with the canards alone that
-    steady state is unique, as differential canard enters no longitudinal equation)."""
+    steady state is unique, as differential canard enters no longitudinal equation).
+
+    Parameters
+    ----------
+    A_12, B_12 : numpy.ndarray, shapes (12, 12), (12, 8)
+        The 6-DOF's linearisation at trim in Euler coordinates (SixDofAdmire.linearise).
+    effectiveness : array_like, shape (6,)
+        The surfaces' effectiveness; those > 0 may deflect.
+    beta : float
+        The sideslip to hold (rad).
+    rudder, turning : bool
+        Whether the rudder may deflect too; whether the aircraft may turn (above).
+
+    Returns
+    -------
+    float
+        The largest |deflection| (rad), inf when no deflection balances the sideslip (to 1e-6
+        relative).
+    """
     ip, ir, ib, iphi = (EULER_STATE_NAMES.index(n) for n in ('p', 'r', 'beta', 'phi'))
     cols = [j for j in range(6) if effectiveness[j] > 0] + ([6] if rudder else [])
     rows = [ip, ir] + ([ib, iphi] if turning else [])
@@ -186,8 +318,33 @@ def sideslip_requirement(A_12, B_12, effectiveness, beta=math.radians(1.0), rudd
 
 def loop_matrices(sixdof: SixDofAdmire, trim, model: LinearModel, K, structure: LoopStructure,
                   l, autothrottle: Autothrottle = AUTOTHROTTLE):
-    """The loop as flown, linearised: state [xi (h), V, alpha, beta, p, q, r, phi, xi_V],
-    effectiveness l; returns (A_cl, B_ref) with B_ref the response to (alpha_ref, beta_ref)."""
+    """The loop as flown, linearised: the 6-DOF closed with K, its set-point and the autothrottle.
+
+    The state is [xi (h), V, alpha, beta, p, q, r, phi, xi_V] (perturbations from trim: the
+    PFTC's integrators, the 6-DOF's Euler-coordinate states the design model has, with the
+    airspeed, and the autothrottle's integrator), x' = A_cl x + B_ref [alpha_ref, beta_ref].
+
+    Parameters
+    ----------
+    sixdof : SixDofAdmire
+    trim : Trim
+        The trim linearised about.
+    model : LinearModel
+        The design model.
+    K : numpy.ndarray, shape (6, h + n)
+        The PFTC's gain on [xi; design states].
+    structure : pftc_ros.control_law.LoopStructure
+        Its C, R_e and R_x (loop_structure).
+    l : array_like, shape (6,)
+        The surfaces' effectiveness.
+    autothrottle : Autothrottle
+
+    Returns
+    -------
+    A_cl : numpy.ndarray, shape (h + n + 2, h + n + 2)
+    B_ref : numpy.ndarray, shape (h + n + 2, 2)
+        The response to (alpha_ref, beta_ref) (rad).
+    """
     A12, B12 = sixdof.linearise(trim)
     names = ('V',) + model.state_names
     idx = [EULER_STATE_NAMES.index(n) for n in names]
@@ -217,8 +374,37 @@ def loop_matrices(sixdof: SixDofAdmire, trim, model: LinearModel, K, structure: 
 
 def certify_loop(sixdof, trim, model, K, fault_set, structure=None, hull_samples=200, seed=0,
                  autothrottle: Autothrottle = AUTOTHROTTLE) -> dict:
-    """Eigenvalues of the loop as flown (loop_matrices) at every vertex and at random points
-    of the hull, and each vertex's steady state for alpha_ref 5 deg / beta_ref 1 deg."""
+    """The certificate of the loop as flown: its eigenvalues at every vertex and in the hull.
+
+    loop_matrices at every fault vertex and at `hull_samples` random points of the hull
+    (Dirichlet weights of the vertices), and each vertex's steady state for alpha_ref 5 deg,
+    beta_ref 1 deg; it passes when every largest real part is < 0.
+
+    Parameters
+    ----------
+    sixdof : SixDofAdmire
+    trim : Trim
+    model : LinearModel
+        The design model.
+    K : numpy.ndarray, shape (6, h + n)
+    fault_set : pftc_ros.synthesis.faults.FaultSet
+        The vertices.
+    structure : pftc_ros.control_law.LoopStructure, optional
+        None: loop_structure(model, K).
+    hull_samples : int
+        Random points of the hull (none with a single vertex).
+    seed : int
+        The hull points' seed.
+    autothrottle : Autothrottle
+
+    Returns
+    -------
+    dict
+        vertices (per vertex: name, max_real_eigenvalue (1/s), steady_state_5_1_deg, the
+        steady-state perturbations of V (m/s), alpha, beta (rad), p, q, r (rad/s) and phi
+        (rad)), hull (samples, max_real_eigenvalue; -inf without samples), passed, failures
+        (text, one per unstable vertex or the hull).
+    """
     structure = structure or loop_structure(model, K)
     rng = np.random.default_rng(seed)
     out = {'vertices': [], 'passed': True, 'failures': []}
@@ -250,8 +436,31 @@ def certify_loop(sixdof, trim, model, K, fault_set, structure=None, hull_samples
 # --- flying it ----------------------------------------------------------------------------------
 
 def sixdof_runs(scenario, gains, model: LinearModel, name=None, labels=None):
-    """Runs (pftc_ros.sim.simulate.Run) of a 6-DOF PFTC gains file on a scenario: one per F
-    realisation (or one without uncertainty), with the loop structure and ANTI_WINDUP."""
+    """The runs of a 6-DOF PFTC gains file on a scenario, with its loop structure and ANTI_WINDUP.
+
+    Parameters
+    ----------
+    scenario : admire_sim_ros.scenario.Scenario
+    gains : pftc_ros.synthesis.gains.Gains
+        A 6-DOF PFTC's gains file, loaded.
+    model : LinearModel
+        The design model.
+    name : str, optional
+        The runs' name prefix (None: the gains file's name).
+    labels : dict, optional
+        Tags for every run; each run's F index is added as F.
+
+    Returns
+    -------
+    list of pftc_ros.sim.simulate.Run
+        One per F realisation of the scenario (one run without uncertainty), named
+        '<name>/<scenario>[/<F>]'.
+
+    Raises
+    ------
+    ValueError
+        For a gains file whose loop structure cannot be made (gains_structure).
+    """
     from pftc_ros.sim.simulate import Run
     structure = gains_structure(model, gains)
     scenario = scenario.with_changes(anti_windup=ANTI_WINDUP)
@@ -266,8 +475,32 @@ def sixdof_runs(scenario, gains, model: LinearModel, name=None, labels=None):
 
 
 def band_time(t, y, ref, t0, t1, tol=0.05):
-    """Seconds after t0 until y stays within tol |ref| of ref up to t1 (inf if it never does
-    by t1; 0 if it never leaves)."""
+    """Seconds after t0 until y stays within tol |ref| of ref up to t1.
+
+    Parameters
+    ----------
+    t, y : numpy.ndarray, shape (n,)
+        Sample times (s) and the signal (rad).
+    ref : float
+        The reference value (rad).
+    t0, t1 : float
+        The window [t0, t1) (s).
+    tol : float
+        The band, a fraction of |ref|.
+
+    Returns
+    -------
+    float
+        The time from t0 to the sample after the last one outside the band (s); 0 if no
+        sample of the window is outside, inf if the window's last sample is.
+
+    Examples
+    --------
+    >>> t = np.arange(0.0, 10.0, 0.1)
+    >>> y = 0.1 * (1.0 - np.exp(-t))
+    >>> band_time(t, y, 0.1, 0.0, 10.0), band_time(t, y, 0.1, 0.0, 2.0), band_time(t, y, 0.1, 5.0, 10.0)
+    (3.0, inf, 0.0)
+    """
     sl = (t >= t0) & (t < t1)
     out = np.abs(y[sl] - ref) > tol * abs(ref)
     if not out.any():
@@ -289,7 +522,21 @@ THETA_VERTICAL_DEG = 80.0
 
 @dataclass(frozen=True)
 class Criterion:
-    """One 6-DOF criterion of a run: its measured value against its limit (units in `unit`)."""
+    """One 6-DOF criterion of a run: its measured value against its limit.
+
+    Attributes
+    ----------
+    name : str
+    value : float
+        The measured value (in `unit`; inf for a time never reached; 0 or 1 for a yes/no
+        criterion).
+    limit : float
+        The largest value for which it holds.
+    unit : str
+        's', 'deg', or '' for a yes/no criterion.
+    holds : bool
+        value <= limit (criteria sets it).
+    """
 
     name: str
     value: float
@@ -298,6 +545,21 @@ class Criterion:
     holds: bool
 
     def text(self) -> str:
+        """The criterion as text: its value, the limit and whether it is met.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> Criterion('alpha failure', 1.25, 3.0, 's', True).text()
+        'alpha failure 1.25 s (<= 3 s): met'
+        >>> Criterion('beta step', math.inf, 3.0, 's', False).text()
+        'beta step never (<= 3 s): not met'
+        >>> Criterion('saturated', 0.0, 0.0, '', True).text()
+        'saturated: no (met)'
+        """
         verdict = 'met' if self.holds else 'not met'
         if not self.unit:                      # a yes/no criterion: 0 holds
             return f'{self.name}: {"yes" if self.value else "no"} ({verdict})'
@@ -308,7 +570,21 @@ class Criterion:
 def sideslip_holdable(A_12, B_12, effectiveness, beta_ref, limit) -> bool:
     """Whether the surfaces of effectiveness > 0 can hold the sideslip beta_ref (rad) with the
     wings level within their deflection limit (rad): sideslip_requirement's straight flight.
-    A zero reference needs nothing."""
+
+    Parameters
+    ----------
+    A_12, B_12 : numpy.ndarray, shapes (12, 12), (12, 8)
+        The 6-DOF's linearisation at trim in Euler coordinates.
+    effectiveness : array_like, shape (6,)
+    beta_ref : float
+        The sideslip reference (rad); 0 needs nothing.
+    limit : float
+        The surfaces' deflection limit (rad).
+
+    Returns
+    -------
+    bool
+    """
     if beta_ref == 0.0:
         return True
     return sideslip_requirement(A_12, B_12, np.asarray(effectiveness, dtype=float),
@@ -317,7 +593,18 @@ def sideslip_holdable(A_12, B_12, effectiveness, beta_ref, limit) -> bool:
 
 def holdable_after_failure(result, A_12, B_12) -> bool:
     """sideslip_holdable for a simulated run: the surfaces working at its end, its scenario's
-    sideslip reference and deflection limit."""
+    sideslip reference at its end and deflection limit.
+
+    Parameters
+    ----------
+    result : pftc_ros.sim.simulate.Result
+    A_12, B_12 : numpy.ndarray, shapes (12, 12), (12, 8)
+        The 6-DOF's linearisation at trim in Euler coordinates.
+
+    Returns
+    -------
+    bool
+    """
     s = result.run.scenario
     ref = s.reference(np.array([s.duration]))[0]
     return sideslip_holdable(A_12, B_12, result.effectiveness[-1], float(ref[1]),
@@ -340,9 +627,26 @@ def criteria(t, y, ref, theta, phi, t_step, t_fail, period, beta_holdable=True,
     saturated, in domain    0 / 1 against 0 (no working surface commanded beyond its limit;
                             the run stayed in the aerodynamic data's domain)
 
-    t (s), y = [alpha, beta, ...] (rad), ref = [alpha_ref, beta_ref] after the step (rad),
-    theta and phi (rad) of the run's finite states (a run stopped out of the domain has fewer);
-    t_fail None for a run without failure.
+    Parameters
+    ----------
+    t, y : numpy.ndarray, shapes (n,), (n, >= 2)
+        Sample times (s) and the measured signals [alpha, beta, ...] (rad).
+    ref : array_like, shape (2,)
+        [alpha_ref, beta_ref] after the step (rad).
+    theta, phi : numpy.ndarray
+        Euler pitch and roll (rad) of the run's finite states (fewer than n for a run stopped
+        out of the domain).
+    t_step, t_fail, period : float
+        The reference step and the failure time (s; t_fail None without failure); the control
+        period (s), the run ending one period after its last sample.
+    beta_holdable, saturated_working, in_domain : bool
+        Whether the surfaces left can hold the sideslip with level wings (sideslip_holdable),
+        whether a working surface was commanded beyond its limit, and whether the run stayed
+        in the domain.
+
+    Returns
+    -------
+    list of Criterion
     """
     t_end = t[-1] + period
     t_f = t_fail if t_fail is not None else t_end
@@ -368,28 +672,48 @@ def criteria(t, y, ref, theta, phi, t_step, t_fail, period, beta_holdable=True,
 
 
 def criteria_line(items) -> str:
-    """The criteria after the failure in one line, each with its value and whether it holds."""
+    """The criteria after the failure in one line, each with its value and whether it holds.
+
+    Parameters
+    ----------
+    items : sequence of Criterion
+        As criteria gives them; the step criteria are left out.
+
+    Returns
+    -------
+    str
+        'after the failure: ' and each Criterion.text(), separated by '; '.
+    """
     shown = [c for c in items if c.name not in ('alpha step', 'beta step')]
     return 'after the failure: ' + '; '.join(c.text() for c in shown)
 
 
 def acceptance(result, linearisation, scenario=None) -> dict:
-    """The 6-DOF criteria of a run (criteria(); degrees, seconds, m, m/s in the values):
+    """The 6-DOF criteria of a run (criteria()), with its flight's ranges, for the reports.
 
-    alpha_step_s, beta_step_s    time from the reference step into the 5 % band (before the
-                                 failure); alpha_failure_s the same after the failure
-    beta_after_failure_deg       beta at the end
-    max_beta_failure_deg         max |beta| after the failure
-    beta_holdable                whether the surfaces left after the failure can hold the
-                                 sideslip with level wings (holdable_after_failure on
-                                 `linearisation`, the 6-DOF's (A_12, B_12) at trim)
-    max_phi_deg                  |Euler phi| while |theta| < 80 deg, up to the first time the
-                                 pitch reaches 80 deg (past the vertical phi jumps by 180 deg)
-    max_wing_bank_deg            |wing-line bank| over the whole run
-    saturated_working            a working surface (effectiveness > 0) commanded beyond its limit
-    in_domain                    the run never left the aerodynamic data's domain
-    criteria                     the Criterion list; passed: all hold, and the wing-line bank
-                                 within PHI_LIMIT_DEG
+    Parameters
+    ----------
+    result : pftc_ros.sim.simulate.Result
+        A run on the 6-DOF; its finite states are judged (all of a run in the domain).
+    linearisation : tuple of numpy.ndarray
+        The 6-DOF's (A_12, B_12) at trim (SixDofAdmire.linearise), for beta_holdable.
+    scenario : Scenario, optional
+        The scenario to judge by (None: the run's).
+
+    Returns
+    -------
+    dict
+        alpha_step_s, beta_step_s   s from the reference step into the 5 % band (before the failure)
+        alpha_failure_s             the same from the failure (0 without one)
+        beta_after_failure_deg, max_beta_failure_deg   beta at the end; max |beta| after the failure
+        beta_holdable               the surfaces left can hold the sideslip with level wings
+        max_phi_deg                 max |Euler phi| before |theta| first reaches 80 deg
+        max_wing_bank_deg           max |wing-line bank| over the whole run
+        saturated_working           a working surface (effectiveness > 0) commanded beyond its limit
+        in_domain                   the run never left the aerodynamic data's domain
+        V_range_mps, theta_range_deg    (min, max) of the airspeed and of the Euler pitch
+        altitude_change_m, max_flight_path_deg   last minus first altitude; the largest climb angle
+        criteria, passed            the Criterion list; all hold and max_wing_bank_deg <= PHI_LIMIT_DEG
     """
     s = scenario or result.run.scenario
     t, y, x = result.t, result.y, result.x
