@@ -27,6 +27,20 @@ constant mass, ISA troposphere for rho and a at the current altitude). The model
 |beta| > 20 deg, rates beyond 5 rad/s, altitude outside 0 ... 11000 m, V <= 0 or a non-finite
 state `derivative` raises OutOfDomain (check=True), and the simulator stops the run (it calls
 outside_domain): nothing is extrapolated silently.
+
+Examples
+--------
+The attitude round trip, and the two bank measures of a state banked 20 deg to the left at
+10 deg of pitch:
+
+>>> x = np.zeros((1, 12))
+>>> x[0, 0], x[0, 11] = 150.0, -3000.0                 # V (m/s), z_D (m)
+>>> x[0, 6:9] = np.radians([90.0, 10.0, -20.0])        # psi, theta, phi
+>>> xq = to_quaternion_state(x)
+>>> xq.shape, np.round(np.degrees(euler_angles(xq)), 6), altitude(xq)
+((1, 13), array([[ 90.,  10., -20.]]), array([3000.]))
+>>> np.round(np.degrees([wing_bank(xq)[0], loop_bank(xq)[0]]), 2)
+array([-19.68, -20.  ])
 """
 from __future__ import annotations
 
@@ -40,13 +54,18 @@ import numpy as np
 from admire_sim_ros.aircraft.linear_model import ALPHA_RANGE, BETA_LIMIT, RATE_LIMIT, fmt_value
 from admire_sim_ros.aircraft.turbulence import air_relative
 
+#: The simulated state (quaternion attitude), SI and rad.
 STATE_NAMES = ('V', 'alpha', 'beta', 'p', 'q', 'r', 'q0', 'q1', 'q2', 'q3', 'x_N', 'y_E', 'z_D')
+#: The state in Euler coordinates, for trim and linearisation.
 EULER_STATE_NAMES = ('V', 'alpha', 'beta', 'p', 'q', 'r', 'psi', 'theta', 'phi', 'x_N', 'y_E', 'z_D')
 Z_D = 12                            # index of z_D in the quaternion state
 QUATERNION_GAIN = 1.0               # 1/s: the pull of the attitude quaternion's norm to 1
+#: The absolute inputs: six surfaces and the rudder (rad), the throttle (0 ... 1).
 INPUT_NAMES = ('RC', 'LC', 'ROE', 'RIE', 'LIE', 'LOE', 'rudder', 'throttle')
+#: The aerodynamic coefficients, body axes: forces, then moments about the reference point.
 COEFFS = ('CX', 'CY', 'CZ', 'Cl', 'Cm', 'Cn')
 _SURFACE_KEYS = ('drc', 'dlc', 'droe', 'drie', 'dlie', 'dloe', 'dr')
+#: The half-width (rad) around each alpha node where a static coefficient is its tangent line.
 TANGENT_ZONE = math.radians(0.25)
 ALTITUDE_RANGE = (0.0, 11000.0)      # m: the ISA troposphere the atmosphere model covers
 
@@ -56,7 +75,27 @@ class OutOfDomain(ValueError):
 
 
 def isa(h):
-    """The C model's ISA troposphere: (rho kg/m^3, speed of sound m/s) at altitude h (m)."""
+    """The C model's ISA troposphere: air density and speed of sound at an altitude.
+
+    T = 288.15 - 0.0065 h K, p = 101325 (T / 288.15)^(g / (R 0.0065)) Pa, rho = p / (R T),
+    a = sqrt(1.4 R T), with g = 9.81 m/s^2 and R = 287 J/(kg K).
+
+    Parameters
+    ----------
+    h : float or array_like
+        Altitude (m), 0 ... 11000 m (the troposphere).
+
+    Returns
+    -------
+    rho, a : float or numpy.ndarray
+        Density (kg/m^3) and speed of sound (m/s), the shape of `h`.
+
+    Examples
+    --------
+    >>> rho, a = isa(3000.0)
+    >>> round(float(rho), 4), round(float(a), 2)
+    (0.9091, 328.55)
+    """
     T = 288.15 - 0.0065 * h
     p = 101325.0 * (T / 288.15) ** (9.81 / (287.0 * 0.0065))
     return p / (287.0 * T), np.sqrt(1.4 * 287.0 * T)
@@ -90,7 +129,20 @@ class _Static:
 
 @dataclass(frozen=True)
 class Trim:
-    """A trimmed flight condition: state x (12,) and absolute inputs u (8,)."""
+    """A trimmed flight condition (SixDofAdmire.trim).
+
+    Attributes
+    ----------
+    x : numpy.ndarray, shape (12,)
+        The state in Euler coordinates (EULER_STATE_NAMES); to_quaternion_state(x) for the
+        simulation.
+    u : numpy.ndarray, shape (8,)
+        The absolute inputs (INPUT_NAMES).
+    cost : float
+        The trim cost at the optimum (SixDofAdmire.trim_cost).
+    xdot : numpy.ndarray, shape (12,)
+        derivative_euler at the trim (V_dot is not trimmed and is nonzero).
+    """
 
     x: np.ndarray          # Euler coordinates (12); to_quaternion_state(x) for the simulation
     u: np.ndarray
@@ -99,7 +151,32 @@ class Trim:
 
 
 class SixDofAdmire:
-    """The 6-DOF model; `derivative` is vectorised over a batch of states and inputs."""
+    """The 6-DOF model (module docstring); `derivative` is vectorised over a batch of states.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The aerodynamic schedule, config/admire/aero_schedule.json or a file of its layout
+        (reference_constants, trim, schedule.effective).
+
+    Attributes
+    ----------
+    S, b, c : float
+        Reference area (m^2), span and chord (m).
+    m, g : float
+        Mass (kg) and gravity (m/s^2).
+    V_trim, h_trim : float
+        The schedule's trim airspeed (m/s) and altitude (m).
+    delta_trim : numpy.ndarray, shape (7,)
+        The schedule's trim deflections of the six surfaces and the rudder (rad).
+    source : str
+        The file's provenance.
+
+    Raises
+    ------
+    OSError, json.JSONDecodeError, KeyError
+        For a file that cannot be read, is not JSON, or lacks a field of that layout.
+    """
 
     state_names = STATE_NAMES
     input_names = INPUT_NAMES
@@ -150,7 +227,21 @@ class SixDofAdmire:
         return np.moveaxis(out, -1, 0)
 
     def coefficients(self, V, alpha, beta, p, q, r, delta):
-        """(N, 6) coefficients [CX, CY, CZ, Cl, Cm, Cn] for (N,) states and (N, 7) surfaces."""
+        """The aerodynamic coefficients (module docstring's sum) of a batch of flight states.
+
+        Parameters
+        ----------
+        V, alpha, beta, p, q, r : numpy.ndarray, shape (N,)
+            Airspeed (m/s), angle of attack and sideslip (rad), body rates (rad/s), relative
+            to the air.
+        delta : numpy.ndarray, shape (N, 7)
+            The absolute deflections of the six surfaces and the rudder (rad).
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, 6)
+            [CX, CY, CZ, Cl, Cm, Cn] (body axes; moments about the aerodynamic reference point).
+        """
         vars_ = np.stack([beta, np.abs(beta), p * self.b / (2 * V), q * self.c / (2 * V),
                           r * self.b / (2 * V)], axis=1)                  # (N, 5)
         C = self.static(alpha)
@@ -159,7 +250,17 @@ class SixDofAdmire:
         return C + np.einsum('nj,njk->nk', delta - self.delta_trim, tables[:, 5:])
 
     def outside_domain(self, x):
-        """(N,) bool: where a state leaves the data's domain (or is not finite)."""
+        """Where a state leaves the data's domain (module docstring) or is not finite.
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (N, 13)
+            Quaternion states.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (N,)
+        """
         with np.errstate(invalid='ignore'):
             ok = (np.all(np.isfinite(x), axis=1) & (x[:, 0] > 0)
                   & (x[:, 1] >= ALPHA_RANGE[0]) & (x[:, 1] <= ALPHA_RANGE[1])
@@ -169,6 +270,20 @@ class SixDofAdmire:
         return ~ok
 
     def domain_reason(self, x_row) -> str:
+        """Why a state that outside_domain flags is outside: the first of non-finite, airspeed,
+        alpha, beta, altitude, and otherwise the largest body rate.
+
+        Parameters
+        ----------
+        x_row : numpy.ndarray, shape (13,)
+            A quaternion state.
+
+        Returns
+        -------
+        str
+            E.g. 'alpha 21.5 deg outside -4 ... 20 deg' (degrees for the angles, as the data's
+            ranges are stated).
+        """
         if not np.all(np.isfinite(x_row)):
             return 'non-finite state'
         if x_row[0] <= 0:
@@ -193,7 +308,30 @@ class SixDofAdmire:
         axes (m/s) and [p_g, q_g, r_g] the rotary gusts (rad/s) (aircraft.turbulence); the
         aerodynamic forces, moments and the thrust's Mach then follow the air-relative motion
         (turbulence.air_relative) while the state stays the motion over the earth. None is the
-        still air, the same arithmetic as without the argument."""
+        still air, the same arithmetic as without the argument.
+
+        Parameters
+        ----------
+        x : array_like, shape (N, 13) or (13,)
+            Quaternion states (STATE_NAMES; SI, rad; position NED).
+        u : array_like, shape (N, 8) or (8,)
+            Absolute inputs (INPUT_NAMES: rad, throttle 0 ... 1).
+        check : bool
+            Whether to refuse states outside the domain.
+        gust : array_like, shape (N, 6) or (6,), optional
+            The air's motion, as above.
+
+        Returns
+        -------
+        numpy.ndarray, shape of x
+            x_dot: [V_dot, alpha_dot, beta_dot, p_dot, q_dot, r_dot, q0_dot ... q3_dot,
+            x_N_dot, y_E_dot, z_D_dot] (the last three the NED velocity over the earth).
+
+        Raises
+        ------
+        OutOfDomain
+            With check, for a state outside the domain (the message names the state and why).
+        """
         single = np.ndim(x) == 1
         x, u = np.atleast_2d(np.asarray(x, dtype=float)), np.atleast_2d(np.asarray(u, dtype=float))
         if check:
@@ -216,7 +354,27 @@ class SixDofAdmire:
     def derivative_euler(self, x, u, check=True):
         """x_dot in Euler coordinates [V, alpha, beta, p, q, r, psi, theta, phi, x_N, y_E, z_D]
         (12): the same aircraft, for trim and linearisation about level flight (the Euler
-        rates are singular at theta = +-90 deg; the simulation integrates the quaternion)."""
+        rates are singular at theta = +-90 deg; the simulation integrates the quaternion).
+
+        Parameters
+        ----------
+        x : array_like, shape (N, 12) or (12,)
+            States in Euler coordinates (EULER_STATE_NAMES).
+        u : array_like, shape (N, 8) or (8,)
+            Absolute inputs (INPUT_NAMES).
+        check : bool
+            Whether to refuse states outside the domain.
+
+        Returns
+        -------
+        numpy.ndarray, shape of x
+            x_dot in the same coordinates (psi_dot, theta_dot, phi_dot the Euler rates).
+
+        Raises
+        ------
+        OutOfDomain
+            With check, for a state outside the domain.
+        """
         single = np.ndim(x) == 1
         x, u = np.atleast_2d(np.asarray(x, dtype=float)), np.atleast_2d(np.asarray(u, dtype=float))
         if check:
@@ -280,7 +438,21 @@ class SixDofAdmire:
     # --- trim and linearisation --------------------------------------------------------------
 
     def selector_inputs(self, k, throttle=None):
-        """Absolute inputs on the FCS pitch selector line for selector variable k (rad)."""
+        """Absolute inputs on the FCS pitch selector line for the selector variable k.
+
+        Parameters
+        ----------
+        k : float
+            The selector variable (rad): canards offset + canard_per_k k, elevons
+            offset + elevon_per_k k (the schedule's fcs_selector_line).
+        throttle : float, optional
+            The throttle (None: the schedule's trim throttle).
+
+        Returns
+        -------
+        numpy.ndarray, shape (8,)
+            INPUT_NAMES: both canards alike, the four elevons alike, rudder 0, the throttle.
+        """
         s = self.selector
         canard = s['canard_offset_rad'] + s['canard_per_k'] * k
         elevon = s['elevon_offset_rad'] + s['elevon_per_k'] * k
@@ -288,8 +460,20 @@ class SixDofAdmire:
                          self.tss_trim if throttle is None else throttle])
 
     def level_state(self, alpha, V=None, h=None):
-        """Straight and level in Euler coordinates (12): theta = alpha, wings level, no rates,
-        heading north."""
+        """Straight and level in Euler coordinates: theta = alpha, wings level, no rates,
+        no sideslip, heading north, at the origin of x_N, y_E.
+
+        Parameters
+        ----------
+        alpha : float
+            Angle of attack (rad).
+        V, h : float, optional
+            Airspeed (m/s) and altitude (m); None: the schedule's trim values.
+
+        Returns
+        -------
+        numpy.ndarray, shape (12,)
+        """
         x = np.zeros(12)
         x[0] = self.V_trim if V is None else V
         x[1] = x[7] = alpha
@@ -299,7 +483,19 @@ class SixDofAdmire:
     def trim_cost(self, alpha, k):
         """ADMIRE's trim cost (admc_cost_sl): 0.1 CD^2 + 14 alpha_dot^2 + 22 q_dot^2
         + 1e-6 Ztot^2 + 10 q^2 + 1e-6 Mtot^2, with Ztot the body-z force (aero + gravity, N) and
-        Mtot the pitching moment about the CG (N m); q = 0 in level flight."""
+        Mtot the pitching moment about the CG (N m); q = 0 in level flight.
+
+        Parameters
+        ----------
+        alpha : float
+            Angle of attack (rad), in level flight at the trim speed and altitude.
+        k : float
+            The selector variable (rad, selector_inputs).
+
+        Returns
+        -------
+        float
+        """
         x, u = self.level_state(alpha), self.selector_inputs(k)
         xd = self.derivative_euler(x, u)
         rho, _ = isa(self.h_trim)
@@ -315,7 +511,12 @@ class SixDofAdmire:
         """Straight and level trim at the schedule's V and altitude, as admire_linear.json was:
         throttle held at the FCS table value, canards and elevons on the FCS pitch selector line,
         alpha and the selector variable k minimising `trim_cost` (Nelder-Mead, from alpha 3 deg,
-        k 0); speed not trimmed (V_dot != 0). Trim.x is in Euler coordinates (12)."""
+        k 0); speed not trimmed (V_dot != 0). Trim.x is in Euler coordinates (12).
+
+        Returns
+        -------
+        Trim
+        """
         import scipy.optimize  # here: the nodes that import this module never trim (scipy: ~40 MB)
         res = scipy.optimize.minimize(lambda z: self.trim_cost(z[0], z[1]),
                                       x0=[math.radians(3.0), 0.0], method='Nelder-Mead',
@@ -326,8 +527,23 @@ class SixDofAdmire:
         return Trim(x=x, u=u, cost=float(res.fun), xdot=self.derivative_euler(x, u))
 
     def linearise(self, trim: Trim, state_step=1e-3, input_step=0.1):
-        """One-sided Jacobians (12 x 12, 12 x 8) in Euler coordinates at a trim, ADMIRE's
-        linmod recipe."""
+        """One-sided Jacobians in Euler coordinates at a trim, ADMIRE's linmod recipe.
+
+        Column i is (f(x + h e_i) - f(x)) / h, f = derivative_euler.
+
+        Parameters
+        ----------
+        trim : Trim
+        state_step : float
+            h for every state (in its unit: m/s, rad, rad/s, m).
+        input_step : float
+            h for every input (rad; the throttle's fraction).
+
+        Returns
+        -------
+        A : numpy.ndarray, shape (12, 12)
+        B : numpy.ndarray, shape (12, 8)
+        """
         f0 = self.derivative_euler(trim.x, trim.u)
         A = np.empty((12, 12))
         B = np.empty((12, 8))
@@ -346,7 +562,18 @@ REDUCED = (1, 2, 3, 4, 5)      # alpha, beta, p, q, r in the 12-state vector
 
 
 def reduced(A, B):
-    """The [alpha, beta, p, q, r] x [RC ... LOE] block of a 12-state linearisation."""
+    """The [alpha, beta, p, q, r] x [RC ... LOE] block of a 12-state linearisation.
+
+    Parameters
+    ----------
+    A, B : numpy.ndarray, shapes (12, 12), (12, 8)
+        SixDofAdmire.linearise's Jacobians.
+
+    Returns
+    -------
+    A5, B5 : numpy.ndarray, shapes (5, 5), (5, 6)
+        The paper's model's states and inputs (compared with admire_linear.json).
+    """
     return A[np.ix_(REDUCED, REDUCED)], B[np.ix_(REDUCED, range(6))]
 
 
@@ -356,8 +583,28 @@ DESIGN_OUTPUTS = ('alpha', 'phi')
 
 
 def design_model(model: SixDofAdmire, trim: Trim, states=DESIGN_STATES, outputs=DESIGN_OUTPUTS):
-    """The linearisation's block over `states` (names of EULER_STATE_NAMES) and the six
-    surfaces, with C selecting `outputs`: a LinearModel for the LMI design."""
+    """The linearisation's block over `states` and the six surfaces: a model for the LMI design.
+
+    Parameters
+    ----------
+    model : SixDofAdmire
+    trim : Trim
+        The trim linearised about (linearise's default steps).
+    states : sequence of str
+        Names of EULER_STATE_NAMES.
+    outputs : sequence of str
+        Names among `states`; C selects them.
+
+    Returns
+    -------
+    admire_sim_ros.aircraft.linear_model.LinearModel
+        With the trim's alpha (deg), V (m/s) and altitude (m), and the schedule's provenance.
+
+    Raises
+    ------
+    ValueError
+        For an unknown state, or an output not among the states.
+    """
     from admire_sim_ros.aircraft.linear_model import INPUT_NAMES, LinearModel
     A, B = model.linearise(trim)
     bad = [s for s in states if s not in EULER_STATE_NAMES] + [o for o in outputs if o not in states]
@@ -385,7 +632,23 @@ def _dcm(e0, e1, e2, e3):
 
 
 def euler_to_quaternion(psi, theta, phi):
-    """(N, 4) unit quaternions (scalar first) of yaw-pitch-roll Euler angles (rad)."""
+    """Unit quaternions (scalar first, body to NED) of yaw-pitch-roll Euler angles.
+
+    Parameters
+    ----------
+    psi, theta, phi : float or array_like, shape (N,)
+        Yaw, pitch and roll (rad).
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 4)
+        [q0, q1, q2, q3].
+
+    Examples
+    --------
+    >>> euler_to_quaternion(0.0, 0.0, 0.0)
+    array([[1., 0., 0., 0.]])
+    """
     psi, theta, phi = (np.atleast_1d(np.asarray(v, dtype=float)) / 2 for v in (psi, theta, phi))
     cy, sy, ct, st, cr, sr = np.cos(psi), np.sin(psi), np.cos(theta), np.sin(theta), np.cos(phi), np.sin(phi)
     return np.stack([cr * ct * cy + sr * st * sy, sr * ct * cy - cr * st * sy,
@@ -393,15 +656,39 @@ def euler_to_quaternion(psi, theta, phi):
 
 
 def to_quaternion_state(x_euler):
-    """(N, 13) quaternion states of (N, 12) Euler-coordinate states."""
+    """Quaternion states of Euler-coordinate states (the other entries unchanged).
+
+    Parameters
+    ----------
+    x_euler : array_like, shape (N, 12) or (12,)
+        EULER_STATE_NAMES.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 13)
+        STATE_NAMES.
+    """
     x_euler = np.atleast_2d(x_euler)
     quat = euler_to_quaternion(x_euler[:, 6], x_euler[:, 7], x_euler[:, 8])
     return np.concatenate([x_euler[:, :6], quat, x_euler[:, 9:12]], axis=1)
 
 
 def euler_angles(x):
-    """(N, 3) [psi, theta, phi] (rad; yaw-pitch-roll) of quaternion states (N, >= 10), for
-    output: phi and psi lose their meaning as theta nears +-90 deg."""
+    """The yaw-pitch-roll Euler angles of quaternion states, for output.
+
+    phi and psi lose their meaning as theta nears +-90 deg. The quaternion need not be of unit
+    norm.
+
+    Parameters
+    ----------
+    x : array_like, shape (N, >= 10) or (>= 10,)
+        Quaternion states (entries 6 ... 9 the attitude).
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 3)
+        [psi, theta, phi] (rad): psi and phi in (-pi, pi], theta in [-pi/2, pi/2].
+    """
     x = np.atleast_2d(x)
     e0, e1, e2, e3 = (x[:, i] for i in range(6, 10))
     n2 = e0**2 + e1**2 + e2**2 + e3**2
@@ -412,8 +699,18 @@ def euler_angles(x):
 
 
 def to_euler_state(x):
-    """(N, 12) Euler-coordinate states [V, alpha, beta, p, q, r, psi, theta, phi, x_N, y_E, z_D]
-    of quaternion states (N, >= 13), for output."""
+    """Euler-coordinate states of quaternion states, for output.
+
+    Parameters
+    ----------
+    x : array_like, shape (N, >= 13) or (>= 13,)
+        Quaternion states (a trailing autothrottle integrator is dropped).
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 12)
+        [V, alpha, beta, p, q, r, psi, theta, phi, x_N, y_E, z_D] (euler_angles).
+    """
     x = np.atleast_2d(x)
     return np.concatenate([x[:, :6], euler_angles(x), x[:, 10:13]], axis=1)
 
@@ -441,7 +738,18 @@ def wing_bank(x):
     loop: wings kept level in a pull through the vertical keep it at 0 (phi jumps by 180 deg
     over the top). Where the belly passes the horizontal with the wings not level (a loop a
     few degrees off the vertical plane) the sign changes and the value jumps to minus itself.
-    A measurement for reports; the loop holds loop_bank."""
+    A measurement for reports; the loop holds loop_bank.
+
+    Parameters
+    ----------
+    x : array_like, shape (N, >= 10) or (>= 10,)
+        Quaternion states.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        In [-pi/2, pi/2] (rad).
+    """
     return _signed_bank(*_wing_and_belly_down(x))
 
 
@@ -496,23 +804,72 @@ def loop_bank(x):
     | this, Euler to 70 deg | 6.9 / 5.8 deg | 5.1 / 8.7 deg | no / no |
     | this, Euler to 75 deg | 5.7 / 5.8 deg | 7.9 / 7.4 deg | no / no, alpha lost after the failure (F = I) |
     | this, Euler to 80 deg | 5.0 / 5.8 deg | 14.8 / 6.3 deg | yes / no |
+
+    Parameters
+    ----------
+    x : array_like, shape (N, >= 10) or (>= 10,)
+        Quaternion states.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        The bank (rad), in [-pi/2, pi/2].
     """
     return _held(*_wing_and_belly_down(x))
 
 
 def loop_bank_from_euler(theta, phi):
-    """loop_bank from Euler angles (rad): what a controller computes from a message that
-    carries pitch and roll."""
+    """loop_bank from Euler angles: what a controller computes from a message that carries
+    pitch and roll.
+
+    Parameters
+    ----------
+    theta, phi : float or array_like
+        Euler pitch and roll (rad), of one shape.
+
+    Returns
+    -------
+    numpy.ndarray
+        The bank (rad), the shape of theta and phi.
+
+    Examples
+    --------
+    Euler phi in level flight; faded near knife-edge; 0 for level wings inverted:
+
+    >>> np.round(np.degrees(loop_bank_from_euler(0.0, np.radians([30.0, 85.0, 180.0]))), 2)
+    array([30.  , 53.23, -0.  ])
+    """
     theta, phi = np.asarray(theta, dtype=float), np.asarray(phi, dtype=float)
     return _held(np.cos(theta) * np.sin(phi), np.cos(theta) * np.cos(phi))
 
 
 def altitude(x):
+    """The altitude -z_D (m) of quaternion states (N, 13) or (13,): an (N,) array."""
     return -np.atleast_2d(x)[:, Z_D]
 
 
 def flight_path_angle(x):
-    """(N,) the climb angle gamma = asin(-z_D' / V) (rad) of quaternion states."""
+    """The climb angle gamma = asin(-z_D' / V) of quaternion states.
+
+    Parameters
+    ----------
+    x : array_like, shape (N, >= 10) or (>= 10,)
+        Quaternion states.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N,)
+        gamma (rad), positive climbing.
+
+    Examples
+    --------
+    Wings level, pitch 10 deg, alpha 2 deg: gamma = theta - alpha.
+
+    >>> x = np.zeros(12)
+    >>> x[0], x[1], x[7] = 150.0, np.radians(2.0), np.radians(10.0)
+    >>> np.round(np.degrees(flight_path_angle(to_quaternion_state(x))), 6)
+    array([8.])
+    """
     x = np.atleast_2d(x)
     R = _dcm(*(x[:, i] for i in range(6, 10)))
     V, a, b = x[:, 0], x[:, 1], x[:, 2]
@@ -528,7 +885,22 @@ class Autothrottle:
     """Speed hold by the throttle: throttle = tss_trim + k_p (V_ref - V) + k_i xi,
     xi' = V_ref - V (V_ref the trim speed), the throttle limited to [0, max_throttle]; while
     the throttle is at a limit and the error would drive it further, xi is held (conditional
-    integration, no wind-up). Gains in 1/(m/s) and 1/m."""
+    integration, no wind-up). Gains in 1/(m/s) and 1/m.
+
+    Parameters
+    ----------
+    k_p : float
+        Proportional gain (throttle fraction per m/s), finite, >= 0.
+    k_i : float
+        Integral gain (throttle fraction per m), finite, >= 0.
+    max_throttle : float
+        The throttle's upper limit, in (0, 1].
+
+    Raises
+    ------
+    ValueError
+        For a gain or limit outside those ranges, naming it.
+    """
 
     k_p: float = 0.05
     k_i: float = 0.01
@@ -559,6 +931,30 @@ class SixDofAircraft:
     measure() gives the `measured` signals as perturbations from trim: by default
     [alpha - alpha_trim, beta, p, q, r], what the paper's controllers were designed on; 'phi' is
     the bank the 6-DOF PFTC holds (loop_bank), 'V' the airspeed minus the trim speed.
+
+    Parameters
+    ----------
+    model : SixDofAdmire
+    trim : Trim, optional
+        The trim flown about (None: model.trim()).
+    uncertainty : admire_sim_ros.scenario.Uncertainty, optional
+        D, E1, E2 of the paper's D F (E1 y + E2 u), for runs with an F.
+    autothrottle : Autothrottle, optional
+        None: the throttle stays at trim.
+    measured : sequence of str
+        The signals measure() gives, distinct names of MEASURABLE starting with alpha, beta.
+
+    Attributes
+    ----------
+    n_states : int
+        13, or 14 with the autothrottle.
+    alpha_trim, V_trim : float
+        The trim's alpha (rad) and airspeed (m/s).
+
+    Raises
+    ------
+    ValueError
+        For `measured` not of that form.
     """
 
     state_names = STATE_NAMES
@@ -587,13 +983,25 @@ class SixDofAircraft:
             self._E2 = np.asarray(uncertainty.E2, dtype=float)
 
     def initial_state(self, n: int) -> np.ndarray:
+        """The trim as the state of n runs, (n, n_states): the integrator, if any, at 0."""
         x = to_quaternion_state(self.trim.x)[0]
         if self.autothrottle is not None:
             x = np.append(x, 0.0)
         return np.repeat(x[None], n, axis=0)
 
     def throttle(self, x):
-        """(throttle (N,), xi' (N,)): the autothrottle's law, or trim throttle and 0."""
+        """The throttle of states x, and the autothrottle integrator's rate.
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (N, n_states)
+
+        Returns
+        -------
+        throttle, xi_dot : numpy.ndarray, shape (N,)
+            The autothrottle's law (Autothrottle) and xi' (m/s; 0 while held at a limit), or
+            the trim throttle and 0 without one.
+        """
         tss = self.trim.u[7]
         if self.autothrottle is None:
             return np.full(x.shape[0], tss), np.zeros(x.shape[0])
@@ -607,7 +1015,27 @@ class SixDofAircraft:
     def derivative(self, x, u, F=None, gust=None):
         """x_dot for perturbation deflections u (N, 6). With an uncertainty and F, the paper's
         D F (E1 y + E2 u) is added to the derivatives of [alpha, beta, p, q, r] (y those five
-        perturbations). gust (N, 6): SixDofAdmire.derivative's."""
+        perturbations). gust (N, 6): SixDofAdmire.derivative's. The domain is not checked
+        here (the simulator checks it, outside_domain).
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (N, n_states)
+        u : numpy.ndarray, shape (N, 6)
+            The delivered deflections, perturbations from the trim ones (rad).
+        F : numpy.ndarray, shape (N, p, q), optional
+            The uncertainty's realisation per run.
+        gust : numpy.ndarray, shape (N, 6), optional
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, n_states)
+
+        Raises
+        ------
+        ValueError
+            For an F given to a plant without an uncertainty.
+        """
         absolute = np.repeat(self.trim.u[None], x.shape[0], axis=0)
         absolute[:, :6] += u
         th, xi_dot = self.throttle(x)
@@ -626,6 +1054,17 @@ class SixDofAircraft:
         return dx
 
     def measure(self, x):
+        """The `measured` signals of states x, perturbations from trim.
+
+        Parameters
+        ----------
+        x : numpy.ndarray, shape (N, n_states)
+
+        Returns
+        -------
+        numpy.ndarray, shape (N, len(measured))
+            rad, rad/s; m/s for 'V'.
+        """
         cols = []
         for name in self.measured:
             if name == 'alpha':
@@ -639,7 +1078,9 @@ class SixDofAircraft:
         return np.stack(cols, axis=1)
 
     def outside_domain(self, x):
+        """SixDofAdmire.outside_domain of states (N, n_states): (N,) bool."""
         return self.model.outside_domain(x[:, :len(STATE_NAMES)])
 
     def domain_reason(self, x_row) -> str:
+        """SixDofAdmire.domain_reason of a state (n_states,)."""
         return self.model.domain_reason(x_row[:len(STATE_NAMES)])
