@@ -387,7 +387,15 @@ def parse_turbulence(d: dict, where: str) -> TurbulenceSpec:
 
 @dataclass(frozen=True)
 class DrydenParameters:
-    """Intensities (m/s) and scale lengths (m) of the three linear components."""
+    """Intensities and scale lengths of the three linear components (dryden_parameters).
+
+    Attributes
+    ----------
+    sigma_u, sigma_v, sigma_w : float
+        The intensities, standard deviations of u_g, v_g, w_g (m/s).
+    L_u, L_v, L_w : float
+        The scale lengths (m).
+    """
 
     sigma_u: float
     sigma_v: float
@@ -829,10 +837,29 @@ class Dryden:
 
     @property
     def time_s(self) -> float:
+        """Start of the next period (s): the periods drawn so far times dt."""
         return self._k * self.dt
 
     def psd(self, component: str, omega):
-        """`psd` of this filter's parameters, airspeed and span (one-sided, rad/s)."""
+        """`psd` of this filter's parameters, airspeed and span (one-sided, rad/s).
+
+        Parameters
+        ----------
+        component : str
+            'u', 'v', 'w', 'p', 'q' or 'r'.
+        omega : array_like
+            Frequencies (rad/s), >= 0.
+
+        Returns
+        -------
+        numpy.ndarray
+            Phi(omega), the shape of `omega` ((m/s)^2 or (rad/s)^2 per rad/s).
+
+        Raises
+        ------
+        TurbulenceError
+            An unknown component.
+        """
         return psd(component, omega, self.params, self.V, self.b)
 
     def _noise(self, n):
@@ -977,23 +1004,84 @@ def schedule_span_m(path) -> float:
 
 
 def flight_gusts(spec: TurbulenceSpec, plant, dt: float, n_steps: int) -> np.ndarray:
-    """The gusts a 6-DOF flight (SixDofAircraft `plant`, around its trim) meets over n_steps
-    periods of dt: (n_steps, 6), the Dryden stream of the spec's seed (run 0) at the trim's
-    altitude and airspeed, with the plant's wing span, plus the discrete gusts. Every run of a
-    scenario meets the same air: the batch simulator and the plant node both take it from here
-    (the node one period at a time, FlightGusts)."""
+    """The gusts a 6-DOF flight meets over n_steps periods of dt.
+
+    The Dryden stream of the spec's seed (run 0) at the trim's altitude and airspeed, with the
+    plant's wing span, plus the discrete gusts. Every run of a scenario meets the same air: the
+    batch simulator and the plant node both take it from here (the node one period at a time,
+    FlightGusts).
+
+    Parameters
+    ----------
+    spec : TurbulenceSpec
+    plant : admire_sim_ros.aircraft.sixdof.SixDofAircraft
+        The plant, flown around its trim (trim.x in Euler coordinates: airspeed x[0], z_D x[11]).
+    dt : float
+        The period (s), > 0.
+    n_steps : int
+        Periods, >= 0.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_steps, 6)
+        The gust vector [u_g, v_g, w_g, p_g, q_g, r_g] of each period (m/s, rad/s, body axes).
+
+    Raises
+    ------
+    TurbulenceError
+        For an argument outside what Dryden accepts (its altitude range, dt, n_steps).
+    """
     return flights_gusts([spec], plant, dt, n_steps)[0]
 
 
 def flights_gusts(specs, plant, dt: float, n_steps: int) -> list:
-    """flight_gusts of several specs, [(n_steps, 6)] in their order: the streams of one
-    intensity advance together (Dryden.sample_together)."""
+    """flight_gusts of several specs: the streams of equal filters advance together
+    (Dryden.sample_together).
+
+    Parameters
+    ----------
+    specs : sequence of TurbulenceSpec
+    plant : admire_sim_ros.aircraft.sixdof.SixDofAircraft
+    dt : float
+        The period (s), > 0.
+    n_steps : int
+        Periods, >= 0.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Each spec's (n_steps, 6) gusts (flight_gusts), in the order of `specs`.
+
+    Raises
+    ------
+    TurbulenceError
+        As flight_gusts.
+    """
     streams = [FlightGusts(sp, plant, dt).dryden for sp in specs]
     return [g[:, 0, :] for g in Dryden.sample_together(streams, n_steps)]
 
 
 class FlightGusts:
-    """flight_gusts one period at a time: next() is the gust vector (6,) of the next period."""
+    """flight_gusts one period at a time: next() is the gust vector (6,) of the next period.
+
+    Parameters
+    ----------
+    spec : TurbulenceSpec
+    plant : admire_sim_ros.aircraft.sixdof.SixDofAircraft
+        The plant, flown around its trim (its altitude and airspeed, the model's span).
+    dt : float
+        The period (s), > 0.
+
+    Attributes
+    ----------
+    dryden : Dryden
+        The stream (one run).
+
+    Raises
+    ------
+    TurbulenceError
+        For an argument outside what Dryden accepts.
+    """
 
     def __init__(self, spec: TurbulenceSpec, plant, dt: float):
         trim = plant.trim
@@ -1001,4 +1089,6 @@ class FlightGusts:
                              span_m=float(plant.model.b), dt=dt)
 
     def next(self) -> np.ndarray:
+        """The gust vector [u_g, v_g, w_g, p_g, q_g, r_g] of the next period, (6,) (m/s, rad/s,
+        body axes), held over it."""
         return self.dryden.step()[0]
