@@ -9,7 +9,7 @@ MODULES = ('admire_sim_ros.checks', 'admire_sim_ros.scenario',
            'admire_sim_ros.aircraft.linear_model', 'pftc_ros.sim.tables',
            'pftc_ros.synthesis.faults', 'pftc_ros.sim.metrics', 'pftc_ros.sim.simulate',
            'pftc_ros.synthesis.sixdof_loop', 'admire_sim_ros.aircraft.sixdof',
-           'admire_sim_ros.aircraft.turbulence')
+           'admire_sim_ros.aircraft.turbulence', 'admire_sim_ros.voting')
 
 
 @pytest.mark.parametrize('name', MODULES)

@@ -147,6 +147,11 @@ def mid_value(a, b, c):
     numpy.ndarray
         max(min(a, b), min(max(a, b), c)) elementwise: one of the three values exactly (no
         arithmetic), so three equal commands give that command bitwise.
+
+    Examples
+    --------
+    >>> mid_value([1.0, 5.0], [3.0, 2.0], [2.0, 9.0])
+    array([2., 5.])
     """
     a, b, c = (np.asarray(v, dtype=float) for v in (a, b, c))
     return np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
@@ -164,27 +169,75 @@ def pair_mean(a, b):
     Returns
     -------
     numpy.ndarray
+        The elementwise mean.
+
+    Examples
+    --------
+    >>> pair_mean([0.1, 0.2], [0.1, 0.3])
+    array([0.1 , 0.25])
     """
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     return np.where(a == b, a, 0.5 * a + 0.5 * b)
 
 
 def deviation(command, selected) -> float:
-    """The largest surface difference |command - selected| (rad); nan when either is None."""
+    """The largest surface difference |command - selected| (rad); nan when either is None.
+
+    Parameters
+    ----------
+    command, selected : array_like or None
+        A lane's command and the selection (rad), of one shape.
+
+    Returns
+    -------
+    float
+    """
     if command is None or selected is None:
         return math.nan
     return float(np.max(np.abs(np.asarray(command) - np.asarray(selected))))
 
 
 def within(command, selected, tol) -> bool:
-    """True when |command - selected| <= tol on every surface (tol a scalar or per surface)."""
+    """True when |command - selected| <= tol on every surface.
+
+    Parameters
+    ----------
+    command, selected : array_like
+        A lane's command and the selection (rad), of one shape.
+    tol : float or array_like
+        The tolerance (rad), a scalar or one per surface.
+
+    Returns
+    -------
+    bool
+    """
     return bool(np.all(np.abs(np.asarray(command) - np.asarray(selected)) <= tol))
 
 
 def classify(command, surfaces: int = SURFACES):
-    """A lane's command as (check, values): (MISSING, None) for None or an array that is not
-    `surfaces` numbers, (NON_FINITE, None) for a nan or an infinity, else (OK, a float array
-    of its own, so the caller's later changes do not reach the vote)."""
+    """A lane's command as (check, values), the check of its form alone.
+
+    Parameters
+    ----------
+    command : array_like or None
+        What the lane sent for the period.
+    surfaces : int
+        The number of values a command has.
+
+    Returns
+    -------
+    tuple
+        (MISSING, None) for None or anything that is not `surfaces` numbers, (NON_FINITE, None)
+        for a nan or an infinity, else (OK, a float array of its own, so that the caller's
+        later changes do not reach the vote).
+
+    Examples
+    --------
+    >>> classify([0.0] * 5)
+    ('missing', None)
+    >>> classify([float('nan')] * 6)
+    ('non-finite', None)
+    """
     if command is None:
         return MISSING, None
     try:
@@ -300,8 +353,17 @@ def select(candidates: dict, tol, previous=None, trusted=None, history=None):
 
 @dataclass
 class LaneState:
-    """One lane in the voter: in the vote or not, and its count of consecutive failing checks
-    (in the vote) or of consecutive agreeing ones (out of it)."""
+    """One lane in the voter: in the vote or not, and its count of consecutive checks.
+
+    Attributes
+    ----------
+    in_vote : bool
+        Whether the lane is in the vote.
+    count : int
+        Consecutive failing checks (in the vote) or consecutive agreeing ones (out of it).
+    reason : str or None
+        The check that voted it out; None if never voted out, or rejoined.
+    """
 
     in_vote: bool = True
     count: int = 0
@@ -356,10 +418,30 @@ class Voter:
     periods : int
         P, the consecutive periods that vote a lane out and bring it back (>= 1).
 
+    Attributes
+    ----------
+    states : list of LaneState
+        Each lane's state.
+    previous : numpy.ndarray or None
+        The last selection made.
+
     Raises
     ------
     ValueError
         For a number of lanes, a tolerance or a P outside what is accepted.
+
+    Examples
+    --------
+    Three lanes, the third biased by 0.1 rad: the mid value flies the healthy pair's range,
+    and the biased lane is voted out at its P-th failing check:
+
+    >>> voter = Voter(3)
+    >>> good = np.full(6, 0.02)
+    >>> votes = [voter.vote([good, good + 0.001, good + 0.1], k) for k in range(P)]
+    >>> votes[0].mode, votes[0].checks, float(votes[0].command[0])
+    ('mid', ('ok', 'ok', 'out of tolerance'), 0.021)
+    >>> votes[-1].events, voter.lanes_in
+    ((('out', 2, 'out of tolerance'),), (0, 1))
     """
 
     def __init__(self, lanes: int, tol=TOL, periods: int = P):
@@ -469,7 +551,8 @@ TIME_TOL = 1e-9
 
 class LaneFaultError(FaultSpecError):
     """A lane fault that cannot be applied: `field` names it (kind, lane, start, duration,
-    value, surfaces, seed), `reason` says what was given and what is accepted."""
+    value, surfaces, seed, type, faults), `reason` says what was given and what is accepted;
+    str() is 'field: reason'."""
 
 
 def _number(value) -> bool:
@@ -584,14 +667,45 @@ class LaneFault:
         return self.start + self.duration
 
     def active(self, t: float) -> bool:
-        """True at a period starting at t (s): start <= t < end, to TIME_TOL."""
+        """Whether the fault acts on the period starting at t (s): start <= t < end, to TIME_TOL.
+
+        Parameters
+        ----------
+        t : float
+            The period's start time (s).
+
+        Returns
+        -------
+        bool
+        """
         return self.start - TIME_TOL <= t < self.end - TIME_TOL
 
 
 def erratic_noise(seed: int, period: int, sigma: float, size: int = SURFACES) -> np.ndarray:
-    """The erratic fault's noise of one period: `size` gaussian values of standard deviation
-    sigma (rad), from numpy's default generator seeded with (seed, period): the same for the
-    same seed and period, whatever was drawn before."""
+    """The erratic fault's noise of one period, the same for the same seed and period whatever
+    was drawn before.
+
+    Parameters
+    ----------
+    seed : int
+        The fault's seed.
+    period : int
+        The control period, >= 0.
+    sigma : float
+        The standard deviation (rad).
+    size : int
+        The number of values (the fault's surfaces).
+
+    Returns
+    -------
+    numpy.ndarray, shape (size,)
+        Gaussian values (rad) from numpy's default generator seeded with [seed, period].
+
+    Raises
+    ------
+    ValueError
+        For a period that is not an integer >= 0.
+    """
     if isinstance(period, bool) or not isinstance(period, (int, np.integer)) or period < 0:
         raise ValueError(f'period: an integer >= 0, got {shorten(period)}')
     return sigma * np.random.default_rng([int(seed), int(period)]).standard_normal(size)
@@ -669,8 +783,24 @@ class LaneFaults:
         self.held = [None] * len(self.faults)
 
     def apply(self, lane_command, t: float, period: int):
-        """The lane's command after its faults, for the period starting at t (s); None when
-        silent. See `apply`."""
+        """The lane's command after its faults, for the period starting at t (see `apply`).
+
+        A stuck fault holds the command it meets at its first active period, until it ends.
+
+        Parameters
+        ----------
+        lane_command : array_like or None
+            The lane's command (six values, rad); None when the lane sends none.
+        t : float
+            The period's start time (s).
+        period : int
+            The control period (the erratic noise's draw).
+
+        Returns
+        -------
+        numpy.ndarray or None
+            A new array, or None when silent (or missing).
+        """
         command = lane_command
         for i, f in enumerate(self.faults):
             if not f.active(t):
@@ -690,8 +820,29 @@ LANE_TYPE_FORM = 'lane<1-3>:<' + '|'.join(LANE_FAULT_KINDS) + '>'
 
 
 def lane_type(type) -> tuple | None:
-    """(lane index 0 ..., kind) of a lane fault's type 'lane<i>:<kind>', None for any other
-    string (an actuator fault's type)."""
+    """The lane and kind of a lane fault's type 'lane<i>:<kind>' (LANE_TYPE_FORM).
+
+    Parameters
+    ----------
+    type : str
+        A fault type of the fault path.
+
+    Returns
+    -------
+    tuple or None
+        (lane index, 0-based; kind), or None for a type that is not a string, does not start
+        with 'lane' or holds no ':' (an actuator fault's type).
+
+    Raises
+    ------
+    LaneFaultError
+        For a 'lane...:...' type with a lane outside 1 ... MAX_LANES or an unknown kind.
+
+    Examples
+    --------
+    >>> lane_type('lane2:stuck'), lane_type('outage')
+    ((1, 'stuck'), None)
+    """
     if not isinstance(type, str) or not type.startswith('lane') or ':' not in type:
         return None
     head, _, kind = type.partition(':')
@@ -703,9 +854,36 @@ def lane_type(type) -> tuple | None:
 
 
 def validate_lane_fault(actuators, type, start, duration=PERMANENT, value=None, *, now=None):
-    """A lane fault request as the fault path's entries: one ActuatorFault per surface named,
-    of type 'lane<i>:<kind>' (LaneFault's checks: kind, lane, start, duration, value; start not
-    before `now` when given). Raises LaneFaultError (a FaultSpecError) naming the field."""
+    """A lane fault request as the fault path's entries, checked as a LaneFault.
+
+    Parameters
+    ----------
+    actuators : str or sequence of str or None
+        Surface names or groups (None: all six; a silent lane is silent on all, and its
+        entries name the surfaces given).
+    type : str
+        The lane fault's type, 'lane<i>:<kind>' (LANE_TYPE_FORM).
+    start : float
+        s; not before `now` when given.
+    duration : float
+        s, or PERMANENT.
+    value : float, optional
+        As LaneFault's.
+    now : float, optional
+        The current time (s).
+
+    Returns
+    -------
+    tuple of admire_sim_ros.actuators.ActuatorFault
+        One per surface, of type `type`.
+
+    Raises
+    ------
+    LaneFaultError
+        Naming the field (LaneFault's checks, the type, a start in the past).
+    FaultSpecError
+        For a silent lane's surface names that resolve_actuators refuses.
+    """
     from admire_sim_ros.actuators import ActuatorFault
     lane, kind = lane_type(type)
     if now is not None and _number(start) and start < now:
@@ -718,10 +896,30 @@ def validate_lane_fault(actuators, type, start, duration=PERMANENT, value=None, 
 
 
 def lane_faults_of(entries, lanes: int = MAX_LANES) -> list:
-    """The LaneFaults of each lane (a list of `lanes`) from the fault path's entries of lane
-    types (validate_lane_fault's, or a FaultList's); the surfaces of one request, which share
-    type, start, end and value, make one LaneFault. Entries of lanes beyond `lanes` are
-    ignored."""
+    """The LaneFaults of each lane from the fault path's entries of lane types.
+
+    The surfaces of one request, which share type, start, end and value, make one LaneFault
+    (its erratic seed from its start and lane). Entries of actuator faults, and of lanes beyond
+    `lanes`, are ignored.
+
+    Parameters
+    ----------
+    entries : iterable of admire_sim_ros.actuators.ActuatorFault
+        validate_lane_fault's entries, or a FaultList's.
+    lanes : int
+        The lanes flown.
+
+    Returns
+    -------
+    list of LaneFaults
+        One per lane, lane 0 first.
+
+    Raises
+    ------
+    LaneFaultError
+        For entries that do not make valid LaneFaults (an unknown lane type, faults of one
+        lane overlapping on a surface).
+    """
     groups = {}
     for f in entries:
         parsed = lane_type(f.type)
