@@ -20,6 +20,7 @@ from admire_sim_ros.voting import (
     erratic_noise,
     mid_value,
     pair_mean,
+    validate_lane_fault,
 )
 
 DEG = math.radians(1.0)
@@ -400,6 +401,13 @@ def test_lane_fault_validation_names_the_field_and_what_is_accepted(kwargs, fiel
     assert info.value.field == field
     assert str(info.value).startswith(f'{field}: ')
     assert text in str(info.value)
+
+
+@pytest.mark.parametrize('type_', ['outage', None, 3, 'lane'])
+def test_a_request_whose_type_is_no_lane_fault_names_the_type(type_):
+    with pytest.raises(LaneFaultError) as info:
+        validate_lane_fault(None, type_, 1.0)
+    assert info.value.field == 'type' and 'lane<1-3>:<' in str(info.value)
 
 
 def test_lane_faults_of_one_lane_must_not_overlap_on_a_surface():

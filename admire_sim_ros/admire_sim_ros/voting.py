@@ -880,12 +880,17 @@ def validate_lane_fault(actuators, type, start, duration=PERMANENT, value=None, 
     Raises
     ------
     LaneFaultError
-        Naming the field (LaneFault's checks, the type, a start in the past).
+        Naming the field (LaneFault's checks, a type that is no lane fault's, a start in
+        the past).
     FaultSpecError
         For a silent lane's surface names that resolve_actuators refuses.
     """
     from admire_sim_ros.actuators import ActuatorFault
-    lane, kind = lane_type(type)
+    parsed = lane_type(type)
+    if parsed is None:
+        raise LaneFaultError('type', f'{type!r:.40} is not a lane fault; accepted: '
+                             f'{LANE_TYPE_FORM}')
+    lane, kind = parsed
     if now is not None and _number(start) and start < now:
         raise LaneFaultError('start', f'{start:g} s is in the past (now {now:.3f} s)')
     fault = LaneFault(kind, start, duration, value, lane, surfaces=actuators)
