@@ -388,7 +388,7 @@ while :; do
     wait "${pids[$main]}" && rc=0 || rc=$?
     rcs[$main]=$rc
     if [ "$rc" -eq 3 ]; then
-      echo "launch.sh: the aircraft was lost: $(grep -ho 'it left the model domain.*' "$logdir/$main.log" | head -n 1)" >&2
+      echo "launch.sh: the aircraft was lost: $(grep -ho -m 1 'it left the model domain.*' "$logdir/$main.log")" >&2
       status=3
     elif [ "$rc" -ne 0 ]; then
       echo "launch.sh: the $main process exited with status $rc; its log:" >&2
@@ -472,7 +472,7 @@ if [ "${trips:-0}" -gt 0 ]; then
   # realtime: the aircraft flew on held surfaces, a failed run; lockstep: simulated time waited
   # (a stall is the stall watchdog's), so it is said and no more
   echo "launch.sh: the actuators' watchdog tripped $trips time(s) during the flight ($mode):" >&2
-  grep -h 'actuator watchdog' "$logdir/$actuators_log.log" | head -n 6 | cut -c1-250 >&2
+  grep -h -m 6 'actuator watchdog' "$logdir/$actuators_log.log" | cut -c1-250 >&2
   [ "$mode" = realtime ] && [ "$status" -eq 0 ] && status=1
 fi
 if [ -n "$lanes_lost" ]; then

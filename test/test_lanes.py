@@ -179,3 +179,71 @@ def test_each_lane_fault_injected_is_outvoted_within_p_periods(ctx, config_dir, 
     batch = batch_run(config_dir, admire, 3.0)
     np.testing.assert_allclose(rec['y'], batch.y, rtol=0, atol=1e-9)
     np.testing.assert_allclose(rec['u_cmd'][:-1], batch.u_cmd[:-1], rtol=0, atol=1e-9)
+
+
+class _VotingNode:
+    """What LaneVote asks of the actuators node, and a record of what it follows: commands
+    handed in as (period, command, reference), every period ready."""
+
+    lanes, lane_deadline, mode, period = 3, 1e-9, 'lockstep', 0.01
+    last_command, last_reference, lane_block = np.zeros(6), np.zeros(2), None
+
+    def __init__(self):
+        import logging
+        from types import SimpleNamespace
+        self.followed = []
+        self.auth = SimpleNamespace(inbox=lambda topic: None)
+        self.answers = SimpleNamespace(repeat=lambda k: None,
+                                       reach=SimpleNamespace(beyond=lambda k: False))
+        self._log = logging.getLogger('lane-vote-test')
+
+    def create_subscription(self, msg_type, topic, callback, qos, raw=False):
+        from types import SimpleNamespace
+        return SimpleNamespace(topic_name='/' + topic)
+
+    def create_timer(self, *args, **kwargs):
+        return None
+
+    def decode_command(self, raw, inbox):
+        return raw
+
+    def ready(self, k):
+        return True
+
+    def follow(self, k, command, reference):
+        self.followed.append(k)
+
+    def report(self, level, text):
+        pass
+
+    def get_logger(self):
+        log = self._log
+        from types import SimpleNamespace
+        return SimpleNamespace(warning=lambda m, **kw: log.warning(m),
+                               info=lambda m, **kw: log.info(m))
+
+
+def test_a_silent_lanes_late_command_does_not_make_the_vote_wait_for_it():
+    """Lane 2 silent from t = 0: once it is voted out, its command of a period that comes
+    after that period's vote is dropped like the others (the fault acts on every command of
+    the lane), so the next period is voted as soon as lanes 1 and 3 are in, with no deadline
+    to wait; taken for a sign of life, it made every other vote wait the deadline."""
+    from admire_sim_ros.ros.lane_vote import LaneVote
+    from admire_sim_ros.voting import LaneFault, LaneFaults, P
+    node = _VotingNode()
+    vote = LaneVote(node, None, None)
+    vote.set_faults([LaneFaults(), LaneFaults([LaneFault('silent', 0.0, lane=1)]), LaneFaults()])
+    cmd, ref = np.zeros(6), np.zeros(2)
+    for k in range(P):                     # lane 2 missing: each period voted at its deadline
+        vote.on_command(0, (k, cmd, ref))
+        vote.on_command(2, (k, cmd, ref))
+        assert node.followed[-1:] != [k]
+        vote.on_timer()
+        assert node.followed[-1] == k
+    assert not vote.voter.states[1].in_vote
+    for k in range(P, P + 6):
+        vote.on_command(0, (k, cmd, ref))
+        vote.on_command(2, (k, cmd, ref))
+        assert node.followed[-1] == k, f'period {k} waits for the silent lane'
+        vote.on_command(1, (k, cmd, ref))         # lane 2's command, after its period's vote
+    assert vote.late == [0, 0, 0]

@@ -70,12 +70,13 @@ class LaneVote:
         if taken is None:
             return
         k, command, reference = taken
-        if k > self.voted:
-            # an injected lane fault acts here, where the lane's command is received (it
-            # models the lane's computer or its link; the lane itself runs on unchanged)
-            command = self.faults[i].apply(command, k * node.period, k)
-            if command is None:
-                return                          # silent: as if nothing had come
+        # an injected lane fault acts here, where the lane's command is received (it models
+        # the lane's computer or its link; the lane itself runs on unchanged), on every command
+        # of its lane: a silent lane's command that comes after its period's vote is no sign
+        # of life either (taken for one, the next vote would wait its deadline for the lane)
+        command = self.faults[i].apply(command, k * node.period, k)
+        if command is None:
+            return                              # silent: as if nothing had come
         if k <= self.voted:
             if k == self.voted and i not in self.missing_at_vote:
                 node.answers.repeat(k)          # the same stages again
