@@ -26,6 +26,8 @@ import stat
 import struct
 import time
 
+#: bytes of a run's key: the key of the fault requests and lists here, and of the flight
+#: topics' tags (admire_sim_ros.flight_tags)
 KEY_BYTES = 32
 TAG_CHARS = 64
 MAX_AHEAD_NS = 60 * 1_000_000_000          # a counter at most 60 s ahead of the injector's clock

@@ -67,8 +67,9 @@ import hmac
 import numbers
 import struct
 
+from admire_sim_ros.fault_auth import KEY_BYTES
+
 TAG_BYTES = 16
-KEY_BYTES = 32
 TOPIC_KEY_LABEL = 'pftc/flight_topic_key/1'
 TAG_LABEL = 'pftc/flight_tag/1'
 MAX_PERIOD = 2 ** 64 - 1

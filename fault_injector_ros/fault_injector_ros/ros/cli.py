@@ -28,10 +28,10 @@ import sys
 from admire_sim_ros.actuators import PERMANENT, FaultSpecError, validate_fault
 from admire_sim_ros.fault_auth import ENV_KEY_FILE, KeyFileError, load_key, sign_request
 from admire_sim_ros.voting import lane_type, validate_lane_fault
+from fault_injector_ros.registry import MAX_ID
 
 #: validator field -> this command's option
 OPTIONS = {'start': '--at', 'duration': '--duration', 'value': '--value'}
-MAX_ID = 2 ** 32 - 1
 LATEST_KEY = 'log/launch/latest/fault.key'
 
 

@@ -43,7 +43,7 @@ from types import SimpleNamespace
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from admire_sim_ros.actuators import ActuatorParams, FaultSpecError
 from admire_sim_ros.fault_auth import ReplayGuard, check_tag, request_bytes, tag
@@ -59,16 +59,12 @@ from admire_sim_ros.ros.graph.messages import (
 )
 from admire_sim_ros.ros.graph.params import ParameterError, declare, declare_key
 from admire_sim_ros.ros.graph.runner import run
+from admire_sim_ros.ros.graph.topics import latched_qos
 from admire_sim_ros.scenario import ScenarioError, load_scenario
-from fault_injector_ros.registry import AuditLog, FaultRegistry, Outcome
+from fault_injector_ros.registry import MAX_ID, AuditLog, FaultRegistry, Outcome
 
 REFUSED_TO_START = 3       # exit status when another injector serves the namespace
 SERVICE_DEPTH = 4096
-
-
-def latched_qos():
-    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class InjectorNode(Node):
@@ -322,7 +318,6 @@ class InjectorNode(Node):
 
 
 BOOK_FORMAT = 'pftc-fault-book/1'
-MAX_ID = 2**32 - 1          # FaultList ids are uint32
 
 
 def book_bytes(book: dict) -> bytes:

@@ -43,8 +43,8 @@ def flight_qos():
 
 
 def latched_qos():
-    """QoS of a value published once and kept for late subscribers (the flight condition):
-    reliable, transient local, depth 1."""
+    """QoS of a value kept for late subscribers (the flight condition, the surface positions,
+    the fault state, the fault injector's fault list): reliable, transient local, depth 1."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
