@@ -19,12 +19,13 @@ dies, and a restarted actuators or controller node takes over from them. The tim
 rate, RK4 substeps) is the scenario file's. An aircraft that leaves the model's domain is lost:
 the node stops and exits with status 3 (LOST_AIRCRAFT). With `progress_file` it writes its
 simulated time there twice a second of wall time (launch.sh's stall watchdog reads it).
-Parameters: see `declare` calls below and config/ros/graph.yaml.
+Parameters: PlantConfig and read_config below, and config/ros/graph.yaml.
 """
 from __future__ import annotations
 
 import time
 from bisect import bisect_left
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +66,7 @@ from admire_sim_ros.ros.graph.params import (
 )
 from admire_sim_ros.ros.graph.runner import run
 from admire_sim_ros.ros.graph.topics import VIEWERS, PeersReady, flight_qos, latched_qos
+from admire_sim_ros.scenario import Scenario
 
 #: exit status of a run whose aircraft left the model's domain
 LOST_AIRCRAFT = 3
@@ -79,87 +81,131 @@ def wall_clock():
     return Clock(clock_type=ClockType.STEADY_TIME)
 
 
+@dataclass(frozen=True)
+class PlantConfig:
+    """The plant node's parameters, checked (SI units and radians)."""
+
+    kind: str                   # the aircraft model: linear (5-state) or sixdof
+    model_file: str             # the linear model (also the trim the 6-DOF is checked at)
+    schedule_file: str          # the 6-DOF's aerodynamic schedule
+    grid_file: str              # the flight grid (models at 28 flight conditions)
+    condition: str              # the grid point the linear plant flies ('': model_file's model)
+    autothrottle: bool          # 6-DOF: the throttle holds the trim speed
+    scenario: Scenario          # its timing, its actuators' reach and its air
+    rate: float                 # Hz, the control rate (the scenario's)
+    substeps: int               # RK4 steps per control period
+    limit: float                # rad: no surface, and no RK4 stage of the actuators' lag, deflects further
+    progress_file: str          # where the simulated time is written ('': nowhere)
+    duration: float             # s simulated (0: until shut down)
+    mode: str                   # lockstep or realtime
+    kick: float                 # wall s between re-publications while the plant waits
+    linger: float               # wall s the node stays up after the run
+    wait_for: int               # subscribers of aero_state to wait for (the fault injector not counted)
+    pace: int                   # listeners of the telemetry to wait for and, in lockstep, to pace
+    window: int                 # periods a paced plant may run ahead of its slowest listener
+    key: bytes | None           # the run's key (None: unauthenticated by permission)
+
+
+def read_config(node) -> PlantConfig:
+    """Declare the plant's parameters and check them (ParameterError naming the one refused).
+    While run(check=True) only checks them, there is no progress_file (nothing is written)."""
+    kind = declare(node, 'plant', 'linear', 'aircraft model: linear (5-state) or sixdof',
+                   choices=('linear', 'sixdof'))
+    model_file = declare(node, 'model_file', 'config/admire/admire_linear.json',
+                         'linear model JSON (also gives the trim for the 6-DOF check)')
+    schedule_file = declare(node, 'aero_schedule_file', 'config/admire/aero_schedule.json',
+                            '6-DOF aerodynamic schedule JSON')
+    _, scenario = declare_scenario(node, 'scenario YAML: its timing (control_rate, '
+                                   'integration_substeps)')
+    rate, substeps = declare_timing(node, scenario)
+    progress_file = declare(node, 'progress_file', '', 'file the simulated time is '
+                            'written to twice a wall second ("" for none)')
+    duration = declare(node, 'duration', 20.0, 'stop after this simulated time, s '
+                       '(0: run until shut down)', low=0.0, high=1e6)
+    mode = declare_mode(node)
+    kick = declare(node, 'kick_period', 0.2, 'wall s between re-publications while '
+                   'waiting in lockstep', low=0.001, high=60.0)
+    linger = declare(node, 'linger', 0.3, 'wall s the node stays up after the run, '
+                     're-publishing the final state for late subscribers', low=0.0,
+                     high=60.0)
+    wait_for = declare(node, 'wait_for_subscribers', 1, 'start only when this many '
+                       'nodes (the fault injector not counted) subscribe to '
+                       'aero_state (the sensors)', low=0, high=100)
+    pace = declare(node, 'listeners', 0, 'the nodes that take the telemetry (recorder, '
+                   'viz bridge): start only when this many subscribe to it (nothing '
+                   'recorded is missed) and, in lockstep, stay at most pace_window '
+                   'periods ahead of the slowest (their listener_progress)',
+                   low=0, high=100)
+    window = declare(node, 'pace_window', 400, 'periods a paced plant may run ahead '
+                     'of its slowest listener (below the topics\' depth of 1,000)',
+                     low=10, high=900)
+    grid_file = declare(node, 'grid_file', 'config/admire/admire_linear_grid.json',
+                        'flight grid JSON (models at 28 flight conditions)')
+    condition = declare(node, 'flight_condition', '', 'grid point to fly the linear '
+                        'plant at, e.g. M0.6_h5000 (empty: model_file)')
+    autothrottle = declare(node, 'autothrottle', False, '6-DOF: hold the trim speed with '
+                           'the throttle (sixdof.Autothrottle, the 6-DOF PFTC\'s)')
+    check_model_files(kind, model_file, schedule_file, grid_file, condition)
+    return PlantConfig(
+        kind, model_file, schedule_file, grid_file, condition, autothrottle, scenario, rate,
+        substeps, stage_bound(scenario.actuators, 1.0 / (rate * substeps), substeps),
+        '' if checking() else progress_file, duration, mode, kick, linger, wait_for, pace,
+        window, declare_key(node))
+
+
+def check_model_files(kind, model_file, schedule_file, grid_file, condition):
+    """ParameterError for a model file of the plant that is not there, or a flight_condition
+    the plant cannot fly (the 6-DOF flies its own trim; the linear plant needs the grid)."""
+    for name, value in (('model_file', model_file), ('aero_schedule_file', schedule_file)):
+        if (name == 'model_file' or kind == 'sixdof') and not Path(value).is_file():
+            raise ParameterError(f'parameter {name!r}: file {value!r} not found')
+    if condition and kind != 'linear':
+        raise ParameterError(f'parameter \'flight_condition\': {condition!r} needs the '
+                             f'linear plant (the 6-DOF flies its own trim)')
+    if condition and not Path(grid_file).is_file():
+        raise ParameterError(f'parameter \'grid_file\': file {grid_file!r} not found')
+
+
+def aircraft_of(c: PlantConfig):
+    """(the aircraft, the flight grid's point it is, or None) of a plant's parameters: the
+    linear model at flight_condition's grid point or model_file's (a grid point when the
+    grid holds that model), or the 6-DOF with its schedule."""
+    if c.kind == 'sixdof':
+        from admire_sim_ros.aircraft.sixdof import Autothrottle, SixDofAdmire, SixDofAircraft
+        return SixDofAircraft(SixDofAdmire(c.schedule_file),
+                              autothrottle=Autothrottle() if c.autothrottle else None), None
+    if c.condition:
+        try:
+            grid_point = load_flight_grid(c.grid_file).by_name(c.condition)
+        except ModelError as exc:
+            raise ParameterError(f'parameter \'flight_condition\': {exc}') from None
+        return LinearAircraft(grid_point.model), grid_point
+    model = load_linear_model(c.model_file)
+    return LinearAircraft(model), _grid_point_of(model, c.grid_file)
+
+
 class PlantNode(Node):
     def __init__(self, **kwargs):
         super().__init__('plant', **kwargs)
-        from rosgraph_msgs.msg import Clock
-
-        from pftc_interfaces.msg import (
-            AeroState,
-            FlightCondition,
-            SurfacePositions,
-            SurfaceStages,
-            Telemetry,
-        )
-        self.kind = declare(self, 'plant', 'linear', 'aircraft model: linear (5-state) or sixdof',
-                            choices=('linear', 'sixdof'))
-        self.model_file = declare(self, 'model_file', 'config/admire/admire_linear.json',
-                                  'linear model JSON (also gives the trim for the 6-DOF check)')
-        self.schedule_file = declare(self, 'aero_schedule_file', 'config/admire/aero_schedule.json',
-                                     '6-DOF aerodynamic schedule JSON')
-        _, scenario = declare_scenario(self, 'scenario YAML: its timing (control_rate, '
-                                       'integration_substeps)')
-        self.rate, self.substeps = declare_timing(self, scenario)
-        # rad: no surface, and no RK4 stage of the actuators' lag, deflects further
-        self.limit = stage_bound(scenario.actuators, 1.0 / (self.rate * self.substeps),
-                                 self.substeps)
-        self.progress_file = declare(self, 'progress_file', '', 'file the simulated time is '
-                                     'written to twice a wall second ("" for none)')
-        self.duration = declare(self, 'duration', 20.0, 'stop after this simulated time, s '
-                                '(0: run until shut down)', low=0.0, high=1e6)
-        self.mode = declare_mode(self)
-        self.kick = declare(self, 'kick_period', 0.2, 'wall s between re-publications while '
-                            'waiting in lockstep', low=0.001, high=60.0)
-        self.linger = declare(self, 'linger', 0.3, 'wall s the node stays up after the run, '
-                              're-publishing the final state for late subscribers', low=0.0,
-                              high=60.0)
-        self.wait_for = declare(self, 'wait_for_subscribers', 1, 'start only when this many '
-                                'nodes (the fault injector not counted) subscribe to '
-                                'aero_state (the sensors)', low=0, high=100)
-        self.pace = declare(self, 'listeners', 0, 'the nodes that take the telemetry (recorder, '
-                            'viz bridge): start only when this many subscribe to it (nothing '
-                            'recorded is missed) and, in lockstep, stay at most pace_window '
-                            'periods ahead of the slowest (their listener_progress)',
-                            low=0, high=100)
-        self.window = declare(self, 'pace_window', 400, 'periods a paced plant may run ahead '
-                              'of its slowest listener (below the topics\' depth of 1,000)',
-                              low=10, high=900)
-        self.grid_file = declare(self, 'grid_file', 'config/admire/admire_linear_grid.json',
-                                 'flight grid JSON (models at 28 flight conditions)')
-        self.condition = declare(self, 'flight_condition', '', 'grid point to fly the linear '
-                                 'plant at, e.g. M0.6_h5000 (empty: model_file)')
-        self.autothrottle = declare(self, 'autothrottle', False, '6-DOF: hold the trim speed with '
-                                    'the throttle (sixdof.Autothrottle, the 6-DOF PFTC\'s)')
-        for name, value in (('model_file', self.model_file), ('aero_schedule_file', self.schedule_file)):
-            if (name == 'model_file' or self.kind == 'sixdof') and not Path(value).is_file():
-                raise ParameterError(f'parameter {name!r}: file {value!r} not found')
-        if self.condition and self.kind != 'linear':
-            raise ParameterError(f'parameter \'flight_condition\': {self.condition!r} needs the '
-                                 f'linear plant (the 6-DOF flies its own trim)')
-        if self.condition and not Path(self.grid_file).is_file():
-            raise ParameterError(f'parameter \'grid_file\': file {self.grid_file!r} not found')
-        grid_point = None
-        if self.kind == 'linear':
-            if self.condition:
-                try:
-                    grid_point = load_flight_grid(self.grid_file).by_name(self.condition)
-                except ModelError as exc:
-                    raise ParameterError(f'parameter \'flight_condition\': {exc}') from None
-                model = grid_point.model
-            else:
-                model = load_linear_model(self.model_file)
-                grid_point = _grid_point_of(model, self.grid_file)
-            self.plant = LinearAircraft(model)
-        else:
-            from admire_sim_ros.aircraft.sixdof import Autothrottle, SixDofAdmire, SixDofAircraft
-            self.plant = SixDofAircraft(SixDofAdmire(self.schedule_file),
-                                        autothrottle=Autothrottle() if self.autothrottle else None)
-        self.period = 1.0 / self.rate
-        self.gusts = self.air_of(scenario)
+        self.config = c = read_config(self)
+        # the plant's timing, read with every message
+        self.period, self.substeps = 1.0 / c.rate, c.substeps
+        self.plant, grid_point = aircraft_of(c)
+        self.gusts = self.air_of(c.scenario)
         # the linear plant's RK4 over a period as its linear map (one product, not 8 derivatives)
         self.rk4_map = (self.plant.period_map(self.substeps, self.period / self.substeps)
-                        if self.kind == 'linear' else None)
-        self.n_steps = int(round(self.duration * self.rate)) if self.duration > 0 else None
+                        if c.kind == 'linear' else None)
+        self.n_steps = int(round(c.duration * c.rate)) if c.duration > 0 else None
+        self._start_run()
+        self._make_buffers()
+        self._wire()
+        self._publish_condition(grid_point)
+        self.get_logger().info(f'{c.kind} plant, {c.mode}, {c.rate:g} Hz, '
+                               f'{c.substeps} RK4 substeps')
+
+    def _start_run(self):
+        """The run's state before period 0: the aircraft at its initial state, the surfaces at
+        trim, nothing published, heard or measured yet."""
         self.x = self.plant.initial_state(1)
         self.k = 0
         self.done = False          # the node may exit
@@ -167,68 +213,86 @@ class PlantNode(Node):
         self.diverged = None
         self.exit_status = 0
         self.progress_written = 0.0
-        if checking():
-            self.progress_file = ''
-        self.auth = FlightAuth(self, declare_key(self))
-        qos = flight_qos()
-        self.pub_state = self.create_publisher(AeroState, 'aero_state', qos)
-        self.pub_telemetry = self.create_publisher(Telemetry, 'telemetry', qos)
-        self.pub_positions = self.create_publisher(SurfacePositions, 'surface_positions',
-                                                   latched_qos())
-        self.positions_msg = SurfacePositions()
-        self.seal_state = self.auth.sealer(self.pub_state)
-        self.seal_telemetry = self.auth.sealer(self.pub_telemetry)
-        self.seal_positions = self.auth.sealer(self.pub_positions)
         self.position = np.zeros(6)    # rad from trim: the surfaces at the start of period k
-        # the loop's topics as bytes (ros.cdr): aero_state and telemetry out, stages in
-        self.aero_buffer = aero_layout().buffer()
-        self.telemetry_buffer = telemetry_layout().buffer()
-        self.stage_values = StageValues(stages_layout(self.substeps), self.limit + 1e-9)
-        self.state_bytes = self.aero_buffer.tobytes()   # the AeroState of the plant's period
         self.telemetry_k = -1          # the last period whose telemetry went out
         self.recent = {}               # realtime: period -> the AeroState published (bytes)
-        self.pub_clock = self.create_publisher(Clock, '/clock', qos) if self.mode == 'lockstep' else None
-        self.clock_buffer = clock_layout().buffer()
-        sub = self.create_subscription(SurfaceStages, 'surface_stages', self.on_stages, qos,
-                                       raw=True)
-        self.in_stages = self.auth.inbox(sub.topic_name)
         self.listeners = {}            # name -> period it has taken everything up to
         self.pending = None            # stages held back while a listener catches up
         self.paused = 0                # times that happened
-        if self.pace and self.mode == 'lockstep':
-            from pftc_interfaces.msg import ListenerProgress
-            sub = self.create_subscription(ListenerProgress, 'listener_progress',
-                                           self.on_progress, 10, raw=True)
-            self.progress_topic = sub.topic_name
-            self.in_progress = {}       # listener -> its Inbox (one sender each)
-            self.auth.counts.setdefault(sub.topic_name, dict.fromkeys(REASONS, 0))
-        self.pub_condition = self.create_publisher(FlightCondition, 'flight_condition',
-                                                   latched_qos())
-        from rclpy.serialization import serialize_message
-        self.pub_condition.publish(self.auth.sealer(self.pub_condition).seal(
-            0, serialize_message(self._condition_msg(grid_point))))
         self.latest = None
         self.latest_k = -1             # realtime: the period of the latest stages
         self.held = {}                 # realtime: period -> flown on held stages (recent ones)
         self.marked = {'held': 0, 'late': 0}
         self.last_publish = 0.0
+        self.started = None
+        self.waiting = True            # for the subscribers, before period 0
+        self.loop_closed = self.config.mode == 'lockstep'    # realtime: once period 0 is answered
         # wall time from publishing a state to its stages: a histogram (bounded memory however
         # long the run), log-spaced bins 1 us ... 10 s at 1 % resolution
         self.cycle_edges = np.logspace(-6, 1, 1621).tolist()       # a list, for bisect
         self.cycle_counts = np.zeros(len(self.cycle_edges) + 1, dtype=np.int64)
-        self.started = None
-        self.create_timer(min(self.kick, 0.05), self.on_kick, clock=wall_clock())
-        self.waiting = True            # for the subscribers, before period 0
+
+    def _make_buffers(self):
+        """The loop's topics as bytes (ros.cdr), one buffer each refilled every period:
+        aero_state, telemetry and /clock out, the stages in (checked against the surfaces'
+        reach)."""
+        from pftc_interfaces.msg import SurfacePositions
+        self.aero_buffer = aero_layout().buffer()
+        self.telemetry_buffer = telemetry_layout().buffer()
+        self.clock_buffer = clock_layout().buffer()
+        self.stage_values = StageValues(stages_layout(self.substeps), self.config.limit + 1e-9)
+        self.state_bytes = self.aero_buffer.tobytes()   # the AeroState of the plant's period
+        self.positions_msg = SurfacePositions()
+
+    def _wire(self):
+        """The publishers (each sealed with the run's key), the subscriptions (each with its
+        inbox, which checks the tags) and the wall-clock timers."""
+        from rosgraph_msgs.msg import Clock
+
+        from pftc_interfaces.msg import AeroState, SurfacePositions, SurfaceStages, Telemetry
+        c, qos = self.config, flight_qos()
+        self.auth = FlightAuth(self, c.key)
+        self.pub_state = self.create_publisher(AeroState, 'aero_state', qos)
+        self.pub_telemetry = self.create_publisher(Telemetry, 'telemetry', qos)
+        self.pub_positions = self.create_publisher(SurfacePositions, 'surface_positions',
+                                                   latched_qos())
+        self.pub_clock = self.create_publisher(Clock, '/clock', qos) if c.mode == 'lockstep' else None
+        self.seal_state = self.auth.sealer(self.pub_state)
+        self.seal_telemetry = self.auth.sealer(self.pub_telemetry)
+        self.seal_positions = self.auth.sealer(self.pub_positions)
+        sub = self.create_subscription(SurfaceStages, 'surface_stages', self.on_stages, qos,
+                                       raw=True)
+        self.in_stages = self.auth.inbox(sub.topic_name)
+        if c.pace and c.mode == 'lockstep':
+            self._listen_to_progress()
         # the injector listens for its clock only: not counted (else the bridge, slow to start,
         # could miss the first states)
-        self.peers = PeersReady(self.pub_state, self.wait_for, node=self,
-                                ignore=('fault_injector',))
-        self.peers_telemetry = PeersReady(self.pub_telemetry, self.pace, node=self, ignore=VIEWERS)
-        self.loop_closed = self.mode == 'lockstep'    # realtime: once period 0 is answered
-        if self.mode == 'realtime':
+        self.peers = PeersReady(self.pub_state, c.wait_for, node=self, ignore=('fault_injector',))
+        self.peers_telemetry = PeersReady(self.pub_telemetry, c.pace, node=self, ignore=VIEWERS)
+        self.create_timer(min(c.kick, 0.05), self.on_kick, clock=wall_clock())
+        if c.mode == 'realtime':
             self.create_timer(self.period, self.on_wall_step, clock=wall_clock())
-        self.get_logger().info(f'{self.kind} plant, {self.mode}, {self.rate:g} Hz, '
-                               f'{self.substeps} RK4 substeps')
+
+    def _listen_to_progress(self):
+        """Lockstep with listeners: their listener_progress, each listener's with an inbox of
+        its own (one sender each)."""
+        from pftc_interfaces.msg import ListenerProgress
+        sub = self.create_subscription(ListenerProgress, 'listener_progress',
+                                       self.on_progress, 10, raw=True)
+        self.progress_topic = sub.topic_name
+        self.in_progress = {}       # listener -> its Inbox (one sender each)
+        self.auth.counts.setdefault(sub.topic_name, dict.fromkeys(REASONS, 0))
+
+    def _publish_condition(self, grid_point):
+        """The flight condition flown, once, on flight_condition (transient local: a
+        controller that starts later has it too)."""
+        from rclpy.serialization import serialize_message
+
+        from pftc_interfaces.msg import FlightCondition
+        self.pub_condition = self.create_publisher(FlightCondition, 'flight_condition',
+                                                   latched_qos())
+        self.pub_condition.publish(self.auth.sealer(self.pub_condition).seal(
+            0, serialize_message(self._condition_msg(grid_point))))
 
     def _condition_msg(self, grid_point):
         """The flight condition: the grid point flown, or the 6-DOF's trim (speed and
@@ -239,7 +303,7 @@ class PlantNode(Node):
         if grid_point is not None:
             msg.mach, msg.altitude_m = grid_point.mach, grid_point.altitude_m
             msg.airspeed_m_s, msg.grid_point = grid_point.airspeed_m_s, grid_point.name
-        elif self.kind == 'sixdof':
+        elif self.config.kind == 'sixdof':
             V, altitude = float(self.plant.trim.x[0]), -float(self.plant.trim.x[11])
             msg.mach = round(V / speed_of_sound(altitude), 4)
             msg.altitude_m, msg.airspeed_m_s = altitude, V
@@ -258,7 +322,7 @@ class PlantNode(Node):
             self.pub_clock.publish(self.clock_buffer.tobytes())
         y = self.plant.measure(self.x)[0]
         full = None
-        if self.kind == 'sixdof':
+        if self.config.kind == 'sixdof':
             from admire_sim_ros.aircraft.sixdof import to_euler_state
             full = to_euler_state(self.x)[0]
         self.state_bytes = self.seal_state.seal(self.k, fill_aero_state(
@@ -270,7 +334,7 @@ class PlantNode(Node):
             self.pub_positions.publish(self.seal_positions.seal(self.k, serialize_message(
                 surface_positions_msg(self.position, t, out=self.positions_msg))))
         self.last_publish = time.monotonic()
-        if self.mode == 'realtime' and self.k not in self.recent and self.k > self.telemetry_k:
+        if self.config.mode == 'realtime' and self.k not in self.recent and self.k > self.telemetry_k:
             # kept for the telemetry of the stages still to come; one whose stages never came
             # goes out alone when it is 200 periods old (or at the end)
             self.recent[self.k] = self.state_bytes
@@ -291,7 +355,7 @@ class PlantNode(Node):
         """The marks of period k's telemetry (realtime): flown on held stages (its own had
         not come when the wall clock stepped it), and, for a frame (`framed`), its stages late
         (they came after the period had been flown)."""
-        if self.mode != 'realtime':
+        if self.config.mode != 'realtime':
             return marks
         if self.held.get(k):
             marks |= MARK_HELD
@@ -306,7 +370,7 @@ class PlantNode(Node):
         realtime the one published for k (kept for 200 periods). Once per period."""
         if k <= self.telemetry_k:
             return                        # a repeat
-        if self.mode == 'lockstep':
+        if self.config.mode == 'lockstep':
             if k != self.k:
                 return
             state = self.state_bytes
@@ -318,7 +382,7 @@ class PlantNode(Node):
             state = self.recent.pop(k)
         self.telemetry_k = k
         out = fill_telemetry_bytes(self.telemetry_buffer, state, stages, raw)
-        if self.mode == 'realtime':              # the marks (lockstep has none)
+        if self.config.mode == 'realtime':              # the marks (lockstep has none)
             out = bytearray(out)
             out[-TAG - 1] = self.marks_of(k, out[-TAG - 1], framed=True)
         self.pub_telemetry.publish(self.seal_telemetry.seal(k, out))
@@ -327,17 +391,17 @@ class PlantNode(Node):
         """'<simulated s> <period> <state>' to progress_file (replaced whole: a reader never
         sees half a line); state is waiting, flying, finished or lost."""
         now = time.monotonic()
-        if not self.progress_file or now - self.progress_written < 0.5:
+        if not self.config.progress_file or now - self.progress_written < 0.5:
             return
         self.progress_written = now
         state = ('lost' if self.diverged else 'finished' if self.finished is not None else
                  'waiting' if self.waiting else 'flying')
-        tmp = f'{self.progress_file}.tmp'
+        tmp = f'{self.config.progress_file}.tmp'
         try:
             with open(tmp, 'w') as f:
                 f.write(f'{self.k * self.period:.3f} {self.k} {state}\n')
             import os
-            os.replace(tmp, self.progress_file)
+            os.replace(tmp, self.config.progress_file)
         except OSError as exc:
             self.get_logger().warning(f'progress_file: {exc}', once=True)
 
@@ -354,10 +418,10 @@ class PlantNode(Node):
             return
         if self.finished is not None:
             self.publish()
-            self.done = time.monotonic() - self.finished >= self.linger
+            self.done = time.monotonic() - self.finished >= self.config.linger
             if self.done:
                 self.flush_states()
-        elif time.monotonic() - self.last_publish >= self.kick:
+        elif time.monotonic() - self.last_publish >= self.config.kick:
             # also while waiting for a listener: the controller answers again, so the
             # actuators' watchdog sees the graph alive
             self.publish()
@@ -369,12 +433,12 @@ class PlantNode(Node):
         if self.n_steps is None or self.finished is not None:
             return
         self.get_logger().error(f'stopped by a signal at {self.k * self.period:.2f} s of '
-                                f'{self.duration:g} s simulated: the flight is incomplete')
+                                f'{self.config.duration:g} s simulated: the flight is incomplete')
         self.exit_status = CUT_SHORT
 
     def finish(self):
         self.finished = time.monotonic()
-        self.done = self.linger == 0
+        self.done = self.config.linger == 0
         if self.done:
             self.flush_states()
         self.progress_written = 0.0
@@ -398,7 +462,7 @@ class PlantNode(Node):
                 + (f'; waited {self.paused} time(s) for a listener' if self.paused else '')
                 + (f'; {self.marked["held"]} period(s) flown on held stages, '
                    f'{self.marked["late"]} with stages that came late (marked in the '
-                   f'telemetry)' if self.mode == 'realtime' else ''))
+                   f'telemetry)' if self.config.mode == 'realtime' else ''))
 
     def _check(self, msg, raw):
         """(stages (1, substeps, 4, 6), the positions at their end) of a SurfaceStages record
@@ -426,7 +490,7 @@ class PlantNode(Node):
             return None
         reach = max(np.abs(stages).max(), np.abs(msg['position_start']).max(),
                     np.abs(msg['position_end']).max())
-        log.error(f'surface stages deflecting {reach:.4g} rad, beyond the +-{self.limit:.4f} '
+        log.error(f'surface stages deflecting {reach:.4g} rad, beyond the +-{self.config.limit:.4f} '
                   f'rad the surfaces can reach: ignored', throttle_duration_sec=1.0)
         return None
 
@@ -461,7 +525,7 @@ class PlantNode(Node):
         air the batch simulator flies), or None for still air; refused on the linear plant."""
         if scenario.turbulence.quiet:
             return None
-        if self.kind != 'sixdof':
+        if self.config.kind != 'sixdof':
             raise ParameterError(f'parameter scenario_file: {scenario.path} has turbulence, '
                                  f'which the 6-DOF flies (plant:=sixdof); the linear plant '
                                  f'flies still air')
@@ -508,7 +572,7 @@ class PlantNode(Node):
         self.send_telemetry(k, msg, raw)  # also of the last period, after the run's end
         if self.finished is not None:
             return
-        if self.mode == 'realtime':
+        if self.config.mode == 'realtime':
             self.latest, self.latest_k = checked, k
             if not self.loop_closed:
                 self.loop_closed = True
@@ -530,11 +594,11 @@ class PlantNode(Node):
     def ahead(self) -> bool:
         """Lockstep with listeners: the next state would be more than pace_window periods
         ahead of the slowest listener (one not heard from yet counts as at period 0)."""
-        if not self.pace:
+        if not self.config.pace:
             return False
         heard = sorted(self.listeners.values())
-        slowest = heard[0] if len(heard) >= self.pace else 0
-        return self.k + 1 - slowest > self.window
+        slowest = heard[0] if len(heard) >= self.config.pace else 0
+        return self.k + 1 - slowest > self.config.window
 
     def on_progress(self, raw):
         from rclpy.serialization import deserialize_message
