@@ -37,7 +37,6 @@ ALLOWED = {
     'admire_sim_ros/admire_sim_ros/voting.py::Voter.vote': 68,
     # The ROS nodes' set-up (__init__, limit MAX_NODE_INIT): their parameters are declared inline,
     # one after another with their descriptions; the graph's runner and the injector's CLI.
-    'admire_sim_ros/admire_sim_ros/ros/actuators_node.py::ActuatorsNode.__init__': 85,
     'admire_sim_ros/admire_sim_ros/ros/graph/runner.py::run': 106,
     'fault_injector_ros/fault_injector_ros/ros/cli.py::main': 92,
     'fault_injector_ros/fault_injector_ros/ros/injector_node.py::InjectorNode.__init__': 73,

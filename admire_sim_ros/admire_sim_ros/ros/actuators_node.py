@@ -45,12 +45,19 @@ controller takes over from). The first command that comes ends it (diagnostics O
 """
 from __future__ import annotations
 
-from pathlib import Path
+import time
+from dataclasses import dataclass
 
 import numpy as np
 from rclpy.node import Node
 
-from admire_sim_ros.actuators import FaultSchedule, FaultSpecError, FaultState, actuator_stages
+from admire_sim_ros.actuators import (
+    ActuatorParams,
+    FaultSchedule,
+    FaultSpecError,
+    FaultState,
+    actuator_stages,
+)
 from admire_sim_ros.fault_auth import check_tag, fault_list_bytes
 from admire_sim_ros.ros.graph.flight_auth import FlightAuth
 from admire_sim_ros.ros.graph.messages import (
@@ -67,11 +74,16 @@ from admire_sim_ros.ros.graph.messages import (
     surfaces_of,
     take,
 )
-from admire_sim_ros.ros.graph.params import ParameterError, declare, declare_key, declare_mode, declare_timing
+from admire_sim_ros.ros.graph.params import (
+    declare,
+    declare_key,
+    declare_mode,
+    declare_scenario,
+    declare_timing,
+)
 from admire_sim_ros.ros.graph.runner import run
 from admire_sim_ros.ros.graph.topics import Answers, PeersReady, flight_qos, latched_qos
 from admire_sim_ros.ros.lane_vote import LaneVote
-from admire_sim_ros.scenario import ScenarioError, load_scenario
 from admire_sim_ros.voting import lane_faults_of, lane_type
 
 #: periods after a joining node's first command that the surface positions it takes may be
@@ -79,96 +91,118 @@ from admire_sim_ros.voting import lane_faults_of, lane_type
 JOIN_WINDOW = 100
 
 
+@dataclass(frozen=True)
+class ActuatorsConfig:
+    """The actuators node's parameters, checked (SI units and radians)."""
+
+    model: ActuatorParams       # the scenario's actuator model (lag, limits, rate limit)
+    wait_for_list: bool         # the first command is answered once the injector's list is in
+    rate: float                 # Hz, the control rate (the scenario's)
+    substeps: int               # RK4 steps per control period
+    mode: str                   # lockstep or realtime
+    command_timeout: float      # wall s without a command before the watchdog trips
+    restart_wait: float         # wall s a node joining a flight waits for the surface positions
+    lanes: int                  # lanes whose commands are voted (1: surface_commands, no vote)
+    lane_deadline: float        # wall s a period's vote waits for the lanes (0: the mode's)
+    key: bytes | None           # the run's key (None: unauthenticated by permission)
+
+
+def read_config(node) -> ActuatorsConfig:
+    """Declare the actuators' parameters and check them (ParameterError naming the one
+    refused)."""
+    _, scenario = declare_scenario(node, 'scenario YAML: the actuator model (its faults reach '
+                                   'this node through the fault injector)')
+    wait_for_list = declare(node, 'wait_for_fault_list', True, 'answer the first '
+                            'command only once the fault injector\'s list has arrived')
+    rate, substeps = declare_timing(node, scenario)
+    mode = declare_mode(node)
+    command_timeout = declare(node, 'command_timeout', 0.5, 'wall s without a '
+                              'surface command before the watchdog trips (the '
+                              'surfaces hold the last command)', low=0.001, high=3600.0)
+    restart_wait = declare(node, 'restart_wait', 1.0, 'wall s a node joining a flight '
+                           'in progress waits for the plant\'s surface positions '
+                           'before starting from trim', low=0.0, high=3600.0)
+    lanes = declare(node, 'lanes', 1, 'sensing-and-control lanes whose commands are '
+                    'voted per surface and period (1: surface_commands, no vote; 2, 3: '
+                    'lane<i>/surface_commands, voting.Voter)', low=1, high=3)
+    lane_deadline = declare(node, 'lane_deadline', 0.0, 'wall s the vote of a period '
+                            'waits for the lanes after the first one\'s command (0: '
+                            'the mode\'s: lockstep 1.0, realtime 0.005)', low=0.0,
+                            high=10.0)
+    return ActuatorsConfig(scenario.actuators, wait_for_list, rate, substeps, mode,
+                           command_timeout, restart_wait, lanes, lane_deadline,
+                           declare_key(node))
+
+
 class ActuatorsNode(Node):
     def __init__(self, **kwargs):
         super().__init__('actuators', **kwargs)
-        from pftc_interfaces.msg import FaultState as FaultStateMsg
-        from pftc_interfaces.msg import SurfaceCommands, SurfaceStages
-        self.scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
-                                     'scenario YAML: the actuator model (its faults reach this '
-                                     'node through the fault injector)')
-        self.wait_for_list = declare(self, 'wait_for_fault_list', True, 'answer the first '
-                                     'command only once the fault injector\'s list has arrived')
-        if not Path(self.scenario_file).is_file():
-            raise ParameterError(f'parameter scenario_file: file {self.scenario_file!r} not found')
-        try:
-            scenario = load_scenario(self.scenario_file)
-        except ScenarioError as exc:
-            raise ParameterError(f'parameter scenario_file: {exc}') from None
-        self.params = scenario.actuators
-        self.rate, self.substeps = declare_timing(self, scenario)
-        self.mode = declare_mode(self)
-        self.command_timeout = declare(self, 'command_timeout', 0.5, 'wall s without a '
-                                       'surface command before the watchdog trips (the '
-                                       'surfaces hold the last command)', low=0.001, high=3600.0)
-        self.restart_wait = declare(self, 'restart_wait', 1.0, 'wall s a node joining a flight '
-                                    'in progress waits for the plant\'s surface positions '
-                                    'before starting from trim', low=0.0, high=3600.0)
-        self.lanes = declare(self, 'lanes', 1, 'sensing-and-control lanes whose commands are '
-                             'voted per surface and period (1: surface_commands, no vote; 2, 3: '
-                             'lane<i>/surface_commands, voting.Voter)', low=1, high=3)
-        self.lane_deadline = declare(self, 'lane_deadline', 0.0, 'wall s the vote of a period '
-                                     'waits for the lanes after the first one\'s command (0: '
-                                     'the mode\'s: lockstep 1.0, realtime 0.005)', low=0.0,
-                                     high=10.0)
-        self.key = declare_key(self)
-        self.auth = FlightAuth(self, self.key)
+        self.config = c = read_config(self)
+        self.period = 1.0 / c.rate
+        self._start_flight()
+        self._wire()
+
+    def _start_flight(self):
+        """The state before the first command: no faults (until the injector's list comes),
+        the surfaces at trim, the watchdog not armed."""
         self.last_sequence = 0
-        self.period = 1.0 / self.rate
         self.schedule = FaultSchedule([()], self.period)
         self.have_fault_list = False
         self.refused_lists = 0
         self.faults = FaultState(1)
         self.delta = np.zeros((1, 6))
-        qos = flight_qos()
-        self.pub_stages = self.create_publisher(SurfaceStages, 'surface_stages', qos)
-        self.seal = self.auth.sealer(self.pub_stages).seal
-        self.pub_faults = self.create_publisher(FaultStateMsg, 'fault_state', latched_qos())
-        # as bytes (ros.cdr): no message objects on the loop
-        if self.lanes == 1:
-            sub = self.create_subscription(SurfaceCommands, 'surface_commands', self.on_command,
-                                           qos, raw=True)
-            self.in_commands = self.auth.inbox(sub.topic_name)
         self.lane_block = (1, (1, 0, 0), (0, 0, 0), 0)   # the stages' lane block (one lane)
         self.commands_layout = commands_layout()
-        self.peers_stages = PeersReady(self.pub_stages, 1)
-        # a repeated command: the same stages
-        self.answers = Answers(self.pub_stages.publish, self, self.period, 'surface command',
-                               lockstep=self.mode == 'lockstep')
-        from pftc_interfaces.msg import FaultList
-        self.sub_faults = self.create_subscription(FaultList, 'fault_commands',
-                                                   self.on_fault_list, latched_qos())
-        from diagnostic_msgs.msg import DiagnosticArray
-        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.stages_out = StagesOut(stages_layout(self.substeps), self.period)
-        from pftc_interfaces.msg import SurfacePositions
-        # where the surfaces are (the plant's), for joining a flight in progress; dropped once
-        # this node follows commands (one message less per period)
-        self.sub_positions = self.create_subscription(SurfacePositions, 'surface_positions',
-                                                      self.on_positions, latched_qos(),
-                                                      raw=True)
-        self.in_positions = self.auth.inbox(self.sub_positions.topic_name)
+        self.stages_out = StagesOut(stages_layout(self.config.substeps), self.period)
         self.position = None           # (period, positions rad) latest from the plant
         self.joined = None             # wall time a joining node first had a command
         self.seen_k = -1               # the latest period commanded: the aircraft's time
-        import time
-
-        from rclpy.clock import Clock, ClockType
-        self._time = time
         self.last_command_wall = None          # wall time of the last valid command
         self.last_command = np.zeros(6)
         self.last_reference = np.zeros(2)
         self.published_faults = None           # the fault state last sent on fault_state
         self.tripped = False
         self.trips = 0
-        tick = self.period if self.mode == 'realtime' else min(0.05, self.command_timeout / 2)
+
+    def _wire(self):
+        """The publishers (the stages sealed with the run's key), the subscriptions (the
+        commands as bytes, ros.cdr: no message objects on the loop; with lanes, the vote's)
+        and the watchdog's wall-clock timer."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.clock import Clock, ClockType
+
+        from pftc_interfaces.msg import FaultList, SurfaceCommands, SurfacePositions, SurfaceStages
+        from pftc_interfaces.msg import FaultState as FaultStateMsg
+        c, qos = self.config, flight_qos()
+        self.auth = FlightAuth(self, c.key)
+        self.pub_stages = self.create_publisher(SurfaceStages, 'surface_stages', qos)
+        self.seal = self.auth.sealer(self.pub_stages).seal
+        self.pub_faults = self.create_publisher(FaultStateMsg, 'fault_state', latched_qos())
+        self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.peers_stages = PeersReady(self.pub_stages, 1)
+        # a repeated command: the same stages
+        self.answers = Answers(self.pub_stages.publish, self, self.period, 'surface command',
+                               lockstep=c.mode == 'lockstep')
+        self.sub_faults = self.create_subscription(FaultList, 'fault_commands',
+                                                   self.on_fault_list, latched_qos())
+        # where the surfaces are (the plant's), for joining a flight in progress; dropped once
+        # this node follows commands (one message less per period)
+        self.sub_positions = self.create_subscription(SurfacePositions, 'surface_positions',
+                                                      self.on_positions, latched_qos(),
+                                                      raw=True)
+        self.in_positions = self.auth.inbox(self.sub_positions.topic_name)
+        tick = self.period if c.mode == 'realtime' else min(0.05, c.command_timeout / 2)
         self.create_timer(tick, self.on_watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        if self.lanes > 1:
+        if c.lanes > 1:
             self.vote_lanes = LaneVote(self, SurfaceCommands, qos)
+        else:
+            sub = self.create_subscription(SurfaceCommands, 'surface_commands', self.on_command,
+                                           qos, raw=True)
+            self.in_commands = self.auth.inbox(sub.topic_name)
 
     def close(self):
         """At the end (ros.runner): what the vote saw, with lanes."""
-        if self.lanes > 1 and hasattr(self, 'vote_lanes'):
+        if self.config.lanes > 1 and hasattr(self, 'vote_lanes'):
             self.get_logger().info(f'lanes: {self.vote_lanes.summary()}')
 
     def report(self, level: int, message: str):
@@ -190,14 +224,14 @@ class ActuatorsNode(Node):
 
     def authentic(self, msg):
         """None for a list tagged with the key and newer than the last applied, else why not."""
-        if self.key is None:
+        if self.config.key is None:
             return None
         from admire_sim_ros.actuators import MAX_FAULTS
         sizes = [len(getattr(msg, k)) for k in ('ids', 'actuators', 'types', 'start', 'end',
                                                   'values')]
         if max(sizes) > MAX_FAULTS:          # refused before any work on its content
             return f'ids: arrays of {max(sizes)} entries; at most {MAX_FAULTS}'
-        reason = check_tag(self.key, lambda: fault_list_bytes(self.sub_faults.topic_name, msg),
+        reason = check_tag(self.config.key, lambda: fault_list_bytes(self.sub_faults.topic_name, msg),
                            msg.tag)
         if reason is not None:
             return f'tag: {reason}'
@@ -216,19 +250,19 @@ class ActuatorsNode(Node):
             if reason is not None:
                 self.refuse_list(reason)
                 return
-            faults = faults_from_fault_list(msg, self.params.limit)
+            faults = faults_from_fault_list(msg, self.config.model.limit)
         except FaultSpecError as exc:
             self.refuse_list(str(exc))
             return
         except Exception as exc:                     # never let a message take the node down
             self.refuse_list(f'not understood: {type(exc).__name__}: {str(exc)[:200]}')
             return
-        if self.key is not None:
+        if self.config.key is not None:
             self.last_sequence = msg.sequence
         lane_entries = [f for f in faults.values() if lane_type(f.type) is not None]
         faults = {i: f for i, f in faults.items() if lane_type(f.type) is None}
-        if self.lanes > 1:
-            self.vote_lanes.set_faults(lane_faults_of(lane_entries, self.lanes))
+        if self.config.lanes > 1:
+            self.vote_lanes.set_faults(lane_faults_of(lane_entries, self.config.lanes))
         elif lane_entries:
             self.get_logger().warning(f'{len(lane_entries)} lane fault entries in the list: '
                                       f'this graph has one lane (launch.sh --lanes), ignored')
@@ -269,8 +303,8 @@ class ActuatorsNode(Node):
         """Whether a command of period k can be followed now: the plant listens and the fault
         list is in (the first command), the surfaces are known (joining a flight)."""
         if self.last_k < 0 and not (self.peers_stages() and
-                                    (self.have_fault_list or not self.wait_for_list)):
-            if not self.have_fault_list and self.wait_for_list:
+                                    (self.have_fault_list or not self.config.wait_for_list)):
+            if not self.have_fault_list and self.config.wait_for_list:
                 self.get_logger().info('waiting for the fault injector\'s list on '
                                        'fault_commands (wait_for_fault_list)', once=True)
             return False     # the plant does not listen yet, or no fault list; it comes again
@@ -284,10 +318,10 @@ class ActuatorsNode(Node):
     def follow(self, k, command, reference):
         """Follow the command of period k (the lane's, or the vote's): integrate and publish
         the period's stages, or answer a repeat with the same stages."""
-        self.last_command_wall = self._time.monotonic()
+        self.last_command_wall = time.monotonic()
         if self.tripped:
             self.tripped = False
-            if self.mode == 'realtime':
+            if self.config.mode == 'realtime':
                 self.last_k = min(self.last_k, k - 1)      # the plant's count, not ours
             text = f'actuator watchdog: surface commands back at period {k}; following them'
             self.get_logger().info(text)
@@ -312,7 +346,7 @@ class ActuatorsNode(Node):
         if not self.in_positions.admit(raw, k):
             return
         try:
-            self.position = (k, surfaces_of(msg, self.params.limit))
+            self.position = (k, surfaces_of(msg, self.config.model.limit))
         except ValueError as exc:
             self.get_logger().error(f'surface positions refused: {exc}',
                                     throttle_duration_sec=1.0)
@@ -321,18 +355,18 @@ class ActuatorsNode(Node):
         """Joining a flight at period k: the surfaces from the positions on surface_positions
         stamped k ... k + JOIN_WINDOW periods (True; later ones are not the plant's at this
         point of the flight), or wait for them (False) up to restart_wait, then from trim."""
-        now = self._time.monotonic()
+        now = time.monotonic()
         if self.joined is None:
             self.joined = now
         if self.position is not None and k <= self.position[0] <= k + JOIN_WINDOW:
             self.delta[0] = self.position[1]
             text = (f'joined the flight at period {k}: surfaces from surface_positions at '
                     f'period {self.position[0]}')
-        elif now - self.joined < self.restart_wait:
+        elif now - self.joined < self.config.restart_wait:
             return False
         else:
             text = (f'joined the flight at period {k} without the surface positions after '
-                    f'{self.restart_wait:g} s: surfaces from trim')
+                    f'{self.config.restart_wait:g} s: surfaces from trim')
             self.get_logger().warning(text)
             self.report(1, text)
             return True
@@ -352,19 +386,19 @@ class ActuatorsNode(Node):
     def on_watchdog(self):
         """Trips when commands stop (see the module's doc); while tripped, steps the surfaces
         with the last command (realtime). Not armed before the first command."""
-        now = self._time.monotonic()
+        now = time.monotonic()
         if self.last_command_wall is None:
             return
-        if not self.tripped and now - self.last_command_wall > self.command_timeout:
+        if not self.tripped and now - self.last_command_wall > self.config.command_timeout:
             self.tripped = True
             self.trips += 1
-            action = ('surfaces holding the last command' if self.mode == 'realtime' else
+            action = ('surfaces holding the last command' if self.config.mode == 'realtime' else
                       'simulated time waits; surfaces where they are')
-            text = (f'actuator watchdog: no surface command for {self.command_timeout:g} s '
+            text = (f'actuator watchdog: no surface command for {self.config.command_timeout:g} s '
                     f'(after period {self.last_k}): {action}')
             self.get_logger().error(text)
             self.report(2, text)
-        if self.tripped and self.mode == 'realtime':
+        if self.tripped and self.config.mode == 'realtime':
             self.advance(self.last_k + 1, self.last_command, self.last_reference)
 
     def advance(self, k, command, reference):
@@ -376,9 +410,10 @@ class ActuatorsNode(Node):
         self.last_k = k
         t = k * self.period
         position = self.delta[0].copy()
+        c = self.config
         stages, self.delta = actuator_stages(self.delta, self.faults.surface_command(command[None]),
-                                             self.params, self.faults.stuck,
-                                             self.period / self.substeps, self.substeps)
+                                             c.model, self.faults.stuck, self.period / c.substeps,
+                                             c.substeps)
         # the stages as bytes (ros.cdr), one buffer refilled each period
         f = self.faults
         self.answers.answer(k, self.seal(k, self.stages_out.fill(

@@ -45,8 +45,8 @@ class LaneVote:
         from functools import partial
 
         from rclpy.clock import Clock, ClockType
-        self.node, self.n = node, node.lanes
-        self.deadline = node.lane_deadline or DEADLINES[node.mode]
+        self.node, self.n = node, node.config.lanes
+        self.deadline = node.config.lane_deadline or DEADLINES[node.config.mode]
         self.voter = Voter(self.n)
         self.inboxes = []
         for i in range(self.n):
