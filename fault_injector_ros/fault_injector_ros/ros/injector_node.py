@@ -39,6 +39,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from dataclasses import dataclass
 from types import SimpleNamespace
 
 from rclpy.clock import Clock, ClockType
@@ -60,68 +61,112 @@ from admire_sim_ros.ros.graph.messages import (
 from admire_sim_ros.ros.graph.params import ParameterError, declare, declare_key
 from admire_sim_ros.ros.graph.runner import run
 from admire_sim_ros.ros.graph.topics import latched_qos
-from admire_sim_ros.scenario import ScenarioError, load_scenario
+from admire_sim_ros.scenario import Scenario, ScenarioError, load_scenario
 from fault_injector_ros.registry import MAX_ID, AuditLog, FaultRegistry, Outcome
 
 REFUSED_TO_START = 3       # exit status when another injector serves the namespace
 SERVICE_DEPTH = 4096
 
 
+@dataclass(frozen=True)
+class InjectorConfig:
+    """The fault injector's parameters, checked (SI units and radians)."""
+
+    enabled: bool               # fault injection requests are accepted
+    scenario_file: str          # the scenario whose faults are held from the start ('': none)
+    scenario: Scenario | None   # that scenario: its faults, its actuator limit, its control rate
+    book_file: str              # where the book is kept, continued if it exists ('': nowhere)
+    audit_file: str             # where the audit lines go ('': the node's log)
+    claim_wait: float           # wall s to watch for another injector before serving
+    publish_gap: float          # wall s: at most one fault list per gap in a burst of requests
+    key: bytes | None           # the run's key (None: unauthenticated by permission)
+
+
+def read_config(node) -> InjectorConfig:
+    """Declare the injector's parameters and check them (ParameterError naming the one
+    refused)."""
+    enabled = declare(node, 'injection_enabled', True, 'accept fault injection requests')
+    scenario_file = declare(node, 'scenario_file', '', 'scenario YAML whose faults this '
+                            'node holds from the start ("" for none); its actuator limit '
+                            'bounds hardover values')
+    book_file = declare(node, 'book_file', '', 'file the book of faults is kept in, '
+                        'continued if it exists (a restart; "" for none)')
+    audit_file = declare(node, 'audit_file', '', 'file the audit lines are appended to '
+                         '("" for the node\'s log)')
+    claim_wait = declare(node, 'claim_wait', 5.0, 'wall s to watch for another '
+                         'injector in the namespace before serving', low=0.0,
+                         high=60.0)
+    publish_gap = declare(node, 'publish_gap', 0.05, 'wall s: at most one fault list '
+                          'per gap while requests come in a burst', low=0.0, high=1.0)
+    key = declare_key(node)
+    scenario = None
+    if scenario_file:
+        try:
+            scenario = load_scenario(scenario_file)
+        except (ScenarioError, OSError) as exc:
+            raise ParameterError(f'parameter scenario_file: {exc}') from None
+    return InjectorConfig(enabled, scenario_file, scenario, book_file, audit_file, claim_wait,
+                          publish_gap, key)
+
+
 class InjectorNode(Node):
     def __init__(self, **kwargs):
         super().__init__('fault_injector', **kwargs)
-        from pftc_interfaces.msg import AeroState, FaultList
-        enabled = declare(self, 'injection_enabled', True, 'accept fault injection requests')
-        scenario_file = declare(self, 'scenario_file', '', 'scenario YAML whose faults this '
-                                'node holds from the start ("" for none); its actuator limit '
-                                'bounds hardover values')
-        self.book_file = declare(self, 'book_file', '', 'file the book of faults is kept in, '
-                                 'continued if it exists (a restart; "" for none)')
-        audit_file = declare(self, 'audit_file', '', 'file the audit lines are appended to '
-                             '("" for the node\'s log)')
-        self.claim_wait = declare(self, 'claim_wait', 5.0, 'wall s to watch for another '
-                                  'injector in the namespace before serving', low=0.0,
-                                  high=60.0)
-        self.publish_gap = declare(self, 'publish_gap', 0.05, 'wall s: at most one fault list '
-                                   'per gap while requests come in a burst', low=0.0, high=1.0)
-        self.key = declare_key(self)
-        self.guard = ReplayGuard()
-        self.sequence = 0
-        limit = ActuatorParams().limit
-        scenario = None
-        if scenario_file:
-            try:
-                scenario = load_scenario(scenario_file)
-            except (ScenarioError, OSError) as exc:
-                raise ParameterError(f'parameter scenario_file: {exc}') from None
-            limit = scenario.actuators.limit
+        self.config = c = read_config(self)
         # the control period the aero_state's tags are made for (ros.graph.flight_auth)
-        self.period = 1.0 / (scenario.control_rate if scenario is not None else 100.0)
-        self.registry = FaultRegistry(limit, enabled)
-        scheduled = () if scenario is None else scenario.faults
-        self.continued = self.book_file and os.path.isfile(self.book_file)
+        self.period = 1.0 / (c.scenario.control_rate if c.scenario is not None else 100.0)
+        self._open_book()
+        self._wire()
+        self.get_logger().info(f'holding {len(self.registry.faults)} fault(s) from '
+                               + (f'the book {c.book_file} (continued: a restart)'
+                                  if self.continued else c.scenario_file or 'no scenario file')
+                               + f'; watching for another '
+                               f'injector for {c.claim_wait:g} s; requests '
+                               f'{"authenticated" if c.key else "NOT authenticated"}; '
+                               f'injection {"enabled" if c.enabled else "disabled"}')
+        if c.claim_wait == 0:
+            self.on_claim()
+
+    def _open_book(self):
+        """The book of faults - the scenario's, or book_file's when it exists (a restart:
+        continued) - its audit log, and the state before serving: not serving yet, no
+        request taken, the aircraft's time 0."""
+        c = self.config
+        limit = ActuatorParams().limit if c.scenario is None else c.scenario.actuators.limit
+        self.registry = FaultRegistry(limit, c.enabled)
+        scheduled = () if c.scenario is None else c.scenario.faults
+        self.continued = c.book_file and os.path.isfile(c.book_file)
         if self.continued:
-            restore_book(self.registry, self.book_file, scheduled,
-                         self.resolve_topic_name('fault_commands'), self.key)
+            restore_book(self.registry, c.book_file, scheduled,
+                         self.resolve_topic_name('fault_commands'), c.key)
         else:
             self.registry.load(scheduled)
         try:
-            self.audit = AuditLog(audit_file, sink=self.get_logger().info)
+            self.audit = AuditLog(c.audit_file, sink=self.get_logger().info)
         except OSError as exc:
             raise ParameterError(f'parameter audit_file: {exc}') from None
+        self.guard = ReplayGuard()
+        self.sequence = 0
         self.t = 0.0                        # the aircraft's time, s
         self.done = False
         self.exit_status = 0
         self.serving = False
         self.foreign = 0                    # fault lists seen from another publisher
-        self.pub = self.create_publisher(FaultList, 'fault_commands', latched_qos())
+
+    def _wire(self):
+        """The fault list's and the diagnostics' publishers, the aircraft's clock (aero_state,
+        its tags checked), the watch for another injector, and the claim's wall-clock timer
+        (serving starts from there: on_claim)."""
         from diagnostic_msgs.msg import DiagnosticArray
+
+        from pftc_interfaces.msg import AeroState, FaultList
+        self.pub = self.create_publisher(FaultList, 'fault_commands', latched_qos())
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         clock_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         # as bytes (admire_sim_ros.ros.graph.cdr): only the stamp is read
         sub = self.create_subscription(AeroState, 'aero_state', self.on_state, clock_qos,
                                        raw=True)
-        self.auth = FlightAuth(self, self.key)
+        self.auth = FlightAuth(self, self.config.key)
         self.in_state = self.auth.inbox(sub.topic_name)
         self.state_layout = aero_layout()
         self.watch = self.create_subscription(FaultList, 'fault_commands', self.on_foreign,
@@ -132,15 +177,6 @@ class InjectorNode(Node):
         # the actuators have this node's list (lockstep)
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self.claim_timer = self.create_timer(0.05, self.on_claim, clock=self.wall)
-        self.get_logger().info(f'holding {len(self.registry.faults)} fault(s) from '
-                               + (f'the book {self.book_file} (continued: a restart)'
-                                  if self.continued else scenario_file or 'no scenario file')
-                               + f'; watching for another '
-                               f'injector for {self.claim_wait:g} s; requests '
-                               f'{"authenticated" if self.key else "NOT authenticated"}; '
-                               f'injection {"enabled" if enabled else "disabled"}')
-        if self.claim_wait == 0:
-            self.on_claim()
 
     # --- start-up: one injector per namespace ------------------------------------------------
     def on_foreign(self, msg):
@@ -162,7 +198,7 @@ class InjectorNode(Node):
             self.done = True
             self.claim_timer.cancel()
             return
-        if time.monotonic() - self.started < self.claim_wait:
+        if time.monotonic() - self.started < self.config.claim_wait:
             return
         self.claim_timer.cancel()
         self.destroy_subscription(self.watch)
@@ -174,7 +210,7 @@ class InjectorNode(Node):
         self.rival_reported = False
         self.dirty, self.last_publish = False, 0.0
         self.create_timer(1.0, self.on_watch, clock=self.wall)
-        self.create_timer(max(self.publish_gap / 2, 0.005), self.on_publish_timer,
+        self.create_timer(max(self.config.publish_gap / 2, 0.005), self.on_publish_timer,
                           clock=self.wall)
         self.publish()
         self.get_logger().info(f'serving inject_fault and clear_faults; '
@@ -210,23 +246,23 @@ class InjectorNode(Node):
         """The book changed: publish now, or, within publish_gap of the last publication (a
         burst), once at the end of the gap: the actuators decode and check a whole list each
         time (about 14 us per fault), so a burst must not send them one list per request."""
-        if time.monotonic() - self.last_publish >= self.publish_gap:
+        if time.monotonic() - self.last_publish >= self.config.publish_gap:
             self.publish()
         else:
             self.dirty = True
 
     def on_publish_timer(self):
-        if self.dirty and time.monotonic() - self.last_publish >= self.publish_gap:
+        if self.dirty and time.monotonic() - self.last_publish >= self.config.publish_gap:
             self.publish()
 
     def publish(self):
         self.dirty = False
         self.last_publish = time.monotonic()
         self.sequence = max(time.time_ns(), self.sequence + 1)
-        msg = fault_list_msg(self.registry.faults, self.t, key=self.key,
+        msg = fault_list_msg(self.registry.faults, self.t, key=self.config.key,
                              topic=self.pub.topic_name, sequence=self.sequence)
         self.pub.publish(msg)
-        if self.book_file:
+        if self.config.book_file:
             self.write_book(msg)
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         arr = DiagnosticArray()
@@ -250,13 +286,13 @@ class InjectorNode(Node):
                 'scheduled': sorted(self.registry.scheduled), 'ids': list(msg.ids),
                 'actuators': list(msg.actuators), 'types': list(msg.types),
                 'start': list(msg.start), 'end': list(msg.end), 'values': list(msg.values)}
-        if self.key is not None:
-            book['tag'] = tag(self.key, book_bytes(book))
-        tmp = f'{self.book_file}.tmp'
+        if self.config.key is not None:
+            book['tag'] = tag(self.config.key, book_bytes(book))
+        tmp = f'{self.config.book_file}.tmp'
         try:
             with open(tmp, 'w') as f:
                 json.dump(book, f)          # a permanent fault's end: Infinity
-            os.replace(tmp, self.book_file)
+            os.replace(tmp, self.config.book_file)
         except OSError as exc:
             self.get_logger().error(f'book_file: {exc}: a restart would not find this book',
                                     throttle_duration_sec=5.0)
@@ -266,10 +302,11 @@ class InjectorNode(Node):
         """None for a request whose tag verifies with the key and whose counter is fresh (the
         counter is then used up), else the refusal. Without a key (allow_unauthenticated):
         None."""
-        if self.key is None:
+        key = self.config.key
+        if key is None:
             return None
-        reason = check_tag(self.key, lambda: request_bytes(self.resolve_service_name(service),
-                                                           request), request.tag)
+        reason = check_tag(key, lambda: request_bytes(self.resolve_service_name(service),
+                                                      request), request.tag)
         if reason is not None:
             return Outcome(False, f'tag: {reason}; refused', (), 'tag')
         reason = self.guard.check(request.counter)
