@@ -36,9 +36,7 @@ ALLOWED = {
     'admire_sim_ros/admire_sim_ros/voting.py::LaneFault.__post_init__': 61,
     'admire_sim_ros/admire_sim_ros/voting.py::Voter.vote': 68,
     # The ROS nodes' set-up (__init__, limit MAX_NODE_INIT): their parameters are declared inline,
-    # one after another with their descriptions; the graph's runner and the injector's CLI.
-    'admire_sim_ros/admire_sim_ros/ros/graph/runner.py::run': 106,
-    'fault_injector_ros/fault_injector_ros/ros/cli.py::main': 92,
+    # one after another with their descriptions.
     'pftc_ros/pftc_ros/ros/controller_node.py::ControllerNode.__init__': 133,
     'pftc_ros/pftc_ros/ros/recorder_node.py::RecorderNode.__init__': 46,
 }

@@ -63,7 +63,8 @@ def parse_clear(parser, values):
     return ids, False
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The command's arguments (the module's doc)."""
     parser = argparse.ArgumentParser(prog='fault-inject', description=__doc__.splitlines()[0])
     parser.add_argument('actuators', nargs='?', help='e.g. elevons or rc,lc')
     parser.add_argument('type', nargs='?', help='outage | loss_of_effectiveness | stuck | hardover; '
@@ -86,7 +87,12 @@ def main(argv=None) -> int:
                       f'{LATEST_KEY})')
     auth.add_argument('--unauthenticated', action='store_true',
                       help='send no tag (an injector with allow_unauthenticated:=true)')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def check_usage(parser, args):
+    """The arguments' combination, --timeout and --ns: a usage error (parser.error, exit 2)
+    naming what is wrong."""
     if args.clear is None and (not args.actuators or not args.type):
         parser.error('give ACTUATORS TYPE, or --clear ID ... | --clear all')
     if args.clear is not None and (args.actuators or args.type):
@@ -100,21 +106,36 @@ def main(argv=None) -> int:
             validate_namespace(args.ns if args.ns.startswith('/') else '/' + args.ns)
         except InvalidNamespaceException as exc:
             parser.error(f'--ns: {str(exc).splitlines()[0][:200]}')
+
+
+def inject_fields(args) -> dict:
+    """The fields of the InjectFault request the arguments ask for, checked with the service's
+    own checks that need no graph (its clock and its limit it has): FaultSpecError naming the
+    validator's field."""
+    value = math.radians(args.value_deg) if args.value_deg is not None else args.value
+    start = 0.0 if args.at is None else args.at
+    if lane_type(args.type) is not None:      # a lane's command: 'lane2:biased'
+        validate_lane_fault(args.actuators.split(','), args.type, start, args.duration, value)
+    else:
+        validate_fault(args.actuators.split(','), args.type, start, args.duration, value,
+                       limit=None)
+    return dict(actuators=args.actuators.split(','), type=args.type, value=value,
+                start_now=args.at is None, start_time=start, duration=args.duration)
+
+
+def main(argv=None) -> int:
+    """fault-inject (the module's doc): the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    check_usage(parser, args)
     if args.clear is not None:
         ids, clear_all = parse_clear(parser, args.clear)
+        fields = {'fault_ids': ids, 'all': clear_all}
     else:
-        value = math.radians(args.value_deg) if args.value_deg is not None else args.value
-        start = 0.0 if args.at is None else args.at
-        try:       # the service's checks that need no graph (its own clock and limit it has)
-            if lane_type(args.type) is not None:      # a lane's command: 'lane2:biased'
-                validate_lane_fault(args.actuators.split(','), args.type, start, args.duration,
-                                    value)
-            else:
-                validate_fault(args.actuators.split(','), args.type, start, args.duration,
-                               value, limit=None)
+        try:
+            fields = inject_fields(args)
         except FaultSpecError as exc:
-            exc = exc.renamed(OPTIONS)
-            print(f'refused (not sent): {exc}', file=sys.stderr)
+            print(f'refused (not sent): {exc.renamed(OPTIONS)}', file=sys.stderr)
             return 1
     key = None
     if not args.unauthenticated:
@@ -123,28 +144,32 @@ def main(argv=None) -> int:
         except KeyFileError as exc:
             print(f'fault-inject: {exc}', file=sys.stderr)
             return 2
+    return call_service(args.ns, args.timeout, fields, key)
+
+
+def call_service(ns: str, timeout: float, fields: dict, key) -> int:
+    """Send the request - ClearFaults with `fields` holding fault_ids, else InjectFault - to
+    the service of namespace `ns`, signed with `key` (None: untagged), waiting up to `timeout`
+    s for the service and as long for its answer; print the answer. The exit status: 0
+    accepted, 1 refused, 2 no service or no answer."""
     import rclpy
 
     from pftc_interfaces.srv import ClearFaults, InjectFault
     rclpy.init()
-    node = rclpy.create_node('fault_inject_cli', namespace=args.ns or None)
+    node = rclpy.create_node('fault_inject_cli', namespace=ns or None)
     try:
-        if args.clear is not None:
-            client = node.create_client(ClearFaults, 'clear_faults')
-            request = ClearFaults.Request(fault_ids=ids, all=clear_all)
-        else:
-            client = node.create_client(InjectFault, 'inject_fault')
-            request = InjectFault.Request(actuators=args.actuators.split(','), type=args.type,
-                                          value=value, start_now=args.at is None,
-                                          start_time=start, duration=args.duration)
-        if not client.wait_for_service(timeout_sec=args.timeout):
+        service, name = ((ClearFaults, 'clear_faults') if 'fault_ids' in fields else
+                         (InjectFault, 'inject_fault'))
+        client = node.create_client(service, name)
+        request = service.Request(**fields)
+        if not client.wait_for_service(timeout_sec=timeout):
             print(f'fault-inject: no service {node.resolve_service_name(client.srv_name)} after '
-                  f'{args.timeout} s', file=sys.stderr)
+                  f'{timeout} s', file=sys.stderr)
             return 2
         if key is not None:
             sign_request(key, node.resolve_service_name(client.srv_name), request)
         future = client.call_async(request)
-        rclpy.spin_until_future_complete(node, future, timeout_sec=args.timeout)
+        rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
         if not future.done():
             print('fault-inject: no answer', file=sys.stderr)
             return 2

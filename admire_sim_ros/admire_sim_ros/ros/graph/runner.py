@@ -43,15 +43,44 @@ def run(node_factory, args=None, drain=False, check=False):
     and teardown) STOP_GRACE s after one, it closes the nodes itself (nothing recorded is lost)
     and ends the process.
     """
-    import os
-    import signal
-    import time
-
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
     factories = list(node_factory) if isinstance(node_factory, (list, tuple)) else [node_factory]
     prog = _program(args)
+    stop = _catch_signals()
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:           # rclpy's RCLError: a params file or argument it refuses
+        print(f'{prog}: the ROS arguments were refused: {_one_line(exc)}', file=sys.stderr)
+        return 2
+    nodes, executor = [], None
+    watchdog = _Watchdog(prog, nodes)
+    try:
+        refused = _build(factories, nodes, prog, sys.argv if args is None else args, check)
+        if refused is not None:
+            return refused
+        if check:
+            return 0
+        executor = _executor()
+        for node in nodes:
+            executor.add_node(node)
+        _spin(executor, nodes, stop, drain)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        _teardown(nodes, executor, watchdog)
+    return _exit_status(nodes)
+
+
+def _catch_signals() -> list:
+    """The process's signals (run): SIGTERM when its parent dies (PFTC_DIE_WITH_PARENT=1),
+    every thread's traceback on SIGUSR1, and SIGINT, SIGTERM and SIGHUP appending their wall
+    time to the list returned (the spin loop ends when it is not empty), SIGINT and SIGHUP
+    only when the process did not start with them ignored."""
+    import os
+    import signal
+    import time
     stop = []
     if os.environ.get('PFTC_DIE_WITH_PARENT') == '1':
         _die_with_parent()
@@ -60,65 +89,72 @@ def run(node_factory, args=None, drain=False, check=False):
         if sig != signal.SIGTERM and signal.getsignal(sig) == signal.SIG_IGN:
             continue
         signal.signal(sig, lambda *_: stop.append(time.monotonic()))
+    return stop
+
+
+def _build(factories, nodes, prog, argv, check):
+    """Build the nodes into `nodes`, in order (check=True: only to check their parameters,
+    params.checking), and check that every parameter given to them is one they declare
+    (undeclared). None when they are built, else exit status 2, what was refused printed as
+    one line."""
     try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:           # rclpy's RCLError: a params file or argument it refuses
-        print(f'{prog}: the ROS arguments were refused: {_one_line(exc)}', file=sys.stderr)
+        if check:
+            _CHECKING.append(True)
+        for factory in factories:
+            nodes.append(factory())
+    except ParameterError as exc:
+        print(f'{exc}', file=sys.stderr)
         return 2
-    nodes, executor = [], None
-    watchdog = _Watchdog(prog, nodes)
+    except Exception as exc:
+        from rclpy.exceptions import ParameterException
+        if not isinstance(exc, ParameterException) and type(exc).__name__ != 'RCLError':
+            raise
+        print(f'{prog}: a parameter was refused: {_one_line(exc)}', file=sys.stderr)
+        return 2
+    finally:
+        _CHECKING.clear()
+    unknown = undeclared(nodes, argv)
+    if unknown:
+        print(f'{prog}: {unknown}', file=sys.stderr)
+        return 2
+    return None
+
+
+def _executor():
+    """The executor of run's nodes: the EventsExecutor, or with PFTC_EXECUTOR=single the
+    SingleThreadedExecutor (see run)."""
+    import os
+    if os.environ.get('PFTC_EXECUTOR', 'events') == 'single':
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor()
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor()
+
+
+def _spin(executor, nodes, stop, drain):
+    """Spin until a signal (`stop` not empty) or a node that is done. Ended by a signal: the
+    nodes not done have their cut_short() called (those that have one), and with `drain` the
+    messages already on their way are taken until none has come for 0.5 s (at most 3 s)."""
+    import time
+    # the hot loop (one event per call): only the nodes that can end are asked
+    enders = [n for n in nodes if hasattr(n, 'done')]
+    while not stop and not any(n.done for n in enders):
+        executor.spin_once(timeout_sec=0.1)
+    if not stop:
+        return
+    for node in enders:          # ended by the signal, not by itself: it may say so
+        if not node.done and hasattr(node, 'cut_short'):
+            node.cut_short()
+    if not drain:
+        return
 
     def received():
         return sum(getattr(n, 'flight_messages', 0) for n in nodes)
-    try:
-        try:
-            if check:
-                _CHECKING.append(True)
-            for factory in factories:
-                nodes.append(factory())
-        except ParameterError as exc:
-            print(f'{exc}', file=sys.stderr)
-            return 2
-        except Exception as exc:
-            from rclpy.exceptions import ParameterException
-            if not isinstance(exc, ParameterException) and type(exc).__name__ != 'RCLError':
-                raise
-            print(f'{prog}: a parameter was refused: {_one_line(exc)}', file=sys.stderr)
-            return 2
-        finally:
-            _CHECKING.clear()
-        unknown = undeclared(nodes, sys.argv if args is None else args)
-        if unknown:
-            print(f'{prog}: {unknown}', file=sys.stderr)
-            return 2
-        if check:
-            return 0
-        if os.environ.get('PFTC_EXECUTOR', 'events') == 'single':
-            executor = SingleThreadedExecutor()
-        else:
-            from rclpy.experimental import EventsExecutor
-            executor = EventsExecutor()
-        for node in nodes:
-            executor.add_node(node)
-        # the hot loop (one event per call): only the nodes that can end are asked
-        enders = [n for n in nodes if hasattr(n, 'done')]
-        while not stop and not any(n.done for n in enders):
-            executor.spin_once(timeout_sec=0.1)
-        if stop:
-            for node in enders:          # ended by the signal, not by itself: it may say so
-                if not node.done and hasattr(node, 'cut_short'):
-                    node.cut_short()
-        if stop and drain:
+    count, quiet_since = received(), time.monotonic()
+    while time.monotonic() - quiet_since < 0.5 and time.monotonic() - stop[0] < 3.0:
+        executor.spin_once(timeout_sec=0.05)
+        if received() != count:
             count, quiet_since = received(), time.monotonic()
-            while time.monotonic() - quiet_since < 0.5 and time.monotonic() - stop[0] < 3.0:
-                executor.spin_once(timeout_sec=0.05)
-                if received() != count:
-                    count, quiet_since = received(), time.monotonic()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        _teardown(nodes, executor, watchdog)
-    return _exit_status(nodes)
 
 
 #: wall s the teardown (executor, nodes, context) may take once the nodes are closed; then the
