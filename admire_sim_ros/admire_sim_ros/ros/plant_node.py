@@ -147,10 +147,12 @@ def read_config(node) -> PlantConfig:
                            'the throttle (sixdof.Autothrottle, the 6-DOF PFTC\'s)')
     check_model_files(kind, model_file, schedule_file, grid_file, condition)
     return PlantConfig(
-        kind, model_file, schedule_file, grid_file, condition, autothrottle, scenario, rate,
-        substeps, stage_bound(scenario.actuators, 1.0 / (rate * substeps), substeps),
-        '' if checking() else progress_file, duration, mode, kick, linger, wait_for, pace,
-        window, declare_key(node))
+        kind=kind, model_file=model_file, schedule_file=schedule_file, grid_file=grid_file,
+        condition=condition, autothrottle=autothrottle, scenario=scenario, rate=rate,
+        substeps=substeps, limit=stage_bound(scenario.actuators, 1.0 / (rate * substeps), substeps),
+        progress_file='' if checking() else progress_file, duration=duration, mode=mode,
+        kick=kick, linger=linger, wait_for=wait_for, pace=pace, window=window,
+        key=declare_key(node))
 
 
 def check_model_files(kind, model_file, schedule_file, grid_file, condition):
