@@ -185,12 +185,13 @@ class _VotingNode:
     """What LaneVote asks of the actuators node, and a record of what it follows: commands
     handed in as (period, command, reference), every period ready."""
 
-    lanes, lane_deadline, mode, period = 3, 1e-9, 'lockstep', 0.01
+    period = 0.01
     last_command, last_reference, lane_block = np.zeros(6), np.zeros(2), None
 
     def __init__(self):
         import logging
         from types import SimpleNamespace
+        self.config = SimpleNamespace(lanes=3, lane_deadline=1e-9, mode='lockstep')
         self.followed = []
         self.auth = SimpleNamespace(inbox=lambda topic: None)
         self.answers = SimpleNamespace(repeat=lambda k: None,
