@@ -226,6 +226,28 @@ def test_a_record_cut_short_is_dropped_and_the_rest_kept(tmp_path):
     assert [m.data for _, m in read_bag(folder)['/t']] == list(range(99))
 
 
+def test_a_file_cut_anywhere_reads_back_its_whole_records(tmp_path):
+    """A disk that fills in the middle of a record can cut the file at any byte: wherever it
+    stops (every offset through the last three records and the first bytes), the records
+    before the cut are read back and nothing else is raised."""
+    from pftc_ros.sim.bag import BagError, whole_records
+    folder = tmp_path / 'whole_bag'
+    _killed_writer(folder, 20)
+    path = bag_files(folder)[0]
+    data = path.read_bytes()
+    cut = tmp_path / 'cut.mcap'
+    seen = set()
+    for n in list(range(0, 64)) + list(range(len(data) - 200, len(data))):
+        cut.write_bytes(data[:n])
+        try:
+            _, records = whole_records(cut)
+        except BagError:
+            assert n < 64, n           # only a file cut within its first bytes has no header
+            continue
+        seen.add(sum(type(r).__name__ == 'Message' for r in records))
+    assert max(seen) == 20 and len(seen) >= 3, seen
+
+
 def test_a_bag_left_empty_or_never_started_becomes_an_empty_bag(tmp_path):
     """A recorder killed before its file's first record (an empty file), or one that never
     started (no file): launch.sh's check makes each an empty bag that readers open, and says

@@ -348,7 +348,8 @@ def whole_records(path):
                     break
                 else:
                     records.append(record)
-    except (McapError, EOFError, ValueError, OSError) as exc:
+    except (McapError, EOFError, ValueError, OSError, struct.error) as exc:
+        # struct.error: a file cut inside a record's fixed-size fields (a full disk)
         if header is None:
             raise BagError(f'{path}: no MCAP file ({exc})') from None
     if header is None:
