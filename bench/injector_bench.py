@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The fault injector under load (issue 11): what a burst costs and what the book costs.
+"""The fault injector under load: what a burst costs and what the book costs.
 
   book    the ROS-free book (fault_injector_ros.registry) holding 1,000 faults (spread over the
           six actuators, none ended): the time of one request through it (validation, pruning,

@@ -84,16 +84,6 @@ ALLOWED = [
 #: hits in files of other owners, to be cleared there: (file, word, how many; the lines when
 #: this list was made in the comment). A new hit beyond the count fails.
 KNOWN = [
-    # admire_sim_ros/admire_sim_ros/ros/actuators_node.py:17 "it used to start them at trim"
-    ('admire_sim_ros/admire_sim_ros/ros/actuators_node.py', 'used to', 1),
-    # admire_sim_ros/admire_sim_ros/ros/graph/topics.py:146 "(helper-18)"
-    ('admire_sim_ros/admire_sim_ros/ros/graph/topics.py', 'helper-N', 1),
-    # bench/graph_bench.py:16 "Target (issue #5)"
-    ('bench/graph_bench.py', 'issue N', 1),
-    # bench/injector_bench.py:2 "under load (issue 11)"
-    ('bench/injector_bench.py', 'issue N', 1),
-    # bench/memory_bench.py:5 "Targets (issue #14)"
-    ('bench/memory_bench.py', 'issue N', 1),
     # docs/node_graph.md:55, 105, 114, 121, 155, 204, 207 "before, ..."
     ('docs/node_graph.md', 'before, ', 7),
     # docs/node_graph.md:99, 116, 144, 210, 432 dates of probes and measurements

@@ -14,7 +14,7 @@ is for a period k > 0: it was restarted, or started late) takes the surfaces fro
 positions stamped k ... k + JOIN_WINDOW and inside the surfaces' limits, before it answers;
 it waits for them up to `restart_wait` s of wall time (lockstep: the plant waits too), then
 starts from trim, saying so. So a killed and restarted actuators node continues the flight
-where the surfaces are (it used to start them at trim: a jump of every surface in one period).
+where the surfaces are, with no jump of every surface in one period from trim.
 
 Faults: the node applies only the list the fault injector publishes on `fault_commands` (the
 injector owns every fault of a run, the scenario file's included; the scenario file here gives

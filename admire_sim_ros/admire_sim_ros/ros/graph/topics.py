@@ -180,8 +180,8 @@ class Reach:
     it. The first message may be of any period (a node joining a flight in progress). A node
     told lockstep in a realtime graph refuses everything after the first lost message (it
     says so each second): every node of a graph needs the graph's mode (launch.sh gives it to
-    all). Nothing re-synchronises on a run of periods beyond reach: three forged aero_state
-    messages in a row then stalled the sensors for good (helper-18)."""
+    all). Nothing re-synchronises on a run of periods beyond reach: three such messages in a
+    row stall a node for good, which is why the flight tags keep a keyless publisher's out."""
 
     def __init__(self, period: float, clock=time.monotonic, lockstep: bool = False):
         self.period, self.clock, self.lockstep = period, clock, bool(lockstep)
