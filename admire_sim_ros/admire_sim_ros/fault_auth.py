@@ -30,6 +30,8 @@ KEY_BYTES = 32
 TAG_CHARS = 64
 MAX_AHEAD_NS = 60 * 1_000_000_000          # a counter at most 60 s ahead of the injector's clock
 ENV_KEY_FILE = 'PFTC_FAULT_KEY_FILE'
+#: the latest launch.sh run's key, from the repository root (launch.sh links log/launch/latest)
+LATEST_KEY = 'log/launch/latest/fault.key'
 
 
 class KeyFileError(ValueError):
@@ -79,6 +81,18 @@ def load_key(path) -> bytes:
     if len(key) != KEY_BYTES:
         raise KeyFileError(f'key file {path!r} does not hold {2 * KEY_BYTES} hex digits')
     return key
+
+
+def find_key(key_file=None):
+    """(key, path) of a command line's key (fault-inject, pftc-reference): `key_file` (its
+    --key-file), else $PFTC_FAULT_KEY_FILE, else LATEST_KEY; KeyFileError when none is found
+    or it cannot be used (load_key)."""
+    path = key_file or os.environ.get(ENV_KEY_FILE) or LATEST_KEY
+    if not (key_file or os.environ.get(ENV_KEY_FILE)) and not os.path.exists(path):
+        raise KeyFileError(f'no key file: give --key-file FILE or set {ENV_KEY_FILE} (launch.sh '
+                           f'prints both), or run from the repository root after launch.sh '
+                           f'({LATEST_KEY})')
+    return load_key(path), path
 
 
 # --- the canonical encoding ------------------------------------------------------------------

@@ -22,28 +22,21 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 
 from admire_sim_ros.actuators import PERMANENT, FaultSpecError, validate_fault
-from admire_sim_ros.fault_auth import ENV_KEY_FILE, KeyFileError, load_key, sign_request
+from admire_sim_ros.fault_auth import (
+    ENV_KEY_FILE,
+    LATEST_KEY,
+    KeyFileError,
+    find_key,
+    sign_request,
+)
 from admire_sim_ros.voting import lane_type, validate_lane_fault
 
 #: validator field -> this command's option
 OPTIONS = {'start': '--at', 'duration': '--duration', 'value': '--value'}
 MAX_ID = 2 ** 32 - 1
-LATEST_KEY = 'log/launch/latest/fault.key'
-
-
-def find_key(key_file):
-    """(key, path) from --key-file, $PFTC_FAULT_KEY_FILE or the latest launch.sh run's key;
-    KeyFileError when none is found or it cannot be used."""
-    path = key_file or os.environ.get(ENV_KEY_FILE) or LATEST_KEY
-    if not (key_file or os.environ.get(ENV_KEY_FILE)) and not os.path.exists(path):
-        raise KeyFileError(f'no key file: give --key-file FILE or set {ENV_KEY_FILE} (launch.sh '
-                           f'prints both), or run from the repository root after launch.sh '
-                           f'({LATEST_KEY})')
-    return load_key(path), path
 
 
 def parse_clear(parser, values):
