@@ -26,6 +26,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Telemetry.msg"
   "msg/SurfacePositions.msg"
   "msg/ListenerProgress.msg"
+  "msg/ReferenceCommand.msg"
+  "msg/RefusalCounts.msg"
   "srv/InjectFault.srv"
   "srv/ClearFaults.srv"
   DEPENDENCIES std_msgs
