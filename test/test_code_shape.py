@@ -43,7 +43,6 @@ ALLOWED = {
     'fault_injector_ros/fault_injector_ros/ros/cli.py::main': 92,
     'fault_injector_ros/fault_injector_ros/ros/injector_node.py::InjectorNode.__init__': 73,
     'pftc_ros/pftc_ros/ros/controller_node.py::ControllerNode.__init__': 133,
-    'pftc_ros/pftc_ros/ros/recorder_node.py::RecorderNode.__init__': 46,
 }
 
 

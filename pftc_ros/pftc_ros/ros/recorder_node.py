@@ -21,13 +21,14 @@ It also writes the flight as a rosbag2 bag (MCAP) beside the record, as the mess
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 
 import numpy as np
 from rclpy.node import Node
 
 from admire_sim_ros.aircraft.sixdof import SixDofAdmire
 from admire_sim_ros.files import write_failure
-from admire_sim_ros.ros.graph.flight_auth import FlightAuth, refusals_of
+from admire_sim_ros.ros.graph.flight_auth import FlightAuth, RefusalLedger
 from admire_sim_ros.ros.graph.params import (
     ParameterError,
     check_output,
@@ -38,7 +39,7 @@ from admire_sim_ros.ros.graph.params import (
 )
 from admire_sim_ros.ros.graph.runner import run
 from admire_sim_ros.ros.graph.topics import subscribe_telemetry
-from admire_sim_ros.scenario import ScenarioError, load_scenario
+from admire_sim_ros.scenario import Scenario, ScenarioError, load_scenario
 from pftc_ros.ros.flight_bag import attach_bag
 from pftc_ros.sim.bag import BagError, bag_path, finish_bag
 from pftc_ros.sim.record import (
@@ -69,54 +70,79 @@ RESPAWNED_TOPICS = ('measured_state', 'surface_commands', 'surface_stages')
 UNKNOWN_NODE = '_NODE_NAME_UNKNOWN_'
 
 
+@dataclass(frozen=True)
+class RecorderConfig:
+    """The recorder's parameters, checked."""
+
+    record_file: str            # .npz; the sample stream beside it (.samples)
+    scenario: Scenario | None   # for the metrics (None: scenario_file '')
+    label: str                  # the run's name in the metrics table
+    aero_schedule: str          # the 6-DOF's aero schedule file ('': the linear plant)
+    grace: float                # wall s (respawn_grace)
+    period: float               # s, the control period
+    key: bytes | None           # the run's key (None: unauthenticated by permission)
+
+
+def read_config(node) -> RecorderConfig:
+    """Declare the recorder's parameters and check them (ParameterError naming the one
+    refused)."""
+    record_file = check_output(node, 'record_file', declare(
+        node, 'record_file', 'reports/run.npz', 'where the record goes (.npz; the sample '
+        'stream beside it, .samples)'))
+    scenario_file = declare(node, 'scenario_file', 'config/scenarios/scenario1.yaml',
+                            'scenario YAML for the metrics ("" for none)')
+    label = declare(node, 'label', 'ROS graph', 'name of the run in the metrics table')
+    aero_schedule = declare(node, 'aero_schedule_file', '', 'the 6-DOF\'s aero schedule when '
+                            'the plant is the 6-DOF: the metrics end with its criteria ("" for '
+                            'the linear plant)')
+    grace = declare(node, 'respawn_grace', 0.0, 'wall s a second endpoint of one node name (or '
+                    'of a node the graph no longer names) may stay on the topic of a node that '
+                    'may be respawned before it counts as a rival publisher (launch.sh '
+                    '--respawn: 30; 0: at once)', low=0.0, high=3600.0)
+    scenario = None
+    if scenario_file:
+        try:
+            scenario = load_scenario(scenario_file)
+        except ScenarioError as exc:
+            raise ParameterError(f'parameter scenario_file: {exc}') from None
+    rate, _ = declare_timing(node, scenario)
+    return RecorderConfig(record_file, scenario, label, aero_schedule, grace, 1.0 / rate,
+                          declare_key(node))
+
+
 class RecorderNode(Node):
     #: the recorder ends the process itself when its stream cannot be written (a full disk)
     done = False
 
     def __init__(self, **kwargs):
         super().__init__('recorder', **kwargs)
-        self.record_file = check_output(self, 'record_file', declare(
-            self, 'record_file', 'reports/run.npz', 'where the record goes (.npz; the sample '
-            'stream beside it, .samples)'))
-        scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
-                                'scenario YAML for the metrics ("" for none)')
-        self.label = declare(self, 'label', 'ROS graph', 'name of the run in the metrics table')
-        self.aero_schedule = declare(self, 'aero_schedule_file', '', 'the 6-DOF\'s aero schedule '
-                                     'when the plant is the 6-DOF: the metrics end with its '
-                                     'criteria ("" for the linear plant)')
-        self.grace = declare(self, 'respawn_grace', 0.0, 'wall s a second endpoint of one node '
-                             'name (or of a node the graph no longer names) may stay on the '
-                             'topic of a node that may be respawned before it counts as a '
-                             'rival publisher (launch.sh --respawn: 30; 0: at once)',
-                             low=0.0, high=3600.0)
-        self.scenario = None
-        if scenario_file:
-            try:
-                self.scenario = load_scenario(scenario_file)
-            except ScenarioError as exc:
-                raise ParameterError(f'parameter scenario_file: {exc}') from None
-        self.rate, _ = declare_timing(self, self.scenario)
-        self.period = 1.0 / self.rate
-        self.stream_file = stream_path(self.record_file)
-        key = declare_key(self)
+        self.config = c = read_config(self)
+        self.record_file, self.stream_file = c.record_file, stream_path(c.record_file)
         self.closed = checking()             # only checking the parameters: no file
         if self.closed:
             return
-        try:
-            self.stream = StreamWriter(self.stream_file, self.period)
-        except (OSError, RecordError) as exc:
-            raise ParameterError(f'parameter record_file: {exc}') from None
-        self.auth = FlightAuth(self, key)
-        subscribe_telemetry(self, self.on_telemetry, self.period, self.auth, taken=attach_bag(self))
-        # every node's refusal counts (flight_auth), for the run's summary
-        from diagnostic_msgs.msg import DiagnosticArray
-        self.refusals = {}             # (node, topic, reason) -> count
-        self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 100)
-        self.closed = False
+        self.stream = self.open_stream()
+        self.auth = FlightAuth(self, c.key)
+        self.wire()
         self.exit_status = 0
         self.foreign = None            # (topic, publishers) of a topic more than one publishes
         self.doubled = {}              # topic -> wall s since which a node name publishes twice
+
+    def open_stream(self) -> StreamWriter:
+        """The sample stream (a record_file whose stream cannot be written is a parameter
+        error)."""
+        try:
+            return StreamWriter(self.stream_file, self.config.period)
+        except (OSError, RecordError) as exc:
+            raise ParameterError(f'parameter record_file: {exc}') from None
+
+    def wire(self):
+        """The telemetry (and the bag), every node's tagged refusal counts (flight_auth
+        .RefusalLedger: the run's summary), and the watch on the flight topics' publishers."""
         from rclpy.clock import Clock, ClockType
+        subscribe_telemetry(self, self.on_telemetry, self.config.period, self.auth,
+                            taken=attach_bag(self))
+        self.ledger = RefusalLedger(self, self.auth)
         self.create_timer(1.0, self.check_publishers,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -143,7 +169,7 @@ class RecorderNode(Node):
             # a dead node's endpoint may also lose its node's name before it goes
             named = [n for n in names if not n.endswith(UNKNOWN_NODE)]
             if len(named) <= 1 and topic in RESPAWNED_TOPICS and \
-                    now - self.doubled.setdefault(topic, now) < self.grace:
+                    now - self.doubled.setdefault(topic, now) < self.config.grace:
                 continue
             self.foreign = (topic, len(infos))
             who = ', '.join(n + (f' x{each.count(n)}' if each.count(n) > 1 else '') for n in names)
@@ -151,25 +177,10 @@ class RecorderNode(Node):
                                       f'messages tagged with the run\'s key are taken')
             return
 
-    def on_diagnostics(self, msg):
-        """The refusal counts the nodes report (flight_auth.FlightAuth.report), latest each."""
-        for status in msg.status:
-            node = status.name.rsplit(' ', 2)[0]
-            for (topic, reason), n in refusals_of(status).items():
-                self.refusals[(node, topic, reason)] = n
-
     def refusal_summary(self) -> dict:
-        """{(topic, reason): count} over every node, the recorder's own included."""
-        out = {}
-        own = self.get_fully_qualified_name()
-        counts = dict(self.refusals)
-        for topic, c in self.auth.counts.items():
-            for reason, n in c.items():
-                counts[(own, topic, reason)] = n
-        for (_, topic, reason), n in counts.items():
-            if n:
-                out[(topic, reason)] = out.get((topic, reason), 0) + n
-        return out
+        """{(topic, reason): count} over every node, the recorder's own included, from the
+        nodes' tagged reports (not /diagnostics, which anyone in the domain can write)."""
+        return self.ledger.summary()
 
     def lane_summary(self):
         """(what the lanes did, one line or ''; the vote-outs and rejoins as 'time|event|lane'
@@ -236,9 +247,9 @@ class RecorderNode(Node):
 
     def append(self, f):
         """The rows of one period's Frame, to the stream."""
-        k = int(round(f.t / self.period))
+        k = int(round(f.t / self.config.period))
         w = self.stream.write
-        w('state', int(round(f.state_t / self.period)), (*f.y, *f.attitude, f.airspeed))
+        w('state', int(round(f.state_t / self.config.period)), (*f.y, *f.attitude, f.airspeed))
         if not f.frame:
             if f.marks:                   # realtime: flown on held stages, none came
                 w('lanes', k, (np.nan,) * 7 + (f.marks,))
@@ -261,14 +272,14 @@ class RecorderNode(Node):
         """(A_12, B_12) of the 6-DOF at trim when aero_schedule_file names it (its criteria end
         the metrics), else None; a schedule that cannot be read is said, and the metrics end
         with the linear status line."""
-        if not self.aero_schedule:
+        if not self.config.aero_schedule:
             return None
         try:
-            model = SixDofAdmire(self.aero_schedule)
+            model = SixDofAdmire(self.config.aero_schedule)
             return model.linearise(model.trim())
         except (OSError, ValueError, KeyError) as exc:
-            print(f'pftc-recorder: aero_schedule_file {self.aero_schedule}: {exc}; the 6-DOF '
-                  f'criteria are not judged', flush=True)
+            print(f'pftc-recorder: aero_schedule_file {self.config.aero_schedule}: {exc}; the '
+                  f'6-DOF criteria are not judged', flush=True)
             return None
 
     def close(self):
@@ -284,8 +295,8 @@ class RecorderNode(Node):
         lanes_text, lane_events, marked = self.lane_summary()
         extra['lane_events'] = np.array(lane_events, dtype=str)
         try:
-            finish(self.stream_file, self.record_file, self.scenario, self.label, extra=extra,
-                   linearisation=self.sixdof_linearisation())
+            finish(self.stream_file, self.record_file, self.config.scenario, self.config.label,
+                   extra=extra, linearisation=self.sixdof_linearisation())
         except OSError as exc:           # a full disk: the record cannot be written
             why = write_failure(self.record_file, exc)
             print(f'pftc-recorder: the record was not written: {why}; '
