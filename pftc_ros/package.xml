@@ -9,7 +9,6 @@
   <exec_depend>admire_sim_ros</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>pftc_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>viz_bridge_ros</exec_depend>

@@ -44,6 +44,7 @@ setup(
             'pftc-controller = pftc_ros.ros.controller_node:main',
             'pftc-recorder = pftc_ros.ros.recorder_node:main',
             'pftc-container = pftc_ros.ros.container:main',
+            'pftc-reference = pftc_ros.ros.reference_cli:main',
         ],
     },
 )

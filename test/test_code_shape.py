@@ -42,7 +42,6 @@ ALLOWED = {
     'admire_sim_ros/admire_sim_ros/ros/plant_node.py::PlantNode.__init__': 149,
     'fault_injector_ros/fault_injector_ros/ros/cli.py::main': 92,
     'fault_injector_ros/fault_injector_ros/ros/injector_node.py::InjectorNode.__init__': 73,
-    'pftc_ros/pftc_ros/ros/controller_node.py::ControllerNode.__init__': 133,
 }
 
 

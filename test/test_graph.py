@@ -431,11 +431,14 @@ def test_realtime_mode_steps_on_the_wall_clock(ctx, config_dir, tmp_path):
 
 
 def test_reference_from_a_topic(ctx, config_dir, tmp_path):
+    """reference_source:=topic: the controller tracks the latest reference_command
+    (ReferenceCommand, tagged with the run's key), and refuses one beyond +-20 deg of trim."""
     import time
 
-    from geometry_msgs.msg import Vector3Stamped
-
+    from admire_sim_ros.fault_auth import load_key
+    from pftc_interfaces.msg import ReferenceCommand
     from pftc_ros.ros.controller_node import ControllerNode
+    from pftc_ros.ros.reference_cli import reference_bytes
     g = _graph(ctx, config_dir, tmp_path, 'ref', 4.0)
     g['controller'].destroy_node()
     g['controller'] = ControllerNode(context=ctx, namespace='ref', parameter_overrides=_params(
@@ -444,24 +447,28 @@ def test_reference_from_a_topic(ctx, config_dir, tmp_path):
         scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml'),
         reference_source='topic'))
     pub_node = rclpy.create_node('reference_source', namespace='ref', context=ctx)
-    pub = pub_node.create_publisher(Vector3Stamped, 'reference_command', 10)
+    pub = pub_node.create_publisher(ReferenceCommand, 'reference_command', 10)
+    key = load_key(KEY_FILE)
     executor = SingleThreadedExecutor(context=ctx)
     for n in list(g.values()) + [pub_node]:
         executor.add_node(n)
     t0 = time.monotonic()
     while pub.get_subscription_count() == 0 and time.monotonic() - t0 < 10:
         executor.spin_once(timeout_sec=0.05)
-    cmd = Vector3Stamped()
-    cmd.vector.x, cmd.vector.y = np.radians(2.0), np.radians(-0.5)
-    pub.publish(cmd)
-    bad = Vector3Stamped()
-    bad.vector.x = np.radians(45.0)                 # refused: beyond +-20 deg
+    pub.publish(reference_bytes(np.radians(2.0), np.radians(-0.5), time.time_ns(), key,
+                                pub.topic_name))
+    beyond = 0
     while not g['plant'].done and time.monotonic() - t0 < 60:
         executor.spin_once(timeout_sec=0.05)
-        if g['plant'].k == 50:
-            pub.publish(bad)
+        if g['plant'].k == 50:                      # tagged, but refused: beyond +-20 deg
+            pub.publish(reference_bytes(np.radians(45.0), 0.0, time.time_ns(), key,
+                                        pub.topic_name))
+            beyond += 1
     y = g['plant'].plant.measure(g['plant'].x)[0]
     assert abs(y[0] - np.radians(2.0)) < np.radians(0.1) and abs(y[1] + np.radians(0.5)) < np.radians(0.05)
+    np.testing.assert_array_equal(g['controller'].commanded, np.radians([2.0, -0.5]))
+    # the refused ones verified (no tag refusal): the range refused them
+    assert beyond > 0 and not any(g['controller'].auth.counts['/ref/reference_command'].values())
     for n in list(g.values()) + [pub_node]:
         executor.remove_node(n)
         n.destroy_node()

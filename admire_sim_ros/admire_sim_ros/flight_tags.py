@@ -1,9 +1,11 @@
 """Authentication tags of the flight topics' messages, and the replay guard (ROS-free).
 
 Every message on a flight topic (aero_state, measured_state, surface_commands, surface_stages,
-telemetry; with lanes, each lane's own measured_state and surface_commands) carries a tag that
-only a holder of the run's key can make: a receiver refuses a message whose tag does not
-verify, so a process without the key cannot write the loop's topics.
+telemetry, surface_positions, flight_condition, listener_progress; with lanes, each lane's own
+measured_state and surface_commands; the operator's reference_command and the nodes' refusal
+counts on flight_refusals) carries a tag that only a holder of the run's key can make: a
+receiver refuses a message whose tag does not verify, so a process without the key cannot
+write the loop's topics, move the reference or change the run's refusal counts.
 
 Keys. The run's key is the fault key of fault_auth (32 random bytes, a 0600 file per run).
 Each topic has its own key derived from it,
@@ -29,7 +31,8 @@ endian integer, and U64(n) = n as an unsigned 64-bit little endian integer:
   of one aircraft or lane is no message of another (its key differs too);
 - period: the control period the message is stamped with, an integer in [0, 2^64): the
   receiver computes it from the stamp it decodes (the stamp is also in the payload), and the
-  replay guard compares it;
+  replay guard compares it; on reference_command the stamp in ns (the sender's wall clock),
+  on flight_refusals the report's sequence (the node's wall clock in ns), also in the payload;
 - payload: the message's CDR serialisation as it goes on the wire (the 4-byte encapsulation
   header 00 01 00 00 included; admire_sim_ros/ros/graph/cdr.py, or rclpy.serialization.
   serialize_message) with the tag field zeroed. The tag field is the message's last field,

@@ -61,7 +61,9 @@
 /**/controller:
   ros__parameters:
     gains_file: config/gains/pftc_theorem1.json
-    reference_source: scenario   # scenario | topic (reference_command)
+    reference_source: scenario   # scenario | topic: the latest reference_command
+                                 # (ReferenceCommand, rad from trim, tagged with the run's key;
+                                 # pftc-reference sends one)
     lane: 0                      # the lane it is (launch.sh --lanes; 0: one lane); a lane
                                  # joining a flight starts from the voted command (the stages)
     watchdog_timeout: 0.5        # wall s

@@ -2,7 +2,8 @@
 
 Loads a gains file (refusing a model-checksum mismatch or a failed certificate), follows the
 reference schedule of the scenario file (or, with reference_source:=topic, the latest
-`reference_command`, geometry_msgs/Vector3Stamped x alpha, y beta in rad from trim), and for
+`reference_command`, pftc_interfaces/ReferenceCommand: alpha and beta in rad from trim, tagged
+with the run's key; the pftc-reference command sends one), and for
 each `measured_state` (one per control period in lockstep) publishes the commanded deflections
 and the reference they track on `surface_commands` (pftc_interfaces/SurfaceCommands, rad, same
 stamp). The control law is pftc_ros.control_law, as in the batch
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -55,83 +57,144 @@ from admire_sim_ros.ros.graph.params import (
 )
 from admire_sim_ros.ros.graph.runner import run
 from admire_sim_ros.ros.graph.topics import Answers, PeersReady, flight_qos, latched_qos
-from admire_sim_ros.scenario import ScenarioError, load_scenario
+from admire_sim_ros.scenario import Scenario, ScenarioError, load_scenario
 from pftc_ros.control_law import ControlLaw
+from pftc_ros.reference import check_reference
 from pftc_ros.synthesis.gains import SCHEDULE_FORMAT, GainsFileError, load_gain_schedule, load_gains
 from pftc_ros.synthesis.sixdof_loop import ANTI_WINDUP, gains_structure, is_sixdof_design
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The controller's parameters, checked, and the design and scenario they load."""
+
+    gains_file: str
+    grid_file: str
+    gains: object               # the gains file flown (GainsFile), or the gain schedule
+    schedule: object | None     # the gain schedule (None: one gain)
+    K0: np.ndarray              # the gain to start with (a schedule's: at its design point)
+    sixdof: bool                # a 6-DOF PFTC (pftc_ros.synthesis.sixdof_loop)
+    structure: object | None    # its loop structure (None: the linear PFTC's)
+    scenario: Scenario
+    period: float               # s, the scenario's control period
+    watchdog_timeout: float     # wall s
+    wait_for: int               # subscribers to surface_commands before period 0
+    reference_source: str       # scenario | topic
+    restart_wait: float         # wall s
+    lane: int                   # 0: the graph has one lane
+    lockstep: bool
+    key: bytes | None           # the run's key (None: unauthenticated by permission)
+
+
+def read_config(node) -> ControllerConfig:
+    """Declare the controller's parameters, check them and load what they name
+    (ParameterError naming the one refused)."""
+    gains_file = declare(node, 'gains_file', 'config/gains/pftc_theorem1.json',
+                         'gains file written by pftc-design')
+    model_file = declare(node, 'model_file', 'config/admire/admire_linear.json',
+                         'the linear model the gains must have been designed for (the '
+                         '6-DOF PFTC: config/admire/admire_sixdof_design.json)')
+    scenario_file = declare(node, 'scenario_file', 'config/scenarios/scenario1.yaml',
+                            'scenario YAML: reference schedule, limits, anti-windup')
+    timeout = declare(node, 'watchdog_timeout', 0.5, 'wall s without a measurement before '
+                      'the watchdog holds the command', low=0.001, high=3600.0)
+    wait_for = declare(node, 'wait_for_subscribers', 1, 'answer the first measurement only '
+                       'when this many nodes subscribe to surface_commands', low=0, high=100)
+    source = declare(node, 'reference_source', 'scenario', 'scenario: the scenario file\'s '
+                     'schedule; topic: the latest reference_command (ReferenceCommand, alpha '
+                     'and beta in rad from trim, tagged with the run\'s key)',
+                     choices=('scenario', 'topic'))
+    restart_wait = declare(node, 'restart_wait', 1.0, 'wall s a controller joining a flight in '
+                           'progress waits for the surface positions to start from', low=0.0,
+                           high=60.0)
+    lane = declare(node, 'lane', 0, 'the lane this controller is (launch.sh --lanes: 1 ... 3; '
+                   '0: the graph has one lane); a lane joining a flight equalises its '
+                   'integrator from the voted command in force (the stages), not from the '
+                   'surface positions', low=0, high=3)
+    grid_file = declare(node, 'grid_file', 'config/admire/admire_linear_grid.json',
+                        'flight grid a gain schedule must have been designed on')
+    for name, value in (('gains_file', gains_file), ('model_file', model_file),
+                        ('scenario_file', scenario_file)):
+        if not Path(value).is_file():
+            raise ParameterError(f'parameter {name!r}: file {value!r} not found')
+    gains, schedule, K0, sixdof, structure = load_design(gains_file, model_file, grid_file)
+    try:
+        scenario = load_scenario(scenario_file)
+    except ScenarioError as exc:
+        raise ParameterError(str(exc)) from None
+    rate, _ = declare_timing(node, scenario)
+    return ControllerConfig(gains_file, grid_file, gains, schedule, K0, sixdof, structure,
+                            scenario, 1.0 / rate, timeout, wait_for, source, restart_wait, lane,
+                            declare_mode(node) == 'lockstep', declare_key(node))
+
+
+def load_design(gains_file, model_file, grid_file) -> tuple:
+    """(gains, schedule, K0, sixdof, structure) of a gains file: a gain schedule verified
+    against the grid; or one gain, designed for the model, whose proof is checked at every
+    grid point when the grid is at hand (else at its design point; the node logs it), with
+    the loop structure of a 6-DOF PFTC. ParameterError for a file that is refused."""
+    try:
+        if _is_schedule(gains_file):
+            if not Path(grid_file).is_file():
+                raise ParameterError(f'parameter \'grid_file\': file {grid_file!r} not found')
+            schedule = load_gain_schedule(gains_file, load_flight_grid(grid_file))
+            dp = schedule.payload['design_point']
+            return schedule, schedule, schedule.gain_at(dp['mach'], dp['altitude_m']), False, \
+                None
+        model = load_model(model_file)
+        grid = load_flight_grid(grid_file) if Path(grid_file).is_file() else None
+        gains = load_gains(gains_file, model, grid=grid)
+    except (GainsFileError, ModelError) as exc:
+        raise ParameterError(str(exc)) from None
+    if not is_sixdof_design(model):
+        return gains, None, gains.K, False, None
+    try:
+        return gains, None, gains.K, True, gains_structure(model, gains)
+    except ValueError as exc:
+        raise ParameterError(f'gains file {gains_file!r}: {exc}') from None
+
+
+def control_law(c: ControllerConfig) -> ControlLaw:
+    """The controller's law: the gain to start with, the scenario's limit and anti-windup (a
+    6-DOF PFTC: its own anti-windup and loop structure)."""
+    s = c.scenario
+    return ControlLaw(np.asarray(c.K0)[None], c.period, s.actuators.limit, 1,
+                      anti_windup=ANTI_WINDUP if c.sixdof else s.anti_windup,
+                      tracking_time=s.tracking_time, structure=c.structure)
 
 
 class ControllerNode(Node):
     def __init__(self, **kwargs):
         super().__init__('controller', **kwargs)
-        from diagnostic_msgs.msg import DiagnosticArray
-        from geometry_msgs.msg import Vector3Stamped
+        self.config = c = read_config(self)
+        self.period, self.scenario = c.period, c.scenario
+        self.law, self.schedule = control_law(c), c.schedule    # the core: law and schedule
+        self.start_state()
+        self.auth = FlightAuth(self, c.key)
+        self.wire_loop(c)
+        self.wire_inputs(c)
+        self.log_design(c)
 
-        from pftc_interfaces.msg import AeroState, SurfaceCommands, SurfacePositions
-        gains_file = declare(self, 'gains_file', 'config/gains/pftc_theorem1.json',
-                             'gains file written by pftc-design')
-        model_file = declare(self, 'model_file', 'config/admire/admire_linear.json',
-                             'the linear model the gains must have been designed for (the '
-                             '6-DOF PFTC: config/admire/admire_sixdof_design.json)')
-        scenario_file = declare(self, 'scenario_file', 'config/scenarios/scenario1.yaml',
-                                'scenario YAML: reference schedule, limits, anti-windup')
-        self.timeout = declare(self, 'watchdog_timeout', 0.5, 'wall s without a measurement '
-                               'before the watchdog holds the command', low=0.001, high=3600.0)
-        self.wait_for = declare(self, 'wait_for_subscribers', 1, 'answer the first measurement '
-                                'only when this many nodes subscribe to surface_commands',
-                                low=0, high=100)
-        self.reference_source = declare(self, 'reference_source', 'scenario',
-                                        'scenario: the scenario file\'s schedule; topic: the '
-                                        'latest reference_command (x alpha, y beta, rad from trim)',
-                                        choices=('scenario', 'topic'))
-        self.restart_wait = declare(self, 'restart_wait', 1.0, 'wall s a controller joining a '
-                                    'flight in progress waits for the surface positions to '
-                                    'start from', low=0.0, high=60.0)
-        self.lane = declare(self, 'lane', 0, 'the lane this controller is (launch.sh --lanes: '
-                            '1 ... 3; 0: the graph has one lane); a lane joining a flight '
-                            'equalises its integrator from the voted command in force (the '
-                            'stages), not from the surface positions', low=0, high=3)
-        grid_file = declare(self, 'grid_file', 'config/admire/admire_linear_grid.json',
-                            'flight grid a gain schedule must have been designed on')
-        for name, value in (('gains_file', gains_file), ('model_file', model_file),
-                            ('scenario_file', scenario_file)):
-            if not Path(value).is_file():
-                raise ParameterError(f'parameter {name!r}: file {value!r} not found')
-        self.schedule = None
-        try:
-            if _is_schedule(gains_file):
-                if not Path(grid_file).is_file():
-                    raise ParameterError(f'parameter \'grid_file\': file {grid_file!r} not found')
-                self.schedule = load_gain_schedule(gains_file, load_flight_grid(grid_file))
-                dp = self.schedule.payload['design_point']
-                self.gains = self.schedule
-                K0 = self.schedule.gain_at(dp['mach'], dp['altitude_m'])
-            else:
-                # a gain designed over the flight grid has its proof checked at every grid
-                # point when the grid is at hand, else at its design point (logged below)
-                model = load_model(model_file)
-                grid = load_flight_grid(grid_file) if Path(grid_file).is_file() else None
-                self.gains = load_gains(gains_file, model, grid=grid)
-                K0 = self.gains.K
-            self.scenario = load_scenario(scenario_file)
-        except (GainsFileError, ModelError, ScenarioError) as exc:
-            raise ParameterError(str(exc)) from None
-        self.rate, _ = declare_timing(self, self.scenario)
-        self.period = 1.0 / self.rate
-        s = self.scenario
-        # the 6-DOF PFTC (pftc_ros.synthesis.sixdof_loop): its loop structure and anti-windup, and the
-        # bank it holds (sixdof.loop_bank) measured from the state's pitch and roll
-        self.sixdof = self.schedule is None and is_sixdof_design(model)
-        structure = None
-        if self.sixdof:
-            try:
-                structure = gains_structure(model, self.gains)
-            except ValueError as exc:
-                raise ParameterError(f'gains file {gains_file!r}: {exc}') from None
-        self.law = ControlLaw(np.asarray(K0)[None], self.period, s.actuators.limit, 1,
-                              anti_windup=ANTI_WINDUP if self.sixdof else s.anti_windup,
-                              tracking_time=s.tracking_time, structure=structure)
-        self.auth = FlightAuth(self, declare_key(self))
+    def start_state(self):
+        """What the controller knows before its first measurement."""
+        self.position = None           # the latest surface positions (rad), for a restart
+        self.joined = None             # wall time a restarted controller first saw a state
+        self.seen_k = -1               # the latest period measured: the aircraft's time
+        self.condition = None          # (mach, altitude_m) the schedule is flying at
+        self.warned_condition = False
+        self.commanded = np.zeros(2)   # rad from trim: the reference_command in force
+        self.first_k = None            # the first period this controller answered
+        self.last_cmd = None
+        self.last_wall = time.monotonic()
+        self.stale = False
+
+    def wire_loop(self, c: ControllerConfig):
+        """The loop's topics: measured_state in, surface_commands out (their re-publication and
+        the watchdog's), and the surface positions (a lane's: the stages) to start from."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.clock import Clock, ClockType
+
+        from pftc_interfaces.msg import AeroState, SurfaceCommands, SurfacePositions, SurfaceStages
         qos = flight_qos()
         self.pub_cmd = self.create_publisher(SurfaceCommands, 'surface_commands', qos)
         self.seal = self.auth.sealer(self.pub_cmd).seal
@@ -144,8 +207,7 @@ class ControllerNode(Node):
         self.command_buffer = commands_layout().buffer()
         # needed only to start from (destroyed once the actuators follow: one message less per
         # period)
-        if self.lane:
-            from pftc_interfaces.msg import SurfaceStages
+        if c.lane:
             self.sub_positions = self.create_subscription(SurfaceStages, 'surface_stages',
                                                           self.on_stages, qos, raw=True)
         else:
@@ -153,44 +215,47 @@ class ControllerNode(Node):
                                                           self.on_position, latched_qos(),
                                                           raw=True)
         self.in_positions = self.auth.inbox(self.sub_positions.topic_name)
-        self.position = None           # the latest surface positions (rad), for a restart
-        self.joined = None             # wall time a restarted controller first saw a state
-        self.seen_k = -1               # the latest period measured: the aircraft's time
-        self.condition = None          # (mach, altitude_m) the schedule is flying at
-        self.warned_condition = False
-        if self.schedule is not None:
+        self.peers = PeersReady(self.pub_cmd, c.wait_for)
+        # a re-publication: the same command
+        self.answers = Answers(self.pub_cmd.publish, self, self.period, 'measured_state',
+                               lockstep=c.lockstep)
+        # the watchdog runs on wall time even with use_sim_time: a stalled graph stops /clock
+        self.create_timer(min(c.watchdog_timeout / 2, 0.1), self.on_watchdog,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def wire_inputs(self, c: ControllerConfig):
+        """The inputs besides the loop: the flight condition (a gain schedule) and the
+        operator's reference_command (reference_source:=topic). A reference command's tag has
+        the stamp in ns as its period: each is taken once, only if newer than the last taken
+        and than this node, and not more than a minute ahead of its clock
+        (flight_auth.Inbox's clock)."""
+        if c.schedule is not None:
             from pftc_interfaces.msg import FlightCondition
             sub = self.create_subscription(FlightCondition, 'flight_condition',
                                            self.on_condition, latched_qos(), raw=True)
             self.in_condition = self.auth.inbox(sub.topic_name)
-        self.peers = PeersReady(self.pub_cmd, self.wait_for)
-        self.commanded = np.zeros(2)
-        if self.reference_source == 'topic':
-            self.create_subscription(Vector3Stamped, 'reference_command', self.on_reference, qos)
-        # the watchdog runs on wall time even with use_sim_time: a stalled graph stops /clock
-        from rclpy.clock import Clock, ClockType
-        self.create_timer(min(self.timeout / 2, 0.1), self.on_watchdog,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
-        # a re-publication: the same command
-        self.answers = Answers(self.pub_cmd.publish, self, self.period, 'measured_state',
-                               lockstep=declare_mode(self) == 'lockstep')
-        self.first_k = None            # the first period this controller answered
-        self.last_cmd = None
-        self.last_wall = time.monotonic()
-        self.stale = False
-        proof = self.gains.proof
-        self.get_logger().info(f'{self.gains.name} ({self.gains.method}, gamma '
-                               f'{self.gains.gamma:.4f}) from {gains_file}; its LMI proof '
-                               f're-checked at {proof.vertices_checked} vertices (smallest '
-                               f'margin {proof.min_margin:.2e})')
+        if c.reference_source == 'topic':
+            from pftc_interfaces.msg import ReferenceCommand
+            sub = self.create_subscription(ReferenceCommand, 'reference_command',
+                                           self.on_reference, flight_qos(), raw=True)
+            self.in_reference = self.auth.inbox(sub.topic_name, repeats=False,
+                                                clock=time.time_ns)
+
+    def log_design(self, c: ControllerConfig):
+        """The gains flown and their proof, in the log (a 6-DOF PFTC: its set-point trim)."""
+        proof = c.gains.proof
+        self.get_logger().info(f'{c.gains.name} ({c.gains.method}, gamma {c.gains.gamma:.4f}) '
+                               f'from {c.gains_file}; its LMI proof re-checked at '
+                               f'{proof.vertices_checked} vertices (smallest margin '
+                               f'{proof.min_margin:.2e})')
         if proof.vertices_skipped:
             self.get_logger().warning(f'{proof.vertices_skipped} vertices of the proof not '
-                                      f'checked: grid_file {grid_file!r} not found')
-        if self.sixdof:
+                                      f'checked: grid_file {c.grid_file!r} not found')
+        if c.sixdof:
             st = self.law.structure
             band = 'always' if math.isinf(st.trim_band) else \
                 f'while beta is within {st.trim_band:.0%} of its reference'
-            where = ('its setpoint_trim' if 'setpoint_trim' in self.gains.payload else
+            where = ('its setpoint_trim' if 'setpoint_trim' in c.gains.payload else
                      'the defaults (the gains file has no setpoint_trim)')
             self.get_logger().info(f'6-DOF PFTC: bank and alpha integrated, beta by set-point; '
                                    f'set-point trim from {where}: rate {st.trim_rate:g} 1/s, '
@@ -283,7 +348,7 @@ class ControllerNode(Node):
         for a 6-DOF PFTC, the bank it holds (sixdof.loop_bank from pitch and roll); None (and
         an error logged) when it cannot be used."""
         y = aero_array(msg)
-        if self.sixdof:
+        if self.config.sixdof:
             if not msg['full_state']:
                 self.get_logger().error('the 6-DOF PFTC needs the full state (pitch, roll): '
                                         'measurement ignored', throttle_duration_sec=1.0)
@@ -297,7 +362,7 @@ class ControllerNode(Node):
 
     def reference(self, msg):
         """(1, 2) references [alpha, beta] (rad) at the message's time."""
-        if self.reference_source == 'scenario':
+        if self.config.reference_source == 'scenario':
             return self.scenario.reference([stamp_s(msg)])
         return self.commanded[None].copy()
 
@@ -308,15 +373,15 @@ class ControllerNode(Node):
         now = time.monotonic()
         if self.joined is None:
             self.joined = now
-        if self.position is None and now - self.joined < self.restart_wait:
+        if self.position is None and now - self.joined < self.config.restart_wait:
             return False
         y = self.measurement(msg)
         if self.position is None:
             self.diagnose(1, f'joined the flight at period {k} without surface positions after '
-                             f'{self.restart_wait:g} s: integrator from zero')
+                             f'{self.config.restart_wait:g} s: integrator from zero')
         elif y is not None:
             r_f = None
-            if self.reference_source == 'scenario':      # the lag is the scenario's: replay it
+            if self.config.reference_source == 'scenario':   # the lag is the scenario's: replay it
                 r_f = self.law.replay_setpoint(self.scenario.reference(
                     np.arange(k) * self.period))[None]
             self.law.initialise(self.position[None], y[None], self.reference(msg), r_f)
@@ -343,18 +408,33 @@ class ControllerNode(Node):
         self.get_logger().info(f'scheduled gain at Mach {mach:g} / {altitude:g} m '
                                f'({msg.grid_point or "between grid points"})')
 
-    def on_reference(self, msg):
-        value = np.array([msg.vector.x, msg.vector.y])
-        if not np.all(np.isfinite(value)) or np.any(np.abs(value) > np.radians(20)):
-            self.get_logger().error(f'reference_command {value} rad refused: finite, within '
-                                    f'+-20 deg (0.349 rad) of trim accepted')
+    def on_reference(self, raw):
+        """An operator's reference (ReferenceCommand): taken when its tag verifies with the
+        stamp in ns as its period (flight_auth.Inbox: once, newer than the last taken) and its
+        values are accepted (pftc_ros.reference.check_reference); else refused, logged, and
+        the reference in force kept."""
+        msg = _deserialize(raw, 'ReferenceCommand')
+        if msg is None:
+            self.get_logger().error('reference_command that is no ReferenceCommand: ignored',
+                                    throttle_duration_sec=1.0)
             return
-        self.commanded = value
+        stamp = msg.header.stamp
+        if not self.in_reference.admit(raw, stamp.sec * 1_000_000_000 + stamp.nanosec):
+            return
+        try:
+            self.commanded = check_reference(msg.alpha, msg.beta)
+        except ValueError as exc:
+            self.get_logger().error(f'reference_command refused: {exc}; the reference in force '
+                                    f'kept', throttle_duration_sec=1.0)
+            return
+        self.get_logger().info(f'reference_command taken: alpha {math.degrees(msg.alpha):g} deg, '
+                               f'beta {math.degrees(msg.beta):g} deg from trim')
 
     def on_watchdog(self):
-        if not self.stale and time.monotonic() - self.last_wall > self.timeout:
+        timeout = self.config.watchdog_timeout
+        if not self.stale and time.monotonic() - self.last_wall > timeout:
             self.stale = True
-            self.diagnose(2, f'no measurement for {self.timeout} s: holding the last command')
+            self.diagnose(2, f'no measurement for {timeout} s: holding the last command')
         if self.stale and self.last_cmd is not None:
             self.pub_cmd.publish(self.last_cmd)
 
