@@ -35,10 +35,6 @@ ALLOWED = {
     # The lane voter: one period's vote and a lane fault's checks, each a sequence of cases.
     'admire_sim_ros/admire_sim_ros/voting.py::LaneFault.__post_init__': 61,
     'admire_sim_ros/admire_sim_ros/voting.py::Voter.vote': 68,
-    # The ROS nodes' set-up (__init__, limit MAX_NODE_INIT): their parameters are declared inline,
-    # one after another with their descriptions.
-    'pftc_ros/pftc_ros/ros/controller_node.py::ControllerNode.__init__': 133,
-    'pftc_ros/pftc_ros/ros/recorder_node.py::RecorderNode.__init__': 46,
 }
 
 
