@@ -20,6 +20,10 @@ Topics (all SI units and radians, REP 103; relative to the namespace unless abso
     fault_commands     pftc_interfaces/FaultList        fault injector -> actuators
     flight_condition   pftc_interfaces/FlightCondition  plant -> controller (transient local)
     listener_progress  pftc_interfaces/ListenerProgress recorder, viz bridge -> plant (pacing)
+    reference_command  pftc_interfaces/ReferenceCommand operator (pftc-reference) -> controller
+                                                        (reference_source:=topic)
+    flight_refusals    pftc_interfaces/RefusalCounts    every node -> recorder: the messages
+                                                        it refused (the run's summary)
     lane<i>/measured_state, lane<i>/surface_commands    each lane's (launch.sh --lanes N > 1)
 
 Every message of these but fault_state, fault_commands (signed by fault_auth) and /clock
