@@ -84,23 +84,11 @@ ALLOWED = [
 #: hits in files of other owners, to be cleared there: (file, word, how many; the lines when
 #: this list was made in the comment). A new hit beyond the count fails.
 KNOWN = [
-    # docs/node_graph.md:55, 105, 114, 121, 155, 204, 207 "before, ..."
-    ('docs/node_graph.md', 'before, ', 7),
-    # docs/node_graph.md:99, 116, 144, 210, 432 dates of probes and measurements
-    ('docs/node_graph.md', 'date', 5),
-    # docs/node_graph.md:116 "a probe on 2026-12-18"
-    ('docs/node_graph.md', 'probe on', 1),
-    # docs/node_graph.md:130 "helper-18 lost the aircraft"
-    ('docs/node_graph.md', 'helper-N', 1),
-    # docs/node_graph.md:304 "(0 is refused: it used to mean permanent)"
-    ('docs/node_graph.md', 'used to', 1),
-    # docs/node_graph.md:405 "can no longer inject or clear faults"
-    ('docs/node_graph.md', 'no longer', 1),
 ]
 
 #: the files this test's owner keeps clean (no entry of KNOWN may name one)
 OWN = ['README.md', 'docs/*.md', 'docs/figures/*', 'scripts/figures.py', 'run.sh']
-OWN_EXCEPT = ['docs/node_graph.md']
+OWN_EXCEPT = []
 
 
 def _own(path: str) -> bool:
