@@ -9,7 +9,7 @@ source "$root/scripts/env.sh"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-$(( (RANDOM % 100) + 100 ))}"
 export ROS_LOG_DIR="$(mktemp -d -t pftc-ros-log.XXXXXX)"
 cd "$root"
-# The linter first (ruff.toml: pyflakes and pycodestyle, 110 columns): a finding fails the run.
+# The linter first (ruff.toml: pyflakes, pycodestyle at 110 columns, import sorting, docstrings): a finding fails the run.
 "$PFTC_VENV/bin/ruff" check --quiet . || { echo "scripts/test.sh: ruff found the above" >&2; exit 1; }
 # Two workers, a test file's tests on one worker (module fixtures are computed once).
 exec "$PFTC_VENV/bin/python" -m pytest -n 2 --dist loadfile "$@"
