@@ -366,7 +366,7 @@ def test_parse_turbulence_accepts_the_scenario_section():
 
 @pytest.mark.parametrize('section, words', [
     ({'intensity': 'strong'}, ['sc: turbulence.intensity', "'strong'", 'light, moderate, severe']),
-    ({'sigma_mps': -1.0}, ['sc: turbulence.sigma_mps', '-1.0', '>= 0', '<= 20']),
+    ({'sigma_mps': -1.0}, ['sc: turbulence.sigma_mps', '-1.0', 'in [0.0, 20.0]']),
     ({'sigma_mps': float('nan')}, ['turbulence.sigma_mps', 'finite', 'nan']),
     ({'sigma_mps': float('inf')}, ['turbulence.sigma_mps', 'finite', 'inf']),
     ({'sigma_mps': '2'}, ['turbulence.sigma_mps', "'2'"]),
@@ -379,9 +379,9 @@ def test_parse_turbulence_accepts_the_scenario_section():
     ({'gusts': [dict(GUST, width=3)]}, ['turbulence.gusts[0]', "['width']", 'start_s, length_m']),
     ({'gusts': [{k: v for k, v in GUST.items() if k != 'axis'}]}, ['turbulence.gusts[0]', "['axis']"]),
     ({'gusts': [dict(GUST, axis='q')]}, ['turbulence.gusts[0].axis', "'q'", 'u, v, w']),
-    ({'gusts': [dict(GUST, length_m=0)]}, ['turbulence.gusts[0].length_m', '> 0', 'got 0']),
+    ({'gusts': [dict(GUST, length_m=0)]}, ['turbulence.gusts[0].length_m', 'in (0.0, 10000.0]', 'got 0']),
     ({'gusts': [GUST, dict(GUST, amplitude_mps=float('nan'))]}, ['turbulence.gusts[1].amplitude_mps', 'nan']),
-    ({'gusts': [dict(GUST, amplitude_mps=40)]}, ['gusts[0].amplitude_mps', '<= 30', '40']),
+    ({'gusts': [dict(GUST, amplitude_mps=40)]}, ['gusts[0].amplitude_mps', 'in [-30.0, 30.0]', '40']),
     ({'gusts': [dict(GUST, start_s=-0.5)]}, ['gusts[0].start_s', '>= 0', '-0.5']),
     ('moderate', ['sc: turbulence', 'mapping']),
 ])
@@ -398,8 +398,8 @@ def test_parse_turbulence_refuses_bad_input(section, words):
     ({'dt': float('nan')}, ['dt', 'nan']),
     ({'airspeed_mps': 0.0}, ['airspeed_mps', '> 0']),
     ({'span_m': float('inf')}, ['span_m', 'inf']),
-    ({'altitude_m': 1.0}, ['altitude_m', '>= 3.048', '1.0']),
-    ({'altitude_m': 30000.0}, ['altitude_m', '<= 24384']),
+    ({'altitude_m': 1.0}, ['altitude_m', 'in [3.048, 24384.0]', '1.0']),
+    ({'altitude_m': 30000.0}, ['altitude_m', 'in [3.048, 24384.0]', '30000.0']),
     ({'n_runs': 0}, ['n_runs', 'integer', '>= 1']),
     ({'spec': {'intensity': 'light'}}, ['spec', 'TurbulenceSpec']),
 ])

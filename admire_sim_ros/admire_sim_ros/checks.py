@@ -13,15 +13,16 @@ import numpy as np
 
 
 def is_number(value) -> bool:
-    """Whether `value` is a real number (an int or a float, numpy's float64 included), and not
-    a bool (True is an int to Python, not a number to a file's reader).
+    """Whether `value` is a real number (an int or a float, numpy's integers and floats
+    included), and not a bool (True is an int to Python, not a number to a file's reader).
 
     Examples
     --------
     >>> is_number(2), is_number(0.5), is_number(True), is_number('1')
     (True, True, False, False)
     """
-    return not isinstance(value, bool) and isinstance(value, (int, float))
+    return not isinstance(value, (bool, np.bool_)) and \
+        isinstance(value, (int, float, np.integer, np.floating))
 
 
 def accepted_range(low=None, high=None, low_open=False, high_open=False) -> str:

@@ -116,6 +116,7 @@ from admire_sim_ros.actuators import (
     shorten,
 )
 from admire_sim_ros.aircraft.linear_model import INPUT_NAMES
+from admire_sim_ros.checks import is_number
 
 #: The default tolerance between a lane's command and the selection, per surface (rad).
 TOL = math.radians(1.0)
@@ -555,9 +556,6 @@ class LaneFaultError(FaultSpecError):
     str() is 'field: reason'."""
 
 
-def _number(value) -> bool:
-    return not isinstance(value, bool) and isinstance(value, (int, float, np.floating,
-                                                              np.integer))
 
 
 @dataclass(frozen=True)
@@ -604,22 +602,22 @@ class LaneFault:
         if not isinstance(kind, str) or kind not in LANE_FAULT_KINDS:
             raise LaneFaultError('kind', f'unknown lane fault kind {shorten(kind)}; accepted: '
                                          f'{", ".join(LANE_FAULT_KINDS)}')
-        if not _number(self.lane) or int(self.lane) != self.lane or \
+        if not is_number(self.lane) or int(self.lane) != self.lane or \
                 not 0 <= self.lane < MAX_LANES:
             raise LaneFaultError('lane', f'a lane index 0 to {MAX_LANES - 1} is expected, got '
                                          f'{shorten(self.lane)}')
-        if not _number(self.start) or not math.isfinite(self.start) or \
+        if not is_number(self.start) or not math.isfinite(self.start) or \
                 not 0 <= self.start <= MAX_FAULT_TIME:
             raise LaneFaultError('start', f'a time in [0, {MAX_FAULT_TIME:g}] s is expected, '
                                           f'got {shorten(self.start)}')
         d = self.duration
-        if not _number(d) or math.isnan(d) or (
+        if not is_number(d) or math.isnan(d) or (
                 d != PERMANENT and not MIN_FAULT_DURATION <= d <= MAX_FAULT_TIME):
             raise LaneFaultError('duration', f'a time in [{MIN_FAULT_DURATION:g}, '
                                              f'{MAX_FAULT_TIME:g}] s, or inf for good, is '
                                              f'expected, got {shorten(d)}')
         if kind in VALUED_KINDS:
-            if not _number(value) or not math.isfinite(value):
+            if not is_number(value) or not math.isfinite(value):
                 raise LaneFaultError('value', f'a {kind} lane fault needs a finite value, got '
                                               f'{shorten(value)}')
             if kind == 'biased' and abs(value) > MAX_BIAS:
@@ -632,7 +630,7 @@ class LaneFault:
                 raise LaneFaultError('value', f'a standard deviation in (0, {MAX_BIAS:.4f}] '
                                               f'rad is expected, got {value:g} rad')
             value = float(value)
-        elif value is None or (_number(value) and value == 0):
+        elif value is None or (is_number(value) and value == 0):
             value = None
         else:
             raise LaneFaultError('value', f'a {kind} lane fault takes no value (give none or '
@@ -642,7 +640,7 @@ class LaneFault:
         else:
             names = self.surfaces
             if isinstance(names, (list, tuple)) and names and all(
-                    _number(i) and not isinstance(i, float) for i in names):
+                    is_number(i) and not isinstance(i, float) for i in names):
                 if not all(0 <= i < SURFACES for i in names):
                     raise LaneFaultError('surfaces', f'surface indices 0 to {SURFACES - 1} are '
                                                      f'expected, got {shorten(names)}')
@@ -891,7 +889,7 @@ def validate_lane_fault(actuators, type, start, duration=PERMANENT, value=None, 
         raise LaneFaultError('type', f'{type!r:.40} is not a lane fault; accepted: '
                              f'{LANE_TYPE_FORM}')
     lane, kind = parsed
-    if now is not None and _number(start) and start < now:
+    if now is not None and is_number(start) and start < now:
         raise LaneFaultError('start', f'{start:g} s is in the past (now {now:.3f} s)')
     fault = LaneFault(kind, start, duration, value, lane, surfaces=actuators)
     # the entries name the surfaces given (a silent lane is silent on all, whichever named)

@@ -114,6 +114,8 @@ from pathlib import Path
 import numpy as np
 from scipy.linalg import expm, solve_continuous_lyapunov
 
+from admire_sim_ros.checks import number_problem
+
 # --- units and the standard's constants ------------------------------------------------------
 
 FT = 0.3048                         # m per international foot
@@ -158,22 +160,11 @@ class TurbulenceError(ValueError):
 # --- validation helpers ------------------------------------------------------------------------
 
 def _number(value, where, low=None, high=None, low_open=False, integer=False):
-    """`value` as a float (int if `integer`), finite and within the bounds, else TurbulenceError."""
-    ok = (not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
-          and math.isfinite(value) and (not integer or float(value).is_integer()))
-    if ok and low is not None:
-        ok = value > low if low_open else value >= low
-    if ok and high is not None:
-        ok = value <= high
-    if not ok:
-        bounds = []
-        if low is not None:
-            bounds.append(f'{">" if low_open else ">="} {low:g}')
-        if high is not None:
-            bounds.append(f'<= {high:g}')
-        kind = 'integer' if integer else 'number'
-        raise TurbulenceError(f'{where}: must be a finite {kind}'
-                              f'{" " + " and ".join(bounds) if bounds else ""}, got {value!r}')
+    """`value` as a float (int if `integer`), finite and within the bounds, else TurbulenceError
+    naming `where` (checks.number_problem's words)."""
+    problem = number_problem(value, low, high, low_open=low_open, integer=integer)
+    if problem is not None:
+        raise TurbulenceError(f'{where}: {problem}')
     return int(value) if integer else float(value)
 
 
