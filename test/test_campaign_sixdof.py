@@ -251,17 +251,41 @@ def test_criteria_from_hand_made_histories(config_dir):
 
 # --- compiled and numpy ----------------------------------------------------------------------
 
+def _steps_only(cfg: Path, duration: float, controllers: tuple):
+    """The campaign of `cfg` with steps and doublets only (no pilot inputs), `duration` s
+    long, flying the controllers at those indices: loaded."""
+    data = yaml.safe_load(cfg.read_text())
+    data['run']['duration'] = duration
+    data['manoeuvre']['kind'] = ['step', 'doublet']
+    del data['manoeuvre']['pilot']
+    data['controllers'] = [data['controllers'][i] for i in controllers]
+    cfg.write_text(yaml.safe_dump(data))
+    return load_campaign(cfg)
+
+
+def assert_rows_close(rows_a, rows_b, rtol: float, atol: float, skip=()):
+    """Two campaigns' rows the same: floats and lists of floats to rtol (lists also atol),
+    NaN with NaN, everything else equal; the columns in `skip` not compared."""
+    assert len(rows_a) == len(rows_b)
+    for a, b in zip(rows_a, rows_b):
+        for k, va in a.items():
+            vb = b[k]
+            if k in skip:
+                continue
+            if isinstance(va, float):
+                assert (math.isnan(va) and math.isnan(vb)) or va == vb or \
+                    abs(va - vb) <= rtol * (1 + abs(va)), (k, va, vb)
+            elif isinstance(va, list):
+                np.testing.assert_allclose(va, vb, rtol=rtol, atol=atol)
+            else:
+                assert va == vb, (k, va, vb)
+
+
 def test_compiled_path_equals_numpy_on_a_few_runs(tmp_path, config_dir):
     """Rows of three samples (turbulence, gusts, sensor noise, bias and delay among them) on the
     compiled path and on numpy: the same, to rounding."""
     cfg = _config(tmp_path, config_dir, samples=40)
-    data = yaml.safe_load(cfg.read_text())
-    data['run']['duration'] = 2.0
-    data['manoeuvre']['kind'] = ['step', 'doublet']
-    del data['manoeuvre']['pilot']
-    data['controllers'] = data['controllers'][:1] + data['controllers'][3:4]
-    cfg.write_text(yaml.safe_dump(data))
-    c = load_campaign(cfg)
+    c = _steps_only(cfg, 2.0, (0, 3))
     model = load_linear_model(c.model_path)
     ctx = cp.make_context(c, model)
     draws = [draw_sample(c, i, ctx.sets) for i in range(40)]
@@ -274,18 +298,7 @@ def test_compiled_path_equals_numpy_on_a_few_runs(tmp_path, config_dir):
     ctx.engine = 'numpy'
     slow = cp.run_samples(ctx, pick, scen)
     assert {r['engine'] for r in fast} == {'compiled'} and {r['engine'] for r in slow} == {'rk4'}
-    for a, b in zip(fast, slow):
-        for k, va in a.items():
-            vb = b[k]
-            if k == 'engine':
-                continue
-            if isinstance(va, float):
-                assert (math.isnan(va) and math.isnan(vb)) or va == vb or \
-                    abs(va - vb) <= 1e-7 * (1 + abs(va)), (k, va, vb)
-            elif isinstance(va, list):
-                np.testing.assert_allclose(va, vb, rtol=1e-7, atol=1e-9)
-            else:
-                assert va == vb, (k, va, vb)
+    assert_rows_close(fast, slow, 1e-7, 1e-9, skip=('engine',))
 
 
 def test_a_large_sixdof_batch_flies_in_parts_with_the_same_rows(tmp_path, config_dir,
@@ -293,13 +306,7 @@ def test_a_large_sixdof_batch_flies_in_parts_with_the_same_rows(tmp_path, config
     """A 6-DOF batch larger than SIXDOF_BATCH flies in parts of at most that many runs (its runs
     then stay in a core's caches); the rows equal the uncut batch's to rounding."""
     cfg = _config(tmp_path, config_dir, samples=4)
-    data = yaml.safe_load(cfg.read_text())
-    data['run']['duration'] = 2.0
-    data['manoeuvre']['kind'] = ['step', 'doublet']
-    del data['manoeuvre']['pilot']
-    data['controllers'] = data['controllers'][:2]
-    cfg.write_text(yaml.safe_dump(data))
-    c = load_campaign(cfg)
+    c = _steps_only(cfg, 2.0, (0, 1))
     ctx = cp.make_context(c, load_linear_model(c.model_path))
     draws = [draw_sample(c, i, ctx.sets) for i in range(4)]
     scen = [parse_draw(c, d) for d in draws]
@@ -316,16 +323,7 @@ def test_a_large_sixdof_batch_flies_in_parts_with_the_same_rows(tmp_path, config
     assert sum(sizes) == 8 and max(sizes) == 3 and len(sizes) >= 3, sizes
     assert [(r['controller'], r['sample']) for r in cut] == \
         [(r['controller'], r['sample']) for r in whole]
-    for a, b in zip(whole, cut):
-        for k, va in a.items():
-            vb = b[k]
-            if isinstance(va, float):
-                assert (math.isnan(va) and math.isnan(vb)) or va == vb or \
-                    abs(va - vb) <= 1e-9 * (1 + abs(va)), (k, va, vb)
-            elif isinstance(va, list):
-                np.testing.assert_allclose(va, vb, rtol=1e-9, atol=1e-12)
-            else:
-                assert va == vb, (k, va, vb)
+    assert_rows_close(whole, cut, 1e-9, 1e-12)
 
 
 # --- a worker killed mid-campaign --------------------------------------------------------------
@@ -336,13 +334,7 @@ def test_a_killed_worker_costs_nothing_but_time(tmp_path, config_dir):
     worker, and the campaign ends with the rows of an uninterrupted run in this process."""
     from distributed import Client, LocalCluster
     cfg = _config(tmp_path, config_dir, samples=8, chunk_size=1)
-    data = yaml.safe_load(cfg.read_text())
-    data['run']['duration'] = 3.0
-    data['manoeuvre']['kind'] = ['step', 'doublet']
-    del data['manoeuvre']['pilot']
-    data['controllers'] = data['controllers'][:2]
-    cfg.write_text(yaml.safe_dump(data))
-    c = load_campaign(cfg)
+    c = _steps_only(cfg, 3.0, (0, 1))
     ref = tmp_path / 'ref'
     cp.execute(c, ref, progress=False, direct=True)
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,

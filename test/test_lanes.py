@@ -228,7 +228,7 @@ def test_a_silent_lanes_late_command_does_not_make_the_vote_wait_for_it():
     """Lane 2 silent from t = 0: once it is voted out, its command of a period that comes
     after that period's vote is dropped like the others (the fault acts on every command of
     the lane), so the next period is voted as soon as lanes 1 and 3 are in, with no deadline
-    to wait; taken for a sign of life, it made every other vote wait the deadline."""
+    to wait (taken for a sign of life, it would make every other vote wait the deadline)."""
     from admire_sim_ros.ros.lane_vote import LaneVote
     from admire_sim_ros.voting import LaneFault, LaneFaults, P
     node = _VotingNode()

@@ -35,6 +35,7 @@ from admire_sim_ros.ros.graph.params import (
     checking,
     declare,
     declare_key,
+    declare_scenario,
     declare_timing,
 )
 from admire_sim_ros.ros.graph.runner import run
@@ -89,8 +90,8 @@ def read_config(node) -> RecorderConfig:
     record_file = check_output(node, 'record_file', declare(
         node, 'record_file', 'reports/run.npz', 'where the record goes (.npz; the sample '
         'stream beside it, .samples)'))
-    scenario_file = declare(node, 'scenario_file', 'config/scenarios/scenario1.yaml',
-                            'scenario YAML for the metrics ("" for none)')
+    _, scenario = declare_scenario(node, 'scenario YAML for the metrics ("" for none)',
+                                   optional=True)
     label = declare(node, 'label', 'ROS graph', 'name of the run in the metrics table')
     aero_schedule = declare(node, 'aero_schedule_file', '', 'the 6-DOF\'s aero schedule when '
                             'the plant is the 6-DOF: the metrics end with its criteria ("" for '
@@ -99,12 +100,6 @@ def read_config(node) -> RecorderConfig:
                     'of a node the graph no longer names) may stay on the topic of a node that '
                     'may be respawned before it counts as a rival publisher (launch.sh '
                     '--respawn: 30; 0: at once)', low=0.0, high=3600.0)
-    scenario = None
-    if scenario_file:
-        try:
-            scenario = load_scenario(scenario_file)
-        except ScenarioError as exc:
-            raise ParameterError(f'parameter scenario_file: {exc}') from None
     rate, _ = declare_timing(node, scenario)
     return RecorderConfig(record_file, scenario, label, aero_schedule, grace, 1.0 / rate,
                           declare_key(node))

@@ -68,11 +68,14 @@ def declare(node, name, default, description, *, low=None, high=None, choices=No
     return value
 
 
-def declare_scenario(node, description: str):
+def declare_scenario(node, description: str, optional: bool = False):
     """The node's scenario_file parameter (default the paper's Scenario 1) and its Scenario;
-    a missing or bad file is a ParameterError naming the parameter."""
+    a missing or bad file is a ParameterError naming the parameter. optional: '' is accepted
+    too, as no scenario (None)."""
     from admire_sim_ros.scenario import ScenarioError, load_scenario
     path = declare(node, 'scenario_file', 'config/scenarios/scenario1.yaml', description)
+    if optional and path == '':
+        return path, None
     if not Path(path).is_file():
         raise ParameterError(f'parameter scenario_file: file {path!r} not found')
     try:
