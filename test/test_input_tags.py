@@ -9,6 +9,7 @@ forged /diagnostics status hides nothing and invents nothing, and a forged repor
 another key, replayed) is refused and counted.
 """
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -328,3 +329,28 @@ def test_forged_untagged_wrongly_tagged_and_replayed_counts_are_refused(ctx, tmp
         assert recorder.refusal_summary() == {aero: 5, **refused_here}
     finally:
         recorder.destroy_node()
+
+
+@pytest.mark.parametrize('command', [
+    ['pftc-reference', '--alpha-deg', '1', '--beta-deg', '0', '--unauthenticated'],
+    ['fault-inject', 'elevons', 'outage', '--now', '--unauthenticated'],
+])
+def test_ctrl_c_while_a_command_waits_ends_it_with_a_line_not_a_traceback(command):
+    """Ctrl-C while the operator's command waits for its peer (none here, in a domain of its
+    own): exit status 130 and one line saying what may have happened, no traceback."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str((int(os.environ.get('ROS_DOMAIN_ID', '150')) + 7)
+                                             % 230))
+    proc = subprocess.Popen([str(VENV_BIN / command[0]), *command[1:], '--timeout', '60'],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        # waiting: rclpy is up once the process runs DDS's threads
+        t0 = time.monotonic()
+        while len(os.listdir(f'/proc/{proc.pid}/task')) < 4 and time.monotonic() - t0 < 60:
+            time.sleep(0.05)
+        time.sleep(0.5)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130, err
+    assert 'interrupted' in err and 'Traceback' not in err, err

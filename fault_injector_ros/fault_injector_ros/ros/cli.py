@@ -137,7 +137,12 @@ def main(argv=None) -> int:
         except KeyFileError as exc:
             print(f'fault-inject: {exc}', file=sys.stderr)
             return 2
-    return call_service(args.ns, args.timeout, fields, key)
+    try:
+        return call_service(args.ns, args.timeout, fields, key)
+    except KeyboardInterrupt:
+        print('fault-inject: interrupted before the service answered (whether the request was '
+              'taken, the injector\'s audit log says)', file=sys.stderr)
+        return 130
 
 
 def call_service(ns: str, timeout: float, fields: dict, key) -> int:

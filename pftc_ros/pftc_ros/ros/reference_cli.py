@@ -127,7 +127,12 @@ def main(argv=None) -> int:
         except KeyFileError as exc:
             print(f'pftc-reference: {exc}', file=sys.stderr)
             return 2
-    return send(value, key, args.ns, args.timeout)
+    try:
+        return send(value, key, args.ns, args.timeout)
+    except KeyboardInterrupt:
+        print('pftc-reference: interrupted before the delivery was confirmed (the controller\'s '
+              'log says whether it took a reference)', file=sys.stderr)
+        return 130
 
 
 if __name__ == '__main__':
