@@ -221,7 +221,7 @@ def test_the_struct_fills_write_what_the_records_fields_would():
         t['position'] = record['position_start']
         start = record.dtype.fields['faults.header.stamp.sec'][1]
         buf = telemetry_layout().buffer()
-        expect = ref.tobytes() + raw[start:]
+        expect = ref.tobytes() + raw[start:-16] + bytes(16)     # its tag field zeroed
         assert same(fill_telemetry_bytes(buf, state, record, raw), expect, telemetry_layout())
         fill_telemetry_bytes(buf, state)            # a state-only one in between
         assert same(fill_telemetry_bytes(buf, state, record, raw), expect, telemetry_layout())

@@ -27,22 +27,21 @@ RUN_KEY = bytes(range(32))
 TOPIC = '/uav1/lane2/surface_commands'
 PAYLOAD = b'\x00\x01\x00\x00' + bytes(range(40, 80)) + bytes(16)
 
-# Computed once, outside the module, by HMAC-SHA256 written from hashlib.sha256 alone (RFC
-# 2104: sha256((K ^ opad) || sha256((K ^ ipad) || m)), K zero-padded to 64 bytes), with
+# Computed once, outside the module, with Python's hmac and hashlib alone, with
 # S(x) = struct.pack('<Q', len(utf8 x)) + utf8 x:
-#   topic_key = hmac(RUN_KEY, S('pftc/flight_topic_key/1') + S(topic))
-#   tag = hmac(topic_key, S('pftc/flight_tag/1') + S(topic) + struct.pack('<Q', period)
-#              + payload)[:16]
+#   topic_key = hmac.new(RUN_KEY, S('pftc/flight_topic_key/1') + S(topic), sha256)
+#   tag = hashlib.blake2b(S('pftc/flight_tag/1') + S(topic) + struct.pack('<Q', period)
+#                         + payload, key=topic_key, digest_size=16)
 VECTORS = [
     (TOPIC, 1234, PAYLOAD,
      '9b61baffb57f44772e59315e71c56b68ba415d01b4572136e885dcfacce5fdc1',
-     'f4a41abb176bfc9684d72ce4ab188aac'),
+     'fa6256e489f922c1945e948b1ad9e99c'),
     ('/aero_state', 0, b'\x00\x01\x00\x00' + bytes(16),
      '9416c2f46209e5c1f8fc64cf3010e54062c32f2dfb19ad1fbb40af05a433a4da',
-     'ecf43b63e59dba8a958ce31c52487ea9'),
+     '41550a271b339c25f7d621c5fd514f1d'),
     ('/aero_state', 2 ** 64 - 1, b'',
      '9416c2f46209e5c1f8fc64cf3010e54062c32f2dfb19ad1fbb40af05a433a4da',
-     'c53ae92dc23ccbb736cf11c0d8dbe32f'),
+     'd7074e059856725e22ae0d38388804cf'),
 ]
 
 
@@ -61,10 +60,10 @@ def test_signed_bytes_byte_for_byte():
         + '0200000000000000' + '2f61'                        # S(topic)
         + '0100000000000000'                                 # U64(period)
         + '01')                                              # the payload
-    # and the tag is HMAC-SHA256 over exactly those bytes, cut to 16
+    # and the tag is keyed BLAKE2b of 16 bytes over exactly those bytes
     key = topic_key(RUN_KEY, '/a')
-    assert tag(key, '/a', 1, b'\x01') == hmac.new(key, signed_bytes('/a', 1, b'\x01'),
-                                                  hashlib.sha256).digest()[:16]
+    assert tag(key, '/a', 1, b'\x01') == hashlib.blake2b(signed_bytes('/a', 1, b'\x01'),
+                                                         key=key, digest_size=16).digest()
     # a topic's non-ASCII name goes as its UTF-8 bytes
     assert signed_bytes('/é', 0, b'')[25:36] == struct.pack('<Q', 3) + '/é'.encode()
 
@@ -262,10 +261,10 @@ def test_the_tagger_on_bytes_in_place_agrees_with_the_functions():
     assert tagger.check_cdr(-1, seal_cdr(key, TOPIC, 0, PAYLOAD)) == BAD_TAG
 
 
-def test_the_tagger_gives_the_hmac_of_the_signed_bytes_on_every_path():
-    """TopicTagger's prepared SHA-256 states (RFC 2104 by hand) against hmac.new over
-    signed_bytes: bytes and bytearrays with the field zeroed (the nodes' path), the field
-    holding something, other offsets, memoryviews, numpy periods, every length from 16."""
+def test_the_tagger_gives_the_mac_of_the_signed_bytes_on_every_path():
+    """TopicTagger's prepared BLAKE2b state against hashlib.blake2b over signed_bytes: bytes
+    and bytearrays with the field zeroed (the nodes' path), the field holding something,
+    other offsets, memoryviews, numpy periods, every length from 16."""
     import random
 
     import numpy as np
@@ -276,8 +275,8 @@ def test_the_tagger_gives_the_hmac_of_the_signed_bytes_on_every_path():
         for n in list(range(16, 90)) + [rnd.randrange(90, 2000) for _ in range(20)]:
             body = bytes(rnd.randrange(256) for _ in range(n - 16))
             period = rnd.choice([0, 1, rnd.randrange(2 ** 64), 2 ** 64 - 1])
-            expect = hmac.new(key, signed_bytes(topic, period, body + bytes(16)),
-                              hashlib.sha256).digest()[:16]
+            expect = hashlib.blake2b(signed_bytes(topic, period, body + bytes(16)), key=key,
+                                     digest_size=16).digest()
             for form in (body + bytes(16), bytearray(body + bytes(16)),
                          body + bytes(rnd.randrange(256) for _ in range(16)),
                          memoryview(body + bytes(16))):

@@ -17,15 +17,14 @@ fault lists; no flight tag can then be valid as one of those, whatever the bytes
 can derive the keys and give each process only those of the topics it reads or writes, so
 that a lane's controller, holding its own measured_state's and surface_commands' keys, cannot
 sign another lane's commands or the plant's state; and per-lane topics get per-lane keys
-without a key file each. HMAC keys are symmetric: whoever can check a topic's tags can also
+without a key file each. The keys are symmetric: whoever can check a topic's tags can also
 make them, so a process can forge only on the topics it already reads or writes.
 
 Tags. With S(x) = the UTF-8 bytes of x preceded by their length as an unsigned 64-bit little
 endian integer, and U64(n) = n as an unsigned 64-bit little endian integer:
 
-    tag = first 16 bytes of HMAC-SHA256(topic_key,
-                                        S("pftc/flight_tag/1") || S(topic) || U64(period)
-                                        || payload)
+    tag = BLAKE2b(key = topic_key, digest size 16 bytes,
+                  S("pftc/flight_tag/1") || S(topic) || U64(period) || payload)
 
 - topic: the fully qualified topic name ('/uav1/lane2/surface_commands'), so that a message
   of one aircraft or lane is no message of another (its key differs too);
@@ -46,11 +45,16 @@ endian integer, and U64(n) = n as an unsigned 64-bit little endian integer:
   read. Both sides work on the bytes that travel (the loop's topics are published and taken
   as bytes), never on a message re-serialised from its fields.
 
-16 bytes (128 bits) rather than the full 32: HMAC-SHA256 truncated to half its length is the
-usual choice (RFC 2104 section 5 advises no fewer than half the hash's bits; RFC 4868's
-HMAC-SHA-256-128); a forger has to send each guess for a receiver to check, which refuses and
-counts it, so a 2^-128 chance a guess is far out of reach; and the field stays a small fixed
-array. An all-zero tag is an untagged message (a real tag is all zeros with probability 2^-128).
+Keyed BLAKE2b (RFC 7693) rather than HMAC-SHA256, which derives the topic keys: BLAKE2 takes
+a key as its own first block and has no length extension, so keyed BLAKE2b is a MAC as it
+stands, without HMAC's two nested hashes; Python's hashlib carries it. A tag is then
+one copy of a state prepared per topic (the key and the fixed part taken in), two updates and
+a digest: in the loop's callbacks it costs about half what two prepared SHA-256 states cost
+(docs/benchmarks.md, "Flight tags"), and ten tags a period are a share of the loop's CPU that
+matters. 16 bytes (128 bits): BLAKE2's digest size is a parameter of the hash, not a cut, and
+a forger has to send each guess for a receiver to check, which refuses and counts it, so a
+2^-128 chance a guess is far out of reach; the field stays a small fixed array. An all-zero
+tag is an untagged message (a real tag is all zeros with probability 2^-128).
 
 Replay. A genuine message recorded and sent again carries a valid tag: `ReplayGuard`, one
 per (topic, sender), takes a period only once, refusing one at or before the last it accepted
@@ -77,7 +81,6 @@ TOPIC_KEY_LABEL = 'pftc/flight_topic_key/1'
 TAG_LABEL = 'pftc/flight_tag/1'
 MAX_PERIOD = 2 ** 64 - 1
 ZERO_TAG = bytes(TAG_BYTES)
-_BLOCK = hashlib.sha256().block_size          # 64 bytes
 _U64 = struct.Struct('<Q').pack
 
 UNTAGGED, BAD_TAG, REPLAY, WRONG_PERIOD = 'untagged', 'bad tag', 'replay', 'wrong period'
@@ -115,6 +118,12 @@ def _period(period) -> bool:
         return 0 <= period <= MAX_PERIOD
     return not isinstance(period, bool) and isinstance(period, numbers.Integral) and \
         0 <= period <= MAX_PERIOD
+
+
+def _keyed(key: bytes, data: bytes = b''):
+    """A keyed BLAKE2b state of TAG_BYTES digest bytes (RFC 7693's keyed mode) with `data`
+    taken in."""
+    return hashlib.blake2b(data, key=key, digest_size=TAG_BYTES)
 
 
 def topic_key(run_key: bytes, topic: str) -> bytes:
@@ -173,8 +182,7 @@ def tag(key: bytes, topic: str, period: int, payload) -> bytes:
     ValueError
         For a key, topic or period that is not accepted.
     """
-    return hmac.new(_key(key), signed_bytes(topic, period, payload),
-                    hashlib.sha256).digest()[:TAG_BYTES]
+    return _keyed(_key(key), signed_bytes(topic, period, payload)).digest()
 
 
 def tag_form(given) -> str | None:
@@ -264,14 +272,10 @@ def check_cdr(key: bytes, topic: str, period, raw, offset: int | None = None) ->
 
 class TopicTagger:
     """The tags of one topic, its key derived once and its fixed part (label and topic)
-    encoded once: what a node keeps per topic it publishes or takes. Works on the received
+    taken into a keyed BLAKE2b state once: what a node keeps per topic it publishes or takes.
+    A tag copies that state (one C call of hashlib), takes the period and the payload in and
+    finishes: the bytes of the module's `tag` (the tests compare them). Works on the received
     bytes in place (no copy with the tag zeroed).
-
-    The HMAC is computed as RFC 2104 defines it, H((K ^ opad) || H((K ^ ipad) || m)) with the
-    32-byte key K padded with zeros to SHA-256's 64-byte block, from two SHA-256 states
-    prepared once: the inner one with K ^ ipad and the fixed part taken in, the outer one with
-    K ^ opad. A tag copies both (C calls of hashlib), the same bytes hmac.new(key, m, sha256)
-    gives (the tests compare them) for a fraction of its cost.
 
     Parameters
     ----------
@@ -287,21 +291,20 @@ class TopicTagger:
         self.topic = _topic(topic)
         self.key = _key(run_key) if derived else topic_key(run_key, topic)
         self._fixed = _s(TAG_LABEL) + _s(self.topic)
-        block = self.key.ljust(_BLOCK, b'\x00')          # KEY_BYTES <= the block: no hashing
-        self._inner = hashlib.sha256(bytes(b ^ 0x36 for b in block) + self._fixed)
-        self._outer = hashlib.sha256(bytes(b ^ 0x5c for b in block))
+        self._start = _keyed(self.key)
+        self._start.update(self._fixed)
 
     def _mac(self, period, *parts) -> bytes:
-        if not (type(period) is int and 0 <= period <= MAX_PERIOD) and not _period(period):
-            raise ValueError(f'period: an integer in [0, 2^64) is expected, got '
-                             f'{period!r:.40}')
-        h = self._inner.copy()
-        h.update(_U64(int(period)))
+        if type(period) is not int or not 0 <= period <= MAX_PERIOD:
+            if not _period(period):
+                raise ValueError(f'period: an integer in [0, 2^64) is expected, got '
+                                 f'{period!r:.40}')
+            period = int(period)
+        h = self._start.copy()
+        h.update(_U64(period))
         for part in parts:
             h.update(part)
-        outer = self._outer.copy()
-        outer.update(h.digest())
-        return outer.digest()[:TAG_BYTES]
+        return h.digest()
 
     def tag(self, period: int, payload) -> bytes:
         """As the module's `tag` (ValueError for a period outside [0, 2^64))."""
@@ -320,14 +323,13 @@ class TopicTagger:
     def seal_cdr(self, period: int, raw, offset: int | None = None) -> bytes:
         """As the module's `seal_cdr` (on the bytes in place, without a zeroed copy)."""
         if offset is None and type(raw) in (bytes, bytearray) and type(period) is int and \
-                0 <= period <= MAX_PERIOD and raw[-TAG_BYTES:] == ZERO_TAG:
+                0 <= period <= MAX_PERIOD and raw.endswith(ZERO_TAG):
             # what the nodes publish: bytes whose last TAG_BYTES, the field, are zeroed
-            h = self._inner.copy()
+            h = self._start.copy()
             h.update(_U64(period))
             h.update(raw)
-            outer = self._outer.copy()
-            outer.update(h.digest())
-            return bytes(raw[:-TAG_BYTES]) + outer.digest()[:TAG_BYTES]
+            sealed = raw[:-TAG_BYTES] + h.digest()
+            return sealed if type(sealed) is bytes else bytes(sealed)
         view = memoryview(raw).cast('B')
         if offset is None:
             offset = len(view) - TAG_BYTES
@@ -345,13 +347,11 @@ class TopicTagger:
             given = raw[-TAG_BYTES:]
             if given == ZERO_TAG:
                 return UNTAGGED
-            h = self._inner.copy()
+            h = self._start.copy()
             h.update(_U64(period))
             h.update(memoryview(raw)[:-TAG_BYTES])
             h.update(ZERO_TAG)
-            outer = self._outer.copy()
-            outer.update(h.digest())
-            return None if hmac.compare_digest(outer.digest()[:TAG_BYTES], given) else BAD_TAG
+            return None if hmac.compare_digest(h.digest(), given) else BAD_TAG
         view = memoryview(raw).cast('B')
         n = len(view) - TAG_BYTES
         if offset is None:
@@ -361,10 +361,9 @@ class TopicTagger:
         given = bytes(view[offset:offset + TAG_BYTES])
         if given == ZERO_TAG:
             return UNTAGGED
-        if not (type(period) is int and 0 <= period <= MAX_PERIOD) and not _period(period):
+        if not _period(period):
             return BAD_TAG
-        mac = self._mac(period, view[:offset], ZERO_TAG, view[offset + TAG_BYTES:]) \
-            if offset < n else self._mac(period, view[:offset], ZERO_TAG)
+        mac = self._mac(period, view[:offset], ZERO_TAG, view[offset + TAG_BYTES:])
         return None if hmac.compare_digest(mac, given) else BAD_TAG
 
 

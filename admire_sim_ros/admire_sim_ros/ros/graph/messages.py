@@ -610,11 +610,9 @@ def fill_telemetry_bytes(buf, state: bytes, stages=None, stages_raw=b'') -> byte
         r['reference'], r['command'], r['position'] = np.nan, np.nan, np.nan
         return buf.tobytes() + nan_faults()
     # a frame: byte ranges of the telemetry's template, the state and the stages, joined
-    parts = []
-    for source, start, end in _telemetry_recipe(stages.dtype):
-        parts.append((_telemetry_frame_template() if source == 0 else state if source == 1
-                      else stages_raw)[start:end])
-    return b''.join(parts)
+    sources = (_telemetry_frame_template(), state, stages_raw, bytes(TAG))
+    return b''.join([sources[source][start:end]
+                     for source, start, end in _telemetry_recipe(stages.dtype)])
 
 
 @functools.cache
@@ -630,9 +628,10 @@ def _telemetry_recipe(stages_dtype) -> tuple:
     """How a frame's bytes are made of (source, start, end) ranges - source 0 the frame's
     template, 1 the state's bytes, 2 the stages' - for stages of `stages_dtype`: the header's
     stamp, the reference, the command and the positions at the period's start from the
-    stages, the state from the state, the faults, lane block and tag after the stages' fixed
-    part, the rest (lengths, padding, frame) the template's. Each field is copied whole from a
-    field of the same type; adjacent ranges of one source are merged."""
+    stages, the state from the state, the faults and lane block after the stages' fixed
+    part, the tag field zeroed (source 3), the rest (lengths, padding, frame) the
+    template's. Each field is copied whole from a field of the same type; adjacent ranges of
+    one source are merged."""
     layout = telemetry_layout()
     fields = layout.dtype.fields
     stage_fields = stages_dtype.fields
@@ -657,7 +656,8 @@ def _telemetry_recipe(stages_dtype) -> tuple:
         at = offset + end - start
     if at != layout.itemsize:
         recipe.append((0, at, layout.itemsize))
-    recipe.append((2, stage_fields['faults.header.stamp.sec'][1], None))
+    recipe.append((2, stage_fields['faults.header.stamp.sec'][1], -TAG))
+    recipe.append((3, 0, TAG))                      # the tag field, zeroed
     merged = [recipe[0]]
     for source, start, end in recipe[1:]:
         last = merged[-1]
