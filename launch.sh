@@ -20,6 +20,8 @@
 # --lanes N (1 default, 2, 3): N sensing-and-control lanes, each its own sensors and controller
 # process (lane<i>/sensors, lane<i>/controller; with --compose each lane one process), fed by
 # the one plant and voted per surface and period by the one actuators node (voting.Voter).
+# --mode realtime: the plant steps on the wall clock (lockstep, the default: on the loop's
+# answers); the listeners and the fault injector then run at nice 10, the loop's processes first.
 # --params FILE: the params file given instead of config/ros/graph.yaml; launch.sh's own options
 # (and their defaults: --duration 20, --scenario, --mode, ...) are written after it and win.
 # Outputs: a folder per run, reports/runs/<run>/ (run.npz, its sample stream run.samples,
@@ -284,13 +286,20 @@ export PFTC_DIE_WITH_PARENT=1     # a node ends when launch.sh does, even when i
 declare -A commands respawned
 respawn_summary=""
 declare -A rosargs
+# Realtime: the processes with no deadline (the listeners and the fault injector) run at nice
+# 10, so that on a busy machine the scheduler gives the loop's processes (plant, actuators,
+# sensors, controllers) the CPU first, and they answer within the control period.
+declare -A niceness
+if [ "$mode" = realtime ]; then
+  for name in unit2 viz_bridge recorder flightgear_bridge fault_injector; do niceness[$name]=10; done
+fi
 start() {   # name executable [arguments before --ros-args...]
   local name="$1" exe="$2"; shift 2
   commands[$name]="$exe $*"
   local args=("${common[@]}")
   # a lane's ROS arguments: words without blanks (checked)
   [ -z "${rosargs[$name]:-}" ] || read -r -a args <<< "${rosargs[$name]}"
-  "$PFTC_VENV/bin/$exe" "$@" "${args[@]}" > "$logdir/$name.log" 2>&1 &
+  ${niceness[$name]:+nice -n "${niceness[$name]}"} "$PFTC_VENV/bin/$exe" "$@" "${args[@]}" > "$logdir/$name.log" 2>&1 &
   pids[$name]=$!
 }
 lane_args() {   # i: a lane's ROS arguments: its namespace, the aircraft's topics it takes
@@ -307,7 +316,7 @@ start_again() {   # name: its command again, its log continued
   local args=("${common[@]}")
   [ -z "${rosargs[$name]:-}" ] || read -r -a args <<< "${rosargs[$name]}"
   # shellcheck disable=SC2086  # the command's words, as start() was given them
-  "$PFTC_VENV/bin/"${commands[$name]} "${args[@]}" >> "$logdir/$name.log" 2>&1 &
+  ${niceness[$name]:+nice -n "${niceness[$name]}"} "$PFTC_VENV/bin/"${commands[$name]} "${args[@]}" >> "$logdir/$name.log" 2>&1 &
   pids[$name]=$!
   respawned[$name]=$(( ${respawned[$name]:-0} + 1 ))
   respawn_summary+=" $name"

@@ -32,6 +32,15 @@ def _pid_of(exe: str, launch_pid: int):
     return None
 
 
+def _nice(pid):
+    """The nice value of process `pid` (field 19 of /proc/<pid>/stat), None if it is gone."""
+    try:
+        stat = Path(f'/proc/{pid}/stat').read_text()
+    except (OSError, TypeError):
+        return None
+    return int(stat.rpartition(')')[2].split()[16])
+
+
 def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root, tmp_path):
     from pftc_ros.sim.record import load_record
     record = tmp_path / 'rt.npz'
@@ -59,6 +68,13 @@ def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root
                     break
             time.sleep(0.05)
         assert pid and progress, 'the graph did not start'
+        # realtime: the processes without a deadline at nice 10, the loop's at the default
+        nice = {exe: _nice(_pid_of(exe, proc.pid)) for exe in
+                ('pftc-recorder', 'viz-bridge', 'fault-injector', 'admire-plant',
+                 'admire-actuators', 'admire-sensors', 'pftc-controller')}
+        assert nice == {'pftc-recorder': 10, 'viz-bridge': 10, 'fault-injector': 10,
+                        'admire-plant': 0, 'admire-actuators': 0, 'admire-sensors': 0,
+                        'pftc-controller': 0}, nice
         k_stop = int(round(sim * 100))
         os.kill(pid, signal.SIGSTOP)
         time.sleep(1.0)
