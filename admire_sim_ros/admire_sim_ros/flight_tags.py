@@ -49,12 +49,14 @@ Keyed BLAKE2b (RFC 7693) rather than HMAC-SHA256, which derives the topic keys: 
 a key as its own first block and has no length extension, so keyed BLAKE2b is a MAC as it
 stands, without HMAC's two nested hashes; Python's hashlib carries it. A tag is then
 one copy of a state prepared per topic (the key and the fixed part taken in), two updates and
-a digest: in the loop's callbacks it costs about half what two prepared SHA-256 states cost
-(docs/benchmarks.md, "Flight tags"), and ten tags a period are a share of the loop's CPU that
-matters. 16 bytes (128 bits): BLAKE2's digest size is a parameter of the hash, not a cut, and
-a forger has to send each guess for a receiver to check, which refuses and counts it, so a
-2^-128 chance a guess is far out of reach; the field stays a small fixed array. An all-zero
-tag is an untagged message (a real tag is all zeros with probability 2^-128).
+a digest: in the loop's callbacks the tags cost about 70 % of what they cost with two
+prepared SHA-256 states (docs/benchmarks.md, "The nodes' callbacks"), and ten tags a period
+are a share of the loop's CPU that matters.
+
+16 bytes (128 bits): BLAKE2's digest size is a parameter of the hash, not a cut, and a forger
+has to send each guess for a receiver to check, which refuses and counts it, so a 2^-128
+chance a guess is far out of reach; the field stays a small fixed array. An all-zero tag is
+an untagged message (a real tag is all zeros with probability 2^-128).
 
 Replay. A genuine message recorded and sent again carries a valid tag: `ReplayGuard`, one
 per (topic, sender), takes a period only once, refusing one at or before the last it accepted
