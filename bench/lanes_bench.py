@@ -10,9 +10,11 @@ Cases, each at a random time of Scenario 1 (uniform in [--earliest, --latest] s 
   two-lost          SIGKILL of lanes 2's and 3's controllers (lane 1 flies alone)
   all-lost          SIGKILL of all three controllers (no command: the surfaces hold)
 --runs runs of each, in each --modes (lockstep, realtime). Per case and mode it prints the exit
-statuses, the time from the event to the vote-out (the recorder's summary; lockstep waits the
-vote's deadline, 1 s wall, which costs no simulated time), and the aircraft at the end (alpha,
-beta in deg, or lost).
+statuses and how many runs had each, the time from the event to the vote-out (the recorder's
+summary; lockstep waits the vote's deadline, 1 s wall, which costs no simulated time), the
+aircraft at the end (median alpha and beta in deg of the runs that kept it, and how many lost
+it) and the periods flown on held stages (realtime: the recorder's count; how many runs had
+any, and the most in one run).
 
     .venv/bin/python bench/lanes_bench.py [--runs 3] [--duration 14] [--modes lockstep,realtime]
                                           [--cases all] [--seed 0]
@@ -41,6 +43,8 @@ KILLS = {'kill-controller': [('pftc-controller', 2)], 'kill-sensors': [('admire-
          'all-lost': [('pftc-controller', i) for i in (1, 2, 3)]}
 CASES = tuple(KILLS) + tuple(FAULTS)
 OUT = re.compile(r'lane (\d) voted out at ([\d.]+) s')
+HELD = re.compile(r'periods flown on held stages: (\d+), with stages that came late: (\d+), '
+                  r'with a lane late: (\d+)')
 
 
 def lane_pid(exe, lane, launch_pid):
@@ -107,6 +111,8 @@ def one_run(case, mode, at, duration, domain):
                 p.kill()
                 p.communicate()
         outs = [(int(lane), float(t)) for lane, t in OUT.findall(out)]
+        marked = HELD.search(out)
+        held = int(marked.group(1)) if marked else 0
         end = None
         try:
             with np.load(record) as z:
@@ -115,7 +121,7 @@ def one_run(case, mode, at, duration, domain):
                 end = (np.degrees(last[0]), np.degrees(last[1]))
         except (OSError, KeyError, IndexError, ValueError):
             pass
-    return p.returncode, outs, end
+    return p.returncode, outs, end, held
 
 
 def main():
@@ -141,22 +147,43 @@ def main():
             results = []
             for i in range(args.runs):
                 at = round(rng.uniform(args.earliest, args.latest), 2)
-                rc, outs, end = one_run(case, mode, at, args.duration, 150 + i % 40)
-                results.append((at, rc, outs, end))
+                rc, outs, end, held = one_run(case, mode, at, args.duration, 150 + i % 40)
+                results.append((at, rc, outs, end, held))
                 print(f'{mode} {case} run {i + 1}: event at {at} s, exit {rc}, voted out '
-                      f'{outs or "none"}, end {end}', flush=True)
+                      f'{outs or "none"}, end {end}, periods on held stages {held}', flush=True)
             rows.append((case, mode, results))
-    print('\n| case | mode | exit statuses | vote-out after the event, s (median; runs) | '
-          'alpha, beta at the end, deg |')
-    print('|---|---|---|---|---|')
+    print('\n| case | mode | exit statuses (count) | vote-out after the event, s (median; runs) '
+          '| alpha, beta at the end, deg (median; runs lost) | periods on held stages (runs '
+          'with any; most in one) |')
+    print('|---|---|---|---|---|---|')
     for case, mode, results in rows:
-        delays = [t - at for at, _, outs, _ in results for _, t in outs[:1]]
-        ends = [f'{e[0]:.2f}, {e[1]:.2f}' if e else '-' for *_, e in results]
-        print(f'| {case} | {mode} | {" ".join(str(r[1]) for r in results)} | '
+        delays = [t - at for at, _, outs, _, _ in results for _, t in outs[:1]]
+        print(f'| {case} | {mode} | {_counts(r[1] for r in results)} | '
               + (f'{statistics.median(delays):.2f} ({len(delays)} of {len(results)})'
                  if delays else f'none (0 of {len(results)})')
-              + f' | {"; ".join(ends)} |')
+              + f' | {_ends([r[3] for r in results], [r[1] for r in results])} | '
+              f'{sum(r[4] > 0 for r in results)} of {len(results)}; '
+              f'{max(r[4] for r in results)} |')
     return 0
+
+
+def _counts(statuses) -> str:
+    """'0 x19, 4 x1': each exit status and how many runs had it."""
+    counts = {}
+    for rc in statuses:
+        counts[rc] = counts.get(rc, 0) + 1
+    return ', '.join(f'{rc} x{n}' for rc, n in sorted(counts.items()))
+
+
+def _ends(ends, statuses) -> str:
+    """The median alpha and beta at the end of the runs that kept the aircraft (exit status
+    other than 3), and how many lost it."""
+    kept = [e for e, rc in zip(ends, statuses) if e is not None and rc != 3]
+    lost = sum(rc == 3 for rc in statuses)
+    if not kept:
+        return f'- ({lost} lost)'
+    return (f'{statistics.median(e[0] for e in kept):.2f}, '
+            f'{statistics.median(e[1] for e in kept):.2f} ({lost} lost)')
 
 
 if __name__ == '__main__':

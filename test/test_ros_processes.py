@@ -666,3 +666,41 @@ def test_launch_streams_the_6dof_flight_to_flightgears_port(root, tmp_path):
     assert refused.returncode == 2 and 'refused, nothing started' in refused.stderr
     assert "host 'nosuch.invalid' does not resolve" in refused.stderr
     assert not (tmp_path / 'refused').exists()
+
+
+@pytest.mark.parametrize('lost, status', [((2, 3), 0), ((1, 2, 3), 1)],
+                         ids=['two-of-three', 'all-three'])
+def test_lanes_killed_in_flight_through_launch(root, tmp_path, lost, status):
+    """launch.sh --compose --lanes 3, lockstep, each lane one process: SIGKILL of two lanes'
+    processes in flight leaves the last one flying the scenario (exit 0, the run names the
+    lanes lost and the one left, the aircraft at its reference at the end); of all three, the
+    surfaces hold and the run fails (exit 1, 'every lane lost', the graph stopped by its stall
+    watchdog: in lockstep no stages, no time)."""
+    import signal
+
+    from pftc_ros.sim.record import load_record
+    record = tmp_path / 'lanes.npz'
+    p, logdir, _ = _start(root, tmp_path, '--compose', '--lanes', '3', '--duration', '8',
+                          '--record', str(record), '--rrd', str(tmp_path / 'lanes.rrd'),
+                          '--stall', '4')
+    _wait_flying(logdir, 2.0)
+    for lane in lost:
+        os.kill(_pid(f'pftc-container sensors controller .*{logdir}.*__ns:=/lane{lane} '),
+                signal.SIGKILL)
+    out, err = p.communicate(timeout=180)
+    assert p.returncode == status, err[-3000:]
+    names = ' '.join(f'lane{i}' for i in lost)
+    if status == 0:
+        assert f'lane(s) lost in flight: {names}' in err, err[-3000:]
+        assert 'the flight went on on the vote of the 1 left' in err, err[-3000:]
+        for i in lost:
+            assert f'lane {i} voted out at' in out + err, (out + err)[-3000:]
+        rec = load_record(record)
+        assert rec['t'][-1] == pytest.approx(8.0)
+        # lane 1 flew on alone: the aircraft at its reference (alpha 5, beta 1 deg)
+        np.testing.assert_allclose(np.degrees(rec['y'][-1, :2]), [5.0, 1.0], atol=0.05)
+    else:
+        assert 'every lane lost in flight' in err, err[-3000:]
+        assert 'stalled' in err, err[-3000:]
+        rec = load_record(record)
+        assert rec['t'][-1] < 8.0
