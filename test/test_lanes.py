@@ -101,11 +101,12 @@ def test_lanes_with_ideal_sensors_fly_the_one_lane_flight(ctx, config_dir, tmp_p
 def test_a_silent_lane_is_voted_out_and_a_restarted_one_rejoins_bumplessly(ctx, config_dir,
                                                                            tmp_path, admire):
     """Three lanes, lockstep: lane 2's controller is removed at about period 150; the vote
-    waits for it lane_deadline (0.2 s here) each period, votes it out after P = 5 periods
-    ('missing'), and the flight goes on on the other two, still the batch run to 1e-9 (they are
-    equal). A new lane-2 controller joins: it equalises its integrator from the command in
-    force (the stages'), so its first command is within TOL of the vote's, and after P
-    agreeing periods it is back in the vote."""
+    waits for it lane_deadline (0.2 s here) once, in the first period it misses, not in the
+    next (it missed the period before), votes it out after P = 5 periods ('missing'), and the
+    flight goes on on the other two, still the batch run to 1e-9 (they are equal). A new
+    lane-2 controller joins: it equalises its integrator from the command in force (the
+    stages'), so its first command is within TOL of the vote's, and after P agreeing periods
+    it is back in the vote."""
     from admire_sim_ros.voting import TOL
     g, ex = lanes_graph(ctx, config_dir, tmp_path, 3, 6.0, lane_deadline=0.2)
     plant, act = g['plant'], g['actuators']
@@ -116,6 +117,7 @@ def test_a_silent_lane_is_voted_out_and_a_restarted_one_rejoins_bumplessly(ctx, 
     spin_until(ex, lambda: any(e[1] == 'out' for e in act.vote_lanes.events), 30)
     out = [e for e in act.vote_lanes.events if e[1] == 'out']
     assert out and out[0][2] == 2 and out[0][3] == 'missing', act.vote_lanes.events
+    assert act.vote_lanes.by_deadline == 1      # one deadline for the silent lane, not P
     k_out = out[0][0]
     spin_until(ex, lambda: plant.k >= k_out + 50, 30)
     _, new = lane_nodes(ctx, config_dir, 2)
@@ -235,12 +237,16 @@ def test_a_silent_lanes_late_command_does_not_make_the_vote_wait_for_it():
     vote = LaneVote(node, None, None)
     vote.set_faults([LaneFaults(), LaneFaults([LaneFault('silent', 0.0, lane=1)]), LaneFaults()])
     cmd, ref = np.zeros(6), np.zeros(2)
-    for k in range(P):                     # lane 2 missing: each period voted at its deadline
+    vote.on_command(0, (0, cmd, ref))
+    vote.on_command(2, (0, cmd, ref))
+    assert node.followed == []             # the first period waits for every lane in the vote
+    vote.on_timer()
+    assert node.followed == [0] and vote.by_deadline == 1
+    for k in range(1, P):                  # lane 2 missed the period before: not waited for
         vote.on_command(0, (k, cmd, ref))
         vote.on_command(2, (k, cmd, ref))
-        assert node.followed[-1:] != [k]
-        vote.on_timer()
         assert node.followed[-1] == k
+    assert vote.by_deadline == 1
     assert not vote.voter.states[1].in_vote
     for k in range(P, P + 6):
         vote.on_command(0, (k, cmd, ref))
@@ -248,3 +254,35 @@ def test_a_silent_lanes_late_command_does_not_make_the_vote_wait_for_it():
         assert node.followed[-1] == k, f'period {k} waits for the silent lane'
         vote.on_command(1, (k, cmd, ref))         # lane 2's command, after its period's vote
     assert vote.late == [0, 0, 0]
+
+
+def test_a_lane_that_missed_a_period_is_waited_for_again_once_it_answers():
+    """Three lanes: lane 2 misses period 1 (voted at the deadline); period 2 is voted as soon
+    as lanes 1 and 3 are in, lane 2's command of it after the vote counted late; that late
+    command shows it alive, so period 3 waits for it again, and its command, in time, is in
+    the vote. One deadline in all; lane 2 never voted out (missing 2 periods of P)."""
+    from admire_sim_ros.ros.lane_vote import LaneVote
+    from admire_sim_ros.voting import P
+    node = _VotingNode()
+    vote = LaneVote(node, None, None)
+    cmd, ref = np.zeros(6), np.zeros(2)
+    for i in range(3):
+        vote.on_command(i, (0, cmd, ref))
+    assert node.followed == [0]            # all in: voted at once
+    vote.on_command(0, (1, cmd, ref))
+    vote.on_command(2, (1, cmd, ref))
+    assert node.followed == [0]            # waits for lane 2, which answered period 0
+    vote.on_timer()
+    assert node.followed == [0, 1] and vote.by_deadline == 1
+    vote.on_command(0, (2, cmd, ref))
+    vote.on_command(2, (2, cmd, ref))
+    assert node.followed == [0, 1, 2]      # lane 2 missed period 1: not waited for
+    vote.on_command(1, (2, cmd, ref))      # after period 2's vote
+    assert vote.late == [0, 1, 0]
+    vote.on_command(0, (3, cmd, ref))
+    vote.on_command(2, (3, cmd, ref))
+    assert node.followed == [0, 1, 2]      # alive again: period 3 waits for it
+    vote.on_command(1, (3, cmd, ref))
+    assert node.followed == [0, 1, 2, 3] and vote.by_deadline == 1
+    assert vote.voter.states[1].in_vote and P > 2
+    assert node.lane_block[2][:3] == (0, 0, 0)     # period 3: every lane's check ok

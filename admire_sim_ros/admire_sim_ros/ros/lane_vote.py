@@ -2,19 +2,25 @@
 controller send their command on `lane<i>/surface_commands`, and the actuators follow, per
 surface and period, what voting.Voter selects.
 
-When a period is voted. The vote of period k waits for the lanes it expects: those in the vote,
-and those out of it that answered the period before (so that a recovered lane can show it
-agrees and rejoin), and goes when all of them are in, or when `lane_deadline` s of wall time
-have passed since the first lane's command of the period (a lane that never answers cannot
-stall the loop). In lockstep the deadline is 1.0 s: simulated time waits, so it costs only
-wall time, P = 5 of them to vote a silent lane out; it is long beside a lane's answer (the
-in-process cycle of four nodes takes about 1.4 ms here, separate processes a few ms), so a
-healthy lane on a busy machine is not taken for a silent one. In realtime 5 ms: the plant steps
-on the wall clock every 10 ms, and stages later than that fly the period on the stages before;
-a deadline is seen at the timer, every half deadline, so a vote by deadline goes at most 7.5 ms
-after the first lane's command, which with the lanes' way up and the stages' way down (about
-1.5 ms on a quiet machine) stays within the period, and 6 ms would not (docs/node_graph.md,
-"Lanes", has the measured parts). A command of a later period
+When a period is voted. The vote of period k waits for the lanes it expects - those that
+answered the period before, in the vote or out of it (so that a recovered lane can show it
+agrees and rejoin); when none did (the first period, or every lane silent), those in the vote -
+and goes when all of them are in, or when `lane_deadline` s of wall time have passed since the
+first lane's command of the period (a lane that never answers cannot stall the loop). A lane
+that missed the period before is not waited for: its command is voted if it comes before the
+vote, else it counts as late and the next vote waits for it again. A lane that falls silent so
+costs one deadline, in the period it fell silent, not one per period until the vote takes it
+out P periods later: in realtime a vote at the deadline leaves little of the period for the
+stages, and P such votes in a row flew periods on held stages.
+
+In lockstep the deadline is 1.0 s: simulated time waits, so it costs only wall time; it is long
+beside a lane's answer (the in-process cycle of four nodes takes about 1.4 ms here, separate
+processes a few ms), so a healthy lane on a busy machine is not taken for a silent one. In
+realtime 5 ms: the plant steps on the wall clock every 10 ms, and stages later than that fly
+the period on the stages before; a deadline is seen at the timer, every half deadline, so a
+vote by deadline goes at most 7.5 ms after the first lane's command, which with the lanes' way
+up and the stages' way down (about 1.5 ms on a quiet machine) stays within the period, and 6 ms
+would not (docs/node_graph.md, "Lanes", has the measured parts). A command of a later period
 than one waiting votes the waiting one at once (realtime: its lanes are late).
 
 A lane's command that comes after its period was voted is counted as late (`late`, per lane)
@@ -56,6 +62,7 @@ class LaneVote:
         self.pending = {}            # period -> [wall s of the first command, commands, refs]
         self.voted = -1              # the last period voted
         self.answered = set()        # lanes that answered the last voted period
+        self.by_deadline = 0         # votes that went at the deadline, a lane not in
         self.missing_at_vote = set()
         self.late = [0] * self.n     # commands that came after their period's vote
         self.events = []             # (period, 'out' | 'rejoin', lane (1-based), reason)
@@ -107,7 +114,8 @@ class LaneVote:
         """The lanes' arrival spread (first to last command of a period, all lanes in: what
         the deadline must cover), the late commands and the vote-outs, for the log."""
         import numpy as np
-        text = f'{len(self.events)} vote-out/rejoin event(s); late commands per lane {self.late}'
+        text = (f'{len(self.events)} vote-out/rejoin event(s); late commands per lane '
+                f'{self.late}; votes at the deadline {self.by_deadline}')
         if self.spread:
             ms = np.array(self.spread) * 1e3
             text += (f'; lanes\' arrival spread over {len(ms)} periods: median '
@@ -124,14 +132,17 @@ class LaneVote:
             self.node.get_logger().info(f'{held} lane fault(s) from the injector in force')
 
     def expected(self):
-        """The lanes a vote waits for: in the vote, or out of it and answering."""
-        return [j for j in range(self.n)
-                if self.voter.states[j].in_vote or j in self.answered]
+        """The lanes a vote waits for: those that answered the period voted last; when none
+        did (the first period, or every lane silent), those in the vote."""
+        if self.answered:
+            return sorted(self.answered)
+        return list(self.voter.lanes_in)
 
     def on_timer(self):
         now = time.monotonic()
         for k in sorted(self.pending):
             if now - self.pending[k][0] >= self.deadline:
+                self.by_deadline += 1
                 self.vote(k)
 
     def vote(self, k):
