@@ -288,7 +288,8 @@ respawn_summary=""
 declare -A rosargs
 # Realtime: the processes with no deadline (the listeners and the fault injector) run at nice
 # 10, so that on a busy machine the scheduler gives the loop's processes (plant, actuators,
-# sensors, controllers) the CPU first, and they answer within the control period.
+# sensors, controllers) the CPU first, and they answer within the control period (the value
+# is admire_sim_ros.priority.BACKGROUND_NICE, which fault-inject and pftc-reference take).
 declare -A niceness
 if [ "$mode" = realtime ]; then
   for name in unit2 viz_bridge recorder flightgear_bridge fault_injector; do niceness[$name]=10; done

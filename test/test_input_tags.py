@@ -337,7 +337,8 @@ def test_forged_untagged_wrongly_tagged_and_replayed_counts_are_refused(ctx, tmp
 ])
 def test_ctrl_c_while_a_command_waits_ends_it_with_a_line_not_a_traceback(command):
     """Ctrl-C while the operator's command waits for its peer (none here, in a domain of its
-    own): exit status 130 and one line saying what may have happened, no traceback."""
+    own): exit status 130 and one line saying what may have happened, no traceback; meanwhile
+    the command runs at a lower priority than the default (admire_sim_ros.priority)."""
     env = dict(os.environ, ROS_DOMAIN_ID=str((int(os.environ.get('ROS_DOMAIN_ID', '150')) + 7)
                                              % 230))
     proc = subprocess.Popen([str(VENV_BIN / command[0]), *command[1:], '--timeout', '60'],
@@ -348,9 +349,14 @@ def test_ctrl_c_while_a_command_waits_ends_it_with_a_line_not_a_traceback(comman
         while len(os.listdir(f'/proc/{proc.pid}/task')) < 4 and time.monotonic() - t0 < 60:
             time.sleep(0.05)
         time.sleep(0.5)
+        # and it runs BACKGROUND_NICE below the default priority (the flight's loop first)
+        from admire_sim_ros.priority import BACKGROUND_NICE
+        stat = Path(f'/proc/{proc.pid}/stat').read_text()
+        nice = int(stat.rpartition(')')[2].split()[16])
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=30)
     finally:
         proc.kill()
     assert proc.returncode == 130, err
     assert 'interrupted' in err and 'Traceback' not in err, err
+    assert nice == min(19, os.nice(0) + BACKGROUND_NICE)

@@ -3,7 +3,7 @@ controller send their command on `lane<i>/surface_commands`, and the actuators f
 surface and period, what voting.Voter selects.
 
 When a period is voted. The vote of period k waits for the lanes it expects - those that
-answered the period before, in the vote or out of it (so that a recovered lane can show it
+answered the previous period, in the vote or out of it (so that a recovered lane can show it
 agrees and rejoin); when none did (the first period, or every lane silent), those in the vote -
 and goes when all of them are in, or when `lane_deadline` s of wall time have passed since the
 first lane's command of the period (a lane that never answers cannot stall the loop). A lane

@@ -117,7 +117,11 @@ def inject_fields(args) -> dict:
 
 
 def main(argv=None) -> int:
-    """fault-inject (the module's doc): the exit status."""
+    """fault-inject (the module's doc): the exit status. As the program (argv None) it first
+    yields the CPU to a flight's loop (admire_sim_ros.priority)."""
+    if argv is None:
+        from admire_sim_ros.priority import yield_to_the_loop
+        yield_to_the_loop()
     parser = build_parser()
     args = parser.parse_args(argv)
     check_usage(parser, args)
@@ -151,9 +155,12 @@ def call_service(ns: str, timeout: float, fields: dict, key) -> int:
     s for the service and as long for its answer; print the answer. The exit status: 0
     accepted, 1 refused, 2 no service or no answer."""
     import rclpy
+    from rclpy.signals import SignalHandlerOptions
 
     from pftc_interfaces.srv import ClearFaults, InjectFault
-    rclpy.init()
+    # Ctrl-C raises KeyboardInterrupt wherever it comes (rclpy's own handler would shut the
+    # context down under a waiting call, which then fails with an RCLError)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('fault_inject_cli', namespace=ns or None)
     try:
         service, name = ((ClearFaults, 'clear_faults') if 'fault_ids' in fields else

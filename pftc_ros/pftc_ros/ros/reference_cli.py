@@ -80,10 +80,13 @@ def send(value, key: bytes | None, ns: str, timeout: float) -> int:
     import rclpy
     from rclpy.duration import Duration
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.signals import SignalHandlerOptions
 
     from admire_sim_ros.ros.graph.topics import PeersReady
     from pftc_interfaces.msg import ReferenceCommand
-    rclpy.init()
+    # Ctrl-C raises KeyboardInterrupt wherever it comes (rclpy's own handler would shut the
+    # context down under a waiting call, which then fails with an RCLError)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('pftc_reference_cli', namespace=ns or None)
     try:
         pub = node.create_publisher(ReferenceCommand, TOPIC, QoSProfile(
@@ -111,7 +114,11 @@ def send(value, key: bytes | None, ns: str, timeout: float) -> int:
 
 
 def main(argv=None) -> int:
-    """pftc-reference (the module's docstring); its exit status."""
+    """pftc-reference (the module's docstring); its exit status. As the program (argv None)
+    it first yields the CPU to a flight's loop (admire_sim_ros.priority)."""
+    if argv is None:
+        from admire_sim_ros.priority import yield_to_the_loop
+        yield_to_the_loop()
     args = parse(argv)
     alpha = math.radians(args.alpha_deg) if args.alpha_deg is not None else args.alpha
     beta = math.radians(args.beta_deg) if args.beta_deg is not None else args.beta
