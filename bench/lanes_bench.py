@@ -105,6 +105,9 @@ def one_run(case, mode, at, duration, domain):
                     pid = lane_pid(exe, lane, p.pid)
                     if pid:
                         os.kill(pid, signal.SIGKILL)
+                    else:                       # the run then says nothing of that kill
+                        print(f'{mode} {case}: no process {exe} of lane {lane} found to kill '
+                              f'(flight over or not started)', file=sys.stderr, flush=True)
             out, _ = p.communicate(timeout=900)
         finally:
             if p.poll() is None:
