@@ -11,7 +11,7 @@ that missed the period before is not waited for: its command is voted if it come
 vote, else it counts as late and the next vote waits for it again. A lane that falls silent so
 costs one deadline, in the period it fell silent, not one per period until the vote takes it
 out P periods later: in realtime a vote at the deadline leaves little of the period for the
-stages, and P such votes in a row flew periods on held stages.
+stages, and P such votes in a row would fly periods on held stages.
 
 In lockstep the deadline is 1.0 s: simulated time waits, so it costs only wall time; it is long
 beside a lane's answer (the in-process cycle of four nodes takes about 1.4 ms here, separate

@@ -28,8 +28,6 @@ from admire_sim_ros.actuators import PERMANENT, FaultSpecError, validate_fault
 from admire_sim_ros.fault_auth import (
     ENV_KEY_FILE,
     LATEST_KEY,
-    KeyFileError,
-    find_key,
     sign_request,
 )
 from admire_sim_ros.voting import lane_type, validate_lane_fault
@@ -134,19 +132,11 @@ def main(argv=None) -> int:
         except FaultSpecError as exc:
             print(f'refused (not sent): {exc.renamed(OPTIONS)}', file=sys.stderr)
             return 1
-    key = None
-    if not args.unauthenticated:
-        try:
-            key, _ = find_key(args.key_file)
-        except KeyFileError as exc:
-            print(f'fault-inject: {exc}', file=sys.stderr)
-            return 2
-    try:
-        return call_service(args.ns, args.timeout, fields, key)
-    except KeyboardInterrupt:
-        print('fault-inject: interrupted before the service answered (whether the request was '
-              'taken, the injector\'s audit log says)', file=sys.stderr)
-        return 130
+    from admire_sim_ros.ros.graph.command import send_signed
+    return send_signed('fault-inject', args, lambda key: call_service(args.ns, args.timeout,
+                                                                      fields, key),
+                       'the service answered (whether the request was taken, the '
+                       'injector\'s audit log says)')
 
 
 def call_service(ns: str, timeout: float, fields: dict, key) -> int:
@@ -155,12 +145,10 @@ def call_service(ns: str, timeout: float, fields: dict, key) -> int:
     s for the service and as long for its answer; print the answer. The exit status: 0
     accepted, 1 refused, 2 no service or no answer."""
     import rclpy
-    from rclpy.signals import SignalHandlerOptions
 
+    from admire_sim_ros.ros.graph.command import init_rclpy
     from pftc_interfaces.srv import ClearFaults, InjectFault
-    # Ctrl-C raises KeyboardInterrupt wherever it comes (rclpy's own handler would shut the
-    # context down under a waiting call, which then fails with an RCLError)
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    init_rclpy()
     node = rclpy.create_node('fault_inject_cli', namespace=ns or None)
     try:
         service, name = ((ClearFaults, 'clear_faults') if 'fault_ids' in fields else

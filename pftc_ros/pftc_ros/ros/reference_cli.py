@@ -24,7 +24,7 @@ import math
 import sys
 import time
 
-from admire_sim_ros.fault_auth import ENV_KEY_FILE, LATEST_KEY, KeyFileError, find_key
+from admire_sim_ros.fault_auth import ENV_KEY_FILE, LATEST_KEY
 from pftc_ros.reference import check_reference
 
 TOPIC = 'reference_command'
@@ -80,13 +80,11 @@ def send(value, key: bytes | None, ns: str, timeout: float) -> int:
     import rclpy
     from rclpy.duration import Duration
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from rclpy.signals import SignalHandlerOptions
 
+    from admire_sim_ros.ros.graph.command import init_rclpy
     from admire_sim_ros.ros.graph.topics import PeersReady
     from pftc_interfaces.msg import ReferenceCommand
-    # Ctrl-C raises KeyboardInterrupt wherever it comes (rclpy's own handler would shut the
-    # context down under a waiting call, which then fails with an RCLError)
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    init_rclpy()
     node = rclpy.create_node('pftc_reference_cli', namespace=ns or None)
     try:
         pub = node.create_publisher(ReferenceCommand, TOPIC, QoSProfile(
@@ -127,19 +125,11 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f'refused (not sent): {exc}', file=sys.stderr)
         return 1
-    key = None
-    if not args.unauthenticated:
-        try:
-            key, _ = find_key(args.key_file)
-        except KeyFileError as exc:
-            print(f'pftc-reference: {exc}', file=sys.stderr)
-            return 2
-    try:
-        return send(value, key, args.ns, args.timeout)
-    except KeyboardInterrupt:
-        print('pftc-reference: interrupted before the delivery was confirmed (the controller\'s '
-              'log says whether it took a reference)', file=sys.stderr)
-        return 130
+    from admire_sim_ros.ros.graph.command import send_signed
+    return send_signed('pftc-reference', args, lambda key: send(value, key, args.ns,
+                                                                args.timeout),
+                       'the delivery was confirmed (the controller\'s log says whether it '
+                       'took a reference)')
 
 
 if __name__ == '__main__':
