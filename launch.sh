@@ -12,7 +12,7 @@
 #               [--flight-condition M0.6_h5000] [--mode lockstep|realtime] [--ns /name]
 #               [--domain ID] [--out DIR] [--record FILE] [--rrd FILE] [--params FILE]
 #               [--stall S] [--timeout S] [--respawn N] [--spawn] [--compose] [--lanes N]
-#               [--flightgear [HOST:]PORT]
+#               [--flightgear [HOST:]PORT] [--rt-priority N]
 # --flightgear [HOST:]PORT: also stream the flight to FlightGear (flightgear-bridge: its native
 # FDM packets over UDP at 60 Hz of wall time to HOST, default 127.0.0.1; [::1]:PORT for IPv6),
 # flown by: fgfs --fdm=external --native-fdm=socket,in,60,,PORT,udp. The bridge never holds the
@@ -21,7 +21,12 @@
 # process (lane<i>/sensors, lane<i>/controller; with --compose each lane one process), fed by
 # the one plant and voted per surface and period by the one actuators node (voting.Voter).
 # --mode realtime: the plant steps on the wall clock (lockstep, the default: on the loop's
-# answers); the listeners and the fault injector then run at nice 10, the loop's processes first.
+# answers). The loop's processes (plant, actuators, each lane's sensors and controller) then
+# spin their executor under the real-time policy SCHED_FIFO at priority --rt-priority N (1 ...
+# 99, default 20; 0: the default policy), where this user may (root, CAP_SYS_NICE, or `ulimit
+# -r` >= N; otherwise launch.sh says so and runs them at the default), and the listeners and the
+# fault injector run at nice 10: on a busy machine the loop gets the CPU first and meets its
+# 10 ms period.
 # --params FILE: the params file given instead of config/ros/graph.yaml; launch.sh's own options
 # (and their defaults: --duration 20, --scenario, --mode, ...) are written after it and win.
 # Outputs: a folder per run, reports/runs/<run>/ (run.npz, its sample stream run.samples,
@@ -77,7 +82,8 @@ compose=false
 respawn=0
 lanes=1
 flightgear=
-usage() { sed -n '2,45p' "$0" | sed 's/^# \{0,1\}//'; }
+rt_priority=
+usage() { awk 'NR > 1 && !/^#/ { exit } NR > 1 { sub(/^# ?/, ""); print }' "$0"; }
 die() { echo "launch.sh: $*" >&2; exit 2; }
 value() { [ $# -ge 2 ] && [ -n "$2" ] || die "$1 needs a value (launch.sh --help)"; }
 while [ $# -gt 0 ]; do
@@ -85,7 +91,7 @@ while [ $# -gt 0 ]; do
     --spawn) spawn=true; shift; continue ;;
     --compose) compose=true; shift; continue ;;
     -h|--help) usage; exit 0 ;;
-    --scenario|--gains|--plant|--flight-condition|--mode|--duration|--ns|--domain|--out|--record|--params|--stall|--timeout|--rrd|--respawn|--lanes|--flightgear)
+    --scenario|--gains|--plant|--flight-condition|--mode|--duration|--ns|--domain|--out|--record|--params|--stall|--timeout|--rrd|--respawn|--lanes|--flightgear|--rt-priority)
       value "$@" ;;
     *) echo "launch.sh: unknown argument $1" >&2; usage >&2; exit 2 ;;
   esac
@@ -107,6 +113,7 @@ while [ $# -gt 0 ]; do
     --respawn) respawn="$2" ;;
     --lanes) lanes="$2" ;;
     --flightgear) flightgear="$2" ;;
+    --rt-priority) rt_priority="$2" ;;
   esac
   shift 2
 done
@@ -122,6 +129,11 @@ fi
 [[ "$duration" == *.* ]] || duration="$duration.0"
 [[ "$stall" =~ ^[0-9]+$ ]] && [ "$stall" -ge 1 ] || die "--stall must be a whole number of seconds >= 1, got '$stall'"
 [[ "$respawn" =~ ^[0-9]+$ ]] && [ "$respawn" -le 100 ] || die "--respawn must be a whole number of restarts per node, 0 ... 100, got '$respawn'"
+if [ -n "$rt_priority" ]; then
+  [[ "$rt_priority" =~ ^[0-9]{1,2}$ ]] || die "--rt-priority must be a SCHED_FIFO priority 1 ... 99, or 0 for the default policy, got '$rt_priority'"
+  [ "$mode" = realtime ] || die "--rt-priority applies to --mode realtime only (in lockstep the loop has no deadline)"
+  rt_priority=$((10#$rt_priority))
+fi
 [[ "$lanes" =~ ^[1-3]$ ]] || die "--lanes must be 1, 2 or 3 (sensing-and-control lanes), got '$lanes'"
 [[ "$timeout" =~ ^[0-9]+$ ]] || die "--timeout must be a whole number of seconds (0: none), got '$timeout'"
 [ -z "$domain" ] || { [[ "$domain" =~ ^[0-9]+$ ]] && [ "$domain" -le 232 ]; } || die "--domain must be a ROS domain id 0 ... 232, got '$domain'"
@@ -286,13 +298,30 @@ export PFTC_DIE_WITH_PARENT=1     # a node ends when launch.sh does, even when i
 declare -A commands respawned
 respawn_summary=""
 declare -A rosargs
-# Realtime: the processes with no deadline (the listeners and the fault injector) run at nice
-# 10, so that on a busy machine the scheduler gives the loop's processes (plant, actuators,
-# sensors, controllers) the CPU first, and they answer within the control period (the value
-# is admire_sim_ros.priority.BACKGROUND_NICE, which fault-inject and pftc-reference take).
-declare -A niceness
+# Realtime: the loop's processes (plant, actuators, sensors, controllers; with --compose Unit 1
+# and the lanes' containers) spin their executor under SCHED_FIFO at --rt-priority
+# (admire_sim_ros.priority's LOOP_RT_PRIORITY by default; PFTC_RT_PRIORITY asks the node's main
+# for it, which takes it for that thread only, not for the middleware's threads: see
+# admire_sim_ros/priority.py), so that no process at the default policy takes the CPU from them
+# when a period's answer is due; the kernel's real-time throttling (sched_rt_runtime_us, by
+# default 0.95 s of each second at most) keeps a loop that spins from locking the machine. The processes with no
+# deadline (the listeners and the fault injector) run at nice 10 (BACKGROUND_NICE, which
+# fault-inject and pftc-reference take too), so that they come last among the rest.
+unset PFTC_RT_PRIORITY          # only the loop's processes get one (start below)
+declare -A niceness rtprio
 if [ "$mode" = realtime ]; then
   for name in unit2 viz_bridge recorder flightgear_bridge fault_injector; do niceness[$name]=10; done
+  rt="${rt_priority:-20}"
+  if [ "$rt" -gt 0 ] && ! "$PFTC_VENV/bin/python" -c 'import os, sys; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(sys.argv[1])))' "$rt" 2> /dev/null; then
+    echo "launch.sh: the loop's processes run at the default scheduling policy: SCHED_FIFO $rt is not allowed for this user (it needs root, CAP_SYS_NICE or 'ulimit -r' >= $rt); on a busy machine periods may fly on held stages (--rt-priority 0 says this is meant)" >&2
+    rt=0
+  fi
+  if [ "$rt" -gt 0 ]; then
+    for name in unit1 plant actuators sensors controller lane1 lane2 lane3 \
+        lane1_sensors lane1_controller lane2_sensors lane2_controller lane3_sensors lane3_controller; do
+      rtprio[$name]=$rt
+    done
+  fi
 fi
 start() {   # name executable [arguments before --ros-args...]
   local name="$1" exe="$2"; shift 2
@@ -300,7 +329,7 @@ start() {   # name executable [arguments before --ros-args...]
   local args=("${common[@]}")
   # a lane's ROS arguments: words without blanks (checked)
   [ -z "${rosargs[$name]:-}" ] || read -r -a args <<< "${rosargs[$name]}"
-  ${niceness[$name]:+nice -n "${niceness[$name]}"} "$PFTC_VENV/bin/$exe" "$@" "${args[@]}" > "$logdir/$name.log" 2>&1 &
+  ${niceness[$name]:+nice -n "${niceness[$name]}"} ${rtprio[$name]:+env PFTC_RT_PRIORITY="${rtprio[$name]}"} "$PFTC_VENV/bin/$exe" "$@" "${args[@]}" > "$logdir/$name.log" 2>&1 &
   pids[$name]=$!
 }
 lane_args() {   # i: a lane's ROS arguments: its namespace, the aircraft's topics it takes
@@ -317,7 +346,7 @@ start_again() {   # name: its command again, its log continued
   local args=("${common[@]}")
   [ -z "${rosargs[$name]:-}" ] || read -r -a args <<< "${rosargs[$name]}"
   # shellcheck disable=SC2086  # the command's words, as start() was given them
-  ${niceness[$name]:+nice -n "${niceness[$name]}"} "$PFTC_VENV/bin/"${commands[$name]} "${args[@]}" >> "$logdir/$name.log" 2>&1 &
+  ${niceness[$name]:+nice -n "${niceness[$name]}"} ${rtprio[$name]:+env PFTC_RT_PRIORITY="${rtprio[$name]}"} "$PFTC_VENV/bin/"${commands[$name]} "${args[@]}" >> "$logdir/$name.log" 2>&1 &
   pids[$name]=$!
   respawned[$name]=$(( ${respawned[$name]:-0} + 1 ))
   respawn_summary+=" $name"
@@ -347,6 +376,10 @@ stop() {   # name...: SIGTERM each, wait up to 10 s, then SIGKILL (and say so)
   done
 }
 echo "launch.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, namespace $ns, $plant plant, $mode, $scenario, $gains; logs in $logdir"
+if [ "$mode" = realtime ]; then
+  if [ "$rt" -gt 0 ]; then loop_policy="SCHED_FIFO priority $rt"; else loop_policy="the default scheduling policy"; fi
+  echo "launch.sh: realtime: the loop's processes at $loop_policy, the listeners and the fault injector at nice 10"
+fi
 echo "launch.sh: fault key $keyfile (fault-inject finds it from here; elsewhere: export PFTC_FAULT_KEY_FILE=$keyfile, or --key-file)"
 if [ -n "$flightgear" ]; then   # a listener of its own process (composed or not), never waited for
   echo "launch.sh: FlightGear packets to $fg_host:$fg_port at 60 Hz (fgfs --fdm=external --native-fdm=socket,in,60,,$fg_port,udp)"

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from admire_sim_ros.priority import BACKGROUND_NICE, LOOP_RT_PRIORITY
 from admire_sim_ros.ros.graph.messages import MARK_HELD, MARK_STAGES_LATE
 
 VENV_BIN = Path(sys.executable).parent
@@ -41,6 +42,24 @@ def _nice(pid):
     return int(stat.rpartition(')')[2].split()[16])
 
 
+def _policy(pid):
+    """(scheduling policy, real-time priority) of process `pid`'s main thread (or of thread
+    `pid`), None if it is gone."""
+    try:
+        return os.sched_getscheduler(pid), os.sched_getparam(pid).sched_priority
+    except (OSError, TypeError):
+        return None
+
+
+def _fifo_allowed() -> bool:
+    """Whether this user may run a process under SCHED_FIFO at LOOP_RT_PRIORITY."""
+    try:
+        return subprocess.run(['chrt', '-f', str(LOOP_RT_PRIORITY), 'true'],
+                              capture_output=True).returncode == 0
+    except OSError:
+        return False
+
+
 def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root, tmp_path):
     from pftc_ros.sim.record import load_record
     record = tmp_path / 'rt.npz'
@@ -68,13 +87,29 @@ def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root
                     break
             time.sleep(0.05)
         assert pid and progress, 'the graph did not start'
-        # realtime: the processes without a deadline at nice 10, the loop's at the default
-        nice = {exe: _nice(_pid_of(exe, proc.pid)) for exe in
-                ('pftc-recorder', 'viz-bridge', 'fault-injector', 'admire-plant',
-                 'admire-actuators', 'admire-sensors', 'pftc-controller')}
-        assert nice == {'pftc-recorder': 10, 'viz-bridge': 10, 'fault-injector': 10,
-                        'admire-plant': 0, 'admire-actuators': 0, 'admire-sensors': 0,
-                        'pftc-controller': 0}, nice
+        # realtime: the processes without a deadline at nice 10, the loop's at nice 0 and,
+        # where this user may, under SCHED_FIFO at LOOP_RT_PRIORITY
+        loop = ('admire-plant', 'admire-actuators', 'admire-sensors', 'pftc-controller')
+        background = ('pftc-recorder', 'viz-bridge', 'fault-injector')
+        nice = {exe: _nice(_pid_of(exe, proc.pid)) for exe in loop + background}
+        assert nice == {**{exe: 0 for exe in loop},
+                        **{exe: BACKGROUND_NICE for exe in background}}, nice
+        policy = {exe: _policy(_pid_of(exe, proc.pid)) for exe in loop + background}
+        fifo = ((os.SCHED_FIFO, LOOP_RT_PRIORITY) if _fifo_allowed()
+                else (os.SCHED_OTHER, 0))
+        assert policy == {**{exe: fifo for exe in loop},
+                          **{exe: (os.SCHED_OTHER, 0) for exe in background}}, policy
+        # the middleware's own threads stay at the default policy (admire_sim_ros.priority)
+        plant = _pid_of('admire-plant', proc.pid)
+        dds = {}
+        for task in glob.glob(f'/proc/{plant}/task/*'):
+            try:
+                name = Path(task, 'comm').read_text().strip()
+            except OSError:
+                continue
+            if name.startswith('dds.'):
+                dds[name] = _policy(int(Path(task).name))
+        assert dds and set(dds.values()) == {(os.SCHED_OTHER, 0)}, dds
         k_stop = int(round(sim * 100))
         os.kill(pid, signal.SIGSTOP)
         time.sleep(1.0)
@@ -98,4 +133,8 @@ def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root
     assert 'flown on held stages' in out, out[-3000:]
     if proc.returncode == 4:
         assert 'a complete flight, not a clean one' in out
+    if fifo[0] == os.SCHED_FIFO:
+        assert f"the loop's processes at SCHED_FIFO priority {LOOP_RT_PRIORITY}" in out, out[:2000]
+    else:
+        assert 'the loop\'s processes run at the default scheduling policy' in out, out[:2000]
     del late

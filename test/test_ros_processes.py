@@ -80,7 +80,13 @@ def test_a_refused_launch_starts_nothing_and_writes_nothing(root, tmp_path):
                           (['--stall', 'soon'], '--stall must be a whole number'),
                           (['--mode', 'fast'], '--mode must be lockstep or realtime'),
                           (['--ns', 'a b'], '--ns must be a namespace'),
-                          (['--record', str(tmp_path)], '--record must name an .npz file')):
+                          (['--record', str(tmp_path)], '--record must name an .npz file'),
+                          (['--mode', 'realtime', '--rt-priority', '100'],
+                           '--rt-priority must be a SCHED_FIFO priority 1 ... 99'),
+                          (['--mode', 'realtime', '--rt-priority', 'high'],
+                           '--rt-priority must be a SCHED_FIFO priority 1 ... 99'),
+                          (['--rt-priority', '20'],
+                           '--rt-priority applies to --mode realtime only')):
         bad = subprocess.run(['bash', str(root / 'launch.sh'), *args], cwd=root,
                              capture_output=True, text=True, timeout=60, env=_env(tmp_path))
         assert bad.returncode == 2 and message in bad.stderr, (args, bad.stderr)

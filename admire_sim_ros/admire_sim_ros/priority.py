@@ -1,13 +1,29 @@
-"""The priority of the processes that share the machine with a flight and have no deadline.
+"""The priorities of a realtime flight's processes: the loop's first, those with no deadline last.
 
-A realtime loop on two cores flies periods on held stages when an operator's fault-inject
-starts up beside it at the default priority (Python's imports, rclpy, discovery: a second or
-two of CPU; docs/node_graph.md). So those processes lower their priority by BACKGROUND_NICE:
-launch.sh starts the listeners and the fault injector with `nice -n 10` in realtime, and
-fault-inject and pftc-reference, run as programs, call yield_to_the_loop first (stdlib only
-here, so that it runs before their heavier imports).
+A realtime loop on two cores flies periods on held stages when another process takes the CPU
+from it as a period's answer is due: an operator's fault-inject starting up beside it
+(Python's imports, rclpy, discovery: a second or two of CPU), the recorder and the viz bridge
+writing (docs/node_graph.md, "The record tells the truth in realtime"). So:
+
+- the loop's processes (plant, actuators, the lanes' sensors and controllers) run the thread
+  that spins their executor under SCHED_FIFO at LOOP_RT_PRIORITY: launch.sh --mode realtime
+  sets PFTC_RT_PRIORITY for them, and the node's main (ros.graph.runner.run) calls
+  take_loop_priority once its nodes are built. Only that thread and the executor's own
+  threads, not the middleware's: with whole processes under SCHED_FIFO, a 3-lane start-up
+  livelocked in Fast DDS's discovery (two controllers' main and asynchronous-writer threads
+  each at 93 % of a core for minutes, the graph never started);
+- the processes with no deadline run at nice BACKGROUND_NICE: launch.sh starts the listeners
+  and the fault injector with `nice -n 10`, and fault-inject and pftc-reference, run as
+  programs, call yield_to_the_loop first (stdlib only here, so that it runs before their
+  heavier imports).
+
+launch.sh, a bash script, writes both values literally; the tests compare them with these.
 """
 import os
+
+#: the loop's real-time priority (SCHED_FIFO, 1 ... 99): above every process at the default
+#: policy, below the kernel's threaded interrupt handlers (SCHED_FIFO 50)
+LOOP_RT_PRIORITY = 20
 
 #: how much such a process lowers its priority (a nice increment; lowering needs no privilege)
 BACKGROUND_NICE = 10
@@ -21,3 +37,34 @@ def yield_to_the_loop():
         os.nice(BACKGROUND_NICE)
     except OSError:
         pass
+
+
+#: the environment variable that asks a node's main for the loop's real-time priority
+RT_PRIORITY_VARIABLE = 'PFTC_RT_PRIORITY'
+
+
+def take_loop_priority(prog: str) -> int:
+    """Put the calling thread under SCHED_FIFO at the priority $PFTC_RT_PRIORITY names (the
+    threads it starts from then on inherit it; those already running keep theirs). Returns the
+    priority taken: 0 when the variable is unset, empty or 0, or when the system refuses it
+    (a user without CAP_SYS_NICE or an RLIMIT_RTPRIO that high: one line on stderr says so and
+    the thread stays at the default policy). A value that is not a priority 0 ... 99 raises
+    ValueError, saying what is accepted."""
+    text = os.environ.get(RT_PRIORITY_VARIABLE, '').strip()
+    if not text:
+        return 0
+    if not text.isdigit() or not 0 <= int(text) <= 99:
+        raise ValueError(f'{RT_PRIORITY_VARIABLE} must be a SCHED_FIFO priority 1 ... 99 (0 or '
+                         f'unset: the default policy), got {text!r}')
+    priority = int(text)
+    if priority == 0:
+        return 0
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as exc:
+        import sys
+        print(f'{prog}: runs at the default scheduling policy: SCHED_FIFO {priority} was '
+              f'refused ({exc.strerror}; it needs CAP_SYS_NICE or an RLIMIT_RTPRIO of '
+              f'{priority}, ulimit -r)', file=sys.stderr)
+        return 0
+    return priority

@@ -41,7 +41,10 @@ main, where the plant simply repeated the last stages, it left 4.9 s after the c
 In realtime mode the node steps the surfaces itself every control period while tripped. In
 lockstep mode simulated time stands still without commands (the plant waits for stages), so
 nothing moves (the plant re-publishes its state and the surface positions, which a restarted
-controller takes over from). The first command that comes ends it (diagnostics OK).
+controller takes over from). The first command that comes ends it (diagnostics OK). The time
+this process itself did not run (stopped, or starved: a tick more than `command_timeout` s
+after the one before) does not count: the commands that came meanwhile are queued behind the
+tick.
 """
 from __future__ import annotations
 
@@ -163,6 +166,7 @@ class ActuatorsNode(Node):
         self.published_faults = None           # the fault state last sent on fault_state
         self.tripped = False
         self.trips = 0
+        self.last_tick_wall = None             # wall time of the watchdog's last tick
 
     def _wire(self):
         """The publishers (the stages sealed with the run's key), the subscriptions (the
@@ -387,7 +391,17 @@ class ActuatorsNode(Node):
         """Trips when commands stop (see the module's doc); while tripped, steps the surfaces
         with the last command (realtime). Not armed before the first command."""
         now = time.monotonic()
+        gap = None if self.last_tick_wall is None else now - self.last_tick_wall
+        self.last_tick_wall = now
         if self.last_command_wall is None:
+            return
+        if gap is not None and gap > self.config.command_timeout and not self.tripped:
+            # this process did not run for longer than the timeout (stopped, or starved of
+            # the CPU): the commands that came meanwhile are queued behind this tick, so the
+            # time it did not run does not count against them
+            self.last_command_wall += gap
+            self.get_logger().warning(f'the actuators did not run for {gap:.2f} s: the '
+                                      f'commands that came meanwhile are taken first')
             return
         if not self.tripped and now - self.last_command_wall > self.config.command_timeout:
             self.tripped = True

@@ -62,6 +62,9 @@ def run(node_factory, args=None, drain=False, check=False):
             return refused
         if check:
             return 0
+        refused = _take_loop_priority(prog, nodes)
+        if refused is not None:
+            return refused
         executor = _executor()
         for node in nodes:
             executor.add_node(node)
@@ -117,6 +120,21 @@ def _build(factories, nodes, prog, argv, check):
     if unknown:
         print(f'{prog}: {unknown}', file=sys.stderr)
         return 2
+    return None
+
+
+def _take_loop_priority(prog, nodes):
+    """The spinning thread under SCHED_FIFO when PFTC_RT_PRIORITY asks for it (the loop's
+    processes in realtime; admire_sim_ros.priority), said in the first node's log. None, or
+    exit status 2 with one line for a value that is not a priority."""
+    from admire_sim_ros.priority import take_loop_priority
+    try:
+        priority = take_loop_priority(prog)
+    except ValueError as exc:
+        print(f'{prog}: {exc}', file=sys.stderr)
+        return 2
+    if priority and nodes:
+        nodes[0].get_logger().info(f'its executor runs under SCHED_FIFO priority {priority}')
     return None
 
 

@@ -1,0 +1,116 @@
+"""The loop's real-time priority (admire_sim_ros.priority.take_loop_priority): which thread
+takes it, what a bad value and a refusal do; and a node's main, asked for it, running its
+executor under it while the middleware's threads stay at the default policy."""
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from admire_sim_ros import priority
+from admire_sim_ros.priority import LOOP_RT_PRIORITY, RT_PRIORITY_VARIABLE, take_loop_priority
+
+VENV_BIN = Path(sys.executable).parent
+
+
+def _fifo_allowed() -> bool:
+    try:
+        return subprocess.run(['chrt', '-f', str(LOOP_RT_PRIORITY), 'true'],
+                              capture_output=True).returncode == 0
+    except OSError:
+        return False
+
+
+@pytest.mark.parametrize('value', ['100', '-1', 'high', '2.5'])
+def test_a_value_that_is_no_priority_is_refused_naming_what_is_accepted(monkeypatch, value):
+    monkeypatch.setenv(RT_PRIORITY_VARIABLE, value)
+    with pytest.raises(ValueError, match=r'PFTC_RT_PRIORITY must be a SCHED_FIFO priority '
+                                         r'1 \.\.\. 99 .*got'):
+        take_loop_priority('node')
+
+
+@pytest.mark.parametrize('value', ['', '0'])
+def test_unset_or_zero_leaves_the_default_policy(monkeypatch, value):
+    monkeypatch.setenv(RT_PRIORITY_VARIABLE, value)
+    called = []
+    monkeypatch.setattr(priority.os, 'sched_setscheduler', lambda *a: called.append(a))
+    assert take_loop_priority('node') == 0 and called == []
+
+
+def test_a_refusal_says_so_in_one_line_and_goes_on(monkeypatch, capsys):
+    monkeypatch.setenv(RT_PRIORITY_VARIABLE, '20')
+
+    def refuse(*_):
+        raise PermissionError(1, 'Operation not permitted')
+    monkeypatch.setattr(priority.os, 'sched_setscheduler', refuse)
+    assert take_loop_priority('admire-plant') == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith('admire-plant: runs at the default scheduling '
+                                               'policy: SCHED_FIFO 20 was refused'), err
+
+
+@pytest.mark.skipif(not _fifo_allowed(), reason='this user may not use SCHED_FIFO')
+def test_only_the_calling_thread_takes_it():
+    """In a thread of its own (a process's other threads, as the middleware's, keep theirs)."""
+    code = ('import os, threading; from admire_sim_ros.priority import take_loop_priority\n'
+            'before = os.sched_getscheduler(0)\n'
+            'got = []\n'
+            't = threading.Thread(target=lambda: got.append((take_loop_priority("t"), '
+            'os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)))\n'
+            't.start(); t.join()\n'
+            'print(before, os.sched_getscheduler(0), *got[0])\n')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         env=dict(os.environ, PFTC_RT_PRIORITY='20'), timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == [str(os.SCHED_OTHER), str(os.SCHED_OTHER), '20',
+                                  str(os.SCHED_FIFO), '20'], out.stdout
+
+
+def _threads(pid):
+    """{thread name: [(policy, priority), ...]} of process `pid`."""
+    threads = {}
+    for task in Path(f'/proc/{pid}/task').iterdir():
+        try:
+            name = (task / 'comm').read_text().strip()
+            policy = os.sched_getscheduler(int(task.name))
+            prio = os.sched_getparam(int(task.name)).sched_priority
+        except OSError:
+            continue
+        threads.setdefault(name, []).append((policy, prio))
+    return threads
+
+
+@pytest.mark.skipif(not _fifo_allowed(), reason='this user may not use SCHED_FIFO')
+def test_a_node_asked_for_it_spins_under_it_and_the_middleware_does_not(tmp_path):
+    """admire-sensors run by hand with PFTC_RT_PRIORITY=20 (no flight: it waits for states):
+    its main thread under SCHED_FIFO 20, its log says so, Fast DDS's threads (dds.*) at the
+    default policy; with a bad value it exits 2 with one line and starts nothing."""
+    env = dict(os.environ, PFTC_RT_PRIORITY='20',
+               ROS_DOMAIN_ID=str((int(os.environ.get('ROS_DOMAIN_ID', '150')) + 11) % 230))
+    proc = subprocess.Popen([str(VENV_BIN / 'admire-sensors'), '--ros-args', '-p',
+                             'allow_unauthenticated:=true'], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=env)
+    try:
+        t0, threads = time.monotonic(), {}
+        while time.monotonic() - t0 < 60 and proc.poll() is None:
+            threads = _threads(proc.pid)
+            if os.sched_getscheduler(proc.pid) == os.SCHED_FIFO and any(
+                    n.startswith('dds.') for n in threads):
+                break
+            time.sleep(0.1)
+        main = (os.sched_getscheduler(proc.pid), os.sched_getparam(proc.pid).sched_priority)
+    finally:
+        proc.terminate()
+        out, _ = proc.communicate(timeout=30)
+    assert main == (os.SCHED_FIFO, 20), (main, out)
+    dds = {p for n, ps in threads.items() if n.startswith('dds.') for p in ps}
+    assert dds == {(os.SCHED_OTHER, 0)}, threads
+    assert 'its executor runs under SCHED_FIFO priority 20' in out, out
+    bad = subprocess.run([str(VENV_BIN / 'admire-sensors'), '--ros-args', '-p',
+                          'allow_unauthenticated:=true'], capture_output=True, text=True,
+                         env=dict(env, PFTC_RT_PRIORITY='150'), timeout=60)
+    assert bad.returncode == 2, bad.stderr
+    assert bad.stderr.strip().splitlines()[-1].startswith(
+        'admire-sensors: PFTC_RT_PRIORITY must be a SCHED_FIFO priority'), bad.stderr
