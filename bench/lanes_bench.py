@@ -14,7 +14,9 @@ statuses and how many runs had each, the time from the event to the vote-out (th
 summary; lockstep waits the vote's deadline, 1 s wall, which costs no simulated time), the
 aircraft at the end (median alpha and beta in deg of the runs that kept it, and how many lost
 it) and the periods flown on held stages (realtime: the recorder's count; how many runs had
-any, and the most in one run).
+any, and the most in one run). Each run's line also has the periods the record marks and
+lane 2's first failing check (the event as the vote saw it), so that a held period can be
+placed beside the event.
 
     .venv/bin/python bench/lanes_bench.py [--runs 3] [--duration 14] [--modes lockstep,realtime]
                                           [--cases all] [--seed 0]
@@ -116,15 +118,25 @@ def one_run(case, mode, at, duration, domain):
         outs = [(int(lane), float(t)) for lane, t in OUT.findall(out)]
         marked = HELD.search(out)
         held = int(marked.group(1)) if marked else 0
-        end = None
+        end, where = None, ''
         try:
             with np.load(record) as z:
                 y = z['y']
                 last = y[np.isfinite(y[:, 0])][-1]
                 end = (np.degrees(last[0]), np.degrees(last[1]))
+                where = _where(z['lanes'])
         except (OSError, KeyError, IndexError, ValueError):
             pass
-    return p.returncode, outs, end, held
+    return p.returncode, outs, end, held, where
+
+
+def _where(lanes) -> str:
+    """Where the marked periods are beside lane 2's first failing check (the event as the
+    vote saw it): 'marked [..] (lane 2 first failing at period k)', for each run's line."""
+    marks = np.flatnonzero(np.nan_to_num(lanes[:, 7]).astype(int))
+    failing = np.flatnonzero(np.nan_to_num(lanes[:, 5]).astype(int))
+    text = f'marked {marks[:8].tolist()}{" ..." if len(marks) > 8 else ""}'
+    return text + (f' (lane 2 first failing at period {failing[0]})' if len(failing) else '')
 
 
 def main():
@@ -150,10 +162,13 @@ def main():
             results = []
             for i in range(args.runs):
                 at = round(rng.uniform(args.earliest, args.latest), 2)
-                rc, outs, end, held = one_run(case, mode, at, args.duration, 150 + i % 40)
+                rc, outs, end, held, where = one_run(case, mode, at, args.duration,
+                                                     150 + i % 40)
                 results.append((at, rc, outs, end, held))
+                alpha_beta = 'lost' if end is None else f'{end[0]:.2f}, {end[1]:.2f} deg'
                 print(f'{mode} {case} run {i + 1}: event at {at} s, exit {rc}, voted out '
-                      f'{outs or "none"}, end {end}, periods on held stages {held}', flush=True)
+                      f'{outs or "none"}, end {alpha_beta}, periods on held stages {held}: '
+                      f'{where}', flush=True)
             rows.append((case, mode, results))
     print('\n| case | mode | exit statuses (count) | vote-out after the event, s (median; runs) '
           '| alpha, beta at the end, deg (median; runs lost) | periods on held stages (runs '

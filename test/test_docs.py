@@ -172,3 +172,12 @@ def test_readme_names_the_two_commands_as_they_are():
         assert output in text, f'README.md does not say that ./run.sh writes {output}'
     assert '"$PFTC_VENV/bin/ruff" check' in (ROOT / 'scripts/test.sh').read_text()
     assert 'ruff' in text and 'pytest' in text
+
+
+def test_testing_md_names_every_test_file():
+    """docs/testing.md says what each test file checks: none left out, none that is gone."""
+    text = (ROOT / 'docs' / 'testing.md').read_text()
+    files = {p.name for p in (ROOT / 'test').glob('test_*.py')}
+    named = set(re.findall(r'`(test_[a-z0-9_]+\.py)`', text))
+    assert files - named == set(), f'not in docs/testing.md: {sorted(files - named)}'
+    assert named - files == set(), f'in docs/testing.md but not in test/: {sorted(named - files)}'

@@ -17,10 +17,10 @@ In lockstep the deadline is 1.0 s: simulated time waits, so it costs only wall t
 beside a lane's answer (the in-process cycle of four nodes takes about 1.4 ms here, separate
 processes a few ms), so a healthy lane on a busy machine is not taken for a silent one. In
 realtime 5 ms: the plant steps on the wall clock every 10 ms, and stages later than that fly
-the period on the stages before; a deadline is seen at the timer (tick_of), every fifth of
-the deadline in realtime, so a vote by deadline goes at most 6 ms after the first lane's
-command, which with the lanes' way up and the stages' way down (about 1.5 ms on a quiet
-machine) stays within the period (docs/node_graph.md, "Lanes", has the measured parts). A command of a later period
+the period on the stages before; a deadline is seen at the timer, every half deadline, so a
+vote by deadline goes at most 7.5 ms after the first lane's command, which with the lanes' way
+up and the stages' way down (about 1.5 ms on a quiet machine) stays within the period, and 6 ms
+would not (docs/node_graph.md, "Lanes", has the measured parts). A command of a later period
 than one waiting votes the waiting one at once (realtime: its lanes are late).
 
 A lane's command that comes after its period was voted is counted as late (`late`, per lane)
@@ -68,16 +68,8 @@ class LaneVote:
         self.events = []             # (period, 'out' | 'rejoin', lane (1-based), reason)
         self.faults = [LaneFaults() for _ in range(self.n)]   # injected lane faults
         self.spread = []             # wall s from a period's first lane to its last (all in)
-        node.create_timer(self.tick_of(self.deadline, node.config.mode), self.on_timer,
+        node.create_timer(min(self.deadline / 2, 0.05), self.on_timer,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
-
-    @staticmethod
-    def tick_of(deadline: float, mode: str) -> float:
-        """The vote's timer period (s), at which a deadline is seen: in realtime a fifth of the
-        deadline (a vote by deadline goes 1 to 1.2 deadlines after the first lane's command,
-        early enough in the period for its stages), in lockstep half of it, at most 50 ms
-        (wall time only)."""
-        return deadline / 5 if mode == 'realtime' else min(deadline / 2, 0.05)
 
     def on_command(self, i, raw):
         node = self.node
@@ -147,8 +139,6 @@ class LaneVote:
         return list(self.voter.lanes_in)
 
     def on_timer(self):
-        if not self.pending:
-            return
         now = time.monotonic()
         for k in sorted(self.pending):
             if now - self.pending[k][0] >= self.deadline:
