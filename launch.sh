@@ -304,16 +304,16 @@ declare -A rosargs
 # for it, which takes it for that thread only, not for the middleware's threads: see
 # admire_sim_ros/priority.py), so that no process at the default policy takes the CPU from them
 # when a period's answer is due; the kernel's real-time throttling (sched_rt_runtime_us, by
-# default 0.95 s of each second at most) keeps a loop that spins from locking the machine. The processes with no
-# deadline (the listeners and the fault injector) run at nice 10 (BACKGROUND_NICE, which
-# fault-inject and pftc-reference take too), so that they come last among the rest.
+# default 0.95 s of each second at most) keeps a loop that spins from locking the machine.
+# The processes with no deadline (the listeners and the fault injector) run at nice 10
+# (BACKGROUND_NICE, which fault-inject and pftc-reference take too): they come last.
 unset PFTC_RT_PRIORITY          # only the loop's processes get one (start below)
 declare -A niceness rtprio
 if [ "$mode" = realtime ]; then
   for name in unit2 viz_bridge recorder flightgear_bridge fault_injector; do niceness[$name]=10; done
   rt="${rt_priority:-20}"
   if [ "$rt" -gt 0 ] && ! "$PFTC_VENV/bin/python" -c 'import os, sys; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(sys.argv[1])))' "$rt" 2> /dev/null; then
-    echo "launch.sh: the loop's processes run at the default scheduling policy: SCHED_FIFO $rt is not allowed for this user (it needs root, CAP_SYS_NICE or 'ulimit -r' >= $rt); on a busy machine periods may fly on held stages (--rt-priority 0 says this is meant)" >&2
+    echo "launch.sh: the loop's processes run at the default scheduling policy: SCHED_FIFO $rt is not allowed for this user (it needs root, CAP_SYS_NICE or 'ulimit -r' >= $rt); on a busy machine periods may fly on held stages (--rt-priority 0: the default policy, without this line)" >&2
     rt=0
   fi
   if [ "$rt" -gt 0 ]; then
@@ -377,8 +377,8 @@ stop() {   # name...: SIGTERM each, wait up to 10 s, then SIGKILL (and say so)
 }
 echo "launch.sh: ROS_DOMAIN_ID=$ROS_DOMAIN_ID, namespace $ns, $plant plant, $mode, $scenario, $gains; logs in $logdir"
 if [ "$mode" = realtime ]; then
-  if [ "$rt" -gt 0 ]; then loop_policy="SCHED_FIFO priority $rt"; else loop_policy="the default scheduling policy"; fi
-  echo "launch.sh: realtime: the loop's processes at $loop_policy, the listeners and the fault injector at nice 10"
+  if [ "$rt" -gt 0 ]; then loop_policy="under SCHED_FIFO priority $rt"; else loop_policy="at the default scheduling policy"; fi
+  echo "launch.sh: realtime: the loop's executors $loop_policy, the listeners and the fault injector at nice 10"
 fi
 echo "launch.sh: fault key $keyfile (fault-inject finds it from here; elsewhere: export PFTC_FAULT_KEY_FILE=$keyfile, or --key-file)"
 if [ -n "$flightgear" ]; then   # a listener of its own process (composed or not), never waited for

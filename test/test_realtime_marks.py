@@ -134,7 +134,7 @@ def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root
     if proc.returncode == 4:
         assert 'a complete flight, not a clean one' in out
     if fifo[0] == os.SCHED_FIFO:
-        assert f"the loop's processes at SCHED_FIFO priority {LOOP_RT_PRIORITY}" in out, out[:2000]
+        assert f"the loop's executors under SCHED_FIFO priority {LOOP_RT_PRIORITY}" in out, out[:2000]
     else:
         assert 'the loop\'s processes run at the default scheduling policy' in out, out[:2000]
     del late

@@ -47,7 +47,7 @@
     lanes: 1                     # lanes voted (launch.sh --lanes; 1: surface_commands, no vote;
                                  # 2, 3: lane<i>/surface_commands, voting.Voter)
     lane_deadline: 0.0           # wall s a period's vote waits for the lanes after the first
-                                 # command (0: lockstep 1.0, realtime 0.005)
+                                 # command (0: lockstep 1.0, realtime 0.003)
 /**/sensors:
   ros__parameters:
     noise_std: [0.0, 0.0, 0.0, 0.0, 0.0]   # rad, rad, rad/s, rad/s, rad/s; each in [0, 1]

@@ -130,7 +130,7 @@ def read_config(node) -> ActuatorsConfig:
                     'lane<i>/surface_commands, voting.Voter)', low=1, high=3)
     lane_deadline = declare(node, 'lane_deadline', 0.0, 'wall s the vote of a period '
                             'waits for the lanes after the first one\'s command (0: '
-                            'the mode\'s: lockstep 1.0, realtime 0.005)', low=0.0,
+                            'the mode\'s: lockstep 1.0, realtime 0.003)', low=0.0,
                             high=10.0)
     return ActuatorsConfig(scenario.actuators, wait_for_list, rate, substeps, mode,
                            command_timeout, restart_wait, lanes, lane_deadline,

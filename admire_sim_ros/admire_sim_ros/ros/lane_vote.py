@@ -16,11 +16,13 @@ stages, and P such votes in a row would fly periods on held stages.
 In lockstep the deadline is 1.0 s: simulated time waits, so it costs only wall time; it is long
 beside a lane's answer (the in-process cycle of four nodes takes about 1.4 ms here, separate
 processes a few ms), so a healthy lane on a busy machine is not taken for a silent one. In
-realtime 5 ms: the plant steps on the wall clock every 10 ms, and stages later than that fly
+realtime 3 ms: the plant steps on the wall clock every 10 ms, and stages later than that fly
 the period on the stages before; a deadline is seen at the timer, every half deadline, so a
-vote by deadline goes at most 7.5 ms after the first lane's command, which with the lanes' way
-up and the stages' way down (about 1.5 ms on a quiet machine) stays within the period, and 6 ms
-would not (docs/node_graph.md, "Lanes", has the measured parts). A command of a later period
+vote by deadline goes at most 4.5 ms after the first lane's command, which with the lanes' way
+up and the stages' way down (a few ms on a quiet machine) stays within the period: at 5 ms the
+period a killed lane first missed flew on held stages in 6 of 10 runs, at 3 ms in none, and a
+healthy lane came after the deadline in 0 or 1 of 1,400 periods (docs/node_graph.md, "Lanes",
+has the measured parts). A command of a later period
 than one waiting votes the waiting one at once (realtime: its lanes are late).
 
 A lane's command that comes after its period was voted is counted as late (`late`, per lane)
@@ -41,7 +43,7 @@ import time
 from admire_sim_ros.voting import MISSING, NON_FINITE, OK, OUT_OF_TOLERANCE, LaneFaults, Voter
 
 CHECK_CODES = {OK: 0, MISSING: 1, NON_FINITE: 2, OUT_OF_TOLERANCE: 3}
-DEADLINES = {'lockstep': 1.0, 'realtime': 0.005}      # s, lane_deadline 0
+DEADLINES = {'lockstep': 1.0, 'realtime': 0.003}      # s, lane_deadline 0
 
 
 class LaneVote:
