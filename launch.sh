@@ -306,8 +306,11 @@ declare -A rosargs
 # when a period's answer is due; the kernel's real-time throttling (sched_rt_runtime_us, by
 # default 0.95 s of each second at most) keeps a loop that spins from locking the machine.
 # The processes with no deadline (the listeners and the fault injector) run at nice 10
-# (BACKGROUND_NICE, which fault-inject and pftc-reference take too): they come last.
-unset PFTC_RT_PRIORITY          # only the loop's processes get one (start below)
+# (BACKGROUND_NICE, which fault-inject and pftc-reference take too): they come last. The loop's
+# processes start at nice 10 as well and take it back with the real-time priority once their
+# nodes are built (PFTC_STARTUP_NICE), so that a respawned node's start-up does not take the
+# CPU from the flight.
+unset PFTC_RT_PRIORITY PFTC_STARTUP_NICE   # only the loop's processes get them (start below)
 declare -A niceness rtprio
 if [ "$mode" = realtime ]; then
   for name in unit2 viz_bridge recorder flightgear_bridge fault_injector; do niceness[$name]=10; done
@@ -316,10 +319,10 @@ if [ "$mode" = realtime ]; then
     echo "launch.sh: the loop's processes run at the default scheduling policy: SCHED_FIFO $rt is not allowed for this user (it needs root, CAP_SYS_NICE or 'ulimit -r' >= $rt); on a busy machine periods may fly on held stages (--rt-priority 0: the default policy, without this line)" >&2
     rt=0
   fi
-  if [ "$rt" -gt 0 ]; then
+  if [ "$rt" -gt 0 ]; then   # started at nice 10 too, which they take back once built
     for name in unit1 plant actuators sensors controller lane1 lane2 lane3 \
         lane1_sensors lane1_controller lane2_sensors lane2_controller lane3_sensors lane3_controller; do
-      rtprio[$name]=$rt
+      rtprio[$name]=$rt; niceness[$name]=10
     done
   fi
 fi
@@ -329,7 +332,7 @@ start() {   # name executable [arguments before --ros-args...]
   local args=("${common[@]}")
   # a lane's ROS arguments: words without blanks (checked)
   [ -z "${rosargs[$name]:-}" ] || read -r -a args <<< "${rosargs[$name]}"
-  ${niceness[$name]:+nice -n "${niceness[$name]}"} ${rtprio[$name]:+env PFTC_RT_PRIORITY="${rtprio[$name]}"} "$PFTC_VENV/bin/$exe" "$@" "${args[@]}" > "$logdir/$name.log" 2>&1 &
+  ${niceness[$name]:+nice -n "${niceness[$name]}"} ${rtprio[$name]:+env PFTC_RT_PRIORITY="${rtprio[$name]}" PFTC_STARTUP_NICE=10} "$PFTC_VENV/bin/$exe" "$@" "${args[@]}" > "$logdir/$name.log" 2>&1 &
   pids[$name]=$!
 }
 lane_args() {   # i: a lane's ROS arguments: its namespace, the aircraft's topics it takes
@@ -346,7 +349,7 @@ start_again() {   # name: its command again, its log continued
   local args=("${common[@]}")
   [ -z "${rosargs[$name]:-}" ] || read -r -a args <<< "${rosargs[$name]}"
   # shellcheck disable=SC2086  # the command's words, as start() was given them
-  ${niceness[$name]:+nice -n "${niceness[$name]}"} ${rtprio[$name]:+env PFTC_RT_PRIORITY="${rtprio[$name]}"} "$PFTC_VENV/bin/"${commands[$name]} "${args[@]}" >> "$logdir/$name.log" 2>&1 &
+  ${niceness[$name]:+nice -n "${niceness[$name]}"} ${rtprio[$name]:+env PFTC_RT_PRIORITY="${rtprio[$name]}" PFTC_STARTUP_NICE=10} "$PFTC_VENV/bin/"${commands[$name]} "${args[@]}" >> "$logdir/$name.log" 2>&1 &
   pids[$name]=$!
   respawned[$name]=$(( ${respawned[$name]:-0} + 1 ))
   respawn_summary+=" $name"

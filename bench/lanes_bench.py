@@ -4,6 +4,8 @@
 Cases, each at a random time of Scenario 1 (uniform in [--earliest, --latest] s simulated):
   kill-controller   SIGKILL of lane 2's controller
   kill-sensors      SIGKILL of lane 2's sensors
+  respawned         SIGKILL of lane 2's controller under --respawn 1: launch.sh starts it
+                    again, and it rejoins the vote (the time from the kill to the rejoin)
   biased, stuck, scaled, erratic, silent
                     a lane fault on lane 2's command, all surfaces, for good (fault-inject
                     lane2:<kind>: 2 deg, -, factor 3, 0.1 rad, -)
@@ -41,10 +43,12 @@ VENV_BIN = ROOT / '.venv' / 'bin'
 FAULTS = {'biased': '--value-deg 2', 'stuck': '', 'scaled': '--value 3', 'erratic': '--value 0.1',
           'silent': ''}
 KILLS = {'kill-controller': [('pftc-controller', 2)], 'kill-sensors': [('admire-sensors', 2)],
+         'respawned': [('pftc-controller', 2)],
          'two-lost': [('pftc-controller', 2), ('pftc-controller', 3)],
          'all-lost': [('pftc-controller', i) for i in (1, 2, 3)]}
 CASES = tuple(KILLS) + tuple(FAULTS)
 OUT = re.compile(r'lane (\d) voted out at ([\d.]+) s')
+REJOIN = re.compile(r'lane (\d) rejoined at ([\d.]+) s')
 HELD = re.compile(r'periods flown on held stages: (\d+), with stages that came late: (\d+), '
                   r'with a lane late: (\d+)')
 
@@ -64,6 +68,20 @@ def lane_pid(exe, lane, launch_pid):
     return None
 
 
+def run_progress(launch_pid, started):
+    """The progress file of the run that the launch.sh of `launch_pid` started at wall time
+    `started` (None until it is there). Its folder is log/launch/<time>-<pid>; pids come round
+    again (pid_max 32768 here), so a folder of an earlier run with the same pid is passed over
+    by its age."""
+    for folder in glob.glob(str(ROOT / 'log' / 'launch' / f'*-{launch_pid}')):
+        try:
+            if os.path.getmtime(folder) >= started - 1.0 and Path(folder, 'progress').exists():
+                return str(Path(folder, 'progress'))
+        except OSError:
+            continue
+    return None
+
+
 def sim_time(progress):
     try:
         return float(Path(progress).read_text().split()[0])
@@ -75,16 +93,17 @@ def one_run(case, mode, at, duration, domain):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     with tempfile.TemporaryDirectory() as tmp:
         record = Path(tmp) / 'run' / 'run.npz'
+        respawn = ['--respawn', '1'] if case == 'respawned' else []
+        started = time.time()
         p = subprocess.Popen(['bash', str(ROOT / 'launch.sh'), '--lanes', '3', '--mode', mode,
                               '--duration', str(duration), '--out', str(record.parent),
-                              '--timeout', '600'], cwd=ROOT, env=env, text=True,
+                              '--timeout', '600', *respawn], cwd=ROOT, env=env, text=True,
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         try:
             deadline = time.monotonic() + 300
             progress = None
             while time.monotonic() < deadline and p.poll() is None:
-                found = glob.glob(str(ROOT / 'log' / 'launch' / f'*-{p.pid}' / 'progress'))
-                progress = progress or (found[0] if found else None)
+                progress = progress or run_progress(p.pid, started)
                 # a lane fault is asked for as soon as the run's folder is there (its --at is
                 # in the future): fault-inject's start-up takes seconds of wall time, in which
                 # a lockstep flight can pass the fault's time; a kill waits for its time
@@ -116,6 +135,7 @@ def one_run(case, mode, at, duration, domain):
                 p.kill()
                 p.communicate()
         outs = [(int(lane), float(t)) for lane, t in OUT.findall(out)]
+        rejoins = [(int(lane), float(t)) for lane, t in REJOIN.findall(out)]
         marked = HELD.search(out)
         held = int(marked.group(1)) if marked else 0
         end, where = None, ''
@@ -127,7 +147,7 @@ def one_run(case, mode, at, duration, domain):
                 where = _where(z['lanes'])
         except (OSError, KeyError, IndexError, ValueError):
             pass
-    return p.returncode, outs, end, held, where
+    return p.returncode, outs, end, held, where, rejoins
 
 
 def _where(lanes) -> str:
@@ -162,27 +182,35 @@ def main():
             results = []
             for i in range(args.runs):
                 at = round(rng.uniform(args.earliest, args.latest), 2)
-                rc, outs, end, held, where = one_run(case, mode, at, args.duration,
-                                                     150 + i % 40)
-                results.append((at, rc, outs, end, held))
+                rc, outs, end, held, where, rejoins = one_run(case, mode, at, args.duration,
+                                                              150 + i % 40)
+                results.append((at, rc, outs, end, held, rejoins))
                 alpha_beta = 'lost' if end is None else f'{end[0]:.2f}, {end[1]:.2f} deg'
                 print(f'{mode} {case} run {i + 1}: event at {at} s, exit {rc}, voted out '
-                      f'{outs or "none"}, end {alpha_beta}, periods on held stages {held}: '
-                      f'{where}', flush=True)
+                      f'{outs or "none"}, rejoined {rejoins or "none"}, end {alpha_beta}, '
+                      f'periods on held stages {held}: {where}', flush=True)
             rows.append((case, mode, results))
     print('\n| case | mode | exit statuses (count) | vote-out after the event, s (median; runs) '
-          '| alpha, beta at the end, deg (median; runs lost) | periods on held stages (runs '
-          'with any; most in one) |')
-    print('|---|---|---|---|---|---|')
+          '| rejoined after the event, s (median; runs) | alpha, beta at the end, deg (median; '
+          'runs lost) | periods on held stages (runs with any; most in one) |')
+    print('|---|---|---|---|---|---|---|')
     for case, mode, results in rows:
-        delays = [t - at for at, _, outs, _, _ in results for _, t in outs[:1]]
         print(f'| {case} | {mode} | {_counts(r[1] for r in results)} | '
-              + (f'{statistics.median(delays):.2f} ({len(delays)} of {len(results)})'
-                 if delays else f'none (0 of {len(results)})')
-              + f' | {_ends([r[3] for r in results], [r[1] for r in results])} | '
+              f'{_after([(r[0], r[2]) for r in results])} | '
+              f'{_after([(r[0], r[5]) for r in results])} | '
+              f'{_ends([r[3] for r in results], [r[1] for r in results])} | '
               f'{sum(r[4] > 0 for r in results)} of {len(results)}; '
               f'{max(r[4] for r in results)} |')
     return 0
+
+
+def _after(runs) -> str:
+    """'0.35 (10 of 10)': the median time from each run's event to its first (lane, time)
+    event, and in how many runs there was one."""
+    delays = [t - at for at, events in runs for _, t in events[:1]]
+    if not delays:
+        return f'none (0 of {len(runs)})'
+    return f'{statistics.median(delays):.2f} ({len(delays)} of {len(runs)})'
 
 
 def _counts(statuses) -> str:

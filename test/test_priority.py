@@ -68,6 +68,26 @@ def test_only_the_calling_thread_takes_it():
                                   str(os.SCHED_FIFO), '20'], out.stdout
 
 
+@pytest.mark.skipif(not _fifo_allowed(), reason='this user may not use SCHED_FIFO')
+def test_the_startup_nice_is_taken_back_by_every_thread_with_the_priority():
+    """Started at nice 10 with PFTC_STARTUP_NICE=10 (as launch.sh starts the loop's
+    processes), a process's threads - those started before it takes the priority too - are
+    back at its parent's nice once it has taken it."""
+    code = ('import os, threading, time; from admire_sim_ros.priority import take_loop_priority\n'
+            'stop = threading.Event(); t = threading.Thread(target=stop.wait); t.start()\n'
+            'before = os.getpriority(os.PRIO_PROCESS, t.native_id)\n'
+            'take_loop_priority("t")\n'
+            'after = sorted({os.getpriority(os.PRIO_PROCESS, int(x)) for x in '
+            'os.listdir("/proc/self/task")})\n'
+            'stop.set(); t.join(); print(before, *after)\n')
+    out = subprocess.run(['nice', '-n', '10', sys.executable, '-c', code], capture_output=True,
+                         text=True, timeout=60,
+                         env=dict(os.environ, PFTC_RT_PRIORITY='20', PFTC_STARTUP_NICE='10'))
+    assert out.returncode == 0, out.stderr
+    parent = os.nice(0)
+    assert out.stdout.split() == [str(min(19, parent + 10)), str(parent)], out.stdout
+
+
 def _threads(pid):
     """{thread name: [(policy, priority), ...]} of process `pid`."""
     threads = {}

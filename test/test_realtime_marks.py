@@ -64,6 +64,7 @@ def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root
     from pftc_ros.sim.record import load_record
     record = tmp_path / 'rt.npz'
     env = dict(os.environ, ROS_DOMAIN_ID=str(190 + os.getpid() % 30))
+    started = time.time()
     proc = subprocess.Popen(['bash', str(root / 'launch.sh'), '--mode', 'realtime',
                              '--duration', '6', '--record', str(record),
                              '--rrd', str(tmp_path / 'rt.rrd'), '--timeout', '150'],
@@ -74,7 +75,10 @@ def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root
         progress, pid = None, None
         while time.monotonic() < deadline and proc.poll() is None:
             if progress is None:
-                found = glob.glob(str(root / 'log' / 'launch' / f'*-{proc.pid}' / 'progress'))
+                # this run's folder, not an earlier run's of the same pid (pids come round)
+                found = [f for f in glob.glob(str(root / 'log' / 'launch' / f'*-{proc.pid}'
+                                                   / 'progress'))
+                         if os.path.getmtime(Path(f).parent) >= started - 1.0]
                 progress = found[0] if found else None
             if pid is None:
                 pid = _pid_of('admire-actuators', proc.pid)
@@ -99,17 +103,20 @@ def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root
                 else (os.SCHED_OTHER, 0))
         assert policy == {**{exe: fifo for exe in loop},
                           **{exe: (os.SCHED_OTHER, 0) for exe in background}}, policy
-        # the middleware's own threads stay at the default policy (admire_sim_ros.priority)
+        # the middleware's own threads stay at the default policy (admire_sim_ros.priority),
+        # and every thread has taken back the nice 10 the process started at
         plant = _pid_of('admire-plant', proc.pid)
-        dds = {}
+        dds, nices = {}, set()
         for task in glob.glob(f'/proc/{plant}/task/*'):
             try:
                 name = Path(task, 'comm').read_text().strip()
+                nices.add(_nice(int(Path(task).name)))
             except OSError:
                 continue
             if name.startswith('dds.'):
                 dds[name] = _policy(int(Path(task).name))
         assert dds and set(dds.values()) == {(os.SCHED_OTHER, 0)}, dds
+        assert nices == {0}, nices
         k_stop = int(round(sim * 100))
         os.kill(pid, signal.SIGSTOP)
         time.sleep(1.0)

@@ -41,6 +41,12 @@ def yield_to_the_loop():
 
 #: the environment variable that asks a node's main for the loop's real-time priority
 RT_PRIORITY_VARIABLE = 'PFTC_RT_PRIORITY'
+#: the environment variable that says how much lower than its parent the process was started
+#: (launch.sh starts the loop's processes at nice BACKGROUND_NICE, so that a node's start-up -
+#: imports, the gains' proof re-checked - beside a flight does not take the CPU from the loop;
+#: a respawned lane's start-up at the default priority had the other lanes voted out), taken
+#: back for every thread of the process together with the real-time priority
+STARTUP_NICE_VARIABLE = 'PFTC_STARTUP_NICE'
 
 
 def take_loop_priority(prog: str) -> int:
@@ -61,6 +67,7 @@ def take_loop_priority(prog: str) -> int:
         return 0
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        _take_back_startup_nice()
     except OSError as exc:
         import sys
         print(f'{prog}: runs at the default scheduling policy: SCHED_FIFO {priority} was '
@@ -68,3 +75,18 @@ def take_loop_priority(prog: str) -> int:
               f'{priority}, ulimit -r)', file=sys.stderr)
         return 0
     return priority
+
+
+def _take_back_startup_nice():
+    """Every thread of this process back up by $PFTC_STARTUP_NICE (the middleware's threads
+    included: they carry the loop's messages); a thread the system refuses stays as it is."""
+    text = os.environ.get(STARTUP_NICE_VARIABLE, '').strip()
+    if not text.isdigit() or int(text) == 0:
+        return
+    for task in os.listdir('/proc/self/task'):
+        try:
+            tid = int(task)
+            os.setpriority(os.PRIO_PROCESS, tid,
+                           max(-20, os.getpriority(os.PRIO_PROCESS, tid) - int(text)))
+        except (OSError, ValueError):
+            pass

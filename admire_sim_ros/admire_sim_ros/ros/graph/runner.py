@@ -58,13 +58,10 @@ def run(node_factory, args=None, drain=False, check=False):
     watchdog = _Watchdog(prog, nodes)
     try:
         refused = _build(factories, nodes, prog, sys.argv if args is None else args, check)
-        if refused is not None:
-            return refused
-        if check:
-            return 0
-        refused = _take_loop_priority(prog, nodes)
-        if refused is not None:
-            return refused
+        if refused is None and not check:
+            refused = _take_loop_priority(prog, nodes)
+        if refused is not None or check:
+            return 0 if refused is None else refused
         executor = _executor()
         for node in nodes:
             executor.add_node(node)
