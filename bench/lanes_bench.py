@@ -191,13 +191,13 @@ def main():
                       f'periods on held stages {held}: {where}', flush=True)
             rows.append((case, mode, results))
     print('\n| case | mode | exit statuses (count) | vote-out after the event, s (median; runs) '
-          '| rejoined after the event, s (median; runs) | alpha, beta at the end, deg (median; '
+          '| lane 2 rejoined after the event, s (median; runs) | alpha, beta at the end, deg (median; '
           'runs lost) | periods on held stages (runs with any; most in one) |')
     print('|---|---|---|---|---|---|---|')
     for case, mode, results in rows:
         print(f'| {case} | {mode} | {_counts(r[1] for r in results)} | '
               f'{_after([(r[0], r[2]) for r in results])} | '
-              f'{_after([(r[0], r[5]) for r in results])} | '
+              f'{_after([(r[0], [e for e in r[5] if e[0] == 2]) for r in results])} | '
               f'{_ends([r[3] for r in results], [r[1] for r in results])} | '
               f'{sum(r[4] > 0 for r in results)} of {len(results)}; '
               f'{max(r[4] for r in results)} |')
