@@ -418,21 +418,26 @@ def test_the_bridge_refuses_bad_parameters_naming_them(ctx, tmp_path, params, me
 
 
 class _Collector:
-    """A UDP receiver on 127.0.0.1 reading in a thread of its own: every datagram, in order."""
+    """A UDP receiver on 127.0.0.1 reading in a thread of its own: every datagram, in order,
+    but DDS's (RTPS, the wire protocol's magic first): the port, free when taken, can be a
+    DDS participant's port of some ROS domain (7400 + 250 domain + 10 + 2 participant: 48440
+    is domain 164's participant 15), and another test's graph then sends there too. Those are
+    kept apart, in `others`."""
 
     def __init__(self):
         import threading
         self.sock = _receiver()
         self.sock.settimeout(0.05)
         self.port = self.sock.getsockname()[1]
-        self.packets, self.stopped = [], False
+        self.packets, self.others, self.stopped = [], [], False
         self.thread = threading.Thread(target=self._run, daemon=True)
         self.thread.start()
 
     def _run(self):
         while not self.stopped:
             try:
-                self.packets.append(self.sock.recv(4096))
+                data = self.sock.recv(4096)
+                (self.others if data.startswith(b'RTPS') else self.packets).append(data)
             except socket.timeout:
                 continue
 
