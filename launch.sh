@@ -315,7 +315,7 @@ declare -A niceness rtprio
 if [ "$mode" = realtime ]; then
   for name in unit2 viz_bridge recorder flightgear_bridge fault_injector; do niceness[$name]=10; done
   rt="${rt_priority:-20}"
-  if [ "$rt" -gt 0 ] && ! "$PFTC_VENV/bin/python" -c 'import os, sys; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(sys.argv[1])))' "$rt" 2> /dev/null; then
+  if [ "$rt" -gt 0 ] && ! "$PFTC_VENV/bin/python" -c 'import sys; from admire_sim_ros.priority import fifo_allowed; sys.exit(not fifo_allowed(int(sys.argv[1])))' "$rt" 2> /dev/null; then
     echo "launch.sh: the loop's processes run at the default scheduling policy: SCHED_FIFO $rt is not allowed for this user (it needs root, CAP_SYS_NICE or 'ulimit -r' >= $rt); on a busy machine periods may fly on held stages (--rt-priority 0: the default policy, without this line)" >&2
     rt=0
   fi

@@ -10,17 +10,10 @@ from pathlib import Path
 import pytest
 
 from admire_sim_ros import priority
-from admire_sim_ros.priority import LOOP_RT_PRIORITY, RT_PRIORITY_VARIABLE, take_loop_priority
+from admire_sim_ros.priority import RT_PRIORITY_VARIABLE, fifo_allowed, take_loop_priority
 
 VENV_BIN = Path(sys.executable).parent
 
-
-def _fifo_allowed() -> bool:
-    try:
-        return subprocess.run(['chrt', '-f', str(LOOP_RT_PRIORITY), 'true'],
-                              capture_output=True).returncode == 0
-    except OSError:
-        return False
 
 
 @pytest.mark.parametrize('value', ['100', '-1', 'high', '2.5'])
@@ -51,7 +44,7 @@ def test_a_refusal_says_so_in_one_line_and_goes_on(monkeypatch, capsys):
                                                'policy: SCHED_FIFO 20 was refused'), err
 
 
-@pytest.mark.skipif(not _fifo_allowed(), reason='this user may not use SCHED_FIFO')
+@pytest.mark.skipif(not fifo_allowed(), reason='this user may not use SCHED_FIFO')
 def test_only_the_calling_thread_takes_it():
     """In a thread of its own (a process's other threads, as the middleware's, keep theirs)."""
     code = ('import os, threading; from admire_sim_ros.priority import take_loop_priority\n'
@@ -68,7 +61,7 @@ def test_only_the_calling_thread_takes_it():
                                   str(os.SCHED_FIFO), '20'], out.stdout
 
 
-@pytest.mark.skipif(not _fifo_allowed(), reason='this user may not use SCHED_FIFO')
+@pytest.mark.skipif(not fifo_allowed(), reason='this user may not use SCHED_FIFO')
 def test_the_startup_nice_is_taken_back_by_every_thread_with_the_priority():
     """Started at nice 10 with PFTC_STARTUP_NICE=10 (as launch.sh starts the loop's
     processes), a process's threads - those started before it takes the priority too - are
@@ -102,7 +95,7 @@ def _threads(pid):
     return threads
 
 
-@pytest.mark.skipif(not _fifo_allowed(), reason='this user may not use SCHED_FIFO')
+@pytest.mark.skipif(not fifo_allowed(), reason='this user may not use SCHED_FIFO')
 def test_a_node_asked_for_it_spins_under_it_and_the_middleware_does_not(tmp_path):
     """admire-sensors run by hand with PFTC_RT_PRIORITY=20 (no flight: it waits for states):
     its main thread under SCHED_FIFO 20, its log says so, Fast DDS's threads (dds.*) at the
@@ -134,3 +127,10 @@ def test_a_node_asked_for_it_spins_under_it_and_the_middleware_does_not(tmp_path
     assert bad.returncode == 2, bad.stderr
     assert bad.stderr.strip().splitlines()[-1].startswith(
         'admire-sensors: PFTC_RT_PRIORITY must be a SCHED_FIFO priority'), bad.stderr
+
+
+def test_the_probe_leaves_the_caller_as_it_is_and_refuses_what_is_no_priority():
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    fifo_allowed()
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    assert not fifo_allowed(100) and not fifo_allowed(0)

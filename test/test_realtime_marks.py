@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from admire_sim_ros.priority import BACKGROUND_NICE, LOOP_RT_PRIORITY
+from admire_sim_ros.priority import BACKGROUND_NICE, LOOP_RT_PRIORITY, fifo_allowed
 from admire_sim_ros.ros.graph.messages import MARK_HELD, MARK_STAGES_LATE
 
 VENV_BIN = Path(sys.executable).parent
@@ -50,14 +50,6 @@ def _policy(pid):
     except (OSError, TypeError):
         return None
 
-
-def _fifo_allowed() -> bool:
-    """Whether this user may run a process under SCHED_FIFO at LOOP_RT_PRIORITY."""
-    try:
-        return subprocess.run(['chrt', '-f', str(LOOP_RT_PRIORITY), 'true'],
-                              capture_output=True).returncode == 0
-    except OSError:
-        return False
 
 
 def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root, tmp_path):
@@ -99,7 +91,7 @@ def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root
         assert nice == {**{exe: 0 for exe in loop},
                         **{exe: BACKGROUND_NICE for exe in background}}, nice
         policy = {exe: _policy(_pid_of(exe, proc.pid)) for exe in loop + background}
-        fifo = ((os.SCHED_FIFO, LOOP_RT_PRIORITY) if _fifo_allowed()
+        fifo = ((os.SCHED_FIFO, LOOP_RT_PRIORITY) if fifo_allowed()
                 else (os.SCHED_OTHER, 0))
         assert policy == {**{exe: fifo for exe in loop},
                           **{exe: (os.SCHED_OTHER, 0) for exe in background}}, policy

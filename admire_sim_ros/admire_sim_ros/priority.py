@@ -49,6 +49,21 @@ RT_PRIORITY_VARIABLE = 'PFTC_RT_PRIORITY'
 STARTUP_NICE_VARIABLE = 'PFTC_STARTUP_NICE'
 
 
+def fifo_allowed(priority: int = LOOP_RT_PRIORITY) -> bool:
+    """Whether this user may put a thread under SCHED_FIFO at `priority`: tried in a child
+    process, so that the caller keeps its own policy (launch.sh asks before it starts the
+    loop; the tests, to know what to expect)."""
+    import subprocess
+    import sys
+    code = ('import os, sys; '
+            'os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(sys.argv[1])))')
+    try:
+        return subprocess.run([sys.executable, '-c', code, str(priority)], capture_output=True,
+                              timeout=30).returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        return False
+
+
 def take_loop_priority(prog: str) -> int:
     """Put the calling thread under SCHED_FIFO at the priority $PFTC_RT_PRIORITY names (the
     threads it starts from then on inherit it; those already running keep theirs). Returns the
