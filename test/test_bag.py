@@ -215,6 +215,31 @@ def test_a_killed_writer_leaves_every_message_it_wrote(tmp_path):
     assert finish_bag(folder) == '' and path.read_bytes() == before
 
 
+def test_a_bag_that_cannot_be_completed_on_a_full_disk_stays_as_its_writer_left_it(
+        tmp_path, monkeypatch):
+    """finish_bag on a full disk (the completed copy's write fails with ENOSPC): the error goes
+    on to the caller, the file is byte for byte what the killed writer left, no temporary file
+    is left in the folder, and it completes once there is room."""
+    import errno
+
+    from mcap.writer import Writer
+    folder = tmp_path / 'full_bag'
+    _killed_writer(folder, 50)
+    path = bag_files(folder)[0]
+    before = path.read_bytes()
+    names = sorted(p.name for p in folder.iterdir())
+
+    def full(*_args, **_kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    with monkeypatch.context() as m:
+        m.setattr(Writer, 'finish', full)
+        with pytest.raises(OSError) as exc:
+            finish_bag(folder)
+    assert exc.value.errno == errno.ENOSPC and exc.value.filename == str(path)
+    assert path.read_bytes() == before and sorted(p.name for p in folder.iterdir()) == names
+    assert '51 whole messages kept' in finish_bag(folder)
+
+
 def test_a_record_cut_short_is_dropped_and_the_rest_kept(tmp_path):
     """A death in the middle of a write (the file's last bytes missing): the message cut
     short is dropped, every whole one before it kept."""

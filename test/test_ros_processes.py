@@ -591,14 +591,14 @@ def test_a_hang_up_winds_the_run_up_as_sigterm_and_exits_129(root, tmp_path):
 
 def test_a_launch_that_fills_its_disk_ends_with_exit_1_and_keeps_what_was_recorded(root,
                                                                                    tmp_path):
-    """--out on a 600 kB tmpfs (root only: mounted for the test): the disk fills in flight.
+    """--out on a 1.2 MB tmpfs (root only: mounted for the test): the disk fills in flight.
     No traceback in any log or message; the run ends with exit status 1; the messages name the
     files, what they keep and how to make the record (pftc-recorder --recover); no temporary
     file is left; the sample stream and the .rrd are readable up to the failure."""
     from pftc_ros.sim.record import load_record
     from viz_bridge_ros.flight_log import read_scalars
     disk = tmp_path / 'disk'
-    if not _mount_tmpfs(disk, 'size=600k'):
+    if not _mount_tmpfs(disk, 'size=1200k'):
         pytest.skip('mounting a tmpfs needs root')
     try:
         out = subprocess.run(['bash', str(root / 'launch.sh'), '--out', str(disk / 'run'),
@@ -612,11 +612,16 @@ def test_a_launch_that_fills_its_disk_ends_with_exit_1_and_keeps_what_was_record
             assert 'Traceback' not in log.read_text(), log
         assert 'No space left on device (ENOSPC)' in text, text[-3000:]
         assert f'pftc-recorder --recover {disk / "run" / "run.samples"}' in text, text[-3000:]
-        files = sorted(p.name for p in (disk / 'run').iterdir())
+        assert '[Errno' not in text, text[-3000:]         # each failure in words, the bag's too
+        files = sorted(str(p.relative_to(disk)) for p in (disk / 'run').rglob('*'))
         assert [f for f in files if f.endswith('.tmp') or f.endswith('.repair')] == [], files
         rec = load_record(disk / 'run' / 'run.samples')
         assert len(rec['t']) > 100
-        assert len(read_scalars(disk / 'run' / 'run.rrd').get('outputs/alpha', ((),))[0]) > 0
+        sizes = {f: (disk / f).stat().st_size for f in files}
+        t_alpha, alpha = read_scalars(disk / 'run' / 'run.rrd').get('outputs/alpha', ((), ()))
+        assert len(t_alpha) > 0, sizes
+        n = min(len(t_alpha), len(rec['t']))      # the same samples, as far as both go
+        np.testing.assert_allclose(alpha[:n], np.degrees(rec['y'][:n, 0]), atol=1e-9)
     finally:
         subprocess.run(['umount', str(disk)], capture_output=True)
 

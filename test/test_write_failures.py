@@ -2,7 +2,7 @@
 stays readable, the message names the file, what was kept and how to make the rest, exit 1.
 
 The failures are injected (os.write, numpy's savez made to fail with ENOSPC as a full disk
-makes them) or real (/dev/full, whose every write fails with ENOSPC); a launch on a 600 kB
+makes them) or real (/dev/full, whose every write fails with ENOSPC); a launch on a 1.2 MB
 tmpfs runs where this user may mount one (root)."""
 import errno
 import os
@@ -405,3 +405,39 @@ def test_output_problem_names_what_is_wrong_and_leaves_nothing(tmp_path):
     assert output_problem(tmp_path / 'new', folder=True) is None
     assert output_problem(plain) is None                   # an existing file may be replaced
     assert sorted(p.name for p in tmp_path.iterdir()) == ['plain']
+
+
+def test_a_file_replaced_whole_is_the_old_one_or_the_new_one_never_half(tmp_path):
+    """admire_sim_ros.files.replaced_whole, which every file the project replaces goes through
+    (the record, gains files, chunks, a bag's metadata.yaml and its completed files, the plant's
+    progress, the injector's book): a write that fails (a full disk, Ctrl-C) leaves the old file
+    as it was and no temporary file, the error naming the file; two writers at once do not share
+    a temporary file; the new file has open()'s mode."""
+    from admire_sim_ros.files import replaced_whole
+    path = tmp_path / 'book.json'
+    path.write_text('old')
+    for failure in (OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)), KeyboardInterrupt()):
+        with pytest.raises(type(failure)) as exc:
+            with replaced_whole(path) as tmp:
+                tmp.write_text('half')
+                raise failure
+        assert path.read_text() == 'old'
+        assert sorted(p.name for p in tmp_path.iterdir()) == ['book.json']
+    assert exc.type is KeyboardInterrupt
+    with pytest.raises(OSError) as exc:
+        with replaced_whole(path) as tmp:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    assert exc.value.filename == str(path)
+    with replaced_whole(path) as first, replaced_whole(path) as second:
+        assert first != second and first.parent == second.parent == tmp_path
+        first.write_text('first')
+        second.write_text('second')
+    assert path.read_text() == 'first'          # the outer block ends last
+    umask = os.umask(0o022)
+    try:
+        with replaced_whole(tmp_path / 'new.json') as tmp:
+            tmp.write_text('new')
+    finally:
+        os.umask(umask)
+    assert (tmp_path / 'new.json').stat().st_mode & 0o777 == 0o644
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['book.json', 'new.json']

@@ -1,7 +1,9 @@
-"""The project's files: JSON and YAML read with errors that name the file; the output paths
-of a program checked before it starts; write failures (a full disk) described."""
+"""The project's files: JSON and YAML read with errors that name the file; files written whole
+(replaced atomically, no half file left on a failure); the output paths of a program checked
+before it starts; write failures (a full disk) described."""
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import os
@@ -27,6 +29,31 @@ def read_document(path, error: type, kind: str):
         raise error(f'{path}: {kind} not found') from None
     except (json.JSONDecodeError, yaml.YAMLError, UnicodeDecodeError) as exc:
         raise error(f'{path}: not valid {"JSON" if is_json else "YAML"} ({exc})') from None
+
+
+@contextlib.contextmanager
+def replaced_whole(path):
+    """`with replaced_whole(path) as tmp:` write the new content to `tmp`, a temporary file
+    beside `path` (unique: two writers do not clash); when the block ends it replaces `path`
+    in one rename, so that a reader sees the old file or the new one, never half of one. When
+    the block or the rename fails (a full disk, Ctrl-C) the temporary file is removed and the
+    exception goes on, an OSError naming `path` when it named no file. The file gets the mode
+    an open() would give it (0666 less the umask)."""
+    path = Path(path)
+    fd, name = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.tmp', dir=path.parent)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)           # mkstemp makes it 0600
+        os.replace(tmp, path)
+    except BaseException as exc:
+        tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename is None:
+            exc.filename = str(path)
+        raise
 
 
 # --- the files a run writes: checked before anything starts, and their write failures --------

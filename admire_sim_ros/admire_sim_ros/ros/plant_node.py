@@ -35,6 +35,7 @@ from admire_sim_ros.actuators import stage_bound
 from admire_sim_ros.aircraft.flight_envelope import load_flight_grid, speed_of_sound
 from admire_sim_ros.aircraft.linear_model import LinearAircraft, ModelError, load_linear_model, plant_rk4
 from admire_sim_ros.aircraft.turbulence import FlightGusts
+from admire_sim_ros.files import replaced_whole
 from admire_sim_ros.flight_tags import REASONS
 from admire_sim_ros.ros.graph.cdr import set_stamp
 from admire_sim_ros.ros.graph.flight_auth import FlightAuth
@@ -398,12 +399,9 @@ class PlantNode(Node):
         self.progress_written = now
         state = ('lost' if self.diverged else 'finished' if self.finished is not None else
                  'waiting' if self.waiting else 'flying')
-        tmp = f'{self.config.progress_file}.tmp'
         try:
-            with open(tmp, 'w') as f:
-                f.write(f'{self.k * self.period:.3f} {self.k} {state}\n')
-            import os
-            os.replace(tmp, self.config.progress_file)
+            with replaced_whole(self.config.progress_file) as tmp:
+                tmp.write_text(f'{self.k * self.period:.3f} {self.k} {state}\n')
         except OSError as exc:
             self.get_logger().warning(f'progress_file: {exc}', once=True)
 

@@ -48,6 +48,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from admire_sim_ros.actuators import ActuatorParams, FaultSpecError
 from admire_sim_ros.fault_auth import ReplayGuard, check_tag, request_bytes, tag
+from admire_sim_ros.files import replaced_whole
 from admire_sim_ros.ros.graph.cdr import stamp_s
 from admire_sim_ros.ros.graph.flight_auth import FlightAuth
 from admire_sim_ros.ros.graph.messages import (
@@ -288,11 +289,9 @@ class InjectorNode(Node):
                 'start': list(msg.start), 'end': list(msg.end), 'values': list(msg.values)}
         if self.config.key is not None:
             book['tag'] = tag(self.config.key, book_bytes(book))
-        tmp = f'{self.config.book_file}.tmp'
         try:
-            with open(tmp, 'w') as f:
+            with replaced_whole(self.config.book_file) as tmp, open(tmp, 'w') as f:
                 json.dump(book, f)          # a permanent fault's end: Infinity
-            os.replace(tmp, self.config.book_file)
         except OSError as exc:
             self.get_logger().error(f'book_file: {exc}: a restart would not find this book',
                                     throttle_duration_sec=5.0)

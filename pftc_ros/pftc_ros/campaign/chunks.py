@@ -25,6 +25,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from admire_sim_ros.files import replaced_whole
+
 FINGERPRINT = b'pftc_campaign'
 CHUNK = b'pftc_chunk'
 SAMPLES = b'pftc_samples'
@@ -62,15 +64,8 @@ def write_chunk(path: Path, table, fingerprint: str, chunk_id: str, first: int, 
             SAMPLES: f'{first}:{last}'.encode(),
             CHECKSUM: rows_checksum(table).encode()}
     table = table.replace_schema_metadata(meta)
-    tmp = path.with_suffix('.parquet.tmp')
-    try:
+    with replaced_whole(path) as tmp:     # a full disk: no half chunk left beside the others
         pq.write_table(table, tmp)
-        os.replace(tmp, path)
-    except BaseException as exc:          # a full disk: no half chunk left beside the others
-        tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError) and exc.filename is None:
-            exc.filename = str(path)
-        raise
 
 
 def _problem(path: Path, fingerprint: str, tasks: dict, per_sample: int) -> str | None:

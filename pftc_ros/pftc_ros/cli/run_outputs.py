@@ -136,8 +136,11 @@ def check_bag(bag, n_record) -> list[str]:
         return [f'{bag}: no bag (the recorder never started?); an empty one written']
     try:
         done = finish_bag(bag)
-    except (BagError, OSError) as exc:
+    except BagError as exc:
         return [f'{bag}: {exc}']
+    except OSError as exc:               # a full disk: its files stay as the recorder left them
+        return [f'{bag}: not completed: {write_failure(bag, exc)}; its files stay as the '
+                f'recorder left them; once there is room, pftc-recorder --recover completes it']
     problems = [f'{bag}: not closed by the recorder (did it die?); {done}'] if done else []
     n = 0
     for path in bag_files(bag):

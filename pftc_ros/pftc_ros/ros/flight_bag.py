@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from admire_sim_ros.files import write_failure
 from pftc_ros.sim.bag import BagWriter, bag_path, message_definition, qos_yaml
 
 #: (topic, message type, QoS kind) of the event topics the bag also holds
@@ -110,7 +111,7 @@ class FlightBag:
             self.writer.write(channel, self.clock_ns, raw)
             self.count += 1
         except Exception as exc:      # the bag stops; the record the recorder keeps goes on
-            self.failed = f'{type(exc).__name__}: {exc}'
+            self.failed = _failure(self.writer.folder, exc)
             self.node.get_logger().error(
                 f'bag {self.writer.folder}: writing {topic} failed ({self.failed}); the bag '
                 f'stops here, after {self.count} messages (the record goes on)')
@@ -122,7 +123,7 @@ class FlightBag:
             self.writer.close()
         except Exception as exc:
             self.node.get_logger().error(f'bag {self.writer.folder}: closing it failed '
-                                         f'({type(exc).__name__}: {exc})')
+                                         f'({_failure(self.writer.folder, exc)})')
 
 
 def attach_bag(node):
@@ -137,3 +138,11 @@ def attach_bag(node):
         raise ParameterError(f'parameter record_file: its bag {folder}: {exc}') from None
     node.flight_bag.subscribe_events()
     return node.flight_bag.telemetry
+
+
+def _failure(folder, exc: Exception) -> str:
+    """What failed, in words: a failed write as the system names it (a full disk: 'No space
+    left on device (ENOSPC)'), anything else with its exception's name."""
+    if isinstance(exc, OSError) and exc.errno is not None:
+        return write_failure(folder, exc)
+    return f'{type(exc).__name__}: {exc}'

@@ -31,6 +31,8 @@ import struct
 import zlib
 from pathlib import Path
 
+from admire_sim_ros.files import replaced_whole
+
 #: the line rosbag2 puts before each dependency of a message definition
 DELIMITER = '=' * 80 + '\n'
 #: rosbag2's metadata.yaml version written (ROS 2 Iron and Jazzy write and read version 8)
@@ -326,9 +328,8 @@ def write_metadata(folder, extra=None):
             'files': files,
             'custom_data': {'time': 'simulated: ns of the flight from its first control period'},
             'ros_distro': ROS_DISTRO}
-    tmp = folder / '.metadata.yaml.tmp'
-    tmp.write_text(yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False))
-    tmp.replace(folder / 'metadata.yaml')
+    with replaced_whole(folder / 'metadata.yaml') as tmp:
+        tmp.write_text(yaml.safe_dump({'rosbag2_bagfile_information': info}, sort_keys=False))
 
 
 def whole_records(path):
@@ -371,8 +372,7 @@ def complete_file(path) -> int:
         header, records = whole_records(path)
     except BagError:                  # killed before its header was written: an empty file
         header, records = Header(profile='ros2', library='pftc-recorder'), []
-    tmp = path.with_name(f'.{path.name}.repair')
-    with open(tmp, 'wb') as f:
+    with replaced_whole(path) as tmp, open(tmp, 'wb') as f:   # a full disk: the file stays
         w = Writer(f, use_chunking=False, compression=CompressionType.NONE)
         w.start(profile=header.profile, library=header.library)
         schemas, channels, n = {}, {}, 0
@@ -389,7 +389,6 @@ def complete_file(path) -> int:
             elif isinstance(r, Metadata):
                 w.add_metadata(r.name, r.metadata)
         w.finish()
-    tmp.replace(path)
     return n
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from admire_sim_ros.files import replaced_whole
 from pftc_ros.sim.metrics import run_metrics, status_line
 from pftc_ros.sim.tables import ROWS, format_pair, table_values
 
@@ -178,14 +179,8 @@ def save_record(path, rec: dict):
     then renamed over."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f'.{path.name}.{os.getpid()}.tmp')
-    try:
-        with open(tmp, 'wb') as f:
-            np.savez(f, **rec)
-        os.replace(tmp, path)
-    except BaseException:                 # a full disk, an interruption: no half file left
-        tmp.unlink(missing_ok=True)
-        raise
+    with replaced_whole(path) as tmp, open(tmp, 'wb') as f:
+        np.savez(f, **rec)
 
 
 def load_record(path) -> dict:

@@ -25,8 +25,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,6 +32,7 @@ import numpy as np
 
 from admire_sim_ros.aircraft.linear_model import LinearModel
 from admire_sim_ros.checks import matrix_problem
+from admire_sim_ros.files import replaced_whole
 from pftc_ros.synthesis.augmented import AugmentedPlant, PerformanceWeights, Uncertainty
 from pftc_ros.synthesis.proof import ProofCheck, ProofError, check_solution
 
@@ -104,20 +103,9 @@ def write_gains(path, payload: dict) -> Path:
     payload = dict(payload)
     payload['payload_sha256'] = payload_hash(payload)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + '.', suffix='.tmp', dir=path.parent)
-    try:
-        with os.fdopen(fd, 'w') as f:
-            json.dump(payload, f, indent=1, allow_nan=False)
-            f.write('\n')
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)       # mkstemp makes it 0600; a gains file is for all
-        os.replace(tmp, path)
-    except BaseException as exc:
-        Path(tmp).unlink(missing_ok=True)
-        if isinstance(exc, OSError) and exc.filename is None:
-            exc.filename = str(path)          # a write that failed (a full disk) names it
-        raise
+    with replaced_whole(path) as tmp, open(tmp, 'w') as f:
+        json.dump(payload, f, indent=1, allow_nan=False)
+        f.write('\n')
     return path
 
 
