@@ -6,6 +6,7 @@ Cases, each at a random time of Scenario 1 (uniform in [--earliest, --latest] s 
   kill-sensors      SIGKILL of lane 2's sensors
   respawned         SIGKILL of lane 2's controller under --respawn 1: launch.sh starts it
                     again, and it rejoins the vote (the time from the kill to the rejoin)
+  respawned-sensors the same with lane 2's sensors
   biased, stuck, scaled, erratic, silent
                     a lane fault on lane 2's command, all surfaces, for good (fault-inject
                     lane2:<kind>: 2 deg, -, factor 3, 0.1 rad, -)
@@ -43,7 +44,7 @@ VENV_BIN = ROOT / '.venv' / 'bin'
 FAULTS = {'biased': '--value-deg 2', 'stuck': '', 'scaled': '--value 3', 'erratic': '--value 0.1',
           'silent': ''}
 KILLS = {'kill-controller': [('pftc-controller', 2)], 'kill-sensors': [('admire-sensors', 2)],
-         'respawned': [('pftc-controller', 2)],
+         'respawned': [('pftc-controller', 2)], 'respawned-sensors': [('admire-sensors', 2)],
          'two-lost': [('pftc-controller', 2), ('pftc-controller', 3)],
          'all-lost': [('pftc-controller', i) for i in (1, 2, 3)]}
 CASES = tuple(KILLS) + tuple(FAULTS)
@@ -93,7 +94,7 @@ def one_run(case, mode, at, duration, domain):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     with tempfile.TemporaryDirectory() as tmp:
         record = Path(tmp) / 'run' / 'run.npz'
-        respawn = ['--respawn', '1'] if case == 'respawned' else []
+        respawn = ['--respawn', '1'] if case.startswith('respawned') else []
         started = time.time()
         p = subprocess.Popen(['bash', str(ROOT / 'launch.sh'), '--lanes', '3', '--mode', mode,
                               '--duration', str(duration), '--out', str(record.parent),

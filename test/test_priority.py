@@ -1,6 +1,7 @@
 """The loop's real-time priority (admire_sim_ros.priority.take_loop_priority): which thread
 takes it, what a bad value and a refusal do; and a node's main, asked for it, running its
-executor under it while the middleware's threads stay at the default policy."""
+executor under it, Fast DDS's shared-memory receive threads one below, while the rest of the
+middleware's threads stay at the default policy."""
 import os
 import subprocess
 import sys
@@ -98,8 +99,10 @@ def _threads(pid):
 @pytest.mark.skipif(not fifo_allowed(), reason='this user may not use SCHED_FIFO')
 def test_a_node_asked_for_it_spins_under_it_and_the_middleware_does_not(tmp_path):
     """admire-sensors run by hand with PFTC_RT_PRIORITY=20 (no flight: it waits for states):
-    its main thread under SCHED_FIFO 20, its log says so, Fast DDS's threads (dds.*) at the
-    default policy; with a bad value it exits 2 with one line and starts nothing."""
+    its main thread under SCHED_FIFO 20, its log says so, Fast DDS's shared-memory receive
+    threads (dds.shm.<port>) under SCHED_FIFO 19, its other threads (dds.udp, dds.ev, dds.asyn,
+    the shared memory's watchdog) at the default policy; with a bad value it exits 2 with one
+    line and starts nothing."""
     env = dict(os.environ, PFTC_RT_PRIORITY='20',
                ROS_DOMAIN_ID=str((int(os.environ.get('ROS_DOMAIN_ID', '150')) + 11) % 230))
     proc = subprocess.Popen([str(VENV_BIN / 'admire-sensors'), '--ros-args', '-p',
@@ -118,8 +121,12 @@ def test_a_node_asked_for_it_spins_under_it_and_the_middleware_does_not(tmp_path
         proc.terminate()
         out, _ = proc.communicate(timeout=30)
     assert main == (os.SCHED_FIFO, 20), (main, out)
-    dds = {p for n, ps in threads.items() if n.startswith('dds.') for p in ps}
-    assert dds == {(os.SCHED_OTHER, 0)}, threads
+    receive = {p for n, ps in threads.items() if n.startswith('dds.shm.') and
+               n != 'dds.shm.wdog' for p in ps}
+    other = {p for n, ps in threads.items() if n.startswith('dds.') and
+             not (n.startswith('dds.shm.') and n != 'dds.shm.wdog') for p in ps}
+    assert receive == {(os.SCHED_FIFO, 19)} and other == {(os.SCHED_OTHER, 0)}, threads
+    assert any(n.startswith('dds.udp.') for n in threads), threads
     assert 'its executor runs under SCHED_FIFO priority 20' in out, out
     bad = subprocess.run([str(VENV_BIN / 'admire-sensors'), '--ros-args', '-p',
                           'allow_unauthenticated:=true'], capture_output=True, text=True,

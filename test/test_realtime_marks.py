@@ -95,8 +95,9 @@ def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root
                 else (os.SCHED_OTHER, 0))
         assert policy == {**{exe: fifo for exe in loop},
                           **{exe: (os.SCHED_OTHER, 0) for exe in background}}, policy
-        # the middleware's own threads stay at the default policy (admire_sim_ros.priority),
-        # and every thread has taken back the nice 10 the process started at
+        # the middleware's threads at the default policy but for its shared-memory receive
+        # threads, one below the loop (admire_sim_ros.priority), and every thread has taken
+        # back the nice 10 the process started at
         plant = _pid_of('admire-plant', proc.pid)
         dds, nices = {}, set()
         for task in glob.glob(f'/proc/{plant}/task/*'):
@@ -107,7 +108,10 @@ def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root
                 continue
             if name.startswith('dds.'):
                 dds[name] = _policy(int(Path(task).name))
-        assert dds and set(dds.values()) == {(os.SCHED_OTHER, 0)}, dds
+        receive = {n: v for n, v in dds.items() if n.startswith('dds.shm.') and
+                   n != 'dds.shm.wdog'}
+        assert receive and set(receive.values()) == {(os.SCHED_FIFO, 19)}, dds
+        assert set(dds.values()) - set(receive.values()) == {(os.SCHED_OTHER, 0)}, dds
         assert nices == {0}, nices
         k_stop = int(round(sim * 100))
         os.kill(pid, signal.SIGSTOP)

@@ -8,8 +8,12 @@ writing (docs/node_graph.md, "The record tells the truth in realtime"). So:
 - the loop's processes (plant, actuators, the lanes' sensors and controllers) run the thread
   that spins their executor under SCHED_FIFO at LOOP_RT_PRIORITY: launch.sh --mode realtime
   sets PFTC_RT_PRIORITY for them, and the node's main (ros.graph.runner.run) calls
-  take_loop_priority once its nodes are built. Only that thread and the executor's own
-  threads, not the middleware's: with whole processes under SCHED_FIFO, a 3-lane start-up
+  take_loop_priority once its nodes are built. With it, and one below it, Fast DDS's
+  shared-memory receive threads, which hand each message from another process to the
+  executor: at the default policy they waited behind the discovery work of every process
+  when a respawned lane joined the graph (other lanes' commands late, periods on held
+  stages in 3 of 8 respawns against none of 8 with them raised, docs/benchmarks.md). Not the
+  rest of the middleware: with whole processes under SCHED_FIFO, a 3-lane start-up
   livelocked in Fast DDS's discovery (two controllers' main and asynchronous-writer threads
   each at 93 % of a core for minutes, the graph never started);
 - the processes with no deadline run at nice BACKGROUND_NICE: launch.sh starts the listeners
@@ -66,7 +70,8 @@ def fifo_allowed(priority: int = LOOP_RT_PRIORITY) -> bool:
 
 def take_loop_priority(prog: str) -> int:
     """Put the calling thread under SCHED_FIFO at the priority $PFTC_RT_PRIORITY names (the
-    threads it starts from then on inherit it; those already running keep theirs). Returns the
+    threads it starts from then on inherit it; those already running keep theirs), and Fast
+    DDS's shared-memory receive threads one below it (delivery_threads). Returns the
     priority taken: 0 when the variable is unset, empty or 0, or when the system refuses it
     (a user without CAP_SYS_NICE or an RLIMIT_RTPRIO that high: one line on stderr says so and
     the thread stays at the default policy). A value that is not a priority 0 ... 99 raises
@@ -83,6 +88,7 @@ def take_loop_priority(prog: str) -> int:
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         _take_back_startup_nice()
+        _raise_delivery_threads(max(1, priority - 1))
     except OSError as exc:
         import sys
         print(f'{prog}: runs at the default scheduling policy: SCHED_FIFO {priority} was '
@@ -104,4 +110,36 @@ def _take_back_startup_nice():
             os.setpriority(os.PRIO_PROCESS, tid,
                            max(-20, os.getpriority(os.PRIO_PROCESS, tid) - int(text)))
         except (OSError, ValueError):
+            pass
+
+
+#: the name prefix of Fast DDS's shared-memory receive threads ('dds.shm.<port>'; the
+#: watchdog 'dds.shm.wdog' excluded): they take each message that arrives from another process
+#: on this machine and hand it to the executor
+DELIVERY_THREAD_PREFIX = 'dds.shm.'
+
+
+def delivery_threads() -> list[int]:
+    """The thread ids of this process's Fast DDS shared-memory receive threads."""
+    out = []
+    for task in os.listdir('/proc/self/task'):
+        try:
+            with open(f'/proc/self/task/{task}/comm') as f:
+                name = f.read().strip()
+        except OSError:
+            continue
+        if name.startswith(DELIVERY_THREAD_PREFIX) and name != 'dds.shm.wdog':
+            out.append(int(task))
+    return out
+
+
+def _raise_delivery_threads(priority: int):
+    """The shared-memory receive threads under SCHED_FIFO at `priority` (one below the
+    loop's; the module docstring says why); the other middleware threads (discovery over UDP,
+    events, the asynchronous writer) stay as they are. A thread the system refuses stays as it
+    is."""
+    for tid in delivery_threads():
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        except OSError:
             pass
