@@ -501,7 +501,7 @@ trips=$(awk -v end="$flight_end" '/actuator watchdog: no surface command/ {
 # see everything that was sent
 stop "$main" "${others[@]}"
 stop "${listeners[@]}"
-# a killed node's Fast DDS shared memory (about 0.6 MB of RAM in /dev/shm) stays after it:
+# a killed node's Fast DDS shared-memory segment (about 0.55 MB of RAM in /dev/shm) stays:
 # removed now that the graph has ended (only files no live process holds)
 shm_swept="$("$PFTC_VENV/bin/python" -m admire_sim_ros.ros.graph.dds_shm --if-any 2>&1 || true)"
 [ -n "$shm_swept" ] && echo "launch.sh: $shm_swept" >&2

@@ -183,8 +183,10 @@ def main():
             results = []
             for i in range(args.runs):
                 at = round(rng.uniform(args.earliest, args.latest), 2)
+                # domains 205-229: not the suite's (scripts/test.sh: 100-199, one more per
+                # worker), so that the bench and the tests can run side by side
                 rc, outs, end, held, where, rejoins = one_run(case, mode, at, args.duration,
-                                                              150 + i % 40)
+                                                              205 + i % 25)
                 results.append((at, rc, outs, end, held, rejoins))
                 alpha_beta = 'lost' if end is None else f'{end[0]:.2f}, {end[1]:.2f} deg'
                 print(f'{mode} {case} run {i + 1}: event at {at} s, exit {rc}, voted out '

@@ -309,8 +309,11 @@ def test_campaign_killed_midway_resumes_to_the_same_rows(tiny, capsys):
         proc.wait()
     partial = list(chunk_dir.glob('*.parquet'))
     assert 0 < len(partial) < 4, f'{len(partial)} of 4 chunks when killed'
+    half = chunk_dir / f'.{partial[0].name}.0badf00d.tmp'       # a writer killed mid-chunk
+    half.write_bytes(b'PAR1')
     resumed = _cli(cfg, '--resume', '--workers', '2', '--no-report', '-q', '--output-dir', out)
     assert resumed.returncode == 0, resumed.stderr
+    assert list(chunk_dir.glob('*.tmp')) == []
     assert f'ran {(4 - len(partial)) * 15} ' in resumed.stdout, resumed.stdout
     rows = chunks.read_results(out / 'campaign_tiny')
     assert len(rows) == len(reference) == 60

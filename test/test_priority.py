@@ -97,7 +97,7 @@ def _threads(pid):
 
 
 @pytest.mark.skipif(not fifo_allowed(), reason='this user may not use SCHED_FIFO')
-def test_a_node_asked_for_it_spins_under_it_and_the_middleware_does_not(tmp_path):
+def test_a_node_asked_for_it_spins_under_it_its_receive_threads_one_below(tmp_path):
     """admire-sensors run by hand with PFTC_RT_PRIORITY=20 (no flight: it waits for states):
     its main thread under SCHED_FIFO 20, its log says so, Fast DDS's shared-memory receive
     threads (dds.shm.<port>) under SCHED_FIFO 19, its other threads (dds.udp, dds.ev, dds.asyn,
@@ -128,6 +128,9 @@ def test_a_node_asked_for_it_spins_under_it_and_the_middleware_does_not(tmp_path
     assert receive == {(os.SCHED_FIFO, 19)} and other == {(os.SCHED_OTHER, 0)}, threads
     assert any(n.startswith('dds.udp.') for n in threads), threads
     assert 'its executor runs under SCHED_FIFO priority 20' in out, out
+    raised = sum(len(ps) for n, ps in threads.items()
+                 if n.startswith('dds.shm.') and n != 'dds.shm.wdog')
+    assert f"Fast DDS's {raised} shared-memory receive thread(s) under 19" in out, out
     bad = subprocess.run([str(VENV_BIN / 'admire-sensors'), '--ros-args', '-p',
                           'allow_unauthenticated:=true'], capture_output=True, text=True,
                          env=dict(env, PFTC_RT_PRIORITY='150'), timeout=60)

@@ -99,7 +99,7 @@ def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root
         # threads, one below the loop (admire_sim_ros.priority), and every thread has taken
         # back the nice 10 the process started at
         plant = _pid_of('admire-plant', proc.pid)
-        dds, nices = {}, set()
+        dds, nices = {}, set()                   # {(thread name, tid): (policy, priority)}
         for task in glob.glob(f'/proc/{plant}/task/*'):
             try:
                 name = Path(task, 'comm').read_text().strip()
@@ -107,11 +107,13 @@ def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root
             except OSError:
                 continue
             if name.startswith('dds.'):
-                dds[name] = _policy(int(Path(task).name))
-        receive = {n: v for n, v in dds.items() if n.startswith('dds.shm.') and
-                   n != 'dds.shm.wdog'}
-        assert receive and set(receive.values()) == {(os.SCHED_FIFO, 19)}, dds
-        assert set(dds.values()) - set(receive.values()) == {(os.SCHED_OTHER, 0)}, dds
+                dds[name, int(Path(task).name)] = _policy(int(Path(task).name))
+        receive = {k: v for k, v in dds.items()
+                   if k[0].startswith('dds.shm.') and k[0] != 'dds.shm.wdog'}
+        below = ((os.SCHED_FIFO, LOOP_RT_PRIORITY - 1) if fifo_allowed()
+                 else (os.SCHED_OTHER, 0))
+        assert receive and set(receive.values()) == {below}, dds
+        assert {v for k, v in dds.items() if k not in receive} == {(os.SCHED_OTHER, 0)}, dds
         assert nices == {0}, nices
         k_stop = int(round(sim * 100))
         os.kill(pid, signal.SIGSTOP)

@@ -433,11 +433,20 @@ def test_a_file_replaced_whole_is_the_old_one_or_the_new_one_never_half(tmp_path
         first.write_text('first')
         second.write_text('second')
     assert path.read_text() == 'first'          # the outer block ends last
-    umask = os.umask(0o022)
+    umask = os.umask(0o027)
     try:
         with replaced_whole(tmp_path / 'new.json') as tmp:
             tmp.write_text('new')
     finally:
         os.umask(umask)
-    assert (tmp_path / 'new.json').stat().st_mode & 0o777 == 0o644
+    assert (tmp_path / 'new.json').stat().st_mode & 0o777 == 0o640
     assert sorted(p.name for p in tmp_path.iterdir()) == ['book.json', 'new.json']
+    for where in (tmp_path / 'missing' / 'x.json', tmp_path / 'book.json'):
+        with pytest.raises(OSError) as exc:      # no folder; a rename onto a folder refused
+            if where.name == 'book.json':
+                (tmp_path / 'dir').mkdir()
+                where = tmp_path / 'dir'
+            with replaced_whole(where) as tmp:
+                tmp.write_text('x')
+        assert exc.value.filename == str(where) and exc.value.filename2 is None, exc.value
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['book.json', 'dir', 'new.json']

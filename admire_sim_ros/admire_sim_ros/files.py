@@ -7,6 +7,7 @@ import contextlib
 import errno
 import json
 import os
+import secrets
 import stat
 import tempfile
 from pathlib import Path
@@ -34,25 +35,33 @@ def read_document(path, error: type, kind: str):
 @contextlib.contextmanager
 def replaced_whole(path):
     """`with replaced_whole(path) as tmp:` write the new content to `tmp`, a temporary file
-    beside `path` (unique: two writers do not clash); when the block ends it replaces `path`
-    in one rename, so that a reader sees the old file or the new one, never half of one. When
-    the block or the rename fails (a full disk, Ctrl-C) the temporary file is removed and the
-    exception goes on, an OSError naming `path` when it named no file. The file gets the mode
-    an open() would give it (0666 less the umask)."""
+    beside `path` (a name of its own: two writers do not clash); when the block ends it
+    replaces `path` in one rename, so that a reader sees the old file or the new one, never
+    half of one. When making the temporary file, the block or the rename fails (a full disk,
+    a missing folder, Ctrl-C) the temporary file is removed and the exception goes on, an
+    OSError naming `path`. The file gets the mode open() would give it (0666 less the umask:
+    created by the kernel with it, the process's umask never changed, which other threads of
+    the process would see)."""
     path = Path(path)
-    fd, name = tempfile.mkstemp(prefix=f'.{path.name}.', suffix='.tmp', dir=path.parent)
-    os.close(fd)
-    tmp = Path(name)
+    tmp, candidate = None, None
     try:
+        for _ in range(100):
+            candidate = path.with_name(f'.{path.name}.{secrets.token_hex(4)}.tmp')
+            try:
+                os.close(os.open(candidate, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+            except FileExistsError:
+                continue
+            tmp = candidate
+            break
+        else:
+            raise OSError(errno.EEXIST, 'no free temporary name beside it')
         yield tmp
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)           # mkstemp makes it 0600
         os.replace(tmp, path)
     except BaseException as exc:
-        tmp.unlink(missing_ok=True)
-        if isinstance(exc, OSError) and exc.filename is None:
-            exc.filename = str(path)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename in (None, str(candidate), str(path)):
+            exc.filename, exc.filename2 = str(path), None     # not the temporary file's name
         raise
 
 

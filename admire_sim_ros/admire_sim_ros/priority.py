@@ -8,11 +8,12 @@ writing (docs/node_graph.md, "The record tells the truth in realtime"). So:
 - the loop's processes (plant, actuators, the lanes' sensors and controllers) run the thread
   that spins their executor under SCHED_FIFO at LOOP_RT_PRIORITY: launch.sh --mode realtime
   sets PFTC_RT_PRIORITY for them, and the node's main (ros.graph.runner.run) calls
-  take_loop_priority once its nodes are built. With it, and one below it, Fast DDS's
-  shared-memory receive threads, which hand each message from another process to the
-  executor: at the default policy they waited behind the discovery work of every process
-  when a respawned lane joined the graph (other lanes' commands late, periods on held
-  stages in 3 of 8 respawns against none of 8 with them raised, docs/benchmarks.md). Not the
+  take_loop_priority once its nodes are built. With it, and one below it (1 at the least),
+  Fast DDS's shared-memory receive threads, which hand each message from another process to
+  the executor (discovery arrives on the UDP receive threads, which stay as they are): at the
+  default policy they waited behind the discovery work of every process when a respawned
+  lane joined the graph (other lanes' commands late, periods on held stages; docs/
+  benchmarks.md, "Lanes", the respawns with the receive threads raised and not). Not the
   rest of the middleware: with whole processes under SCHED_FIFO, a 3-lane start-up
   livelocked in Fast DDS's discovery (two controllers' main and asynchronous-writer threads
   each at 93 % of a core for minutes, the graph never started);

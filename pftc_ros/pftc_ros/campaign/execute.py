@@ -354,6 +354,9 @@ def execute(c: Campaign, out_dir: Path, *, scheduler=None, workers=None, resume=
     try:
         if not resume:
             _clear_previous(out_dir, chunk_dir)
+        else:                 # the half-written chunks of the stopped run (replaced_whole's)
+            for p in chunk_dir.glob('*.tmp'):
+                p.unlink(missing_ok=True)
         (out_dir / 'manifest.json').write_text(json.dumps(
             {'campaign': str(c.path), 'fingerprint': c.fingerprint, 'tasks': len(tasks),
              'runs': total}, indent=1) + '\n')

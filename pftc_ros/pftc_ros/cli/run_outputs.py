@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from admire_sim_ros.files import output_problem, write_failure
+from admire_sim_ros.files import is_write_failure, output_problem, write_failure
 from admire_sim_ros.scenario import load_scenario
 from pftc_ros.sim.bag import BagError, BagWriter, bag_files, file_summary, finish_bag
 from pftc_ros.sim.record import (
@@ -127,9 +127,10 @@ def output_problems(record, rrd, out=None) -> list[str]:
     return []
 
 
-def check_bag(bag, n_record) -> list[str]:
+def check_bag(bag, n_record, record=None) -> list[str]:
     """The problems of the bag (completed in place when the recorder did not close it), and
-    whether it holds a telemetry message for each of the record's n_record periods."""
+    whether it holds a telemetry message for each of the record's n_record periods. `record`:
+    the run's record, for the command that completes the bag later when it cannot be now."""
     bag = Path(bag)
     if not bag_files(bag):
         BagWriter(bag).close()
@@ -138,9 +139,12 @@ def check_bag(bag, n_record) -> list[str]:
         done = finish_bag(bag)
     except BagError as exc:
         return [f'{bag}: {exc}']
-    except OSError as exc:               # a full disk: its files stay as the recorder left them
-        return [f'{bag}: not completed: {write_failure(bag, exc)}; its files stay as the '
-                f'recorder left them; once there is room, pftc-recorder --recover completes it']
+    except OSError as exc:     # the file being completed stays as the recorder left it
+        later = (f'`pftc-recorder --recover {stream_path(record)} {record}` completes it'
+                 if record else '`pftc-recorder --recover STREAM RECORD` completes it')
+        return [f'not completed: {write_failure(bag, exc)}; the file being completed stays as '
+                f'the recorder left it' + (f'; once there is room, {later}'
+                                           if is_write_failure(exc) else '')]
     problems = [f'{bag}: not closed by the recorder (did it die?); {done}'] if done else []
     n = 0
     for path in bag_files(bag):
@@ -174,7 +178,7 @@ def main(argv=None) -> int:
     rec, problems = check_record(a.record, a.scenario)
     problems += check_rrd(a.rrd, None if rec is None else len(rec['t']))
     if a.bag:
-        problems += check_bag(a.bag, None if rec is None else len(rec['t']))
+        problems += check_bag(a.bag, None if rec is None else len(rec['t']), a.record)
     for p in problems:
         print(f'launch.sh: recording incomplete: {p}', file=sys.stderr)
     return 1 if problems else 0

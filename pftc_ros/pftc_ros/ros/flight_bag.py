@@ -16,10 +16,10 @@ bag with an error in the log and leaves the record going on; launch.sh's end
 """
 from __future__ import annotations
 
+import errno
 import json
 from pathlib import Path
 
-from admire_sim_ros.files import write_failure
 from pftc_ros.sim.bag import BagWriter, bag_path, message_definition, qos_yaml
 
 #: (topic, message type, QoS kind) of the event topics the bag also holds
@@ -111,7 +111,7 @@ class FlightBag:
             self.writer.write(channel, self.clock_ns, raw)
             self.count += 1
         except Exception as exc:      # the bag stops; the record the recorder keeps goes on
-            self.failed = _failure(self.writer.folder, exc)
+            self.failed = _failure(exc)
             self.node.get_logger().error(
                 f'bag {self.writer.folder}: writing {topic} failed ({self.failed}); the bag '
                 f'stops here, after {self.count} messages (the record goes on)')
@@ -123,7 +123,7 @@ class FlightBag:
             self.writer.close()
         except Exception as exc:
             self.node.get_logger().error(f'bag {self.writer.folder}: closing it failed '
-                                         f'({_failure(self.writer.folder, exc)})')
+                                         f'({_failure(exc)})')
 
 
 def attach_bag(node):
@@ -140,9 +140,10 @@ def attach_bag(node):
     return node.flight_bag.telemetry
 
 
-def _failure(folder, exc: Exception) -> str:
+def _failure(exc: Exception) -> str:
     """What failed, in words: a failed write as the system names it (a full disk: 'No space
     left on device (ENOSPC)'), anything else with its exception's name."""
     if isinstance(exc, OSError) and exc.errno is not None:
-        return write_failure(folder, exc)
+        name = errno.errorcode.get(exc.errno, '')
+        return f'{exc.strerror or exc}' + (f' ({name})' if name else '')
     return f'{type(exc).__name__}: {exc}'

@@ -320,9 +320,10 @@ class RecorderNode(Node):
 
 
 def recover(argv) -> int:
-    """pftc-recorder --recover STREAM RECORD [--scenario FILE]: exit 0 complete, 1 periods
-    missing or the record could not be written (a full disk: the message says so), 2 a usage
-    error or a stream that cannot be read."""
+    """pftc-recorder --recover STREAM RECORD [--scenario FILE]: the record made from the
+    stream, and the bag beside it completed. Exit 0 complete, 1 periods missing or the record
+    or the bag could not be written (a full disk: the message says so; the record is made
+    without the bag), 2 a usage error or a stream that cannot be read."""
     import argparse
     parser = argparse.ArgumentParser(prog='pftc-recorder --recover',
                                      description='the record (.npz) of a sample stream')
@@ -333,10 +334,17 @@ def recover(argv) -> int:
     a = parser.parse_args(argv)
     try:
         scenario = load_scenario(a.scenario) if a.scenario else None
+        bag_failed = False
         if bag_path(a.record).is_dir():
-            print(f'pftc-recorder: bag {bag_path(a.record)}: '
-                  f'{finish_bag(bag_path(a.record)) or "complete"}', flush=True)
-        return finish(a.stream, a.record, scenario, a.label)
+            try:
+                done = finish_bag(bag_path(a.record)) or 'complete'
+                print(f'pftc-recorder: bag {bag_path(a.record)}: {done}', flush=True)
+            except OSError as exc:       # the record is made all the same
+                bag_failed = True
+                print(f'pftc-recorder: bag not completed: '
+                      f'{write_failure(bag_path(a.record), exc)}', file=sys.stderr, flush=True)
+        status = finish(a.stream, a.record, scenario, a.label)
+        return max(status, 1) if bag_failed else status
     except (RecordError, ScenarioError, BagError) as exc:
         print(f'pftc-recorder: {exc}', file=sys.stderr)
         return 2

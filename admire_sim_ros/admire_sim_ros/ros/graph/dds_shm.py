@@ -1,19 +1,22 @@
 """The shared memory a killed node leaves behind, found and removed.
 
-Fast DDS's shared-memory transport keeps each participant's buffers in files under /dev/shm
-(a tmpfs: they take RAM): a segment `fastrtps_<16 characters>` per participant and a port
-`fastrtps_port<number>` per receiving port, each beside a lock file (`<name>_el` or `<name>_sl`)
-that its process holds locked (flock) while it lives. A process that ends normally removes its
-segment; one that is killed (SIGKILL: the lanes bench, a respawn, a crash) cannot, and its
-segment stays, about 0.6 MB each, until someone removes it. Fast DDS reuses a dead port's files
-when a new participant opens that port, but a segment's name is random, so nothing ever does:
-on a machine that runs kill campaigns they pile up by the thousand.
+Fast DDS's shared-memory transport keeps each participant's buffers in a segment under /dev/shm
+(a tmpfs: it takes RAM), `fastrtps_<16 characters>`, beside a lock file `<segment>_el` that its
+process holds locked (flock) while it lives. A process that ends normally removes both; one
+that is killed (SIGKILL: the lanes bench, a respawn, a crash) cannot, and its segment stays,
+about 0.55 MB, until someone removes it. A segment's name is random, so no later participant
+takes it over: on a machine that runs kill campaigns they pile up by the hundred. (The ports,
+`fastrtps_port<number>`, are another matter: a participant that opens a port whose owner died
+checks its lock the same way and makes it new, so they do not pile up, and they are left to
+Fast DDS.)
 
-A segment or a port is stale when its lock file is not locked: no live process holds it. Such
-files are removed (the segment or port, its lock files and a port's `sem.<port>_mutex`), the
-others left alone, whoever owns them; files younger than `MIN_AGE` s are passed over too (a
-participant being created has its files before it locks them). This is what Fast DDS's own
-`fastdds shm clean` does, which the PyPI wheels do not carry.
+A segment is stale when it is this user's, older than `MIN_AGE` s (a participant being created
+has its files before it locks them), and its lock file is not locked. The sweep takes the lock
+itself (non-blocking: a live owner's lock refuses it), checks that the file it locked is still
+the one at that name, removes the segment and then the lock file while holding the lock, so
+that no participant can take it up in between; it never waits for a lock and touches nothing
+else. Fast DDS's own `fastdds shm clean` does the same for segments; the PyPI wheels do not
+carry it.
 
 launch.sh runs it once a run's nodes have ended; by hand:
 
@@ -31,8 +34,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 SHM_FOLDER = Path('/dev/shm')
-#: a segment's or a port's lock file: the name of what it locks, then _el or _sl
-LOCK_FILE = re.compile(r'^(fastrtps_(?:[0-9a-z]{16}|port\d{1,5}))_(?:el|sl)$')
+#: a segment's lock file: the segment's name, then _el
+LOCK_FILE = re.compile(r'^(fastrtps_[0-9a-z]{16})_el$')
 #: files younger than this (s) are never taken for stale: a participant being created
 MIN_AGE = 10.0
 
@@ -40,7 +43,7 @@ MIN_AGE = 10.0
 @dataclass
 class Sweep:
     """What a clean found: the stale files (removed unless it was a dry run), their bytes, and
-    the segments and ports still held by a live process."""
+    the segments left (held by a live process, another user's, or too young)."""
     removed: list
     bytes: int
     in_use: int
@@ -48,65 +51,68 @@ class Sweep:
     def summary(self) -> str:
         return (f'{len(self.removed)} stale Fast DDS shared-memory files '
                 f'({self.bytes / 1e6:.1f} MB) of processes that were killed; {self.in_use} '
-                f'segments and ports in use left alone')
+                f'segments in use left alone')
 
 
-def _locked(path: Path) -> bool:
-    """Whether a live process holds `path` locked (flock): tried with a non-blocking exclusive
-    lock, released at once. A file that is gone or cannot be opened counts as held (nothing is
-    removed on a doubt)."""
+def _stale(folder: Path, base: str, now: float, min_age: float, remove: bool):
+    """The files of segment `base` ([segment, lock file], those there) with their sizes when
+    it is stale - removed when `remove` - else None."""
+    lock, segment = folder / f'{base}_el', folder / base
     try:
-        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
+        fd = os.open(lock, os.O_RDONLY | os.O_NOFOLLOW)
     except OSError:
-        return True
+        return None
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        return False
+        st = os.fstat(fd)
+        if st.st_uid != os.geteuid() or now - st.st_mtime < min_age:
+            return None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            return None                                   # a live process holds it
+        try:
+            there = os.lstat(lock)
+            if (there.st_ino, there.st_dev) != (st.st_ino, st.st_dev):
+                return None                               # replaced since it was opened
+            files = []
+            try:
+                seg = os.lstat(segment)
+                if seg.st_uid != os.geteuid() or now - seg.st_mtime < min_age:
+                    return None
+                files.append((segment, seg.st_size))
+            except FileNotFoundError:
+                pass
+            files.append((lock, st.st_size))
+            if remove:
+                for p, _ in files:                        # the lock file last
+                    p.unlink(missing_ok=True)
+            return files
+        finally:
+            fcntl.flock(fd, fcntl.LOCK_UN)
     except OSError:
-        return True
+        return None
     finally:
         os.close(fd)
 
 
-def stale_files(folder=SHM_FOLDER, min_age: float = MIN_AGE) -> tuple[list[Path], int]:
-    """(the stale files in `folder`, how many segments and ports are in use or younger than
-    `min_age` s)."""
+def clean(folder=SHM_FOLDER, dry_run: bool = False, min_age: float = MIN_AGE) -> Sweep:
+    """Remove the stale segments of `folder` (module docstring); with dry_run, only say which.
+    """
     folder = Path(folder)
     now = time.time()
     try:
-        names = set(os.listdir(folder))
+        names = os.listdir(folder)
     except OSError:
-        return [], 0
-    stale, in_use = [], 0
+        return Sweep([], 0, 0)
+    removed, size, left = [], 0, 0
     for base in sorted({m.group(1) for m in map(LOCK_FILE.match, names) if m}):
-        locks = [folder / f'{base}_{k}' for k in ('el', 'sl') if f'{base}_{k}' in names]
-        files = locks + [folder / n for n in (base, f'sem.{base}_mutex') if n in names]
-        try:
-            young = any(now - p.lstat().st_mtime < min_age for p in files)
-        except OSError:                  # removed meanwhile by its owner
+        files = _stale(folder, base, now, min_age, remove=not dry_run)
+        if files is None:
+            left += 1
             continue
-        if young or any(_locked(p) for p in locks):
-            in_use += 1
-        else:
-            stale += files
-    return stale, in_use
-
-
-def clean(folder=SHM_FOLDER, dry_run: bool = False, min_age: float = MIN_AGE) -> Sweep:
-    """Remove the stale files (stale_files) of `folder`; with dry_run, only say which."""
-    stale, in_use = stale_files(folder, min_age)
-    removed, size = [], 0
-    for p in stale:
-        try:
-            n = p.lstat().st_size
-            if not dry_run:
-                p.unlink()
-        except OSError:
-            continue
-        removed.append(p)
-        size += n
-    return Sweep(removed, size, in_use)
+        removed += [p for p, _ in files]
+        size += sum(n for _, n in files)
+    return Sweep(removed, size, left)
 
 
 def main(argv=None) -> int:

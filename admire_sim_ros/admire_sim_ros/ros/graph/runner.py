@@ -131,7 +131,17 @@ def _take_loop_priority(prog, nodes):
         print(f'{prog}: {exc}', file=sys.stderr)
         return 2
     if priority and nodes:
-        nodes[0].get_logger().info(f'its executor runs under SCHED_FIFO priority {priority}')
+        import os
+
+        from admire_sim_ros.priority import delivery_threads
+        raised = sum(os.sched_getscheduler(t) == os.SCHED_FIFO for t in delivery_threads())
+        log = nodes[0].get_logger()
+        log.info(f'its executor runs under SCHED_FIFO priority {priority}, Fast DDS\'s '
+                 f'{raised} shared-memory receive thread(s) under {max(1, priority - 1)}')
+        if not raised:
+            log.warning('no Fast DDS shared-memory receive thread under SCHED_FIFO (another '
+                        'transport configured?): messages from other processes are handed on '
+                        'at the default policy')
     return None
 
 
