@@ -140,7 +140,12 @@ def is_write_failure(exc: BaseException) -> bool:
     return isinstance(exc, OSError) and exc.errno in WRITE_FAILURES
 
 
+def failure_words(exc: OSError) -> str:
+    """'<what the system said> (<errno name>)': 'No space left on device (ENOSPC)'."""
+    name = errno.errorcode.get(exc.errno or 0, '')
+    return f'{exc.strerror or exc}' + (f' ({name})' if name else '')
+
+
 def write_failure(path, exc: OSError) -> str:
     """'<path>: <what the system said> (<errno name>)', for a message about a failed write."""
-    name = errno.errorcode.get(exc.errno or 0, '')
-    return f'{path}: {exc.strerror or exc}' + (f' ({name})' if name else '')
+    return f'{path}: {failure_words(exc)}'

@@ -16,10 +16,10 @@ bag with an error in the log and leaves the record going on; launch.sh's end
 """
 from __future__ import annotations
 
-import errno
 import json
 from pathlib import Path
 
+from admire_sim_ros.files import failure_words
 from pftc_ros.sim.bag import BagWriter, bag_path, message_definition, qos_yaml
 
 #: (topic, message type, QoS kind) of the event topics the bag also holds
@@ -141,9 +141,8 @@ def attach_bag(node):
 
 
 def _failure(exc: Exception) -> str:
-    """What failed, in words: a failed write as the system names it (a full disk: 'No space
-    left on device (ENOSPC)'), anything else with its exception's name."""
+    """What failed, in words: a failed write as the system names it (files.failure_words),
+    anything else with its exception's name."""
     if isinstance(exc, OSError) and exc.errno is not None:
-        name = errno.errorcode.get(exc.errno, '')
-        return f'{exc.strerror or exc}' + (f' ({name})' if name else '')
+        return failure_words(exc)
     return f'{type(exc).__name__}: {exc}'
