@@ -736,8 +736,8 @@ def test_actuators_or_sensors_killed_and_restarted_fly_on_as_if_nothing_happened
     executor.add_node(g[name])
     spin_until(lambda: plant.done, 60)
     assert plant.done and plant.k == 400
-    for _ in range(20):
-        executor.spin_once(timeout_sec=0.01)
+    # the last period's telemetry (its stages answer the final state) still on its way
+    spin_until(lambda: g['recorder'].flight_messages >= 401, 10)
     rec = g['recorder'].arrays()
     s1 = load_scenario(scenario).with_changes(duration=4.0)
     K = load_gains(config_dir / 'gains' / 'pftc_theorem1.json', admire).K
@@ -1084,6 +1084,18 @@ def test_lockstep_reach_is_the_next_period_and_nothing_resynchronises_beyond_it(
     assert reach.beyond(40) == 0 and reach.k == 52                 # older: not the latest
     assert [reach.beyond(k) for k in range(57, 67)] == list(range(5, 15)) and reach.k == 52
     assert reach.beyond(53) == 0 and reach.k == 53                  # the real next period
+
+
+def test_a_lockstep_node_that_found_its_input_lost_takes_it_again_when_it_comes_back():
+    """Reach.forget (a lane's controller whose watchdog saw no measurement while the other
+    lanes flew on): the next message may be of any period, as for a node joining the flight;
+    from it on, only the next period again."""
+    from admire_sim_ros.ros.graph import topics
+    reach = topics.Reach(0.01, clock=lambda: 0.0, lockstep=True)
+    assert reach.beyond(120) == 0 and reach.beyond(500) == 380 and reach.k == 120
+    reach.forget()
+    assert reach.beyond(500) == 0 and reach.k == 500                # back: joining again
+    assert reach.beyond(502) == 2 and reach.beyond(501) == 0 and reach.k == 501
 
 
 def test_a_message_stamped_for_the_period_after_the_next_does_not_stall_lockstep(

@@ -145,6 +145,47 @@ def test_a_silent_lane_is_voted_out_and_a_restarted_one_rejoins_bumplessly(ctx, 
     del TOL
 
 
+def test_a_lane_whose_sensors_come_back_equalises_and_rejoins_bumplessly(ctx, config_dir,
+                                                                         tmp_path, admire):
+    """Three lanes, lockstep: lane 2's sensors are removed at period 120, while alpha still
+    climbs to its 1 s step (its integrator moves every period); lane 2's controller holds its
+    last command once its watchdog (0.3 s) sees no measurement, and the vote takes lane 2 out.
+    A new lane-2 sensors node joins: the controller, which missed the periods the other lanes
+    flew, equalises its integrator from the voted command in force (the stages) before it
+    answers again, so that every command it sends from then on is within TOL of the vote's
+    ('ok'), and it rejoins P periods after its first. Its integrator as it was would be the
+    tracking error of the missed periods off."""
+    from admire_sim_ros.ros.sensors_node import SensorsNode
+    from admire_sim_ros.voting import P
+    g, ex = lanes_graph(ctx, config_dir, tmp_path, 3, 5.0)
+    plant, act, controller = g['plant'], g['actuators'], g['controller2']
+    spin_until(ex, lambda: plant.k >= 120, 60)
+    old = g.pop('sensors2')
+    ex.remove_node(old)
+    spin_until(ex, lambda: plant.k >= 125, 30)     # the events queued for it run out
+    old.destroy_node()
+    spin_until(ex, lambda: controller.stale and plant.k >= 200, 30)
+    assert controller.stale and any(e[1] == 'out' and e[2] == 2 for e in act.vote_lanes.events)
+    kw = {'context': ctx, 'namespace': 'lane2', 'cli_args': ['--ros-args'] + [
+        a for t in SHARED for a in ('-r', f'{t}:=/{t}')]}
+    g['sensors2'] = SensorsNode(**kw, parameter_overrides=_params(lane=2))
+    ex.add_node(g['sensors2'])
+    spin_until(ex, lambda: any(e[1] == 'rejoin' for e in act.vote_lanes.events), 60)
+    events = list(act.vote_lanes.events)
+    spin_until(ex, lambda: plant.done, 120)
+    rec = teardown(g, ex)
+    assert plant.done and plant.k == 500
+    rejoin = [e for e in events if e[1] == 'rejoin']
+    assert rejoin and rejoin[0][2] == 2, events
+    checks = rec['lanes'][:, 5]
+    k_out = [e for e in events if e[1] == 'out'][0][0]
+    back = k_out + 1 + int(np.flatnonzero(checks[k_out + 1:] != 1)[0])   # its first answer
+    assert rejoin[0][0] == back + P - 1, (back, rejoin, checks[back - 2:back + P + 2])
+    assert np.all(checks[back:-1] == 0), checks[back:back + 20]
+    assert np.all(rec['lanes'][rejoin[0][0] + 1:-1, 2] == 1)
+    assert np.max(np.abs(rec['y'] - batch_run(config_dir, admire, 5.0).y)) < np.radians(0.5)
+
+
 @pytest.mark.parametrize('kind, value', [('biased', np.radians(2.0)), ('scaled', 3.0),
                                          ('erratic', 0.1), ('silent', 0.0), ('stuck', 0.0)])
 def test_each_lane_fault_injected_is_outvoted_within_p_periods(ctx, config_dir, tmp_path,

@@ -367,16 +367,18 @@ class PlantNode(Node):
             self.marked['late'] += 1
         return marks
 
-    def send_telemetry(self, k, stages, raw):
+    def send_telemetry(self, k, stages, raw, state=None):
         """The telemetry of period k: its stages (`stages` record, `raw` its bytes) and the state at its
-        start - in lockstep the state the plant holds (it waits at k for these stages), in
-        realtime the one published for k (kept for 200 periods). Once per period."""
+        start - in lockstep `state`, or the state the plant holds (it waits at k for these
+        stages), in realtime the one published for k (kept for 200 periods). Once per
+        period."""
         if k <= self.telemetry_k:
             return                        # a repeat
         if self.config.mode == 'lockstep':
-            if k != self.k:
-                return
-            state = self.state_bytes
+            if state is None:
+                if k != self.k:
+                    return
+                state = self.state_bytes
         else:
             if k not in self.recent:
                 return                    # gone out alone already
@@ -569,27 +571,36 @@ class PlantNode(Node):
         checked = self._check(msg, raw)    # (stages, the positions at their end)
         if checked is None:
             return
+        if self.config.mode == 'lockstep' and self.finished is None and k == self.k:
+            self.take_lockstep(k, msg, raw, checked)
+            return
         self.send_telemetry(k, msg, raw)  # also of the last period, after the run's end
-        if self.finished is not None:
-            return
-        if self.config.mode == 'realtime':
-            self.latest, self.latest_k = checked, k
-            if not self.loop_closed:
-                self.loop_closed = True
-                self.get_logger().info('the loop answered period 0: the wall clock runs')
-            return
-        if k != self.k:
-            return              # a repeat of an earlier period, or ahead of us: not ours
+        if self.finished is not None or self.config.mode == 'lockstep':
+            return              # lockstep: a repeat of an earlier period, or ahead of us
+        self.latest, self.latest_k = checked, k
+        if not self.loop_closed:
+            self.loop_closed = True
+            self.get_logger().info('the loop answered period 0: the wall clock runs')
+
+    def take_lockstep(self, k, msg, raw, checked):
+        """Lockstep, the stages of the period the plant waits at: step (the next state goes
+        out to the lanes first), then the period's telemetry to the listeners, whose publish
+        is then off the loop's path. Paced (ahead): the telemetry at once, the step once the
+        listeners catch up (on_progress)."""
         now = time.monotonic()
         if self.started is None:
             self.started, self.started_cpu = self.last_publish, time.process_time()
-        self.cycle_counts[bisect_left(self.cycle_edges, now - self.last_publish)] += 1
+        if k > self.telemetry_k:          # not a repeat
+            self.cycle_counts[bisect_left(self.cycle_edges, now - self.last_publish)] += 1
         if self.ahead():
+            self.send_telemetry(k, msg, raw)
             if self.pending is None:
                 self.paused += 1
             self.pending = checked            # on_progress steps once the listeners catch up
             return
+        state = self.state_bytes
         self.step(*checked)
+        self.send_telemetry(k, msg, raw, state)
 
     def ahead(self) -> bool:
         """Lockstep with listeners: the next state would be more than pace_window periods

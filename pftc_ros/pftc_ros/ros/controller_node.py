@@ -178,6 +178,7 @@ class ControllerNode(Node):
     def start_state(self):
         """What the controller knows before its first measurement."""
         self.position = None           # the latest surface positions (rad), for a restart
+        self.in_positions = None       # their Inbox
         self.joined = None             # wall time a restarted controller first saw a state
         self.seen_k = -1               # the latest period measured: the aircraft's time
         self.condition = None          # (mach, altitude_m) the schedule is flying at
@@ -194,7 +195,7 @@ class ControllerNode(Node):
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.clock import Clock, ClockType
 
-        from pftc_interfaces.msg import AeroState, SurfaceCommands, SurfacePositions, SurfaceStages
+        from pftc_interfaces.msg import AeroState, SurfaceCommands, SurfacePositions
         qos = flight_qos()
         self.pub_cmd = self.create_publisher(SurfaceCommands, 'surface_commands', qos)
         self.seal = self.auth.sealer(self.pub_cmd).seal
@@ -208,13 +209,13 @@ class ControllerNode(Node):
         # needed only to start from (destroyed once the actuators follow: one message less per
         # period)
         if c.lane:
-            self.sub_positions = self.create_subscription(SurfaceStages, 'surface_stages',
-                                                          self.on_stages, qos, raw=True)
+            self.subscribe_stages()
         else:
             self.sub_positions = self.create_subscription(SurfacePositions, 'surface_positions',
                                                           self.on_position, latched_qos(),
                                                           raw=True)
-        self.in_positions = self.auth.inbox(self.sub_positions.topic_name)
+        if not c.lane:
+            self.in_positions = self.auth.inbox(self.sub_positions.topic_name)
         self.peers = PeersReady(self.pub_cmd, c.wait_for)
         # a re-publication: the same command
         self.answers = Answers(self.pub_cmd.publish, self, self.period, 'measured_state',
@@ -275,9 +276,9 @@ class ControllerNode(Node):
         self.auth.stamp = k * self.period
         if not self.answers.reach.beyond(k):        # the aircraft's time (diagnostics' stamps)
             self.seen_k = max(self.seen_k, k)
-        if self.stale:
-            self.stale = False
-            self.diagnose(0, 'measurements back; control resumed')
+        if self.stale and k > self.last_k and (
+                self.answers.reach.refuse(k, self, 'measured_state') or not self.resume(k, msg)):
+            return           # a lane waiting for the voted command to equalise from
         if self.schedule is not None and self.condition is None:
             if not self.warned_condition:
                 self.warned_condition = True
@@ -325,9 +326,19 @@ class ControllerNode(Node):
             self.get_logger().error(f'surface positions refused: {exc}',
                                     throttle_duration_sec=1.0)
 
+    def subscribe_stages(self):
+        """A lane's controller: the stages (the vote's command in force), to equalise from
+        (on_stages)."""
+        from pftc_interfaces.msg import SurfaceStages
+        self.sub_positions = self.create_subscription(SurfaceStages, 'surface_stages',
+                                                      self.on_stages, flight_qos(), raw=True)
+        if self.in_positions is None:     # one inbox for all: no period taken before again
+            self.in_positions = self.auth.inbox(self.sub_positions.topic_name)
+
     def on_stages(self, raw):
         """A lane's controller: the command in force (the vote's, which the stages carry), to
-        equalise its integrator from when it joins a flight (bumpless)."""
+        equalise its integrator from when it joins a flight or resumes after a hold
+        (bumpless)."""
         from admire_sim_ros.ros.graph.messages import stages_layout, take_raw
         msg, _ = take_raw(raw, stages_layout(self.scenario.integration_substeps))
         if msg is None:
@@ -335,7 +346,7 @@ class ControllerNode(Node):
         k = record_period(msg, self.period)
         if not self.in_positions.admit(raw, k):
             return
-        if self.last_k >= 0 and k >= self.last_k:
+        if self.last_k >= 0 and k >= self.last_k and not self.stale:
             self.destroy_subscription(self.sub_positions)      # following: not needed now
             self.sub_positions = None
             return
@@ -366,27 +377,46 @@ class ControllerNode(Node):
             return self.scenario.reference([stamp_s(msg)])
         return self.commanded[None].copy()
 
-    def take_over(self, k, msg) -> bool:
+    def take_over(self, k, msg, how='joined the flight') -> bool:
         """A controller joining a flight in progress at period k: initialise the integrator from
-        the surface positions (True), or wait for them (False) up to restart_wait, then start
-        from xi = 0."""
+        the surface positions (a lane's: the voted command in force) (True), or wait for them
+        (False) up to restart_wait, then start from xi = 0 (a lane resuming: from the
+        integrator it had)."""
         now = time.monotonic()
         if self.joined is None:
             self.joined = now
         if self.position is None and now - self.joined < self.config.restart_wait:
             return False
         y = self.measurement(msg)
+        source = 'the voted command' if self.config.lane else 'the surface positions'
         if self.position is None:
-            self.diagnose(1, f'joined the flight at period {k} without surface positions after '
-                             f'{self.config.restart_wait:g} s: integrator from zero')
+            rest = 'integrator from zero' if self.last_k < 0 else 'integrator as it was'
+            self.diagnose(1, f'{how} at period {k} without {source} after '
+                             f'{self.config.restart_wait:g} s: {rest}')
         elif y is not None:
             r_f = None
             if self.config.reference_source == 'scenario':   # the lag is the scenario's: replay it
                 r_f = self.law.replay_setpoint(self.scenario.reference(
                     np.arange(k) * self.period))[None]
             self.law.initialise(self.position[None], y[None], self.reference(msg), r_f)
-            self.diagnose(0, f'joined the flight at period {k}: integrator initialised from the '
-                             f'surface positions (bumpless)')
+            self.diagnose(0, f'{how} at period {k}: integrator initialised from {source} '
+                             f'(bumpless)')
+        return True
+
+    def resume(self, k, msg) -> bool:
+        """Measurements back after the watchdog's hold, at period k. A lane's controller has
+        missed the periods the other lanes flew: like a restarted one it equalises its
+        integrator from the voted command in force (take_over; the stages, subscribed again
+        when it went stale), so that its command agrees with theirs again and it rejoins the
+        vote (True once it answers again, False while it waits for the stages). One lane
+        alone held the surfaces where its integrator is, and a lane that has not answered yet
+        has nothing to equalise: they resume as they are."""
+        equalise = self.config.lane and self.last_k >= 0
+        if equalise and not self.take_over(k, msg, 'measurements back'):
+            return False
+        self.stale = False
+        if not equalise:
+            self.diagnose(0, 'measurements back; control resumed')
         return True
 
     def on_condition(self, raw):
@@ -435,6 +465,12 @@ class ControllerNode(Node):
         if not self.stale and time.monotonic() - self.last_wall > timeout:
             self.stale = True
             self.diagnose(2, f'no measurement for {timeout} s: holding the last command')
+            if self.config.lane:    # the other lanes fly on: back at any later period
+                self.answers.reach.forget()
+            if self.config.lane and self.last_k >= 0:     # to equalise from when they are back
+                self.position, self.joined = None, None
+                if self.sub_positions is None:
+                    self.subscribe_stages()
         if self.stale and self.last_cmd is not None:
             self.pub_cmd.publish(self.last_cmd)
 

@@ -181,7 +181,8 @@ class Reach:
     or hostile publisher's, a corrupted stamp): taken, it would make every real period after
     it look old and stall the loop (in lockstep one stamped for the period after the next one
     did: the plant waits at the next one and drops what is ahead of it), or size a record by
-    it. The first message may be of any period (a node joining a flight in progress). A node
+    it. The first message may be of any period (a node joining a flight in progress), and so
+    may the first after `forget` (a node whose input was lost while the flight went on). A node
     told lockstep in a realtime graph refuses everything after the first lost message (it
     says so each second): every node of a graph needs the graph's mode (launch.sh gives it to
     all). Nothing re-synchronises on a run of periods beyond reach: three such messages in a
@@ -202,6 +203,14 @@ class Reach:
         if self.k is None or k > self.k:
             self.k, self.wall = k, now
         return 0
+
+    def forget(self):
+        """Take the next message of any period, as a node joining a flight does: for a node
+        that finds its input lost (a lane's controller whose sensors died: in lockstep
+        simulated time waits for the vote, not for a lane voted out, so the periods it sees
+        when they are back lie far past the latest it took). Only the next period after that
+        one is within reach again."""
+        self.k = None
 
     def refuse(self, k: int, node, what: str) -> bool:
         """True (and an error in node's log, once a second: a burst) if period k of a `what`
