@@ -336,13 +336,17 @@ start() {   # name executable [arguments before --ros-args...]
   pids[$name]=$!
 }
 lane_args() {   # i: a lane's ROS arguments: its namespace, the aircraft's topics it takes
-  # (and the operator's reference) and its refusal counts, which the aircraft's recorder takes
-  local base="${ns%/}"
-  echo "--ros-args --params-file $params --params-file $overrides -r __ns:=$base/lane$1" \
+  # (and the operator's reference), its refusal counts, which the aircraft's recorder takes,
+  # and its number in a params file of its own, given last: the graph's params file names
+  # `lane` in the sensors' and the controller's own sections, which win over a `-p lane:=`
+  local base="${ns%/}" numbered="$logdir/lane$1.yaml"
+  printf '/**/sensors:\n  ros__parameters:\n    lane: %s\n/**/controller:\n  ros__parameters:\n    lane: %s\n' \
+    "$1" "$1" > "$numbered"
+  echo "--ros-args --params-file $params --params-file $overrides --params-file $numbered" \
+    "-r __ns:=$base/lane$1" \
     "-r aero_state:=$base/aero_state -r surface_stages:=$base/surface_stages" \
     "-r surface_positions:=$base/surface_positions -r flight_condition:=$base/flight_condition" \
-    "-r reference_command:=$base/reference_command -r flight_refusals:=$base/flight_refusals" \
-    "-p lane:=$1"
+    "-r reference_command:=$base/reference_command -r flight_refusals:=$base/flight_refusals"
 }
 start_again() {   # name: its command again, its log continued
   local name="$1"

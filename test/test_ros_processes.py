@@ -715,3 +715,33 @@ def test_lanes_killed_in_flight_through_launch(root, tmp_path, lost, status):
         assert 'stalled' in err, err[-3000:]
         rec = load_record(record)
         assert rec['t'][-1] < 8.0
+
+
+def test_a_lanes_sensors_respawned_through_launch_rejoin_with_its_controller_equalised(
+        root, tmp_path):
+    """launch.sh --lanes 3 --respawn 1, lockstep, each node its own process: lane 2's sensors
+    SIGKILLed in flight and started again by launch.sh. Lane 2 is voted out; its controller,
+    which knows its lane from launch.sh (a params file of the lane's own: the graph's file sets
+    `lane: 0` in the controller's section, which a `-p lane:=2` would not override), holds,
+    and when the measurements are back equalises its integrator from the voted command, so
+    that lane 2 rejoins the vote; the flight completes at its reference, exit 0."""
+    import signal
+
+    from pftc_ros.sim.record import load_record
+    record = tmp_path / 'lanes.npz'
+    p, logdir, _ = _start(root, tmp_path, '--lanes', '3', '--respawn', '1', '--duration', '40',
+                          '--record', str(record), '--rrd', str(tmp_path / 'lanes.rrd'))
+    _wait_flying(logdir, 2.0)
+    os.kill(_pid(f'admire-sensors .*{logdir}.*__ns:=/lane2 '), signal.SIGKILL)
+    out, err = p.communicate(timeout=240)
+    assert p.returncode == 0, err[-3000:]
+    assert "node 'lane2_sensors' died" in err and 'respawning it (1 of 1)' in err, err[-3000:]
+    assert 'lane 2 voted out at' in out + err and 'lane 2 rejoined at' in out + err, \
+        (out + err)[-3000:]
+    controller = (logdir / 'lane2_controller.log').read_text()
+    assert 'integrator initialised from the voted command (bumpless)' in controller, controller
+    for i in (1, 2, 3):
+        assert f'lane: {i}' in (logdir / f'lane{i}.yaml').read_text()
+    rec = load_record(record)
+    assert rec['t'][-1] == pytest.approx(40.0)
+    np.testing.assert_allclose(np.degrees(rec['y'][-1, :2]), [5.0, 1.0], atol=0.05)
