@@ -64,7 +64,7 @@ def lane_pid(exe, lane, launch_pid):
         except OSError:
             continue
         if any(w.endswith(exe) for w in words[:2]) and any(w.endswith(mark) for w in words) \
-                and f'lane:={lane}' in words:
+                and any(w.endswith(f'/lane{lane}.yaml') for w in words):
             return int(Path(d).name)
     return None
 
