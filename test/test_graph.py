@@ -1088,12 +1088,15 @@ def test_lockstep_reach_is_the_next_period_and_nothing_resynchronises_beyond_it(
 
 def test_a_lockstep_node_that_found_its_input_lost_takes_it_again_when_it_comes_back():
     """Reach.forget (a lane's controller whose watchdog saw no measurement while the other
-    lanes flew on): the next message may be of any period, as for a node joining the flight;
-    from it on, only the next period again."""
+    lanes flew on): the next message of a later period may be of any period, as for a node
+    joining the flight; an older one (a replay of a recorded message) leaves the latest
+    alone, so that it cannot put the real ones out of reach; after a later one, only the next
+    period again."""
     from admire_sim_ros.ros.graph import topics
     reach = topics.Reach(0.01, clock=lambda: 0.0, lockstep=True)
     assert reach.beyond(120) == 0 and reach.beyond(500) == 380 and reach.k == 120
     reach.forget()
+    assert reach.beyond(40) == 0 and reach.k == 120                 # a replay: nothing moves
     assert reach.beyond(500) == 0 and reach.k == 500                # back: joining again
     assert reach.beyond(502) == 2 and reach.beyond(501) == 0 and reach.k == 501
 

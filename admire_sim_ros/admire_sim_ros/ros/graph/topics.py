@@ -182,7 +182,8 @@ class Reach:
     it look old and stall the loop (in lockstep one stamped for the period after the next one
     did: the plant waits at the next one and drops what is ahead of it), or size a record by
     it. The first message may be of any period (a node joining a flight in progress), and so
-    may the first after `forget` (a node whose input was lost while the flight went on). A node
+    may the first later one after `forget` (a node whose input was lost while the flight went
+    on). A node
     told lockstep in a realtime graph refuses everything after the first lost message (it
     says so each second): every node of a graph needs the graph's mode (launch.sh gives it to
     all). Nothing re-synchronises on a run of periods beyond reach: three such messages in a
@@ -192,25 +193,27 @@ class Reach:
         self.period, self.clock, self.lockstep = period, clock, bool(lockstep)
         self.k = None                    # the latest period taken
         self.wall = 0.0                  # when it came (clock s)
+        self.lost = False                # forget: any later period is within reach
 
     def beyond(self, k: int) -> int:
         """0 if period k is within reach (taken as the latest if later than it), else how
         many periods past the latest one it lies."""
         now = self.clock()
         reach = 1 if self.lockstep else AHEAD + (now - self.wall) / self.period
-        if self.k is not None and k > self.k + reach:
+        if self.k is not None and k > self.k + reach and not self.lost:
             return k - self.k
         if self.k is None or k > self.k:
-            self.k, self.wall = k, now
+            self.k, self.wall, self.lost = k, now, False
         return 0
 
     def forget(self):
-        """Take the next message of any period, as a node joining a flight does: for a node
-        that finds its input lost (a lane's controller whose sensors died: in lockstep
+        """Take the next message of any later period, as a node joining a flight does: for a
+        node that finds its input lost (a lane's controller whose sensors died: in lockstep
         simulated time waits for the vote, not for a lane voted out, so the periods it sees
-        when they are back lie far past the latest it took). Only the next period after that
-        one is within reach again."""
-        self.k = None
+        when they are back lie far past the latest it took). An older period still leaves the
+        latest alone (a replay of one cannot make the real ones look out of reach); once a
+        later one is taken, only the next period after it is within reach again."""
+        self.lost = True
 
     def refuse(self, k: int, node, what: str) -> bool:
         """True (and an error in node's log, once a second: a burst) if period k of a `what`
