@@ -718,20 +718,40 @@ def test_lanes_killed_in_flight_through_launch(root, tmp_path, lost, status):
 
 
 def test_a_lanes_sensors_respawned_through_launch_rejoin_with_its_controller_equalised(
-        root, tmp_path):
+        root, tmp_path, ctx):
     """launch.sh --lanes 3 --respawn 1, lockstep, each node its own process: lane 2's sensors
     SIGKILLed in flight and started again by launch.sh. Lane 2 is voted out; its controller,
     which knows its lane from launch.sh (a params file of the lane's own: the graph's file sets
     `lane: 0` in the controller's section, which a `-p lane:=2` would not override), holds,
     and when the measurements are back equalises its integrator from the voted command, so
-    that lane 2 rejoins the vote; the flight completes at its reference, exit 0."""
+    that lane 2 rejoins the vote; the flight completes at its reference, exit 0. Each lane's
+    sensors and controller, asked for their parameter `lane` (their parameter services),
+    answer their lane's number (the sensors draw their noise from it)."""
     import signal
+
+    import rclpy
+    from rcl_interfaces.srv import GetParameters
+    from rclpy.executors import SingleThreadedExecutor
 
     from pftc_ros.sim.record import load_record
     record = tmp_path / 'lanes.npz'
     p, logdir, _ = _start(root, tmp_path, '--lanes', '3', '--respawn', '1', '--duration', '40',
                           '--record', str(record), '--rrd', str(tmp_path / 'lanes.rrd'))
     _wait_flying(logdir, 2.0)
+    probe = rclpy.create_node('lane_probe', context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(probe)
+    lanes = {}
+    for i in (1, 2, 3):
+        for node in ('sensors', 'controller'):
+            client = probe.create_client(GetParameters, f'/lane{i}/{node}/get_parameters')
+            assert client.wait_for_service(timeout_sec=20), f'/lane{i}/{node}'
+            future = client.call_async(GetParameters.Request(names=['lane']))
+            executor.spin_until_future_complete(future, timeout_sec=20)
+            lanes[f'lane{i}/{node}'] = future.result().values[0].integer_value
+    executor.remove_node(probe)
+    probe.destroy_node()
+    assert lanes == {f'lane{i}/{n}': i for i in (1, 2, 3) for n in ('sensors', 'controller')}
     os.kill(_pid(f'admire-sensors .*{logdir}.*__ns:=/lane2 '), signal.SIGKILL)
     out, err = p.communicate(timeout=240)
     assert p.returncode == 0, err[-3000:]
