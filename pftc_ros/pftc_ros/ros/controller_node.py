@@ -467,10 +467,10 @@ class ControllerNode(Node):
             self.diagnose(2, f'no measurement for {timeout} s: holding the last command')
             if self.config.lane:    # the other lanes fly on: back at any later period
                 self.answers.reach.forget()
-            if self.config.lane and self.last_k >= 0:     # to equalise from when they are back
-                self.position, self.joined = None, None
-                if self.sub_positions is None:
-                    self.subscribe_stages()
+                if self.last_k >= 0:                 # to equalise from when they are back
+                    self.position, self.joined = None, None
+                    if self.sub_positions is None:
+                        self.subscribe_stages()
         if self.stale and self.last_cmd is not None:
             self.pub_cmd.publish(self.last_cmd)
 
