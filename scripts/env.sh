@@ -8,6 +8,9 @@ export AMENT_PREFIX_PATH="$PFTC_VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
 # Discovery stays on this machine unless the caller says otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export ROS_LOG_DIR="${ROS_LOG_DIR:-$_root/log/ros}"
+# Fast DDS (Jazzy's 2.14 reads this variable): the writers' heartbeat period of the graph
+# (config/ros/fastdds.xml says why), unless the caller has a profiles file of their own.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_root/config/ros/fastdds.xml}"
 export RERUN_TELEMETRY_ENABLED="${RERUN_TELEMETRY_ENABLED:-false}"
 export PATH="$PFTC_VENV/bin:$PATH"
 unset _root

@@ -20,6 +20,7 @@ os.environ.setdefault('RERUN_TELEMETRY_ENABLED', 'false')
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
+os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(CONFIG / 'ros' / 'fastdds.xml'))
 
 
 @pytest.fixture(scope='session')

@@ -327,3 +327,52 @@ def test_a_lane_that_missed_a_period_is_waited_for_again_once_it_answers():
     assert node.followed == [0, 1, 2, 3] and vote.by_deadline == 1
     assert vote.voter.states[1].in_vote and P > 2
     assert node.lane_block[2][:3] == (0, 0, 0)     # period 3: every lane's check ok
+
+
+def test_a_lanes_controller_answers_no_period_the_vote_has_flown_past(ctx, config_dir):
+    """In realtime a lane's controller that starts beside a flight, or whose sensors come
+    back, can be handed at once every measurement the middleware held for it meanwhile. It
+    answers none of a period before the stages' (the vote in force): started, it waits for
+    the stages through periods 190-195, skips 196-199 once they say period 200, and answers
+    from 200 on, equalised there; gone stale and back, with the stages at period 300, it
+    answers from 300, not from the first measurement of its held backlog (290)."""
+    from test_flight_auth import _aero, _sealed, _stages, _subscription
+
+    from admire_sim_ros.fault_auth import load_key
+    from pftc_ros.ros.controller_node import ControllerNode
+    key = load_key(KEY_FILE)
+    node = ControllerNode(context=ctx, namespace='lane2', parameter_overrides=_params(
+        gains_file=str(config_dir / 'gains' / 'pftc_theorem1.json'),
+        model_file=str(config_dir / 'admire' / 'admire_linear.json'),
+        scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml'), lane=2,
+        mode='realtime', wait_for_subscribers=0))
+    try:
+        node.peers = lambda: True                   # the actuators listen (PeersReady)
+        answered, answer = [], node.answers.answer
+        node.answers.answer = lambda k, m: (answered.append(k), answer(k, m))
+        substeps = node.scenario.integration_substeps
+
+        def measured(k):
+            fq = '/lane2/measured_state'
+            _subscription(node, fq).callback(_sealed(key, fq, k, _aero(k * 0.01, 0.07)))
+
+        def stages(k):
+            fq = '/lane2/surface_stages'
+            _subscription(node, fq).callback(_sealed(key, fq, k, _stages(k * 0.01, substeps)))
+        for k in range(190, 196):
+            measured(k)
+        assert answered == []                       # waiting for the vote's command
+        stages(200)
+        for k in range(196, 206):
+            measured(k)
+        assert answered == list(range(200, 206)) and node.first_k == 200
+        node.last_wall -= 10.0                      # no measurement for 10 s: stale
+        node.on_watchdog()
+        assert node.stale
+        stages(300)
+        for k in range(290, 306):
+            measured(k)
+        assert answered == list(range(200, 206)) + list(range(300, 306))
+        assert not node.stale
+    finally:
+        node.destroy_node()

@@ -178,6 +178,7 @@ class ControllerNode(Node):
     def start_state(self):
         """What the controller knows before its first measurement."""
         self.position = None           # the latest surface positions (rad), for a restart
+        self.position_k = -1           # their period
         self.in_positions = None       # their Inbox
         self.joined = None             # wall time a restarted controller first saw a state
         self.seen_k = -1               # the latest period measured: the aircraft's time
@@ -322,6 +323,7 @@ class ControllerNode(Node):
             return
         try:
             self.position = surfaces_of(msg, self.scenario.actuators.limit)
+            self.position_k = k
         except ValueError as exc:
             self.get_logger().error(f'surface positions refused: {exc}',
                                     throttle_duration_sec=1.0)
@@ -352,7 +354,7 @@ class ControllerNode(Node):
             return
         command = np.array(msg['command'])
         if np.all(np.isfinite(command)):
-            self.position = command
+            self.position, self.position_k = command, k
 
     def measurement(self, msg):
         """The design model's state from a measured_state message: [alpha, beta, p, q, r] and,
@@ -381,7 +383,16 @@ class ControllerNode(Node):
         """A controller joining a flight in progress at period k: initialise the integrator from
         the surface positions (a lane's: the voted command in force) (True), or wait for them
         (False) up to restart_wait, then start from xi = 0 (a lane resuming: from the
-        integrator it had)."""
+        integrator it had).
+
+        A measurement of a period before the positions' is not answered (False): the flight
+        has flown past it. In realtime a node that starts, or whose input comes back, can be
+        handed at once every measurement the middleware held for it meanwhile; answering each
+        would take the CPU from the other lanes when their answers are due (the loop's threads
+        share one SCHED_FIFO priority, which does not time-slice), and equalising an older
+        period from a later period's command would not be bumpless."""
+        if self.position is not None and k < self.position_k:
+            return False
         now = time.monotonic()
         if self.joined is None:
             self.joined = now
