@@ -12,6 +12,9 @@ Cases, each at a random time of Scenario 1 (uniform in [--earliest, --latest] s 
                     lane2:<kind>: 2 deg, -, factor 3, 0.1 rad, -)
   two-lost          SIGKILL of lanes 2's and 3's controllers (lane 1 flies alone)
   all-lost          SIGKILL of all three controllers (no command: the surfaces hold)
+--noise SIGMA: each lane's sensors with noise of standard deviation SIGMA on every channel (rad,
+rad/s; the largest voting.py's TOL stands with pftc_theorem1 is 3.5e-5), through a copy of
+config/ros/graph.yaml given as launch.sh --params (each lane draws from its own seed).
 --runs runs of each, in each --modes (lockstep, realtime). Per case and mode it prints the exit
 statuses and how many runs had each, the time from the event to the vote-out (the recorder's
 summary; lockstep waits the vote's deadline, 1 s wall, which costs no simulated time), the
@@ -22,7 +25,7 @@ lane 2's first failing check (the event as the vote saw it), so that a held peri
 placed beside the event.
 
     .venv/bin/python bench/lanes_bench.py [--runs 3] [--duration 14] [--modes lockstep,realtime]
-                                          [--cases all] [--seed 0]
+                                          [--cases all] [--seed 0] [--noise 0]
 """
 import argparse
 import glob
@@ -90,7 +93,17 @@ def sim_time(progress):
         return 0.0
 
 
-def one_run(case, mode, at, duration, domain):
+def noisy_params(sigma: float, folder: Path) -> Path:
+    """config/ros/graph.yaml with noise_std sigma on every channel of the sensors."""
+    import yaml
+    graph = yaml.safe_load((ROOT / 'config' / 'ros' / 'graph.yaml').read_text())
+    graph['/**/sensors']['ros__parameters']['noise_std'] = [float(sigma)] * 5
+    path = folder / 'graph_noisy.yaml'
+    path.write_text(yaml.safe_dump(graph))
+    return path
+
+
+def one_run(case, mode, at, duration, domain, params=None):
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     with tempfile.TemporaryDirectory() as tmp:
         record = Path(tmp) / 'run' / 'run.npz'
@@ -98,7 +111,9 @@ def one_run(case, mode, at, duration, domain):
         started = time.time()
         p = subprocess.Popen(['bash', str(ROOT / 'launch.sh'), '--lanes', '3', '--mode', mode,
                               '--duration', str(duration), '--out', str(record.parent),
-                              '--timeout', '600', *respawn], cwd=ROOT, env=env, text=True,
+                              '--timeout', '600', *respawn,
+                              *(['--params', str(params)] if params else [])], cwd=ROOT,
+                             env=env, text=True,
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
         try:
             deadline = time.monotonic() + 300
@@ -169,7 +184,12 @@ def main():
     parser.add_argument('--modes', default='lockstep,realtime')
     parser.add_argument('--cases', default='all')
     parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--noise', type=float, default=0.0)
     args = parser.parse_args()
+    if not 0.0 <= args.noise <= 1.0:
+        parser.error(f'--noise {args.noise}: a standard deviation in [0, 1] rad (rad/s)')
+    params_dir = tempfile.TemporaryDirectory()
+    params = noisy_params(args.noise, Path(params_dir.name)) if args.noise else None
     cases = CASES if args.cases == 'all' else tuple(args.cases.split(','))
     unknown = set(cases) - set(CASES)
     if unknown:
@@ -186,7 +206,7 @@ def main():
                 # domains 205-229: not the suite's (scripts/test.sh: 100-199, one more per
                 # worker), so that the bench and the tests can run side by side
                 rc, outs, end, held, where, rejoins = one_run(case, mode, at, args.duration,
-                                                              205 + i % 25)
+                                                              205 + i % 25, params)
                 results.append((at, rc, outs, end, held, rejoins))
                 alpha_beta = 'lost' if end is None else f'{end[0]:.2f}, {end[1]:.2f} deg'
                 print(f'{mode} {case} run {i + 1}: event at {at} s, exit {rc}, voted out '

@@ -6,12 +6,12 @@
   set here).
 
   heartbeatPeriod: how often a reliable writer tells its readers which samples it holds
-  (Fast DDS's default: 3 s). A reader that matches a writer while samples are flowing holds
-  what arrives until a heartbeat lets it place the samples in order, so a lane process that
-  starts, or starts again, beside a 100 Hz flight was handed its first 1-5 s of states at
-  once (100-500 periods, docs/node_graph.md, "Lanes"). At 50 ms - the voter's persistence of
-  5 control periods - a hold lasts at most that long; the heartbeats are a few bytes per
-  writer and matched reader every 50 ms of wall time.
+  (Fast DDS's default: 3 s). A reader that matches a writer while samples flow holds what
+  arrives until a heartbeat lets it place the samples in order: with the default, a lane
+  process started beside a 100 Hz flight gets its first states 0.5-6.6 s after it subscribes,
+  all at once (docs/node_graph.md, "Lanes"). At 50 ms - the voter's persistence, 5 control
+  periods - a hold lasts about that long; the heartbeats are a few bytes per writer and
+  matched reader every 50 ms of wall time.
 -->
 <dds xmlns="http://www.eprosima.com">
   <profiles>
