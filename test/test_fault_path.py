@@ -470,6 +470,7 @@ def test_a_second_injector_refuses_to_start_and_the_first_keeps_its_faults(tmp_p
         said = second.communicate(timeout=5)[0]
         assert second.returncode == 3, said
         assert 'another fault injector' in said, said
+        assert f'this one is in ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}' in said, said
         for _ in range(20):
             ex.spin_once(timeout_sec=0.02)
         assert lists[-1] == [1]                     # nothing wiped

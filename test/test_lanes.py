@@ -145,6 +145,28 @@ def test_a_silent_lane_is_voted_out_and_a_restarted_one_rejoins_bumplessly(ctx, 
     del TOL
 
 
+def test_the_votes_wait_for_a_silent_lane_does_not_trip_the_actuators_watchdog(ctx, config_dir,
+                                                                               tmp_path):
+    """Lockstep, three lanes, the vote's deadline 0.8 s (the lockstep default is 1 s, both
+    above the actuators' command_timeout of 0.5 s): lane 2's controller removed at period 100,
+    the vote waits the deadline for it once while lanes 1 and 3's commands are in - commands
+    still flow, so the actuators' watchdog does not trip (it allows command_timeout and the
+    deadline); lane 2 is voted out and the flight ends."""
+    g, ex = lanes_graph(ctx, config_dir, tmp_path, 3, 2.0, lane_deadline=0.8)
+    plant, act = g['plant'], g['actuators']
+    assert act.watchdog_timeout()[0] == pytest.approx(act.config.command_timeout + 0.8)
+    spin_until(ex, lambda: plant.k >= 100, 60)
+    old = g.pop('controller2')
+    ex.remove_node(old)
+    old.destroy_node()
+    spin_until(ex, lambda: plant.done, 120)
+    events = list(act.vote_lanes.events)
+    teardown(g, ex)
+    assert plant.done and plant.k == 200
+    assert [e[1:3] for e in events] == [('out', 2)], events
+    assert act.vote_lanes.by_deadline == 1 and act.trips == 0
+
+
 def test_a_lane_whose_sensors_come_back_equalises_and_rejoins_bumplessly(ctx, config_dir,
                                                                          tmp_path, admire):
     """Three lanes, lockstep: lane 2's sensors are removed at period 120, while alpha still

@@ -756,6 +756,7 @@ def test_a_lanes_sensors_respawned_through_launch_rejoin_with_its_controller_equ
     out, err = p.communicate(timeout=240)
     assert p.returncode == 0, err[-3000:]
     assert "node 'lane2_sensors' died" in err and 'respawning it (1 of 1)' in err, err[-3000:]
+    assert "actuators' watchdog tripped" not in err, err[-3000:]   # the vote waited, no more
     assert 'lane 2 voted out at' in out + err and 'lane 2 rejoined at' in out + err, \
         (out + err)[-3000:]
     controller = (logdir / 'lane2_controller.log').read_text()

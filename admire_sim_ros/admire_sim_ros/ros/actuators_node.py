@@ -28,7 +28,8 @@ wait_for_fault_list (default) the first command is answered only once a list has
 a scheduled fault is never missed.
 
 Watchdog (safety in depth, behind the controller's own): once commands have flowed, no valid
-command for `command_timeout` s of wall time trips it - an ERROR on /diagnostics and in the log
+command for `command_timeout` s of wall time (with lanes, and the vote's deadline: a vote waits
+that long for a lane gone silent) trips it - an ERROR on /diagnostics and in the log
 ('actuator watchdog: ...', which launch.sh reports) - and the surfaces HOLD the last command
 (fail-fixed), through the actuator model (lag, limits; failed surfaces stay as their faults
 have them). Why hold and not a safe deflection such as the trim (zero command): ADMIRE is
@@ -403,17 +404,30 @@ class ActuatorsNode(Node):
             self.get_logger().warning(f'the actuators did not run for {gap:.2f} s: the '
                                       f'commands that came meanwhile are taken first')
             return
-        if not self.tripped and now - self.last_command_wall > self.config.command_timeout:
+        timeout, why = self.watchdog_timeout()
+        if not self.tripped and now - self.last_command_wall > timeout:
             self.tripped = True
             self.trips += 1
             action = ('surfaces holding the last command' if self.config.mode == 'realtime' else
                       'simulated time waits; surfaces where they are')
-            text = (f'actuator watchdog: no surface command for {self.config.command_timeout:g} s '
+            text = (f'actuator watchdog: no surface command for {timeout:g} s{why} '
                     f'(after period {self.last_k}): {action}')
             self.get_logger().error(text)
             self.report(2, text)
         if self.tripped and self.config.mode == 'realtime':
             self.advance(self.last_k + 1, self.last_command, self.last_reference)
+
+    def watchdog_timeout(self) -> tuple:
+        """(wall s without a command that trip the watchdog, what it is made of, for its
+        message): command_timeout, and with lanes the vote's deadline besides - a vote waits
+        up to that long for a lane gone silent (lockstep: 1 s, above command_timeout) while
+        the other lanes' commands are in, which is no loss of the commands."""
+        timeout = self.config.command_timeout
+        vote = getattr(self, 'vote_lanes', None)
+        if vote is None:
+            return timeout, ''
+        return timeout + vote.deadline, (f' (command_timeout {timeout:g} s and the vote\'s '
+                                         f'deadline {vote.deadline:g} s)')
 
     def advance(self, k, command, reference):
         """Integrate the surfaces over period k with `command` (rad) and publish the stages

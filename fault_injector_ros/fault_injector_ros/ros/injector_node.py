@@ -194,7 +194,8 @@ class InjectorNode(Node):
             self.get_logger().error(
                 f'another fault injector publishes {self.pub.topic_name} in this namespace; '
                 f'refusing to start, so that its faults stay in force (stop it first, or give '
-                f'this one another namespace)')
+                f'this one another namespace or ROS domain: launch.sh --ns NAME, --domain ID; '
+                f'this one is in ROS_DOMAIN_ID {self.context.get_domain_id()})')
             self.exit_status = REFUSED_TO_START
             self.done = True
             self.claim_timer.cancel()
