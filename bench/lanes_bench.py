@@ -188,8 +188,8 @@ def main():
     args = parser.parse_args()
     if not 0.0 <= args.noise <= 1.0:
         parser.error(f'--noise {args.noise}: a standard deviation in [0, 1] rad (rad/s)')
-    params_dir = tempfile.TemporaryDirectory()
-    params = noisy_params(args.noise, Path(params_dir.name)) if args.noise else None
+    params_dir = tempfile.TemporaryDirectory() if args.noise else None
+    params = noisy_params(args.noise, Path(params_dir.name)) if params_dir else None
     cases = CASES if args.cases == 'all' else tuple(args.cases.split(','))
     unknown = set(cases) - set(CASES)
     if unknown:

@@ -40,26 +40,28 @@ def test_design_console_script_is_installed():
     assert out.returncode == 0 and 'Synthesise and certify' in out.stdout
 
 
-ROOT = Path(__file__).resolve().parents[1]
-PROFILE = ROOT / 'config' / 'ros' / 'fastdds.xml'
+@pytest.fixture
+def profile(config_dir):
+    return config_dir / 'ros' / 'fastdds.xml'
 
 
-def _profiles_file(preset=None) -> str:
+def _profiles_file(root, preset=None) -> str:
     env = {k: v for k, v in os.environ.items() if k != 'FASTRTPS_DEFAULT_PROFILES_FILE'}
     if preset is not None:
         env['FASTRTPS_DEFAULT_PROFILES_FILE'] = preset
     return subprocess.run(['bash', '-c', 'source scripts/env.sh && '
-                           'printf %s "$FASTRTPS_DEFAULT_PROFILES_FILE"'], cwd=ROOT, env=env,
+                           'printf %s "$FASTRTPS_DEFAULT_PROFILES_FILE"'], cwd=root, env=env,
                           capture_output=True, text=True, timeout=30, check=True).stdout
 
 
-def test_the_scripts_give_fast_dds_the_graphs_profile_unless_the_user_has_one(tmp_path):
-    assert Path(_profiles_file()) == PROFILE
+def test_the_scripts_give_fast_dds_the_graphs_profile_unless_the_user_has_one(root, profile,
+                                                                             tmp_path):
+    assert Path(_profiles_file(root)) == profile
     own = str(tmp_path / 'mine.xml')
-    assert _profiles_file(own) == own
+    assert _profiles_file(root, own) == own
 
 
-def test_the_writers_heartbeat_is_the_voters_persistence():
+def test_the_writers_heartbeat_is_the_voters_persistence(config_dir, profile):
     """config/ros/fastdds.xml: a reliable writer's heartbeat every P control periods of
     Scenario 1 (50 ms): a reader that matches a flowing writer holds what arrives for one
     heartbeat at most, as long as the voter takes to vote a lane out."""
@@ -68,22 +70,22 @@ def test_the_writers_heartbeat_is_the_voters_persistence():
     from admire_sim_ros.scenario import load_scenario
     from admire_sim_ros.voting import P
     ns = {'d': 'http://www.eprosima.com'}
-    writer = ET.parse(PROFILE).getroot().find('d:profiles/d:data_writer', ns)
+    writer = ET.parse(profile).getroot().find('d:profiles/d:data_writer', ns)
     assert writer.get('is_default_profile') == 'true'
     period = writer.find('d:times/d:heartbeatPeriod', ns)
     seconds = int(period.find('d:sec', ns).text) + int(period.find('d:nanosec', ns).text) * 1e-9
-    rate = load_scenario(ROOT / 'config' / 'scenarios' / 'scenario1.yaml').control_rate
+    rate = load_scenario(config_dir / 'scenarios' / 'scenario1.yaml').control_rate
     assert seconds == pytest.approx(P / rate)
 
 
 @pytest.mark.parametrize('typo', [False, True])
-def test_fast_dds_reads_the_profile_without_an_error(tmp_path, typo):
+def test_fast_dds_reads_the_profile_without_an_error(tmp_path, profile, typo):
     """A node and a publisher made with the profile: Fast DDS parses it with no error (it
     checks every element: a misspelt one is reported, which the second case shows)."""
-    profile = PROFILE
     if typo:
-        profile = tmp_path / 'typo.xml'
-        profile.write_text(PROFILE.read_text().replace('heartbeatPeriod>', 'heartbeatPerod>'))
+        misspelt = tmp_path / 'typo.xml'
+        misspelt.write_text(profile.read_text().replace('heartbeatPeriod>', 'heartbeatPerod>'))
+        profile = misspelt
     code = ('import rclpy; from std_msgs.msg import Int64; rclpy.init(); '
             'n = rclpy.create_node("profile_check"); n.create_publisher(Int64, "t", 10); '
             'print("made")')

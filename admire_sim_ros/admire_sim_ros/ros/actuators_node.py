@@ -423,11 +423,11 @@ class ActuatorsNode(Node):
         up to that long for a lane gone silent (lockstep: 1 s, above command_timeout) while
         the other lanes' commands are in, which is no loss of the commands."""
         timeout = self.config.command_timeout
-        vote = getattr(self, 'vote_lanes', None)
-        if vote is None:
+        if self.config.lanes == 1:
             return timeout, ''
-        return timeout + vote.deadline, (f' (command_timeout {timeout:g} s and the vote\'s '
-                                         f'deadline {vote.deadline:g} s)')
+        deadline = self.vote_lanes.deadline
+        return timeout + deadline, (f' (command_timeout {timeout:g} s and the vote\'s deadline '
+                                    f'{deadline:g} s)')
 
     def advance(self, k, command, reference):
         """Integrate the surfaces over period k with `command` (rad) and publish the stages
