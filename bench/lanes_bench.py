@@ -104,7 +104,7 @@ def noisy_params(sigma: float, folder: Path) -> Path:
 
 
 def one_run(case, mode, at, duration, domain, params=None):
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))     # launch.sh's env.sh does the rest
     with tempfile.TemporaryDirectory() as tmp:
         record = Path(tmp) / 'run' / 'run.npz'
         respawn = ['--respawn', '1'] if case.startswith('respawned') else []

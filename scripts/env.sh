@@ -5,12 +5,18 @@ export PFTC_VENV="${PFTC_VENV:-$_root/.venv}"
 # ament_index lookups (get_package_share_directory) search the venv prefix, where the wheels
 # and the project's packages install their share/ files.
 export AMENT_PREFIX_PATH="$PFTC_VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
-# Discovery stays on this machine unless the caller says otherwise.
-export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export ROS_LOG_DIR="${ROS_LOG_DIR:-$_root/log/ros}"
-# Fast DDS (Jazzy's 2.14 reads this variable): the writers' heartbeat period of the graph
-# (config/ros/fastdds.xml says why), unless the caller has a profiles file of their own.
-export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_root/config/ros/fastdds.xml}"
+# Fast DDS (Jazzy's 2.14 reads FASTRTPS_DEFAULT_PROFILES_FILE): the graph's profile - UDP on
+# loopback, discovery on this machine, the writers' heartbeat period (config/ros/fastdds.xml
+# says why) - unless the caller has a profiles file of their own. Discovery stays on this
+# machine unless the caller says otherwise: through that profile (SYSTEM_DEFAULT: the
+# middleware's own settings), else rmw's LOCALHOST.
+if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ]; then
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$_root/config/ros/fastdds.xml"
+  export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-SYSTEM_DEFAULT}"
+else
+  export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+fi
 export RERUN_TELEMETRY_ENABLED="${RERUN_TELEMETRY_ENABLED:-false}"
 export PATH="$PFTC_VENV/bin:$PATH"
 unset _root

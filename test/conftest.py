@@ -15,12 +15,15 @@ if os.environ.get('PYTEST_XDIST_WORKER', '').startswith('gw'):
 
 # What scripts/env.sh exports, for a plain `pytest` run from the venv.
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 os.environ.setdefault('RERUN_TELEMETRY_ENABLED', 'false')
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
-os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE', str(CONFIG / 'ros' / 'fastdds.xml'))
+if not os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE'):
+    os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(CONFIG / 'ros' / 'fastdds.xml')
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SYSTEM_DEFAULT')
+else:
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 
 @pytest.fixture(scope='session')

@@ -45,20 +45,92 @@ def profile(config_dir):
     return config_dir / 'ros' / 'fastdds.xml'
 
 
-def _profiles_file(root, preset=None) -> str:
-    env = {k: v for k, v in os.environ.items() if k != 'FASTRTPS_DEFAULT_PROFILES_FILE'}
-    if preset is not None:
-        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = preset
-    return subprocess.run(['bash', '-c', 'source scripts/env.sh && '
-                           'printf %s "$FASTRTPS_DEFAULT_PROFILES_FILE"'], cwd=root, env=env,
-                          capture_output=True, text=True, timeout=30, check=True).stdout
+def _scripts_env(root, **preset) -> tuple[str, str]:
+    """(FASTRTPS_DEFAULT_PROFILES_FILE, ROS_AUTOMATIC_DISCOVERY_RANGE) after scripts/env.sh,
+    from an environment without either but what `preset` gives."""
+    names = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+    env = {k: v for k, v in os.environ.items() if k not in names} | preset
+    out = subprocess.run(['bash', '-c', 'source scripts/env.sh && printf "%s\\n%s" '
+                          '"$FASTRTPS_DEFAULT_PROFILES_FILE" "$ROS_AUTOMATIC_DISCOVERY_RANGE"'],
+                         cwd=root, env=env, capture_output=True, text=True, timeout=30,
+                         check=True).stdout
+    return tuple(out.split('\n'))
 
 
 def test_the_scripts_give_fast_dds_the_graphs_profile_unless_the_user_has_one(root, profile,
                                                                              tmp_path):
-    assert Path(_profiles_file(root)) == profile
+    """The graph's profile with the middleware's discovery settings (the profile's: this
+    machine), a profiles file of the user's with rmw's LOCALHOST, a range the user sets kept;
+    the suite's conftest does the same for a plain pytest."""
+    assert _scripts_env(root) == (str(profile), 'SYSTEM_DEFAULT')
     own = str(tmp_path / 'mine.xml')
-    assert _profiles_file(root, own) == own
+    assert _scripts_env(root, FASTRTPS_DEFAULT_PROFILES_FILE=own) == (own, 'LOCALHOST')
+    assert _scripts_env(root, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET') == (str(profile), 'SUBNET')
+    if Path(os.environ['FASTRTPS_DEFAULT_PROFILES_FILE']) == profile:
+        assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SYSTEM_DEFAULT'
+
+
+_SUBSCRIBER = """
+import os, socket, struct, time, rclpy
+from std_msgs.msg import Int64
+rclpy.init(); node = rclpy.create_node('transport_check_sub')
+got = []
+node.create_subscription(Int64, 'transport_check', lambda m: got.append(m.data), 10)
+t0 = time.monotonic()
+while len(got) < 3 and time.monotonic() - t0 < 30:
+    rclpy.spin_once(node, timeout_sec=0.1)
+shm = sorted({l.split()[-1] for l in open('/proc/self/maps') if '/dev/shm/fastrtps' in l})
+sockets = set()
+for fd in os.listdir('/proc/self/fd'):
+    try:
+        target = os.readlink(f'/proc/self/fd/{fd}')
+    except OSError:
+        continue
+    if target.startswith('socket:['):
+        sockets.add(target[8:-1])
+bound = set()
+for line in open('/proc/self/net/udp').readlines()[1:]:
+    fields = line.split()
+    if fields[9] in sockets:
+        bound.add(socket.inet_ntoa(struct.pack('<I', int(fields[1].split(':')[0], 16))))
+print(repr((len(got), shm, sorted(bound))))
+"""
+
+_PUBLISHER = """
+import time, rclpy
+from std_msgs.msg import Int64
+rclpy.init(); node = rclpy.create_node('transport_check_pub')
+pub = node.create_publisher(Int64, 'transport_check', 10)
+for i in range(600):
+    pub.publish(Int64(data=i)); time.sleep(0.05)
+"""
+
+
+@pytest.mark.parametrize('discovery', ['profile', 'LOCALHOST'])
+def test_the_graphs_participants_talk_udp_on_loopback_with_no_shared_memory(discovery):
+    """Two processes with the graph's profile find each other and talk with no Fast DDS
+    shared memory mapped and no UDP socket but on 127.0.0.1 (config/ros/fastdds.xml says why:
+    a shared-memory port's health check stalled the loop). The control case: rmw's LOCALHOST
+    mode, which puts its shared-memory transport in, so that the check can fail."""
+    import ast
+    env = dict(os.environ)
+    if discovery == 'LOCALHOST':
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    pub = subprocess.Popen([sys.executable, '-c', _PUBLISHER], env=env,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        out = subprocess.run([sys.executable, '-c', _SUBSCRIBER], env=env, capture_output=True,
+                             text=True, timeout=90)
+    finally:
+        pub.kill()
+        pub.wait()
+    assert out.returncode == 0, out.stderr
+    received, shm, bound = ast.literal_eval(out.stdout.strip().splitlines()[-1])
+    assert received >= 3
+    if discovery == 'profile':
+        assert shm == [] and bound == ['127.0.0.1'], (shm, bound)
+    else:
+        assert shm, shm
 
 
 def test_the_writers_heartbeat_is_the_voters_persistence(config_dir, profile):

@@ -1,7 +1,7 @@
 """The loop's real-time priority (admire_sim_ros.priority.take_loop_priority): which thread
 takes it, what a bad value and a refusal do; and a node's main, asked for it, running its
-executor under it, Fast DDS's shared-memory receive threads one below, while the rest of the
-middleware's threads stay at the default policy."""
+executor under it, Fast DDS's receive threads of the graph's messages one below, while the
+rest of the middleware's threads stay at the default policy."""
 import os
 import subprocess
 import sys
@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from admire_sim_ros import priority
-from admire_sim_ros.priority import RT_PRIORITY_VARIABLE, fifo_allowed, take_loop_priority
+from admire_sim_ros.priority import RT_PRIORITY_VARIABLE, fifo_allowed, is_delivery_thread, take_loop_priority
 
 VENV_BIN = Path(sys.executable).parent
 
@@ -96,15 +96,32 @@ def _threads(pid):
     return threads
 
 
+@pytest.mark.parametrize('name, domain, delivers', [
+    ('dds.shm.7001', 0, True), ('dds.shm.wdog', 0, False),
+    ('dds.udp.7411', 0, True), ('dds.udp.7413', 0, True),        # user data, participants 0, 1
+    ('dds.udp.7410', 0, False), ('dds.udp.7412', 0, False),      # discovery's unicast ports
+    ('dds.udp.7400', 0, False),                                   # discovery's multicast port
+    ('dds.udp.65161', 231, True), ('dds.udp.65160', 231, False),
+    ('dds.udp.7411', 1, False),                                   # another domain's port
+    ('dds.udp.7008', 231, False), ('dds.ev.0', 0, False), ('dds.asyn.0.0', 0, False),
+    ('dds.udp.', 0, False), ('dds.udp.x', 0, False)])
+def test_the_receive_threads_of_the_graphs_messages_are_told_by_name_and_port(name, domain,
+                                                                            delivers):
+    """The threads raised with the loop: a shared-memory port's receive thread, and the UDP
+    receive thread of a user-data port of the domain (RTPS's well-known ports: 7400 + 250
+    domain + 11 + 2 participant id); discovery's ports and the middleware's other threads not."""
+    assert is_delivery_thread(name, domain) is delivers
+
+
 @pytest.mark.skipif(not fifo_allowed(), reason='this user may not use SCHED_FIFO')
 def test_a_node_asked_for_it_spins_under_it_its_receive_threads_one_below(tmp_path):
     """admire-sensors run by hand with PFTC_RT_PRIORITY=20 (no flight: it waits for states):
-    its main thread under SCHED_FIFO 20, its log says so, Fast DDS's shared-memory receive
-    threads (dds.shm.<port>) under SCHED_FIFO 19, its other threads (dds.udp, dds.ev, dds.asyn,
-    the shared memory's watchdog) at the default policy; with a bad value it exits 2 with one
-    line and starts nothing."""
-    env = dict(os.environ, PFTC_RT_PRIORITY='20',
-               ROS_DOMAIN_ID=str((int(os.environ.get('ROS_DOMAIN_ID', '150')) + 11) % 230))
+    its main thread under SCHED_FIFO 20, its log says so, Fast DDS's receive threads of the
+    graph's messages (with the graph's profile, UDP: dds.udp.<user-data port>) under SCHED_FIFO
+    19, its other threads (discovery's dds.udp, dds.ev, dds.asyn) at the default policy; with
+    a bad value it exits 2 with one line and starts nothing."""
+    domain = (int(os.environ.get('ROS_DOMAIN_ID', '150')) + 11) % 230
+    env = dict(os.environ, PFTC_RT_PRIORITY='20', ROS_DOMAIN_ID=str(domain))
     proc = subprocess.Popen([str(VENV_BIN / 'admire-sensors'), '--ros-args', '-p',
                              'allow_unauthenticated:=true'], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, env=env)
@@ -121,16 +138,17 @@ def test_a_node_asked_for_it_spins_under_it_its_receive_threads_one_below(tmp_pa
         proc.terminate()
         out, _ = proc.communicate(timeout=30)
     assert main == (os.SCHED_FIFO, 20), (main, out)
-    receive = {p for n, ps in threads.items() if n.startswith('dds.shm.') and
-               n != 'dds.shm.wdog' for p in ps}
-    other = {p for n, ps in threads.items() if n.startswith('dds.') and
-             not (n.startswith('dds.shm.') and n != 'dds.shm.wdog') for p in ps}
+    delivering = [n for n in threads if is_delivery_thread(n, domain)]
+    receive = {p for n in delivering for p in threads[n]}
+    other = {p for n, ps in threads.items() if n.startswith('dds.') and n not in delivering
+             for p in ps}
     assert receive == {(os.SCHED_FIFO, 19)} and other == {(os.SCHED_OTHER, 0)}, threads
-    assert any(n.startswith('dds.udp.') for n in threads), threads
+    # the graph's profile: UDP only, discovery on receive threads of its own
+    assert [n for n in delivering if n.startswith('dds.udp.')] == delivering, threads
+    assert any(n.startswith('dds.udp.') and n not in delivering for n in threads), threads
     assert 'its executor runs under SCHED_FIFO priority 20' in out, out
-    raised = sum(len(ps) for n, ps in threads.items()
-                 if n.startswith('dds.shm.') and n != 'dds.shm.wdog')
-    assert f"Fast DDS's {raised} shared-memory receive thread(s) under 19" in out, out
+    raised = sum(len(threads[n]) for n in delivering)
+    assert f"Fast DDS's {raised} receive thread(s) of the graph's messages under 19" in out, out
     bad = subprocess.run([str(VENV_BIN / 'admire-sensors'), '--ros-args', '-p',
                           'allow_unauthenticated:=true'], capture_output=True, text=True,
                          env=dict(env, PFTC_RT_PRIORITY='150'), timeout=60)

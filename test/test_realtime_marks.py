@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from admire_sim_ros.priority import BACKGROUND_NICE, LOOP_RT_PRIORITY, fifo_allowed
+from admire_sim_ros.priority import BACKGROUND_NICE, LOOP_RT_PRIORITY, fifo_allowed, is_delivery_thread
 from admire_sim_ros.ros.graph.messages import MARK_HELD, MARK_STAGES_LATE
 
 VENV_BIN = Path(sys.executable).parent
@@ -95,8 +95,8 @@ def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root
                 else (os.SCHED_OTHER, 0))
         assert policy == {**{exe: fifo for exe in loop},
                           **{exe: (os.SCHED_OTHER, 0) for exe in background}}, policy
-        # the middleware's threads at the default policy but for its shared-memory receive
-        # threads, one below the loop (admire_sim_ros.priority), and every thread has taken
+        # the middleware's threads at the default policy but for its receive threads of the
+        # graph's messages, one below the loop (admire_sim_ros.priority), and every thread has taken
         # back the nice 10 the process started at
         plant = _pid_of('admire-plant', proc.pid)
         dds, nices = {}, set()                   # {(thread name, tid): (policy, priority)}
@@ -109,7 +109,7 @@ def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root
             if name.startswith('dds.'):
                 dds[name, int(Path(task).name)] = _policy(int(Path(task).name))
         receive = {k: v for k, v in dds.items()
-                   if k[0].startswith('dds.shm.') and k[0] != 'dds.shm.wdog'}
+                   if is_delivery_thread(k[0], int(env['ROS_DOMAIN_ID']))}
         below = ((os.SCHED_FIFO, LOOP_RT_PRIORITY - 1) if fifo_allowed()
                  else (os.SCHED_OTHER, 0))
         assert receive and set(receive.values()) == {below}, dds

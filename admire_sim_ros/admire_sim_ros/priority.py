@@ -9,14 +9,15 @@ writing (docs/node_graph.md, "The record tells the truth in realtime"). So:
   that spins their executor under SCHED_FIFO at LOOP_RT_PRIORITY: launch.sh --mode realtime
   sets PFTC_RT_PRIORITY for them, and the node's main (ros.graph.runner.run) calls
   take_loop_priority once its nodes are built. With it, and one below it (1 at the least),
-  Fast DDS's shared-memory receive threads, which hand each message from another process to
-  the executor (discovery arrives on the UDP receive threads, which stay as they are): at the
-  default policy they waited behind the discovery work of every process when a respawned
-  lane joined the graph (other lanes' commands late, periods on held stages; docs/
-  benchmarks.md, "Lanes", the respawns with the receive threads raised and not). Not the
-  rest of the middleware: with whole processes under SCHED_FIFO, a 3-lane start-up
-  livelocked in Fast DDS's discovery (two controllers' main and asynchronous-writer threads
-  each at 93 % of a core for minutes, the graph never started);
+  Fast DDS's receive threads of the graph's messages (the UDP user-data port's with the
+  graph's profile, config/ros/fastdds.xml; a shared-memory port's otherwise), which hand each
+  message from another process to the executor (discovery arrives on receive threads of its
+  own, which stay as they are): at the default policy they waited behind the discovery work
+  of every process when a respawned lane joined the graph (other lanes' commands late,
+  periods on held stages; docs/benchmarks.md, "Lanes", the respawns with the receive threads
+  raised and not). Not the rest of the middleware: with whole processes under SCHED_FIFO, a
+  3-lane start-up livelocked in Fast DDS's discovery (two controllers' main and
+  asynchronous-writer threads each at 93 % of a core for minutes, the graph never started);
 - the processes with no deadline run at nice BACKGROUND_NICE: launch.sh starts the listeners
   and the fault injector with `nice -n 10`, and fault-inject and pftc-reference, run as
   programs, call yield_to_the_loop first (stdlib only here, so that it runs before their
@@ -72,7 +73,7 @@ def fifo_allowed(priority: int = LOOP_RT_PRIORITY) -> bool:
 def take_loop_priority(prog: str) -> int:
     """Put the calling thread under SCHED_FIFO at the priority $PFTC_RT_PRIORITY names (the
     threads it starts from then on inherit it; those already running keep theirs), and Fast
-    DDS's shared-memory receive threads one below it (delivery_threads). Returns the
+    DDS's receive threads of the graph's messages one below it (delivery_threads). Returns the
     priority taken: 0 when the variable is unset, empty or 0, or when the system refuses it
     (a user without CAP_SYS_NICE or an RLIMIT_RTPRIO that high: one line on stderr says so and
     the thread stays at the default policy). A value that is not a priority 0 ... 99 raises
@@ -114,14 +115,33 @@ def _take_back_startup_nice():
             pass
 
 
-#: the name prefix of Fast DDS's shared-memory receive threads ('dds.shm.<port>'; the
-#: watchdog 'dds.shm.wdog' excluded): they take each message that arrives from another process
-#: on this machine and hand it to the executor
-DELIVERY_THREAD_PREFIX = 'dds.shm.'
+#: the name prefixes of Fast DDS's receive threads: 'dds.shm.<port>' for a shared-memory port
+#: ('dds.shm.wdog', the ports' watchdog, is none), 'dds.udp.<port>' for a UDP port
+SHM_THREAD_PREFIX, UDP_THREAD_PREFIX = 'dds.shm.', 'dds.udp.'
+
+
+def is_delivery_thread(name: str, domain: int) -> bool:
+    """Whether the Fast DDS thread `name` hands the graph's messages from other processes to
+    the executor: a shared-memory port's receive thread, or the receive thread of a UDP port
+    that carries user data in ROS domain `domain` - by RTPS's well-known ports, which Fast DDS
+    keeps by default, 7400 + 250 domain + 11 + 2 participant id (discovery's are 7400 + 250
+    domain, and + 10 + 2 participant id; those threads stay as they are)."""
+    if name.startswith(SHM_THREAD_PREFIX):
+        return name != SHM_THREAD_PREFIX + 'wdog'
+    port = name[len(UDP_THREAD_PREFIX):]
+    if not name.startswith(UDP_THREAD_PREFIX) or not port.isdigit():
+        return False
+    offset = int(port) - 7400 - 250 * domain
+    return 11 <= offset < 250 and offset % 2 == 1
 
 
 def delivery_threads() -> list[int]:
-    """The thread ids of this process's Fast DDS shared-memory receive threads."""
+    """The thread ids of this process's Fast DDS receive threads of the graph's messages
+    (is_delivery_thread, in this process's ROS_DOMAIN_ID)."""
+    try:
+        domain = int(os.environ.get('ROS_DOMAIN_ID', '') or 0)
+    except ValueError:
+        domain = 0
     out = []
     for task in os.listdir('/proc/self/task'):
         try:
@@ -129,16 +149,16 @@ def delivery_threads() -> list[int]:
                 name = f.read().strip()
         except OSError:
             continue
-        if name.startswith(DELIVERY_THREAD_PREFIX) and name != 'dds.shm.wdog':
+        if is_delivery_thread(name, domain):
             out.append(int(task))
     return out
 
 
 def _raise_delivery_threads(priority: int):
-    """The shared-memory receive threads under SCHED_FIFO at `priority` (one below the
-    loop's; the module docstring says why); the other middleware threads (discovery over UDP,
-    events, the asynchronous writer) stay as they are. A thread the system refuses stays as it
-    is."""
+    """The receive threads of the graph's messages under SCHED_FIFO at `priority` (one below
+    the loop's; the module docstring says why); the other middleware threads (discovery's
+    receive threads, events, the asynchronous writer) stay as they are. A thread the system
+    refuses stays as it is."""
     for tid in delivery_threads():
         try:
             os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))

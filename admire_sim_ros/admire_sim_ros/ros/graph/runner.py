@@ -137,11 +137,12 @@ def _take_loop_priority(prog, nodes):
         raised = sum(os.sched_getscheduler(t) == os.SCHED_FIFO for t in delivery_threads())
         log = nodes[0].get_logger()
         log.info(f'its executor runs under SCHED_FIFO priority {priority}, Fast DDS\'s '
-                 f'{raised} shared-memory receive thread(s) under {max(1, priority - 1)}')
+                 f'{raised} receive thread(s) of the graph\'s messages under '
+                 f'{max(1, priority - 1)}')
         if not raised:
-            log.warning('no Fast DDS shared-memory receive thread under SCHED_FIFO (another '
-                        'transport configured?): messages from other processes are handed on '
-                        'at the default policy')
+            log.warning('no Fast DDS receive thread of the graph\'s messages under SCHED_FIFO '
+                        '(a transport or ports of another profile?): messages from other '
+                        'processes are handed on at the default policy')
     return None
 
 
