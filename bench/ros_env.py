@@ -15,7 +15,7 @@ def ros_env(log_dir: str) -> dict:
     file of the caller's own is kept, with rmw's LOCALHOST discovery unless a range is set."""
     env = dict(os.environ, AMENT_PREFIX_PATH=sys.prefix,
                ROS_DOMAIN_ID=str(random.randrange(100, 200)), ROS_LOG_DIR=log_dir)
-    if not env.get('FASTRTPS_DEFAULT_PROFILES_FILE'):
+    if env.get('FASTRTPS_DEFAULT_PROFILES_FILE', '') in ('', str(PROFILE)):
         env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(PROFILE)
         env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SYSTEM_DEFAULT')
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')

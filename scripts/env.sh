@@ -9,17 +9,18 @@ export ROS_LOG_DIR="${ROS_LOG_DIR:-$_root/log/ros}"
 # Fast DDS (Jazzy's 2.14 reads FASTRTPS_DEFAULT_PROFILES_FILE): the graph's profile - UDP on
 # loopback, discovery on this machine, the writers' heartbeat period (config/ros/fastdds.xml
 # says why) - unless the caller has a profiles file of their own. Discovery stays on this
-# machine unless the caller says otherwise: through that profile (SYSTEM_DEFAULT: the
+# machine unless the caller says otherwise: through the graph's profile (SYSTEM_DEFAULT: the
 # middleware's own settings), else rmw's LOCALHOST.
-if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ]; then
-  export FASTRTPS_DEFAULT_PROFILES_FILE="$_root/config/ros/fastdds.xml"
+_profile="$_root/config/ros/fastdds.xml"
+if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ] || [ "$FASTRTPS_DEFAULT_PROFILES_FILE" = "$_profile" ]; then
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$_profile"
   export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-SYSTEM_DEFAULT}"
 else
   export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 fi
 export RERUN_TELEMETRY_ENABLED="${RERUN_TELEMETRY_ENABLED:-false}"
 export PATH="$PFTC_VENV/bin:$PATH"
-unset _root
+unset _root _profile
 
 # with_design_configs ARGS...: prints nothing; sets PFTC_ARGS to ARGS, plus every
 # config/design/*.yaml and the 6-DOF PFTCs (config/design/sixdof/) when ARGS name no .yaml file (so options alone keep the default set).

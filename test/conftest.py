@@ -19,7 +19,7 @@ os.environ.setdefault('RERUN_TELEMETRY_ENABLED', 'false')
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
-if not os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE'):
+if os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE', '') in ('', str(CONFIG / 'ros' / 'fastdds.xml')):
     os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(CONFIG / 'ros' / 'fastdds.xml')
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SYSTEM_DEFAULT')
 else:

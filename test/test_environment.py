@@ -63,6 +63,8 @@ def test_the_scripts_give_fast_dds_the_graphs_profile_unless_the_user_has_one(ro
     machine), a profiles file of the user's with rmw's LOCALHOST, a range the user sets kept;
     the suite's conftest does the same for a plain pytest."""
     assert _scripts_env(root) == (str(profile), 'SYSTEM_DEFAULT')
+    assert _scripts_env(root, FASTRTPS_DEFAULT_PROFILES_FILE=str(profile)) == (str(profile),
+                                                                             'SYSTEM_DEFAULT')
     own = str(tmp_path / 'mine.xml')
     assert _scripts_env(root, FASTRTPS_DEFAULT_PROFILES_FILE=own) == (own, 'LOCALHOST')
     assert _scripts_env(root, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET') == (str(profile), 'SUBNET')
