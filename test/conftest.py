@@ -9,9 +9,14 @@ from admire_sim_ros.aircraft.linear_model import load_linear_model
 
 # Under pytest-xdist each worker (gw0, gw1, ...) gets a ROS domain of its own, so that graphs
 # of tests running side by side never meet: the run's domain plus the worker's number.
+# A plain `pytest` gets one as scripts/test.sh gives it (100-199 at random), so that launch.sh
+# and the commands a test runs beside its graph (fault-inject, pftc-reference) meet in one.
 if os.environ.get('PYTEST_XDIST_WORKER', '').startswith('gw'):
     _base = int(os.environ.get('ROS_DOMAIN_ID', '150'))
     os.environ['ROS_DOMAIN_ID'] = str((_base + int(os.environ['PYTEST_XDIST_WORKER'][2:])) % 230)
+elif not os.environ.get('ROS_DOMAIN_ID'):
+    import random
+    os.environ['ROS_DOMAIN_ID'] = str(random.randrange(100, 200))
 
 # What scripts/env.sh exports, for a plain `pytest` run from the venv.
 os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
