@@ -53,9 +53,7 @@ def bench_book(held: int, requests: int = 2000):
 
 def bench_burst(burst: int, repeats: int):
     env = ros_env('/tmp/pftc-injector-bench-log')
-    os.environ.update({k: env[k] for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE',
-                                           'FASTRTPS_DEFAULT_PROFILES_FILE',
-                                           'AMENT_PREFIX_PATH', 'ROS_LOG_DIR')})
+    os.environ.update(env)          # this process's node in the injector's domain, as it runs
     venv = Path(sys.executable).parent
     audit = Path(tempfile.mkdtemp()) / 'audit.log'
     proc = subprocess.Popen([str(venv / 'fault-injector'), '--ros-args', '-p', 'claim_wait:=0.0',

@@ -1,5 +1,6 @@
 """Shared fixtures: paths into the repository and the ADMIRE model."""
 import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -18,17 +19,19 @@ elif not os.environ.get('ROS_DOMAIN_ID'):
     import random
     os.environ['ROS_DOMAIN_ID'] = str(random.randrange(100, 200))
 
-# What scripts/env.sh exports, for a plain `pytest` run from the venv.
-os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
-os.environ.setdefault('RERUN_TELEMETRY_ENABLED', 'false')
-
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
-if os.environ.get('FASTRTPS_DEFAULT_PROFILES_FILE', '') in ('', str(CONFIG / 'ros' / 'fastdds.xml')):
-    os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(CONFIG / 'ros' / 'fastdds.xml')
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'SYSTEM_DEFAULT')
-else:
-    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+# What scripts/env.sh exports (its owner: the graph's Fast DDS profile and discovery range, the
+# ament prefix, rerun's telemetry), taken from it for a plain `pytest` run from the venv; under
+# scripts/test.sh it is sourced already and gives the same again.
+_EXPORTS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE', 'AMENT_PREFIX_PATH',
+            'RERUN_TELEMETRY_ENABLED')
+_sourced = subprocess.run(
+    ['bash', '-c', 'source scripts/env.sh && printf "%s\\0" ' + ' '.join(f'"${n}"' for n in _EXPORTS)],
+    cwd=ROOT, env=dict(os.environ, PFTC_VENV=os.environ.get('PFTC_VENV', sys.prefix)),
+    capture_output=True, text=True, timeout=60, check=True).stdout.split('\0')
+os.environ.update(zip(_EXPORTS, _sourced))
 
 
 @pytest.fixture(scope='session')

@@ -57,17 +57,38 @@ def _scripts_env(root, **preset) -> tuple[str, str]:
     return tuple(out.split('\n'))
 
 
+def _bench_env(root, **preset) -> tuple[str, str]:
+    """The same two variables from bench/ros_env.py's ros_env (the benchmarks' processes)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location('bench_ros_env', root / 'bench' / 'ros_env.py')
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    names = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'ROS_AUTOMATIC_DISCOVERY_RANGE')
+    saved = {k: os.environ.pop(k) for k in names if k in os.environ}
+    try:
+        os.environ.update(preset)
+        env = module.ros_env('/tmp/pftc-env-test-log')
+    finally:
+        for k in names:
+            os.environ.pop(k, None)
+        os.environ.update(saved)
+    assert env['ROS_LOG_DIR'] == '/tmp/pftc-env-test-log' and 100 <= int(env['ROS_DOMAIN_ID']) < 200
+    return tuple(env[k] for k in names)
+
+
+@pytest.mark.parametrize('environment', [_scripts_env, _bench_env], ids=['env.sh', 'ros_env'])
 def test_the_scripts_give_fast_dds_the_graphs_profile_unless_the_user_has_one(root, profile,
-                                                                             tmp_path):
+                                                                             tmp_path, environment):
     """The graph's profile with the middleware's discovery settings (the profile's: this
-    machine), a profiles file of the user's with rmw's LOCALHOST, a range the user sets kept;
-    the suite's conftest does the same for a plain pytest."""
-    assert _scripts_env(root) == (str(profile), 'SYSTEM_DEFAULT')
-    assert _scripts_env(root, FASTRTPS_DEFAULT_PROFILES_FILE=str(profile)) == (str(profile),
-                                                                             'SYSTEM_DEFAULT')
+    machine), a profiles file of the user's with rmw's LOCALHOST, a range the user sets kept:
+    scripts/env.sh, which the benchmarks' environment and the suite's conftest (for a plain
+    pytest) take it from."""
+    assert environment(root) == (str(profile), 'SYSTEM_DEFAULT')
+    assert environment(root, FASTRTPS_DEFAULT_PROFILES_FILE=str(profile)) == (str(profile),
+                                                                            'SYSTEM_DEFAULT')
     own = str(tmp_path / 'mine.xml')
-    assert _scripts_env(root, FASTRTPS_DEFAULT_PROFILES_FILE=own) == (own, 'LOCALHOST')
-    assert _scripts_env(root, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET') == (str(profile), 'SUBNET')
+    assert environment(root, FASTRTPS_DEFAULT_PROFILES_FILE=own) == (own, 'LOCALHOST')
+    assert environment(root, ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET') == (str(profile), 'SUBNET')
     if Path(os.environ['FASTRTPS_DEFAULT_PROFILES_FILE']) == profile:
         assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SYSTEM_DEFAULT'
 
