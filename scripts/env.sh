@@ -3,8 +3,12 @@
 _root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 export PFTC_VENV="${PFTC_VENV:-$_root/.venv}"
 # ament_index lookups (get_package_share_directory) search the venv prefix, where the wheels
-# and the project's packages install their share/ files.
-export AMENT_PREFIX_PATH="$PFTC_VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+# and the project's packages install their share/ files. (The venv goes in front of both
+# paths, once: sourced again, this file adds nothing.)
+case "${AMENT_PREFIX_PATH:-}:" in
+  "$PFTC_VENV:"*) ;;
+  *) export AMENT_PREFIX_PATH="$PFTC_VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}" ;;
+esac
 export ROS_LOG_DIR="${ROS_LOG_DIR:-$_root/log/ros}"
 # Fast DDS (Jazzy's 2.14 reads FASTRTPS_DEFAULT_PROFILES_FILE): the graph's profile - UDP on
 # loopback, discovery on this machine, the writers' heartbeat period (config/ros/fastdds.xml
@@ -19,7 +23,7 @@ else
   export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 fi
 export RERUN_TELEMETRY_ENABLED="${RERUN_TELEMETRY_ENABLED:-false}"
-export PATH="$PFTC_VENV/bin:$PATH"
+case "$PATH:" in "$PFTC_VENV/bin:"*) ;; *) export PATH="$PFTC_VENV/bin:$PATH" ;; esac
 unset _root _profile
 
 # with_design_configs ARGS...: prints nothing; sets PFTC_ARGS to ARGS, plus every

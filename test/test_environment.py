@@ -93,6 +93,20 @@ def test_the_scripts_give_fast_dds_the_graphs_profile_unless_the_user_has_one(ro
         assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SYSTEM_DEFAULT'
 
 
+def test_the_scripts_environment_sourced_twice_is_the_same(root):
+    """scripts/env.sh puts the venv in front of PATH and AMENT_PREFIX_PATH once: a script that
+    sources it under another (scripts/test.sh, then the suite's conftest) adds nothing."""
+    show = 'printf "%s\\n%s\\n" "$PATH" "$AMENT_PREFIX_PATH"'
+    env = {k: v for k, v in os.environ.items() if k != 'AMENT_PREFIX_PATH'} | {
+        'PATH': '/usr/bin:/bin'}
+    once, twice = (subprocess.run(['bash', '-c', f'{sources} && {show}'], cwd=root, env=env,
+                                  capture_output=True, text=True, timeout=30, check=True).stdout
+                   for sources in ('source scripts/env.sh',
+                                   'source scripts/env.sh && source scripts/env.sh'))
+    venv = os.environ.get('PFTC_VENV', str(root / '.venv'))
+    assert once == twice == f'{venv}/bin:/usr/bin:/bin\n{venv}\n'
+
+
 _SUBSCRIBER = """
 import os, socket, struct, time, rclpy
 from std_msgs.msg import Int64
