@@ -53,6 +53,20 @@ def lanes_graph(ctx, config_dir, tmp_path, lanes, duration, lane_deadline=0.0):
     return g, executor
 
 
+def matched_before_spinning(controller, timeout=20.0):
+    """Wait (the flight held: nothing spins) until a new lane controller's measurements, the
+    stages and its commands' listener are matched, so that it joins the flight where it was
+    added, however long the middleware takes to match it."""
+    t0 = time.monotonic()
+    subs = [s for s in controller.subscriptions
+            if s.topic_name.endswith(('/measured_state', '/surface_stages'))]
+    pubs = [p for p in controller.publishers if p.topic_name.endswith('/surface_commands')]
+    assert len(subs) == 2 and len(pubs) == 1, ([s.topic_name for s in subs], pubs)
+    while not (all(s.get_publisher_count() for s in subs) and pubs[0].get_subscription_count()):
+        assert time.monotonic() - t0 < timeout, 'the new controller was not matched'
+        time.sleep(0.01)
+
+
 def spin_until(executor, done, timeout):
     t0 = time.monotonic()
     while not done() and time.monotonic() - t0 < timeout:
@@ -121,6 +135,7 @@ def test_a_silent_lane_is_voted_out_and_a_restarted_one_rejoins_bumplessly(ctx, 
     k_out = out[0][0]
     spin_until(ex, lambda: plant.k >= k_out + 50, 30)
     _, new = lane_nodes(ctx, config_dir, 2)
+    matched_before_spinning(new)
     g['controller2'] = new
     ex.add_node(new)
     spin_until(ex, lambda: any(e[1] == 'rejoin' for e in act.vote_lanes.events), 60)

@@ -206,11 +206,13 @@ class InjectorNode(Node):
         self.destroy_subscription(self.watch)
         from pftc_interfaces.srv import ClearFaults, InjectFault
         qos = QoSProfile(depth=SERVICE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+        # the state the services use, before them: an executor of another thread may hand
+        # this node a request as soon as its service exists
+        self.rival_reported = False
+        self.dirty, self.last_publish = False, 0.0
         self.create_service(InjectFault, 'inject_fault', self.on_inject, qos_profile=qos)
         self.create_service(ClearFaults, 'clear_faults', self.on_clear, qos_profile=qos)
         self.serving = True
-        self.rival_reported = False
-        self.dirty, self.last_publish = False, 0.0
         self.create_timer(1.0, self.on_watch, clock=self.wall)
         self.create_timer(max(self.config.publish_gap / 2, 0.005), self.on_publish_timer,
                           clock=self.wall)
