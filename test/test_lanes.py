@@ -122,7 +122,8 @@ def test_a_silent_lane_is_voted_out_and_a_restarted_one_rejoins_bumplessly(ctx, 
     stages'), so its first command is within TOL of the vote's, and after P agreeing periods
     it is back in the vote."""
     from admire_sim_ros.voting import TOL
-    g, ex = lanes_graph(ctx, config_dir, tmp_path, 3, 6.0, lane_deadline=0.2)
+    # 12 s: the new controller joins a flight that runs at 10x in this process or faster
+    g, ex = lanes_graph(ctx, config_dir, tmp_path, 3, 12.0, lane_deadline=0.2)
     plant, act = g['plant'], g['actuators']
     spin_until(ex, lambda: plant.k >= 150, 60)
     old = g.pop('controller2')
@@ -143,7 +144,7 @@ def test_a_silent_lane_is_voted_out_and_a_restarted_one_rejoins_bumplessly(ctx, 
     assert rejoin and rejoin[0][2] == 2, act.vote_lanes.events
     spin_until(ex, lambda: plant.done, 120)
     rec = teardown(g, ex)
-    assert plant.done and plant.k == 600
+    assert plant.done and plant.k == 1200
     lanes_rec = rec['lanes']
     k_back = rejoin[0][0]
     assert np.all(lanes_rec[k_out + 1:k_back, 2] == 0) and lanes_rec[k_out - 1, 2] == 1
@@ -151,7 +152,7 @@ def test_a_silent_lane_is_voted_out_and_a_restarted_one_rejoins_bumplessly(ctx, 
     # voted out after exactly P periods missing
     miss = np.flatnonzero(lanes_rec[:, 5] == 1)
     assert k_out - miss[0] + 1 == 5, (miss[:8], k_out)
-    batch = batch_run(config_dir, admire, 6.0)
+    batch = batch_run(config_dir, admire, 12.0)
     # until lane 2 is back the other two fly: the batch run exactly
     np.testing.assert_allclose(rec['y'][:k_back], batch.y[:k_back], rtol=0, atol=1e-9)
     # the rejoined lane's commands were within TOL of the vote's (bumpless)

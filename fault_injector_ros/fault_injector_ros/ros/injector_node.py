@@ -148,6 +148,7 @@ class InjectorNode(Node):
             raise ParameterError(f'parameter audit_file: {exc}') from None
         self.guard = ReplayGuard()
         self.sequence = 0
+        self.dirty, self.last_publish = False, 0.0     # no list published yet (changed)
         self.t = 0.0                        # the aircraft's time, s
         self.done = False
         self.exit_status = 0
@@ -206,10 +207,7 @@ class InjectorNode(Node):
         self.destroy_subscription(self.watch)
         from pftc_interfaces.srv import ClearFaults, InjectFault
         qos = QoSProfile(depth=SERVICE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-        # the state the services use, before them: an executor of another thread may hand
-        # this node a request as soon as its service exists
         self.rival_reported = False
-        self.dirty, self.last_publish = False, 0.0
         self.create_service(InjectFault, 'inject_fault', self.on_inject, qos_profile=qos)
         self.create_service(ClearFaults, 'clear_faults', self.on_clear, qos_profile=qos)
         self.serving = True
