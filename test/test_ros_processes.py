@@ -725,9 +725,8 @@ def test_a_lanes_sensors_respawned_through_launch_rejoin_with_its_controller_equ
     `lane: 0` in the controller's section, which a `-p lane:=2` would not override), holds,
     and when the measurements are back equalises its integrator from the voted command, so
     that lane 2, if it was voted out, rejoins the vote; the flight completes at its reference,
-    exit 0. Each lane's
-    sensors and controller, asked for their parameter `lane` (their parameter services),
-    answer their lane's number (the sensors draw their noise from it)."""
+    exit 0. Each lane's sensors and controller, asked for their parameter `lane` (their
+    parameter services), answer their lane's number (the sensors draw their noise from it)."""
     import signal
 
     import rclpy
@@ -750,8 +749,8 @@ def test_a_lanes_sensors_respawned_through_launch_rejoin_with_its_controller_equ
         future = client.call_async(GetParameters.Request(names=['lane']))
         executor.spin_until_future_complete(future, timeout_sec=20)
         lanes[name] = future.result().values[0].integer_value
-    # lane 2's sensors asked first and killed at once: well before the elevon outage at 10 s,
-    # which moves the other lanes' commands away from the one lane 2's controller holds
+    # lane 2's sensors asked first and killed at once, early in the 40 s flight, so that the
+    # restart and the controller's equalisation fall well within it
     ask('lane2/sensors')
     os.kill(_pid(f'admire-sensors .*{logdir}.*__ns:=/lane2 '), signal.SIGKILL)
     for name in ('lane1/sensors', 'lane1/controller', 'lane2/controller', 'lane3/sensors',

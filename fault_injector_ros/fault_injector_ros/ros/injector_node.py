@@ -207,10 +207,10 @@ class InjectorNode(Node):
         self.destroy_subscription(self.watch)
         from pftc_interfaces.srv import ClearFaults, InjectFault
         qos = QoSProfile(depth=SERVICE_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
-        self.rival_reported = False
         self.create_service(InjectFault, 'inject_fault', self.on_inject, qos_profile=qos)
         self.create_service(ClearFaults, 'clear_faults', self.on_clear, qos_profile=qos)
         self.serving = True
+        self.rival_reported = False
         self.create_timer(1.0, self.on_watch, clock=self.wall)
         self.create_timer(max(self.config.publish_gap / 2, 0.005), self.on_publish_timer,
                           clock=self.wall)
