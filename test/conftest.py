@@ -1,23 +1,70 @@
 """Shared fixtures: paths into the repository and the ADMIRE model."""
 import os
+import random
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
 from admire_sim_ros.aircraft.linear_model import load_linear_model
 
-# Under pytest-xdist each worker (gw0, gw1, ...) gets a ROS domain of its own, so that graphs
-# of tests running side by side never meet: the run's domain plus the worker's number.
-# A plain `pytest` gets one as scripts/test.sh gives it (100-199 at random), so that launch.sh
-# and the commands a test runs beside its graph (fault-inject, pftc-reference) meet in one.
-if os.environ.get('PYTEST_XDIST_WORKER', '').startswith('gw'):
-    _base = int(os.environ.get('ROS_DOMAIN_ID', '150'))
-    os.environ['ROS_DOMAIN_ID'] = str((_base + int(os.environ['PYTEST_XDIST_WORKER'][2:])) % 230)
-elif not os.environ.get('ROS_DOMAIN_ID'):
-    import random
-    os.environ['ROS_DOMAIN_ID'] = str(random.randrange(100, 200))
+# Every test runs in a ROS domain of its own, ROS_DOMAIN_ID set for it (the ctx fixture's
+# context, launch.sh and every command a test runs beside its graph meet there). A participant
+# that a test leaves behind - a process it SIGKILLed announces no leaving and stays visible
+# until its lease runs out (Fast DDS: 20 s) - then never meets a later test's graph: a later
+# fault injector would take it for a rival and not serve, a later bag would hold its latched
+# messages. The suite's domains are SUITE_DOMAINS; under pytest-xdist each worker takes every
+# n-th of them (n workers), so that tests running side by side never share one, starting from
+# the run's ROS_DOMAIN_ID (scripts/test.sh picks it at random, so that two runs on one machine
+# seldom meet). A domain in which a test ran for more than QUICK s is not handed out again for
+# QUIET s (longer than the lease); quick tests (pure functions, argument errors) start no flight
+# and may reuse one at once.
+SUITE_DOMAINS = range(100, 200)
+QUICK, QUIET = 0.5, 30.0
+
+
+class SuiteDomains:
+    """This process's share of SUITE_DOMAINS, handed out a test at a time (`take`), each back
+    with how long its test ran (`give_back`)."""
+
+    def __init__(self, start: int, worker: int, workers: int):
+        share = len(SUITE_DOMAINS) // workers
+        span = share * workers
+        self.domains = [SUITE_DOMAINS[(start + worker + workers * i) % span] for i in range(share)]
+        self.free_at = [0.0] * share
+        self.next = 0
+
+    def take(self) -> int:
+        """The next domain in turn that is quiet, or failing any, the one quiet soonest."""
+        now = time.monotonic()
+        order = [(self.next + j) % len(self.domains) for j in range(len(self.domains))]
+        i = next((i for i in order if self.free_at[i] <= now),
+                 min(order, key=self.free_at.__getitem__))
+        self.next, self.free_at[i] = i + 1, float('inf')
+        return self.domains[i]
+
+    def give_back(self, domain: int, lasted: float):
+        i = self.domains.index(domain)
+        self.free_at[i] = time.monotonic() + (QUIET if lasted > QUICK else 0.0)
+
+
+_worker = os.environ.get('PYTEST_XDIST_WORKER', '')
+_DOMAINS = SuiteDomains(
+    start=int(os.environ.get('ROS_DOMAIN_ID') or random.randrange(100, 200)) % len(SUITE_DOMAINS),
+    worker=int(_worker[2:]) if _worker.startswith('gw') else 0,
+    workers=int(os.environ.get('PYTEST_XDIST_WORKER_COUNT', '1')) if _worker.startswith('gw') else 1)
+
+
+@pytest.fixture(autouse=True)
+def ros_domain(monkeypatch):
+    """This test's ROS domain (int), exported as ROS_DOMAIN_ID while it runs."""
+    domain, started = _DOMAINS.take(), time.monotonic()
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
+    yield domain
+    _DOMAINS.give_back(domain, time.monotonic() - started)
+
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config'
@@ -50,16 +97,16 @@ def admire():
 
 
 @pytest.fixture
-def ctx():
-    """A fresh rclpy context per test, in this run's ROS_DOMAIN_ID."""
+def ctx(ros_domain):
+    """A fresh rclpy context per test, in the test's ROS domain."""
     import rclpy
     from rclpy.context import Context
     context = Context()
-    rclpy.init(context=context, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '150')) % 230)
+    rclpy.init(context=context, domain_id=ros_domain)
     yield context
     # a node the test left alive (a failed assertion keeps its frame's nodes in the traceback)
     # would keep its DDS participant and publishers in this worker's domain after shutdown,
-    # where later tests' graphs see them (an injector then refuses to start: a rival)
+    # until its lease ends
     import gc
 
     from rclpy.node import Node

@@ -353,10 +353,8 @@ def test_the_recorder_bags_the_flight_and_the_bag_equals_the_record(ctx, config_
     t, state = got['/fault_state'][-1]
     assert list(state.effectiveness) == [1.0, 1.0, 0.0, 0.0, 0.0, 0.0]
     assert abs(t - 10_000_000_000) <= 20_000_000
-    # the flight condition (a leftover participant of an earlier test in this domain may add
-    # its own latched copy, the same condition: one of the graph's, at least, and no other)
-    conditions = {(c.grid_point, repr(c.mach), repr(c.altitude_m)) for _, c in got['/flight_condition']}
-    assert len(conditions) == 1 and got['/diagnostics']
+    # the flight condition, published once by the plant (latched) and bagged once
+    assert len(got['/flight_condition']) == 1 and got['/diagnostics']
     conn = got['_connections']['/telemetry']
     assert conn.ext.offered_qos_profiles[0].reliability.name == 'RELIABLE'
 

@@ -101,8 +101,7 @@ def test_a_participant_killed_leaves_its_segment_and_the_sweep_finds_it_alone():
     stale, and the live participant's segment not."""
     if not SHM_FOLDER.is_dir():
         pytest.skip('no /dev/shm')
-    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     procs = [subprocess.Popen([sys.executable, '-c', PARTICIPANT], stdout=subprocess.PIPE,
                               text=True, env=env) for _ in range(2)]
     try:

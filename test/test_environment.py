@@ -16,7 +16,7 @@ def test_rclpy_imports_and_creates_a_node():
     import rclpy
     from rclpy.context import Context
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=int(os.environ.get('ROS_DOMAIN_ID', '150')) % 230)
+    rclpy.init(context=ctx, domain_id=int(os.environ['ROS_DOMAIN_ID']))
     try:
         node = rclpy.create_node('pftc_env_check', context=ctx)
         assert node.get_name() == 'pftc_env_check'
@@ -204,3 +204,39 @@ def test_fast_dds_reads_the_profile_without_an_error(tmp_path, profile, typo):
     assert out.returncode == 0 and 'made' in out.stdout, out.stderr
     said = out.stdout + out.stderr                 # Fast DDS's log goes to stdout
     assert ('XMLPARSER' in said) == typo, said
+
+
+def test_each_test_has_a_domain_of_its_own_that_no_parallel_worker_shares(monkeypatch):
+    """The suite's domains (conftest.SuiteDomains): two workers' shares are disjoint and cover
+    SUITE_DOMAINS; a domain a flight ran in stays out of turn for QUIET s, one a quick test
+    used comes round again at once; with every domain quiet-pending, the one quiet soonest."""
+    import conftest
+    shares = [conftest.SuiteDomains(start=57, worker=w, workers=2) for w in (0, 1)]
+    assert set(shares[0].domains).isdisjoint(shares[1].domains)
+    assert set(shares[0].domains) | set(shares[1].domains) == set(conftest.SUITE_DOMAINS)
+    assert shares[0].domains[:2] == [157, 159] and shares[1].domains[:2] == [158, 160]
+    now = [1000.0]
+    monkeypatch.setattr(conftest.time, 'monotonic', lambda: now[0])
+    d = shares[0]
+    first = d.take()
+    d.give_back(first, lasted=5.0)                  # a flight: quiet for QUIET s
+    rest = [d.take() for _ in range(len(d.domains) - 1)]
+    assert first not in rest and len(set(rest)) == len(rest)
+    for domain in rest[1:]:
+        d.give_back(domain, lasted=0.01)            # quick tests: free at once
+    now[0] += 1.0
+    d.give_back(rest[0], lasted=5.0)                # quiet until 1031 (first: 1030)
+    again = [d.take() for _ in range(len(d.domains) - 2)]
+    assert first not in again and rest[0] not in again
+    now[0] += 1.0
+    for domain in again:
+        d.give_back(domain, lasted=5.0)             # quiet until 1032
+    now[0] += 1.0                                   # every domain pending: the soonest quiet
+    assert [d.take(), d.take()] == [first, rest[0]]
+    now[0] += conftest.QUIET                        # all quiet again: the next in turn
+    assert d.take() == d.domains[(d.domains.index(rest[0]) + 1) % len(d.domains)]
+
+
+def test_this_test_runs_in_the_domain_it_was_given(ros_domain):
+    assert os.environ['ROS_DOMAIN_ID'] == str(ros_domain)
+    assert ros_domain in __import__('conftest').SUITE_DOMAINS

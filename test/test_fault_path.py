@@ -270,10 +270,8 @@ def test_clear_is_atomic_and_all_must_be_explicit(ctx):
 
 
 def _cli(*args, timeout=20):
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(200 + (os.getpid() % 30))
     return subprocess.run([str(VENV_BIN / 'fault-inject'), *args, '--timeout', '0.5'],
-                          capture_output=True, text=True, timeout=timeout, env=env)
+                          capture_output=True, text=True, timeout=timeout)
 
 
 @pytest.mark.parametrize('args, code, said', [
@@ -436,7 +434,6 @@ def test_a_second_injector_refuses_to_start_and_the_first_keeps_its_faults(tmp_p
     from pftc_interfaces.msg import FaultList
     from pftc_interfaces.srv import InjectFault
     env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(200 + (os.getpid() % 30))
     env['ROS_LOG_DIR'] = str(tmp_path / 'log')
     args = ['--ros-args', '-r', '__ns:=/two', '-p', 'allow_unauthenticated:=true']
     first = subprocess.Popen([str(VENV_BIN / 'fault-injector'), *args, '-p', 'claim_wait:=0.5'],

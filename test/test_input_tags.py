@@ -168,11 +168,6 @@ def test_a_forger_of_reference_commands_moves_nothing(ctx, config_dir, tmp_path)
         np.testing.assert_array_equal(attacked[name], rec[name], err_msg=name)
 
 
-def _domain_env() -> dict:
-    """The environment of a process in the tests' ROS domain (the ctx fixture's)."""
-    return dict(os.environ, ROS_DOMAIN_ID=str(int(os.environ.get('ROS_DOMAIN_ID', '150')) % 230))
-
-
 def test_pftc_reference_sends_a_command_the_controller_takes(ctx, config_dir):
     """`pftc-reference --alpha-deg 2 --beta-deg -0.5 --key-file K --ns /tool` (a process of
     its own) is delivered and taken, and the controller's next command tracks it."""
@@ -184,7 +179,7 @@ def test_pftc_reference_sends_a_command_the_controller_takes(ctx, config_dir):
         proc = subprocess.Popen(
             [str(VENV_BIN / 'pftc-reference'), '--alpha-deg', '2', '--beta-deg', '-0.5',
              '--key-file', KEY_FILE, '--ns', '/tool', '--timeout', '30'],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_domain_env())
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         assert _spin_until(executor, lambda: proc.poll() is not None, timeout=60)
         out, err = proc.communicate()
         assert proc.returncode == 0, err
@@ -231,7 +226,7 @@ def test_pftc_reference_refuses_what_the_controller_would_and_says_why(tmp_path,
     assert 'mode 0644' in capsys.readouterr().err
     out = subprocess.run([str(VENV_BIN / 'pftc-reference'), '--alpha', '0', '--beta', '0',
                           *key, '--ns', '/nobody_here', '--timeout', '0.5'],
-                         capture_output=True, text=True, timeout=60, env=_domain_env())
+                         capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and 'nobody subscribes to /nobody_here/reference_command' in \
         out.stderr, out.stderr
 
@@ -339,10 +334,8 @@ def test_ctrl_c_while_a_command_waits_ends_it_with_a_line_not_a_traceback(comman
     """Ctrl-C while the operator's command waits for its peer (none here, in a domain of its
     own): exit status 130 and one line saying what may have happened, no traceback; meanwhile
     the command runs at a lower priority than the default (admire_sim_ros.priority)."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str((int(os.environ.get('ROS_DOMAIN_ID', '150')) + 7)
-                                             % 230))
     proc = subprocess.Popen([str(VENV_BIN / command[0]), *command[1:], '--timeout', '60'],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         # waiting: rclpy is up once the process runs DDS's threads
         t0 = time.monotonic()

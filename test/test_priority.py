@@ -120,8 +120,8 @@ def test_a_node_asked_for_it_spins_under_it_its_receive_threads_one_below(tmp_pa
     graph's messages (with the graph's profile, UDP: dds.udp.<user-data port>) under SCHED_FIFO
     19, its other threads (discovery's dds.udp, dds.ev, dds.asyn) at the default policy; with
     a bad value it exits 2 with one line and starts nothing."""
-    domain = (int(os.environ.get('ROS_DOMAIN_ID', '150')) + 11) % 230
-    env = dict(os.environ, PFTC_RT_PRIORITY='20', ROS_DOMAIN_ID=str(domain))
+    domain = int(os.environ['ROS_DOMAIN_ID'])
+    env = dict(os.environ, PFTC_RT_PRIORITY='20')
     proc = subprocess.Popen([str(VENV_BIN / 'admire-sensors'), '--ros-args', '-p',
                              'allow_unauthenticated:=true'], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, env=env)

@@ -55,7 +55,7 @@ def _policy(pid):
 def test_actuators_frozen_for_a_second_in_realtime_are_marked_in_the_record(root, tmp_path):
     from pftc_ros.sim.record import load_record
     record = tmp_path / 'rt.npz'
-    env = dict(os.environ, ROS_DOMAIN_ID=str(190 + os.getpid() % 30))
+    env = dict(os.environ)
     started = time.time()
     proc = subprocess.Popen(['bash', str(root / 'launch.sh'), '--mode', 'realtime',
                              '--duration', '6', '--record', str(record),
