@@ -262,6 +262,41 @@ def test_each_lane_fault_injected_is_outvoted_within_p_periods(ctx, config_dir, 
     np.testing.assert_allclose(rec['u_cmd'][:-1], batch.u_cmd[:-1], rtol=0, atol=1e-9)
 
 
+def test_a_lane_fault_that_comes_back_latches_the_lane_out_at_its_third_vote_out(
+        ctx, config_dir, tmp_path, admire):
+    """Lane 2 biased by 2 deg three times (0.2 s each, from 0.5, 1.0 and 1.5 s, signed lane
+    faults through the injector): voted out in each, back in after the first two, latched out
+    at the third (lane_latch 3, the default) and out to the end although it agrees again from
+    1.7 s; the flight is the batch run's to 1e-9 throughout."""
+    from admire_sim_ros.fault_auth import load_key, sign_request
+    from admire_sim_ros.voting import P
+    from pftc_interfaces.srv import InjectFault
+    g, ex = lanes_graph(ctx, config_dir, tmp_path, 3, 2.5, lane_deadline=0.05)
+    injector = g['injector']
+    for start in (0.5, 1.0, 1.5):
+        request = InjectFault.Request(actuators=['all'], type='lane2:biased',
+                                      value=float(np.radians(2.0)), start_now=False,
+                                      start_time=start, duration=0.2)
+        sign_request(load_key(KEY_FILE), injector.resolve_service_name('inject_fault'), request)
+        response = injector.on_inject(request, InjectFault.Response())
+        assert response.success, response.message
+    plant, act = g['plant'], g['actuators']
+    spin_until(ex, lambda: plant.done, 120)
+    events = [(k, kind, lane) for k, kind, lane, _ in act.vote_lanes.events]
+    assert act.vote_lanes.summary().startswith('6 vote-out/latch/rejoin event(s) (lane 2 latched out);')
+    rec = teardown(g, ex)
+    assert plant.done and plant.k == 250
+    outs = [50 + P - 1, 100 + P - 1, 150 + P - 1]
+    assert events == [(outs[0], 'out', 2), (70 + P - 1, 'rejoin', 2), (outs[1], 'out', 2),
+                      (120 + P - 1, 'rejoin', 2), (outs[2], 'out', 2),
+                      (outs[2], 'latched', 2)], events
+    assert np.all(rec['lanes'][outs[2] + 1:-1, 2] == 0)             # out to the end
+    assert np.all(rec['lanes'][175:-1, 5] == 0)                     # though its check is ok
+    batch = batch_run(config_dir, admire, 2.5)
+    np.testing.assert_allclose(rec['y'], batch.y, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(rec['u_cmd'][:-1], batch.u_cmd[:-1], rtol=0, atol=1e-9)
+
+
 class _VotingNode:
     """What LaneVote asks of the actuators node, and a record of what it follows: commands
     handed in as (period, command, reference), every period ready."""
@@ -272,7 +307,7 @@ class _VotingNode:
     def __init__(self):
         import logging
         from types import SimpleNamespace
-        self.config = SimpleNamespace(lanes=3, lane_deadline=1e-9, mode='lockstep')
+        self.config = SimpleNamespace(lanes=3, lane_deadline=1e-9, mode='lockstep', lane_latch=3)
         self.followed = []
         self.auth = SimpleNamespace(inbox=lambda topic: None)
         self.answers = SimpleNamespace(repeat=lambda k: None,

@@ -5,6 +5,8 @@ import numpy as np
 import pytest
 
 from admire_sim_ros.voting import (
+    LATCH,
+    LATCHED,
     MISSING,
     NON_FINITE,
     OK,
@@ -263,10 +265,79 @@ def test_tolerance_per_surface():
                                            ({'lanes': 3, 'tol': np.nan}, 'tol'),
                                            ({'lanes': 3, 'tol': [TOL] * 5}, 'tol'),
                                            ({'lanes': 3, 'periods': 0}, 'periods'),
-                                           ({'lanes': 3, 'periods': 2.0}, 'periods')])
+                                           ({'lanes': 3, 'periods': 2.0}, 'periods'),
+                                           ({'lanes': 3, 'latch': -1}, 'latch'),
+                                           ({'lanes': 3, 'latch': 1.0}, 'latch'),
+                                           ({'lanes': 3, 'latch': True}, 'latch')])
 def test_voter_arguments_are_checked(kwargs, field):
     with pytest.raises(ValueError, match=f'^{field}:'):
         Voter(**kwargs)
+
+
+def _fly(voter, lanes_commands, first):
+    """Vote the periods first, first + 1, ... with the commands given per period; the events
+    of each vote that had any, with its period."""
+    out = []
+    for k, commands in enumerate(lanes_commands, start=first):
+        events = voter.vote(commands, k).events
+        if events:
+            out.append((k, events))
+    return out
+
+
+@pytest.mark.parametrize('latch', [LATCH, 0])
+def test_a_lane_that_keeps_failing_is_latched_out_at_its_latch_th_vote_out(latch):
+    """A lane biased now and then (P + 2 periods on, 3 P off, LATCH + 1 times): voted out at
+    each burst's P-th period and back P periods after it; its LATCH-th vote-out latches it,
+    and agreeing for 50 periods after does not bring it back. latch 0: it rejoins each time."""
+    good = cmd(2 * DEG, -DEG, 0.5 * DEG)
+    v = Voter(3, latch=latch)
+    burst = [[good, good, good + 3 * DEG]] * (P + 2) + [[good, good, good]] * (3 * P)
+    events = _fly(v, burst * (LATCH + 1) + [[good, good, good]] * 50, 0)
+    kinds = [e for _, es in events for e in es]
+    outs = [e for e in kinds if e[0] == 'out']
+    assert outs == [('out', 2, OUT_OF_TOLERANCE)] * (LATCH + 1 if latch == 0 else LATCH)
+    if latch:
+        assert kinds[-2:] == [('out', 2, OUT_OF_TOLERANCE), ('latched', 2)]
+        assert kinds.count(('rejoin', 2)) == LATCH - 1 and v.lanes_in == (0, 1)
+        assert v.states[2].latched and v.states[2].outs == LATCH
+    else:
+        assert kinds.count(('rejoin', 2)) == LATCH + 1 and v.lanes_in == (0, 1, 2)
+        assert ('latched', 2) not in kinds and not v.states[2].latched
+
+
+def test_a_latched_lane_comes_back_only_while_no_lane_is_in_the_vote():
+    """Two lanes, latch 2: the second biased twice, latched at its second vote-out, stays out
+    while the first flies; the first falls silent (out after P, its first vote-out): no lane
+    in, so the latched one rejoins after P present commands and flies alone; the first comes
+    back and rejoins after P agreeing periods, and the latched lane goes out again (LATCHED)."""
+    def good(k):                    # a moving command (a healthy lane is not stale)
+        return cmd(DEG * (1 + 0.01 * k), DEG)
+
+    def periods(first, n, lane0, lane1):
+        return [[lane0(k), lane1(k)] for k in range(first, first + n)]
+
+    def biased(k):
+        return good(k) + 2 * DEG
+
+    def silent(k):
+        return None
+
+    v = Voter(2, latch=2)
+    flight = periods(0, P, good, biased) + periods(P, P, good, good) + \
+        periods(2 * P, P, good, biased)
+    assert _fly(v, flight, 0) == [(P - 1, (('out', 1, OUT_OF_TOLERANCE),)),
+                                  (2 * P - 1, (('rejoin', 1),)),
+                                  (3 * P - 1, (('out', 1, OUT_OF_TOLERANCE), ('latched', 1)))]
+    assert _fly(v, periods(3 * P, 20, good, good), 3 * P) == []   # agrees, stays out
+    assert v.lanes_in == (0,)
+    k = 3 * P + 20
+    assert _fly(v, periods(k, 2 * P, silent, biased), k) == [
+        (k + P - 1, (('out', 0, MISSING),)), (k + 2 * P - 1, (('rejoin', 1),))]
+    assert v.lanes_in == (1,) and v.vote([None, biased(100)], 100).command[0] == biased(100)[0]
+    assert _fly(v, periods(101, P, good, good), 101) == [
+        (101 + P - 1, (('rejoin', 0), ('out', 1, LATCHED)))]
+    assert v.lanes_in == (0,) and v.states[1].latched and not v.states[0].latched
 
 
 def test_vote_arguments_are_checked():

@@ -29,6 +29,16 @@ but none gives a selection, an out lane cannot show agreement and its count star
 Consecutive means consecutive calls of `vote`: the caller votes every control period (a period
 with no command from anyone is a vote with every command None).
 
+Latch (LATCH = 3): a lane's LATCH-th vote-out of the flight holds it out for good (event
+('latched', lane) after that 'out'), as flight-control voters latch a lane that keeps failing
+rather than readmit it each time it agrees again for a while: a lane stuck near the healthy
+commands, or one whose fault comes and goes, otherwise goes out and back in for as long as the
+fault lasts (a realtime flight of a stuck lane beside noisy healthy ones: 12 vote-outs and 11
+rejoins). Two vote-outs stay forgiven (a lane killed and respawned, a lane voted out on late
+messages). A latched lane comes back only when no lane is in the vote - a command from a
+latched lane is then better than holding the surfaces - and is latched out again when another
+lane rejoins. latch 0: no latch, every lane that agrees again for P periods rejoins.
+
 Two lanes that disagree, with no third to arbitrate: comparison alone cannot tell which is
 wrong. At the first period of the disagreement `choose` picks one, which is then kept while
 the disagreement lasts (so the selection does not switch between them from period to period);
@@ -122,6 +132,8 @@ from admire_sim_ros.checks import is_number
 TOL = math.radians(1.0)
 #: The default number of consecutive periods that vote a lane out, and that bring it back.
 P = 5
+#: The default vote-out of the flight that latches a lane out (0: none).
+LATCH = 3
 #: The most lanes the voter takes.
 MAX_LANES = 3
 #: Surfaces per command.
@@ -129,6 +141,8 @@ SURFACES = len(INPUT_NAMES)
 
 #: A lane's check in one period.
 OK, MISSING, NON_FINITE, OUT_OF_TOLERANCE = 'ok', 'missing', 'non-finite', 'out of tolerance'
+#: Why a latched lane that came back with no lane in the vote goes out when another rejoins.
+LATCHED = 'latched'
 #: How a vote selected its command.
 MODES = ('mid', 'mean', 'kept', 'single', 'none')
 
@@ -364,11 +378,18 @@ class LaneState:
         Consecutive failing checks (in the vote) or consecutive agreeing ones (out of it).
     reason : str or None
         The check that voted it out; None if never voted out, or rejoined.
+    outs : int
+        Its vote-outs so far.
+    latched : bool
+        Whether it is latched out (its `latch`-th vote-out): it rejoins only a vote with no
+        lane in.
     """
 
     in_vote: bool = True
     count: int = 0
     reason: str | None = None          # why it was voted out (None: never, or rejoined)
+    outs: int = 0
+    latched: bool = False
 
 
 @dataclass(frozen=True)
@@ -391,7 +412,8 @@ class Vote:
     lanes_in : tuple
         Each lane in the vote after this period (bool).
     events : tuple
-        ('out', lane, reason) and ('rejoin', lane), in lane order.
+        ('out', lane, reason), ('latched', lane) after the out that latches it, and
+        ('rejoin', lane), in lane order.
     kept : tuple or None
         With two disagreeing lanes: (the lane kept, the step of `choose` that decided).
     """
@@ -418,6 +440,8 @@ class Voter:
         The tolerance (rad), a scalar or one per surface (> 0, finite).
     periods : int
         P, the consecutive periods that vote a lane out and bring it back (>= 1).
+    latch : int
+        The vote-out that latches a lane out (>= 1; 0: none; see the module docstring).
 
     Attributes
     ----------
@@ -429,7 +453,7 @@ class Voter:
     Raises
     ------
     ValueError
-        For a number of lanes, a tolerance or a P outside what is accepted.
+        For a number of lanes, a tolerance, a P or a latch outside what is accepted.
 
     Examples
     --------
@@ -445,7 +469,7 @@ class Voter:
     ((('out', 2, 'out of tolerance'),), (0, 1))
     """
 
-    def __init__(self, lanes: int, tol=TOL, periods: int = P):
+    def __init__(self, lanes: int, tol=TOL, periods: int = P, latch: int = LATCH):
         if isinstance(lanes, bool) or not isinstance(lanes, int) or not 1 <= lanes <= MAX_LANES:
             raise ValueError(f'lanes: 1 to {MAX_LANES} lanes, got {shorten(lanes)}')
         tol_arr = np.array(tol, dtype=float)
@@ -455,7 +479,9 @@ class Voter:
                              f'surface), got {shorten(tol)}')
         if isinstance(periods, bool) or not isinstance(periods, int) or periods < 1:
             raise ValueError(f'periods: an integer >= 1, got {shorten(periods)}')
-        self.lanes, self.tol, self.periods = lanes, tol_arr, periods
+        if isinstance(latch, bool) or not isinstance(latch, int) or latch < 0:
+            raise ValueError(f'latch: an integer >= 1, or 0 for no latch, got {shorten(latch)}')
+        self.lanes, self.tol, self.periods, self.latch = lanes, tol_arr, periods, latch
         self.states = [LaneState() for _ in range(lanes)]
         self.previous = None           # the last selection made (None: none yet)
         self.trusted = None            # (lane, step, pair) kept in a two-lane disagreement
@@ -520,13 +546,23 @@ class Voter:
                 state.count = state.count + 1 if check != OK else 0
                 if state.count >= self.periods:
                     state.in_vote, state.count, state.reason = False, 0, check
+                    state.outs += 1
                     events.append(('out', j, check))
+                    if self.latch and state.outs >= self.latch and not state.latched:
+                        state.latched = True
+                        events.append(('latched', j))
             else:
-                agreeing = check == OK and (selected is not None or not anyone_in)
+                agreeing = check == OK and (selected is not None or not anyone_in) and \
+                    (not state.latched or not anyone_in)
                 state.count = state.count + 1 if agreeing else 0
                 if state.count >= self.periods:
                     state.in_vote, state.count, state.reason = True, 0, None
                     events.append(('rejoin', j))
+        if any(e[0] == 'rejoin' and not self.states[e[1]].latched for e in events):
+            for j, state in enumerate(self.states):   # a healthy lane back: latched ones go
+                if state.latched and state.in_vote:
+                    state.in_vote, state.count, state.reason = False, 0, LATCHED
+                    events.append(('out', j, LATCHED))
         if self.trusted is not None and not self.states[self.trusted[0]].in_vote:
             self.trusted = None
         if selected is not None:

@@ -48,6 +48,8 @@
                                  # 2, 3: lane<i>/surface_commands, voting.Voter)
     lane_deadline: 0.0           # wall s a period's vote waits for the lanes after the first
                                  # command (0: lockstep 1.0, realtime 0.003)
+    lane_latch: 3                # a lane's 3rd vote-out of the flight latches it out (it
+                                 # comes back only if no lane is left in the vote; 0: none)
 /**/sensors:
   ros__parameters:
     noise_std: [0.0, 0.0, 0.0, 0.0, 0.0]   # rad, rad, rad/s, rad/s, rad/s; each in [0, 1]

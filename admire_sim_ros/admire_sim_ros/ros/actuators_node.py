@@ -37,8 +37,7 @@ unstable in pitch, and the last command is the one that balanced the aircraft at
 state; going to the trim deflection takes that balancing moment away at once. Measured in
 realtime mode on Scenario 1 with the controller killed 1 s after the reference step (alpha
 5 deg): surfaces to trim, the aircraft left the model's domain (alpha 20 deg) 1.2 s later;
-holding, it stayed inside for the whole 1.1 s a restarted controller needed to take over (on
-main, where the plant simply repeated the last stages, it left 4.9 s after the controller).
+holding, it stayed inside for the whole 1.1 s a restarted controller needed to take over.
 In realtime mode the node steps the surfaces itself every control period while tripped. In
 lockstep mode simulated time stands still without commands (the plant waits for stages), so
 nothing moves (the plant re-publishes its state and the surface positions, which a restarted
@@ -88,7 +87,7 @@ from admire_sim_ros.ros.graph.params import (
 from admire_sim_ros.ros.graph.runner import run
 from admire_sim_ros.ros.graph.topics import Answers, PeersReady, flight_qos, latched_qos
 from admire_sim_ros.ros.lane_vote import LaneVote
-from admire_sim_ros.voting import lane_faults_of, lane_type
+from admire_sim_ros.voting import LATCH, lane_faults_of, lane_type
 
 #: periods after a joining node's first command that the surface positions it takes may be
 #: stamped (realtime: the plant steps on while the command travels)
@@ -108,6 +107,7 @@ class ActuatorsConfig:
     restart_wait: float         # wall s a node joining a flight waits for the surface positions
     lanes: int                  # lanes whose commands are voted (1: surface_commands, no vote)
     lane_deadline: float        # wall s a period's vote waits for the lanes (0: the mode's)
+    lane_latch: int             # the vote-out that latches a lane out for the flight (0: none)
     key: bytes | None           # the run's key (None: unauthenticated by permission)
 
 
@@ -133,8 +133,12 @@ def read_config(node) -> ActuatorsConfig:
                             'waits for the lanes after the first one\'s command (0: '
                             'the mode\'s: lockstep 1.0, realtime 0.003)', low=0.0,
                             high=10.0)
+    lane_latch = declare(node, 'lane_latch', LATCH, 'the vote-out of the flight that '
+                         'latches a lane out (it then comes back only if no lane is left in '
+                         'the vote; 0: none, every lane agreeing again rejoins)', low=0,
+                         high=1000)
     return ActuatorsConfig(scenario.actuators, wait_for_list, rate, substeps, mode,
-                           command_timeout, restart_wait, lanes, lane_deadline,
+                           command_timeout, restart_wait, lanes, lane_deadline, lane_latch,
                            declare_key(node))
 
 

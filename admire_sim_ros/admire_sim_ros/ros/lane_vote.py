@@ -31,8 +31,9 @@ the last voted period by any lane is answered with the same stages (topics.Answe
 command selected (no lane left, or none answered) the surfaces hold the last command, as the
 actuators' watchdog does.
 
-Every vote-out and rejoin is logged, reported on /diagnostics (WARN / OK, '<actuators> lanes')
-and counted in `events`; each period's lane status goes in the stages' lane block (lanes in
+Every vote-out, latch (a lane's lane_latch-th vote-out: out for the flight, voting.Voter) and
+rejoin is logged, reported on /diagnostics (WARN / OK, '<actuators> lanes') and counted in
+`events`; each period's lane status goes in the stages' lane block (lanes in
 the vote, each lane's check), which the plant passes into the telemetry the recorder keeps
 and the viz bridge draws.
 """
@@ -40,7 +41,15 @@ from __future__ import annotations
 
 import time
 
-from admire_sim_ros.voting import MISSING, NON_FINITE, OK, OUT_OF_TOLERANCE, LaneFaults, Voter
+from admire_sim_ros.voting import (
+    LATCHED,
+    MISSING,
+    NON_FINITE,
+    OK,
+    OUT_OF_TOLERANCE,
+    LaneFaults,
+    Voter,
+)
 
 CHECK_CODES = {OK: 0, MISSING: 1, NON_FINITE: 2, OUT_OF_TOLERANCE: 3}
 DEADLINES = {'lockstep': 1.0, 'realtime': 0.003}      # s, lane_deadline 0
@@ -55,7 +64,7 @@ class LaneVote:
         from rclpy.clock import Clock, ClockType
         self.node, self.n = node, node.config.lanes
         self.deadline = node.config.lane_deadline or DEADLINES[node.config.mode]
-        self.voter = Voter(self.n)
+        self.voter = Voter(self.n, latch=node.config.lane_latch)
         self.inboxes = []
         for i in range(self.n):
             sub = node.create_subscription(msg_type, f'lane{i + 1}/surface_commands',
@@ -67,7 +76,7 @@ class LaneVote:
         self.by_deadline = 0         # votes that went at the deadline, a lane not in
         self.missing_at_vote = set()
         self.late = [0] * self.n     # commands that came after their period's vote
-        self.events = []             # (period, 'out' | 'rejoin', lane (1-based), reason)
+        self.events = []             # (period, 'out' | 'latched' | 'rejoin', lane (1-based), reason)
         self.faults = [LaneFaults() for _ in range(self.n)]   # injected lane faults
         self.spread = []             # wall s from a period's first lane to its last (all in)
         node.create_timer(min(self.deadline / 2, 0.05), self.on_timer,
@@ -114,10 +123,14 @@ class LaneVote:
 
     def summary(self) -> str:
         """The lanes' arrival spread (first to last command of a period, all lanes in: what
-        the deadline must cover), the late commands and the vote-outs, for the log."""
+        the deadline must cover), the late commands, the vote-outs and the lanes latched out,
+        for the log."""
         import numpy as np
-        text = (f'{len(self.events)} vote-out/rejoin event(s); late commands per lane '
-                f'{self.late}; votes at the deadline {self.by_deadline}')
+        text = f'{len(self.events)} vote-out/latch/rejoin event(s)'
+        latched = [f'lane {j + 1}' for j, s in enumerate(self.voter.states) if s.latched]
+        if latched:
+            text += f' ({", ".join(latched)} latched out)'
+        text += f'; late commands per lane {self.late}; votes at the deadline {self.by_deadline}'
         if self.spread:
             ms = np.array(self.spread) * 1e3
             text += (f'; lanes\' arrival spread over {len(ms)} periods: median '
@@ -157,10 +170,19 @@ class LaneVote:
         for event in v.events:
             lane = event[1] + 1
             if event[0] == 'out':
-                text = f'lane {lane} voted out at period {k} ({event[2]} for {self.voter.periods} periods)'
+                why = ('latched, and a lane rejoined' if event[2] == LATCHED else
+                       f'{event[2]} for {self.voter.periods} periods')
+                text = f'lane {lane} voted out at period {k} ({why})'
                 node.get_logger().warning(text)
                 node.report(1, text)
                 self.events.append((k, 'out', lane, event[2]))
+            elif event[0] == 'latched':
+                text = (f'lane {lane} latched out at period {k}: its vote-out number '
+                        f'{self.voter.latch} of the flight; it comes back only if no lane is '
+                        f'left in the vote')
+                node.get_logger().warning(text)
+                node.report(1, text)
+                self.events.append((k, 'latched', lane, ''))
             else:
                 text = f'lane {lane} rejoined the vote at period {k}'
                 node.get_logger().info(text)
