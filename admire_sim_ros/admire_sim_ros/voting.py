@@ -34,10 +34,11 @@ Latch (LATCH = 3): a lane's LATCH-th vote-out of the flight holds it out for goo
 rather than readmit it each time it agrees again for a while: a lane stuck near the healthy
 commands, or one whose fault comes and goes, otherwise goes out and back in for as long as the
 fault lasts (a realtime flight of a stuck lane beside noisy healthy ones: 12 vote-outs and 11
-rejoins). Two vote-outs stay forgiven (a lane killed and respawned, a lane voted out on late
-messages). A latched lane comes back only when no lane is in the vote - a command from a
-latched lane is then better than holding the surfaces - and is latched out again when another
-lane rejoins. latch 0: no latch, every lane that agrees again for P periods rejoins.
+rejoins). The vote-outs before the LATCH-th are forgiven (a lane killed and respawned, one
+voted out on late messages). A latched lane comes back only when no lane is in the vote - a
+command from a latched lane is then better than holding the surfaces - and is latched out
+again when another lane rejoins. latch 0: no latch, every lane that agrees again for P
+periods rejoins.
 
 Two lanes that disagree, with no third to arbitrate: comparison alone cannot tell which is
 wrong. At the first period of the disagreement `choose` picks one, which is then kept while
@@ -493,6 +494,26 @@ class Voter:
         """The lanes in the vote (their indices)."""
         return tuple(j for j, s in enumerate(self.states) if s.in_vote)
 
+    def _count(self, j, state, check, selected: bool, anyone_in: bool) -> list:
+        """Lane j's counts after its check of this vote; its events (out, latched, rejoin)."""
+        if state.in_vote:
+            state.count = state.count + 1 if check != OK else 0
+            if state.count < self.periods:
+                return []
+            state.in_vote, state.count, state.reason = False, 0, check
+            state.outs += 1
+            if self.latch and state.outs >= self.latch and not state.latched:
+                state.latched = True
+                return [('out', j, check), ('latched', j)]
+            return [('out', j, check)]
+        agreeing = check == OK and (selected or not anyone_in) and \
+            (not state.latched or not anyone_in)
+        state.count = state.count + 1 if agreeing else 0
+        if state.count < self.periods:
+            return []
+        state.in_vote, state.count, state.reason = True, 0, None
+        return [('rejoin', j)]
+
     def vote(self, commands, period: int) -> Vote:
         """Vote one control period.
 
@@ -542,25 +563,10 @@ class Voter:
                 if not (diff <= self.tol).all():
                     check = OUT_OF_TOLERANCE
             checks.append(check)
-            if state.in_vote:
-                state.count = state.count + 1 if check != OK else 0
-                if state.count >= self.periods:
-                    state.in_vote, state.count, state.reason = False, 0, check
-                    state.outs += 1
-                    events.append(('out', j, check))
-                    if self.latch and state.outs >= self.latch and not state.latched:
-                        state.latched = True
-                        events.append(('latched', j))
-            else:
-                agreeing = check == OK and (selected is not None or not anyone_in) and \
-                    (not state.latched or not anyone_in)
-                state.count = state.count + 1 if agreeing else 0
-                if state.count >= self.periods:
-                    state.in_vote, state.count, state.reason = True, 0, None
-                    events.append(('rejoin', j))
+            events.extend(self._count(j, state, check, selected is not None, anyone_in))
         if any(e[0] == 'rejoin' and not self.states[e[1]].latched for e in events):
-            for j, state in enumerate(self.states):   # a healthy lane back: latched ones go
-                if state.latched and state.in_vote:
+            for j, state in enumerate(self.states):   # a lane back that is not latched:
+                if state.latched and state.in_vote:     # the latched ones go out again
                     state.in_vote, state.count, state.reason = False, 0, LATCHED
                     events.append(('out', j, LATCHED))
         if self.trusted is not None and not self.states[self.trusted[0]].in_vote:

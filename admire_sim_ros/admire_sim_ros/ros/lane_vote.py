@@ -177,9 +177,9 @@ class LaneVote:
                 node.report(1, text)
                 self.events.append((k, 'out', lane, event[2]))
             elif event[0] == 'latched':
-                text = (f'lane {lane} latched out at period {k}: its vote-out number '
-                        f'{self.voter.latch} of the flight; it comes back only if no lane is '
-                        f'left in the vote')
+                text = (f'lane {lane} latched out at period {k}: voted out '
+                        f'{self.voter.states[event[1]].outs} times in the flight (lane_latch '
+                        f'{self.voter.latch}); it comes back only if no lane is left in the vote')
                 node.get_logger().warning(text)
                 node.report(1, text)
                 self.events.append((k, 'latched', lane, ''))
