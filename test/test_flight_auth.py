@@ -155,6 +155,35 @@ def test_every_receiver_refuses_untagged_wrongly_tagged_and_replayed_messages(ct
             n.destroy_node()
 
 
+def test_a_listener_that_fell_behind_takes_the_flight_after_the_gap(ctx, config_dir, tmp_path):
+    """A listener stopped longer than the topic's depth (1,000 samples) gets, once it runs again,
+    its backlog and then the flight's periods after a gap, all at once: tagged, each is taken
+    (periods 0-486, then 643-700: every one reaches the recorder and the viz bridge). Untagged
+    (allow_unauthenticated), a period that far past the latest is still refused (Reach)."""
+    from viz_bridge_ros.ros.bridge_node import BridgeNode
+    key = load_key(KEY_FILE)
+    nodes = _nodes(ctx, config_dir, tmp_path)
+    open_bridge = BridgeNode(context=ctx, namespace='open', parameter_overrides=[
+        Parameter('record_file', value=''), Parameter('allow_unauthenticated', value=True),
+        Parameter('key_file', value='')])
+    periods = list(range(487)) + list(range(643, 701))
+    try:
+        for name in ('recorder', 'viz_bridge'):
+            take = _subscription(nodes[name], '/tags/telemetry').callback
+            for k in periods:
+                take(_sealed(key, '/tags/telemetry', k, _telemetry(0.01 * k)))
+            assert nodes[name].flight_messages == len(periods), name
+            assert nodes[name].auth.counts['/tags/telemetry']['replay'] == 0
+        take = _subscription(open_bridge, '/open/telemetry').callback
+        for k in periods:
+            take(_telemetry(0.01 * k))
+        assert open_bridge.flight_messages == 487
+    finally:
+        open_bridge.destroy_node()
+        for n in nodes.values():
+            n.destroy_node()
+
+
 def test_the_refusals_reach_diagnostics_and_the_recorder(ctx, config_dir, tmp_path):
     """A refusal is on /diagnostics within a second (the node's 'flight tags' status, WARN,
     one value per topic and reason), and the recorder's summary adds them up per topic."""

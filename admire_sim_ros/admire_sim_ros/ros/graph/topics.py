@@ -124,8 +124,13 @@ class ProgressReports:
 def subscribe_telemetry(node, handler, period: float | None = None, auth=None, *,
                         report_progress: bool = True, taken=None):
     """Subscribe a listening node (recorder, viz bridge) to the flight's `telemetry` with
-    `handler` (called with each period's Frame); with the control `period` (s), telemetry
-    beyond reach (Reach) is refused.
+    `handler` (called with each period's Frame); with the control `period` (s) and nothing
+    tagged (no `auth`, or one without a key), telemetry beyond reach (Reach) is refused.
+    Tagged telemetry is not held to Reach: a message whose tag verifies is the plant's,
+    however far past the latest one taken, and a listener stopped for longer than the topic's
+    depth (SIGSTOP, a swapped-out process) gets the flight's later periods after a gap, in a
+    burst, which Reach - its allowance counts wall time since the latest period was taken, not
+    since it was sent - would refuse for the rest of the flight.
 
     The listener also reports on `listener_progress` (ProgressReports) every PROGRESS_EVERY
     messages and every 0.1 s of wall time when it has changed: a lockstep plant with
@@ -139,7 +144,8 @@ def subscribe_telemetry(node, handler, period: float | None = None, auth=None, *
     from pftc_interfaces.msg import Telemetry
     node.flight_messages = 0
     progress = ProgressReports(node, auth, period) if report_progress else None
-    reach = None if period is None else Reach(period)
+    tagged = auth is not None and auth.key is not None
+    reach = None if period is None or tagged else Reach(period)
     inbox = []
 
     def receive(raw):
