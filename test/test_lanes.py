@@ -297,6 +297,36 @@ def test_a_lane_fault_that_comes_back_latches_the_lane_out_at_its_third_vote_out
     np.testing.assert_allclose(rec['u_cmd'][:-1], batch.u_cmd[:-1], rtol=0, atol=1e-9)
 
 
+def test_every_lane_silenced_for_a_while_holds_the_surfaces_and_the_flight_goes_on(
+        ctx, config_dir, tmp_path):
+    """Lockstep, two lanes, both silenced from 1.0 s for 0.2 s (signed lane faults): the
+    flight does not stand still at 1.0 s (a silenced command still answers its period, with
+    nothing): both lanes are voted out P periods in, the surfaces hold the last command
+    selected while no lane gives one, the lanes rejoin after the fault, and the flight ends."""
+    from admire_sim_ros.fault_auth import load_key, sign_request
+    from admire_sim_ros.voting import P
+    from pftc_interfaces.srv import InjectFault
+    g, ex = lanes_graph(ctx, config_dir, tmp_path, 2, 3.0, lane_deadline=0.05)
+    injector = g['injector']
+    for lane in (1, 2):
+        request = InjectFault.Request(actuators=['all'], type=f'lane{lane}:silent', value=0.0,
+                                      start_now=False, start_time=1.0, duration=0.2)
+        sign_request(load_key(KEY_FILE), injector.resolve_service_name('inject_fault'), request)
+        response = injector.on_inject(request, InjectFault.Response())
+        assert response.success, response.message
+    plant, act = g['plant'], g['actuators']
+    spin_until(ex, lambda: plant.done, 120)
+    events = [(k, kind, lane) for k, kind, lane, _ in act.vote_lanes.events]
+    rec = teardown(g, ex)
+    assert plant.done and plant.k == 300
+    assert events[:2] == [(100 + P - 1, 'out', 1), (100 + P - 1, 'out', 2)], events
+    rejoined = {lane: k for k, kind, lane in events if kind == 'rejoin'}
+    assert set(rejoined) == {1, 2} and all(120 <= k <= 120 + 2 * P for k in rejoined.values())
+    np.testing.assert_array_equal(rec['u_cmd'][100:120], np.repeat(rec['u_cmd'][99:100], 20, 0))
+    assert np.all(rec['lanes'][100:120, 4:6] == 1)                 # missing, both
+    assert np.all(np.isfinite(rec['y'])) and np.all(rec['lanes'][-2, 1:3] == 1)
+
+
 class _VotingNode:
     """What LaneVote asks of the actuators node, and a record of what it follows: commands
     handed in as (period, command, reference), every period ready."""
@@ -449,3 +479,28 @@ def test_a_lanes_controller_answers_no_period_the_vote_has_flown_past(ctx, confi
         assert not node.stale
     finally:
         node.destroy_node()
+
+
+@pytest.mark.parametrize('lanes', [1, 2])
+def test_lane_faults_of_a_lane_the_graph_does_not_fly_are_ignored_saying_so(ctx, config_dir,
+                                                                            lanes, capfd):
+    """A list with faults of lanes 2 and 3: with two lanes, lane 2's acts and lane 3's is
+    ignored; with one lane both are; the log names the lanes ignored and the lanes flown."""
+    from admire_sim_ros.ros.actuators_node import ActuatorsNode
+    from admire_sim_ros.ros.graph.messages import fault_list_msg
+    from admire_sim_ros.voting import validate_lane_fault
+    entries = validate_lane_fault(['rc'], 'lane2:biased', 1.0, 1.0, 0.01) + \
+        validate_lane_fault(['lc'], 'lane3:stuck', 1.0, 1.0)
+    act = ActuatorsNode(context=ctx, parameter_overrides=_params(
+        scenario_file=str(config_dir / 'scenarios' / 'scenario1.yaml'), lanes=lanes,
+        allow_unauthenticated=True, key_file=''))
+    try:
+        act.on_fault_list(fault_list_msg(dict(enumerate(entries, start=1)), 0.0))
+        err = capfd.readouterr().err
+        ignored = '3' if lanes == 2 else '2, 3'
+        assert (f'lane fault entries in the list for lane(s) {ignored}: this graph flies '
+                f'{lanes} lane(s) (launch.sh --lanes), ignored') in err, err
+        if lanes == 2:
+            assert [f.kind for f in act.vote_lanes.faults[1].faults] == ['biased']
+    finally:
+        act.destroy_node()

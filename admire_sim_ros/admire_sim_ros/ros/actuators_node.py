@@ -270,11 +270,15 @@ class ActuatorsNode(Node):
             self.last_sequence = msg.sequence
         lane_entries = [f for f in faults.values() if lane_type(f.type) is not None]
         faults = {i: f for i, f in faults.items() if lane_type(f.type) is None}
+        beyond = [f for f in lane_entries if lane_type(f.type)[0] >= self.config.lanes]
+        if beyond:
+            lanes = sorted({lane_type(f.type)[0] + 1 for f in beyond})
+            self.get_logger().warning(
+                f'{len(beyond)} lane fault entries in the list for lane(s) '
+                f'{", ".join(map(str, lanes))}: this graph flies {self.config.lanes} '
+                f'lane(s) (launch.sh --lanes), ignored')
         if self.config.lanes > 1:
             self.vote_lanes.set_faults(lane_faults_of(lane_entries, self.config.lanes))
-        elif lane_entries:
-            self.get_logger().warning(f'{len(lane_entries)} lane fault entries in the list: '
-                                      f'this graph has one lane (launch.sh --lanes), ignored')
         self.schedule.set_faults(0, list(faults.values()), self.faults, self.delta,
                                  self.last_k + 1)
         self.have_fault_list = True

@@ -25,6 +25,12 @@ healthy lane came after the deadline in 0 or 1 of 1,400 periods (docs/node_graph
 has the measured parts). A command of a later period
 than one waiting votes the waiting one at once (realtime: its lanes are late).
 
+An injected silent fault drops the lane's commands where they are received. In realtime that
+is a lane gone silent (the vote waits its deadline); in lockstep a silenced command still
+answers its period, with nothing, so that a period whose every lane is silenced is voted at
+once (no command selected: the surfaces hold) instead of waiting for a first command that
+never comes, simulated time standing still at the fault's start.
+
 A lane's command that comes after its period was voted is counted as late (`late`, per lane)
 and is not voted; the stages of that period say 'missing' for it (lane_check 1). A repeat of
 the last voted period by any lane is answered with the same stages (topics.Answers). With no
@@ -93,8 +99,13 @@ class LaneVote:
         # of its lane: a silent lane's command that comes after its period's vote is no sign
         # of life either (taken for one, the next vote would wait its deadline for the lane)
         command = self.faults[i].apply(command, k * node.period, k)
-        if command is None:
+        silenced = command is None
+        if silenced and (node.config.mode != 'lockstep' or k <= self.voted):
             return                              # silent: as if nothing had come
+        # lockstep: a silenced command still tells the vote that its lane answered the period,
+        # with nothing (missing): simulated time waits for the vote, and with every lane
+        # silenced no command would start the deadline, the flight standing still at the
+        # fault's start for good; the vote's outcome is the one the deadline would give
         if k <= self.voted:
             if k == self.voted and i not in self.missing_at_vote:
                 node.answers.repeat(k)          # the same stages again
@@ -114,9 +125,10 @@ class LaneVote:
         for older in sorted(p for p in self.pending if p < k):
             self.vote(older)
         entry = self.pending.setdefault(k, [time.monotonic(), [None] * self.n,
-                                            [None] * self.n])
+                                            [None] * self.n, set()])
         entry[1][i], entry[2][i] = command, reference
-        if all(entry[1][j] is not None for j in self.expected()):
+        entry[3].add(i)                         # the lanes that answered (silenced or not)
+        if all(j in entry[3] for j in self.expected()):
             if all(c is not None for c in entry[1]) and len(self.spread) < 100_000:
                 self.spread.append(time.monotonic() - entry[0])
             self.vote(k)
@@ -162,7 +174,7 @@ class LaneVote:
 
     def vote(self, k):
         node = self.node
-        _, commands, refs = self.pending.pop(k)
+        _, commands, refs, _ = self.pending.pop(k)
         v = self.voter.vote(commands, k)
         self.voted = k
         self.answered = {j for j in range(self.n) if commands[j] is not None}
