@@ -327,3 +327,50 @@ def test_malformed_tags_are_refused_before_the_content_is_read():
         assert reason and ('untagged' in reason or 'not a tag' in reason), (given, reason)
     assert check_tag(key, b'x', tag(key, b'x').upper()) is None
     assert 'wrong tag' in check_tag(key, b'y', tag(key, b'x'))
+
+
+@pytest.mark.parametrize('squatter', ['opens the topic', 'publishes a list of another key'])
+def test_a_publisher_without_the_key_cannot_keep_the_runs_injector_from_serving(
+        ctx, key_file, tmp_path, squatter, capfd):
+    """A process without the key that only opens fault_commands, or publishes a list the key
+    does not verify, is no rival: the run's injector serves after claim_wait, naming it in its
+    log. A second injector of the run (the same key) then sees the first's list, which
+    verifies, and refuses to start (exit status 3), the first serving on."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from admire_sim_ros.ros.graph.messages import fault_list_msg
+    from fault_injector_ros.ros.injector_node import REFUSED_TO_START
+    from pftc_interfaces.msg import FaultList
+    rogue = rclpy.create_node('squatter', context=ctx)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    pub = rogue.create_publisher(FaultList, 'fault_commands', latched)
+    if squatter != 'opens the topic':
+        pub.publish(fault_list_msg({}, 0.0, key=bytes(32), topic='/fault_commands',
+                                   sequence=2 ** 63))
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(rogue)
+    first = _injector(ctx, key_file, tmp_path, claim_wait=1.5, scenario_file=SCENARIO1)
+    ex.add_node(first)
+    second = None
+    try:
+        assert _spin(ex, lambda: first.serving or first.done)
+        assert first.serving and not first.done and first.exit_status == 0
+        err = capfd.readouterr().err
+        assert "1 other publisher(s) of /fault_commands (/squatter) sent no list that " \
+               "verifies with the run's key" in err, err
+        if squatter != 'opens the topic':
+            assert "does not verify with the run's key (no fault injector of this run): " \
+                   "not a rival" in err, err
+        (tmp_path / 'second').mkdir()
+        second = _injector(ctx, key_file, tmp_path / 'second', claim_wait=1.5,
+                           scenario_file=SCENARIO1)
+        ex.add_node(second)
+        assert _spin(ex, lambda: second.done or second.serving)
+        assert second.done and second.exit_status == REFUSED_TO_START and not second.serving
+        assert first.serving and not first.done
+    finally:
+        for n in (first, second, rogue):
+            if n is not None:
+                ex.remove_node(n)
+                n.destroy_node()

@@ -12,10 +12,16 @@ status on /diagnostics.
   state), not /clock, which two aircraft in one domain would share.
 - One injector per namespace: for `claim_wait` wall seconds after start (default 5 s:
   discovery between processes took up to 2.9 s here) it only watches `fault_commands`; if
-  another publisher is there (an injector already serving, whose latched list would otherwise
-  be replaced by this one's), it logs why and exits with status 3, leaving the other's faults
-  in force. Only then does it serve and publish. A publisher that appears later (one started
-  with a shorter claim_wait, or by hand) is reported: an error in the log and on /diagnostics.
+  another injector of the run is there (one already serving, whose latched list would
+  otherwise be replaced by this one's), it logs why and exits with status 3, leaving the
+  other's faults in force. Only then does it serve and publish. With a key, another injector
+  of the run is one whose list verifies with the run's key (a serving injector's latched list
+  reaches a new subscriber as soon as they match): a publisher without the key - one that
+  only opens the topic, or publishes lists the key does not verify - is no rival and cannot
+  keep the run's injector from serving (it is logged, named; the actuators refuse its
+  lists). Without a key, any other publisher of the topic counts. A publisher that appears
+  later (one started with a shorter claim_wait, or by hand) is reported: an error in the log
+  and on /diagnostics.
 - Who may inject (admire_sim_ros.fault_auth): with `key_file` (the run's 0600 key; launch.sh
   makes one) a request must carry the HMAC tag of its content and a counter newer than the
   last accepted one; untagged, wrong-tag and replayed requests are refused and audited. The
@@ -47,7 +53,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from admire_sim_ros.actuators import ActuatorParams, FaultSpecError
-from admire_sim_ros.fault_auth import ReplayGuard, check_tag, request_bytes, tag
+from admire_sim_ros.fault_auth import ReplayGuard, check_tag, fault_list_bytes, request_bytes, tag
 from admire_sim_ros.files import replaced_whole
 from admire_sim_ros.ros.graph.cdr import stamp_s
 from admire_sim_ros.ros.graph.flight_auth import FlightAuth
@@ -182,10 +188,29 @@ class InjectorNode(Node):
 
     # --- start-up: one injector per namespace ------------------------------------------------
     def on_foreign(self, msg):
-        if not self.serving:                # this node has published nothing yet
-            self.foreign += 1
+        if self.serving:                    # this node has published nothing yet
+            return
+        if self.config.key is not None and self._unverified(msg):
+            self.get_logger().warning(
+                f'a list on {self.pub.topic_name} that does not verify with the run\'s key '
+                f'(no fault injector of this run): not a rival; the actuators refuse it',
+                throttle_duration_sec=1.0)
+            return
+        self.foreign += 1
+
+    def _unverified(self, msg) -> bool:
+        from admire_sim_ros.actuators import MAX_FAULTS
+        if max(len(getattr(msg, k)) for k in ('ids', 'actuators', 'types', 'start', 'end',
+                                                'values')) > MAX_FAULTS:
+            return True
+        return check_tag(self.config.key, lambda: fault_list_bytes(self.pub.topic_name, msg),
+                         msg.tag) is not None
 
     def rivals(self) -> int:
+        """Other injectors of the run in this namespace: with a key, those whose list verified
+        (see the module's doc); without, every other publisher of the topic."""
+        if self.config.key is not None:
+            return self.foreign
         return self.count_publishers(self.pub.topic_name) - 1 + self.foreign
 
     def on_claim(self):
@@ -203,6 +228,16 @@ class InjectorNode(Node):
             return
         if time.monotonic() - self.started < self.config.claim_wait:
             return
+        others = self.count_publishers(self.pub.topic_name) - 1
+        if others > 0:
+            names = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in
+                            self.get_publishers_info_by_topic(self.pub.topic_name)} -
+                           {self.get_fully_qualified_name()})
+            self.get_logger().warning(
+                f'{others} other publisher(s) of {self.pub.topic_name} ({", ".join(names)}) '
+                f'sent no list that verifies with the run\'s key in {self.config.claim_wait:g} '
+                f's: no fault injector of this run; serving (the actuators apply only lists '
+                f'that verify)')
         self.claim_timer.cancel()
         self.destroy_subscription(self.watch)
         from pftc_interfaces.srv import ClearFaults, InjectFault
