@@ -203,7 +203,10 @@ for f in "$record" "$samples" "$rrd" "$bag"; do
 done
 # ... and each can be created and written (not under a device or a file, not on a read-only
 # mount): refused before anything is written, log/launch/latest left where it was
-"$PFTC_VENV/bin/python" -m pftc_ros.cli.run_outputs --check --record "$record" --rrd "$rrd" ${out:+--out "$out"} || exit 2
+outputs_ok=0
+waitfor "$PFTC_VENV/bin/python" -m pftc_ros.cli.run_outputs --check --record "$record" --rrd "$rrd" ${out:+--out "$out"} || outputs_ok=$?
+if [ "$interrupted" -eq 1 ]; then echo "launch.sh: interrupted before the start; nothing started" >&2; exit $(( 130 - hangup )); fi
+[ "$outputs_ok" -eq 0 ] || exit 2
 
 logdir="$root/log/launch/$run_id"
 mkdir -p "$logdir"
