@@ -125,18 +125,20 @@ if [ -z "$gains" ]; then
   if [ "$plant" = sixdof ]; then gains=config/gains/sixdof_theorem1.json; else gains=config/gains/pftc_theorem1.json; fi
 fi
 [[ "$condition" =~ ^[A-Za-z0-9_.]*$ ]] || die "--flight-condition must name a grid point, e.g. M0.6_h5000"
-[[ "$duration" =~ ^[0-9]+([.][0-9]*)?$ ]] || die "--duration must be a number of seconds, got '$duration'"
+[[ "$duration" =~ ^[0-9]{1,7}([.][0-9]*)?$ ]] && [ "${duration%%.*}" -le 1000000 ] || die "--duration must be simulated seconds written as digits, 0 ... 1000000 (e.g. 20 or 12.5; 0: until stopped), got '$duration'"
 [[ "$duration" == *.* ]] || duration="$duration.0"
-[[ "$stall" =~ ^[0-9]+$ ]] && [ "$stall" -ge 1 ] || die "--stall must be a whole number of seconds >= 1, got '$stall'"
-[[ "$respawn" =~ ^[0-9]+$ ]] && [ "$respawn" -le 100 ] || die "--respawn must be a whole number of restarts per node, 0 ... 100, got '$respawn'"
+[[ "$stall" =~ ^[0-9]{1,9}$ ]] && [ "$stall" -ge 1 ] || die "--stall must be a whole number of seconds >= 1, got '$stall'"
+[[ "$respawn" =~ ^[0-9]{1,3}$ ]] && [ "$((10#$respawn))" -le 100 ] || die "--respawn must be a whole number of restarts per node, 0 ... 100, got '$respawn'"
+respawn=$((10#$respawn))
 if [ -n "$rt_priority" ]; then
   [[ "$rt_priority" =~ ^[0-9]{1,2}$ ]] || die "--rt-priority must be a SCHED_FIFO priority 1 ... 99, or 0 for the default policy, got '$rt_priority'"
   [ "$mode" = realtime ] || die "--rt-priority applies to --mode realtime only (in lockstep the loop has no deadline)"
   rt_priority=$((10#$rt_priority))
 fi
 [[ "$lanes" =~ ^[1-3]$ ]] || die "--lanes must be 1, 2 or 3 (sensing-and-control lanes), got '$lanes'"
-[[ "$timeout" =~ ^[0-9]+$ ]] || die "--timeout must be a whole number of seconds (0: none), got '$timeout'"
-[ -z "$domain" ] || { [[ "$domain" =~ ^[0-9]+$ ]] && [ "$domain" -le 232 ]; } || die "--domain must be a ROS domain id 0 ... 232, got '$domain'"
+[[ "$timeout" =~ ^[0-9]{1,9}$ ]] || die "--timeout must be a whole number of seconds (0: none), got '$timeout'"
+[ -z "$domain" ] || { [[ "$domain" =~ ^[0-9]{1,3}$ ]] && [ "$((10#$domain))" -le 232 ]; } || die "--domain must be a ROS domain id 0 ... 232, got '$domain'"
+[ -z "$domain" ] || domain=$((10#$domain))
 [[ "$ns" =~ ^/([A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*)?$ ]] || die "--ns must be a namespace such as /uav1, got '$ns'"
 # --flightgear [HOST:]PORT: the port checked here, the host by the bridge (it must resolve)
 fg_host=127.0.0.1; fg_port="$flightgear"
@@ -147,7 +149,7 @@ if [ -n "$flightgear" ]; then
   [[ "$fg_port" =~ ^[0-9]{1,5}$ ]] && [ "$fg_port" -ge 1 ] && [ "$fg_port" -le 65535 ] || die "--flightgear must be [HOST:]PORT with a UDP port 1 ... 65535 (IPv6: [ADDRESS]:PORT), got '$flightgear'"
 fi
 for f in "$scenario" "$gains" "$params"; do
-  [ -f "$root/$f" ] || [ -f "$f" ] || die "file not found: $f"
+  [ -f "$root/$f" ] || [ -f "$f" ] || { [ -e "$f" ] && die "not a regular file: $f"; } || die "file not found: $f"
 done
 if [ "$lanes" -gt 1 ]; then
   case "$root$params" in *[[:space:]]*) die "--lanes needs file names without blanks (the lanes' ROS arguments)" ;; esac

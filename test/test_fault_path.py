@@ -278,10 +278,13 @@ def _cli(*args, timeout=20):
     (['--clear', '-1'], 2, "--clear: '-1' is not a fault id"),
     (['--clear'], 2, '--clear'),
     (['--clear', '3', 'x'], 2, "--clear: 'x' is not a fault id"),
+    (['--clear', 'all', '3'], 2, "--clear: 'all' alone, or fault ids; got all 3"),
     (['rc', 'outage', '--at', '1e308'], 1, '--at: 1e+308 s is beyond the schedule'),
     (['rc', 'outage', '--now', '--duration', '1.7e308'], 1, '--duration: 1.7e+308 s'),
     (['rc', 'outage', '--now', '--duration', '0'], 1, '--duration:'),
     (['rc', 'loss_of_effectiveness', '--value', '-1', '--now'], 1, '--value:'),
+    (['rc', 'loss_of_effectiveness', '--value', '-1e0', '--now'], 1, '--value:'),   # a number
+    (['rc', 'hardover', '--value-deg', '-1e3', '--now'], 1, '--value:'),
     (['rudder', 'outage', '--now'], 1, "actuators: unknown actuator 'rudder'"),
     (['rc', 'outage', '--now', '--ns', 'bad ns'], 2, '--ns: Invalid namespace'),
 ])

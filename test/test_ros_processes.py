@@ -86,10 +86,17 @@ def test_a_refused_launch_starts_nothing_and_writes_nothing(root, tmp_path):
                           (['--mode', 'realtime', '--rt-priority', 'high'],
                            '--rt-priority must be a SCHED_FIFO priority 1 ... 99'),
                           (['--rt-priority', '20'],
-                           '--rt-priority applies to --mode realtime only')):
+                           '--rt-priority applies to --mode realtime only'),
+                          (['--respawn', '9' * 20], '--respawn must be a whole number'),
+                          (['--domain', '9' * 20], '--domain must be a ROS domain id'),
+                          (['--duration', '1e7'], '--duration must be simulated seconds '
+                           'written as digits, 0 ... 1000000'),
+                          (['--duration', '2000000'], '0 ... 1000000'),
+                          (['--scenario', '/dev/null'], 'not a regular file: /dev/null')):
         bad = subprocess.run(['bash', str(root / 'launch.sh'), *args], cwd=root,
                              capture_output=True, text=True, timeout=60, env=_env(tmp_path))
         assert bad.returncode == 2 and message in bad.stderr, (args, bad.stderr)
+        assert 'integer expression' not in bad.stderr, (args, bad.stderr)
 
 
 def test_launch_refuses_to_overwrite_another_runs_files(root, tmp_path):

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 
 from admire_sim_ros.actuators import PERMANENT, FaultSpecError, validate_fault
@@ -41,6 +42,8 @@ def parse_clear(parser, values):
     """--clear arguments: ['all'] or fault ids (whole numbers 1 ... 2^32 - 1)."""
     if values == ['all']:
         return [], True
+    if 'all' in values:
+        parser.error("--clear: 'all' alone, or fault ids; got " + ' '.join(values))
     ids = []
     for v in values:
         try:
@@ -57,6 +60,9 @@ def parse_clear(parser, values):
 def build_parser() -> argparse.ArgumentParser:
     """The command's arguments (the module's doc)."""
     parser = argparse.ArgumentParser(prog='fault-inject', description=__doc__.splitlines()[0])
+    # argparse takes '-1e1' for an option (its test of a negative number has no exponent):
+    # '--value-deg -1e1' would fail with 'expected one argument'
+    parser._negative_number_matcher = re.compile(r'^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$')
     parser.add_argument('actuators', nargs='?', help='e.g. elevons or rc,lc')
     parser.add_argument('type', nargs='?', help='outage | loss_of_effectiveness | stuck | hardover; '
                         'a lane\'s command (launch.sh --lanes): lane<1-3>:<biased | stuck | '
