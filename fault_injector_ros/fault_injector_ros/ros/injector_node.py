@@ -257,8 +257,11 @@ class InjectorNode(Node):
         """While serving: report another publisher of fault_commands (once per appearance)."""
         others = self.count_publishers(self.pub.topic_name) - 1
         if others > 0 and not self.rival_reported:
-            self.get_logger().error(f'{others} other publisher(s) of {self.pub.topic_name}: the '
-                                    f'actuators may apply a list that is not this injector\'s')
+            why = ('the actuators apply only lists that verify with the run\'s key: another '
+                   'injector of this run, or none' if self.config.key is not None else
+                   'the actuators may apply a list that is not this injector\'s')
+            self.get_logger().error(f'{others} other publisher(s) of {self.pub.topic_name}: '
+                                    f'{why}')
             self.rival_reported = True
             self.publish()
         elif others <= 0 and self.rival_reported:
