@@ -188,8 +188,8 @@ class InjectorNode(Node):
 
     # --- start-up: one injector per namespace ------------------------------------------------
     def on_foreign(self, msg):
-        if self.serving:                    # this node has published nothing yet
-            return
+        if self.serving:                    # watched before it serves, when this node has
+            return                          # published nothing yet
         if self.config.key is not None and self._unverified(msg):
             self.get_logger().warning(
                 f'a list on {self.pub.topic_name} that does not verify with the run\'s key '
