@@ -1073,6 +1073,22 @@ def test_reach_refuses_periods_the_aircraft_cannot_have_reached():
     assert reach.beyond(2**31) == 2**31 - 7_054
 
 
+def test_tagged_realtime_reach_takes_the_flight_after_a_gap_lockstep_still_the_next_period():
+    """Reach(tagged=True), the node checking the tags first: in realtime a later period is
+    within reach however far (a node stopped longer than its topic's depth takes its backlog,
+    then periods after a gap, at once: 0-486 then 643 in the same instant); older periods
+    still leave the latest alone. In lockstep tagged or not, only the next period."""
+    from admire_sim_ros.ros.graph import topics
+    reach = topics.Reach(0.01, clock=lambda: 100.0, tagged=True)
+    assert [reach.beyond(k) for k in range(487)] == [0] * 487 and reach.k == 486
+    assert reach.beyond(643) == 0 and reach.k == 643
+    assert reach.beyond(600) == 0 and reach.k == 643
+    untagged = topics.Reach(0.01, clock=lambda: 100.0)
+    assert [untagged.beyond(k) for k in (486, 643)] == [0, 157]
+    locked = topics.Reach(0.01, clock=lambda: 0.0, lockstep=True, tagged=True)
+    assert locked.beyond(50) == 0 and locked.beyond(52) == 2 and locked.k == 50
+
+
 def test_lockstep_reach_is_the_next_period_and_nothing_resynchronises_beyond_it():
     """In lockstep nothing past the next period can be real (simulated time waits for the
     loop), however many such messages come in a row (three forged aero_state messages k + 5,

@@ -191,7 +191,7 @@ class ActuatorsNode(Node):
         self.peers_stages = PeersReady(self.pub_stages, 1)
         # a repeated command: the same stages
         self.answers = Answers(self.pub_stages.publish, self, self.period, 'surface command',
-                               lockstep=c.mode == 'lockstep')
+                               lockstep=c.mode == 'lockstep', tagged=c.key is not None)
         self.sub_faults = self.create_subscription(FaultList, 'fault_commands',
                                                    self.on_fault_list, latched_qos())
         # where the surfaces are (the plant's), for joining a flight in progress; dropped once

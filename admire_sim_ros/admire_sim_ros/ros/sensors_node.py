@@ -120,7 +120,7 @@ class SensorsNode(Node):
         self.layout = aero_layout()
         # a re-publication: the same measurement
         self.answers = Answers(self.pub.publish, self, self.period, 'aero_state',
-                               lockstep=c.lockstep)
+                               lockstep=c.lockstep, tagged=c.key is not None)
 
     def on_state(self, raw):
         state, data = take_raw(raw, self.layout)

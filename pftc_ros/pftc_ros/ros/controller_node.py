@@ -220,7 +220,7 @@ class ControllerNode(Node):
         self.peers = PeersReady(self.pub_cmd, c.wait_for)
         # a re-publication: the same command
         self.answers = Answers(self.pub_cmd.publish, self, self.period, 'measured_state',
-                               lockstep=c.lockstep)
+                               lockstep=c.lockstep, tagged=c.key is not None)
         # the watchdog runs on wall time even with use_sim_time: a stalled graph stops /clock
         self.create_timer(min(c.watchdog_timeout / 2, 0.1), self.on_watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))

@@ -124,13 +124,9 @@ class ProgressReports:
 def subscribe_telemetry(node, handler, period: float | None = None, auth=None, *,
                         report_progress: bool = True, taken=None):
     """Subscribe a listening node (recorder, viz bridge) to the flight's `telemetry` with
-    `handler` (called with each period's Frame); with the control `period` (s) and nothing
-    tagged (no `auth`, or one without a key), telemetry beyond reach (Reach) is refused.
-    Tagged telemetry is not held to Reach: a message whose tag verifies is the plant's,
-    however far past the latest one taken, and a listener stopped for longer than the topic's
-    depth (SIGSTOP, a swapped-out process) gets the flight's later periods after a gap, in a
-    burst, which Reach - its allowance counts wall time since the latest period was taken, not
-    since it was sent - would refuse for the rest of the flight.
+    `handler` (called with each period's Frame); with the control `period` (s), telemetry
+    beyond reach (Reach; with `auth` holding a key, tagged: a listener stopped for longer than
+    the topic's depth takes the flight again after the gap) is refused.
 
     The listener also reports on `listener_progress` (ProgressReports) every PROGRESS_EVERY
     messages and every 0.1 s of wall time when it has changed: a lockstep plant with
@@ -144,8 +140,8 @@ def subscribe_telemetry(node, handler, period: float | None = None, auth=None, *
     from pftc_interfaces.msg import Telemetry
     node.flight_messages = 0
     progress = ProgressReports(node, auth, period) if report_progress else None
-    tagged = auth is not None and auth.key is not None
-    reach = None if period is None or tagged else Reach(period)
+    reach = None if period is None else Reach(
+        period, tagged=auth is not None and auth.key is not None)
     inbox = []
 
     def receive(raw):
@@ -193,10 +189,19 @@ class Reach:
     told lockstep in a realtime graph refuses everything after the first lost message (it
     says so each second): every node of a graph needs the graph's mode (launch.sh gives it to
     all). Nothing re-synchronises on a run of periods beyond reach: three such messages in a
-    row stall a node for good, which is why the flight tags keep a keyless publisher's out."""
+    row stall a node for good, which is why the flight tags keep a keyless publisher's out.
 
-    def __init__(self, period: float, clock=time.monotonic, lockstep: bool = False):
+    `tagged` (the node checks the flight tags before it asks): in realtime every later period
+    is within reach. A message whose tag verifies is of this flight, however far ahead, and
+    the allowance above counts wall time since the latest period was taken, not since it was
+    sent: a node stopped for longer than its topic's depth (SIGSTOP, a swapped-out process)
+    takes its backlog and then the flight's periods after a gap in a burst, which the
+    allowance would refuse for the rest of the flight. Lockstep keeps its one period."""
+
+    def __init__(self, period: float, clock=time.monotonic, lockstep: bool = False,
+                 tagged: bool = False):
         self.period, self.clock, self.lockstep = period, clock, bool(lockstep)
+        self.unbounded = bool(tagged) and not self.lockstep
         self.k = None                    # the latest period taken
         self.wall = 0.0                  # when it came (clock s)
         self.lost = False                # forget: any later period is within reach
@@ -206,7 +211,7 @@ class Reach:
         many periods past the latest one it lies."""
         now = self.clock()
         reach = 1 if self.lockstep else AHEAD + (now - self.wall) / self.period
-        if self.k is not None and k > self.k + reach and not self.lost:
+        if self.k is not None and k > self.k + reach and not self.lost and not self.unbounded:
             return k - self.k
         if self.k is None or k > self.k:
             self.k, self.wall, self.lost = k, now, False
@@ -241,13 +246,15 @@ class Answers:
     good), an older period is ignored, and a period beyond reach (Reach) is refused, so that
     one message from elsewhere cannot make the real ones look old. `k` is the last period
     answered (-1: none yet), `message` its answer (None: withheld, e.g. a sensor dropout:
-    withheld again when repeated). `lockstep`: the node's mode is lockstep (Reach)."""
+    withheld again when repeated). `lockstep`: the node's mode is lockstep; `tagged`: its
+    input's tags are checked before (Reach)."""
 
-    def __init__(self, publish, node, period: float, what: str, lockstep: bool = False):
+    def __init__(self, publish, node, period: float, what: str, lockstep: bool = False,
+                 tagged: bool = False):
         self.publish = publish
         self.k = -1
         self.message = None
-        self.reach = Reach(period, lockstep=lockstep)
+        self.reach = Reach(period, lockstep=lockstep, tagged=tagged)
         self._node, self._what = node, what
 
     def repeat(self, k: int) -> bool:
