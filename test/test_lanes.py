@@ -53,6 +53,18 @@ def lanes_graph(ctx, config_dir, tmp_path, lanes, duration, lane_deadline=0.0):
     return g, executor
 
 
+def inject_lane_fault(injector, kind: str, start: float, duration: float, value: float = 0.0):
+    """A lane fault signed and sent as fault-inject sends it (type 'lane<i>:<kind>', all
+    surfaces) through the injector's service handler; it must be accepted."""
+    from admire_sim_ros.fault_auth import load_key, sign_request
+    from pftc_interfaces.srv import InjectFault
+    request = InjectFault.Request(actuators=['all'], type=kind, value=float(value),
+                                  start_now=False, start_time=start, duration=float(duration))
+    sign_request(load_key(KEY_FILE), injector.resolve_service_name('inject_fault'), request)
+    response = injector.on_inject(request, InjectFault.Response())
+    assert response.success, response.message
+
+
 def matched_before_spinning(controller, timeout=20.0):
     """Wait (the flight held: nothing spins) until a new lane controller's measurements, the
     stages and its commands' listener are matched, so that it joins the flight where it was
@@ -234,16 +246,9 @@ def test_each_lane_fault_injected_is_outvoted_within_p_periods(ctx, config_dir, 
     all but a stuck lane that is the fault's first period; a stuck lane fails once the healthy
     commands have moved TOL from where it stuck), and the flight, the mid value and then the
     mean of the two healthy lanes, is the batch run's to 1e-9."""
-    from admire_sim_ros.fault_auth import load_key, sign_request
     from admire_sim_ros.voting import P
-    from pftc_interfaces.srv import InjectFault
     g, ex = lanes_graph(ctx, config_dir, tmp_path, 3, 3.0, lane_deadline=0.05)
-    injector = g['injector']
-    request = InjectFault.Request(actuators=['all'], type=f'lane2:{kind}', value=float(value),
-                                  start_now=False, start_time=1.5, duration=float('inf'))
-    sign_request(load_key(KEY_FILE), injector.resolve_service_name('inject_fault'), request)
-    response = injector.on_inject(request, InjectFault.Response())
-    assert response.success, response.message
+    inject_lane_fault(g['injector'], f'lane2:{kind}', 1.5, float('inf'), value)
     plant, act = g['plant'], g['actuators']
     spin_until(ex, lambda: plant.done, 120)
     events = list(act.vote_lanes.events)
@@ -268,18 +273,10 @@ def test_a_lane_fault_that_comes_back_latches_the_lane_out_at_its_third_vote_out
     faults through the injector): voted out in each, back in after the first two, latched out
     at the third (lane_latch 3, the default) and out to the end although it agrees again from
     1.7 s; the flight is the batch run's to 1e-9 throughout."""
-    from admire_sim_ros.fault_auth import load_key, sign_request
     from admire_sim_ros.voting import P
-    from pftc_interfaces.srv import InjectFault
     g, ex = lanes_graph(ctx, config_dir, tmp_path, 3, 2.5, lane_deadline=0.05)
-    injector = g['injector']
     for start in (0.5, 1.0, 1.5):
-        request = InjectFault.Request(actuators=['all'], type='lane2:biased',
-                                      value=float(np.radians(2.0)), start_now=False,
-                                      start_time=start, duration=0.2)
-        sign_request(load_key(KEY_FILE), injector.resolve_service_name('inject_fault'), request)
-        response = injector.on_inject(request, InjectFault.Response())
-        assert response.success, response.message
+        inject_lane_fault(g['injector'], 'lane2:biased', start, 0.2, np.radians(2.0))
     plant, act = g['plant'], g['actuators']
     spin_until(ex, lambda: plant.done, 120)
     events = [(k, kind, lane) for k, kind, lane, _ in act.vote_lanes.events]
@@ -303,17 +300,10 @@ def test_every_lane_silenced_for_a_while_holds_the_surfaces_and_the_flight_goes_
     flight does not stand still at 1.0 s (a silenced command still answers its period, with
     nothing): both lanes are voted out P periods in, the surfaces hold the last command
     selected while no lane gives one, the lanes rejoin after the fault, and the flight ends."""
-    from admire_sim_ros.fault_auth import load_key, sign_request
     from admire_sim_ros.voting import P
-    from pftc_interfaces.srv import InjectFault
     g, ex = lanes_graph(ctx, config_dir, tmp_path, 2, 3.0, lane_deadline=0.05)
-    injector = g['injector']
     for lane in (1, 2):
-        request = InjectFault.Request(actuators=['all'], type=f'lane{lane}:silent', value=0.0,
-                                      start_now=False, start_time=1.0, duration=0.2)
-        sign_request(load_key(KEY_FILE), injector.resolve_service_name('inject_fault'), request)
-        response = injector.on_inject(request, InjectFault.Response())
-        assert response.success, response.message
+        inject_lane_fault(g['injector'], f'lane{lane}:silent', 1.0, 0.2)
     plant, act = g['plant'], g['actuators']
     spin_until(ex, lambda: plant.done, 120)
     events = [(k, kind, lane) for k, kind, lane, _ in act.vote_lanes.events]

@@ -172,6 +172,18 @@ def check_tag(key: bytes, data, given) -> str | None:
     return None
 
 
+def check_fault_list(key: bytes, name: str, msg) -> str | None:
+    """None when FaultList `msg` on topic `name` is tagged with key, else why not: arrays of
+    more than actuators.MAX_FAULTS entries are refused before any work on the content."""
+    from admire_sim_ros.actuators import MAX_FAULTS
+    sizes = [len(getattr(msg, k)) for k in ('ids', 'actuators', 'types', 'start', 'end',
+                                              'values')]
+    if max(sizes) > MAX_FAULTS:
+        return f'ids: arrays of {max(sizes)} entries; at most {MAX_FAULTS}'
+    reason = check_tag(key, lambda: fault_list_bytes(name, msg), msg.tag)
+    return None if reason is None else f'tag: {reason}'
+
+
 # --- the request side ------------------------------------------------------------------------
 
 def request_bytes(name, request) -> bytes:

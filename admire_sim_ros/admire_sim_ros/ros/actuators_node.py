@@ -61,7 +61,7 @@ from admire_sim_ros.actuators import (
     FaultState,
     actuator_stages,
 )
-from admire_sim_ros.fault_auth import check_tag, fault_list_bytes
+from admire_sim_ros.fault_auth import check_fault_list
 from admire_sim_ros.ros.graph.flight_auth import FlightAuth
 from admire_sim_ros.ros.graph.messages import (
     StagesOut,
@@ -235,15 +235,9 @@ class ActuatorsNode(Node):
         """None for a list tagged with the key and newer than the last applied, else why not."""
         if self.config.key is None:
             return None
-        from admire_sim_ros.actuators import MAX_FAULTS
-        sizes = [len(getattr(msg, k)) for k in ('ids', 'actuators', 'types', 'start', 'end',
-                                                  'values')]
-        if max(sizes) > MAX_FAULTS:          # refused before any work on its content
-            return f'ids: arrays of {max(sizes)} entries; at most {MAX_FAULTS}'
-        reason = check_tag(self.config.key, lambda: fault_list_bytes(self.sub_faults.topic_name, msg),
-                           msg.tag)
+        reason = check_fault_list(self.config.key, self.sub_faults.topic_name, msg)
         if reason is not None:
-            return f'tag: {reason}'
+            return reason
         if msg.sequence <= self.last_sequence:
             return (f'sequence: {msg.sequence} is not newer than the last applied '
                     f'({self.last_sequence}): a replayed list')

@@ -53,7 +53,13 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from admire_sim_ros.actuators import ActuatorParams, FaultSpecError
-from admire_sim_ros.fault_auth import ReplayGuard, check_tag, fault_list_bytes, request_bytes, tag
+from admire_sim_ros.fault_auth import (
+    ReplayGuard,
+    check_fault_list,
+    check_tag,
+    request_bytes,
+    tag,
+)
 from admire_sim_ros.files import replaced_whole
 from admire_sim_ros.ros.graph.cdr import stamp_s
 from admire_sim_ros.ros.graph.flight_auth import FlightAuth
@@ -190,21 +196,14 @@ class InjectorNode(Node):
     def on_foreign(self, msg):
         if self.serving:                    # watched before it serves, when this node has
             return                          # published nothing yet
-        if self.config.key is not None and self._unverified(msg):
+        if self.config.key is not None and check_fault_list(self.config.key,
+                                                            self.pub.topic_name, msg):
             self.get_logger().warning(
                 f'a list on {self.pub.topic_name} that does not verify with the run\'s key '
                 f'(no fault injector of this run): not a rival; the actuators refuse it',
                 throttle_duration_sec=1.0)
             return
         self.foreign += 1
-
-    def _unverified(self, msg) -> bool:
-        from admire_sim_ros.actuators import MAX_FAULTS
-        if max(len(getattr(msg, k)) for k in ('ids', 'actuators', 'types', 'start', 'end',
-                                                'values')) > MAX_FAULTS:
-            return True
-        return check_tag(self.config.key, lambda: fault_list_bytes(self.pub.topic_name, msg),
-                         msg.tag) is not None
 
     def rivals(self) -> int:
         """Other injectors of the run in this namespace: with a key, those whose list verified
